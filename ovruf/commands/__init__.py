@@ -1,0 +1,1 @@
+"""Subcommands of the `ovruf` CLI, one module each (see ovruf/cli.py)."""
