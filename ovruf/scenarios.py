@@ -43,7 +43,7 @@ HEADING_NOISE = math.radians(30.0)  # standard deviation of the heading about th
 REFLECT_MARGIN = 0.15  # m: the centres of protocol opponents stay this far inside the field
 # A cap on redraws only so that an impossible request (too many opponents) fails instead of hanging;
 # feasible requests never come near it, so it does not change any draw.
-_MAX_REDRAWS = 100_000
+_MAX_REDRAWS = 10_000
 
 
 @dataclass(frozen=True)
@@ -355,9 +355,9 @@ def protocol_scenario(seed: int, n_opponents: int = 3) -> Scenario:
     for i in range(n_opponents):
         for _ in range(_MAX_REDRAWS):
             p = np.array([rng.uniform(*OPPONENT_X_RANGE), rng.uniform(*OPPONENT_Y_RANGE)])
-            if (np.hypot(*(p - s)) >= OPPONENT_MIN_FROM_START
-                    and np.hypot(*(p - t)) >= OPPONENT_MIN_FROM_TARGET
-                    and all(np.hypot(*(p - q)) >= OPPONENT_MIN_SEPARATION for q in starts)):
+            if (math.dist(p, s) >= OPPONENT_MIN_FROM_START
+                    and math.dist(p, t) >= OPPONENT_MIN_FROM_TARGET
+                    and all(math.dist(p, q) >= OPPONENT_MIN_SEPARATION for q in starts)):
                 starts.append(p)
                 break
         else:
