@@ -1,0 +1,197 @@
+"""Metrics of one trial, aggregates of a method, Wilson intervals and the exact McNemar test.
+
+Everything here follows PROTOCOL.md ("Metrics of one trial", "Aggregates of a method") and works on
+plain numbers: a trial log (the arrays the engine saves) and records (dicts, one line of trials.jsonl).
+Values a JSON file cannot hold (NaN, infinity) come out as None.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from fractions import Fraction
+
+import numpy as np
+
+from .scenarios import GOAL_TOLERANCE, OPPONENT_RADIUS, ROBOT_RADIUS
+
+OUTCOMES = ("success", "collision", "wall", "timeout", "diverged")
+N_CASES = 5
+
+# The summary.csv columns the issue asks for, in order; extras follow them.
+SUMMARY_COLUMNS = (
+    "method", "trials", "success_rate", "success_ci_low", "success_ci_high", "collision_rate",
+    "wall_rate", "timeout_rate", "mean_time_to_goal", "mean_path_length", "mean_path_ratio",
+    "case1", "case2", "case3", "case4", "case5",
+)
+EXTRA_COLUMNS = (
+    "std_time_to_goal", "std_path_length", "std_path_ratio", "diverged_rate",
+    "collision_ci_low", "collision_ci_high", "wall_ci_low", "wall_ci_high",
+    "timeout_ci_low", "timeout_ci_high", "successes",
+    "mean_min_clearance", "mean_danger_share", "mean_turning_effort", "mean_energy",
+)
+ALL_COLUMNS = SUMMARY_COLUMNS + EXTRA_COLUMNS
+
+
+def _finite_or_none(x: float) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_control: float = 0.01,
+                  r: float = 0.25) -> dict:
+    """The per-trial metrics of PROTOCOL.md from a trial log (see docs/internals.md for its arrays).
+
+    - path_length: sum of |dH| over the logged control steps;
+    - path_ratio: path_length / (|T - S| - 0.1), the straight line to the goal circle;
+    - min_clearance: min over steps and opponents of centre distance minus both radii (None if K = 0);
+    - danger_share: share of steps whose nearest opponent centre is within r;
+    - case_shares: share of steps in each case 1..5;
+    - turning_effort: mean |omega|; energy: sum of the wheels' |tau * omega| times dt_control.
+    """
+    if outcome not in OUTCOMES:
+        raise ValueError(f"outcome: must be one of {', '.join(OUTCOMES)}, got {outcome!r}")
+    pose = np.asarray(log["robot_pose"], dtype=float)
+    n = pose.shape[0]
+    if n == 0:
+        raise ValueError("robot_pose: the log has no steps")
+    h = pose[:, :2]
+    path_length = float(np.sum(np.linalg.norm(np.diff(h, axis=0), axis=-1)))
+    straight = float(np.linalg.norm(np.subtract(log["target"], log["start"]))) - GOAL_TOLERANCE
+    path_ratio = path_length / straight if straight > 0 else float("nan")
+
+    opp = np.asarray(log["opp_pos"], dtype=float).reshape(n, -1, 2)
+    if opp.shape[1]:
+        d = np.linalg.norm(opp - h[:, None, :], axis=-1)  # (N, K) centre distances
+        nearest = d.min(axis=1)
+        min_clearance = float(nearest.min()) - ROBOT_RADIUS - OPPONENT_RADIUS
+        danger_share = float(np.mean(nearest <= r))
+    else:
+        min_clearance, danger_share = float("nan"), 0.0
+
+    case = np.asarray(log["case"]).astype(np.int64).reshape(-1)
+    if case.size != n:
+        raise ValueError(f"case: {case.size} steps, but robot_pose has {n}")
+    if np.any((case < 1) | (case > N_CASES)):
+        raise ValueError(f"case: values must be 1..{N_CASES}, got {sorted(set(case.tolist()))}")
+    case_shares = (np.bincount(case, minlength=N_CASES + 1)[1:] / n).tolist()
+
+    omega = np.asarray(log["omega"], dtype=float).reshape(-1)
+    power = np.asarray(log["power"], dtype=float).reshape(-1)
+    return {
+        "outcome": outcome,
+        "time_to_goal": float(time_to_goal) if outcome == "success" and time_to_goal is not None else None,
+        "path_length": path_length,
+        "path_ratio": _finite_or_none(path_ratio),
+        "min_clearance": _finite_or_none(min_clearance),
+        "danger_share": danger_share,
+        "case_shares": case_shares,
+        "turning_effort": float(np.mean(np.abs(omega))) if omega.size else 0.0,
+        "energy": float(np.sum(power) * dt_control),
+        "steps": int(n),
+    }
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval for k successes in n trials; (0, 1) when n = 0 (nothing is known)."""
+    if n < 0 or not 0 <= k <= n:
+        raise ValueError(f"k, n: need 0 <= k <= n, got k={k}, n={n}")
+    if n == 0:
+        return (0.0, 1.0)
+    p = k / n
+    z2 = z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def mcnemar_exact(a_success: Sequence[bool], b_success: Sequence[bool]) -> float:
+    """Exact two-sided McNemar test on paired outcomes: a binomial(n, 1/2) test on the discordant pairs.
+
+    p = min(1, 2 * P[X <= min(b, c)]) with b, c the pairs only A, only B won, n = b + c; 1 if n = 0.
+    """
+    a = np.asarray(a_success, dtype=bool)
+    b = np.asarray(b_success, dtype=bool)
+    if a.shape != b.shape:
+        raise ValueError(f"a_success, b_success: need the same pairs, got {a.shape} and {b.shape}")
+    only_a = int(np.sum(a & ~b))
+    only_b = int(np.sum(~a & b))
+    n = only_a + only_b
+    if n == 0:
+        return 1.0
+    # Exact rational arithmetic: no underflow for large n, and ties come out exactly 1.
+    tail = Fraction(sum(math.comb(n, i) for i in range(min(only_a, only_b) + 1)), 2**n)
+    return float(min(Fraction(1), 2 * tail))
+
+
+def _mean_std(values: list[float]) -> tuple[float | None, float | None]:
+    if not values:
+        return None, None
+    arr = np.asarray(values, dtype=float)
+    std = float(np.std(arr, ddof=1)) if arr.size > 1 else None
+    return float(np.mean(arr)), std
+
+
+def _group(records: Iterable[dict]) -> dict[str, list[dict]]:
+    groups: dict[str, list[dict]] = {}
+    for rec in records:
+        groups.setdefault(str(rec["method"]), []).append(rec)
+    return groups
+
+
+def aggregate(records: Iterable[dict]) -> list[dict]:
+    """One row per method (in the order methods first appear): the summary.csv columns, then extras.
+
+    Rates are shares of all trials of the method; means and standard deviations of time, path length
+    and path ratio are over its successful trials (None when there are none); case shares are pooled
+    over every control step of every trial (Table 2's "share of the run"), weighting each trial by its
+    `steps` when the records carry it.
+    """
+    rows = []
+    for method, recs in _group(records).items():
+        n = len(recs)
+        counts = {o: sum(r["outcome"] == o for r in recs) for o in OUTCOMES}
+        wins = [r for r in recs if r["outcome"] == "success"]
+        row: dict = {"method": method, "trials": n}
+        row["success_rate"] = counts["success"] / n
+        row["success_ci_low"], row["success_ci_high"] = wilson(counts["success"], n)
+        for o in ("collision", "wall", "timeout"):
+            row[f"{o}_rate"] = counts[o] / n
+        means = {}
+        for key in ("time_to_goal", "path_length", "path_ratio"):
+            means[key] = _mean_std([r[key] for r in wins if r.get(key) is not None])
+            row[f"mean_{key}"] = means[key][0]
+        weights = np.array([float(r.get("steps") or 1) for r in recs])
+        shares = np.array([r["case_shares"] for r in recs], dtype=float).reshape(n, N_CASES)
+        pooled = (weights @ shares) / weights.sum()
+        for i in range(N_CASES):
+            row[f"case{i + 1}"] = float(pooled[i])
+        for key in ("time_to_goal", "path_length", "path_ratio"):
+            row[f"std_{key}"] = means[key][1]
+        row["diverged_rate"] = counts["diverged"] / n
+        for o in ("collision", "wall", "timeout"):
+            row[f"{o}_ci_low"], row[f"{o}_ci_high"] = wilson(counts[o], n)
+        row["successes"] = counts["success"]
+        for key in ("min_clearance", "danger_share", "turning_effort", "energy"):
+            row[f"mean_{key}"] = _mean_std([r[key] for r in recs if r.get(key) is not None])[0]
+        rows.append({c: row[c] for c in ALL_COLUMNS})
+    return rows
+
+
+def paired_tests(records: Iterable[dict]) -> list[dict]:
+    """The exact McNemar test of success for every pair of methods, on the seeds both ran.
+
+    Each row: a, b, pairs (shared seeds), a_only, b_only (seeds only one of them succeeded on), p.
+    """
+    groups = _group(records)
+    by_seed = {m: {int(r["seed"]): r["outcome"] == "success" for r in recs} for m, recs in groups.items()}
+    names = list(groups)
+    out = []
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            seeds = sorted(set(by_seed[a]) & set(by_seed[b]))
+            sa = np.array([by_seed[a][s] for s in seeds], dtype=bool)
+            sb = np.array([by_seed[b][s] for s in seeds], dtype=bool)
+            out.append({"a": a, "b": b, "pairs": len(seeds), "a_only": int(np.sum(sa & ~sb)),
+                        "b_only": int(np.sum(~sa & sb)), "p": mcnemar_exact(sa, sb)})
+    return out
