@@ -1,0 +1,466 @@
+"""The custom-robot contract: any two-wheeled MJCF robot becomes the trial robot.
+
+`load_robot(path)` reads an MJCF file and returns a child `MjSpec` holding the robot alone, ready to
+be attached to the field (`ovruf.world.build_world`), with the values the controller needs derived
+from the compiled robot (`RobotInfo`).
+
+What is kept and what is dropped:
+- The robot is the first body under worldbody with a free joint, or the body named by `body`. Every
+  other worldbody element (floors, lights, cameras, other bodies, sites, frames' contents) is dropped,
+  and so are the file's actuators, sensors, keyframes, contact pairs and excludes, and equalities that
+  reach outside the robot. Tendons the dropped actuators drove are dropped too, unless they act on
+  their own (stiffness, damping, friction loss or limits).
+- Two `motor` actuators, `left` and `right`, drive the wheel joints. Their gear is +1 or -1, so that
+  a positive control drives the robot forward (+x of its body) whichever way a wheel axis points;
+  their control range is the torque limit. Sensors on a site `imu` at the body origin report the
+  pose, velocities and wheel speeds (names as in models/robot.xml).
+
+The robot's frame is its body frame at the file's configuration: +x forward, +z up; the left wheel
+is the one at +y. Its centre, for position, yaw inertia and body radius, is the body origin.
+
+Derived values (all from the robot compiled alone, at qpos0):
+- wheel_radius: the largest distance of a wheel's collision geoms from its hinge axis (a cylinder
+  or sphere on the axis gives its radius; a box its corners; a mesh its vertices; an ellipsoid a
+  dense sample of its surface), averaged over the two wheels;
+- track_width: the distance between the two wheel joints' anchors;
+- mass: the robot body's subtree mass;
+- yaw_inertia: about the robot's vertical axis through its centre, every body of the subtree
+  included by the parallel-axis theorem;
+- body_radius: the largest horizontal distance from the centre's vertical axis of any collision geom
+  (measured the same way as the wheel radius);
+- wheel_damping: the mean of the wheel joints' damping c_w;
+- torque_limit: the smaller wheel `actuatorfrcrange` bound, or, where neither wheel sets one,
+  m 3 rho / 2 + c_w 0.7 / rho (PROTOCOL.md: 3 m/s^2 at top speed).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from .errors import UserError
+
+MODELS = Path(__file__).resolve().parent.parent / "models"
+DEFAULT_ROBOT = MODELS / "robot.xml"
+
+# Axes within 5 degrees of horizontal count as horizontal, within 5 degrees of each other as
+# parallel; a wheel axis must be within 10 degrees of the robot's y axis.
+_HORIZONTAL = math.sin(math.radians(5.0))
+_PARALLEL = math.cos(math.radians(5.0))
+_ALONG_Y = math.cos(math.radians(10.0))
+
+# Protocol numbers behind the default torque limit (PROTOCOL.md, the controller).
+_DEFAULT_ACCEL = 3.0  # m/s^2 at top speed
+_TOP_SPEED = 0.7  # m/s
+
+SITE = "imu"
+
+
+@dataclass(frozen=True)
+class RobotInfo:
+    """What the controller and the reports need to know of a robot, derived from its compiled model.
+
+    Names are those of the robot file (without the "robot/" prefix the world adds). `free_joint` is
+    the robot's free joint (named "root" here if the file leaves it unnamed). `wheel_signs` is +1 for
+    a wheel whose axis points along +y, -1 along -y: the actuators' gear, so that positive torque
+    and positive wheel speed mean forward.
+    """
+
+    path: str
+    body: str
+    left_wheel: str
+    right_wheel: str
+    wheel_radius: float  # m
+    track_width: float  # m
+    mass: float  # kg
+    yaw_inertia: float  # kg m^2
+    body_radius: float  # m
+    wheel_damping: float  # N m s/rad
+    torque_limit: float  # N m
+    free_joint: str = "root"
+    wheel_signs: tuple[float, float] = (1.0, 1.0)
+
+    def summary(self) -> dict:
+        """The values `ovruf check-robot --json` prints."""
+        return {
+            "wheel_radius": self.wheel_radius,
+            "track_width": self.track_width,
+            "mass": self.mass,
+            "yaw_inertia": self.yaw_inertia,
+            "body_radius": self.body_radius,
+            "left_wheel": self.left_wheel,
+            "right_wheel": self.right_wheel,
+        }
+
+
+def load_robot(
+    path: str | Path | None = None,
+    left_wheel: str | None = None,
+    right_wheel: str | None = None,
+    body: str | None = None,
+) -> tuple[mujoco.MjSpec, RobotInfo]:
+    """Read a robot MJCF; return (a fresh child spec of the robot alone, its RobotInfo).
+
+    Raises UserError, naming the file and the element, on every bad input.
+    """
+    path = Path(path) if path is not None else DEFAULT_ROBOT
+    where = str(path)
+    if not path.is_file():
+        raise UserError(f"{where}: no such robot file")
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except ValueError as exc:
+        raise UserError(f"{where}: {_one_line(exc)}") from None
+
+    robot = _find_body(spec, body, where)
+    free_joint = _free_joint_name(spec, robot)
+    _drop_all_but(spec, robot)
+    _name_unnamed_hinges(spec, robot)
+    model = _compile(spec, where)
+
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    bid = model.body(robot.name).id
+    origin = data.xpos[bid].copy()
+    frame = data.xmat[bid].reshape(3, 3).copy()  # robot frame -> world
+
+    subtree = _subtree(model, bid)
+    hinges = [
+        j for j in range(model.njnt)
+        if model.jnt_bodyid[j] in subtree and model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
+    ]
+    left, right = _wheels(model, data, frame, origin, hinges, left_wheel, right_wheel, where, robot.name)
+
+    radii = [_wheel_radius(model, data, j, where) for j in (left, right)]
+    wheel_radius = float(np.mean(radii))
+    track_width = float(np.linalg.norm(data.xanchor[left] - data.xanchor[right]))
+    mass = float(model.body_subtreemass[bid])
+    yaw_inertia = _yaw_inertia(model, data, subtree, frame, origin)
+    body_radius = _body_radius(model, data, subtree, frame, origin, where)
+    damping = float(np.mean([model.dof_damping[model.jnt_dofadr[j]] for j in (left, right)]))
+    signs = tuple(float(np.sign(frame.T @ data.xaxis[j])[1]) for j in (left, right))
+
+    limits = [model.jnt_actfrcrange[j] for j in (left, right) if model.jnt_actfrclimited[j]]
+    if limits:
+        torque_limit = float(min(min(-lo, hi) for lo, hi in limits))
+        if torque_limit <= 0:
+            raise UserError(f"{where}: wheel joint actuatorfrcrange must contain 0 on both sides")
+    else:
+        torque_limit = mass * _DEFAULT_ACCEL * wheel_radius / 2 + damping * _TOP_SPEED / wheel_radius
+
+    names = (model.joint(left).name, model.joint(right).name)
+    _add_drive(spec, robot, names, signs, torque_limit)
+    _compile(spec, where)  # the additions must compile too
+
+    info = RobotInfo(
+        path=str(path),
+        body=robot.name,
+        left_wheel=names[0],
+        right_wheel=names[1],
+        wheel_radius=wheel_radius,
+        track_width=track_width,
+        mass=mass,
+        yaw_inertia=yaw_inertia,
+        body_radius=body_radius,
+        wheel_damping=damping,
+        torque_limit=torque_limit,
+        free_joint=free_joint,
+        wheel_signs=signs,
+    )
+    return spec, info
+
+
+# ----------------------------------------------------------------------------------------------
+# Reading the file
+
+
+def _one_line(exc: Exception) -> str:
+    # MuJoCo's messages span lines ("... \nElement 'geom', line 4"); keep them, on one line.
+    return " ".join(str(exc).split())
+
+
+def _compile(spec: mujoco.MjSpec, where: str) -> mujoco.MjModel:
+    try:
+        return spec.compile()
+    except ValueError as exc:
+        raise UserError(f"{where}: {_one_line(exc)}") from None
+
+
+def _has_free_joint(body: mujoco.MjsBody) -> bool:
+    return any(j.type == mujoco.mjtJoint.mjJNT_FREE for j in body.joints)
+
+
+def _find_body(spec: mujoco.MjSpec, name: str | None, where: str) -> mujoco.MjsBody:
+    free = [b for b in spec.worldbody.bodies if _has_free_joint(b)]
+    if name is None:
+        if not free:
+            raise UserError(f"{where}: no body under worldbody has a free joint (the robot needs one)")
+        return free[0]
+    body = spec.body(name)
+    if body is None:
+        listed = ", ".join(repr(b.name) for b in free) or "none"
+        raise UserError(f"{where}: --body {name!r}: no such body (free-jointed bodies: {listed})")
+    if body.parent is None or body.parent.name != spec.worldbody.name or not _has_free_joint(body):
+        raise UserError(f"{where}: --body {name!r}: not a free-jointed body under worldbody")
+    return body
+
+
+def _free_joint_name(spec: mujoco.MjSpec, body: mujoco.MjsBody) -> str:
+    joint = next(j for j in body.joints if j.type == mujoco.mjtJoint.mjJNT_FREE)
+    if not joint.name:
+        name = "root"
+        while spec.joint(name) is not None:
+            name += "_"
+        joint.name = name
+    return joint.name
+
+
+def _delete_all(spec: mujoco.MjSpec, elements) -> None:
+    for element in list(elements):
+        spec.delete(element)
+
+
+def _drop_all_but(spec: mujoco.MjSpec, robot: mujoco.MjsBody) -> None:
+    """Keep the robot body and what lives inside it; drop the rest of the scene and the drive."""
+    driven = {a.target for a in spec.actuators if a.trntype == mujoco.mjtTrn.mjTRN_TENDON}
+    _delete_all(spec, spec.actuators)
+    _delete_all(spec, spec.sensors)
+    _delete_all(spec, spec.keys)
+    _delete_all(spec, spec.pairs)
+    _delete_all(spec, spec.excludes)
+    for tendon in list(spec.tendons):
+        own = tendon.stiffness.any() if hasattr(tendon.stiffness, "any") else tendon.stiffness
+        acts_alone = bool(own) or bool(np.any(tendon.damping)) or bool(np.any(tendon.frictionloss)) \
+            or tendon.limited == mujoco.mjtLimited.mjLIMITED_TRUE
+        if tendon.name in driven and not acts_alone:
+            spec.delete(tendon)
+
+    world = spec.worldbody
+    for body in list(world.bodies):
+        if body.name != robot.name:
+            spec.delete(body)
+    for kind in ("geoms", "sites", "lights", "cameras"):
+        _delete_all(spec, getattr(world, kind))
+
+    inside = {b.name for b in [robot, *robot.find_all(mujoco.mjtObj.mjOBJ_BODY)] if b.name}
+    for eq in list(spec.equalities):
+        if eq.objtype == mujoco.mjtObj.mjOBJ_BODY and not (eq.name1 in inside and eq.name2 in inside):
+            spec.delete(eq)
+
+
+def _name_unnamed_hinges(spec: mujoco.MjSpec, robot: mujoco.MjsBody) -> None:
+    # Named access needs names; an unnamed wheel joint takes its body's name.
+    for joint in robot.find_all(mujoco.mjtObj.mjOBJ_JOINT):
+        if joint.name or joint.type != mujoco.mjtJoint.mjJNT_HINGE:
+            continue
+        base = f"{joint.parent.name or 'hinge'}_joint"
+        name, n = base, 1
+        while spec.joint(name) is not None:
+            name, n = f"{base}{n}", n + 1
+        joint.name = name
+
+
+# ----------------------------------------------------------------------------------------------
+# Wheels
+
+
+def _subtree(model: mujoco.MjModel, root: int) -> set[int]:
+    out = {root}
+    for b in range(root + 1, model.nbody):
+        if model.body_parentid[b] in out:
+            out.add(b)
+    return out
+
+
+def _wheels(model, data, frame, origin, hinges, left_name, right_name, where, body) -> tuple[int, int]:
+    def axis(j):
+        return frame.T @ data.xaxis[j]
+
+    def local_y(j):
+        return float((frame.T @ (data.xanchor[j] - origin))[1])
+
+    names = {model.joint(j).name: j for j in hinges}
+
+    def named(name, flag):
+        if name not in names:
+            listed = ", ".join(repr(n) for n in names) or "none"
+            raise UserError(f"{where}: {flag} {name!r}: no such hinge joint in the robot (hinges: {listed})")
+        return names[name]
+
+    candidates = [j for j in hinges if abs(axis(j)[2]) < _HORIZONTAL]
+    given = [named(n, f) for n, f in ((left_name, "--left-wheel"), (right_name, "--right-wheel")) if n]
+    if len(given) == 2:
+        pair = given
+    else:
+        # Wheel candidates: horizontal hinges parallel to every given wheel.
+        pool = [j for j in candidates if j not in given
+                and all(abs(axis(j) @ axis(g)) > _PARALLEL for g in given)]
+        if len(given) == 0:
+            groups = [[k for k in pool if abs(axis(j) @ axis(k)) > _PARALLEL] for j in pool]
+            if len(pool) != 2 or len(groups[0]) != 2:
+                listed = ", ".join(repr(model.joint(j).name) for j in pool) or "none"
+                raise UserError(
+                    f"{where}: need exactly two wheel candidates (hinge joints with parallel, horizontal "
+                    f"axes) in body {body!r}, found "
+                    f"{len(pool)}: {listed}; name them with --left-wheel and --right-wheel"
+                )
+            pair = pool
+        else:
+            if len(pool) != 1:
+                listed = ", ".join(repr(model.joint(j).name) for j in pool) or "none"
+                raise UserError(
+                    f"{where}: need exactly one other wheel candidate parallel to "
+                    f"{model.joint(given[0]).name!r}, found {len(pool)}: {listed}"
+                )
+            pair = [given[0], pool[0]]
+
+    for j in pair:
+        a = axis(j)
+        if abs(a[1]) < _ALONG_Y:
+            raise UserError(
+                f"{where}: wheel joint {model.joint(j).name!r}: its axis {np.round(a, 3).tolist()} is not "
+                "along the robot's y axis (the robot drives along +x of its body)"
+            )
+    if pair[0] == pair[1]:
+        raise UserError(f"{where}: --left-wheel and --right-wheel name the same joint")
+    if left_name or right_name:
+        left = names[left_name] if left_name else None
+        right = names[right_name] if right_name else None
+        if left is None:
+            left = next(j for j in pair if j != right)
+        if right is None:
+            right = next(j for j in pair if j != left)
+        if local_y(left) <= local_y(right):
+            raise UserError(
+                f"{where}: --left-wheel {model.joint(left).name!r} is not at +y of "
+                f"--right-wheel {model.joint(right).name!r} in the robot's frame (+x forward)"
+            )
+        return left, right
+    a, b = pair
+    if local_y(a) == local_y(b):
+        raise UserError(f"{where}: wheel joints {model.joint(a).name!r} and {model.joint(b).name!r} "
+                        "share one anchor: a differential drive needs them apart")
+    return (a, b) if local_y(a) > local_y(b) else (b, a)
+
+
+# ----------------------------------------------------------------------------------------------
+# Geometry
+
+
+def _surface_points(model: mujoco.MjModel, data: mujoco.MjData, g: int) -> np.ndarray:
+    """Points on geom g's surface, in world coordinates: exact extremes for the measures used here."""
+    size = model.geom_size[g]
+    kind = model.geom_type[g]
+    angles = np.linspace(0.0, 2 * np.pi, 72, endpoint=False)
+    ring = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1)
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        local = _sphere_points(size[0])
+    elif kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        ball = _sphere_points(size[0])
+        local = np.concatenate([ball + [0, 0, size[1]], ball - [0, 0, size[1]]])
+    elif kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        rim = ring * size[0]
+        local = np.concatenate([rim + [0, 0, size[1]], rim - [0, 0, size[1]]])
+    elif kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        local = _sphere_points(1.0) * size[:3]
+    elif kind == mujoco.mjtGeom.mjGEOM_BOX:
+        corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+        local = corners * size[:3]
+    elif kind == mujoco.mjtGeom.mjGEOM_MESH:
+        mesh = model.geom_dataid[g]
+        start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+        local = model.mesh_vert[start:start + count].astype(float)
+    else:
+        # Planes, height fields, SDFs: their bounding sphere, the best a generic robot gets.
+        local = _sphere_points(model.geom_rbound[g])
+    return data.geom_xpos[g] + local @ data.geom_xmat[g].reshape(3, 3).T
+
+
+def _sphere_points(radius: float) -> np.ndarray:
+    # Axis points included, so the extremes along and across any axis are exact.
+    u = np.linspace(0.0, np.pi, 25)
+    v = np.linspace(0.0, 2 * np.pi, 48, endpoint=False)
+    uu, vv = np.meshgrid(u, v)
+    pts = np.stack([np.sin(uu) * np.cos(vv), np.sin(uu) * np.sin(vv), np.cos(uu)], axis=-1).reshape(-1, 3)
+    return radius * np.concatenate([pts, np.eye(3), -np.eye(3)])
+
+
+def _collides(model: mujoco.MjModel, g: int) -> bool:
+    return bool(model.geom_contype[g] or model.geom_conaffinity[g])
+
+
+def _wheel_radius(model: mujoco.MjModel, data: mujoco.MjData, j: int, where: str) -> float:
+    body = model.jnt_bodyid[j]
+    geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body and _collides(model, g)]
+    if not geoms:
+        raise UserError(
+            f"{where}: wheel joint {model.joint(j).name!r}: its body {model.body(body).name!r} "
+            "has no collision geom to roll on"
+        )
+    anchor, axis = data.xanchor[j], data.xaxis[j]
+    best = 0.0
+    for g in geoms:
+        rel = _surface_points(model, data, g) - anchor
+        radial = rel - np.outer(rel @ axis, axis)
+        best = max(best, float(np.max(np.linalg.norm(radial, axis=1))))
+    return best
+
+
+def _body_radius(model, data, subtree, frame, origin, where) -> float:
+    geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] in subtree and _collides(model, g)]
+    if not geoms:
+        raise UserError(f"{where}: the robot has no collision geom")
+    best = 0.0
+    for g in geoms:
+        local = (_surface_points(model, data, g) - origin) @ frame
+        best = max(best, float(np.max(np.hypot(local[:, 0], local[:, 1]))))
+    return best
+
+
+def _yaw_inertia(model, data, subtree, frame, origin) -> float:
+    """Moment of inertia of the subtree about the robot's z axis through its origin (kg m^2)."""
+    total = 0.0
+    for b in subtree:
+        m = model.body_mass[b]
+        rot = frame.T @ data.ximat[b].reshape(3, 3)  # body inertial frame -> robot frame
+        inertia = rot @ np.diag(model.body_inertia[b]) @ rot.T
+        d = frame.T @ (data.xipos[b] - origin)
+        total += inertia[2, 2] + m * (d[0] ** 2 + d[1] ** 2)
+    return float(total)
+
+
+# ----------------------------------------------------------------------------------------------
+# The drive and the sensors the controller reads
+
+
+def _add_drive(spec, robot, names, signs, torque_limit) -> None:
+    for side, joint, sign in zip(("left", "right"), names, signs, strict=True):
+        act = spec.add_actuator(name=side, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_motor()
+        act.gear[0] = sign
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.ctrlrange = [-torque_limit, torque_limit]
+
+    # Reuse the file's own "imu" site when it sits at the body origin (models/robot.xml's does).
+    site_name = SITE
+    existing = spec.site(site_name)
+    while existing is not None and not (existing.parent.name == robot.name and not np.any(existing.pos)):
+        site_name += "_"
+        existing = spec.site(site_name)
+    if existing is None:
+        robot.add_site(name=site_name, pos=[0, 0, 0], size=[0.01, 0.01, 0.01], group=4)
+    site = mujoco.mjtObj.mjOBJ_SITE
+    spec.add_sensor(name="position", type=mujoco.mjtSensor.mjSENS_FRAMEPOS, objtype=site, objname=site_name)
+    spec.add_sensor(name="orientation", type=mujoco.mjtSensor.mjSENS_FRAMEQUAT, objtype=site,
+                    objname=site_name)
+    spec.add_sensor(name="velocity", type=mujoco.mjtSensor.mjSENS_VELOCIMETER, objtype=site,
+                    objname=site_name)
+    spec.add_sensor(name="gyro", type=mujoco.mjtSensor.mjSENS_GYRO, objtype=site, objname=site_name)
+    for side, joint in zip(("left", "right"), names, strict=True):
+        spec.add_sensor(name=f"{side}_speed", type=mujoco.mjtSensor.mjSENS_JOINTVEL,
+                        objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=joint)

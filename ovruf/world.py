@@ -1,0 +1,305 @@
+"""The trial world: the field, the robot and K opponents, assembled with MjSpec.attach.
+
+`build_world(robot, n_opponents)` attaches a fresh robot spec (`ovruf.robot.load_robot`) under the
+prefix "robot/" and K fresh copies of models/opponent.xml under "opp0/", "opp1/", ... to
+models/field.xml. One compiled model serves every trial with K opponents: start poses are state
+(`WorldView.set_initial_state`), not model.
+
+Conventions:
+- The robot's free joint keeps the file's height and tilt; its x, y and yaw are set per trial.
+- Each opponent is attached at a home position (a grid clear of the centre, so that a freshly reset
+  model has no overlaps) and its slide joints' `ref` is set to that home, so the slides' qpos are
+  the opponent's field coordinates wherever it is.
+- Contacts are observed through MuJoCo contact sensors (`data="found"`), which the batch API binds
+  like any other sensor: "robot/contact_opp{i}" matches contacts between the robot's subtree and
+  opponent i, "robot/contact_walls" between the robot's subtree and the field's "walls" body.
+
+`World.view(data_or_batch)` gives a WorldView with the same getters and setters on one MjData and on
+a `mujoco.batch.Batch`. Every array has a leading axis of size nsim (1 for MjData). Columns of
+qpos, qvel, ctrl and sensordata are resolved once from the model's named views (joint, actuator,
+sensor names); the hot path is then fancy indexing on the live arrays, vectorised over simulations.
+Pose and velocity getters read the state (qpos, qvel), so they are current after any step; contact
+getters read sensordata, which after a step describes the state before its last substep unless the
+batch is stepped with stage=mjSTAGE_VEL (MjData: after mj_step1 or mj_forward).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
+
+from .robot import MODELS, RobotInfo, load_robot
+
+FIELD_XML = MODELS / "field.xml"
+OPPONENT_XML = MODELS / "opponent.xml"
+
+ROBOT_PREFIX = "robot/"
+WALLS_BODY = "walls"
+
+# Opponent home positions (m): a grid on the field away from the centre, where the default robot
+# sits in a freshly reset model.
+_HOME_X = (-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5)
+_HOME_Y = (1.5, -1.5, 0.9, -0.9)
+HOMES = tuple((x, y) for y in _HOME_Y for x in _HOME_X)
+
+
+def opponent_prefix(i: int) -> str:
+    return f"opp{i}/"
+
+
+def build_world(
+    robot: str | Path | None = None,
+    n_opponents: int = 3,
+    left_wheel: str | None = None,
+    right_wheel: str | None = None,
+    body: str | None = None,
+) -> World:
+    """Assemble and compile field + robot + n_opponents opponents. UserError on a bad robot file."""
+    if not isinstance(n_opponents, (int, np.integer)) or n_opponents < 0:
+        raise ValueError(f"n_opponents: must be a non-negative integer, got {n_opponents!r}")
+    if n_opponents > len(HOMES):
+        raise ValueError(f"n_opponents: at most {len(HOMES)} opponents fit the home grid, got {n_opponents}")
+    spec = mujoco.MjSpec.from_file(str(FIELD_XML))
+    child, info = load_robot(robot, left_wheel=left_wheel, right_wheel=right_wheel, body=body)
+    spec.attach(child, frame=spec.worldbody.add_frame(name="robot_mount"), prefix=ROBOT_PREFIX)
+
+    for i in range(int(n_opponents)):
+        home = HOMES[i]
+        opp = mujoco.MjSpec.from_file(str(OPPONENT_XML))
+        opp.joint("x").ref = home[0]
+        opp.joint("y").ref = home[1]
+        mount = spec.worldbody.add_frame(name=f"opp{i}_mount", pos=[home[0], home[1], 0.0])
+        spec.attach(opp, frame=mount, prefix=opponent_prefix(i))
+
+    robot_body = ROBOT_PREFIX + info.body
+    contact = dict(type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=mujoco.mjtObj.mjOBJ_XBODY,
+                   objname=robot_body, reftype=mujoco.mjtObj.mjOBJ_BODY)
+    for i in range(int(n_opponents)):
+        spec.add_sensor(name=f"{ROBOT_PREFIX}contact_opp{i}", refname=f"{opponent_prefix(i)}opponent",
+                        **contact)
+    spec.add_sensor(name=f"{ROBOT_PREFIX}contact_walls", refname=WALLS_BODY, **contact)
+    for s in spec.sensors:
+        if s.type == mujoco.mjtSensor.mjSENS_CONTACT:
+            s.intprm[:3] = [1, 0, 1]  # data="found", default reduction, num=1: the number matched
+
+    model = spec.compile()
+    return World(model=model, spec=spec, robot=info, n_opponents=int(n_opponents), field_xml=str(FIELD_XML))
+
+
+@dataclass(frozen=True)
+class World:
+    """A compiled trial world. `model` is shared by every view; do not edit it per trial."""
+
+    model: mujoco.MjModel
+    spec: mujoco.MjSpec
+    robot: RobotInfo
+    n_opponents: int
+    field_xml: str
+    _names: _Columns = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "_names", _Columns(self.model, self.robot, self.n_opponents))
+
+    def view(self, data_or_batch) -> WorldView:
+        return WorldView(self, data_or_batch)
+
+
+class _Columns:
+    """Columns of qpos, qvel, ctrl and sensordata, resolved once by name."""
+
+    def __init__(self, model: mujoco.MjModel, info: RobotInfo, k: int):
+        p = ROBOT_PREFIX
+        free = model.joint(p + info.free_joint)
+        self.free_qpos = free.qposadr[0] + np.arange(7)
+        self.free_qvel = free.dofadr[0] + np.arange(6)
+        self.free_qpos0 = model.qpos0[self.free_qpos].copy()
+        wheels = [model.joint(p + n) for n in (info.left_wheel, info.right_wheel)]
+        self.wheel_qpos = np.array([j.qposadr[0] for j in wheels])
+        self.wheel_qvel = np.array([j.dofadr[0] for j in wheels])
+        self.wheel_sign = np.array(info.wheel_signs)
+        self.wheel_ctrl = np.array(
+            [model.actuator_ctrladr[model.actuator(p + side).id] for side in ("left", "right")])
+
+        def joints(axis):
+            return [model.joint(f"{opponent_prefix(i)}{axis}") for i in range(k)]
+
+        # (K, 2) columns for x and y, so one fancy index gives (n, K, 2).
+        self.opp_qpos = np.array([[j.qposadr[0] for j in joints(a)] for a in ("x", "y")], dtype=int).T
+        self.opp_qvel = np.array([[j.dofadr[0] for j in joints(a)] for a in ("x", "y")], dtype=int).T
+        self.opp_yaw_qpos = np.array([j.qposadr[0] for j in joints("yaw")], dtype=int)
+        self.opp_yaw_qvel = np.array([j.dofadr[0] for j in joints("yaw")], dtype=int)
+
+        def ctrl(kind):
+            return np.array([[model.actuator_ctrladr[model.actuator(f"{opponent_prefix(i)}{a}_{kind}").id]
+                              for a in ("x", "y")] for i in range(k)], dtype=int).reshape(k, 2)
+
+        self.opp_pos_ctrl = ctrl("pos")
+        self.opp_vel_ctrl = ctrl("vel")
+
+        def sensor(name):
+            return int(model.sensor(name).adr[0])
+
+        self.contact_opp = np.array([sensor(f"{p}contact_opp{i}") for i in range(k)], dtype=int)
+        self.contact_walls = sensor(f"{p}contact_walls")
+
+
+def _quat_yaw(q: np.ndarray) -> np.ndarray:
+    """Heading of the body x axis in the world plane, from (..., 4) quaternions (w, x, y, z)."""
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ], axis=-1)
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate (..., 3) vectors v by (..., 4) unit quaternions q."""
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+class WorldView:
+    """Semantic getters and setters on one MjData or on a mujoco.batch.Batch of the world's model."""
+
+    def __init__(self, world: World, target):
+        self.world = world
+        self.target = target
+        self.batched = isinstance(target, mjbatch.Batch)
+        if self.batched:
+            self.n = target.nsim
+            self._qpos, self._qvel, self._ctrl = target.bind("qpos"), target.bind("qvel"), target.bind("ctrl")
+        else:
+            if not isinstance(target, mujoco.MjData):
+                raise TypeError(
+                    f"WorldView needs an MjData or a mujoco.batch.Batch, got {type(target).__name__}")
+            self.n = 1
+            # (1, size) views of the live arrays: the same code then serves both.
+            self._qpos, self._qvel, self._ctrl = (a[None] for a in (target.qpos, target.qvel, target.ctrl))
+        self._c = world._names
+
+    def _sensordata(self) -> np.ndarray:
+        # Batch: bound once and refreshed in place after every call.
+        return self.target.bind("sensordata") if self.batched else self.target.sensordata[None]
+
+    # -- robot -----------------------------------------------------------------------------------
+
+    def robot_position(self) -> np.ndarray:
+        """(n, 2) body origin in the plane, m."""
+        return self._qpos[:, self._c.free_qpos[:2]]
+
+    def _robot_quat(self) -> np.ndarray:
+        return self._qpos[:, self._c.free_qpos[3:]]
+
+    def robot_yaw(self) -> np.ndarray:
+        """(n,) heading of the body's +x axis, rad in (-pi, pi]."""
+        return _quat_yaw(self._robot_quat())
+
+    def robot_yaw_rate(self) -> np.ndarray:
+        """(n,) world-z angular velocity, rad/s (free joint angular velocity is in the body frame)."""
+        w_local = self._qvel[:, self._c.free_qvel[3:]]
+        return _rotate(self._robot_quat(), w_local)[:, 2]
+
+    def robot_velocity(self) -> np.ndarray:
+        """(n, 2) world-frame velocity of the body origin, m/s."""
+        return self._qvel[:, self._c.free_qvel[:2]]
+
+    def robot_forward_speed(self) -> np.ndarray:
+        """(n,) velocity of the body origin along its heading, m/s."""
+        yaw = self.robot_yaw()
+        v = self.robot_velocity()
+        return v[:, 0] * np.cos(yaw) + v[:, 1] * np.sin(yaw)
+
+    def wheel_speeds(self) -> np.ndarray:
+        """(n, 2) [left, right] wheel speeds, rad/s, positive driving forward."""
+        return self._qvel[:, self._c.wheel_qvel] * self._c.wheel_sign
+
+    # -- opponents -------------------------------------------------------------------------------
+
+    def opponent_positions(self) -> np.ndarray:
+        """(n, K, 2) field coordinates, m."""
+        return self._qpos[:, self._c.opp_qpos]
+
+    def opponent_velocities(self) -> np.ndarray:
+        """(n, K, 2) m/s."""
+        return self._qvel[:, self._c.opp_qvel]
+
+    # -- contacts --------------------------------------------------------------------------------
+
+    def robot_opponent_contacts(self) -> np.ndarray:
+        """(n, K) bool: the robot touches opponent i."""
+        return self._sensordata()[:, self._c.contact_opp] > 0
+
+    def robot_opponent_contact(self) -> np.ndarray:
+        """(n,) bool: the robot touches any opponent."""
+        return self.robot_opponent_contacts().any(axis=1)
+
+    def robot_wall_contact(self) -> np.ndarray:
+        """(n,) bool: the robot touches a wall."""
+        return self._sensordata()[:, self._c.contact_walls] > 0
+
+    # -- setters ---------------------------------------------------------------------------------
+
+    def set_wheel_torques(self, left, right) -> None:
+        """Wheel torques, N m, positive driving forward; (n,) each (or scalars)."""
+        self._ctrl[:, self._c.wheel_ctrl[0]] = left
+        self._ctrl[:, self._c.wheel_ctrl[1]] = right
+
+    def set_opponent_targets(self, pos, vel) -> None:
+        """What the opponents' servos track: (n, K, 2) positions (m) and velocities (m/s)."""
+        self._ctrl[:, self._c.opp_pos_ctrl] = pos
+        self._ctrl[:, self._c.opp_vel_ctrl] = vel
+
+    def set_initial_state(self, ids, start, yaw, opp_pos) -> None:
+        """Start simulations `ids` (None: all) afresh, at rest: time 0, warnings cleared.
+
+        start (m, 2) robot position, yaw (m,) heading, opp_pos (m, K, 2) opponent positions. The
+        opponents' servos are set to hold their positions, the wheels' torques to zero. Runs the
+        forward dynamics, so sensors describe the new state.
+        """
+        model = self.world.model
+        c = self._c
+        if self.batched:
+            sel = np.arange(self.n) if ids is None else np.asarray(ids, dtype=int).reshape(-1)
+            self.target.reset(sel, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        else:
+            if ids is not None and list(np.asarray(ids).reshape(-1)) != [0]:
+                raise ValueError(f"ids: one MjData holds simulation 0 only, got {ids!r}")
+            sel = np.array([0])
+            mujoco.mj_resetData(model, self.target)
+        m = len(sel)
+        start = np.broadcast_to(np.asarray(start, dtype=float), (m, 2))
+        yaw = np.broadcast_to(np.asarray(yaw, dtype=float), (m,))
+        opp_pos = np.broadcast_to(np.asarray(opp_pos, dtype=float), (m, self.world.n_opponents, 2))
+
+        # Turn the file's pose about z: the robot keeps its height and any tilt it was built with.
+        q0 = c.free_qpos0[3:]
+        dyaw = yaw - _quat_yaw(q0)
+        turn = np.stack([np.cos(dyaw / 2), np.zeros(m), np.zeros(m), np.sin(dyaw / 2)], axis=-1)
+        qpos = np.empty((m, 7))
+        qpos[:, :2] = start
+        qpos[:, 2] = c.free_qpos0[2]
+        qpos[:, 3:] = _quat_mul(turn, np.broadcast_to(q0, (m, 4)))
+
+        rows = sel[:, None]
+        self._qpos[rows, c.free_qpos] = qpos
+        self._qpos[rows, c.opp_qpos.reshape(-1)] = opp_pos.reshape(m, -1)
+        self._ctrl[rows, c.opp_pos_ctrl.reshape(-1)] = opp_pos.reshape(m, -1)
+        # mj_resetData and Batch.reset already zeroed qvel, ctrl, wheel and yaw angles.
+        if self.batched:
+            self.target.forward(sel)
+        else:
+            mujoco.mj_forward(model, self.target)
