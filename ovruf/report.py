@@ -1,0 +1,353 @@
+"""Reports of a run: summary.csv, summary.md, PNG plots, and the paper comparison of `ovruf reproduce`.
+
+Inputs are the records of trials.jsonl (and, for trajectories, the trial logs they point to). Nothing
+here runs physics. Plots use matplotlib's Agg backend, so no display is needed.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .metrics import ALL_COLUMNS, aggregate, paired_tests
+from .scenarios import FIELD
+
+# The paper's Table 1 (success, path length m, time s, collision) and Table 2 (OV-RUF's case shares),
+# as PROTOCOL.md quotes them.
+PAPER_TABLE1 = {
+    "ruf": (0.74, 6.82, 8.45, 0.26),
+    "fruf": (0.82, 6.15, 7.92, 0.18),
+    "ovruf": (0.94, 5.43, 6.87, 0.06),
+}
+PAPER_NAMES = {"ruf": "conventional RUF", "fruf": "FRUF", "ovruf": "OV-RUF"}
+PAPER_CASES = (0.42, 0.28, 0.08, 0.05, 0.17)
+TOP_SPEED = 0.7  # m/s, the paper's stated top speed
+REPRODUCE_METHODS = ("ruf", "fruf", "ovruf", "apf", "uvf", "orca")
+
+
+def _fmt(x: float | None, digits: int = 2) -> str:
+    return "–" if x is None else f"{x:.{digits}f}"
+
+
+def _pct(x: float | None, digits: int = 0) -> str:
+    return "–" if x is None else f"{100 * x:.{digits}f} %"
+
+
+def _ci(lo: float, hi: float) -> str:
+    return f"[{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+def _pm(mean: float | None, std: float | None, digits: int = 2) -> str:
+    if mean is None:
+        return "–"
+    return f"{mean:.{digits}f}" + ("" if std is None else f" ± {std:.{digits}f}")
+
+
+def _p(p: float) -> str:
+    return f"{p:.3g}" if p >= 1e-4 else f"{p:.1e}"
+
+
+def write_csv(rows: Sequence[dict], path: Path) -> None:
+    """One row per method; empty cells where a value is undefined (no successes, say)."""
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(ALL_COLUMNS)
+        for row in rows:
+            w.writerow(["" if row[c] is None else row[c] for c in ALL_COLUMNS])
+
+
+def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "Trials") -> str:
+    lines = [f"# {title}", ""]
+    lines += [
+        "Rates are over all trials of a method, with Wilson 95 % intervals in brackets; time, path "
+        "length and path ratio are mean ± standard deviation over its successful trials.", "",
+        "| method | trials | success | collision | wall | timeout | diverged | time to goal (s) "
+        "| path length (m) | path ratio |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['method']} | {r['trials']} | {_pct(r['success_rate'])} "
+            f"{_ci(r['success_ci_low'], r['success_ci_high'])} | {_pct(r['collision_rate'])} "
+            f"{_ci(r['collision_ci_low'], r['collision_ci_high'])} | {_pct(r['wall_rate'])} "
+            f"| {_pct(r['timeout_rate'])} | {_pct(r['diverged_rate'])} "
+            f"| {_pm(r['mean_time_to_goal'], r['std_time_to_goal'])} "
+            f"| {_pm(r['mean_path_length'], r['std_path_length'])} "
+            f"| {_pm(r['mean_path_ratio'], r['std_path_ratio'], 3)} |")
+    lines += ["", "## Case shares", "",
+              "Share of control steps in each case of NAVIGATION.md, pooled over all trials.", "",
+              "| method | case 1 | case 2 | case 3 | case 4 | case 5 | min clearance (m) | time in danger |",
+              "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        cases = " | ".join(_pct(r[f"case{i}"], 1) for i in range(1, 6))
+        lines.append(f"| {r['method']} | {cases} | {_fmt(r['mean_min_clearance'], 3)} "
+                     f"| {_pct(r['mean_danger_share'], 1)} |")
+    lines += ["", "## Paired comparison of success (exact McNemar test)", ""]
+    if tests:
+        lines += ["On the seeds both methods ran: how often only one of them succeeded, and the two-sided "
+                  "exact p-value of the difference.", "",
+                  "| A | B | shared seeds | only A succeeded | only B succeeded | p |",
+                  "|---|---|---|---|---|---|"]
+        for t in tests:
+            lines.append(f"| {t['a']} | {t['b']} | {t['pairs']} | {t['a_only']} | {t['b_only']} "
+                         f"| {_p(t['p'])} |")
+    else:
+        lines.append("Only one method ran: nothing to compare.")
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------------------------------
+# The paper comparison
+
+
+def _by_method(rows: Sequence[dict]) -> dict[str, dict]:
+    return {r["method"]: r for r in rows}
+
+
+def reproduce_markdown(rows: Sequence[dict], tests: Sequence[dict], records: Sequence[dict]) -> str:
+    """Our Table 1 and Table 2 beside the paper's, and a note on where and why they differ.
+
+    The note is written from the measured numbers: every claim in it is a comparison made here.
+    """
+    ours = _by_method(rows)
+    lines = ["# Reproduction of the paper's Table 1 and Table 2", ""]
+    n_trials = sorted({r["trials"] for r in rows})
+    lines += [f"Protocol of PROTOCOL.md, {', '.join(map(str, n_trials))} seeded trials per method, the same "
+              "seeds (and so the same opponents on the same paths) for every method.", "",
+              "## Table 1", "",
+              "| method | success (ours) | success (paper) | path length m (ours) | (paper) "
+              "| time s (ours) | (paper) | collision (ours) | (paper) |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for name in list(PAPER_TABLE1) + [m for m in ours if m not in PAPER_TABLE1]:
+        r = ours.get(name)
+        paper = PAPER_TABLE1.get(name)
+        ps = ("–",) * 4 if paper is None else (
+            _pct(paper[0]), f"{paper[1]:.2f}", f"{paper[2]:.2f}", _pct(paper[3]))
+        if r is None:
+            lines.append(f"| {name} | not run | {ps[0]} | – | {ps[1]} | – | {ps[2]} | – | {ps[3]} |")
+            continue
+        lines.append(
+            f"| {name} | {_pct(r['success_rate'])} {_ci(r['success_ci_low'], r['success_ci_high'])} "
+            f"| {ps[0]} | {_fmt(r['mean_path_length'])} | {ps[1]} | {_fmt(r['mean_time_to_goal'])} "
+            f"| {ps[2]} | {_pct(r['collision_rate'])} {_ci(r['collision_ci_low'], r['collision_ci_high'])} "
+            f"| {ps[3]} |")
+    lines += ["", "## Table 2: OV-RUF's case shares", "",
+              "| case | ours | paper |", "|---|---|---|"]
+    ov = ours.get("ovruf")
+    for i in range(5):
+        mine = _pct(ov[f"case{i + 1}"], 1) if ov else "not run"
+        lines.append(f"| {i + 1} | {mine} | {_pct(PAPER_CASES[i])} |")
+    lines += ["", "## Where and why they differ", ""]
+    lines += [f"- {s}" for s in _notes(ours, tests, records)]
+    return "\n".join(lines) + "\n"
+
+
+def _notes(ours: dict[str, dict], tests: Sequence[dict], records: Sequence[dict]) -> list[str]:
+    notes = []
+    # 1. Speed: the paper's rows against its own top speed, and ours.
+    implied = {m: v[1] / v[2] for m, v in PAPER_TABLE1.items()}
+    fast = [m for m, s in implied.items() if s > TOP_SPEED]
+    if fast:
+        listed = ", ".join(f"{PAPER_NAMES[m]} {implied[m]:.2f}" for m in fast)
+        measured = [(m, ours[m]["mean_path_length"] / ours[m]["mean_time_to_goal"])
+                    for m in PAPER_TABLE1 if m in ours and ours[m]["mean_time_to_goal"]]
+        text = (f"The paper's path lengths and times imply mean speeds (m/s) of {listed}, above its stated "
+                f"top speed of {TOP_SPEED} m/s, so its times cannot be matched by a robot that keeps to "
+                "that limit.")
+        if measured:
+            text += " Ours, path over time on successful trials: " + ", ".join(
+                f"{m} {s:.2f}" for m, s in measured) + " m/s."
+        notes.append(text)
+    # 2. Success rates: is the paper's figure inside our interval?
+    for m, (p_succ, *_rest) in PAPER_TABLE1.items():
+        r = ours.get(m)
+        if r is None:
+            continue
+        inside = r["success_ci_low"] <= p_succ <= r["success_ci_high"]
+        diff = 100 * (r["success_rate"] - p_succ)
+        where = "inside" if inside else "outside"
+        notes.append(f"{m}: success {100 * r['success_rate']:.0f} % against the paper's {100 * p_succ:.0f} % "
+                     f"({diff:+.0f} points); the paper's figure is {where} our 95 % interval "
+                     f"{_ci(r['success_ci_low'], r['success_ci_high'])}.")
+    # 3. Ranking and significance.
+    ran = [m for m in PAPER_TABLE1 if m in ours]
+    if len(ran) >= 2:
+        ranked = sorted(ran, key=lambda m: -ours[m]["success_rate"])
+        paper_rank = sorted(ran, key=lambda m: -PAPER_TABLE1[m][0])
+        same = "the same as" if ranked == paper_rank else "not the same as"
+        text = (f"By success our order is {' > '.join(ranked)}, {same} the paper's "
+                f"({' > '.join(paper_rank)}).")
+        pvals = [t for t in tests if {t["a"], t["b"]} <= set(ran) and "ovruf" in (t["a"], t["b"])]
+        if pvals:
+            text += " Paired exact McNemar tests against ovruf: " + "; ".join(
+                f"{t['b'] if t['a'] == 'ovruf' else t['a']} p = {_p(t['p'])}"
+                f" ({'significant' if t['p'] < 0.05 else 'not significant'} at 5 %)" for t in pvals) + "."
+        notes.append(text)
+    # 4. The paper's failures are all collisions; are ours?
+    if all(abs(v[0] + v[3] - 1.0) < 1e-9 for v in PAPER_TABLE1.values()):
+        other = {m: ours[m]["timeout_rate"] + ours[m]["wall_rate"] + ours[m]["diverged_rate"]
+                 for m in ran if m in ours}
+        if any(v > 0 for v in other.values()):
+            notes.append("In the paper success and collision add up to 100 % for every method, so it counts "
+                         "no timeouts or wall hits. Ours do occur: " + ", ".join(
+                             f"{m} {100 * v:.0f} %" for m, v in other.items()) + " of trials ended in a "
+                         "timeout, a wall contact or a diverged simulation.")
+    # 5. Path length depends on the course; compare it as a ratio.
+    straight = [r["path_length"] / r["path_ratio"] + 0.1 for r in records
+                if r.get("path_ratio") and r.get("path_length")]
+    if straight:
+        ratios = ", ".join(f"{m} {_fmt(ours[m]['mean_path_ratio'], 3)}" for m in ran)
+        notes.append(f"The paper does not give its start-to-target distances; ours are "
+                     f"{min(straight):.2f} to {max(straight):.2f} m (mean {np.mean(straight):.2f} m), so "
+                     f"path lengths compare better as the ratio to the straight line: {ratios}.")
+    # 6. Table 2's basis.
+    if "ovruf" in ours:
+        diffs = [abs(ours["ovruf"][f"case{i + 1}"] - PAPER_CASES[i]) for i in range(5)]
+        i = int(np.argmax(diffs))
+        notes.append(f"The paper's case shares come from one 'typical' 20 s run; ours are pooled over every "
+                     f"control step of every ovruf trial until it ended. The largest gap is case {i + 1} "
+                     f"({100 * ours['ovruf'][f'case{i + 1}']:.1f} % against {100 * PAPER_CASES[i]:.0f} %).")
+    # 7. ORCA outside its assumption.
+    if "orca" in ours:
+        o = ours["orca"]
+        notes.append(f"ORCA assumes reciprocity: every agent takes half of each avoidance. The scripted "
+                     f"opponents keep to their paths and take none, so these trials test ORCA outside its "
+                     f"assumption (collision {100 * o['collision_rate']:.0f} %, success "
+                     f"{100 * o['success_rate']:.0f} %).")
+    # 8. How much the sample can tell.
+    n = min(r["trials"] for r in ours.values())
+    half = 1.96 * math.sqrt(0.25 / n) if n else float("nan")
+    notes.append(f"With {n} trials per method a 95 % interval on a success rate is up to ±{100 * half:.0f} "
+                 "points wide; run more trials (--trials) to narrow it.")
+    return notes
+
+
+# ---------------------------------------------------------------------------------------------------
+# Plots
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only; never needs a display
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_success(rows: Sequence[dict], path: Path) -> None:
+    """Success rate per method with its Wilson 95 % interval as error bars."""
+    plt = _pyplot()
+    names = [r["method"] for r in rows]
+    rate = np.array([r["success_rate"] for r in rows]) * 100
+    lo = rate - np.array([r["success_ci_low"] for r in rows]) * 100
+    hi = np.array([r["success_ci_high"] for r in rows]) * 100 - rate
+    fig, ax = plt.subplots(figsize=(max(4.0, 1.1 * len(rows) + 2), 3.6), dpi=120)
+    x = np.arange(len(rows))
+    ax.bar(x, rate, color="tab:blue", alpha=0.8)
+    ax.errorbar(x, rate, yerr=[lo, hi], fmt="none", ecolor="black", capsize=4)
+    ax.set_xticks(x, names, rotation=20 if len(rows) > 4 else 0, ha="right" if len(rows) > 4 else "center")
+    ax.set_ylim(0, 105)
+    ax.set_ylabel("success (%)")
+    ax.set_title("Success rate, Wilson 95 % intervals")
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _resolve_log(record: dict, out_dir: Path) -> Path | None:
+    raw = record.get("log")
+    if not raw:
+        return None
+    p = Path(raw)
+    for cand in ([p] if p.is_absolute() else [out_dir / p, p]):
+        if cand.exists():
+            return cand
+    return None
+
+
+_MARKERS = {"success": "o", "collision": "X", "wall": "s", "timeout": "D", "diverged": "*"}
+
+
+def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_method: int = 3) -> int:
+    """Robot paths (and the opponents' paths) of a few seeds shared by every method, one panel each.
+
+    Returns how many trajectories were drawn (logs that cannot be found are skipped).
+    """
+    plt = _pyplot()
+    methods: dict[str, dict[int, dict]] = {}
+    for r in records:
+        methods.setdefault(r["method"], {})[int(r["seed"])] = r
+    if not methods:
+        return 0
+    shared = set.intersection(*(set(v) for v in methods.values()))
+    seeds = sorted(shared)[:per_method] or sorted(next(iter(methods.values())))[:per_method]
+    ncols = min(3, len(methods))
+    nrows = math.ceil(len(methods) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.6 * nrows), dpi=110, squeeze=False)
+    (x0, x1), (y0, y1) = FIELD
+    drawn = 0
+    for ax, (method, by_seed) in zip(axes.flat, methods.items(), strict=False):
+        ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="black", lw=1))
+        for j, seed in enumerate(seeds):
+            rec = by_seed.get(seed)
+            f = _resolve_log(rec, out_dir) if rec else None
+            if f is None:
+                continue
+            with np.load(f) as log:
+                pose = log["robot_pose"]
+                opp = log["opp_pos"]
+                start, target = log["start"], log["target"]
+            colour = f"C{j % 10}"
+            for k in range(opp.shape[1]):
+                ax.plot(opp[:, k, 0], opp[:, k, 1], color=colour, lw=0.7, ls="--", alpha=0.45)
+                ax.plot(*opp[-1, k], "o", color=colour, ms=4, alpha=0.45)
+            ax.plot(pose[:, 0], pose[:, 1], color=colour, lw=1.6, label=f"seed {seed}: {rec['outcome']}")
+            ax.plot(*start, "^", color=colour, ms=6)
+            ax.plot(*target, "*", color=colour, ms=10)
+            ax.plot(pose[-1, 0], pose[-1, 1], _MARKERS.get(rec["outcome"], "o"), color=colour, ms=7,
+                    markeredgecolor="black")
+            drawn += 1
+        ax.set_xlim(x0 - 0.1, x1 + 0.1)
+        ax.set_ylim(y0 - 0.1, y1 + 0.1)
+        ax.set_aspect("equal")
+        ax.set_title(method)
+        if ax.lines:
+            ax.legend(fontsize=7, loc="lower right")
+    for ax in list(axes.flat)[len(methods):]:
+        ax.axis("off")
+    fig.suptitle("Trajectories (robot solid, opponents dashed; ^ start, * target)")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return drawn
+
+
+def write_report(records: Sequence[dict], out_dir: str | Path, reproduce: bool = False,
+                 title: str = "Trials") -> dict[str, Path]:
+    """Write summary.csv, summary.md, success.png and trajectories.png into out_dir.
+
+    With reproduce=True, summary.md starts with the paper comparison. Returns the written paths.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = aggregate(records)
+    tests = paired_tests(records)
+    paths = {"csv": out / "summary.csv", "md": out / "summary.md",
+             "success": out / "success.png", "trajectories": out / "trajectories.png"}
+    write_csv(rows, paths["csv"])
+    text = summary_markdown(rows, tests, title="All results" if reproduce else title)
+    if reproduce:
+        # The general tables follow the comparison, one heading level down.
+        text = reproduce_markdown(rows, tests, records) + "\n#" + text.replace("\n## ", "\n### ")
+    text += ("\n## Plots\n\n![success rates](success.png)\n\n![trajectories](trajectories.png)\n")
+    paths["md"].write_text(text, encoding="utf-8")
+    if rows:
+        plot_success(rows, paths["success"])
+        plot_trajectories(records, out, paths["trajectories"])
+    return paths

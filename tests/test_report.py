@@ -1,0 +1,120 @@
+"""Reports from records and logs: CSV columns and values, Markdown tables and p-values, PNG plots, and the
+paper comparison whose note follows the measured numbers."""
+
+import csv
+import re
+
+import matplotlib.image
+import numpy as np
+import pytest
+
+from ovruf.metrics import SUMMARY_COLUMNS, aggregate, mcnemar_exact, wilson
+from ovruf.report import PAPER_TABLE1, reproduce_markdown, write_report
+
+
+def make_log(path, seed, bend):
+    n = 50
+    x = np.linspace(-2.0, 2.0, n)
+    pose = np.stack([x, bend * np.sin(np.linspace(0, np.pi, n)), np.zeros(n)], axis=1)
+    opp = np.stack([np.zeros(n), np.linspace(1.0, -1.0, n)], axis=1)[:, None, :]
+    np.savez(path, t=np.arange(n) * 0.01, robot_pose=pose, opp_pos=opp, opp_vel=np.zeros_like(opp),
+             case=np.ones(n, np.int8), F=np.ones((n, 2)), obstacle=np.zeros(n, np.int8),
+             start=np.array([-2.0, 0.0]), target=np.array([2.0, 0.0]), omega=np.zeros(n),
+             power=np.zeros(n), meta="{}")
+
+
+def rec(method, seed, outcome, logdir=None, t=7.0, length=4.5):
+    r = {"method": method, "seed": seed, "outcome": outcome,
+         "time_to_goal": t if outcome == "success" else None, "path_length": length,
+         "path_ratio": length / 3.9, "case_shares": [0.4, 0.3, 0.1, 0.05, 0.15], "steps": 700,
+         "min_clearance": 0.3, "danger_share": 0.01, "turning_effort": 0.2, "energy": 3.0}
+    if logdir is not None:
+        r["log"] = f"logs/{method}_{seed}.npz"
+    return r
+
+
+@pytest.fixture
+def run(tmp_path):
+    (tmp_path / "logs").mkdir()
+    outcomes = {"a": ["success"] * 8 + ["collision", "timeout"],
+                "b": ["success", "collision", "collision", "wall"] + ["success"] * 2 + ["collision"] * 4}
+    records = []
+    for m, outs in outcomes.items():
+        for seed, o in enumerate(outs):
+            make_log(tmp_path / "logs" / f"{m}_{seed}.npz", seed, 0.2 * seed)
+            records.append(rec(m, seed, o, tmp_path))
+    return tmp_path, records
+
+
+def test_write_report_files(run):
+    out, records = run
+    paths = write_report(records, out)
+    with open(paths["csv"], newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0])[: len(SUMMARY_COLUMNS)] == list(SUMMARY_COLUMNS)
+    want = aggregate(records)
+    for got, exp in zip(rows, want, strict=True):
+        assert got["method"] == exp["method"] and int(got["trials"]) == exp["trials"]
+        for c in ("success_rate", "success_ci_low", "mean_path_length", "case1"):
+            assert float(got[c]) == pytest.approx(exp[c])
+    assert float(rows[0]["success_ci_high"]) == pytest.approx(wilson(8, 10)[1])
+    md = paths["md"].read_text()
+    assert "| a | 10 | 80 % [49, 94]" in md  # rate and Wilson interval in points
+    a = np.array([o == "success" for o in ["success"] * 8 + ["collision", "timeout"]])
+    b = np.array([r["outcome"] == "success" for r in records if r["method"] == "b"])
+    p = mcnemar_exact(a, b)
+    assert re.search(rf"\| a \| b \| 10 \| {int(np.sum(a & ~b))} \| {int(np.sum(~a & b))} \| {p:.3g} \|", md)
+    for key in ("success", "trajectories"):
+        img = matplotlib.image.imread(paths[key])
+        assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 300
+        assert img[..., :3].std() > 0.01  # something is drawn
+
+
+def test_trajectories_skip_missing_logs(run):
+    from ovruf.report import plot_trajectories
+
+    out, records = run
+    assert plot_trajectories(records, out, out / "t.png", per_method=3) == 6
+    (out / "logs" / "a_0.npz").unlink()
+    assert plot_trajectories(records, out, out / "t.png", per_method=3) == 5
+
+
+def paper_like(rates, n=100):
+    records = []
+    for m, rate in rates.items():
+        k = round(rate * n)
+        for s in range(n):
+            records.append(rec(m, s, "success" if s < k else "collision", length=4.6, t=7.2))
+    return records
+
+
+def test_reproduce_note_follows_the_numbers():
+    records = paper_like({"ruf": 0.74, "fruf": 0.82, "ovruf": 0.94, "orca": 0.5})
+    md = reproduce_markdown(aggregate(records), [], records)
+    assert "| ruf | 74 % [65, 82] | 74 % | 4.60 | 6.82 | 7.20 | 8.45 | 26 %" in md
+    assert "| orca | 50 %" in md
+    assert "ruf: success 74 % against the paper's 74 % (+0 points); the paper's figure is inside" in md
+    assert "our order is ovruf > fruf > ruf, the same as the paper's" in md
+    assert "0.81" in md and "0.79" in md  # the paper's implied speeds, 6.82/8.45 and 5.43/6.87
+    assert f"{4.6 / 7.2:.2f}" in md  # and ours
+    assert "ORCA assumes reciprocity" in md and "collision 50 %" in md
+    # Turn the numbers around: the note must say the opposite.
+    records = paper_like({"ruf": 0.95, "fruf": 0.60, "ovruf": 0.50})
+    from ovruf.metrics import paired_tests
+
+    md = reproduce_markdown(aggregate(records), paired_tests(records), records)
+    assert "ovruf: success 50 % against the paper's 94 % (-44 points); the paper's figure is outside" in md
+    assert "not the same as the paper's" in md
+    assert "ruf p = " in md and "significant at 5 %" in md
+    assert "ORCA" not in md
+    assert set(PAPER_TABLE1) == {"ruf", "fruf", "ovruf"}
+
+
+def test_reproduce_summary_md(run):
+    out, _ = run
+    records = paper_like({"ruf": 0.7, "fruf": 0.8, "ovruf": 0.9}, n=20)
+    paths = write_report(records, out, reproduce=True)
+    md = paths["md"].read_text()
+    assert md.startswith("# Reproduction of the paper's Table 1 and Table 2")
+    assert "## Table 2: OV-RUF's case shares" in md and "| 1 | 40.0 % | 42 % |" in md
+    assert "## All results" in md and "### Paired comparison" in md
