@@ -1,0 +1,527 @@
+"""Many trials in lock-step on `mujoco.batch.Batch` (PROTOCOL.md: a trial, its outcome, its log).
+
+One Batch per opponent count. Each simulation slot runs one trial at a time; every control step
+(100 Hz, 5 physics steps of 2 ms) reads the state of all active slots through the world's named
+bindings, runs each method's Navigator once over its active slots, the Controller once over all of
+them, writes the wheel torques and the opponents' servo targets, and steps only the active slots. A
+trial that ends (success, collision, wall, timeout, diverged) frees its slot, which the next pending
+trial takes after a full reset, so the batch stays full.
+
+A record depends only on (method, parameters, seed, robot): the physics of one simulation is
+bit-identical whatever the batch, the navigation and control are elementwise over trials with
+per-trial state (ORCA agents, the speed integral) reset when a trial starts, and the opponents follow
+paths computed from the scenario alone. The hot path is numpy over the active slots; Python loops
+over trials run only when a trial starts or ends.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import re
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from ovruf.control import Controller, ControllerParams
+
+CONTROL_SUBSTEPS = 5  # physics steps per control step: 100 Hz on a 2 ms timestep
+TIME_LIMIT = 20.0  # s of simulated time
+GOAL_TOLERANCE = 0.1  # m: |H - T| at which a trial succeeds
+OPPONENT_RADIUS = 0.1  # m
+DEFAULT_BATCH_SIZE = 256  # simulations per Batch: amortises the Python step over many trials
+OUTCOMES = ("success", "collision", "wall", "timeout", "diverged")
+
+# outcome codes in the hot path; 0 = still running
+_RUNNING, _SUCCESS, _COLLISION, _WALL, _TIMEOUT, _DIVERGED = range(6)
+_OUTCOME_NAMES = {_SUCCESS: "success", _COLLISION: "collision", _WALL: "wall", _TIMEOUT: "timeout",
+                  _DIVERGED: "diverged"}
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One trial: a method on a seed. scenario None means the protocol scene protocol_scenario(seed)."""
+
+    method: Any  # ovruf.navigation.Method
+    seed: int
+    scenario: Any = None  # ovruf.scenarios.Scenario
+
+    def resolved_scenario(self):
+        if self.scenario is not None:
+            return self.scenario
+        from ovruf.scenarios import protocol_scenario
+
+        return protocol_scenario(self.seed)
+
+
+def run_trials(
+    specs: Iterable[TrialSpec],
+    robot=None,
+    threads: int | None = None,
+    batch_size: int | None = None,
+    log_dir: str | Path | None = None,
+    on_record: Callable[[dict], Any] | None = None,
+    controller_params: ControllerParams | None = None,
+    progress: Callable[[int], Any] | None = None,
+) -> list[dict]:
+    """Run every trial; return their records in the order of specs.
+
+    robot: None (models/robot.xml), a path, or a mapping of build_world's keywords (robot or path,
+    left_wheel, right_wheel, body). threads: the batch's threads (None: one per CPU). batch_size:
+    simulations per Batch (None: DEFAULT_BATCH_SIZE, or fewer if there are fewer trials). log_dir:
+    where each trial's `<label>_<seed>.npz` goes (None: logs are not saved). on_record(record) is
+    called as each trial ends; progress(1) too (a tqdm bar's `update` fits).
+    """
+    specs = list(specs)
+    for i, spec in enumerate(specs):
+        if not isinstance(spec, TrialSpec):
+            raise TypeError(f"specs[{i}]: expected a TrialSpec, got {type(spec).__name__}")
+    if threads is not None and (int(threads) != threads or threads < 1):
+        raise ValueError(f"threads: must be an integer >= 1, got {threads!r}")
+    if batch_size is not None and (int(batch_size) != batch_size or batch_size < 1):
+        raise ValueError(f"batch_size: must be an integer >= 1, got {batch_size!r}")
+    controller_params = controller_params or ControllerParams()
+    log_dir = None if log_dir is None else Path(log_dir)
+    if log_dir is not None:
+        log_dir.mkdir(parents=True, exist_ok=True)
+    scenarios = [s.resolved_scenario() for s in specs]
+
+    records: list[dict | None] = [None] * len(specs)
+    by_k: dict[int, list[int]] = {}
+    for i, sc in enumerate(scenarios):
+        by_k.setdefault(int(sc.n_opponents), []).append(i)
+    for k, indices in sorted(by_k.items()):
+        world = _build_world(robot, k)
+        runner = _BatchRunner(world, [specs[i] for i in indices], [scenarios[i] for i in indices],
+                              threads=threads, batch_size=batch_size, log_dir=log_dir,
+                              controller_params=controller_params)
+        for j, record in runner.run():
+            records[indices[j]] = record
+            if on_record is not None:
+                on_record(record)
+            if progress is not None:
+                progress(1)
+    return records  # type: ignore[return-value]
+
+
+# ---------------------------------------------------------------------------------------------------
+# The lock-stepped loop of one Batch
+
+
+class _BatchRunner:
+    """One Batch, its slots and their log buffers, for the trials that share an opponent count."""
+
+    def __init__(self, world, specs, scenarios, threads, batch_size, log_dir, controller_params):
+        self.world = world
+        self.specs = specs
+        self.scenarios = scenarios
+        self.log_dir = log_dir
+        self.k = int(world.n_opponents)
+        model = world.model
+        self.dt = CONTROL_SUBSTEPS * float(model.opt.timestep)
+        self.max_steps = int(round(TIME_LIMIT / self.dt))
+        rows = self.max_steps + 1  # state at t = 0, dt, ..., TIME_LIMIT
+        nsim = min(batch_size or DEFAULT_BATCH_SIZE, len(specs))
+        self.nsim = nsim
+        self.batch = mujoco.batch.Batch(model, nsim, nthread=0 if threads is None else int(threads))
+        self.view = world.view(self.batch)
+        self.warning_number = self.batch.warning[..., 1]  # live (nsim, mjNWARNING) counters
+
+        # methods: one Navigator each, over all slots; a slot belongs to one method at a time
+        self.methods: list = []
+        self.spec_method = np.empty(len(specs), dtype=np.int64)
+        for i, spec in enumerate(specs):
+            for j, m in enumerate(self.methods):
+                if m == spec.method:
+                    self.spec_method[i] = j
+                    break
+            else:
+                self.methods.append(spec.method)
+                self.spec_method[i] = len(self.methods) - 1
+        self.drivers = [_MethodDriver(m, nsim) for m in self.methods]
+        self.controller = Controller(world.robot, controller_params, nsim)
+
+        # per-slot trial state
+        self.slot_trial = np.full(nsim, -1, dtype=np.int64)
+        self.slot_method = np.full(nsim, -1, dtype=np.int64)
+        self.step = np.zeros(nsim, dtype=np.int64)
+        self.target = np.zeros((nsim, 2))
+        self.opp_target_pos = np.zeros((nsim, rows, self.k, 2))
+        self.opp_target_vel = np.zeros((nsim, rows, self.k, 2))
+        self.tau_left = np.zeros(nsim)
+        self.tau_right = np.zeros(nsim)
+        self.cmd_pos = np.zeros((nsim, self.k, 2))
+        self.cmd_vel = np.zeros((nsim, self.k, 2))
+
+        # log buffers, preallocated at the control rate
+        self.log_pose = np.zeros((nsim, rows, 3))
+        self.log_opp_pos = np.zeros((nsim, rows, self.k, 2))
+        self.log_opp_vel = np.zeros((nsim, rows, self.k, 2))
+        self.log_case = np.zeros((nsim, rows), dtype=np.int8)
+        self.log_F = np.zeros((nsim, rows, 2))
+        self.log_obstacle = np.zeros((nsim, rows), dtype=np.int8)
+        self.log_omega = np.zeros((nsim, rows))
+        self.log_power = np.zeros((nsim, rows))
+
+        self.t_grid = np.arange(rows) * self.dt
+        self.pending = list(range(len(specs)))[::-1]  # popped from the end: trials in spec order
+
+    # -- slots -------------------------------------------------------------------------------------
+
+    def _start(self, slots: np.ndarray) -> None:
+        """Give each free slot the next pending trial: full reset, initial state, forward."""
+        slots = slots[: len(self.pending)]
+        if len(slots) == 0:
+            return slots
+        trials = np.array([self.pending.pop() for _ in range(len(slots))], dtype=np.int64)
+        order = np.argsort(slots)
+        slots, trials = slots[order], trials[order]
+        m = len(slots)
+        start = np.zeros((m, 2))
+        yaw = np.zeros(m)
+        opp0 = np.zeros((m, self.k, 2))
+        for j, (s, i) in enumerate(zip(slots, trials, strict=True)):
+            sc = self.scenarios[i]
+            S = np.asarray(sc.start, dtype=float)
+            T = np.asarray(sc.target, dtype=float)
+            start[j] = S
+            yaw[j] = math.atan2(T[1] - S[1], T[0] - S[0])
+            self.target[s] = T
+            pos, vel = sc.opponent_states(self.t_grid)
+            self.opp_target_pos[s] = pos
+            self.opp_target_vel[s] = vel
+            opp0[j] = pos[0]
+        self.slot_trial[slots] = trials
+        self.slot_method[slots] = self.spec_method[trials]
+        self.step[slots] = 0
+        self.tau_left[slots] = 0.0
+        self.tau_right[slots] = 0.0
+        # a reused slot must not remember anything of its last trial: set_initial_state resets the
+        # simulation (state, warnings, warm-start), writes the start and runs the forward dynamics
+        self.view.set_initial_state(slots, start, yaw, opp0)
+        self.controller.reset(slots)
+        for j, driver in enumerate(self.drivers):
+            mine = slots[self.slot_method[slots] == j]
+            if len(mine):
+                driver.reset(mine)
+        return slots
+
+    # -- the loop ----------------------------------------------------------------------------------
+
+    def run(self):
+        """Yield (trial index, record) as trials end."""
+        active = self._start(np.arange(self.nsim))
+        groups = self._groups(active)
+        view = self.view
+        while len(active):
+            # 1. state of every active slot, through the world's named bindings
+            H_all = view.robot_position()
+            H = H_all[active]
+            theta = view.robot_yaw()[active]
+            omega = view.robot_yaw_rate()[active]
+            v = view.robot_forward_speed()[active]
+            Vr = view.robot_velocity()[active]
+            wheel = view.wheel_speeds()[active]
+            O = view.opponent_positions()[active]
+            Vo = view.opponent_velocities()[active]
+            collide = view.robot_opponent_contact()[active]
+            wall = view.robot_wall_contact()[active]
+            k = self.step[active]
+            T = self.target[active]
+
+            # 2. navigation: each method once over its active slots
+            F = np.zeros((len(active), 2))
+            v_des = np.zeros(len(active))
+            case = np.zeros(len(active), dtype=np.int8)
+            obstacle = np.full(len(active), -1, dtype=np.int8)
+            for j, rows in groups:
+                out = self.drivers[j].step(active[rows], H[rows], theta[rows], Vr[rows], T[rows],
+                                           O[rows], Vo[rows], self.dt)
+                F[rows] = out.F
+                v_des[rows] = out.v_des
+                case[rows] = out.case
+                obstacle[rows] = out.obstacle
+
+            # 3. control, once over all active slots
+            tl, tr = self.controller.torques(F, v_des, theta, omega, v, self.dt, ids=active)
+            power = np.abs(tl * wheel[:, 0]) + np.abs(tr * wheel[:, 1])
+
+            # 4. log this control step
+            self.log_pose[active, k, :2] = H
+            self.log_pose[active, k, 2] = theta
+            self.log_opp_pos[active, k] = O
+            self.log_opp_vel[active, k] = Vo
+            self.log_F[active, k] = F
+            self.log_case[active, k] = case
+            self.log_obstacle[active, k] = obstacle
+            self.log_omega[active, k] = omega
+            self.log_power[active, k] = power
+
+            # 5. outcome of the state just read; ties go to the worse outcome
+            finite = (np.isfinite(H).all(axis=1) & np.isfinite(theta) & np.isfinite(omega) & np.isfinite(v)
+                      & np.isfinite(O).reshape(len(active), -1).all(axis=1)
+                      & np.isfinite(Vo).reshape(len(active), -1).all(axis=1))
+            warned = self.warning_number[active].any(axis=1)
+            dist = np.hypot(H[:, 0] - T[:, 0], H[:, 1] - T[:, 1])
+            outcome = np.select(
+                [~finite | warned, collide, wall, dist <= GOAL_TOLERANCE, k >= self.max_steps],
+                [_DIVERGED, _COLLISION, _WALL, _SUCCESS, _TIMEOUT], _RUNNING)
+            done = outcome != _RUNNING
+
+            # 6. the others step
+            live = active[~done]
+            failed: dict[int, str] = {}
+            if len(live):
+                self.tau_left[live] = tl[~done]
+                self.tau_right[live] = tr[~done]
+                view.set_wheel_torques(self.tau_left, self.tau_right)
+                kl = self.step[live]
+                self.cmd_pos[live] = self.opp_target_pos[live, kl]
+                self.cmd_vel[live] = self.opp_target_vel[live, kl]
+                view.set_opponent_targets(self.cmd_pos, self.cmd_vel)
+                try:
+                    self.batch.step(live, nstep=CONTROL_SUBSTEPS)
+                except mujoco.batch.SimulationError as e:
+                    # those simulations kept their state; the others stepped
+                    failed = {int(i): self.batch.error(int(i)) for i in e.ids}
+                self.step[live] += 1
+
+            # 7. trials that ended: their record, and their slot for the next trial
+            if done.any() or failed:
+                ended = []
+                for row in np.flatnonzero(done):
+                    s = int(active[row])
+                    name = _OUTCOME_NAMES[int(outcome[row])]
+                    warning = None
+                    if name == "diverged":
+                        warning = self._warning_text(s) or "non-finite state"
+                    ended.append((s, name, warning))
+                for s, message in failed.items():
+                    self.step[s] -= 1  # its last command was never applied
+                    ended.append((s, "diverged", f"SimulationError: {message}"))
+                freed = []
+                for s, name, warning in ended:
+                    trial = int(self.slot_trial[s])
+                    yield trial, self._finish(s, name, warning)
+                    self.slot_trial[s] = -1
+                    self.slot_method[s] = -1
+                    freed.append(s)
+                freed = np.array(sorted(freed), dtype=np.int64)
+                started = self._start(freed)
+                still = np.setdiff1d(live, freed, assume_unique=True)
+                active = np.union1d(still, started).astype(np.int64)
+                groups = self._groups(active)
+
+    def _groups(self, active: np.ndarray) -> list[tuple[int, np.ndarray]]:
+        """(method, rows of active) for every method with active slots."""
+        methods = self.slot_method[active]
+        return [(j, np.flatnonzero(methods == j)) for j in range(len(self.methods)) if (methods == j).any()]
+
+    def _warning_text(self, s: int) -> str | None:
+        counts = self.warning_number[s]
+        names = [mujoco.mjtWarning(i).name for i in np.flatnonzero(counts)]
+        return ", ".join(names) if names else None
+
+    # -- the end of a trial ------------------------------------------------------------------------
+
+    def _finish(self, s: int, outcome: str, warning: str | None) -> dict:
+        trial = int(self.slot_trial[s])
+        spec = self.specs[trial]
+        scenario = self.scenarios[trial]
+        n = int(self.step[s]) + 1  # rows 0..step: the last is the state the outcome was read from
+        power = self.log_power[s, :n].copy()
+        power[-1] = 0.0  # the final command is never applied
+        method = spec.method
+        params = _jsonable(getattr(method, "params", None))
+        r, R = _radii(method)
+        time_to_goal = (n - 1) * self.dt if outcome == "success" else None
+        robot_path = str(getattr(self.world.robot, "path", ""))
+        meta = {
+            "method": getattr(method, "name", str(method)),
+            "label": _label(method),
+            "params": params,
+            "seed": int(spec.seed),
+            "outcome": outcome,
+            "warning": warning,
+            "time_to_goal": time_to_goal,
+            "robot": robot_path,
+            "robot_radius": float(getattr(self.world.robot, "body_radius", 0.1)),
+            "opponent_radius": OPPONENT_RADIUS,
+            "dt": self.dt,
+            "r": r,
+            "R": R,
+            "scenario": _scenario_json(scenario),
+        }
+        log = {
+            "t": self.t_grid[:n].copy(),
+            "robot_pose": self.log_pose[s, :n].copy(),
+            "opp_pos": self.log_opp_pos[s, :n].copy(),
+            "opp_vel": self.log_opp_vel[s, :n].copy(),
+            "case": self.log_case[s, :n].copy(),
+            "F": self.log_F[s, :n].copy(),
+            "obstacle": self.log_obstacle[s, :n].copy(),
+            "target": self.target[s].copy(),
+            "start": np.asarray(scenario.start, dtype=float),
+            "omega": self.log_omega[s, :n].copy(),
+            "power": power,
+            "meta": np.array(json.dumps(meta)),
+        }
+        log_path = None
+        if self.log_dir is not None:
+            log_path = self.log_dir / f"{_safe(_label(method))}_{int(spec.seed)}.npz"
+            np.savez(log_path, **log)
+        metrics = _trial_metrics(log, outcome, time_to_goal, self.dt, r)
+        record = {
+            "method": _label(method),
+            "name": getattr(method, "name", str(method)),
+            "params": params,
+            "seed": int(spec.seed),
+            "scenario": getattr(scenario, "name", None),
+            "robot": robot_path,
+            "outcome": outcome,
+            "warning": warning,
+            "time_to_goal": time_to_goal,
+        }
+        for key, value in metrics.items():
+            record.setdefault(key, value)
+        record["steps"] = n - 1
+        record["sim_time"] = (n - 1) * self.dt
+        record["log"] = None if log_path is None else str(log_path)
+        return record
+
+
+# ---------------------------------------------------------------------------------------------------
+# Glue to the other modules
+
+
+def _build_world(robot, n_opponents: int):
+    from ovruf.world import build_world
+
+    if robot is None or isinstance(robot, (str, Path)):
+        return build_world(robot, n_opponents=n_opponents)
+    if isinstance(robot, Mapping):
+        kw = dict(robot)
+        path = kw.pop("robot", kw.pop("path", None))
+        return build_world(path, n_opponents=n_opponents, **kw)
+    raise TypeError(f"robot: expected None, a path or a mapping, got {type(robot).__name__}")
+
+
+class _MethodDriver:
+    """A method's navigation for whichever slots of the batch run it at a step.
+
+    Navigator.step takes all of its n trials at once. A stateless method (a registry entry with a
+    field function) answers each row from that row alone, so a Navigator sized to the slots that
+    run it this step gives exactly their answers. A stateful one (ORCA: one agent per trial) keeps
+    one single-trial Navigator per slot, so that its agent follows its own trial only.
+    """
+
+    def __init__(self, method, nsim: int):
+        from ovruf.navigation import Navigator
+
+        self._Navigator = Navigator
+        self.method = method
+        info = getattr(method, "info", None)
+        self.stateless = info is not None and getattr(info, "field", None) is not None
+        self._sized: dict[int, Any] = {}  # stateless: a Navigator per number of rows
+        self._slots: list[Any] = [] if self.stateless else [Navigator(method, 1) for _ in range(nsim)]
+
+    def reset(self, slots: np.ndarray) -> None:
+        if not self.stateless:
+            for s in slots:
+                self._slots[int(s)].reset()
+
+    def step(self, slots: np.ndarray, H, theta, Vr, T, O, Vo, dt):
+        if self.stateless:
+            m = len(slots)
+            nav = self._sized.get(m)
+            if nav is None:
+                nav = self._sized[m] = self._Navigator(self.method, m)
+            return nav.step(H, theta, Vr, T, O, Vo, dt)
+        outs = [self._slots[int(s)].step(H[i:i + 1], theta[i:i + 1], Vr[i:i + 1], T[i:i + 1],
+                                         O[i:i + 1], Vo[i:i + 1], dt) for i, s in enumerate(slots)]
+        return _NavRows(*(np.concatenate([getattr(o, f) for o in outs])
+                          for f in ("F", "v_des", "case", "obstacle")))
+
+
+@dataclass(frozen=True)
+class _NavRows:
+    F: np.ndarray
+    v_des: np.ndarray
+    case: np.ndarray
+    obstacle: np.ndarray
+
+
+def _trial_metrics(log: dict, outcome: str, time_to_goal, dt: float, r: float) -> dict:
+    try:
+        from ovruf.metrics import trial_metrics
+    except ImportError:
+        return _protocol_metrics(log, dt, r)
+    return trial_metrics(log, outcome, time_to_goal, dt_control=dt, r=r)
+
+
+def _protocol_metrics(log: dict, dt: float, r: float) -> dict:
+    """PROTOCOL.md's per-trial metrics, for when ovruf.metrics is not there."""
+    meta = json.loads(str(log["meta"]))
+    H = log["robot_pose"][:, :2]
+    path_length = float(np.hypot(*np.diff(H, axis=0).T).sum()) if len(H) > 1 else 0.0
+    straight = float(np.hypot(*(log["target"] - log["start"]))) - GOAL_TOLERANCE
+    d = np.hypot(*(log["opp_pos"] - H[:, None, :]).transpose(2, 0, 1))  # (N, K)
+    if d.shape[1]:
+        min_clearance = float(d.min() - meta["robot_radius"] - meta["opponent_radius"])
+        danger_share = float((d.min(axis=1) <= r).mean())
+    else:
+        min_clearance, danger_share = None, 0.0
+    counts = np.bincount(log["case"].astype(np.int64), minlength=6)[1:6]
+    return {
+        "path_length": path_length,
+        "path_ratio": path_length / straight if straight > 0 else None,
+        "min_clearance": min_clearance,
+        "danger_share": danger_share,
+        "case_shares": (counts / max(counts.sum(), 1)).tolist(),
+        "turning_effort": float(np.abs(log["omega"]).mean()),
+        "energy": float(log["power"].sum() * dt),
+    }
+
+
+def _label(method) -> str:
+    return str(getattr(method, "label", None) or getattr(method, "name", method))
+
+
+def _safe(label: str) -> str:
+    """A label as a file name: path separators and the like become '_'."""
+    return re.sub(r"[^A-Za-z0-9._=+-]", "_", label)
+
+
+def _radii(method) -> tuple[float, float]:
+    params = getattr(method, "params", None)
+    get = params.get if isinstance(params, Mapping) else (lambda key, default: getattr(params, key, default))
+    return float(get("r", 0.25)), float(get("R", 0.8))
+
+
+def _scenario_json(scenario):
+    to_json = getattr(scenario, "to_json", None)
+    return _jsonable(to_json()) if callable(to_json) else None
+
+
+def _jsonable(x):
+    """Parameters as JSON values: dataclasses to dicts, tuples and arrays to lists."""
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return {f.name: _jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)}
+    if isinstance(x, Mapping):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    return x
+
+
+__all__ = ["TrialSpec", "run_trials", "OUTCOMES", "CONTROL_SUBSTEPS"]
