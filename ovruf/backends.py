@@ -1,0 +1,209 @@
+"""Where trials run: in this process (`local`) or as Ray tasks on one machine or a cluster (`ray`).
+
+Both backends give the same records for the same specs, because a record depends only on (method,
+parameters, seed, robot), never on the batch it ran in. The Ray backend sends the specs out in chunks,
+each chunk one `engine.run_trials` call (one lock-stepped `mujoco.batch.Batch`) on a worker, and hands
+each record to `on_record` as its chunk comes back, so `trials.jsonl` is appended exactly as it is
+locally and `--resume` works the same way.
+
+Logs travel back with the records and the driver writes them: on a real cluster the workers' disks
+are not ours, so only the driver's `log_dir` is known to exist.
+
+`ray` is an optional extra and is imported only when the Ray backend is asked for.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import socket
+import tempfile
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+from .errors import UserError
+
+BACKENDS = ("local", "ray")
+
+# Chunks bound how many trials share one Batch on a worker; more chunks than CPUs keep every CPU busy
+# to the end and let records stream back while others still run.
+MAX_CHUNK = 64
+CHUNKS_PER_CPU = 2
+
+# A refused or silent address should fail in seconds, not after Ray's own minute-long retries.
+CONNECT_TIMEOUT_S = 3.0
+
+_RAY_MISSING = 'the Ray backend needs the ray package: pip install "ovruf[ray]"'
+
+
+def run_specs(
+    specs: Iterable,
+    backend: str = "local",
+    address: str | None = None,
+    threads: int | None = None,
+    robot=None,
+    log_dir=None,
+    on_record: Callable[[dict], None] | None = None,
+    chunk_size: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> list[dict]:
+    """Run every spec and return the records in the order of `specs`.
+
+    `on_record(record)` is called once per finished trial, as it arrives, then `progress(1)` (a tqdm
+    bar's `update` fits, as for `engine.run_trials`). With `backend="ray"`, `address=None`
+    starts a private Ray instance of `threads` (default: all) CPUs and stops it at the end; `"auto"`
+    or `"host:port"` joins a running cluster, which is left running.
+    """
+    specs = list(specs)
+    if backend not in BACKENDS:
+        raise UserError(f"--backend: unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    if threads is not None and threads < 1:
+        raise UserError(f"--threads: must be at least 1, got {threads}")
+    if chunk_size is not None and chunk_size < 1:
+        raise UserError(f"chunk size: must be at least 1, got {chunk_size}")
+    if backend == "local":
+        if address is not None:
+            raise UserError("--address: only meaningful with --backend ray")
+        return _run_local(specs, threads, robot, log_dir, _deliver(on_record, progress))
+    return _run_ray(specs, address, threads, robot, log_dir, _deliver(on_record, progress), chunk_size)
+
+
+def _deliver(on_record, progress):
+    def deliver(record):
+        if on_record is not None:
+            on_record(record)
+        if progress is not None:
+            progress(1)
+
+    return deliver
+
+
+def _run_local(specs, threads, robot, log_dir, deliver):
+    from . import engine
+
+    if not specs:
+        return []
+    return engine.run_trials(specs, robot=robot, threads=threads, log_dir=log_dir, on_record=deliver)
+
+
+# ---------------------------------------------------------------------------------------------- Ray
+
+
+def import_ray():
+    """The `ray` module, or a UserError that says how to install it."""
+    try:
+        import ray
+    except ImportError as exc:
+        raise UserError(_RAY_MISSING) from exc
+    return ray
+
+
+def check_address(address: str) -> None:
+    """Fail fast, with a UserError, when nothing listens at a `host:port` (or `ray://host:port`)."""
+    if address == "auto":
+        return
+    target = address.removeprefix("ray://")
+    host, sep, port = target.rpartition(":")
+    host = host.strip("[]")
+    if not sep or not host or not port.isdigit():
+        raise UserError(f"--address: expected auto or HOST:PORT, got {address!r}")
+    try:
+        with socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT_S):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise UserError(f"--address: no Ray cluster reachable at {address} ({reason})") from None
+
+
+def _connect(ray, address, threads):
+    """Start or join Ray; returns True when we started it (and must stop it)."""
+    quiet = dict(logging_level=logging.ERROR, log_to_driver=False)
+    if address is None:
+        ray.init(num_cpus=threads or os.cpu_count(), include_dashboard=False, **quiet)
+        return True
+    check_address(address)
+    try:
+        ray.init(address=address, **quiet)
+    except (ConnectionError, TimeoutError, RuntimeError, ValueError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise UserError(f"--address: could not join the Ray cluster at {address}: {first}") from None
+    return False
+
+
+def _chunk_size(n_specs, cluster_cpus):
+    per_cpu = math.ceil(n_specs / max(1, CHUNKS_PER_CPU * cluster_cpus))
+    return max(1, min(MAX_CHUNK, per_cpu))
+
+
+def _run_chunk(specs, robot, want_logs):
+    """One Ray task: run `specs` as one engine call on this worker; return records and log bytes.
+
+    Logs are written to a private temporary directory and returned as bytes, so that the driver
+    writes files identical to the local backend's. A UserError comes back as a value, so that its
+    short message, not a remote traceback, reaches the user.
+    """
+    from . import engine
+
+    try:
+        with tempfile.TemporaryDirectory(prefix="ovruf-chunk-") as tmp:
+            records = engine.run_trials(
+                specs, robot=robot, threads=1, log_dir=tmp if want_logs else None
+            )
+            logs = []
+            for record in records:
+                path = record.get("log")
+                if path:
+                    logs.append((str(Path(path).relative_to(tmp)), Path(path).read_bytes()))
+                else:
+                    logs.append(None)
+    except UserError as exc:
+        return {"error": str(exc)}
+    return {"records": records, "logs": logs}
+
+
+def _run_ray(specs, address, threads, robot, log_dir, deliver, chunk_size):
+    ray = import_ray()
+    if not specs:
+        return []
+    started = _connect(ray, address, threads)
+    pending = []
+    try:
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        size = chunk_size or _chunk_size(len(specs), cpus)
+        task = ray.remote(num_cpus=1, max_retries=1)(_run_chunk)
+        want_logs = log_dir is not None
+        starts = {}
+        for start in range(0, len(specs), size):
+            ref = task.remote(specs[start : start + size], robot, want_logs)
+            starts[ref] = start
+            pending.append(ref)
+        results: list[dict | None] = [None] * len(specs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                reply = ray.get(ref)
+                if "error" in reply:
+                    raise UserError(reply["error"])
+                start = starts[ref]
+                for offset, (record, log) in enumerate(zip(reply["records"], reply["logs"], strict=True)):
+                    if log is not None:
+                        record["log"] = _write_log(log_dir, *log)
+                    results[start + offset] = record
+                    deliver(record)
+        return results
+    finally:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        if started:
+            ray.shutdown()
+
+
+def _write_log(log_dir, relative, data):
+    """Write one returned log under `log_dir` and return the path the local backend would record."""
+    path = Path(log_dir) / relative
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+    return str(path)

@@ -1,0 +1,91 @@
+"""`ovruf sweep`: a grid or random study of a method's parameters, crossed with seeds."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+from ..errors import UserError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sweep",
+        help="grid or random search over a method's parameters, crossed with seeds",
+        description="Run every configuration of a sweep file on the same seeds. Writes DIR/sweep.jsonl "
+        "(one record per trial, with its parameters), DIR/summary.md and DIR/summary.csv (every "
+        "configuration with its success rate, Wilson interval and mean time, best first) and, for a "
+        "2-parameter grid, DIR/heatmap.png. See runners/sweep_*.toml for examples.",
+    )
+    p.add_argument("--config", required=True, metavar="SWEEP.toml", help="the sweep file (TOML)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--backend", default="local", choices=("local", "ray"),
+                   help="where the trials run: this process (default) or Ray tasks")
+    p.add_argument("--address", default=None, metavar="ADDR",
+                   help="with --backend ray: join the Ray cluster at ADDR (auto, or HOST:PORT); "
+                   "without it a private Ray instance is started and stopped")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="CPUs to use: the batch's threads (local) or the private Ray instance's CPUs "
+                   "(default: all)")
+    p.add_argument("--resume", action="store_true",
+                   help="keep DIR/sweep.jsonl and run only the trials it lacks")
+    p.add_argument("--robot", default=None, metavar="FILE",
+                   help="robot MJCF (default: the bundled robot); on a cluster it must exist on every node")
+    p.add_argument("--logs", action="store_true",
+                   help="also keep each trial's log under DIR/logs/ (large for big sweeps)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from tqdm import tqdm
+
+    from ..backends import run_specs
+    from ..sweep import jsonable, load_sweep, read_records, write_summary
+
+    if args.threads is not None and args.threads < 1:
+        raise UserError(f"--threads: must be at least 1, got {args.threads}")
+    if args.backend == "local" and args.address is not None:
+        raise UserError("--address: only meaningful with --backend ray")
+    sweep = load_sweep(args.config)
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out: cannot create {out}: {exc.strerror or exc}") from None
+    jsonl = out / "sweep.jsonl"
+    if not args.resume and jsonl.exists() and jsonl.stat().st_size > 0:
+        raise UserError(f"--out: {jsonl} exists; pass --resume to complete it, or choose another --out")
+    done = {(r.get("method"), r.get("seed")) for r in read_records(jsonl)} if args.resume else set()
+    if Path(args.config).resolve() != (out / "sweep.toml").resolve():
+        shutil.copyfile(args.config, out / "sweep.toml")  # the study travels with its results
+
+    specs = sweep.specs()
+    todo = [s for s in specs if (s.method.label, s.seed) not in done]
+    values = {c.label: jsonable(c.values) for c in sweep.configurations}
+    bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc="sweep", unit="trial",
+               file=sys.stderr, dynamic_ncols=True)
+    try:
+        with open(jsonl, "a", encoding="utf-8") as fh:
+
+            def on_record(record):
+                record = {**record, "sweep": values[record["method"]]}
+                fh.write(json.dumps(jsonable(record), allow_nan=False) + "\n")
+                fh.flush()  # a crash keeps every finished trial
+
+            run_specs(todo, backend=args.backend, address=args.address, threads=args.threads,
+                      robot=args.robot, log_dir=out / "logs" if args.logs else None,
+                      on_record=on_record, progress=bar.update)
+    finally:
+        bar.close()
+        records = read_records(jsonl)
+        rows = write_summary(sweep, records, out) if records else []
+    if rows:
+        best = rows[0]
+        print(f"{len(records)} trials; best: {best['method']} "
+              f"(success {100 * best['success_rate']:.1f} %, {best['trials']} trials)")
+    for name in ("sweep.jsonl", "summary.md", "summary.csv", "heatmap.png"):
+        if (out / name).exists():
+            print(out / name)
+    return 0

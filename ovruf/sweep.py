@@ -1,0 +1,525 @@
+"""Parameter studies: a TOML file of method parameters, crossed with seeds, summarised best first.
+
+A sweep file (see `runners/sweep_*.toml`):
+
+    method = "ovruf"                 # a name from the registry
+    seeds = {start = 0, count = 50}  # the seeds of every configuration: paired trials
+    opponents = 3                    # protocol scenes with this many opponents (default 3), or
+    # scenario = "crossing"          # one fixed scene (a name or a .json file) for every seed
+    [params]                         # optional: fixed for every configuration
+    r = 0.25
+    [grid]                           # every combination of these values ...
+    R = [0.6, 0.8, 1.0]
+    weights.1 = [1.0, 3.0]           # ... a component of a vector parameter: the weight of case 1
+    # or
+    [random]                         # ... or n_samples draws from its own Generator(PCG64(seed))
+    n_samples = 16
+    seed = 1
+    R = {low = 0.5, high = 1.2}
+    interference_min_speed = {low = 0.01, high = 0.3, log = true}
+
+Each configuration becomes one `Method` whose label lists the swept parameters in full, for example
+`ovruf:weights=1/2/3/1`, which `ovruf trials --methods` accepts as it is. Every configuration runs on
+the same seeds, so the configurations can be compared trial by trial (exact McNemar test).
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UserError
+
+TOP_KEYS = ("method", "seeds", "opponents", "scenario", "params", "grid", "random")
+RANDOM_KEYS = ("n_samples", "seed")
+DISTRIBUTION_KEYS = ("low", "high", "log")
+SIGNIFICANT = 4  # random draws are rounded so that a label gives the parameters exactly
+
+# Summary columns after the label and the swept parameters; rates are over all trials of a
+# configuration, means over its successful trials (metrics.aggregate).
+SUMMARY_COLUMNS = (
+    "trials", "successes", "success_rate", "success_ci_low", "success_ci_high", "mean_time_to_goal",
+    "collision_rate", "wall_rate", "timeout_rate", "diverged_rate", "mean_path_length",
+    "mean_path_ratio", "mean_min_clearance",
+)
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """One point of the sweep: its Method, and the swept keys' values as the file gave them."""
+
+    method: object  # ovruf.navigation.Method
+    values: dict  # swept key -> value (a component key like "weights.1" keeps its own value)
+
+    @property
+    def label(self) -> str:
+        return self.method.label
+
+
+@dataclass(frozen=True)
+class Sweep:
+    path: str
+    method: str
+    seed_start: int
+    seed_count: int
+    opponents: int
+    scenario: object  # ovruf.scenarios.Scenario | None
+    mode: str  # "grid" or "random"
+    keys: tuple[str, ...]  # the swept keys, in file order
+    grid: dict = field(default_factory=dict)  # grid mode: key -> list of values, in file order
+    configurations: tuple[Configuration, ...] = ()
+
+    @property
+    def seeds(self) -> range:
+        return range(self.seed_start, self.seed_start + self.seed_count)
+
+    def specs(self):
+        """Every (configuration, seed) trial, configuration-major."""
+        from .engine import TrialSpec
+        from .scenarios import protocol_scenario
+
+        scenes = {}
+        for seed in self.seeds:
+            if self.scenario is not None:
+                scenes[seed] = self.scenario
+            elif self.opponents != 3:
+                scenes[seed] = protocol_scenario(seed, n_opponents=self.opponents)
+            else:
+                scenes[seed] = None  # the engine draws protocol_scenario(seed) itself
+        return [TrialSpec(c.method, seed, scenes[seed]) for c in self.configurations for seed in self.seeds]
+
+
+# ------------------------------------------------------------------------------------------ parsing
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and check a sweep file; every problem is a UserError naming the file and the key."""
+    path = Path(path)
+    where = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise UserError(f"{where}: no such sweep file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{where}: cannot read: {exc}") from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{where}: invalid TOML: {exc}") from None
+    return parse_sweep(doc, where, base_dir=path.parent)
+
+
+def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None) -> Sweep:
+    def fail(key, why):
+        raise UserError(f"{where}: {key}: {why}")
+
+    unknown = [k for k in doc if k not in TOP_KEYS]
+    if unknown:
+        fail(unknown[0], f"unknown key; expected some of {', '.join(TOP_KEYS)}")
+
+    name = doc.get("method")
+    if not isinstance(name, str) or not name:
+        fail("method", "required: the name of a method, e.g. method = \"ovruf\"")
+    methods = _registry()
+    if name not in methods:
+        fail("method", f"unknown method {name!r}; known: {', '.join(methods)}")
+
+    seeds = doc.get("seeds")
+    if not isinstance(seeds, dict):
+        fail("seeds", "required: a table, e.g. seeds = {start = 0, count = 50}")
+    extra = [k for k in seeds if k not in ("start", "count")]
+    if extra:
+        fail(f"seeds.{extra[0]}", "unknown key; expected start and count")
+    start, count = seeds.get("start", 0), seeds.get("count")
+    if not _is_int(start) or start < 0:
+        fail("seeds.start", f"expected an integer >= 0, got {start!r}")
+    if not _is_int(count) or count < 1:
+        fail("seeds.count", f"expected an integer >= 1, got {count!r}")
+
+    scenario = None
+    if "scenario" in doc:
+        if "opponents" in doc:
+            fail("opponents", "a fixed scenario brings its own opponents; give one or the other")
+        scenario = _scenario(doc["scenario"], base_dir, fail)
+    opponents = doc.get("opponents", 3)
+    if not _is_int(opponents) or opponents < 0:
+        fail("opponents", f"expected an integer >= 0, got {opponents!r}")
+
+    fixed = doc.get("params", {})
+    if not isinstance(fixed, dict):
+        fail("params", "expected a table of parameter = value")
+    base = _method(name, fixed, None, lambda why: fail("params", why))
+
+    has_grid, has_random = "grid" in doc, "random" in doc
+    if has_grid == has_random:
+        fail("grid", "give exactly one of [grid] and [random]")
+    if has_grid:
+        grid = doc["grid"]
+        if not isinstance(grid, dict):
+            fail("grid", "expected a table of parameter = [values...]")
+        grid = _flatten(grid)
+        if not grid:
+            fail("grid", "empty: give at least one parameter = [values...]")
+        for key, values in grid.items():
+            if not isinstance(values, list):
+                fail(f"grid.{key}", f"expected a list of values, got {values!r}")
+            if not values:
+                fail(f"grid.{key}", "empty list of values")
+            if len({_fmt(v) for v in values}) != len(values):
+                fail(f"grid.{key}", "repeated value")
+        keys = tuple(grid)
+        points = [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*grid.values())]
+        section, mode = "grid", "grid"
+    else:
+        rnd = doc["random"]
+        if not isinstance(rnd, dict):
+            fail("random", "expected a table")
+        n_samples, sample_seed = rnd.get("n_samples"), rnd.get("seed", 0)
+        if not _is_int(n_samples) or n_samples < 1:
+            fail("random.n_samples", f"required: an integer >= 1, got {n_samples!r}")
+        if not _is_int(sample_seed) or sample_seed < 0:
+            fail("random.seed", f"expected an integer >= 0, got {sample_seed!r}")
+        dists = _flatten({k: v for k, v in rnd.items() if k not in RANDOM_KEYS}, leaf=_is_distribution)
+        if not dists:
+            fail("random", "empty: give at least one parameter = {low = ..., high = ...}")
+        for key, dist in dists.items():
+            _check_distribution(dist, lambda why, key=key: fail(f"random.{key}", why))
+        keys = tuple(dists)
+        points = _sample(dists, n_samples, sample_seed)
+        grid, section, mode = {}, "random", "random"
+
+    configurations, labels = [], set()
+    for point in points:
+        params = dict(fixed)
+        for key, value in point.items():
+            _apply(params, key, value, base, lambda why, key=key: fail(f"{section}.{key}", why))
+        label = f"{name}:" + ",".join(f"{k}={_fmt(params[k])}" for k in _swept_fields(keys))
+        method = _method(name, params, label, lambda why, label=label: fail(section, f"{label}: {why}"))
+        if label in labels:
+            continue  # random draws that round to the same point run once
+        labels.add(label)
+        configurations.append(Configuration(method, point))
+    return Sweep(where, name, int(start), int(count), int(opponents), scenario, mode, keys, grid,
+                 tuple(configurations))
+
+
+def _registry():
+    from .navigation import METHODS
+
+    return METHODS
+
+
+def _method(name, params, label, fail):
+    """A Method from plain values; the parameters' own ValueError becomes the caller's UserError."""
+    from .navigation import Method
+
+    try:
+        return Method.from_mapping(name, params, label=label)
+    except (ValueError, TypeError) as exc:
+        fail(str(exc))
+
+
+def _is_int(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _is_distribution(x) -> bool:
+    return isinstance(x, dict) and any(k in x for k in DISTRIBUTION_KEYS)
+
+
+def _flatten(table: dict, leaf=lambda v: not isinstance(v, dict)) -> dict:
+    """`weights.1 = ...` parses as {"weights": {"1": ...}}; give it back as {"weights.1": ...}."""
+    out = {}
+    for key, value in table.items():
+        if leaf(value) or not isinstance(value, dict):
+            out[key] = value
+        else:
+            for sub, v in _flatten(value, leaf).items():
+                out[f"{key}.{sub}"] = v
+    return out
+
+
+def _check_distribution(dist, fail):
+    if not isinstance(dist, dict):
+        fail(f"expected {{low = ..., high = ...}}, got {dist!r}")
+    extra = [k for k in dist if k not in DISTRIBUTION_KEYS]
+    if extra:
+        fail(f"unknown key {extra[0]!r}; expected low, high and optionally log")
+    low, high, log = dist.get("low"), dist.get("high"), dist.get("log", False)
+    for what, x in (("low", low), ("high", high)):
+        if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+            fail(f"{what}: expected a finite number, got {x!r}")
+    if not low < high:
+        fail(f"low must be below high, got low = {low}, high = {high}")
+    if not isinstance(log, bool):
+        fail(f"log: expected true or false, got {log!r}")
+    if log and not low > 0:
+        fail(f"log = true needs low > 0, got {low}")
+
+
+def _sample(dists: dict, n: int, seed: int) -> list[dict]:
+    """n points, drawn sample-major, keys in file order, from Generator(PCG64(seed))."""
+    rng = np.random.Generator(np.random.PCG64(seed))
+    points = []
+    for _ in range(n):
+        point = {}
+        for key, d in dists.items():
+            lo, hi = float(d["low"]), float(d["high"])
+            if d.get("log", False):
+                x = math.exp(rng.uniform(math.log(lo), math.log(hi)))
+            else:
+                x = rng.uniform(lo, hi)
+            point[key] = float(f"{x:.{SIGNIFICANT}g}")
+        points.append(point)
+    return points
+
+
+def _apply(params: dict, key: str, value, base, fail):
+    """Set `key` (or one component, `weights.2`: 1-based, the case number) in params."""
+    if "." not in key:
+        params[key] = value
+        return
+    name, _, index = key.partition(".")
+    current = params.get(name, getattr(base.params, name, None))
+    if not isinstance(current, list | tuple) or not index.isdigit():
+        fail(f"{name} has no components; set {name} itself")
+    i = int(index)
+    if not 1 <= i <= len(current):
+        fail(f"component {i} out of range: {name} has components 1 to {len(current)}")
+    vector = list(current)
+    vector[i - 1] = value
+    params[name] = vector
+
+
+def _swept_fields(keys) -> list[str]:
+    """The parameter names a label shows: a component key shows its whole vector."""
+    out = []
+    for key in keys:
+        name = key.partition(".")[0]
+        if name not in out:
+            out.append(name)
+    return out
+
+
+def _fmt(value) -> str:
+    """A value as it appears in a label: the shortest exact float, vectors joined by '/'."""
+    if isinstance(value, list | tuple):
+        return "/".join(_fmt(v) for v in value)
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, float):
+        if value.is_integer():
+            return str(int(value))
+        return repr(value)
+    return str(value)
+
+
+def _scenario(value, base_dir, fail):
+    from .scenarios import NAMED_SCENARIOS, load_scenario
+
+    if not isinstance(value, str) or not value:
+        fail("scenario", f"expected a scenario name or a .json file, got {value!r}")
+    if value not in NAMED_SCENARIOS and base_dir is not None and not Path(value).is_absolute():
+        local = Path(base_dir) / value
+        if local.exists():
+            value = str(local)
+    try:
+        return load_scenario(value)
+    except UserError as exc:
+        fail("scenario", str(exc))
+
+
+# ------------------------------------------------------------------------------------------ summary
+
+
+def jsonable(x):
+    """Strict JSON: non-finite floats as the strings "inf", "-inf", "nan" (as the engine writes them)."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [jsonable(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    return x
+
+
+def summarize(sweep: Sweep, records) -> list[dict]:
+    """One row per configuration that has records, best first.
+
+    Best: the higher success rate, then the higher Wilson lower bound (more trials), then the shorter
+    mean time to goal, then the file's order.
+    """
+    from .metrics import aggregate
+
+    order = {c.label: i for i, c in enumerate(sweep.configurations)}
+    configs = {c.label: c for c in sweep.configurations}
+    mine = [r for r in records if r.get("method") in configs]
+    rows = []
+    for agg in aggregate(mine):
+        config = configs[agg["method"]]
+        row = {"method": agg["method"]}
+        row.update({key: config.values[key] for key in sweep.keys})
+        row.update({c: agg[c] for c in SUMMARY_COLUMNS})
+        rows.append(row)
+
+    def best(row):
+        time = row["mean_time_to_goal"]
+        return (-row["success_rate"], -row["success_ci_low"], math.inf if time is None else time,
+                order[row["method"]])
+
+    rows.sort(key=best)
+    for rank, row in enumerate(rows, 1):
+        row["rank"] = rank
+    return rows
+
+
+def paired_against_best(rows: list[dict], records) -> dict[str, dict]:
+    """Exact McNemar test of each configuration against the best one, on their shared seeds."""
+    from .metrics import paired_tests
+
+    if len(rows) < 2:
+        return {}
+    best = rows[0]["method"]
+    labels = {row["method"] for row in rows}
+    chosen = [r for r in records if r.get("method") in labels]
+    out = {}
+    for test in paired_tests(chosen):
+        if best in (test["a"], test["b"]):
+            other = test["b"] if test["a"] == best else test["a"]
+            out[other] = test
+    return out
+
+
+def write_summary(sweep: Sweep, records, out_dir: str | Path) -> list[dict]:
+    """summary.csv, summary.md and, for a 2-parameter grid, heatmap.png; returns the rows."""
+    out_dir = Path(out_dir)
+    rows = summarize(sweep, records)
+    columns = ["rank", "method", *sweep.keys, *SUMMARY_COLUMNS]
+    with open(out_dir / "summary.csv", "w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({c: _csv(row[c]) for c in columns})
+    tests = paired_against_best(rows, records)
+    heatmap = None
+    if sweep.mode == "grid" and len(sweep.keys) == 2 and rows:
+        heatmap = out_dir / "heatmap.png"
+        plot_heatmap(sweep, rows, heatmap)
+    (out_dir / "summary.md").write_text(_markdown(sweep, rows, tests, heatmap), encoding="utf-8")
+    return rows
+
+
+def _csv(x):
+    if isinstance(x, list | tuple):
+        return _fmt(x)
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    return "" if x is None else x
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.1f} %"
+
+
+def _num(x, digits=2) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
+    where = f"scenario `{sweep.scenario.name}`" if sweep.scenario is not None else (
+        f"protocol scenes with {sweep.opponents} opponents")
+    seeds = f"{sweep.seed_start}..{sweep.seed_start + sweep.seed_count - 1}"
+    lines = [
+        f"# Sweep: `{sweep.method}` ({sweep.mode}, {len(sweep.configurations)} configurations)",
+        "",
+        f"From `{sweep.path}`: seeds {seeds} ({sweep.seed_count} per configuration, the same for all), "
+        f"{where}. Best first: success rate, then its Wilson 95 % lower bound, then mean time to goal.",
+        "Times and path lengths are means over successful trials. The p-value is the exact McNemar test "
+        "of success against the best configuration, on the shared seeds.",
+        "",
+    ]
+    head = ["#", "configuration", *sweep.keys, "trials", "success", "95 % CI", "time (s)", "path (m)",
+            "collision", "wall", "timeout", "p vs best"]
+    lines.append("| " + " | ".join(head) + " |")
+    lines.append("|" + "|".join("---" for _ in head) + "|")
+    for row in rows:
+        test = tests.get(row["method"])
+        p = "-" if test is None else f"{test['p']:.3g}"
+        cells = [str(row["rank"]), f"`{row['method']}`", *(_fmt(row[k]) for k in sweep.keys),
+                 str(row["trials"]), _pct(row["success_rate"]),
+                 f"{_pct(row['success_ci_low'])} to {_pct(row['success_ci_high'])}",
+                 _num(row["mean_time_to_goal"]), _num(row["mean_path_length"]),
+                 _pct(row["collision_rate"]), _pct(row["wall_rate"]), _pct(row["timeout_rate"]), p]
+        lines.append("| " + " | ".join(cells) + " |")
+    missing = [c.label for c in sweep.configurations if c.label not in {r["method"] for r in rows}]
+    if missing:
+        lines += ["", f"Not run yet: {', '.join(f'`{m}`' for m in missing)}."]
+    if heatmap is not None:
+        lines += ["", f"![success rate over {sweep.keys[0]} and {sweep.keys[1]}]({heatmap.name})"]
+    return "\n".join(lines) + "\n"
+
+
+def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
+    """Success rate over a 2-parameter grid, one cell per configuration, annotated."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    kx, ky = sweep.keys
+    xs, ys = sweep.grid[kx], sweep.grid[ky]
+    rate = np.full((len(ys), len(xs)), np.nan)
+    for row in rows:
+        i = [_fmt(v) for v in ys].index(_fmt(row[ky]))
+        j = [_fmt(v) for v in xs].index(_fmt(row[kx]))
+        rate[i, j] = row["success_rate"]
+    fig, ax = plt.subplots(figsize=(1.2 * len(xs) + 2.5, 0.8 * len(ys) + 2), dpi=120)
+    image = ax.imshow(np.ma.masked_invalid(rate), origin="lower", cmap="viridis", vmin=0, vmax=1,
+                      aspect="auto")
+    ax.set_xticks(range(len(xs)), [_fmt(v) for v in xs])
+    ax.set_yticks(range(len(ys)), [_fmt(v) for v in ys])
+    ax.set_xlabel(kx)
+    ax.set_ylabel(ky)
+    n = max((row["trials"] for row in rows), default=0)
+    ax.set_title(f"{sweep.method}: success rate ({n} seeds per cell)")
+    for i in range(len(ys)):
+        for j in range(len(xs)):
+            if np.isfinite(rate[i, j]):
+                ax.text(j, i, f"{100 * rate[i, j]:.0f} %", ha="center", va="center",
+                        color="black" if rate[i, j] > 0.6 else "white", fontsize=9)
+    fig.colorbar(image, ax=ax, label="success rate")
+    fig.tight_layout()
+    fig.savefig(out)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------------------------- files
+
+
+def read_records(path: str | Path) -> list[dict]:
+    """The complete lines of a sweep.jsonl; a line cut short by a crash is dropped (and truncated)."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    records, good_end = [], 0
+    with open(path, "rb") as fh:
+        lines = fh.readlines()
+    for number, line in enumerate(lines, 1):
+        if not line.endswith(b"\n"):
+            break  # the last line, cut short by a crash: dropped, and truncated below
+        try:
+            records.append(json.loads(line))
+        except json.JSONDecodeError:
+            raise UserError(f"{path}: line {number} is not a JSON record; fix or remove it") from None
+        good_end += len(line)
+    if good_end != path.stat().st_size:
+        with open(path, "r+b") as fh:
+            fh.truncate(good_end)  # so that appended records start on a line of their own
+    return records
