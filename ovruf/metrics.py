@@ -7,6 +7,7 @@ Values a JSON file cannot hold (NaN, infinity) come out as None.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Iterable, Sequence
 from fractions import Fraction
@@ -38,13 +39,28 @@ def _finite_or_none(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
+def _radii(log: dict) -> float:
+    """Robot plus opponent radius: from the log's meta when it says (a custom robot has its own)."""
+    robot, opponent = ROBOT_RADIUS, OPPONENT_RADIUS
+    meta = log.get("meta")
+    if meta is not None:
+        try:
+            info = json.loads(str(meta[()] if isinstance(meta, np.ndarray) else meta))
+            robot = float(info.get("robot_radius", robot))
+            opponent = float(info.get("opponent_radius", opponent))
+        except (ValueError, TypeError, AttributeError):
+            pass  # a log without usable meta keeps the protocol's radii
+    return robot + opponent
+
+
 def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_control: float = 0.01,
                   r: float = 0.25) -> dict:
     """The per-trial metrics of PROTOCOL.md from a trial log (see docs/internals.md for its arrays).
 
     - path_length: sum of |dH| over the logged control steps;
     - path_ratio: path_length / (|T - S| - 0.1), the straight line to the goal circle;
-    - min_clearance: min over steps and opponents of centre distance minus both radii (None if K = 0);
+    - min_clearance: min over steps and opponents of centre distance minus both radii (None if K = 0;
+      the radii are the meta's robot_radius and opponent_radius when the log has them, else 0.1 each);
     - danger_share: share of steps whose nearest opponent centre is within r;
     - case_shares: share of steps in each case 1..5;
     - turning_effort: mean |omega|; energy: sum of the wheels' |tau * omega| times dt_control.
@@ -60,11 +76,12 @@ def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_contro
     straight = float(np.linalg.norm(np.subtract(log["target"], log["start"]))) - GOAL_TOLERANCE
     path_ratio = path_length / straight if straight > 0 else float("nan")
 
+    radii = _radii(log)
     opp = np.asarray(log["opp_pos"], dtype=float).reshape(n, -1, 2)
     if opp.shape[1]:
         d = np.linalg.norm(opp - h[:, None, :], axis=-1)  # (N, K) centre distances
         nearest = d.min(axis=1)
-        min_clearance = float(nearest.min()) - ROBOT_RADIUS - OPPONENT_RADIUS
+        min_clearance = float(nearest.min()) - radii
         danger_share = float(np.mean(nearest <= r))
     else:
         min_clearance, danger_share = float("nan"), 0.0

@@ -1,5 +1,6 @@
 """Per-trial metrics on hand-worked logs; Wilson and McNemar against independent closed forms."""
 
+import json
 import math
 from fractions import Fraction
 
@@ -51,6 +52,12 @@ def test_trial_metrics_hand_worked():
     assert m["energy"] == pytest.approx(0.1)
     assert m["steps"] == 4
     assert trial_metrics(hand_log(), "success", 0.03)["time_to_goal"] == 0.03
+
+
+def test_trial_metrics_reads_the_robot_radius_from_meta():
+    log = hand_log()
+    log["meta"] = np.array(json.dumps({"robot_radius": 0.15, "opponent_radius": 0.1}))
+    assert trial_metrics(log, "collision", None)["min_clearance"] == pytest.approx(-0.25)
 
 
 def test_trial_metrics_without_opponents_and_bad_input():
