@@ -16,6 +16,7 @@ from .errors import UserError
 # One module per subcommand keeps this file thin and lets each grow on its own.
 SUBCOMMANDS = (
     "demo",
+    "sweep",
 )
 
 
