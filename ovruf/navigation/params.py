@@ -1,0 +1,108 @@
+"""Parameters of the ring methods (OV-RUF, and r, R for RUF and FRUF), and shared validators.
+
+Every parameter dataclass is frozen and checks itself in __post_init__, raising
+ValueError("<field>: <why>") so that the CLI can name the flag or file it came from.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+def real(name: str, value) -> float:
+    """value as a float, or ValueError naming the field."""
+    if isinstance(value, bool):
+        raise ValueError(f"{name}: expected a number, got {value!r}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number, got {value!r}") from None
+    if math.isnan(x):
+        raise ValueError(f"{name}: must not be NaN")
+    return x
+
+
+def positive(name: str, value, finite: bool = True) -> float:
+    x = real(name, value)
+    if finite and not math.isfinite(x):
+        raise ValueError(f"{name}: must be finite, got {x}")
+    if not x > 0:
+        raise ValueError(f"{name}: must be > 0, got {x}")
+    return x
+
+
+def nonnegative(name: str, value) -> float:
+    x = real(name, value)
+    if not math.isfinite(x):
+        raise ValueError(f"{name}: must be finite, got {x}")
+    if x < 0:
+        raise ValueError(f"{name}: must be >= 0, got {x}")
+    return x
+
+
+def integer(name: str, value, minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | float | str):
+        raise ValueError(f"{name}: expected an integer, got {value!r}")
+    try:
+        x = int(value) if not isinstance(value, float) else value
+    except ValueError:
+        raise ValueError(f"{name}: expected an integer, got {value!r}") from None
+    if isinstance(x, float):
+        if not x.is_integer():
+            raise ValueError(f"{name}: expected an integer, got {value!r}")
+        x = int(x)
+    if x < minimum:
+        raise ValueError(f"{name}: must be >= {minimum}, got {x}")
+    return x
+
+
+def set_field(obj, name: str, value) -> None:
+    # Frozen dataclasses normalise their own fields (ints to floats, lists to tuples) in __post_init__.
+    object.__setattr__(obj, name, value)
+
+
+@dataclass(frozen=True)
+class OVRUFParams:
+    """OV-RUF (paper eq. 5) and the ring radii shared by RUF and FRUF.
+
+    r: danger radius (m); R: avoidance radius (m), 0 < r < R.
+    gamma_threshold: |gamma| below it puts the obstacle "on the path" (rad), in (0, pi].
+    weights: the weights of A in cases 1 to 4, four finite positive numbers.
+    interference_min_speed: v_min (m/s); an obstacle slower than this never interferes. 0 gives the
+      paper's literal test, under which every standing obstacle interferes.
+    """
+
+    r: float = 0.25
+    R: float = 0.8
+    gamma_threshold: float = math.pi / 4
+    weights: tuple[float, float, float, float] = (3.0, 2.0, 3.0, 1.0)
+    interference_min_speed: float = 0.05
+
+    def __post_init__(self):
+        r = positive("r", self.r)
+        R = positive("R", self.R)
+        if not r < R:
+            raise ValueError(f"R: must exceed r ({r}), got {R}")
+        g = positive("gamma_threshold", self.gamma_threshold)
+        if g > math.pi:
+            raise ValueError(f"gamma_threshold: must be at most pi, got {g}")
+        w = self.weights
+        if isinstance(w, str) or not hasattr(w, "__len__") or len(w) != 4:
+            raise ValueError(f"weights: expected 4 numbers (cases 1 to 4), got {w!r}")
+        w = tuple(positive("weights", x) for x in w)
+        set_field(self, "r", r)
+        set_field(self, "R", R)
+        set_field(self, "gamma_threshold", g)
+        set_field(self, "weights", w)
+        set_field(self, "interference_min_speed",
+                  nonnegative("interference_min_speed", self.interference_min_speed))
+
+
+def check_params(params, cls):
+    """The default parameters if None, else params itself if it is a cls."""
+    if params is None:
+        return cls()
+    if not isinstance(params, cls):
+        raise TypeError(f"expected {cls.__name__}, got {type(params).__name__}")
+    return params

@@ -1,0 +1,128 @@
+"""Helpers and the shared ring terms of NAVIGATION.md ("Helpers", "Terms").
+
+Public helpers take vectors of shape (..., 2). The ring terms are computed on separate x and y
+component arrays: for a thousand robots, numpy's per-call overhead dominates, and working on
+components avoids the reductions and temporaries of `np.linalg.norm` and friends.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+EPS = 1e-9  # below this a length is zero (unit() returns the zero vector)
+TIE = 1e-9  # below this |t . A| (or |t . Vo|) is a tie in the choice of side
+DEGEN = 1e-6  # below this a weighted sum has cancelled and finish() falls back
+
+
+def as_vectors(*arrays) -> list[np.ndarray]:
+    """float64 arrays of shape (..., 2), broadcast against each other."""
+    out = [np.asarray(a, dtype=np.float64) for a in arrays]
+    for a in out:
+        if a.ndim == 0 or a.shape[-1] != 2:
+            raise ValueError(f"expected 2-D vectors of shape (..., 2), got shape {a.shape}")
+    return list(np.broadcast_arrays(*out))
+
+
+def unit_xy(x, y, eps=EPS):
+    """(x, y) / |(x, y)| where the length exceeds eps, else the zero vector; also returns the length."""
+    n = np.hypot(x, y)
+    ok = n > eps
+    safe = np.where(ok, n, 1.0)
+    return np.where(ok, x / safe, 0.0), np.where(ok, y / safe, 0.0), n
+
+
+def finish_xy(x, y, fx, fy):
+    """finish(v, fallback): v / |v| if |v| > DEGEN, else the fallback."""
+    n = np.hypot(x, y)
+    ok = n > DEGEN
+    safe = np.where(ok, n, 1.0)
+    return np.where(ok, x / safe, fx), np.where(ok, y / safe, fy)
+
+
+def unit(v) -> np.ndarray:
+    """v / |v| if |v| > EPS, else the zero vector."""
+    (v,) = as_vectors(v)
+    x, y, _ = unit_xy(v[..., 0], v[..., 1])
+    return np.stack((x, y), axis=-1)
+
+
+def rot90(v) -> np.ndarray:
+    """The counter-clockwise quarter turn (-v_y, v_x)."""
+    (v,) = as_vectors(v)
+    return np.stack((-v[..., 1], v[..., 0]), axis=-1)
+
+
+def cross(a, b) -> np.ndarray:
+    """The scalar cross product a_x b_y - a_y b_x."""
+    a, b = as_vectors(a, b)
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def finish(v, fallback) -> np.ndarray:
+    """v / |v| if |v| > DEGEN, else the fallback (broadcast)."""
+    v, fb = as_vectors(v, fallback)
+    x, y = finish_xy(v[..., 0], v[..., 1], fb[..., 0], fb[..., 1])
+    return np.stack((x, y), axis=-1)
+
+
+def wrap(angle):
+    """An angle wrapped into (-pi, pi]."""
+    a = np.asarray(angle, dtype=np.float64)
+    w = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+    return w
+
+
+class Ring(NamedTuple):
+    """The terms every ring method shares, as component arrays of the broadcast batch shape."""
+
+    HTn: np.ndarray  # |HT|
+    at_target: np.ndarray  # |HT| <= EPS: F is zero and the case is 5
+    Ax: np.ndarray  # A = unit(HT)
+    Ay: np.ndarray
+    HOx: np.ndarray  # HO = O - H
+    HOy: np.ndarray
+    d: np.ndarray  # |HO|
+    nx: np.ndarray  # n = unit(H - O), or -A when the robot sits on the obstacle
+    ny: np.ndarray
+
+
+def ring_geometry(Hx, Hy, Tx, Ty, Ox, Oy) -> Ring:
+    """A, HO, d and the outward normal n (see NAVIGATION.md "Terms")."""
+    Ax, Ay, HTn = unit_xy(Tx - Hx, Ty - Hy)
+    HOx = Ox - Hx
+    HOy = Oy - Hy
+    d = np.hypot(HOx, HOy)
+    apart = d > EPS
+    safe = np.where(apart, d, 1.0)
+    # H - O is exactly -(O - H) in IEEE arithmetic, so -HO / d is unit(H - O) to the bit.
+    nx = np.where(apart, -HOx / safe, -Ax)
+    ny = np.where(apart, -HOy / safe, -Ay)
+    return Ring(HTn, HTn <= EPS, Ax, Ay, HOx, HOy, d, nx, ny)
+
+
+def ring_side(g: Ring, Vox=None, Voy=None) -> np.ndarray:
+    """s, the sign that turns the tangent t = rot90(n) toward the target.
+
+    The tie (obstacle dead ahead or behind, |t . A| <= TIE) goes to the side away from the
+    obstacle's motion when a velocity is given (OV-RUF), and clockwise (-1) otherwise. RUF and FRUF
+    pass no velocity: their tie rule skips the velocity line.
+    """
+    # t = (-n_y, n_x); t . A = n_x A_y - n_y A_x (the same float as -n_y A_x + n_x A_y).
+    tA = g.nx * g.Ay - g.ny * g.Ax
+    if Vox is None:
+        fallback = -1.0
+    else:
+        tV = g.nx * Voy - g.ny * Vox
+        fallback = np.where(np.abs(tV) > TIE, -np.sign(tV), -1.0)
+    return np.where(np.abs(tA) > TIE, np.sign(tA), fallback)
+
+
+def gamma_xy(g: Ring) -> np.ndarray:
+    """gamma = atan2(cross(A, HO), A . HO), in (-pi, pi]."""
+    return np.arctan2(g.Ax * g.HOy - g.Ay * g.HOx, g.Ax * g.HOx + g.Ay * g.HOy)
+
+
+def stack(x, y) -> np.ndarray:
+    return np.stack((x, y), axis=-1)
