@@ -133,12 +133,16 @@ class _Columns:
         self.opp_yaw_qpos = np.array([j.qposadr[0] for j in joints("yaw")], dtype=int)
         self.opp_yaw_qvel = np.array([j.dofadr[0] for j in joints("yaw")], dtype=int)
 
-        def ctrl(kind):
-            return np.array([[model.actuator_ctrladr[model.actuator(f"{opponent_prefix(i)}{a}_{kind}").id]
-                              for a in ("x", "y")] for i in range(k)], dtype=int).reshape(k, 2)
+        def columns(kind, address):
+            ids = [[model.actuator(f"{opponent_prefix(i)}{a}_{kind}").id for a in ("x", "y")]
+                   for i in range(k)]
+            return address[np.array(ids, dtype=int).reshape(k, 2)]
 
-        self.opp_pos_ctrl = ctrl("pos")
-        self.opp_vel_ctrl = ctrl("vel")
+        # The "_pos" servos integrate their control (a velocity) into their activation, the
+        # position setpoint; the "_vel" servos take the target velocity.
+        self.opp_pos_ctrl = columns("pos", model.actuator_ctrladr)
+        self.opp_vel_ctrl = columns("vel", model.actuator_ctrladr)
+        self.opp_setpoint = columns("pos", model.actuator_actadr)
 
         def sensor(name):
             return int(model.sensor(name).adr[0])
@@ -181,14 +185,16 @@ class WorldView:
         self.batched = isinstance(target, mjbatch.Batch)
         if self.batched:
             self.n = target.nsim
-            self._qpos, self._qvel, self._ctrl = target.bind("qpos"), target.bind("qvel"), target.bind("ctrl")
+            self._qpos, self._qvel = target.bind("qpos"), target.bind("qvel")
+            self._ctrl, self._act = target.bind("ctrl"), target.bind("act")
         else:
             if not isinstance(target, mujoco.MjData):
                 raise TypeError(
                     f"WorldView needs an MjData or a mujoco.batch.Batch, got {type(target).__name__}")
             self.n = 1
             # (1, size) views of the live arrays: the same code then serves both.
-            self._qpos, self._qvel, self._ctrl = (a[None] for a in (target.qpos, target.qvel, target.ctrl))
+            self._qpos, self._qvel, self._ctrl, self._act = (
+                a[None] for a in (target.qpos, target.qvel, target.ctrl, target.act))
         self._c = world._names
 
     def _sensordata(self) -> np.ndarray:
@@ -259,8 +265,16 @@ class WorldView:
         self._ctrl[:, self._c.wheel_ctrl[1]] = right
 
     def set_opponent_targets(self, pos, vel) -> None:
-        """What the opponents' servos track: (n, K, 2) positions (m) and velocities (m/s)."""
-        self._ctrl[:, self._c.opp_pos_ctrl] = pos
+        """What the opponents' servos track: (n, K, 2) positions (m) and velocities (m/s).
+
+        `pos` becomes the servos' position setpoint (their activation), which then moves on at
+        `vel` until the next call. Pass the path's position now and its mean velocity over the
+        coming hold, (p(t + dt) - p(t)) / dt: the setpoint is then on the path at every call, and
+        the opponent within 1 cm of it throughout (tests/test_world.py). With the path's
+        instantaneous velocity instead, a turn between calls costs up to its velocity change x dt.
+        """
+        self._act[:, self._c.opp_setpoint] = pos
+        self._ctrl[:, self._c.opp_pos_ctrl] = vel
         self._ctrl[:, self._c.opp_vel_ctrl] = vel
 
     def set_initial_state(self, ids, start, yaw, opp_pos) -> None:
@@ -297,8 +311,9 @@ class WorldView:
         rows = sel[:, None]
         self._qpos[rows, c.free_qpos] = qpos
         self._qpos[rows, c.opp_qpos.reshape(-1)] = opp_pos.reshape(m, -1)
-        self._ctrl[rows, c.opp_pos_ctrl.reshape(-1)] = opp_pos.reshape(m, -1)
-        # mj_resetData and Batch.reset already zeroed qvel, ctrl, wheel and yaw angles.
+        self._act[rows, c.opp_setpoint.reshape(-1)] = opp_pos.reshape(m, -1)
+        # mj_resetData and Batch.reset already zeroed qvel, ctrl (so the servos hold still), the
+        # wheels' and the opponents' yaw angles.
         if self.batched:
             self.target.forward(sel)
         else:
