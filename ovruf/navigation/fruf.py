@@ -1,0 +1,86 @@
+"""FRUF (baseline): RUF with the gain w from a Mamdani fuzzy system of d and |gamma|.
+
+The system is evaluated in vectorised numpy, with the spec's discrete centroid over the 101 points
+of linspace(0, 1, 101). skfuzzy.control builds the same system; the tests use it as the oracle.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .params import OVRUFParams, check_params
+from .ruf import blend
+from .terms import as_vectors, gamma_xy, ring_geometry
+
+W_UNIVERSE = np.linspace(0.0, 1.0, 101)
+
+
+def trap(x, a, b, c, d):
+    """trap(a, b, c, d)(x) = max(0, min((x - a)/(b - a), 1, (d - x)/(d - c))).
+
+    a == b is a left shoulder (1 from a on, 0 below); c == d a right shoulder (1 up to d, 0 above).
+    Either may be inf. tri(a, b, c) is trap(a, b, b, c).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        left = np.where(x >= a, 1.0, 0.0) if a == b else (x - a) / (b - a)
+        right = np.where(x <= d, 1.0, 0.0) if c == d else (d - x) / (d - c)
+    return np.maximum(0.0, np.minimum(np.minimum(left, 1.0), right))
+
+
+# Output terms on the discrete universe; they do not depend on r and R.
+_LOW = trap(W_UNIVERSE, 0.0, 0.0, 0.0, 0.5)
+_MID = trap(W_UNIVERSE, 0.25, 0.5, 0.5, 0.75)
+_HIGH = trap(W_UNIVERSE, 0.5, 1.0, 1.0, 1.0)
+
+
+def fuzzy_gain(d, g, r: float = 0.25, R: float = 0.8) -> np.ndarray:
+    """The FRUF gain w in [0, 1] for distances d and angles g = |gamma| (arrays that broadcast)."""
+    d, g = np.broadcast_arrays(np.asarray(d, dtype=np.float64), np.asarray(g, dtype=np.float64))
+    shape = d.shape
+    d = d.reshape(-1)
+    g = g.reshape(-1)
+    m = 0.5 * (r + R)
+    near = trap(d, 0.0, 0.0, r, m)
+    medium = trap(d, r, m, m, R)
+    far = trap(d, m, R, math.inf, math.inf)
+    front = trap(g, 0.0, 0.0, math.pi / 8, math.pi / 3)
+    oblique = trap(g, math.pi / 8, math.pi / 3, math.pi / 3, math.pi / 2)
+    side = trap(g, math.pi / 3, math.pi / 2, math.pi, math.pi)
+    mn = np.minimum
+    mx = np.maximum
+    # Rule table (AND = min), aggregated per output term (max):
+    #            front  oblique  side
+    #   near     high   high     mid
+    #   medium   high   mid      low
+    #   far      mid    low      low
+    high = mx(mx(mn(near, front), mn(near, oblique)), mn(medium, front))
+    mid = mx(mx(mn(near, side), mn(medium, oblique)), mn(far, front))
+    low = mx(mx(mn(medium, side), mn(far, oblique)), mn(far, side))
+    # Implication = min (clip each output term at its strength), aggregation = max: (N, 101).
+    agg = mx(mx(mn(low[:, None], _LOW), mn(mid[:, None], _MID)), mn(high[:, None], _HIGH))
+    # Row-wise numpy sums, not a BLAS matmul: the same bits for a row whatever the batch size or the
+    # number of BLAS threads (repeatable records).
+    den = agg.sum(axis=1)
+    num = (agg * W_UNIVERSE).sum(axis=1)
+    fired = den > 0.0
+    w = np.where(fired, num / np.where(fired, den, 1.0), 0.0)  # w = 0 if nothing fires
+    return w.reshape(shape)
+
+
+def fruf(H, T, O, Vo, params: OVRUFParams | None = None):
+    """FRUF heading for one obstacle; reads r and R from OVRUFParams. Vo is ignored.
+
+    Returns (F (..., 2), case (...)): case 1 inside R, else 5, as for RUF.
+    """
+    p = check_params(params, OVRUFParams)
+    H, T, O, Vo = as_vectors(H, T, O, Vo)
+    g = ring_geometry(H[..., 0], H[..., 1], T[..., 0], T[..., 1], O[..., 0], O[..., 1])
+    inside = g.d <= p.R
+    w = np.zeros_like(g.d)
+    if inside.any():
+        # Only the robots inside R need the fuzzy system; outside it F = A whatever w is.
+        w[inside] = fuzzy_gain(g.d[inside], np.abs(gamma_xy(g)[inside]), p.r, p.R)
+    return blend(g, w, p.R)

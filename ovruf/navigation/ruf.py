@@ -1,0 +1,37 @@
+"""Conventional RUF (baseline): the ring tangent blended in linearly, no velocity, no gamma gate, no mu."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .params import OVRUFParams, check_params
+from .terms import as_vectors, finish_xy, ring_geometry, ring_side, stack
+
+
+def blend(g, w, R):
+    """F = finish((1 - w) A + w RV, n) inside R, else A; case 1 inside R, else 5 (and 5 at the target).
+
+    RV uses the tie rule without velocity (clockwise), as the velocity-blind baselines must.
+    """
+    s = ring_side(g)
+    RVx = -s * g.ny
+    RVy = s * g.nx
+    one_minus = 1.0 - w
+    Fx, Fy = finish_xy(one_minus * g.Ax + w * RVx, one_minus * g.Ay + w * RVy, g.nx, g.ny)
+    inside = (g.d <= R) & ~g.at_target
+    Fx = np.where(inside, Fx, g.Ax)
+    Fy = np.where(inside, Fy, g.Ay)
+    case = np.where(inside, 1, 5).astype(np.int8)
+    return stack(Fx, Fy), case
+
+
+def ruf(H, T, O, Vo, params: OVRUFParams | None = None):
+    """Conventional RUF heading for one obstacle; reads r and R from OVRUFParams. Vo is ignored.
+
+    w = clip((R - d) / (R - r), 0, 1): 0 at R, 1 at r and inside. Returns (F (..., 2), case (...)).
+    """
+    p = check_params(params, OVRUFParams)
+    H, T, O, Vo = as_vectors(H, T, O, Vo)
+    g = ring_geometry(H[..., 0], H[..., 1], T[..., 0], T[..., 1], O[..., 0], O[..., 1])
+    w = np.clip((p.R - g.d) / (p.R - p.r), 0.0, 1.0)
+    return blend(g, w, p.R)
