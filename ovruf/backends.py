@@ -46,14 +46,17 @@ def run_specs(
     log_dir=None,
     on_record: Callable[[dict], None] | None = None,
     chunk_size: int | None = None,
-    progress: Callable[[int], None] | None = None,
+    progress=None,
 ) -> list[dict]:
     """Run every spec and return the records in the order of `specs`.
 
     `on_record(record)` is called once per finished trial, as it arrives, then `progress(1)` (a tqdm
-    bar's `update` fits, as for `engine.run_trials`). With `backend="ray"`, `address=None`
-    starts a private Ray instance of `threads` (default: all) CPUs and stops it at the end; `"auto"`
-    or `"host:port"` joins a running cluster, which is left running.
+    bar's `update` fits, as for `engine.run_trials`, and so does the bar itself).
+
+    With `backend="ray"`, `address=None` starts a private Ray instance of `threads` (default: all) CPUs
+    and stops it at the end; `"auto"` or `"host:port"` joins a running cluster, which is left running,
+    as is a Ray session the caller opened already. Each chunk of `chunk_size` specs (default: enough
+    chunks for two per CPU, at most 64 specs each) is one task of one CPU.
     """
     specs = list(specs)
     if backend not in BACKENDS:
@@ -70,11 +73,13 @@ def run_specs(
 
 
 def _deliver(on_record, progress):
+    step = getattr(progress, "update", progress)  # a tqdm bar itself, or a callable such as bar.update
+
     def deliver(record):
         if on_record is not None:
             on_record(record)
-        if progress is not None:
-            progress(1)
+        if step is not None:
+            step(1)
 
     return deliver
 
@@ -119,10 +124,13 @@ def check_address(address: str) -> None:
 def _connect(ray, address, threads):
     """Start or join Ray; returns True when we started it (and must stop it)."""
     quiet = dict(logging_level=logging.ERROR, log_to_driver=False)
+    if address is not None:
+        check_address(address)
+    if ray.is_initialized():
+        return False  # the caller's own Ray session (a script, a notebook): use it, leave it running
     if address is None:
         ray.init(num_cpus=threads or os.cpu_count(), include_dashboard=False, **quiet)
         return True
-    check_address(address)
     try:
         ray.init(address=address, **quiet)
     except (ConnectionError, TimeoutError, RuntimeError, ValueError) as exc:

@@ -80,6 +80,16 @@ class Sweep:
     def seeds(self) -> range:
         return range(self.seed_start, self.seed_start + self.seed_count)
 
+    def manifest(self, robot=None) -> dict:
+        """What fixes the records' meaning; a resumed sweep must agree with it where both have it."""
+        return jsonable({
+            "method": self.method,
+            "opponents": None if self.scenario is not None else self.opponents,
+            "scenario": None if self.scenario is None else self.scenario.to_json(),
+            "robot": robot,
+            "configurations": {c.label: c.method.params_dict() for c in self.configurations},
+        })
+
     def specs(self):
         """Every (configuration, seed) trial, configuration-major."""
         from .engine import TrialSpec
@@ -501,6 +511,28 @@ def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
 
 
 # --------------------------------------------------------------------------------------------- files
+
+
+def check_manifest(path: str | Path, manifest: dict, resume: bool) -> None:
+    """On --resume, refuse a sweep file that changed what DIR's records mean; then record the union."""
+    path = Path(path)
+    new = json.loads(json.dumps(manifest))
+    if resume and path.exists():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            raise UserError(f"{path}: unreadable; remove it to resume without the check") from None
+        for key in ("method", "opponents", "scenario", "robot"):
+            if old.get(key) != new.get(key):
+                raise UserError(f"--resume: the {key} differs from the sweep in {path.parent}; "
+                                "use another --out")
+        old_configs = old.get("configurations", {})
+        for label, params in new["configurations"].items():
+            if label in old_configs and old_configs[label] != params:
+                raise UserError(f"--resume: {label!r} ran in {path.parent} with other parameters "
+                                "(the [params] table changed?); use another --out")
+        new["configurations"] = {**old_configs, **new["configurations"]}
+    path.write_text(json.dumps(new, indent=1) + "\n", encoding="utf-8")
 
 
 def read_records(path: str | Path) -> list[dict]:

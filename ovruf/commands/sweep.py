@@ -42,13 +42,18 @@ def run(args) -> int:
     from tqdm import tqdm
 
     from ..backends import run_specs
-    from ..sweep import jsonable, load_sweep, read_records, write_summary
+    from ..sweep import check_manifest, jsonable, load_sweep, read_records, write_summary
 
     if args.threads is not None and args.threads < 1:
         raise UserError(f"--threads: must be at least 1, got {args.threads}")
     if args.backend == "local" and args.address is not None:
         raise UserError("--address: only meaningful with --backend ray")
     sweep = load_sweep(args.config)
+    robot = None if args.robot is None else str(Path(args.robot).resolve())
+    if robot is not None:
+        from ..robot import load_robot
+
+        load_robot(robot)  # a bad robot fails now, before anything is written
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -57,6 +62,7 @@ def run(args) -> int:
     jsonl = out / "sweep.jsonl"
     if not args.resume and jsonl.exists() and jsonl.stat().st_size > 0:
         raise UserError(f"--out: {jsonl} exists; pass --resume to complete it, or choose another --out")
+    check_manifest(out / "run.json", sweep.manifest(robot), args.resume)
     done = {(r.get("method"), r.get("seed")) for r in read_records(jsonl)} if args.resume else set()
     if Path(args.config).resolve() != (out / "sweep.toml").resolve():
         shutil.copyfile(args.config, out / "sweep.toml")  # the study travels with its results
@@ -75,7 +81,7 @@ def run(args) -> int:
                 fh.flush()  # a crash keeps every finished trial
 
             run_specs(todo, backend=args.backend, address=args.address, threads=args.threads,
-                      robot=args.robot, log_dir=out / "logs" if args.logs else None,
+                      robot=robot, log_dir=out / "logs" if args.logs else None,
                       on_record=on_record, progress=bar.update)
     finally:
         bar.close()

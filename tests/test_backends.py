@@ -1,0 +1,123 @@
+"""`ovruf.backends`: Ray gives the records and the log files of the local backend, streamed back.
+
+Ray's start-up is slow, so the module starts ONE local instance of 2 CPUs (after a first test that
+checks run_specs' own start-and-stop path) and every Ray test shares it. The trials are real MuJoCo
+protocol trials, a handful of them.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ovruf import backends
+from ovruf.backends import run_specs
+from ovruf.cli import main
+from ovruf.engine import TrialSpec
+from ovruf.errors import UserError
+from ovruf.navigation import parse_method
+
+ray = pytest.importorskip("ray")  # the dev extra installs it; the "missing" case is simulated below
+
+
+def specs():
+    # two methods x three seeds: chunks of 2 then mix methods inside one Batch on a worker
+    return [TrialSpec(parse_method(m), seed) for m in ("ovruf", "ruf:R=1.0") for seed in (0, 1, 2)]
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    logs = tmp_path_factory.mktemp("local") / "logs"
+    arrived = []
+    records = run_specs(specs(), log_dir=logs, on_record=arrived.append)
+    return records, {Path(r["log"]).name: Path(r["log"]).read_bytes() for r in records}, arrived
+
+
+def test_a_private_ray_instance_gives_the_local_records_and_is_stopped(local_run, tmp_path):
+    expected, _, _ = local_run
+    assert not ray.is_initialized()
+    records = run_specs(specs(), backend="ray", threads=2, chunk_size=3)
+    assert not ray.is_initialized()  # we started it, so we stopped it
+    assert [{**r, "log": None} for r in expected] == records
+
+
+@pytest.fixture(scope="module")
+def ray_session():
+    ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR", log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+def test_ray_records_and_logs_equal_local_ones_streamed_as_chunks_finish(ray_session, local_run, tmp_path):
+    expected, expected_logs, _ = local_run
+    logs = tmp_path / "logs"
+    arrived, ticks = [], []
+    records = run_specs(specs(), backend="ray", log_dir=logs, chunk_size=2, on_record=arrived.append,
+                        progress=ticks.append)
+    assert ray.is_initialized()  # the caller's session is left running
+    # same records, in the order of the specs; each log path is where the local backend puts it
+    for mine, theirs in zip(records, expected, strict=True):
+        assert {**mine, "log": Path(mine["log"]).name} == {**theirs, "log": Path(theirs["log"]).name}
+        assert Path(mine["log"]).parent == logs
+    assert {p.name: p.read_bytes() for p in logs.iterdir()} == expected_logs  # byte for byte
+    # on_record saw every record once, chunk by chunk (a chunk's two records side by side)
+    assert sorted(json.dumps(r, sort_keys=True) for r in arrived) == sorted(
+        json.dumps(r, sort_keys=True) for r in records)
+    chunks = [{(r["method"], r["seed"]) for r in arrived[i:i + 2]} for i in range(0, 6, 2)]
+    wanted = [{(s.method.label, s.seed) for s in specs()[i:i + 2]} for i in range(0, 6, 2)]
+    assert sorted(map(sorted, chunks)) == sorted(map(sorted, wanted))
+    assert ticks == [1] * 6
+
+
+def test_a_sweep_on_ray_writes_the_records_of_a_local_sweep(ray_session, tmp_path):
+    config = tmp_path / "s.toml"
+    config.write_text('method = "ovruf"\nseeds = {start = 3, count = 2}\n[grid]\nR = [0.7, 0.9]\n',
+                      encoding="utf-8")
+    for backend in ("local", "ray"):
+        assert main(["sweep", "--config", str(config), "--out", str(tmp_path / backend),
+                     "--backend", backend]) == 0
+    local, remote = ([json.loads(line) for line in (tmp_path / b / "sweep.jsonl").read_text().splitlines()]
+                     for b in ("local", "ray"))
+    key = lambda r: (r["method"], r["seed"])  # noqa: E731
+    assert len(remote) == 4 and sorted(remote, key=key) == sorted(local, key=key)
+    assert (tmp_path / "ray" / "summary.csv").read_text() == (tmp_path / "local" / "summary.csv").read_text()
+
+
+def test_an_unreachable_address_is_a_short_error_at_once(tmp_path, capsys):
+    start = time.monotonic()
+    with pytest.raises(UserError, match=r"--address: no Ray cluster reachable at 127\.0\.0\.1:1"):
+        run_specs(specs()[:1], backend="ray", address="127.0.0.1:1")
+    config = tmp_path / "s.toml"
+    config.write_text('method = "ovruf"\nseeds = {count = 1}\n[grid]\nR = [0.9]\n', encoding="utf-8")
+    code = main(["sweep", "--config", str(config), "--out", str(tmp_path / "o"), "--backend", "ray",
+                 "--address", "127.0.0.1:1"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "127.0.0.1:1" in err and "--address" in err
+    assert time.monotonic() - start < 30  # Ray's own retries would take minutes
+    with pytest.raises(UserError, match="HOST:PORT"):
+        backends.check_address("nowhere")
+
+
+def test_a_missing_ray_says_how_to_install_it(monkeypatch, tmp_path, capsys):
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` now raises ImportError
+    with pytest.raises(UserError, match=r'pip install "ovruf\[ray\]"'):
+        run_specs(specs()[:1], backend="ray")
+    config = tmp_path / "s.toml"
+    config.write_text('method = "ovruf"\nseeds = {count = 1}\n[grid]\nR = [0.9]\n', encoding="utf-8")
+    assert main(["sweep", "--config", str(config), "--out", str(tmp_path / "o"), "--backend", "ray"]) == 2
+    err = capsys.readouterr().err
+    assert 'pip install "ovruf[ray]"' in err and "Traceback" not in err
+
+
+def test_bad_backend_arguments_are_user_errors():
+    with pytest.raises(UserError, match="--backend"):
+        run_specs([], backend="spark")
+    with pytest.raises(UserError, match="--address"):
+        run_specs([], backend="local", address="auto")
+    with pytest.raises(UserError, match="--threads"):
+        run_specs([], threads=0)
