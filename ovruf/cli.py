@@ -17,6 +17,7 @@ from .errors import UserError
 SUBCOMMANDS = (
     "demo",
     "sweep",
+    "check_robot",
 )
 
 
