@@ -32,6 +32,7 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from .errors import UserError
 from .robot import MODELS, RobotInfo, load_robot
 
 FIELD_XML = MODELS / "field.xml"
@@ -86,7 +87,11 @@ def build_world(
         if s.type == mujoco.mjtSensor.mjSENS_CONTACT:
             s.intprm[:3] = [1, 0, 1]  # data="found", default reduction, num=1: the number matched
 
-    model = spec.compile()
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise UserError(f"{info.path}: the robot does not assemble with the field: "
+                        f"{' '.join(str(exc).split())}") from None
     return World(model=model, spec=spec, robot=info, n_opponents=int(n_opponents), field_xml=str(FIELD_XML))
 
 

@@ -1,0 +1,60 @@
+"""`ovruf check-robot`: load a robot MJCF as the trials would, and print what was derived from it."""
+
+from __future__ import annotations
+
+import json
+
+_UNITS = {
+    "wheel_radius": "m",
+    "track_width": "m",
+    "mass": "kg",
+    "yaw_inertia": "kg m^2",
+    "body_radius": "m",
+    "wheel_damping": "N m s/rad",
+    "torque_limit": "N m",
+}
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "check-robot",
+        help="check a robot MJCF and print the values derived from it",
+        description="Load a robot MJCF under the custom-robot contract (the first free-jointed body, "
+        "two wheel hinges with parallel horizontal axes, left at +y) and print its wheel radius, "
+        "track width, mass, yaw inertia and body radius, as the controller will use them.",
+    )
+    p.add_argument("file", help="robot MJCF file")
+    p.add_argument("--left-wheel", metavar="NAME", default=None,
+                   help="name of the left wheel's hinge joint (default: found from the axes)")
+    p.add_argument("--right-wheel", metavar="NAME", default=None,
+                   help="name of the right wheel's hinge joint (default: found from the axes)")
+    p.add_argument("--body", metavar="NAME", default=None,
+                   help="the robot body (default: the first body under worldbody with a free joint)")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object: wheel_radius, track_width, mass, yaw_inertia, body_radius, "
+                   "left_wheel, right_wheel")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..world import build_world
+
+    # Built as the trials build it: the robot must also assemble with the field and an opponent.
+    world = build_world(args.file, n_opponents=1, left_wheel=args.left_wheel, right_wheel=args.right_wheel,
+                        body=args.body)
+    info = world.robot
+
+    if args.json:
+        print(json.dumps(info.summary()))
+        return 0
+    # Where the torque limit meets the wheels' viscous loss: 2 tau / rho = 2 c_w v / rho^2.
+    top_speed = info.torque_limit * info.wheel_radius / info.wheel_damping if info.wheel_damping > 0 else None
+    print(f"{info.path}: body {info.body!r}, "
+          f"wheels {info.left_wheel!r} (left) and {info.right_wheel!r} (right)")
+    for key, unit in _UNITS.items():
+        print(f"  {key:14s} {getattr(info, key):.6g} {unit}")
+    if top_speed is not None:
+        note = "" if top_speed >= 0.7 else "  (below the protocol's 0.7 m/s)"
+        print(f"  {'top_speed':14s} {top_speed:.6g} m/s at the torque limit, "
+              f"against the wheels' damping{note}")
+    return 0
