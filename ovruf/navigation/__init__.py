@@ -3,13 +3,19 @@
 The math follows the project's NAVIGATION spec to the letter; docs/internals.md fixes the names.
 """
 
+from .apf import APFParams, apf
 from .fruf import fruf, fuzzy_gain, trap
+from .nearest import answer_nearest, nearest_obstacle
+from .orca import OrcaAgent, OrcaParams
 from .ovruf import ov_ruf
 from .params import OVRUFParams
 from .ruf import ruf
+from .speed import V_MAX, speed_law
 from .terms import DEGEN, EPS, TIE, cross, finish, rot90, unit, wrap
+from .uvf import UVFParams, uvf
 
 __all__ = [
-    "DEGEN", "EPS", "OVRUFParams", "TIE", "cross", "finish", "fruf", "fuzzy_gain", "ov_ruf", "rot90", "ruf",
-    "trap", "unit", "wrap",
+    "APFParams", "DEGEN", "EPS", "OVRUFParams", "OrcaAgent", "OrcaParams", "TIE", "UVFParams", "V_MAX",
+    "answer_nearest", "apf", "cross", "finish", "fruf", "fuzzy_gain", "nearest_obstacle", "ov_ruf", "rot90",
+    "ruf", "speed_law", "trap", "unit", "uvf", "wrap",
 ]
