@@ -1,0 +1,413 @@
+"""`ovruf trials`: headless trials of navigation methods on seeded protocol scenes (or one fixed scene).
+
+Every (method label, seed) pair is one trial. Records are appended to DIR/trials.jsonl and flushed as
+each trial ends, so Ctrl-C or a crash keeps every finished trial and `--resume` runs only the missing
+pairs. At the end DIR/summary.csv, DIR/summary.md and the plots are written from all of the records.
+
+An experiment file (`--config FILE.toml`) holds what the flags hold, with a label per method:
+
+    trials = 100            # seeds seed .. seed + trials - 1
+    seed = 0
+    opponents = 3           # protocol scenes with this many opponents; or
+    # scenario = "crossing" # one fixed scene: a name or a .json file (relative to this file)
+    # robot = "my_robot.xml"   left_wheel = "..."   right_wheel = "..."   body = "..."
+    [methods]
+    baseline = "ruf"                           # label = a method spec, as --methods takes it
+    "OV-RUF light" = { method = "ovruf", params = { weights = [1, 1, 1, 0.5] } }
+
+Flags given on the command line win over the file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import UserError
+
+CONFIG_KEYS = ("trials", "seed", "opponents", "scenario", "robot", "left_wheel", "right_wheel", "body",
+               "methods")
+METHOD_KEYS = ("method", "params")
+DEFAULT_TRIALS = 100
+DEFAULT_OPPONENTS = 3
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "trials",
+        help="run seeded trials of navigation methods; write trials.jsonl, summary.csv/md and plots",
+        description="Run every method on seeds SEED .. SEED+N-1 of the trial protocol (the same "
+        "opponents on the same paths for every method), or on one fixed --scenario. Writes "
+        "DIR/trials.jsonl (one record per trial, flushed as each ends), DIR/logs/*.npz, "
+        "DIR/summary.csv, DIR/summary.md (with exact McNemar tests between methods) and PNG plots.",
+    )
+    p.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
+                   help="methods from the registry, comma- or space-separated; NAME:key=value,... sets "
+                   "parameters, e.g. ruf,fruf,ovruf:weights=1/1/1/0.5")
+    p.add_argument("--config", default=None, metavar="FILE.toml",
+                   help="an experiment file: settings and a label per method (flags win over it)")
+    add_run_arguments(p)
+    p.add_argument("--opponents", type=int, default=None, metavar="K",
+                   help=f"opponents in each protocol scene (default {DEFAULT_OPPONENTS})")
+    p.add_argument("--scenario", default=None, metavar="NAME|FILE.json",
+                   help="run one fixed scene instead of the seeded protocol: crossing, head_on, "
+                   "overtake, static, crowd, or a scenario JSON file")
+    p.set_defaults(func=run, default_out="results/trials")
+
+
+def add_run_arguments(p, default_trials: int | None = None) -> None:
+    """The flags `trials` and `reproduce` share."""
+    p.add_argument("--trials", type=int, default=default_trials, metavar="N",
+                   help="trials per method: seeds SEED .. SEED+N-1 "
+                   f"(default {default_trials or DEFAULT_TRIALS})")
+    p.add_argument("--seed", type=int, default=None, metavar="S", help="first seed (default 0)")
+    p.add_argument("--robot", default=None, metavar="FILE",
+                   help="robot MJCF (default: the bundled two-wheeled robot)")
+    p.add_argument("--left-wheel", default=None, metavar="NAME", help="the robot's left wheel joint")
+    p.add_argument("--right-wheel", default=None, metavar="NAME", help="the robot's right wheel joint")
+    p.add_argument("--body", default=None, metavar="NAME", help="the robot's body (default: the first "
+                   "free-jointed body)")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="threads of the batch (local) or CPUs of a private Ray instance (default: all)")
+    p.add_argument("--backend", default="local", choices=("local", "ray"),
+                   help="where trials run: this process (default) or Ray tasks")
+    p.add_argument("--address", default=None, metavar="ADDR",
+                   help="with --backend ray: join the Ray cluster at ADDR (auto, or HOST:PORT)")
+    p.add_argument("--out", default=None, metavar="DIR", help="output directory")
+    p.add_argument("--resume", action="store_true",
+                   help="keep DIR/trials.jsonl and run only the (method, seed) pairs it lacks")
+    p.add_argument("--no-logs", action="store_true",
+                   help="do not keep per-trial logs (DIR/logs/*.npz); trajectory plots need them")
+
+
+# ---------------------------------------------------------------------------------------------------
+# The plan of a run
+
+
+@dataclass
+class Plan:
+    methods: list  # ovruf.navigation.Method, labels unique
+    seeds: range
+    opponents: int
+    scenario: object  # Scenario | None: None = the seeded protocol
+    robot: dict | None  # build_world's keywords, or None for the bundled robot
+
+    def manifest(self, command: str) -> dict:
+        """What fixes the records' meaning; a resumed run must agree with it."""
+        return {
+            "command": command,
+            "methods": {m.label: {"name": m.name, "params": m.params_dict()} for m in self.methods},
+            "opponents": None if self.scenario is not None else self.opponents,
+            "scenario": None if self.scenario is None else self.scenario.to_json(),
+            "robot": self.robot,
+        }
+
+
+def split_methods(items: list[str]) -> list[str]:
+    """Method specs from the flag's words. A comma separates methods, except before a `key=value`
+    with no `name:` of its own, which continues the previous method's parameters."""
+    out: list[str] = []
+    for item in items:
+        for token in item.split(","):
+            token = token.strip()
+            if not token:
+                continue
+            if out and "=" in token and ":" not in token:
+                out[-1] += "," + token
+            else:
+                out.append(token)
+    return out
+
+
+def parse_methods(specs: list[str], where: str = "--methods") -> list:
+    from ..navigation import parse_method
+
+    methods = []
+    for text in specs:
+        try:
+            methods.append(parse_method(text))
+        except (ValueError, TypeError) as exc:
+            raise UserError(f"{where}: {text}: {exc}") from None
+    return methods
+
+
+def _check_unique(methods: list, where: str) -> None:
+    seen = set()
+    for m in methods:
+        if m.label in seen:
+            raise UserError(f"{where}: the label {m.label!r} is given twice")
+        seen.add(m.label)
+
+
+def read_config(path: str) -> tuple[dict, list | None]:
+    """The experiment file's settings (paths made relative to it) and its methods, or UserError."""
+    from ..navigation import Method, parse_method
+
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise UserError(f"{path}: no such config file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: cannot read: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{path}: invalid TOML: {exc}") from None
+    for key in data:
+        if key not in CONFIG_KEYS:
+            raise UserError(f"{path}: {key}: unknown key (known: {', '.join(CONFIG_KEYS)})")
+    settings = {}
+    for key in ("trials", "seed", "opponents"):
+        if key in data:
+            v = data[key]
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise UserError(f"{path}: {key}: expected an integer, got {v!r}")
+            settings[key] = v
+    for key in ("scenario", "robot", "left_wheel", "right_wheel", "body"):
+        if key in data:
+            v = data[key]
+            if not isinstance(v, str) or not v:
+                raise UserError(f"{path}: {key}: expected a string, got {v!r}")
+            if key == "robot" or (key == "scenario" and v.lower().endswith(".json")):
+                v = str((p.parent / v).resolve()) if not Path(v).is_absolute() else v
+            settings[key] = v
+    methods = None
+    if "methods" in data:
+        table = data["methods"]
+        if not isinstance(table, dict) or not table:
+            raise UserError(f"{path}: methods: expected a table of label = method, e.g. "
+                            f"[methods] baseline = \"ruf\"")
+        methods = []
+        for label, entry in table.items():
+            where = f"{path}: methods.{label}"
+            try:
+                if isinstance(entry, str):
+                    m = parse_method(entry)
+                    methods.append(Method(m.name, m.params, label))
+                elif isinstance(entry, dict):
+                    for key in entry:
+                        if key not in METHOD_KEYS:
+                            raise UserError(f"{where}.{key}: unknown key (known: {', '.join(METHOD_KEYS)})")
+                    name = entry.get("method", label)
+                    params = entry.get("params", {})
+                    if not isinstance(name, str):
+                        raise UserError(f"{where}.method: expected a method name, got {name!r}")
+                    if not isinstance(params, dict):
+                        raise UserError(f"{where}.params: expected a table, got {params!r}")
+                    methods.append(Method.from_mapping(name, params, label=label))
+                else:
+                    raise UserError(f"{where}: expected a method spec string or a table, got {entry!r}")
+            except (ValueError, TypeError) as exc:
+                raise UserError(f"{where}: {exc}") from None
+    return settings, methods
+
+
+def make_plan(args, methods: list | None = None) -> Plan:
+    """Flags over the config file over the defaults; every bad value is a UserError naming its flag."""
+    from ..scenarios import load_scenario
+
+    settings, config_methods = ({}, None)
+    if getattr(args, "config", None):
+        settings, config_methods = read_config(args.config)
+
+    def pick(name):
+        value = getattr(args, name, None)
+        return settings.get(name) if value is None else value
+
+    if methods is None:
+        if args.methods:
+            methods = parse_methods(split_methods(args.methods))
+            where = "--methods"
+        elif config_methods:
+            methods = config_methods
+            where = f"{args.config}: methods"
+        else:
+            from ..navigation import METHODS
+
+            raise UserError(f"--methods: give at least one method (known: {', '.join(METHODS)}), "
+                            "or a --config file with a [methods] table")
+        _check_unique(methods, where)
+    trials = pick("trials")
+    trials = DEFAULT_TRIALS if trials is None else trials
+    if trials <= 0:
+        raise UserError(f"--trials: must be at least 1, got {trials}")
+    seed = pick("seed") or 0
+    if seed < 0:
+        raise UserError(f"--seed: must be >= 0, got {seed}")
+    if getattr(args, "threads", None) is not None and args.threads < 1:
+        raise UserError(f"--threads: must be at least 1, got {args.threads}")
+    if args.backend == "local" and args.address is not None:
+        raise UserError("--address: only meaningful with --backend ray")
+
+    scenario_ref = pick("scenario")
+    opponents = pick("opponents")
+    scenario = None
+    if scenario_ref is not None:
+        if opponents is not None:
+            raise UserError("--opponents: a fixed --scenario sets its own opponents; give one or the other")
+        scenario = load_scenario(scenario_ref)
+        opponents = scenario.n_opponents
+    else:
+        opponents = DEFAULT_OPPONENTS if opponents is None else opponents
+        if opponents < 0:
+            raise UserError(f"--opponents: must be >= 0, got {opponents}")
+
+    robot = None
+    robot_kw = {k: pick(k) for k in ("robot", "left_wheel", "right_wheel", "body")}
+    if any(v is not None for v in robot_kw.values()):
+        from ..robot import load_robot
+
+        if robot_kw["robot"] is not None:
+            robot_kw["robot"] = str(Path(robot_kw["robot"]).resolve())
+        # Check the robot now, before any output is written; the engine builds it again per world.
+        load_robot(robot_kw["robot"], left_wheel=robot_kw["left_wheel"],
+                   right_wheel=robot_kw["right_wheel"], body=robot_kw["body"])
+        robot = {k: v for k, v in robot_kw.items() if v is not None}
+    return Plan(methods, range(seed, seed + trials), int(opponents), scenario, robot)
+
+
+# ---------------------------------------------------------------------------------------------------
+# Records on disk
+
+
+def read_records(path: Path) -> list[dict]:
+    """The complete records of a trials.jsonl. A last line cut short by a crash is dropped, and cut
+    from the file so that new records start on a line of their own; a bad line elsewhere is an error."""
+    if not path.exists():
+        return []
+    with open(path, "rb") as fh:
+        lines = fh.readlines()
+    records, good_end = [], 0
+    for number, line in enumerate(lines, 1):
+        last = number == len(lines)
+        try:
+            rec = json.loads(line)
+            if not isinstance(rec, dict) or "method" not in rec or "seed" not in rec:
+                raise ValueError("not a trial record")
+        except ValueError:
+            if last:
+                break  # a crash in mid-write: drop it
+            raise UserError(f"{path}: line {number} is not a trial record; fix or remove it") from None
+        if not line.endswith(b"\n"):
+            if last:
+                break  # complete JSON without its newline: the write was cut; run it again
+        records.append(rec)
+        good_end += len(line)
+    if good_end != path.stat().st_size:
+        with open(path, "r+b") as fh:
+            fh.truncate(good_end)
+    return records
+
+
+def _clean(x):
+    """JSON-safe: NaN and infinities (which JSON cannot hold) become None."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_clean(v) for v in x]
+    return x
+
+
+def _check_manifest(out: Path, manifest: dict, resume: bool) -> None:
+    """On --resume, the run in DIR must mean the same thing: same methods under the same labels, the
+    same scenes and robot. Then record the union for the next resume."""
+    path = out / "run.json"
+    new = json.loads(json.dumps(manifest))
+    if resume and path.exists():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            raise UserError(f"{path}: unreadable; remove it to resume without the check") from None
+        for label, spec in new["methods"].items():
+            if label in old.get("methods", {}) and old["methods"][label] != spec:
+                raise UserError(f"--resume: {label!r} ran in {out} with other parameters "
+                                f"({old['methods'][label]}); use another label or --out")
+        for key in ("opponents", "scenario", "robot"):
+            if old.get(key) != new.get(key):
+                raise UserError(f"--resume: the {key} differs from the run in {out}; use another --out")
+        new["methods"] = {**old.get("methods", {}), **new["methods"]}
+    path.write_text(json.dumps(new, indent=1) + "\n", encoding="utf-8")
+
+
+def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
+    """Run the plan's missing trials into DIR, then write the report of all of DIR's records."""
+    from tqdm import tqdm
+
+    from ..backends import run_specs
+    from ..engine import TrialSpec
+    from ..metrics import wilson
+    from ..report import write_report
+    from ..scenarios import protocol_scenario
+
+    out = Path(args.out or args.default_out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out: cannot create {out}: {exc.strerror or exc}") from None
+    jsonl = out / "trials.jsonl"
+    if not args.resume and jsonl.exists() and jsonl.stat().st_size > 0:
+        raise UserError(f"--out: {jsonl} exists; pass --resume to complete it, or choose another --out")
+    _check_manifest(out, plan.manifest(command), args.resume)
+    done = {(r["method"], int(r["seed"])) for r in read_records(jsonl)} if args.resume else set()
+
+    scenes = {}
+    todo = []
+    # Seed-major order: an interrupted run still holds every method on its first seeds (paired).
+    for seed in plan.seeds:
+        for m in plan.methods:
+            if (m.label, seed) in done:
+                continue
+            if plan.scenario is not None:
+                scene = plan.scenario
+            else:
+                if seed not in scenes:
+                    try:
+                        scenes[seed] = protocol_scenario(seed, plan.opponents)
+                    except ValueError as exc:
+                        raise UserError(f"--opponents: {exc}") from None
+                scene = scenes[seed]
+            todo.append(TrialSpec(m, seed, scene))
+    total = len(plan.methods) * len(plan.seeds)
+    if plan.scenario is not None and len(plan.seeds) > 1:
+        print(f"ovruf {command}: note: the fixed scene {plan.scenario.name!r} is the same for every seed, "
+              "and the physics is deterministic, so its trials repeat each other", file=sys.stderr)
+    bar = tqdm(total=total, initial=total - len(todo), desc=command, unit="trial", file=sys.stderr,
+               dynamic_ncols=True)
+    try:
+        with open(jsonl, "a", encoding="utf-8") as fh:
+
+            def on_record(record: dict) -> None:
+                fh.write(json.dumps(_clean(record)) + "\n")
+                fh.flush()  # a crash keeps every finished trial
+
+            if todo:
+                run_specs(todo, backend=args.backend, address=args.address, threads=args.threads,
+                          robot=plan.robot, log_dir=None if args.no_logs else out / "logs",
+                          on_record=on_record, progress=bar)
+    finally:
+        bar.close()
+    records = read_records(jsonl)
+    paths = write_report(records, out, reproduce=reproduce,
+                         title=f"Trials ({command})")
+    by_method: dict[str, list[dict]] = {}
+    for r in records:
+        by_method.setdefault(r["method"], []).append(r)
+    for label, recs in by_method.items():
+        k = sum(r["outcome"] == "success" for r in recs)
+        lo, hi = wilson(k, len(recs))
+        print(f"{label}: {k}/{len(recs)} succeeded ({100 * k / len(recs):.0f} %, "
+              f"95 % interval {100 * lo:.0f}-{100 * hi:.0f} %)")
+    print(jsonl)
+    for key in ("csv", "md", "success", "trajectories"):
+        if paths[key].exists():
+            print(paths[key])
+    return 0
+
+
+def run(args) -> int:
+    return execute(make_plan(args), args, "trials")
