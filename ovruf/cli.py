@@ -18,6 +18,8 @@ SUBCOMMANDS = (
     "demo",
     "sweep",
     "check_robot",
+    "trials",
+    "reproduce",
 )
 
 
