@@ -1,0 +1,99 @@
+"""Navigator: one method for a batch of n lock-stepped trials, with the speed law; NavOutput."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .nearest import nearest_obstacle
+from .orca import OrcaAgent
+from .registry import Method, parse_method
+from .speed import V_MAX, speed_law
+from .terms import EPS, unit_xy
+
+
+@dataclass(frozen=True)
+class NavOutput:
+    """One step's answer for n trials.
+
+    F (n, 2) unit heading (zero only on the target); v_des (n,) desired forward speed (m/s);
+    case (n,) int8 1..5; obstacle (n,) index of the obstacle answered to, -1 when the case is 5.
+    """
+
+    F: np.ndarray
+    v_des: np.ndarray
+    case: np.ndarray
+    obstacle: np.ndarray
+
+
+def _check(name, a, shape):
+    a = np.asarray(a, dtype=np.float64)
+    if a.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {a.shape}")
+    return a
+
+
+class Navigator:
+    """A method driving n trials at once. Stateless methods are vectorised over the batch; ORCA keeps one
+    pyrvo simulator per trial (reset(ids) gives those trials fresh agents).
+
+    v_max (m/s) is the speed law's top speed (ORCA's preferred speed too).
+    """
+
+    def __init__(self, method: Method | str, n: int, v_max: float = V_MAX):
+        self.method = method if isinstance(method, Method) else parse_method(method)
+        if int(n) != n or n < 1:
+            raise ValueError(f"n: expected a positive number of trials, got {n!r}")
+        self.n = int(n)
+        self.v_max = float(v_max)
+        self._field = self.method.info.field
+        self._agents = None if self._field else [OrcaAgent(self.method.params) for _ in range(self.n)]
+
+    def reset(self, ids=None) -> None:
+        """Trials `ids` (all if None) start again: ORCA builds new agents for them."""
+        if self._agents is None:
+            return
+        for i in range(self.n) if ids is None else np.asarray(ids, dtype=np.int64).reshape(-1):
+            self._agents[int(i)].reset()
+
+    def step(self, H, theta, Vr, T, O, Vo, dt) -> NavOutput:
+        """H, Vr, T (n, 2); theta (n,); O, Vo (n, K, 2); dt control period (s)."""
+        n = self.n
+        H = _check("H", H, (n, 2))
+        T = _check("T", T, (n, 2))
+        Vr = _check("Vr", Vr, (n, 2))
+        theta = _check("theta", theta, (n,))
+        O = np.asarray(O, dtype=np.float64)
+        if O.ndim != 3 or O.shape[0] != n or O.shape[2] != 2:
+            raise ValueError(f"O: expected shape ({n}, K, 2), got {O.shape}")
+        Vo = _check("Vo", Vo, O.shape)
+        HTn = np.hypot(T[:, 0] - H[:, 0], T[:, 1] - H[:, 1])
+        if self._field is not None:
+            F, case, obstacle = self._field(H, T, O, Vo, Vr, self.method.params)
+            return NavOutput(F, speed_law(F, theta, HTn, self.v_max), case, obstacle)
+        return self._orca(H, theta, Vr, T, O, Vo, float(dt), HTn)
+
+    def _orca(self, H, theta, Vr, T, O, Vo, dt, HTn) -> NavOutput:
+        p = self.method.params
+        Ax, Ay, _ = unit_xy(T[:, 0] - H[:, 0], T[:, 1] - H[:, 1])
+        A = np.stack((Ax, Ay), axis=-1)
+        # Preferred velocity: the speed law's v_des for F = A, along A.
+        pref = speed_law(A, theta, HTn, self.v_max)[:, None] * A
+        V = np.empty((self.n, 2))
+        for i, agent in enumerate(self._agents):  # pyrvo is one C++ object per trial
+            V[i] = agent.velocity(H[i], Vr[i], pref[i], O[i], Vo[i], dt)
+        Ux, Uy, speed = unit_xy(V[:, 0], V[:, 1])
+        stopped = speed <= EPS  # ORCA answers "stand still": keep facing the target
+        F = np.stack((np.where(stopped, Ax, Ux), np.where(stopped, Ay, Uy)), axis=-1)
+        K = O.shape[1]
+        at_target = HTn <= EPS
+        if K == 0:
+            case = np.full(self.n, 5, dtype=np.int8)
+            obstacle = np.full(self.n, -1, dtype=np.int64)
+        else:
+            d = np.hypot(O[..., 0] - H[:, None, 0], O[..., 1] - H[:, None, 1])
+            case = np.where((d <= p.R).any(axis=1) & ~at_target, 1, 5).astype(np.int8)
+            _, _, index = nearest_obstacle(H, O, Vo)
+            obstacle = np.where(case == 5, -1, index)
+        return NavOutput(F, speed, case, obstacle)
