@@ -119,7 +119,10 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     z2 = z * z
     centre = (p + z2 / (2 * n)) / (1 + z2 / n)
     half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    # At k = 0 and k = n one end is exactly 0 or 1; rounding must not put it a hair inside.
+    low = 0.0 if k == 0 else max(0.0, centre - half)
+    high = 1.0 if k == n else min(1.0, centre + half)
+    return (low, high)
 
 
 def mcnemar_exact(a_success: Sequence[bool], b_success: Sequence[bool]) -> float:

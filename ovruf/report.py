@@ -244,8 +244,8 @@ def plot_success(rows: Sequence[dict], path: Path) -> None:
     plt = _pyplot()
     names = [r["method"] for r in rows]
     rate = np.array([r["success_rate"] for r in rows]) * 100
-    lo = rate - np.array([r["success_ci_low"] for r in rows]) * 100
-    hi = np.array([r["success_ci_high"] for r in rows]) * 100 - rate
+    lo = np.maximum(rate - np.array([r["success_ci_low"] for r in rows]) * 100, 0.0)
+    hi = np.maximum(np.array([r["success_ci_high"] for r in rows]) * 100 - rate, 0.0)
     fig, ax = plt.subplots(figsize=(max(4.0, 1.1 * len(rows) + 2), 3.6), dpi=120)
     x = np.arange(len(rows))
     ax.bar(x, rate, color="tab:blue", alpha=0.8)

@@ -88,6 +88,8 @@ def test_wilson_closed_forms():
     lo, hi = wilson(50, 100)
     assert lo + hi == pytest.approx(1.0) and hi - lo < 0.2
     assert wilson(0, 0) == (0.0, 1.0)
+    for n in range(1, 200):  # the ends at k = 0 and k = n are exact, not a rounding inside
+        assert wilson(0, n)[0] == 0.0 and wilson(n, n)[1] == 1.0
     with pytest.raises(ValueError):
         wilson(5, 3)
 
