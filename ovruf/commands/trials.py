@@ -327,9 +327,9 @@ def _check_manifest(out: Path, manifest: dict, resume: bool) -> None:
             if label in old.get("methods", {}) and old["methods"][label] != spec:
                 raise UserError(f"--resume: {label!r} ran in {out} with other parameters "
                                 f"({old['methods'][label]}); use another label or --out")
-        for key in ("opponents", "scenario", "robot"):
+        for key, what in (("opponents", "opponent count"), ("scenario", "scenario"), ("robot", "robot")):
             if old.get(key) != new.get(key):
-                raise UserError(f"--resume: the {key} differs from the run in {out}; use another --out")
+                raise UserError(f"--resume: the {what} differs from the run in {out}; use another --out")
         new["methods"] = {**old.get("methods", {}), **new["methods"]}
     path.write_text(json.dumps(new, indent=1) + "\n", encoding="utf-8")
 
