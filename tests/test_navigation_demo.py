@@ -1,0 +1,54 @@
+"""`ovruf demo`: runs, shows every case, agrees with the library, and turns bad input into exit 2."""
+
+import subprocess
+import sys
+
+from ovruf.cli import main
+from ovruf.commands.demo import ROBOT, SCENES, TARGET
+from ovruf.navigation import ov_ruf
+
+
+def _rows(text):
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("---")) + 1
+    return lines[start:]
+
+
+def test_demo_prints_one_scene_per_case(capsys):
+    assert main(["demo"]) == 0
+    out = capsys.readouterr().out
+    rows = _rows(out)
+    assert len(rows) == len(SCENES)
+    cases = []
+    for row, (what, O, Vo) in zip(rows, SCENES, strict=True):
+        assert row.startswith(what)
+        F, case = ov_ruf(ROBOT, TARGET, O, Vo)
+        assert f"  {int(case)}  " in row
+        assert f"({F[0]:+.3f}, {F[1]:+.3f})" in row
+        cases.append(int(case))
+    assert sorted(set(cases)) == [1, 2, 3, 4, 5]
+
+
+def test_demo_other_methods(capsys):
+    assert main(["demo", "--method", "ruf"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("method ruf:") and len(_rows(out)) == len(SCENES)
+    assert main(["demo", "--method", "ovruf:weights=1/1/1/0.5"]) == 0
+    assert "ovruf:weights=1/1/1/0.5" in capsys.readouterr().out
+
+
+def test_demo_bad_method_exits_2_without_traceback():
+    r = subprocess.run([sys.executable, "-m", "ovruf.cli", "demo", "--method", "ovruf:R=abc"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr
+    assert r.stderr.strip() == "ovruf demo: error: --method: R: expected a number, got 'abc'"
+    r = subprocess.run([sys.executable, "-m", "ovruf.cli", "demo", "--method", "nope"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "unknown method 'nope'" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_demo_help():
+    r = subprocess.run([sys.executable, "-m", "ovruf.cli", "demo", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "one per case" in " ".join(r.stdout.split())
+    assert "--method" in r.stdout
