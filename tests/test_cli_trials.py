@@ -1,0 +1,175 @@
+"""`ovruf trials` and `ovruf reproduce` end to end on real MuJoCo (few, short trials), `--resume` after a
+killed run, and every bad input as one line with exit code 2."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ovruf.cli import main
+from ovruf.metrics import SUMMARY_COLUMNS
+from ovruf.navigation import METHODS
+
+RECORD_KEYS = {"method", "seed", "outcome", "time_to_goal", "path_length", "path_ratio", "min_clearance",
+               "danger_share", "case_shares", "turning_effort", "energy"}
+OUTCOMES = {"success", "collision", "wall", "timeout", "diverged"}
+OVRUF = ["-m", "ovruf.cli"]  # the command line, run as a user would
+
+
+def lines(path):
+    return [json.loads(x) for x in Path(path).read_text().splitlines()]
+
+
+def check_records(records):
+    for r in records:
+        assert RECORD_KEYS <= set(r)
+        assert r["outcome"] in OUTCOMES
+        assert len(r["case_shares"]) == 5 and sum(r["case_shares"]) == pytest.approx(1.0)
+        assert (r["time_to_goal"] is None) == (r["outcome"] != "success")
+
+
+def test_trials_end_to_end(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["trials", "--methods", "ruf,ovruf:weights=1/1/1/0.5", "--trials", "2", "--seed", "3",
+                 "--opponents", "1", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    records = lines(out / "trials.jsonl")
+    assert sorted((r["method"], r["seed"]) for r in records) == [
+        ("ovruf:weights=1/1/1/0.5", 3), ("ovruf:weights=1/1/1/0.5", 4), ("ruf", 3), ("ruf", 4)]
+    check_records(records)
+    assert all(Path(r["log"]).exists() for r in records)
+    with open(out / "summary.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0])[: len(SUMMARY_COLUMNS)] == list(SUMMARY_COLUMNS)
+    assert {r["method"] for r in rows} == {"ruf", "ovruf:weights=1/1/1/0.5"}
+    md = (out / "summary.md").read_text()
+    assert "exact McNemar" in md and "| ruf | ovruf:weights=1/1/1/0.5 | 2 |" in md
+    assert (out / "success.png").stat().st_size > 1000 and (out / "trajectories.png").stat().st_size > 1000
+    assert "4/4" in captured.err and str(out / "summary.md") in captured.out  # the bar is on stderr
+    # Without --resume an existing run is not overwritten.
+    assert main(["trials", "--methods", "ruf", "--trials", "1", "--out", str(out)]) == 2
+    assert "pass --resume" in capsys.readouterr().err
+    # A resumed run must mean the same thing as the one in DIR.
+    assert main(["trials", "--methods", "ruf", "--trials", "2", "--seed", "3", "--opponents", "2",
+                 "--out", str(out), "--resume"]) == 2
+    assert "--resume: the opponent count differs" in capsys.readouterr().err
+    assert len(lines(out / "trials.jsonl")) == 4
+
+
+def test_config_labels_and_fixed_scenario(tmp_path, capsys):
+    cfg = tmp_path / "exp.toml"
+    cfg.write_text('trials = 1\nscenario = "crossing"\n[methods]\nbase = "ruf"\n'
+                   '"light ovruf" = { method = "ovruf", params = { weights = [1, 1, 1, 0.5] } }\n')
+    out = tmp_path / "cfg"
+    assert main(["trials", "--config", str(cfg), "--out", str(out)]) == 0, capsys.readouterr().err
+    records = lines(out / "trials.jsonl")
+    assert {r["method"] for r in records} == {"base", "light ovruf"}
+    assert {r["scenario"] for r in records} == {"crossing"}
+    light = next(r for r in records if r["method"] == "light ovruf")
+    assert light["name"] == "ovruf" and light["params"]["weights"] == [1, 1, 1, 0.5]
+    check_records(records)
+
+
+def test_reproduce_tiny(tmp_path, capsys):
+    out = tmp_path / "repro"
+    code = main(["reproduce", "--trials", "1", "--seed", "11", "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    records = lines(out / "trials.jsonl")
+    assert sorted(r["method"] for r in records) == sorted(["ruf", "fruf", "ovruf", "apf", "uvf", "orca"])
+    check_records(records)
+    md = (out / "summary.md").read_text()
+    assert md.startswith("# Reproduction of the paper's Table 1 and Table 2")
+    assert "| ovruf |" in md and "94 %" in md and "## Where and why they differ" in md
+
+
+def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, *OVRUF, "trials", "--methods", "ruf,ovruf", "--trials", "6",
+           "--opponents", "2", "--threads", "1", "--out", str(out)]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    jsonl = out / "trials.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if jsonl.exists() and jsonl.read_bytes().count(b"\n") >= 1:
+            break
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    before = jsonl.read_bytes()
+    kept = before.count(b"\n")
+    assert 1 <= kept < 12, "the run should have been killed part-way"
+    # A crash in mid-write leaves a truncated last line: it must be dropped, not kept or choked on.
+    with open(jsonl, "ab") as f:
+        f.write(b'{"method": "ruf", "seed": 5, "outc')
+    r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    after = jsonl.read_bytes()
+    assert after.startswith(before)  # every finished trial kept as it was
+    records = lines(jsonl)
+    pairs = [(x["method"], x["seed"]) for x in records]
+    assert len(pairs) == len(set(pairs)) == 12  # nothing lost, nothing twice
+    assert set(pairs) == {(m, s) for m in ("ruf", "ovruf") for s in range(6)}
+    check_records(records)
+
+
+def run_bad(argv, capsys):
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "Traceback" not in err
+    return err
+
+
+def test_bad_input(tmp_path, capsys):
+    out = str(tmp_path / "bad")
+    assert "--trials: must be at least 1, got 0" in run_bad(
+        ["trials", "--methods", "ruf", "--trials", "0", "--out", out], capsys)
+    assert "--trials: must be at least 1, got -3" in run_bad(
+        ["trials", "--methods", "ruf", "--trials", "-3", "--out", out], capsys)
+    err = run_bad(["trials", "--methods", "rufx", "--out", out], capsys)
+    assert "rufx" in err and all(name in err for name in METHODS)
+    err = run_bad(["trials", "--methods", "ovruf:r=0.9", "--out", out], capsys)
+    assert "--methods: ovruf:r=0.9" in err and "R" in err and "r" in err
+    assert "nope: not a parameter" in run_bad(["trials", "--methods", "ruf:nope=1", "--out", out], capsys)
+    assert "at least one method" in run_bad(["trials", "--out", out], capsys)
+    assert "missing.json: no such scenario file" in run_bad(
+        ["trials", "--methods", "ruf", "--scenario", str(tmp_path / "missing.json"), "--out", out], capsys)
+    bad = tmp_path / "scene.json"
+    bad.write_text('{"start": [-2, 0], "target": [2, 0], "opponents": '
+                   '[{"start": [0, 1], "segments": [{"duration": -1, "velocity": [0, 0]}]}]}')
+    assert "scene.json: opponents[0].segments[0].duration: must be >= 0, got -1" in run_bad(
+        ["trials", "--methods", "ruf", "--scenario", str(bad), "--out", out], capsys)
+    assert "unknown scenario 'nowhere'" in run_bad(
+        ["trials", "--methods", "ruf", "--scenario", "nowhere", "--out", out], capsys)
+    assert "--opponents: a fixed --scenario" in run_bad(
+        ["trials", "--methods", "ruf", "--scenario", "crossing", "--opponents", "2", "--out", out], capsys)
+    assert "no such config file" in run_bad(["trials", "--config", str(tmp_path / "x.toml"), "--out", out],
+                                            capsys)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("trials = \n")
+    assert "c.toml: invalid TOML" in run_bad(["trials", "--config", str(cfg), "--out", out], capsys)
+    cfg.write_text('trails = 3\n[methods]\na = "ruf"\n')
+    assert "c.toml: trails: unknown key" in run_bad(["trials", "--config", str(cfg), "--out", out], capsys)
+    cfg.write_text('[methods]\na = { method = "ovruf", params = { r = 0.9 } }\n')
+    assert "c.toml: methods.a: R: must exceed r" in run_bad(
+        ["trials", "--config", str(cfg), "--out", out], capsys)
+    assert "no such" in run_bad(["trials", "--methods", "ruf", "--robot", str(tmp_path / "r.xml"),
+                                 "--out", out], capsys)
+    assert "--threads" in run_bad(["trials", "--methods", "ruf", "--threads", "0", "--out", out], capsys)
+    assert "given twice" in run_bad(["trials", "--methods", "ruf,ruf", "--out", out], capsys)
+    assert not Path(out, "trials.jsonl").exists()  # nothing ran
+
+
+def test_bad_input_in_a_subprocess_has_no_traceback(tmp_path):
+    r = subprocess.run([sys.executable, *OVRUF, "reproduce", "--trials", "0", "--out",
+                        str(tmp_path)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert r.stderr.strip() == "ovruf reproduce: error: --trials: must be at least 1, got 0"
