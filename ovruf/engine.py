@@ -195,7 +195,10 @@ class _BatchRunner:
             self.target[s] = T
             pos, vel = sc.opponent_states(self.t_grid)
             self.opp_target_pos[s] = pos
-            self.opp_target_vel[s] = vel
+            # the servos' setpoint moves on at the commanded velocity between control steps: the
+            # path's mean velocity over each hold puts it back on the path at every step
+            self.opp_target_vel[s, :-1] = np.diff(pos, axis=0) / self.dt
+            self.opp_target_vel[s, -1] = vel[-1]
             opp0[j] = pos[0]
         self.slot_trial[slots] = trials
         self.slot_method[slots] = self.spec_method[trials]
