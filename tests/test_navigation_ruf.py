@@ -141,6 +141,7 @@ def _skfuzzy_system(r=0.25, R=0.8):
     return ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
 
 
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # skfuzzy's own use of np.maximum
 @pytest.mark.parametrize("r, R", [(0.25, 0.8), (0.3, 1.2)])
 def test_fuzzy_gain_agrees_with_skfuzzy(r, R):
     sim = _skfuzzy_system(r, R)

@@ -31,7 +31,11 @@ def nearest_obstacle(H, O, Vo):
     K == 0 the index is -1 and O_n, Vo_n are NaN: callers must treat -1 as "no obstacle"
     (answer_nearest does: F = A, case 5).
     """
-    H, O, Vo = _obstacles(H, O, Vo)
+    return _nearest(*_obstacles(H, O, Vo))
+
+
+def _nearest(H, O, Vo):
+    """nearest_obstacle on inputs that _obstacles has already checked and broadcast."""
     lead = H.shape[:-1]
     if O.shape[-2] == 0:
         nan = np.full((*lead, 2), np.nan)
@@ -60,7 +64,7 @@ def answer_nearest(method, H, T, O, Vo, params=None, Vr=None):
     if O.shape[-2] == 0:
         Ax, Ay, _ = unit_xy(T[..., 0] - H[..., 0], T[..., 1] - H[..., 1])
         return stack(Ax, Ay), np.full(lead, 5, dtype=np.int8), np.full(lead, -1, dtype=np.int64)
-    O_n, Vo_n, index = nearest_obstacle(H, O, Vo)
+    O_n, Vo_n, index = _nearest(H, O, Vo)
     if Vr is None:
         F, case = method(H, T, O_n, Vo_n, params)
     else:
