@@ -108,6 +108,16 @@ def test_dead_ahead_standing_obstacle_and_the_minimum_speed():
     check((0.4, 0.3), (0.0, -0.04), 1, clear)
 
 
+def test_infinite_minimum_speed_never_interferes():
+    # interference_min_speed = inf: no obstacle is ever fast enough: the Fig. 4 and Fig. 6 scenes
+    # become case 1 and case 3 (the Fig. 3 heading, and unit(3A + RV) = unit(3.8, -0.6)).
+    p = OVRUFParams(interference_min_speed=math.inf)
+    mu = math.sqrt(2.65) / 2
+    fig3 = unit2(3.6 + mu * 1.2 / math.sqrt(1.8), -0.8 - mu * 0.6 / math.sqrt(1.8))
+    check((0.4, 0.3), (0.0, -0.3), 1, fig3, params=p)
+    check((0.12, 0.16), (0.0, -0.3), 3, unit2(3.8, -0.6), params=p)
+
+
 def test_robot_on_obstacle():
     # H = O = (0, 0): d = 0 <= EPS, so n = -A = (-1, 0); t = (0, -1); t . A = 0: a tie.
     # Vo = (0, 0.3): t . Vo = -0.3, s = +1, RV = (0, -1); RV . Vo < 0: case 3, F = unit(3, -1).

@@ -32,9 +32,9 @@ def positive(name: str, value, finite: bool = True) -> float:
     return x
 
 
-def nonnegative(name: str, value) -> float:
+def nonnegative(name: str, value, finite: bool = True) -> float:
     x = real(name, value)
-    if not math.isfinite(x):
+    if finite and not math.isfinite(x):
         raise ValueError(f"{name}: must be finite, got {x}")
     if x < 0:
         raise ValueError(f"{name}: must be >= 0, got {x}")
@@ -70,7 +70,8 @@ class OVRUFParams:
     gamma_threshold: |gamma| below it puts the obstacle "on the path" (rad), in (0, pi].
     weights: the weights of A in cases 1 to 4, four finite positive numbers.
     interference_min_speed: v_min (m/s); an obstacle slower than this never interferes. 0 gives the
-      paper's literal test, under which every standing obstacle interferes.
+      paper's literal test, under which every standing obstacle interferes; inf gives "never
+      interferes" (OV-RUF without its velocity test, an ablation).
     """
 
     r: float = 0.25
@@ -96,7 +97,7 @@ class OVRUFParams:
         set_field(self, "gamma_threshold", g)
         set_field(self, "weights", w)
         set_field(self, "interference_min_speed",
-                  nonnegative("interference_min_speed", self.interference_min_speed))
+                  nonnegative("interference_min_speed", self.interference_min_speed, finite=False))
 
 
 def check_params(params, cls):
