@@ -193,9 +193,22 @@ def _notes(ours: dict[str, dict], tests: Sequence[dict], records: Sequence[dict]
                  for m in ran if m in ours}
         if any(v > 0 for v in other.values()):
             notes.append("In the paper success and collision add up to 100 % for every method, so it counts "
-                         "no timeouts or wall hits. Ours do occur: " + ", ".join(
-                             f"{m} {100 * v:.0f} %" for m, v in other.items()) + " of trials ended in a "
-                         "timeout, a wall contact or a diverged simulation.")
+                         "no timeouts or wall hits. Here " + ", ".join(
+                             f"{m} {100 * v:.0f} %" for m, v in other.items()) + " of trials ended "
+                         "otherwise: a timeout, a wall contact or a diverged simulation.")
+    # 4b. How close each method passes: the most direct paths and the smallest clearances.
+    if len(ran) >= 2 and all(ours[m]["mean_path_ratio"] is not None for m in ran):
+        direct = min(ran, key=lambda m: ours[m]["mean_path_ratio"])
+        clear = [m for m in ran if ours[m]["mean_min_clearance"] is not None]
+        text = (f"{direct} takes the most direct paths of the three (path ratio "
+                + ", ".join(f"{m} {ours[m]['mean_path_ratio']:.3f}" for m in ran) + ")")
+        if clear:
+            tight = min(clear, key=lambda m: ours[m]["mean_min_clearance"])
+            text += (f"; {tight} passes closest to the opponents (mean minimum clearance "
+                     + ", ".join(f"{m} {ours[m]['mean_min_clearance']:.3f}" for m in clear) + " m)")
+        worst = max(ran, key=lambda m: ours[m]["collision_rate"])
+        text += f"; {worst} collides most ({100 * ours[worst]['collision_rate']:.0f} %)."
+        notes.append(text)
     # 5. Path length depends on the course; compare it as a ratio.
     straight = [r["path_length"] / r["path_ratio"] + 0.1 for r in records
                 if r.get("path_ratio") and r.get("path_length")]
@@ -329,13 +342,17 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
 
 
 def write_report(records: Sequence[dict], out_dir: str | Path, reproduce: bool = False,
-                 title: str = "Trials") -> dict[str, Path]:
+                 title: str = "Trials", order: Sequence[str] | None = None) -> dict[str, Path]:
     """Write summary.csv, summary.md, success.png and trajectories.png into out_dir.
 
-    With reproduce=True, summary.md starts with the paper comparison. Returns the written paths.
+    With reproduce=True, summary.md starts with the paper comparison. Methods come in `order` (labels;
+    others after them, as they first appear), else as they first appear. Returns the written paths.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if order:
+        rank = {label: i for i, label in enumerate(order)}
+        records = sorted(records, key=lambda r: rank.get(r["method"], len(rank)))  # stable
     rows = aggregate(records)
     tests = paired_tests(records)
     paths = {"csv": out / "summary.csv", "md": out / "summary.md",

@@ -79,13 +79,27 @@ def test_trajectories_skip_missing_logs(run):
     assert plot_trajectories(records, out, out / "t.png", per_method=3) == 5
 
 
-def paper_like(rates, n=100):
+def paper_like(rates, n=100, lengths=None):
     records = []
     for m, rate in rates.items():
         k = round(rate * n)
         for s in range(n):
-            records.append(rec(m, s, "success" if s < k else "collision", length=4.6, t=7.2))
+            length = (lengths or {}).get(m, 4.6)
+            records.append(rec(m, s, "success" if s < k else "collision", length=length, t=7.2))
     return records
+
+
+def test_closeness_note_and_method_order(tmp_path):
+    records = paper_like({"ruf": 0.7, "fruf": 0.8, "ovruf": 0.6}, n=20, lengths={"ovruf": 4.0})
+    for r in records:
+        if r["method"] == "fruf":
+            r["min_clearance"] = 0.05
+    md = reproduce_markdown(aggregate(records), [], records)
+    assert "ovruf takes the most direct paths of the three" in md
+    assert "fruf passes closest to the opponents" in md and "ovruf collides most (40 %)" in md
+    paths = write_report(records, tmp_path, order=["ovruf", "ruf"])
+    with open(paths["csv"], newline="") as f:
+        assert [row["method"] for row in csv.DictReader(f)] == ["ovruf", "ruf", "fruf"]
 
 
 def test_reproduce_note_follows_the_numbers():

@@ -392,12 +392,14 @@ def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
     finally:
         bar.close()
     records = read_records(jsonl)
-    paths = write_report(records, out, reproduce=reproduce,
-                         title=f"Trials ({command})")
-    by_method: dict[str, list[dict]] = {}
+    order = [m.label for m in plan.methods]
+    paths = write_report(records, out, reproduce=reproduce, title=f"Trials ({command})", order=order)
+    by_method: dict[str, list[dict]] = {label: [] for label in order}
     for r in records:
         by_method.setdefault(r["method"], []).append(r)
     for label, recs in by_method.items():
+        if not recs:
+            continue
         k = sum(r["outcome"] == "success" for r in recs)
         lo, hi = wilson(k, len(recs))
         print(f"{label}: {k}/{len(recs)} succeeded ({100 * k / len(recs):.0f} %, "
