@@ -1,0 +1,193 @@
+"""Vector-field plots: a method's heading F over a grid of robot positions, as in the paper's Figs. 2-6.
+
+`field_grid` is the pure part (numbers only); `field_plot` draws one panel per method with matplotlib.
+The scene is frozen at time T: the opponents stand where `Scenario.opponent_states(T)` puts them and
+move with the velocity it gives, and the robot is imagined at rest at every grid point, facing +x.
+Only ORCA and UVF read the robot's velocity or yaw; the ring fields do not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UserError
+from .palette import CASE_NAMES, CASE_RGB
+
+FIELD_X = (-2.5, 2.5)
+FIELD_Y = (-2.0, 2.0)
+DT_CONTROL = 0.01  # s; only stateful methods (ORCA) use it
+
+
+@dataclass(frozen=True)
+class FieldGrid:
+    """The plotted numbers: grid points X, Y (ny, nx), heading components U, V and case (ny, nx)."""
+
+    label: str
+    X: np.ndarray
+    Y: np.ndarray
+    U: np.ndarray
+    V: np.ndarray
+    case: np.ndarray
+    target: np.ndarray  # (2,)
+    opp_pos: np.ndarray  # (K, 2)
+    opp_vel: np.ndarray  # (K, 2)
+    r: float
+    R: float
+
+
+def grid_points(spacing: float = 0.125) -> tuple[np.ndarray, np.ndarray]:
+    """Cell centres of a regular grid over the field, `spacing` metres apart (none on the walls)."""
+    if not spacing > 0:
+        raise ValueError(f"spacing: must be > 0, got {spacing}")
+    nx = max(int(round((FIELD_X[1] - FIELD_X[0]) / spacing)), 1)
+    ny = max(int(round((FIELD_Y[1] - FIELD_Y[0]) / spacing)), 1)
+    hx = (FIELD_X[1] - FIELD_X[0]) / nx
+    hy = (FIELD_Y[1] - FIELD_Y[0]) / ny
+    x = FIELD_X[0] + hx * (np.arange(nx) + 0.5)
+    y = FIELD_Y[0] + hy * (np.arange(ny) + 0.5)
+    return np.meshgrid(x, y)
+
+
+def _method(method):
+    from .navigation import Method, parse_method
+
+    if isinstance(method, Method):
+        return method
+    try:
+        return parse_method(str(method))
+    except ValueError as exc:
+        raise UserError(f"--method {method}: {exc}") from None
+
+
+def _ring_radii(method) -> tuple[float, float]:
+    params = getattr(method, "params", None)
+    r = getattr(params, "r", None)
+    R = getattr(params, "R", None)
+    if r is None or R is None:
+        from .navigation import OVRUFParams
+
+        d = OVRUFParams()
+        r, R = d.r, d.R
+    return float(r), float(R)
+
+
+def field_grid(method, scenario, time: float, spacing: float = 0.125) -> FieldGrid:
+    """F and the case of `method` at every grid point, for the scene of `scenario` at `time` seconds.
+
+    One vectorised Navigator step serves the whole grid: each grid point is one "trial" of the batch.
+    """
+    from .navigation import Navigator
+
+    method = _method(method)
+    X, Y = grid_points(spacing)
+    n = X.size
+    H = np.stack([X.ravel(), Y.ravel()], axis=-1)
+    pos, vel = scenario.opponent_states(float(time))
+    pos = np.asarray(pos, dtype=float).reshape(-1, 2)
+    vel = np.asarray(vel, dtype=float).reshape(-1, 2)
+    K = pos.shape[0]
+    T = np.broadcast_to(np.asarray(scenario.target, dtype=float), (n, 2)).copy()
+    O = np.broadcast_to(pos, (n, K, 2)).copy()
+    Vo = np.broadcast_to(vel, (n, K, 2)).copy()
+    nav = Navigator(method, n)
+    nav.reset(np.arange(n))
+    out = nav.step(H, np.zeros(n), np.zeros((n, 2)), T, O, Vo, DT_CONTROL)
+    F = np.asarray(out.F, dtype=float).reshape(n, 2)
+    r, R = _ring_radii(method)
+    return FieldGrid(
+        label=getattr(method, "label", None) or method.name,
+        X=X,
+        Y=Y,
+        U=F[:, 0].reshape(X.shape),
+        V=F[:, 1].reshape(X.shape),
+        case=np.asarray(out.case).reshape(X.shape).astype(int),
+        target=np.asarray(scenario.target, dtype=float),
+        opp_pos=pos,
+        opp_vel=vel,
+        r=r,
+        R=R,
+    )
+
+
+def draw_field(ax, g: FieldGrid, opponent_radius: float = 0.1):
+    """One panel: arrows coloured by case, opponents with velocity arrows and rings, the target.
+
+    Returns the Quiver artist (its U, V are the plotted F).
+    """
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+    from matplotlib.patches import Circle, Rectangle
+
+    cmap = ListedColormap(CASE_RGB[1:6])
+    norm = BoundaryNorm(np.arange(0.5, 6.0, 1.0), cmap.N)
+    dx = abs(g.X[0, 1] - g.X[0, 0]) if g.X.shape[1] > 1 else 0.125
+    # scale_units="xy": a unit F is drawn 0.8 grid steps long, so neighbours never overlap.
+    q = ax.quiver(
+        g.X, g.Y, g.U, g.V, g.case, cmap=cmap, norm=norm, angles="xy", scale_units="xy",
+        scale=1.0 / (0.8 * dx), width=0.0035, headwidth=3.5, headlength=4.0, zorder=2,
+    )
+    ax.add_patch(Rectangle((FIELD_X[0], FIELD_Y[0]), FIELD_X[1] - FIELD_X[0], FIELD_Y[1] - FIELD_Y[0],
+                           fill=False, lw=1.5, ec="k", zorder=1))
+    for o, v in zip(g.opp_pos, g.opp_vel, strict=True):
+        ax.add_patch(Circle(o, g.R, fill=False, ls="--", lw=1.0, ec="0.25", zorder=3))
+        ax.add_patch(Circle(o, g.r, fill=False, ls="-", lw=1.2, ec="0.1", zorder=3))
+        ax.add_patch(Circle(o, opponent_radius, fc="0.15", ec="k", zorder=4))
+        if np.hypot(*v) > 1e-9:
+            # Drawn as 1 s of motion, so its length reads in metres per second.
+            ax.annotate("", xy=o + v, xytext=o, zorder=5,
+                        arrowprops=dict(arrowstyle="-|>", color="crimson", lw=2.0, shrinkA=0, shrinkB=0))
+    ax.plot(*g.target, marker="*", ms=16, mfc="gold", mec="k", zorder=5)
+    ax.set_xlim(FIELD_X[0] - 0.05, FIELD_X[1] + 0.05)
+    ax.set_ylim(FIELD_Y[0] - 0.05, FIELD_Y[1] + 0.05)
+    ax.set_aspect("equal")
+    ax.set_title(g.label)
+    ax.set_xlabel("x (m)")
+    return q
+
+
+def legend_handles(grids: list[FieldGrid]) -> list:
+    """Legend entries: the cases that occur in any panel, then the scene's marks."""
+    from matplotlib.lines import Line2D
+
+    present = sorted(set().union(*(np.unique(g.case).tolist() for g in grids)) & set(CASE_NAMES))
+    handles = [Line2D([], [], color=CASE_RGB[c], lw=5, label=f"case {CASE_NAMES[c]}") for c in present]
+    g = grids[0]
+    handles += [
+        Line2D([], [], color="crimson", lw=2, label="opponent velocity (1 s of motion)"),
+        Line2D([], [], color="0.1", lw=1.2, label=f"r = {g.r:g} m"),
+        Line2D([], [], color="0.25", lw=1.0, ls="--", label=f"R = {g.R:g} m"),
+        Line2D([], [], color="gold", marker="*", ms=12, mec="k", lw=0, label="target"),
+    ]
+    return handles
+
+
+def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: int = 110):
+    """Write a PNG with one field panel per method, side by side. Returns (FieldGrids, Quivers)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    if isinstance(methods, str):
+        methods = [m for m in methods.split(",") if m]
+    grids = [field_grid(m, scenario, time, spacing=grid) for m in methods]
+    if not grids:
+        raise UserError("--method: give at least one method")
+    fig, axes = plt.subplots(1, len(grids), figsize=(5.6 * len(grids), 5.4), squeeze=False)
+    quivers = []
+    for i, (ax, g) in enumerate(zip(axes[0], grids, strict=True)):
+        quivers.append(draw_field(ax, g))
+        if i == 0:
+            ax.set_ylabel("y (m)")
+    name = getattr(scenario, "name", None) or "scenario"
+    fig.suptitle(f"heading F over the field: {name} at t = {time:g} s (robot at rest at each arrow)")
+    handles = legend_handles(grids)
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 5), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.11, 1, 1))
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return grids, quivers

@@ -1,0 +1,81 @@
+"""`ovruf field`: the plotted arrows are navigation's F at the grid points, computed independently."""
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from ovruf.cli import main
+from ovruf.fieldplot import field_grid, field_plot, grid_points
+from ovruf.navigation import fruf, ov_ruf, parse_method, ruf
+from ovruf.scenarios import load_scenario
+
+SINGLE = {"ruf": ruf, "fruf": fruf, "ovruf": ov_ruf}
+
+
+def _expected(name, scenario, time, X, Y):
+    """F and case from the one-obstacle functions on the nearest opponent, picked here by hand."""
+    H = np.stack([X.ravel(), Y.ravel()], axis=-1)
+    pos, vel = scenario.opponent_states(time)
+    d = np.linalg.norm(H[:, None, :] - np.asarray(pos)[None], axis=-1)
+    j = np.argmin(d, axis=1)
+    T = np.broadcast_to(np.asarray(scenario.target, float), H.shape)
+    F, case = SINGLE[name](H, T, np.asarray(pos)[j], np.asarray(vel)[j], parse_method(name).params)
+    return F, np.asarray(case)
+
+
+def test_plot_written_and_arrows_equal_navigation(tmp_path):
+    scenario = load_scenario("crowd")  # several opponents: the nearest-obstacle choice matters
+    out = tmp_path / "f.png"
+    grids, quivers = field_plot(["ruf", "fruf", "ovruf"], scenario, 1.5, out, grid=0.25)
+    img = iio.imread(out)
+    assert img.ndim == 3 and img.shape[1] > img.shape[0] > 200  # three panels side by side
+    for name, g, q in zip(("ruf", "fruf", "ovruf"), grids, quivers, strict=True):
+        F, case = _expected(name, scenario, 1.5, g.X, g.Y)
+        np.testing.assert_allclose(g.U.ravel(), F[:, 0], atol=1e-12)
+        np.testing.assert_allclose(g.V.ravel(), F[:, 1], atol=1e-12)
+        np.testing.assert_array_equal(g.case.ravel(), case)
+        # What matplotlib draws: the quiver's own U, V and colour array.
+        np.testing.assert_allclose(np.asarray(q.U), F[:, 0], atol=1e-12)
+        np.testing.assert_allclose(np.asarray(q.V), F[:, 1], atol=1e-12)
+        np.testing.assert_array_equal(np.asarray(q.get_array()), case)
+    # The methods disagree somewhere near the opponents, or the picture would show nothing.
+    assert np.abs(grids[0].U - grids[2].U).max() > 0.1
+
+
+def test_far_from_every_opponent_the_field_points_at_the_target():
+    scenario = load_scenario("crossing")
+    g = field_grid("ovruf", scenario, 0.0, spacing=0.5)
+    pos, _ = scenario.opponent_states(0.0)
+    H = np.stack([g.X.ravel(), g.Y.ravel()], axis=-1)
+    far = np.linalg.norm(H[:, None] - np.asarray(pos)[None], axis=-1).min(axis=1) > 0.8 + 1e-9
+    A = np.asarray(scenario.target) - H[far]
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    np.testing.assert_allclose(np.stack([g.U.ravel()[far], g.V.ravel()[far]], -1), A, atol=1e-12)
+    assert (g.case.ravel()[far] == 5).all()
+    assert far.sum() > 0.8 * far.size
+
+
+def test_grid_covers_the_field_inside_the_walls():
+    X, Y = grid_points(0.5)
+    assert X.shape == (8, 10)
+    assert X.min() == pytest.approx(-2.25) and X.max() == pytest.approx(2.25)
+    assert Y.min() == pytest.approx(-1.75) and Y.max() == pytest.approx(1.75)
+
+
+def test_cli_writes_png(tmp_path):
+    out = tmp_path / "cli.png"
+    assert main(["field", "--method", "ruf,ovruf:weights=3/2/3/1,R=0.9", "--scenario", "head_on",
+                 "--time", "1", "--grid", "0.5", "--out", str(out)]) == 0
+    assert iio.imread(out).shape[1] > 400
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--scenario", "nowhere"], "unknown scenario"),
+    (["--method", "zigzag"], "zigzag"),
+    (["--time", "-1"], "--time"),
+])
+def test_cli_bad_input_exits_2_without_traceback(tmp_path, capsys, argv, words):
+    assert main(["field", "--out", str(tmp_path / "x.png"), *argv]) == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err
+    assert not (tmp_path / "x.png").exists()
