@@ -1,0 +1,179 @@
+"""`ovruf render`: side-by-side comparison videos (the paper's Fig. 7), replayed from trial logs.
+
+Either runs the trials first (headless, through the engine, logs in a temporary directory) or, with
+`--results DIR`, replays the logs that `ovruf trials` stored, without simulating anything.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco
+
+import json  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from ..errors import UserError  # noqa: E402
+
+DEFAULT_METHODS = "ruf,fruf,ovruf"
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "render",
+        help="render trials side by side as an MP4 (one panel per method, top camera)",
+        description="Run the methods' trials on one scene (or take them from --results DIR) and replay "
+        "their logs offscreen with mujoco.Renderer: one panel per method, side by side, with the trail, "
+        "the target, the R and r rings of the obstacle answered to, the time, the case and the outcome.",
+    )
+    p.add_argument("--scenario", default=None,
+                   help="named scenario (crossing, head_on, ...) or a scenario JSON file; default: crossing, "
+                   "or the seed's protocol scene with --protocol")
+    p.add_argument("--protocol", action="store_true",
+                   help="use the protocol scene of --seed (PROTOCOL.md) instead of a named scenario")
+    p.add_argument("--seed", type=int, default=0, help="trial seed (default 0)")
+    p.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
+                   help=f"methods, comma- or space-separated, one panel each (default {DEFAULT_METHODS}); "
+                   "NAME:key=value,... sets parameters")
+    p.add_argument("--results", default=None, metavar="DIR",
+                   help="replay the stored trials of DIR/trials.jsonl for --seed instead of simulating")
+    p.add_argument("--out", default="comparison.mp4", help="output MP4 (default comparison.mp4)")
+    p.add_argument("--poster", default=None, metavar="PNG",
+                   help="also write, as a PNG, the frame where the last trial has ended")
+    p.add_argument("--duration", type=float, default=None,
+                   help="video length in seconds (default: until the last trial ends, plus 1 s)")
+    p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
+    p.add_argument("--panel", default="480x384",
+                   help="panel size WIDTHxHEIGHT in pixels, multiples of 16 (default 480x384)")
+    p.add_argument("--crf", type=int, default=23, help="H.264 quality, 0-51, lower is better (default 23)")
+    p.add_argument("--robot", default=None, help="robot MJCF file (default models/robot.xml)")
+    p.add_argument("--left-wheel", default=None, help="the robot's left wheel joint name")
+    p.add_argument("--right-wheel", default=None, help="the robot's right wheel joint name")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=run)
+
+
+def _check_numbers(args) -> tuple[int, int]:
+    from ..render import parse_panel
+
+    panel = parse_panel(args.panel)
+    if not (math.isfinite(args.fps) and 1 <= args.fps <= 240):
+        raise UserError(f"--fps: must be within 1..240, got {args.fps}")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise UserError(f"--duration: must be a positive number of seconds, got {args.duration}")
+    if not 0 <= args.crf <= 51:
+        raise UserError(f"--crf: must be within 0..51, got {args.crf}")
+    if args.seed < 0:
+        raise UserError(f"--seed: must be >= 0, got {args.seed}")
+    return panel
+
+
+def _methods(args):
+    from .trials import parse_methods, split_methods
+
+    words = args.methods if args.methods else [DEFAULT_METHODS]
+    methods = parse_methods(split_methods(words))
+    labels = [m.label for m in methods]
+    if len(set(labels)) != len(labels):
+        raise UserError(f"--methods: a method is given twice in {', '.join(labels)}")
+    if not methods:
+        raise UserError("--methods: give at least one method")
+    return methods
+
+
+def _robot_kw(args):
+    if args.robot is None and args.left_wheel is None and args.right_wheel is None:
+        return None
+    return {"robot": args.robot, "left_wheel": args.left_wheel, "right_wheel": args.right_wheel}
+
+
+def stored_logs(results: str | Path, seed: int, labels: list[str] | None) -> list[str]:
+    """Log paths of DIR/trials.jsonl's records for `seed`, in the order of `labels` (default: file order).
+
+    Read-only: a record cut short at the end of the file is skipped, never repaired here.
+    """
+    results = Path(results)
+    jsonl = results / "trials.jsonl"
+    if not jsonl.is_file():
+        raise UserError(f"--results {results}: no trials.jsonl there")
+    found: dict[str, str] = {}
+    with open(jsonl, encoding="utf-8") as fh:
+        lines = fh.readlines()
+    for number, line in enumerate(lines, 1):
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            if number == len(lines):
+                break
+            raise UserError(f"{jsonl}: line {number} is not a trial record") from None
+        if not isinstance(rec, dict) or int(rec.get("seed", -1)) != seed:
+            continue
+        log = rec.get("log")
+        if not log:
+            raise UserError(f"{jsonl}: line {number}: record of {rec.get('method')} has no log "
+                            "(run `ovruf trials` with logs kept)")
+        path = Path(log)
+        if not path.is_absolute() and not path.exists():
+            path = results / path
+        found.setdefault(str(rec.get("method")), str(path))
+    if not found:
+        raise UserError(f"{jsonl}: no trials with seed {seed}")
+    if labels is None:
+        return list(found.values())
+    missing = [lb for lb in labels if lb not in found]
+    if missing:
+        raise UserError(f"{jsonl}: seed {seed} has no trial of {', '.join(missing)}; "
+                        f"it has {', '.join(found)}")
+    return [found[lb] for lb in labels]
+
+
+def run(args) -> int:
+    panel = _check_numbers(args)
+    from .. import render
+
+    progress = not args.no_progress
+    out = Path(args.out)
+    if out.suffix.lower() != ".mp4":
+        raise UserError(f"--out {out}: the video is an MP4; give a name ending in .mp4")
+    robot = _robot_kw(args)
+    with tempfile.TemporaryDirectory(prefix="ovruf-render-") as tmp:
+        if args.results is not None:
+            if args.scenario is not None or args.protocol:
+                raise UserError("--results replays stored trials: --scenario/--protocol do not apply")
+            labels = [m.label for m in _methods(args)] if args.methods else None
+            logs = stored_logs(args.results, args.seed, labels)
+        else:
+            logs = _simulate(args, robot, tmp, progress)
+        logs = [render.TrialLog.load(x) for x in logs]
+        world = render.world_for_logs(logs, **(robot or {}))
+        info = render.render_comparison(logs, out, fps=args.fps, panel=panel, duration=args.duration,
+                                        crf=args.crf, progress=progress, world=world, poster=args.poster)
+    w, h = info["size"]
+    print(f"{out}: {info['frames']} frames, {w}x{h}, {args.fps:g} fps", file=sys.stderr)
+    print(out)
+    return 0
+
+
+def _simulate(args, robot, tmp: str, progress: bool) -> list[str]:
+    from tqdm import tqdm
+
+    from ..engine import TrialSpec, run_trials
+    from ..scenarios import load_scenario
+
+    methods = _methods(args)
+    if args.protocol:
+        if args.scenario is not None:
+            raise UserError("--protocol and --scenario: give one of them")
+        scenario = None
+    else:
+        scenario = load_scenario(args.scenario or "crossing")
+    specs = [TrialSpec(m, args.seed, scenario) for m in methods]
+    with tqdm(total=len(specs), desc="trials", unit="trial", disable=not progress, leave=False) as bar:
+        try:
+            records = run_trials(specs, robot=robot, log_dir=Path(tmp) / "logs", progress=bar.update)
+        except ValueError as exc:
+            raise UserError(f"render: {exc}") from None
+    return [r["log"] for r in records]

@@ -1,0 +1,550 @@
+"""Side-by-side comparison videos replayed from trial logs (the paper's Fig. 7, moving).
+
+The renderer never steps physics. For each video frame it looks up every trial's logged state at that
+instant, writes it into the world's qpos (robot free joint, opponents' slide joints), calls mj_forward
+and draws the scene from the field's `top` camera with one offscreen `mujoco.Renderer` shared by all
+panels. Overlays are MuJoCo geoms appended to the renderer's scene (trail, target, R and r rings) and
+text from a cached glyph atlas, so no per-frame matplotlib. Frames stream into imageio's ffmpeg writer
+(H.264) as they are made.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import json  # noqa: E402
+import re  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .errors import UserError  # noqa: E402
+from .glyphs import GlyphAtlas, blit  # noqa: E402
+from .palette import OUTCOME_RGB, case_rgb  # noqa: E402
+
+MACRO_BLOCK = 16  # H.264 macroblock: imageio-ffmpeg would silently rescale other sizes
+RING_SEGMENTS = 32
+TRAIL_STEP = 0.04  # m between stored trail points: bounds the geom count whatever the duration
+OVERLAY_Z = 0.004  # m above the floor, under the bodies
+DEFAULT_R, DEFAULT_r = 0.8, 0.25
+
+
+def parse_panel(text) -> tuple[int, int]:
+    """'480x384' -> (480, 384); both multiples of 16 and at least 64 px, else UserError."""
+    if isinstance(text, tuple | list) and len(text) == 2:
+        text = f"{text[0]}x{text[1]}"
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", str(text))
+    if not m:
+        raise UserError(f"--panel {text!r}: expected WIDTHxHEIGHT in pixels, e.g. 480x384")
+    w, h = int(m.group(1)), int(m.group(2))
+    for name, v in (("width", w), ("height", h)):
+        if v < 64 or v > 4096 or v % MACRO_BLOCK:
+            raise UserError(
+                f"--panel {text}: {name} {v} must be a multiple of {MACRO_BLOCK} within 64..4096 "
+                "(H.264 macroblocks; ffmpeg would otherwise rescale the frame)"
+            )
+    return w, h
+
+
+@dataclass(frozen=True)
+class TrialLog:
+    """One trial's log (docs/internals.md, 'Trial log'), with its meta parsed."""
+
+    t: np.ndarray
+    robot_pose: np.ndarray
+    opp_pos: np.ndarray
+    case: np.ndarray
+    obstacle: np.ndarray
+    target: np.ndarray
+    start: np.ndarray
+    meta: dict
+    source: str
+
+    @property
+    def label(self) -> str:
+        return str(self.meta.get("label") or self.meta.get("method") or Path(self.source).stem)
+
+    @property
+    def outcome(self) -> str:
+        return str(self.meta.get("outcome") or "")
+
+    @property
+    def rings(self) -> tuple[float, float]:
+        """(r, R) of the method, from the meta (the defaults of NAVIGATION.md if it has none)."""
+        params = self.meta.get("params") or {}
+        r = self.meta.get("r", params.get("r", DEFAULT_r) if isinstance(params, dict) else DEFAULT_r)
+        R = self.meta.get("R", params.get("R", DEFAULT_R) if isinstance(params, dict) else DEFAULT_R)
+        return float(r), float(R)
+
+    @property
+    def t_end(self) -> float:
+        return float(self.t[-1]) if len(self.t) else 0.0
+
+    @classmethod
+    def load(cls, log) -> TrialLog:
+        if isinstance(log, TrialLog):
+            return log
+        source = "<dict>"
+        if not isinstance(log, dict):
+            source = str(log)
+            try:
+                with np.load(source, allow_pickle=False) as z:
+                    log = {k: z[k] for k in z.files}
+            except FileNotFoundError:
+                raise UserError(f"{source}: trial log not found") from None
+            except (OSError, ValueError) as exc:
+                raise UserError(f"{source}: not a readable .npz trial log ({exc})") from None
+        missing = [k for k in ("t", "robot_pose", "opp_pos", "case", "target") if k not in log]
+        if missing:
+            raise UserError(f"{source}: trial log lacks field(s) {', '.join(missing)}")
+        meta = log.get("meta", {})
+        if isinstance(meta, np.ndarray):
+            meta = meta.item() if meta.shape == () else str(meta)
+        if isinstance(meta, bytes):
+            meta = meta.decode()
+        if isinstance(meta, str):
+            try:
+                meta = json.loads(meta) if meta else {}
+            except json.JSONDecodeError:
+                raise UserError(f"{source}: field meta is not JSON") from None
+        t = np.asarray(log["t"], float)
+        n = len(t)
+        if n == 0:
+            raise UserError(f"{source}: trial log has no steps")
+        opp = np.asarray(log["opp_pos"], float).reshape(n, -1, 2)
+        return cls(
+            t=t,
+            robot_pose=np.asarray(log["robot_pose"], float).reshape(n, 3),
+            opp_pos=opp,
+            case=np.asarray(log["case"]).astype(np.int64).reshape(n),
+            obstacle=np.asarray(log.get("obstacle", np.full(n, -1))).astype(np.int64).reshape(n),
+            target=np.asarray(log["target"], float).reshape(2),
+            start=np.asarray(log.get("start", log["robot_pose"][0, :2]), float).reshape(2),
+            meta=dict(meta),
+            source=source,
+        )
+
+
+class Poser:
+    """Writes a logged pose into qpos: the robot's free joint and each opponent's slide joints.
+
+    The robot is turned about z from the file's pose, keeping its height and any built-in tilt, as
+    `WorldView.set_initial_state` places it. Joints are found by name prefix ("robot/", "opp<k>/"),
+    so any robot model works. A slide joint's qpos is qpos0 plus its body's displacement along the
+    joint axis from where qpos0 puts it (the world's slides have ref = home, so that is the
+    field coordinate itself).
+    """
+
+    def __init__(self, model: mujoco.MjModel, n_opponents: int, free_joint: str | None = None):
+        self.model = model
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, free_joint) if free_joint else -1
+        if jid < 0:
+            free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE
+                    and _name(model, j).startswith("robot/")]
+            if not free:
+                raise UserError("world model: no free joint under 'robot/' to replay the robot's pose")
+            jid = free[0]
+        self.robot_joint = jid
+        self.robot_body = int(model.jnt_bodyid[jid])
+        self.robot_adr = int(model.jnt_qposadr[jid])
+        a = self.robot_adr
+        self.z = float(model.qpos0[a + 2])
+        self.q0 = model.qpos0[a + 3:a + 7].copy()
+        w, x, y, z = self.q0
+        self.yaw0 = float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+        self._turn = np.zeros(4)
+        self._quat = np.zeros(4)
+
+        data0 = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data0)
+        adrs, axes, ks, homes, bodies = [], [], [], [], []
+        for k in range(n_opponents):
+            slide = mujoco.mjtJoint.mjJNT_SLIDE
+            js = [j for j in range(model.njnt)
+                  if model.jnt_type[j] == slide and _name(model, j).startswith(f"opp{k}/")]
+            if not js:
+                raise UserError(f"world model: no slide joints under 'opp{k}/' to replay opponent {k}")
+            # The deepest body carrying a slide: it moves with every one of them.
+            body = max((int(model.jnt_bodyid[j]) for j in js), key=lambda b: _depth(model, b))
+            bodies.append(body)
+            for j in js:
+                axis_world = data0.xmat[model.jnt_bodyid[j]].reshape(3, 3) @ model.jnt_axis[j]
+                adrs.append(int(model.jnt_qposadr[j]))
+                axes.append(axis_world[:2])
+                ks.append(k)
+                homes.append(data0.xpos[body, :2])
+        self.opp_bodies = np.array(bodies, dtype=int)
+        self._opp_adr = np.array(adrs, dtype=int)
+        self._opp_axis = np.array(axes, dtype=float).reshape(-1, 2)
+        self._opp_k = np.array(ks, dtype=int)
+        self._opp_home = np.array(homes, dtype=float).reshape(-1, 2)
+        self._opp_q0 = model.qpos0[self._opp_adr].copy()
+
+    def apply(self, data: mujoco.MjData, pose: np.ndarray, opp_pos: np.ndarray) -> None:
+        a = self.robot_adr
+        q = data.qpos
+        q[a] = pose[0]
+        q[a + 1] = pose[1]
+        q[a + 2] = self.z
+        half = 0.5 * (pose[2] - self.yaw0)
+        self._turn[0] = np.cos(half)
+        self._turn[3] = np.sin(half)
+        mujoco.mju_mulQuat(self._quat, self._turn, self.q0)
+        q[a + 3:a + 7] = self._quat
+        if len(self._opp_adr):
+            # Slide axes are orthogonal unit vectors (x and y): projection recovers each coordinate.
+            disp = opp_pos[self._opp_k] - self._opp_home
+            q[self._opp_adr] = self._opp_q0 + np.einsum("ij,ij->i", disp, self._opp_axis)
+
+
+def _name(model, j) -> str:
+    return mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or ""
+
+
+def _depth(model, b: int) -> int:
+    n = 0
+    while b > 0:
+        b = int(model.body_parentid[b])
+        n += 1
+    return n
+
+
+def _top_camera(model) -> mujoco.MjvCamera:
+    cam = mujoco.MjvCamera()
+    cid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "top")
+    if cid < 0:
+        names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) or "" for i in range(model.ncam)]
+        tops = [i for i, n in enumerate(names) if n.endswith("top")]
+        cid = tops[0] if tops else -1
+    if cid >= 0:
+        cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        cam.fixedcamid = cid
+    else:
+        # No top camera in a user's world: look straight down on the 5 x 4 m field.
+        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        cam.lookat[:] = (0.0, 0.0, 0.0)
+        cam.distance = 6.5
+        cam.azimuth = 90.0
+        cam.elevation = -90.0
+    return cam
+
+
+class _Overlay:
+    """Appends overlay geoms to an MjvScene after update_scene (which resets scene.ngeom)."""
+
+    _EYE = np.eye(3).ravel()
+
+    def __init__(self, scene: mujoco.MjvScene, line_px: float, line_gain: float = 1.0):
+        self.scene = scene
+        self.line_px = float(line_px)
+        # Lines are lit like surfaces facing the lights, so MuJoCo brightens them by a fixed factor
+        # (2x under the default lights); dividing it out makes a line show its case's true colour.
+        self.line_gain = max(float(line_gain), 1e-3)
+        self._rgba = np.ones(4)
+        ang = np.linspace(0.0, 2.0 * np.pi, RING_SEGMENTS + 1)
+        self.circle = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+        self._a = np.zeros(3)
+        self._b = np.zeros(3)
+        self._size = np.zeros(3)
+        self._pos = np.zeros(3)
+
+    @staticmethod
+    def _flat(g) -> None:
+        # Overlays are annotations, not objects: unlit colour, no highlight, no reflection.
+        g.emission = 0.25
+        g.specular = 0.0
+        g.shininess = 0.0
+        g.reflectance = 0.0
+
+    def _next(self):
+        s = self.scene
+        if s.ngeom >= s.maxgeom:
+            return None
+        g = s.geoms[s.ngeom]
+        s.ngeom += 1
+        return g
+
+    def line(self, p, q, rgba, width=None, z=OVERLAY_Z):
+        g = self._next()
+        if g is None:
+            return
+        c = self._rgba
+        c[:3] = rgba[:3]
+        c[:3] /= self.line_gain
+        np.minimum(c, 1.0, out=c)
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, self._size, self._pos, self._EYE, c)
+        self._flat(g)
+        self._a[0], self._a[1], self._a[2] = p[0], p[1], z
+        self._b[0], self._b[1], self._b[2] = q[0], q[1], z
+        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, self.line_px if width is None else width,
+                             self._a, self._b)
+
+    def polyline(self, pts, rgba_rows, width=None, z=OVERLAY_Z):
+        for i in range(len(pts) - 1):
+            self.line(pts[i], pts[i + 1], rgba_rows[i], width, z)
+
+    def ring(self, center, radius, rgba, width=None):
+        pts = center + radius * self.circle
+        for i in range(RING_SEGMENTS):
+            self.line(pts[i], pts[i + 1], rgba, width)
+
+    def disc(self, center, radius, rgba, z=OVERLAY_Z):
+        g = self._next()
+        if g is None:
+            return
+        self._size[:] = (radius, radius, 0.001)
+        self._pos[:] = (center[0], center[1], z)
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CYLINDER, self._size, self._pos, self._EYE, rgba)
+        self._flat(g)
+        self._size[:] = 0.0
+        self._pos[:] = 0.0
+
+
+@dataclass
+class _Panel:
+    log: TrialLog
+    data: mujoco.MjData
+    x0: int
+    trail: np.ndarray  # (cap, 2)
+    trail_rgba: np.ndarray  # (cap, 4)
+    n_trail: int = 0
+    done: bool = False  # its final frame is in the composite and stays there
+
+
+class ComparisonRenderer:
+    """Makes composite frames of several trial logs, one panel each, from one shared Renderer."""
+
+    def __init__(self, world, logs, panel=(480, 384), fps: float = 30.0):
+        self.logs = [TrialLog.load(x) for x in logs]
+        if not self.logs:
+            raise UserError("render: no trial logs to replay")
+        self.width, self.height = parse_panel(panel)
+        self.fps = float(fps)
+        model = world.model
+        k = max(lg.opp_pos.shape[1] for lg in self.logs)
+        # The offscreen framebuffer must hold one panel; enlarging it on our own model is harmless.
+        model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), self.width)
+        model.vis.global_.offheight = max(int(model.vis.global_.offheight), self.height)
+        self.model = model
+        robot = getattr(world, "robot", None)
+        free = f"robot/{robot.free_joint}" if getattr(robot, "free_joint", None) else None
+        self.poser = Poser(model, k, free_joint=free)
+        self.camera = _top_camera(model)
+        cap = int(np.ceil(max(_path_length(lg) for lg in self.logs) / TRAIL_STEP)) + 4
+        max_geom = model.ngeom + 64 + 2 * RING_SEGMENTS + cap + 16
+        self.renderer = mujoco.Renderer(model, height=self.height, width=self.width, max_geom=max_geom)
+        line_px = max(2.0, self.height / 128.0)
+        self.overlay = _Overlay(self.renderer.scene, line_px=line_px,
+                                line_gain=_line_gain(self.renderer, model, self.camera, line_px))
+        self.frame = np.zeros((self.height, self.width * len(self.logs), 3), np.uint8)
+        self._panel_buf = np.empty((self.height, self.width, 3), np.uint8)
+        self.panels = []
+        for i, lg in enumerate(self.logs):
+            d = mujoco.MjData(model)
+            self.panels.append(_Panel(lg, d, i * self.width, np.zeros((cap, 2)), np.zeros((cap, 4))))
+        px = max(9, int(round(self.height / 26)))
+        self.font = GlyphAtlas(px)
+        self.big = GlyphAtlas(max(12, int(round(self.height / 14))), bold=True)
+
+    @property
+    def t_end(self) -> float:
+        return max(lg.t_end for lg in self.logs)
+
+    def n_frames(self, duration: float | None = None, hold: float = 1.0) -> int:
+        """Frames for `duration` seconds, or until the last trial ends plus `hold` seconds."""
+        if duration is None:
+            duration = self.t_end + hold
+        return max(1, int(round(float(duration) * self.fps)))
+
+    def pose_panel(self, p: _Panel, i: int) -> None:
+        lg = p.log
+        self.poser.apply(p.data, lg.robot_pose[i], lg.opp_pos[i])
+        mujoco.mj_forward(self.model, p.data)
+
+    def render_frame(self, k: int) -> np.ndarray:
+        """The composite at frame k (time k / fps). Returns the reused frame buffer: copy to keep it."""
+        tau = k / self.fps
+        for p in self.panels:
+            if p.done:
+                continue
+            lg = p.log
+            i = int(np.searchsorted(lg.t, tau, side="right")) - 1
+            i = min(max(i, 0), len(lg.t) - 1)
+            ended = tau >= lg.t_end
+            self._draw_panel(p, i, tau if not ended else lg.t_end, ended)
+            p.done = ended
+        return self.frame
+
+    def _draw_panel(self, p: _Panel, i: int, tau: float, ended: bool) -> None:
+        lg = p.log
+        self.pose_panel(p, i)
+        xy = lg.robot_pose[i, :2]
+        case = int(lg.case[i])
+        rgb = case_rgb(case)
+        if p.n_trail == 0 or np.hypot(*(xy - p.trail[p.n_trail - 1])) >= TRAIL_STEP:
+            if p.n_trail < len(p.trail):
+                p.trail[p.n_trail] = xy
+                p.trail_rgba[p.n_trail, :3] = rgb
+                p.trail_rgba[p.n_trail, 3] = 1.0
+                p.n_trail += 1
+
+        r = self.renderer
+        r.update_scene(p.data, camera=self.camera)
+        ov = self.overlay
+        ov.disc(lg.target, 0.05, (1.0, 0.84, 0.0, 1.0))
+        ov.ring(lg.target, 0.12, (1.0, 0.84, 0.0, 1.0))
+        n = p.n_trail
+        if n >= 2:
+            ov.polyline(p.trail[:n], p.trail_rgba[1:n])
+        if n >= 1:
+            ov.line(p.trail[n - 1], xy, p.trail_rgba[n - 1])
+        j = int(lg.obstacle[i])
+        if 0 <= j < lg.opp_pos.shape[1]:
+            small, big = lg.rings
+            ring_rgba = (*rgb, 1.0)
+            ov.ring(lg.opp_pos[i, j], big, ring_rgba)
+            ov.ring(lg.opp_pos[i, j], small, ring_rgba, width=1.5 * ov.line_px)
+        r.render(out=self._panel_buf)
+        view = self.frame[:, p.x0:p.x0 + self.width]
+        view[...] = self._panel_buf
+        self._draw_text(view, lg, tau, case, ended)
+
+    def _draw_text(self, view: np.ndarray, lg: TrialLog, tau: float, case: int, ended: bool) -> None:
+        f = self.font
+        pad = max(2, f.px // 3)
+        y = pad
+        blit(view, f.mask(lg.label, cache=True), pad, y, (1.0, 1.0, 1.0))
+        y += f.cell_h
+        blit(view, f.mask(f"t = {tau:.2f} s"), pad, y, (1.0, 1.0, 1.0))
+        y += f.cell_h
+        # White on a box of the case's colour: the colour itself may be too dark to read as text.
+        blit(view, f.mask(f" case {case} ", cache=True), pad, y, (1.0, 1.0, 1.0), backdrop=0.9,
+             backdrop_rgb=case_rgb(case))
+        if ended and lg.outcome:
+            text = lg.outcome.upper()
+            if lg.outcome == "success":
+                text += f" {lg.t_end:.2f} s"
+            m = self.big.mask(text, cache=True)
+            x = max((self.width - m.shape[1]) // 2, 0)
+            blit(view, m, x, self.height - m.shape[0] - 2 * pad, OUTCOME_RGB.get(lg.outcome, (1, 1, 1)))
+
+    def close(self) -> None:
+        self.renderer.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _line_gain(renderer: mujoco.Renderer, model, camera, line_px: float) -> float:
+    """How much the scene's lights brighten an overlay line: one calibration render at start-up.
+
+    A mid-grey line is drawn across the field centre; the ratio of its rendered colour to its rgba is
+    the gain (1 if the line cannot be found, e.g. a camera that does not see the centre).
+    """
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    renderer.update_scene(data, camera=camera)
+    base = renderer.render().astype(np.float32)
+    ov = _Overlay(renderer.scene, line_px=max(line_px, 4.0))
+    grey = 0.2
+    for dy in (-0.3, 0.0, 0.3):
+        ov.line((-1.5, dy), (1.5, dy), (grey, grey, grey, 1.0))
+    img = renderer.render().astype(np.float32)
+    changed = np.abs(img - base).sum(-1) > 6.0
+    if changed.sum() < 10:
+        return 1.0
+    values = img[changed]
+    # Pixels fully covered by the line (not anti-aliased edges): the brightest half.
+    v = np.median(np.sort(values.mean(-1))[len(values) // 2:])
+    return float(np.clip(v / (255.0 * grey), 0.25, 4.0))
+
+
+def _path_length(lg: TrialLog) -> float:
+    d = np.diff(lg.robot_pose[:, :2], axis=0)
+    return float(np.hypot(d[:, 0], d[:, 1]).sum()) if len(d) else 0.0
+
+
+def open_writer(out, fps: float, crf: int = 23):
+    """imageio's ffmpeg writer: H.264, yuv420p (plays everywhere), frames never rescaled."""
+    import imageio.v2 as imageio
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return imageio.get_writer(
+        str(out), format="FFMPEG", mode="I", fps=fps, codec="libx264", quality=None,
+        pixelformat="yuv420p", macro_block_size=MACRO_BLOCK,
+        ffmpeg_params=["-crf", str(int(crf)), "-preset", "medium", "-movflags", "+faststart"],
+        ffmpeg_log_level="error",
+    )
+
+
+def world_for_logs(logs, robot=None, left_wheel=None, right_wheel=None, body=None):
+    """The replay world: the robot of the logs (or `robot`) with as many opponents as the logs have."""
+    from .world import build_world
+
+    k = max(lg.opp_pos.shape[1] for lg in logs)
+    if robot is None:
+        paths = {lg.meta.get("robot") for lg in logs} - {None, ""}
+        robot = paths.pop() if len(paths) == 1 else None
+    return build_world(robot=robot, n_opponents=k, left_wheel=left_wheel, right_wheel=right_wheel, body=body)
+
+
+def render_comparison(logs, out, fps=30, panel=(480, 384), robot=None, duration=None, crf=23,
+                      progress=True, left_wheel=None, right_wheel=None, world=None, poster=None) -> dict:
+    """Write an MP4 with one panel per trial log, side by side.
+
+    `poster`: also save, as a PNG, the frame at which the last trial has ended (or the last frame).
+    Returns {'frames', 'size', 'out', 'poster_frame'}.
+    """
+    from tqdm import tqdm
+
+    logs = [TrialLog.load(x) for x in logs]
+    if world is None:
+        world = world_for_logs(logs, robot, left_wheel, right_wheel)
+    if not fps > 0:
+        raise UserError(f"--fps: must be > 0, got {fps}")
+    if duration is not None and not duration > 0:
+        raise UserError(f"--duration: must be > 0 s, got {duration}")
+    with ComparisonRenderer(world, logs, panel=panel, fps=fps) as cr:
+        n = cr.n_frames(duration)
+        k_poster = min(int(np.ceil(cr.t_end * cr.fps)), n - 1)
+        writer = open_writer(out, fps, crf=crf)
+        try:
+            for k in tqdm(range(n), desc="render", unit="frame", disable=not progress, leave=False):
+                frame = cr.render_frame(k)
+                writer.append_data(frame)
+                if poster is not None and k == k_poster:
+                    _write_png(poster, frame)
+        finally:
+            writer.close()
+        size = cr.frame.shape[1], cr.frame.shape[0]
+    return {"frames": n, "size": size, "out": str(out), "poster_frame": k_poster}
+
+
+def _write_png(path, frame: np.ndarray) -> None:
+    import imageio.v3 as iio
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    iio.imwrite(path, frame)
+
+
+def poster(logs, out, time=None, panel=(480, 384), robot=None, world=None, fps=30) -> np.ndarray:
+    """A PNG of the composite at `time` (default: when the last trial ends), trails included."""
+    logs = [TrialLog.load(x) for x in logs]
+    if world is None:
+        world = world_for_logs(logs, robot)
+    with ComparisonRenderer(world, logs, panel=panel, fps=fps) as cr:
+        # Through the first frame at or after `time`: at t_end every trial shows its outcome.
+        last = int(np.ceil((cr.t_end if time is None else float(time)) * cr.fps - 1e-9))
+        for k in range(last + 1):
+            frame = cr.render_frame(k)
+        frame = frame.copy()
+    _write_png(out, frame)
+    return frame
