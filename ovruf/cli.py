@@ -20,6 +20,8 @@ SUBCOMMANDS = (
     "check_robot",
     "trials",
     "reproduce",
+    "field",
+    "render",
 )
 
 
