@@ -98,3 +98,19 @@ def test_oracle_ruf_ramp():
     w = 0.3 / 0.55
     m = math.hypot(1 - w, w)
     assert case == 1 and abs(F[0] - (1 - w) / m) < 1e-12 and abs(F[1] - w / m) < 1e-12
+
+
+def test_library_helpers():
+    from ovruf import navigation
+    from ovruf.navigation import cross, finish, rot90, unit, wrap
+
+    assert unit((3.0, 4.0)).tolist() == [0.6, 0.8]
+    assert unit((1e-10, 0.0)).tolist() == [0.0, 0.0]  # |v| <= EPS: the zero vector
+    assert unit((2e-9, 0.0)).tolist() == [1.0, 0.0]
+    assert rot90((1.0, 2.0)).tolist() == [-2.0, 1.0]
+    assert float(cross((1.0, 0.0), (0.0, 1.0))) == 1.0 and float(cross((0.0, 1.0), (1.0, 0.0))) == -1.0
+    assert finish((1e-7, 0.0), (0.0, -1.0)).tolist() == [0.0, -1.0]  # |v| <= DEGEN: the fallback
+    assert finish((2e-6, 0.0), (0.0, -1.0)).tolist() == [1.0, 0.0]
+    np.testing.assert_allclose(wrap([math.pi, -math.pi, 1.5 * math.pi, -0.25]),
+                               [math.pi, math.pi, -0.5 * math.pi, -0.25], atol=1e-15)
+    assert (navigation.EPS, navigation.TIE, navigation.DEGEN) == (EPS, TIE, DEGEN) == (1e-9, 1e-9, 1e-6)
