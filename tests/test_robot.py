@@ -1,0 +1,356 @@
+"""The custom-robot contract: derived values against hand-worked numbers and independent MuJoCo
+measurements; custom robots of other shapes; every bad input gets its one-line message, exit 2."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from ovruf.cli import main
+from ovruf.errors import UserError
+from ovruf.robot import DEFAULT_ROBOT, load_robot
+from ovruf.world import build_world
+
+
+def _kinetic_yaw_inertia(model: mujoco.MjModel, free_joint: str | int) -> float:
+    """Oracle: I = 2 KE at a unit yaw rate about the body origin, wheels locked to the body.
+
+    MuJoCo's own mass matrix does the sum (qvel' M qvel), not the parallel-axis code under test.
+    """
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    qvel = np.zeros(model.nv)
+    dof = model.joint(free_joint).dofadr[0]
+    qvel[dof + 5] = 1.0  # free joint: angular velocity in the body frame, about its z axis
+    qvel[dof:dof + 3] = 0.0  # and the body origin at rest
+    Mq = np.zeros(model.nv)
+    mujoco.mj_mulM(model, data, Mq, qvel)
+    return float(qvel @ Mq)
+
+
+# ------------------------------------------------------------------------------------------------
+# The default robot, worked out by hand from models/robot.xml
+
+
+def test_default_robot_derived_values_by_hand():
+    _, info = load_robot()
+    rho, half_width = 0.03, 0.006  # tyre radius and half width (m)
+    m_chassis, m_wheel, m_caster = 1.88, 0.05, 0.01  # kg
+    r_chassis, r_caster = 0.1, 0.01
+    y_wheel, x_caster = 0.075, 0.07
+    mass = m_chassis + 2 * m_wheel + 2 * m_caster
+    # chassis: a solid cylinder about its axis; wheels: a cylinder about a diameter, moved out by
+    # y_wheel; casters: solid spheres moved out by x_caster
+    iz = (m_chassis * r_chassis**2 / 2
+          + 2 * (m_wheel * (3 * rho**2 + (2 * half_width) ** 2) / 12 + m_wheel * y_wheel**2)
+          + 2 * (2 / 5 * m_caster * r_caster**2 + m_caster * x_caster**2))
+    assert info.body == "robot"
+    assert (info.left_wheel, info.right_wheel) == ("left_wheel", "right_wheel")
+    assert info.wheel_radius == pytest.approx(rho, abs=1e-7)
+    assert info.track_width == pytest.approx(2 * y_wheel, abs=1e-12)
+    assert info.mass == pytest.approx(mass, abs=1e-12)
+    assert info.yaw_inertia == pytest.approx(iz, rel=1e-9)
+    assert info.body_radius == pytest.approx(r_chassis, abs=1e-12)
+    assert info.wheel_damping == pytest.approx(0.002)
+    assert info.torque_limit == pytest.approx(0.15)
+    assert info.wheel_signs == (1.0, 1.0)
+
+
+def test_default_robot_limits_reach_the_protocol():
+    _, info = load_robot()
+    # flat-out top speed where the torque limit meets the wheel damping; acceleration at rest
+    assert info.torque_limit * info.wheel_radius / info.wheel_damping >= 0.7
+    assert 2 * info.torque_limit / info.wheel_radius / info.mass >= 2.0
+    assert 1.5 <= info.mass <= 2.5 and info.body_radius == pytest.approx(0.1)
+
+
+def test_default_robot_inertia_matches_the_mass_matrix():
+    spec, info = load_robot()
+    model = spec.compile()
+    assert info.yaw_inertia == pytest.approx(_kinetic_yaw_inertia(model, info.free_joint), rel=1e-9)
+
+
+# ------------------------------------------------------------------------------------------------
+# MuJoCo's car
+
+
+def test_car_derived_values(car_xml):
+    _, info = load_robot(car_xml)
+    original = mujoco.MjModel.from_xml_path(str(car_xml))  # the untouched file, compiled directly
+    # masses by hand: wheel cylinders (r 0.03, length 0.02) and the front sphere (r 0.015) at the
+    # default density of 1000 kg/m^3; the mesh chassis from MuJoCo's compile of the original
+    wheel = math.pi * 0.03**2 * 0.02 * 1000
+    sphere = 4 / 3 * math.pi * 0.015**3 * 1000
+    assert original.body("left wheel").mass[0] == pytest.approx(wheel)
+    chassis = original.body("car").mass[0] - sphere
+    assert chassis > 0
+    assert info.body == "car"
+    assert (info.left_wheel, info.right_wheel) == ("left", "right")
+    assert info.free_joint == "root"  # the file's free joint has no name
+    assert info.wheel_radius == pytest.approx(0.03, abs=1e-12)
+    assert info.track_width == pytest.approx(0.12, abs=1e-12)
+    assert info.mass == pytest.approx(chassis + sphere + 2 * wheel, rel=1e-9)
+    # the farthest collision point: the wheel's outer rim at x = -0.07 - 0.03, y = 0.06 + 0.01
+    assert info.body_radius == pytest.approx(math.hypot(0.1, 0.07), abs=1e-9)
+    assert info.wheel_damping == pytest.approx(0.03)
+    assert info.torque_limit == pytest.approx(0.5)  # the file's actuatorfrcrange
+    # yaw inertia: the original file's own mass matrix, wheels locked
+    oracle = _kinetic_yaw_inertia(original, original.joint(0).name or 0)
+    assert info.yaw_inertia == pytest.approx(oracle, rel=1e-9)
+
+
+def test_car_drops_the_scene_and_its_drive(car_xml):
+    spec, info = load_robot(car_xml)
+    model = spec.compile()
+    # the floor is gone, the tendons and tendon actuators too; only our two motors remain
+    assert model.ngeom == 4  # chassis, front wheel, two wheels
+    assert model.ntendon == 0
+    names = [model.actuator(i).name for i in range(model.nu)]
+    assert names == ["left", "right"]
+    for side, joint in (("left", "left"), ("right", "right")):
+        act = model.actuator(side)
+        assert act.trntype[0] == mujoco.mjtTrn.mjTRN_JOINT
+        assert model.joint(act.trnid[0]).name == joint
+        assert list(act.ctrlrange) == [-0.5, 0.5]
+    assert model.nkey == 0
+    sensors = {model.sensor(i).name for i in range(model.nsensor)}
+    assert {"position", "orientation", "velocity", "gyro", "left_speed", "right_speed"} == sensors
+    assert info.mass == pytest.approx(model.body("car").subtreemass[0])
+
+
+def test_check_robot_json_for_the_car(car_xml, capsys):
+    assert main(["check-robot", str(car_xml), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"wheel_radius", "track_width", "mass", "yaw_inertia", "body_radius",
+                        "left_wheel", "right_wheel"}
+    assert out["left_wheel"] == "left" and out["right_wheel"] == "right"
+    assert out["track_width"] == pytest.approx(0.12)
+
+
+def test_check_robot_prints_units(capsys):
+    assert main(["check-robot", str(DEFAULT_ROBOT)]) == 0
+    out = capsys.readouterr().out
+    assert "wheel_radius" in out and "0.03 m" in out and "kg m^2" in out and "top_speed" in out
+
+
+# ------------------------------------------------------------------------------------------------
+# Robots of other shapes, written here
+
+
+ROBOT_TEMPLATE = """
+<mujoco model="{model}">
+  <compiler angle="degree"/>
+  <worldbody>
+    <light pos="0 0 3"/>
+    <geom name="ground" type="plane" size="2 2 0.1"/>
+    {before}
+    <body name="{body}" pos="0.3 -0.2 {z}" euler="0 0 {yaw}">
+      <freejoint name="base"/>
+      <geom name="shell" type="box" size="{half} {half} 0.03" pos="0 0 0.05" mass="{mass}"/>
+      <geom name="skid" type="sphere" size="0.01" pos="{skid} 0 {skidz}" condim="1" priority="1"
+        mass="0.01"/>
+      <geom name="tail" type="sphere" size="0.01" pos="-{skid} 0 {skidz}" condim="1" priority="1"
+        mass="0.01"/>
+      <body name="{left_body}" pos="0 {y} 0">
+        <joint name="{left}" type="hinge" axis="0 {axis} 0" damping="0.01"/>
+        {left_geom}
+      </body>
+      <body name="{right_body}" pos="0 -{y} 0">
+        <joint name="{right}" type="hinge" axis="0 {axis} 0" damping="0.01"/>
+        <geom type="cylinder" size="{rho} 0.008" euler="90 0 0" mass="0.08"/>
+      </body>
+      {extra}
+    </body>
+  </worldbody>
+  {actuators}
+</mujoco>
+"""
+
+
+def robot_xml(tmp_path: Path, name="bot.xml", **kw) -> Path:
+    values = dict(model="bot", before="", body="bot", z=0.04, yaw=0, half=0.12, mass=2.5, skid=0.1,
+                  skidz=-0.03, left_body="left hub", right_body="right hub", left="l_drive",
+                  right="r_drive", y=0.09, axis=1, rho=0.04, extra="", actuators="",
+                  left_geom='<geom type="cylinder" size="0.04 0.008" euler="90 0 0" mass="0.08"/>')
+    values.update(kw)
+    path = tmp_path / name
+    path.write_text(ROBOT_TEMPLATE.format(**values))
+    return path
+
+
+def test_robot_with_velocity_servos_other_names_and_size(tmp_path):
+    servos = """<actuator>
+    <velocity name="vl" joint="l_drive" kv="2"/>
+    <velocity name="vr" joint="r_drive" kv="2"/>
+  </actuator>
+  <sensor><jointvel name="js" joint="l_drive"/></sensor>"""
+    path = robot_xml(tmp_path, actuators=servos)
+    spec, info = load_robot(path)
+    model = spec.compile()
+    assert (info.left_wheel, info.right_wheel) == ("l_drive", "r_drive")
+    assert info.free_joint == "base"
+    assert info.wheel_radius == pytest.approx(0.04, abs=1e-9)
+    assert info.track_width == pytest.approx(0.18, abs=1e-12)
+    assert info.mass == pytest.approx(2.5 + 2 * 0.01 + 2 * 0.08)
+    # the box's corner is the farthest: half diagonal of a 0.24 m square
+    assert info.body_radius == pytest.approx(0.12 * math.sqrt(2), abs=1e-9)
+    # no actuatorfrcrange: the protocol's default, m 3 rho / 2 + c_w 0.7 / rho
+    assert info.torque_limit == pytest.approx(info.mass * 3 * 0.04 / 2 + 0.01 * 0.7 / 0.04)
+    # the velocity servos are gone: our motors only, with no bias (no velocity feedback)
+    assert [model.actuator(i).name for i in range(model.nu)] == ["left", "right"]
+    assert not model.actuator_biasprm.any()
+    assert info.yaw_inertia == pytest.approx(_kinetic_yaw_inertia(model, "base"), rel=1e-9)
+
+
+def test_robot_that_is_not_the_first_body_and_is_turned(tmp_path):
+    table = '<body name="table" pos="1 1 0.2"><geom type="box" size="0.2 0.2 0.2"/></body>'
+    path = robot_xml(tmp_path, before=table, yaw=90)
+    spec, info = load_robot(path)
+    model = spec.compile()
+    assert info.body == "bot"
+    assert model.nbody == 4  # world, bot and its two wheels: the table is gone
+    # the robot's own frame decides left and right, not the world's
+    assert (info.left_wheel, info.right_wheel) == ("l_drive", "r_drive")
+    assert info.track_width == pytest.approx(0.18)
+
+
+def test_wheel_axes_pointing_along_minus_y_still_drive_forward(tmp_path):
+    path = robot_xml(tmp_path, axis=-1)
+    world = build_world(path, n_opponents=0)
+    assert world.robot.wheel_signs == (-1.0, -1.0)
+    data = mujoco.MjData(world.model)
+    view = world.view(data)
+    view.set_initial_state(None, [[-1.0, 0.0]], [0.0], np.zeros((1, 0, 2)))
+    for _ in range(100):
+        view.set_wheel_torques(0.1, 0.1)
+        mujoco.mj_step(world.model, data, 5)
+    assert view.robot_forward_speed()[0] > 0.2
+    assert (view.wheel_speeds() > 0).all()
+    assert view.robot_position()[0, 0] > -0.9
+
+
+def test_unnamed_free_joint_and_unnamed_wheels_get_names(tmp_path):
+    xml = """<mujoco><worldbody>
+      <body name="b" pos="0 0 0.03"><freejoint/>
+        <geom type="cylinder" size="0.1 0.02" pos="0 0 0.04"/>
+        <geom type="sphere" size="0.01" pos="0.08 0 -0.02" condim="1" priority="1"/>
+        <body name="wl" pos="0 0.07 0"><joint type="hinge" axis="0 1 0"/>
+          <geom type="sphere" size="0.03"/></body>
+        <body name="wr" pos="0 -0.07 0"><joint type="hinge" axis="0 1 0"/>
+          <geom type="sphere" size="0.03"/></body>
+      </body></worldbody></mujoco>"""
+    path = tmp_path / "anon.xml"
+    path.write_text(xml)
+    _, info = load_robot(path)
+    assert (info.left_wheel, info.right_wheel) == ("wl_joint", "wr_joint")
+    assert info.free_joint == "root"
+    assert info.wheel_radius == pytest.approx(0.03, abs=1e-12)
+
+
+def test_named_wheels_and_named_body(tmp_path):
+    # a third horizontal hinge (a kicker arm) makes the wheels ambiguous until they are named
+    kicker = """<body name="kicker" pos="0.1 0 0.02"><joint name="kick" type="hinge" axis="0 1 0"/>
+        <geom type="box" size="0.01 0.03 0.01" mass="0.02"/></body>"""
+    path = robot_xml(tmp_path, extra=kicker)
+    with pytest.raises(UserError, match=r"found 3: 'l_drive', 'r_drive', 'kick'"):
+        load_robot(path)
+    _, info = load_robot(path, left_wheel="l_drive", right_wheel="r_drive", body="bot")
+    assert (info.left_wheel, info.right_wheel) == ("l_drive", "r_drive")
+    # naming one wheel is not enough with three parallel candidates
+    with pytest.raises(UserError, match="exactly one other wheel candidate"):
+        load_robot(path, left_wheel="l_drive")
+    # swapped names are caught: left must be at +y
+    with pytest.raises(UserError, match="not at \\+y"):
+        load_robot(path, left_wheel="r_drive", right_wheel="l_drive")
+
+
+# ------------------------------------------------------------------------------------------------
+# Bad input: one line naming the file and the element, exit 2, no traceback
+
+
+def _fails(argv, capsys, *needles):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert err.startswith("ovruf check-robot: error: ")
+    assert err.count("\n") == 1, err
+    for needle in needles:
+        assert needle in err, (needle, err)
+    return err
+
+
+def test_missing_file(tmp_path, capsys):
+    missing = tmp_path / "nope.xml"
+    _fails(["check-robot", str(missing)], capsys, str(missing), "no such robot file")
+
+
+def test_xml_error_gives_mujocos_message_with_its_line(tmp_path, capsys):
+    path = tmp_path / "typo.xml"
+    path.write_text('<mujoco>\n<worldbody>\n<body name="a">\n<geom size="0.1" colour="red"/>\n'
+                    "</body>\n</worldbody>\n</mujoco>\n")
+    _fails(["check-robot", str(path)], capsys, str(path), "unrecognized attribute", "'colour'", "line 4")
+
+
+def test_xml_parse_error(tmp_path, capsys):
+    path = tmp_path / "broken.xml"
+    path.write_text("<mujoco>\n<worldbody>\n</world>\n</mujoco>\n")
+    _fails(["check-robot", str(path)], capsys, str(path), "XML parse error")
+
+
+def test_no_free_jointed_body(tmp_path, capsys):
+    path = tmp_path / "bolted.xml"
+    path.write_text('<mujoco><worldbody><body name="a"><joint type="hinge"/><geom size="0.1"/></body>'
+                    "</worldbody></mujoco>")
+    _fails(["check-robot", str(path)], capsys, str(path), "free joint")
+
+
+def test_named_body_missing_or_not_free(tmp_path, capsys):
+    path = robot_xml(tmp_path)
+    _fails(["check-robot", str(path), "--body", "robot"], capsys, "--body 'robot'", "no such body", "'bot'")
+    _fails(["check-robot", str(path), "--body", "left hub"], capsys, "not a free-jointed body")
+
+
+def test_wrong_number_of_wheel_candidates_lists_them(tmp_path, capsys):
+    one = robot_xml(tmp_path, "one.xml", right_body="strut",
+                    extra="")
+    text = one.read_text().replace('<joint name="r_drive" type="hinge" axis="0 1 0" damping="0.01"/>', "")
+    one.write_text(text)
+    _fails(["check-robot", str(one)], capsys, str(one), "exactly two wheel candidates", "found 1: 'l_drive'")
+    three = robot_xml(tmp_path, "three.xml", extra='<body name="k" pos="0.1 0 0"><joint name="kick" '
+                      'type="hinge" axis="0 1 0"/><geom size="0.01" mass="0.01"/></body>')
+    _fails(["check-robot", str(three)], capsys, "found 3: 'l_drive', 'r_drive', 'kick'")
+
+
+def test_unknown_named_wheel_lists_the_hinges(tmp_path, capsys):
+    path = robot_xml(tmp_path)
+    _fails(["check-robot", str(path), "--left-wheel", "left"], capsys, str(path), "--left-wheel 'left'",
+           "hinges: 'l_drive', 'r_drive'")
+
+
+def test_wheel_with_no_geom(tmp_path, capsys):
+    bare = '<inertial pos="0 0 0" mass="0.08" diaginertia="1e-4 1e-4 1e-4"/>'
+    path = robot_xml(tmp_path, left_geom=bare)
+    _fails(["check-robot", str(path)], capsys, str(path), "'l_drive'", "'left hub'", "no collision geom")
+
+
+def test_wheel_axis_not_across_the_robot(tmp_path, capsys):
+    path = robot_xml(tmp_path).read_text().replace('axis="0 1 0"', 'axis="1 0 0"')
+    bad = tmp_path / "sideways.xml"
+    bad.write_text(path)
+    _fails(["check-robot", str(bad)], capsys, "not along the robot's y axis")
+
+
+def test_console_script_exits_2_without_traceback(tmp_path):
+    missing = tmp_path / "absent.xml"
+    proc = subprocess.run([sys.executable, "-m", "ovruf.cli", "check-robot", str(missing)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert "no such robot file" in proc.stderr
