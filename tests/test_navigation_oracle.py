@@ -23,6 +23,7 @@ def sgn(x):
 
 def terms(H, T, O, Vo, use_velocity=True):
     """A, d, HO, n, RV and gamma for one scene, with the spec's tie rules."""
+    H, T, O, Vo = ((float(v[0]), float(v[1])) for v in (H, T, O, Vo))
     HTx, HTy = T[0] - H[0], T[1] - H[1]
     nHT = hyp(HTx, HTy)
     A = (HTx / nHT, HTy / nHT) if nHT > EPS else (0.0, 0.0)
@@ -52,6 +53,7 @@ def finish(v, fb):
 
 
 def ov_ruf_case_and_F(H, T, O, Vo, r=0.25, R=0.8, thr=math.pi / 4, weights=(3, 2, 3, 1), vmin=0.05):
+    H, T, O, Vo = ((float(v[0]), float(v[1])) for v in (H, T, O, Vo))
     nHT, A, HO, d, n, RV, gamma = terms(H, T, O, Vo)
     if nHT <= EPS:
         return 5, (0.0, 0.0)
