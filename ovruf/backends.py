@@ -129,13 +129,19 @@ def _connect(ray, address, threads):
     if ray.is_initialized():
         return False  # the caller's own Ray session (a script, a notebook): use it, leave it running
     if address is None:
-        ray.init(num_cpus=threads or os.cpu_count(), include_dashboard=False, **quiet)
+        # "local": a new instance even if RAY_ADDRESS or a `ray start` on this machine names another
+        ray.init(address="local", num_cpus=threads or os.cpu_count(), include_dashboard=False, **quiet)
         return True
     try:
         ray.init(address=address, **quiet)
     except (ConnectionError, TimeoutError, RuntimeError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise UserError(f"--address: could not join the Ray cluster at {address}: {first}") from None
+        hint = ""
+        if address != "auto" and os.environ.get("RAY_AUTH_MODE") is None:
+            # Ray >= 2.59 starts clusters with token authentication, but never sends a token to an
+            # explicit address unless told to.
+            hint = "; if the cluster uses token authentication, set RAY_AUTH_MODE=token here as well"
+        raise UserError(f"--address: could not join the Ray cluster at {address}: {first}{hint}") from None
     return False
 
 
