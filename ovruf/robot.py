@@ -234,10 +234,7 @@ def _drop_all_but(spec: mujoco.MjSpec, robot: mujoco.MjsBody) -> None:
     _delete_all(spec, spec.pairs)
     _delete_all(spec, spec.excludes)
     for tendon in list(spec.tendons):
-        own = tendon.stiffness.any() if hasattr(tendon.stiffness, "any") else tendon.stiffness
-        acts_alone = bool(own) or bool(np.any(tendon.damping)) or bool(np.any(tendon.frictionloss)) \
-            or tendon.limited == mujoco.mjtLimited.mjLIMITED_TRUE
-        if tendon.name in driven and not acts_alone:
+        if tendon.name in driven and not _acts_alone(tendon):
             spec.delete(tendon)
 
     world = spec.worldbody
@@ -251,6 +248,13 @@ def _drop_all_but(spec: mujoco.MjSpec, robot: mujoco.MjsBody) -> None:
     for eq in list(spec.equalities):
         if eq.objtype == mujoco.mjtObj.mjOBJ_BODY and not (eq.name1 in inside and eq.name2 in inside):
             spec.delete(eq)
+
+
+def _acts_alone(tendon: mujoco.MjsTendon) -> bool:
+    """Whether a tendon shapes the dynamics by itself (a spring, damper, friction or limit)."""
+    limited = tendon.limited == mujoco.mjtLimited.mjLIMITED_TRUE or (
+        tendon.limited == mujoco.mjtLimited.mjLIMITED_AUTO and tendon.range[0] < tendon.range[1])
+    return bool(np.any(tendon.stiffness) or np.any(tendon.damping) or np.any(tendon.frictionloss) or limited)
 
 
 def _name_unnamed_hinges(spec: mujoco.MjSpec, robot: mujoco.MjsBody) -> None:
@@ -301,14 +305,16 @@ def _wheels(model, data, frame, origin, hinges, left_name, right_name, where, bo
         pool = [j for j in candidates if j not in given
                 and all(abs(axis(j) @ axis(g)) > _PARALLEL for g in given)]
         if len(given) == 0:
-            groups = [[k for k in pool if abs(axis(j) @ axis(k)) > _PARALLEL] for j in pool]
-            if len(pool) != 2 or len(groups[0]) != 2:
-                listed = ", ".join(repr(model.joint(j).name) for j in pool) or "none"
+            listed = ", ".join(repr(model.joint(j).name) for j in pool) or "none"
+            if len(pool) != 2:
                 raise UserError(
                     f"{where}: need exactly two wheel candidates (hinge joints with parallel, horizontal "
-                    f"axes) in body {body!r}, found "
-                    f"{len(pool)}: {listed}; name them with --left-wheel and --right-wheel"
+                    f"axes) in body {body!r}, found {len(pool)}: {listed}; "
+                    "name them with --left-wheel and --right-wheel"
                 )
+            if abs(axis(pool[0]) @ axis(pool[1])) <= _PARALLEL:
+                raise UserError(f"{where}: the only horizontal hinges in body {body!r}, {listed}, "
+                                "are not parallel, so they are not a pair of wheels")
             pair = pool
         else:
             if len(pool) != 1:

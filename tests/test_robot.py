@@ -354,3 +354,56 @@ def test_console_script_exits_2_without_traceback(tmp_path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert "no such robot file" in proc.stderr
+
+
+def test_wheels_that_are_not_parallel(tmp_path, capsys):
+    text = robot_xml(tmp_path).read_text().replace(
+        '<joint name="r_drive" type="hinge" axis="0 1 0"', '<joint name="r_drive" type="hinge" axis="1 0 0"')
+    path = tmp_path / "splayed.xml"
+    path.write_text(text)
+    _fails(["check-robot", str(path)], capsys, "'l_drive', 'r_drive'", "not parallel")
+
+
+def test_tendons_that_only_served_actuators_go_springs_stay(tmp_path):
+    tendons = """<tendon>
+    <fixed name="drive"><joint joint="l_drive" coef="0.5"/><joint joint="r_drive" coef="0.5"/></fixed>
+    <fixed name="spring" stiffness="0.1">
+      <joint joint="l_drive" coef="1"/><joint joint="r_drive" coef="-1"/>
+    </fixed>
+  </tendon>
+  <actuator>
+    <motor name="go" tendon="drive"/>
+    <motor name="twist" tendon="spring"/>
+  </actuator>
+  <keyframe><key name="home" qpos="0 0 0.04 1 0 0 0 0 0"/></keyframe>"""
+    spec, _ = load_robot(robot_xml(tmp_path, actuators=tendons))
+    model = spec.compile()
+    assert [model.tendon(i).name for i in range(model.ntendon)] == ["spring"]
+    assert model.nkey == 0
+    assert [model.actuator(i).name for i in range(model.nu)] == ["left", "right"]
+
+
+def test_robot_with_mesh_files_and_its_own_options(tmp_path, monkeypatch):
+    meshes = tmp_path / "assets"
+    meshes.mkdir()
+    # a 0.2 m square, 0.05 m tall shell as an OBJ file, found through the robot's meshdir
+    corners = [(x, y, z) for z in (0, 0.05) for x, y in ((-0.1, -0.1), (0.1, -0.1), (0.1, 0.1), (-0.1, 0.1))]
+    faces = [(1, 3, 2), (1, 4, 3), (5, 6, 7), (5, 7, 8), (1, 2, 6), (1, 6, 5), (2, 3, 7), (2, 7, 6),
+             (3, 4, 8), (3, 8, 7), (4, 1, 5), (4, 5, 8)]
+    (meshes / "shell.obj").write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+                                      + "".join(f"f {a} {b} {c}\n" for a, b, c in faces))
+    xml = robot_xml(tmp_path).read_text()
+    xml = xml.replace('<compiler angle="degree"/>', '<compiler angle="degree" meshdir="assets"/>\n'
+                      '  <option timestep="0.01" integrator="RK4"/>\n'
+                      '  <asset><mesh name="shell" file="shell.obj"/></asset>')
+    xml = xml.replace('<geom name="shell" type="box" size="0.12 0.12 0.03" pos="0 0 0.05" mass="2.5"/>',
+                      '<geom name="shell" type="mesh" mesh="shell" pos="0 0 0.02" mass="2.5"/>')
+    path = tmp_path / "meshy.xml"
+    path.write_text(xml)
+    monkeypatch.chdir(meshes)  # the mesh is found from the file's folder, not the working one
+    with pytest.warns(UserWarning, match="keeping parent value"):
+        world = build_world(path, n_opponents=1)
+    # mesh vertices are single precision
+    assert world.robot.body_radius == pytest.approx(0.1 * math.sqrt(2), abs=1e-7)
+    assert world.model.opt.timestep == pytest.approx(0.002)  # the field's options win
+    assert world.model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
