@@ -1,0 +1,192 @@
+"""`ovruf render`: videos replayed from real trial logs with mujoco.Renderer (small panels, short clips)."""
+
+import json
+import subprocess
+import sys
+
+import imageio.v2 as imageio
+import mujoco
+import numpy as np
+import pytest
+
+from ovruf.cli import main
+from ovruf.engine import TrialSpec, run_trials
+from ovruf.navigation import parse_method
+from ovruf.render import ComparisonRenderer, TrialLog, parse_panel, render_comparison, world_for_logs
+from ovruf.scenarios import load_scenario
+
+PANEL = (160, 128)
+
+
+@pytest.fixture(scope="module")
+def trials(tmp_path_factory):
+    """Live trials of RUF and OV-RUF on the crossing scene, logs kept (real MuJoCo, the engine)."""
+    logs = tmp_path_factory.mktemp("logs")
+    specs = [TrialSpec(parse_method(m), 0, load_scenario("crossing")) for m in ("ruf", "ovruf")]
+    records = run_trials(specs, log_dir=logs, threads=1)
+    return records
+
+
+@pytest.fixture(scope="module")
+def logs(trials):
+    return [TrialLog.load(r["log"]) for r in trials]
+
+
+@pytest.fixture(scope="module")
+def world(logs):
+    return world_for_logs(logs)
+
+
+def _frames(path):
+    """Every decoded frame, and the container agrees on the count."""
+    with imageio.get_reader(str(path), format="FFMPEG") as reader:
+        frames = np.stack(list(reader.iter_data()))
+        assert reader.count_frames() == len(frames)
+        assert reader.get_meta_data()["codec"] == "h264"
+    return frames
+
+
+def test_mp4_decodes_with_the_expected_frames_and_size(tmp_path, logs, world):
+    out, png = tmp_path / "v.mp4", tmp_path / "poster.png"
+    info = render_comparison(logs, out, fps=10, panel=PANEL, duration=1.2, progress=False, world=world,
+                             poster=png)
+    frames = _frames(out)
+    assert info["frames"] == 12 and frames.shape == (12, 128, 320, 3)
+    assert frames.std() > 5  # not a blank picture
+    # The clip ends before the trials do: the poster is its last frame (the video is lossy).
+    poster = imageio.imread(png)
+    assert poster.shape == frames[-1].shape
+    assert np.abs(poster.astype(int) - frames[-1]).mean() < 6
+
+
+def test_default_length_runs_until_the_last_trial_ends(tmp_path, logs, world):
+    out, png = tmp_path / "full.mp4", tmp_path / "poster.png"
+    info = render_comparison(logs, out, fps=4, panel=(64, 64), progress=False, world=world, poster=png)
+    t_end = max(lg.t_end for lg in logs)
+    assert info["frames"] == round((t_end + 1.0) * 4)
+    assert _frames(out).shape == (info["frames"], 64, 128, 3)
+    assert imageio.imread(png).shape == (64, 128, 3)
+
+
+def _text_free(panel, cr):
+    """The panel without the text box at the top-left (label, clock, case)."""
+    rows = 3 * cr.font.cell_h + cr.font.px
+    return panel[rows:]
+
+
+def test_panels_differ_where_the_trajectories_differ(logs, world):
+    ruf, ovruf = logs
+    n = min(len(ruf.t), len(ovruf.t))
+    gap = np.hypot(*(ruf.robot_pose[:n, :2] - ovruf.robot_pose[:n, :2]).T)
+    assert gap[0] < 1e-9 and gap.max() > 0.3  # same start, different paths
+    fps = 10.0
+    k_apart = int(np.ceil(ruf.t[np.argmax(gap > 0.3)] * fps))
+    with ComparisonRenderer(world, [ruf, ruf, ovruf], panel=PANEL, fps=fps) as cr:
+        w = PANEL[0]
+        first = cr.render_frame(0).copy()
+        for k in range(1, k_apart + 1):
+            frame = cr.render_frame(k)
+        a, b, c = (frame[:, i * w:(i + 1) * w] for i in range(3))
+        a0, c0 = first[:, :w], first[:, 2 * w:]
+        # Same log, same pixels; same state at the start, same pixels outside the text.
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(_text_free(a0, cr), _text_free(c0, cr))
+        apart = np.abs(_text_free(a, cr).astype(int) - _text_free(c, cr)).sum(-1) > 30
+        assert apart.sum() > 40
+
+
+def test_replayed_poses_equal_the_live_trials_logged_poses(logs, world):
+    model = world.model
+    robot = model.body("robot/" + world.robot.body).id
+    opps = [model.body(f"opp{k}/opponent").id for k in range(world.n_opponents)]
+    with ComparisonRenderer(world, logs, panel=PANEL) as cr:
+        for p in cr.panels:
+            lg = p.log
+            for i in np.linspace(0, len(lg.t) - 1, 7).astype(int):
+                cr.pose_panel(p, i)
+                d = p.data
+                np.testing.assert_allclose(d.xpos[robot, :2], lg.robot_pose[i, :2], atol=1e-9)
+                xmat = d.xmat[robot].reshape(3, 3)
+                yaw = np.arctan2(xmat[1, 0], xmat[0, 0])
+                assert abs(np.angle(np.exp(1j * (yaw - lg.robot_pose[i, 2])))) < 1e-9
+                np.testing.assert_allclose(d.xpos[opps, :2], lg.opp_pos[i], atol=1e-9)
+                # The replay world's own getters read the same state back.
+                np.testing.assert_allclose(world.view(d).robot_position()[0], lg.robot_pose[i, :2], atol=1e-9)
+
+
+def test_the_log_is_the_live_state(trials, world):
+    """The log's first row is the live start: the scenario's start, and opponents at opponent_states(0)."""
+    sc = load_scenario("crossing")
+    lg = TrialLog.load(trials[0]["log"])
+    np.testing.assert_allclose(lg.robot_pose[0, :2], sc.start, atol=1e-6)
+    np.testing.assert_allclose(lg.opp_pos[0], sc.opponent_states(0.0)[0], atol=1e-3)
+    assert lg.outcome == trials[0]["outcome"]
+
+
+def test_an_ended_panel_holds_its_last_frame(logs, world):
+    first, last = sorted(logs, key=lambda lg: lg.t_end)
+    fps = 10.0
+    k_end = int(np.ceil(first.t_end * fps))
+    with ComparisonRenderer(world, [first, last], panel=PANEL, fps=fps) as cr:
+        for k in range(k_end + 1):
+            cr.render_frame(k)
+        held = cr.frame[:, :PANEL[0]].copy()
+        moving = cr.frame[:, PANEL[0]:].copy()
+        for k in range(k_end + 1, k_end + 6):
+            cr.render_frame(k)
+        np.testing.assert_array_equal(cr.frame[:, :PANEL[0]], held)
+        assert (cr.frame[:, PANEL[0]:] != moving).any()
+
+
+def test_render_cli_simulates_then_replays(tmp_path):
+    out = tmp_path / "c.mp4"
+    assert main(["render", "--scenario", "crossing", "--methods", "ruf,ovruf", "--out", str(out),
+                 "--panel", "160x128", "--fps", "5", "--duration", "1", "--no-progress"]) == 0
+    assert _frames(out).shape == (5, 128, 320, 3)
+
+
+def test_render_cli_replays_stored_results_without_simulating(tmp_path, trials, monkeypatch):
+    import ovruf.engine
+
+    def no_simulation(*a, **k):
+        raise AssertionError("--results must not run trials")
+
+    monkeypatch.setattr(ovruf.engine, "run_trials", no_simulation)
+    (tmp_path / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in trials))
+    out = tmp_path / "r.mp4"
+    assert main(["render", "--results", str(tmp_path), "--seed", "0", "--methods", "ovruf", "--out", str(out),
+                 "--panel", "160x128", "--fps", "5", "--duration", "0.6", "--no-progress"]) == 0
+    assert _frames(out).shape == (3, 128, 160, 3)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--panel", "481x300"], "multiple of 16"),
+    (["--panel", "abc"], "WIDTHxHEIGHT"),
+    (["--scenario", "nowhere"], "unknown scenario"),
+    (["--results", "no/such/dir"], "trials.jsonl"),
+    (["--methods", "ruf,zigzag"], "zigzag"),
+])
+def test_bad_input_exits_2_with_a_short_message(tmp_path, capsys, argv, words):
+    out = tmp_path / "x.mp4"
+    assert main(["render", "--out", str(out), "--no-progress", *argv]) == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_bad_panel_from_the_shell_has_no_traceback(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "ovruf.cli", "render", "--panel", "481x300",
+                        "--out", str(tmp_path / "x.mp4")], capture_output=True, text=True)
+    assert p.returncode == 2 and "481" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_parse_panel():
+    assert parse_panel("480x384") == (480, 384)
+    assert parse_panel((160, 128)) == (160, 128)
+
+
+def test_renderer_is_shared_and_sized_to_one_panel(logs, world):
+    with ComparisonRenderer(world, logs, panel=PANEL) as cr:
+        assert (cr.renderer.width, cr.renderer.height) == PANEL
+        assert cr.frame.shape == (PANEL[1], 2 * PANEL[0], 3)
+        assert isinstance(cr.renderer, mujoco.Renderer)
