@@ -91,7 +91,8 @@ def test_reproduce_tiny(tmp_path, capsys):
 
 def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
     out = tmp_path / "killed"
-    cmd = [sys.executable, *OVRUF, "trials", "--methods", "ruf,ovruf", "--trials", "6",
+    seeds = 15  # enough that the run is still going when its first record lands
+    cmd = [sys.executable, *OVRUF, "trials", "--methods", "ruf,ovruf", "--trials", str(seeds),
            "--opponents", "2", "--threads", "1", "--out", str(out)]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
@@ -105,7 +106,7 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
     proc.wait()
     before = jsonl.read_bytes()
     kept = before.count(b"\n")
-    assert 1 <= kept < 12, "the run should have been killed part-way"
+    assert 1 <= kept < 2 * seeds, "the run should have been killed part-way"
     # A crash in mid-write leaves a truncated last line: it must be dropped, not kept or choked on.
     with open(jsonl, "ab") as f:
         f.write(b'{"method": "ruf", "seed": 5, "outc')
@@ -115,9 +116,19 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
     assert after.startswith(before)  # every finished trial kept as it was
     records = lines(jsonl)
     pairs = [(x["method"], x["seed"]) for x in records]
-    assert len(pairs) == len(set(pairs)) == 12  # nothing lost, nothing twice
-    assert set(pairs) == {(m, s) for m in ("ruf", "ovruf") for s in range(6)}
+    assert len(pairs) == len(set(pairs)) == 2 * seeds  # nothing lost, nothing twice
+    assert set(pairs) == {(m, s) for m in ("ruf", "ovruf") for s in range(seeds)}
     check_records(records)
+    # And the pieced-together run holds exactly the records of a run never interrupted.
+    clean = tmp_path / "clean"
+    r = subprocess.run(cmd[: cmd.index("--out")] + ["--out", str(clean)], capture_output=True, text=True,
+                       env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+
+    def keyed(recs):
+        return {(x["method"], x["seed"]): {k: v for k, v in x.items() if k != "log"} for x in recs}
+
+    assert keyed(records) == keyed(lines(clean / "trials.jsonl"))
 
 
 def run_bad(argv, capsys):
