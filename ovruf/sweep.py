@@ -452,7 +452,8 @@ def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
         f"From `{sweep.path}`: seeds {seeds} ({sweep.seed_count} per configuration, the same for all), "
         f"{where}. Best first: success rate, then its Wilson 95 % lower bound, then mean time to goal.",
         "Times and path lengths are means over successful trials. The p-value is the exact McNemar test "
-        "of success against the best configuration, on the shared seeds.",
+        "of success against the best configuration, on the shared seeds; in brackets, the seeds only "
+        "the best succeeded on / only this one succeeded on.",
         "",
     ]
     head = ["#", "configuration", *sweep.keys, "trials", "success", "95 % CI", "time (s)", "path (m)",
@@ -461,7 +462,11 @@ def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
     lines.append("|" + "|".join("---" for _ in head) + "|")
     for row in rows:
         test = tests.get(row["method"])
-        p = "-" if test is None else f"{test['p']:.3g}"
+        p = "-"
+        if test is not None:
+            mine, best = ((test["a_only"], test["b_only"]) if test["a"] == row["method"]
+                          else (test["b_only"], test["a_only"]))
+            p = f"{test['p']:.3g} ({best} / {mine})"
         cells = [str(row["rank"]), f"`{row['method']}`", *(_fmt(row[k]) for k in sweep.keys),
                  str(row["trials"]), _pct(row["success_rate"]),
                  f"{_pct(row['success_ci_low'])} to {_pct(row['success_ci_high'])}",

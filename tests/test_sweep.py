@@ -266,3 +266,18 @@ def test_resume_after_a_crash_loses_nothing_and_duplicates_nothing(small_sweep, 
     key = lambda r: (r["method"], r["seed"])  # noqa: E731
     assert sorted(resumed, key=key) == sorted(full, key=key)  # bit-identical records
     assert resumed[:5] == full[:5]  # the finished trials were kept as they were
+
+
+def test_summary_md_gives_the_paired_test_against_the_best(tmp_path):
+    from ovruf.sweep import write_summary
+
+    sweep = parse_sweep({"method": "ovruf", "seeds": {"count": 4}, "grid": {"R": [0.6, 0.8]}})
+    a, b = (cfg.label for cfg in sweep.configurations)
+    records = ([record(a, s, "success", 7.0) for s in (0, 1, 2)] + [record(a, 3, "collision")]
+               + [record(b, s, "success", 7.0) for s in (0, 3)] + [record(b, s, "collision") for s in (1, 2)])
+    rows = write_summary(sweep, records, tmp_path)
+    assert [r["method"] for r in rows] == [a, b]
+    # seeds 1 and 2: only a succeeded; seed 3: only b. Exact McNemar: 2 * P(X <= 1 | 3, 1/2) = 1.
+    line = next(line for line in (tmp_path / "summary.md").read_text().splitlines() if f"`{b}`" in line)
+    assert line.rstrip(" |").endswith("1 (2 / 1)")
+    assert not (tmp_path / "heatmap.png").exists()  # one parameter: no heatmap
