@@ -20,7 +20,7 @@ def register(subparsers) -> None:
         "(further rows) on the same seeds, and write DIR/summary.md with our Table 1 and Table 2 beside "
         "the paper's, DIR/summary.csv, DIR/trials.jsonl, logs and plots.",
     )
-    add_run_arguments(p, default_trials=DEFAULT_TRIALS)
+    add_run_arguments(p, default_trials=DEFAULT_TRIALS, default_out="results/reproduce")
     p.set_defaults(func=run, default_out="results/reproduce", methods=None, config=None, opponents=None,
                    scenario=None)
 

@@ -59,7 +59,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=run, default_out="results/trials")
 
 
-def add_run_arguments(p, default_trials: int | None = None) -> None:
+def add_run_arguments(p, default_trials: int | None = None, default_out: str = "results/trials") -> None:
     """The flags `trials` and `reproduce` share."""
     p.add_argument("--trials", type=int, default=default_trials, metavar="N",
                    help="trials per method: seeds SEED .. SEED+N-1 "
@@ -77,7 +77,7 @@ def add_run_arguments(p, default_trials: int | None = None) -> None:
                    help="where trials run: this process (default) or Ray tasks")
     p.add_argument("--address", default=None, metavar="ADDR",
                    help="with --backend ray: join the Ray cluster at ADDR (auto, or HOST:PORT)")
-    p.add_argument("--out", default=None, metavar="DIR", help="output directory")
+    p.add_argument("--out", default=None, metavar="DIR", help=f"output directory (default {default_out})")
     p.add_argument("--resume", action="store_true",
                    help="keep DIR/trials.jsonl and run only the (method, seed) pairs it lacks")
     p.add_argument("--no-logs", action="store_true",
