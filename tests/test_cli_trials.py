@@ -175,6 +175,8 @@ def test_bad_input(tmp_path, capsys):
     assert "no such" in run_bad(["trials", "--methods", "ruf", "--robot", str(tmp_path / "r.xml"),
                                  "--out", out], capsys)
     assert "--threads" in run_bad(["trials", "--methods", "ruf", "--threads", "0", "--out", out], capsys)
+    many = ["trials", "--methods", "ruf", "--opponents", "99", "--out", out]
+    assert "--opponents: at most" in run_bad(many, capsys)
     assert "given twice" in run_bad(["trials", "--methods", "ruf,ruf", "--out", out], capsys)
     assert not Path(out, "trials.jsonl").exists()  # nothing ran
 

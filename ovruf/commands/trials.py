@@ -255,6 +255,13 @@ def make_plan(args, methods: list | None = None) -> Plan:
         if opponents < 0:
             raise UserError(f"--opponents: must be >= 0, got {opponents}")
 
+    from .. import world
+
+    most = len(world.HOMES)  # the world has a home for each opponent, and no more
+    if opponents > most:
+        where = f"{scenario_ref}: opponents" if scenario is not None else "--opponents"
+        raise UserError(f"{where}: at most {most} opponents fit the world, got {opponents}")
+
     robot = None
     robot_kw = {k: pick(k) for k in ("robot", "left_wheel", "right_wheel", "body")}
     if any(v is not None for v in robot_kw.values()):
