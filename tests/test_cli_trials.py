@@ -160,7 +160,7 @@ def test_bad_input(tmp_path, capsys):
         ["trials", "--methods", "ruf", "--scenario", str(bad), "--out", out], capsys)
     assert "unknown scenario 'nowhere'" in run_bad(
         ["trials", "--methods", "ruf", "--scenario", "nowhere", "--out", out], capsys)
-    assert "--opponents: a fixed --scenario" in run_bad(
+    assert "--opponents: a fixed scenario (--scenario)" in run_bad(
         ["trials", "--methods", "ruf", "--scenario", "crossing", "--opponents", "2", "--out", out], capsys)
     assert "no such config file" in run_bad(["trials", "--config", str(tmp_path / "x.toml"), "--out", out],
                                             capsys)
@@ -169,6 +169,9 @@ def test_bad_input(tmp_path, capsys):
     assert "c.toml: invalid TOML" in run_bad(["trials", "--config", str(cfg), "--out", out], capsys)
     cfg.write_text('trails = 3\n[methods]\na = "ruf"\n')
     assert "c.toml: trails: unknown key" in run_bad(["trials", "--config", str(cfg), "--out", out], capsys)
+    cfg.write_text('trials = 0\n[methods]\na = "ruf"\n')
+    with_cfg = ["trials", "--config", str(cfg), "--out", out]
+    assert "c.toml: trials: must be at least 1, got 0" in run_bad(with_cfg, capsys)
     cfg.write_text('[methods]\na = { method = "ovruf", params = { r = 0.9 } }\n')
     assert "c.toml: methods.a: R: must exceed r" in run_bad(
         ["trials", "--config", str(cfg), "--out", out], capsys)

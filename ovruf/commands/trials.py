@@ -217,6 +217,12 @@ def make_plan(args, methods: list | None = None) -> Plan:
         value = getattr(args, name, None)
         return settings.get(name) if value is None else value
 
+    def src(name):
+        """Where a setting came from, for messages: its flag, or the config file's key."""
+        if getattr(args, name, None) is None and name in settings:
+            return f"{args.config}: {name}"
+        return "--" + name.replace("_", "-")
+
     if methods is None:
         if args.methods:
             methods = parse_methods(split_methods(args.methods))
@@ -233,10 +239,10 @@ def make_plan(args, methods: list | None = None) -> Plan:
     trials = pick("trials")
     trials = DEFAULT_TRIALS if trials is None else trials
     if trials <= 0:
-        raise UserError(f"--trials: must be at least 1, got {trials}")
+        raise UserError(f"{src('trials')}: must be at least 1, got {trials}")
     seed = pick("seed") or 0
     if seed < 0:
-        raise UserError(f"--seed: must be >= 0, got {seed}")
+        raise UserError(f"{src('seed')}: must be >= 0, got {seed}")
     if getattr(args, "threads", None) is not None and args.threads < 1:
         raise UserError(f"--threads: must be at least 1, got {args.threads}")
     if args.backend == "local" and args.address is not None:
@@ -247,19 +253,20 @@ def make_plan(args, methods: list | None = None) -> Plan:
     scenario = None
     if scenario_ref is not None:
         if opponents is not None:
-            raise UserError("--opponents: a fixed --scenario sets its own opponents; give one or the other")
+            raise UserError(f"{src('opponents')}: a fixed scenario ({src('scenario')}) sets its own "
+                            "opponents; give one or the other")
         scenario = load_scenario(scenario_ref)
         opponents = scenario.n_opponents
     else:
         opponents = DEFAULT_OPPONENTS if opponents is None else opponents
         if opponents < 0:
-            raise UserError(f"--opponents: must be >= 0, got {opponents}")
+            raise UserError(f"{src('opponents')}: must be >= 0, got {opponents}")
 
     from .. import world
 
     most = len(world.HOMES)  # the world has a home for each opponent, and no more
     if opponents > most:
-        where = f"{scenario_ref}: opponents" if scenario is not None else "--opponents"
+        where = f"{scenario_ref}: opponents" if scenario is not None else src("opponents")
         raise UserError(f"{where}: at most {most} opponents fit the world, got {opponents}")
 
     robot = None
