@@ -135,6 +135,9 @@ def _connect(ray, address, threads):
     try:
         ray.init(address=address, **quiet)
     except (ConnectionError, TimeoutError, RuntimeError, ValueError) as exc:
+        if address == "auto" and isinstance(exc, ConnectionError):
+            raise UserError("--address auto: no running Ray cluster found from this machine; start one "
+                            "with `ray start --head`, or give HOST:PORT") from None
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         hint = ""
         if address != "auto" and os.environ.get("RAY_AUTH_MODE") is None:
