@@ -283,7 +283,8 @@ class WorldView:
         self._ctrl[:, self._c.opp_vel_ctrl] = vel
 
     def set_initial_state(self, ids, start, yaw, opp_pos) -> None:
-        """Start simulations `ids` (None: all) afresh, at rest: time 0, warnings cleared.
+        """Start simulations `ids` (None: all; sorted ids or a mask) afresh, at rest: time 0,
+        warnings cleared.
 
         start (m, 2) robot position, yaw (m,) heading, opp_pos (m, K, 2) opponent positions. The
         opponents' servos are set to hold their positions, the wheels' torques to zero. Runs the
@@ -292,7 +293,10 @@ class WorldView:
         model = self.world.model
         c = self._c
         if self.batched:
-            sel = np.arange(self.n) if ids is None else np.asarray(ids, dtype=int).reshape(-1)
+            sel = np.arange(self.n) if ids is None else np.asarray(ids).reshape(-1)
+            if sel.dtype == bool:  # a mask, as Batch calls take
+                sel = np.flatnonzero(sel)
+            sel = sel.astype(int)
             self.target.reset(sel, stage=mujoco.mjtStage.mjSTAGE_NONE)
         else:
             if ids is not None and list(np.asarray(ids).reshape(-1)) != [0]:

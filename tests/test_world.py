@@ -316,3 +316,22 @@ def test_getters_agree_on_mjdata_and_batch(world3):
     contact = np.array(seen["robot_opponent_contact"])
     wall = np.array(seen["robot_wall_contact"])
     assert contact[:, 1].any() and wall[:, 2].any() and not (contact[:, 0].any() or wall[:, 0].any())
+
+
+def test_initial_state_of_some_simulations_leaves_the_others(world3):
+    batch = mjbatch.Batch(world3.model, nsim=3, nthread=1)
+    view = world3.view(batch)
+    opps = np.array([HOMES[:3]] * 3, dtype=float)
+    view.set_initial_state(None, np.tile([-2.0, 0.0], (3, 1)), np.zeros(3), opps)
+    view.set_wheel_torques(np.full(3, 0.1), np.full(3, 0.1))
+    batch.step(nstep=50)
+    moved = view.robot_position().copy()
+    assert (moved[:, 0] > -2.0).all()
+    # by a mask and by ids: only simulation 1 starts again, where it is told
+    for ids in (np.array([False, True, False]), [1]):
+        view.set_initial_state(ids, [[1.0, -1.0]], [np.pi / 2], opps[:1])
+        pos = view.robot_position()
+        assert pos[1] == pytest.approx([1.0, -1.0])
+        assert view.robot_yaw()[1] == pytest.approx(np.pi / 2)
+        np.testing.assert_array_equal(pos[[0, 2]], moved[[0, 2]])
+        assert batch.time[1] == 0.0 and batch.time[0] > 0
