@@ -6,9 +6,10 @@ from the compiled robot (`RobotInfo`).
 
 What is kept and what is dropped:
 - The robot is the first body under worldbody with a free joint, or the body named by `body`. Every
-  other worldbody element (floors, lights, cameras, other bodies, sites, frames' contents) is dropped,
-  and so are the file's actuators, sensors, keyframes, contact pairs and excludes, and equalities that
-  reach outside the robot. Tendons the dropped actuators drove are dropped too, unless they act on
+  other worldbody element (floors, lights, cameras, other bodies, sites, in frames or not) is dropped;
+  what the robot body holds (its own lights and cameras too) is kept. Dropped as well: the file's
+  actuators, sensors, keyframes, contact pairs and excludes, and equalities that reach outside the
+  robot. Tendons the dropped actuators drove are dropped too, unless they act on
   their own (stiffness, damping, friction loss or limits).
 - Two `motor` actuators, `left` and `right`, drive the wheel joints. Their gear is +1 or -1, so that
   a positive control drives the robot forward (+x of its body) whichever way a wheel axis points;
@@ -25,7 +26,8 @@ Derived values (all from the robot compiled alone, at qpos0):
 - track_width: the distance between the two wheel joints' anchors;
 - mass: the robot body's subtree mass;
 - yaw_inertia: about the robot's vertical axis through its centre, every body of the subtree
-  included by the parallel-axis theorem;
+  included by the parallel-axis theorem, as one rigid body (wheels locked: their spin inertia and
+  armature are not in it);
 - body_radius: the largest horizontal distance from the centre's vertical axis of any collision geom
   (measured the same way as the wheel radius);
 - wheel_damping: the mean of the wheel joints' damping c_w;
@@ -117,6 +119,9 @@ def load_robot(
         raise UserError(f"{where}: {_one_line(exc)}") from None
 
     robot = _find_body(spec, body, where)
+    others = [b.name for b in spec.worldbody.bodies if _has_free_joint(b) and b.name != robot.name]
+    # where the file holds other free bodies, a wheel error may just mean the wrong one was taken
+    hint = f" (other free-jointed bodies: {', '.join(map(repr, others))}; pick with --body)" if others else ""
     free_joint = _free_joint_name(spec, robot)
     _drop_all_but(spec, robot)
     _name_unnamed_hinges(spec, robot)
@@ -134,7 +139,10 @@ def load_robot(
         j for j in range(model.njnt)
         if model.jnt_bodyid[j] in subtree and model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
     ]
-    left, right = _wheels(model, data, frame, origin, hinges, left_wheel, right_wheel, where, robot.name)
+    try:
+        left, right = _wheels(model, data, frame, origin, hinges, left_wheel, right_wheel, where, robot.name)
+    except UserError as exc:
+        raise UserError(f"{exc}{hint}") from None
 
     radii = [_wheel_radius(model, data, j, where) for j in (left, right)]
     wheel_radius = float(np.mean(radii))

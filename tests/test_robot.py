@@ -407,3 +407,28 @@ def test_robot_with_mesh_files_and_its_own_options(tmp_path, monkeypatch):
     assert world.robot.body_radius == pytest.approx(0.1 * math.sqrt(2), abs=1e-7)
     assert world.model.opt.timestep == pytest.approx(0.002)  # the field's options win
     assert world.model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+
+
+def test_robot_inside_a_frame_beside_other_free_bodies(tmp_path, capsys):
+    xml = """<mujoco><worldbody>
+      <frame pos="1 0 0"><geom name="ground" type="plane" size="2 2 .1"/><light pos="0 0 2"/>
+        <body name="ball" pos="0 1 0.2"><freejoint/><geom size="0.05"/></body></frame>
+      <frame pos="0 0 0.03">
+        <body name="b"><freejoint/>
+          <geom type="cylinder" size="0.1 0.02" pos="0 0 0.04"/>
+          <geom type="sphere" size="0.01" pos="0.08 0 -0.02" condim="1" priority="1"/>
+          <body name="wl" pos="0 0.07 0"><joint name="l" type="hinge" axis="0 1 0"/>
+            <geom type="sphere" size="0.03"/></body>
+          <body name="wr" pos="0 -0.07 0"><joint name="r" type="hinge" axis="0 1 0"/>
+            <geom type="sphere" size="0.03"/></body>
+        </body>
+      </frame></worldbody></mujoco>"""
+    path = tmp_path / "framed.xml"
+    path.write_text(xml)
+    # the ball comes first: it has no wheels, and the message points at --body
+    _fails(["check-robot", str(path)], capsys, "in body 'ball'", "found 0: none", "'b'; pick with --body")
+    spec, info = load_robot(path, body="b")
+    model = spec.compile()
+    assert (model.nbody, model.ngeom, model.nlight) == (4, 4, 0)  # world, b, two wheels; no floor
+    assert model.qpos0[2] == pytest.approx(0.03)  # the frame's offset is kept
+    assert info.track_width == pytest.approx(0.14)
