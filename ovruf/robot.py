@@ -239,8 +239,6 @@ def _drop_all_but(spec: mujoco.MjSpec, robot: mujoco.MjsBody) -> None:
     _delete_all(spec, spec.actuators)
     _delete_all(spec, spec.sensors)
     _delete_all(spec, spec.keys)
-    _delete_all(spec, spec.pairs)
-    _delete_all(spec, spec.excludes)
     for tendon in list(spec.tendons):
         if tendon.name in driven and not _acts_alone(tendon):
             spec.delete(tendon)
@@ -252,9 +250,30 @@ def _drop_all_but(spec: mujoco.MjSpec, robot: mujoco.MjsBody) -> None:
     for kind in ("geoms", "sites", "lights", "cameras"):
         _delete_all(spec, getattr(world, kind))
 
-    inside = {b.name for b in [robot, *robot.find_all(mujoco.mjtObj.mjOBJ_BODY)] if b.name}
+    # Contact pairs, excludes and equalities survive if everything they name is the robot's.
+    obj = mujoco.mjtObj
+    bodies = {robot.name} | {b.name for b in robot.find_all(obj.mjOBJ_BODY)}
+    geoms = {g.name for g in robot.find_all(obj.mjOBJ_GEOM) if g.name}
+    sites = {x.name for x in robot.find_all(obj.mjOBJ_SITE) if x.name}
+    joints = {j.name for j in robot.find_all(obj.mjOBJ_JOINT) if j.name}
+    tendons = {t.name for t in spec.tendons if t.name}
+    for pair in list(spec.pairs):
+        if not {pair.geomname1, pair.geomname2} <= geoms:
+            spec.delete(pair)
+    for exclude in list(spec.excludes):
+        if not {exclude.bodyname1, exclude.bodyname2} <= bodies:
+            spec.delete(exclude)
     for eq in list(spec.equalities):
-        if eq.objtype == mujoco.mjtObj.mjOBJ_BODY and not (eq.name1 in inside and eq.name2 in inside):
+        if eq.type in (mujoco.mjtEq.mjEQ_CONNECT, mujoco.mjtEq.mjEQ_WELD):
+            # an empty second name is the world: a robot held to it is not kept so
+            named = sites if eq.objtype == obj.mjOBJ_SITE else bodies
+            keep = eq.name1 in named and eq.name2 in named
+        elif eq.type in (mujoco.mjtEq.mjEQ_JOINT, mujoco.mjtEq.mjEQ_TENDON):
+            named = joints if eq.type == mujoco.mjtEq.mjEQ_JOINT else tendons
+            keep = eq.name1 in named and (not eq.name2 or eq.name2 in named)
+        else:
+            keep = False
+        if not keep:
             spec.delete(eq)
 
 

@@ -432,3 +432,22 @@ def test_robot_inside_a_frame_beside_other_free_bodies(tmp_path, capsys):
     assert (model.nbody, model.ngeom, model.nlight) == (4, 4, 0)  # world, b, two wheels; no floor
     assert model.qpos0[2] == pytest.approx(0.03)  # the frame's offset is kept
     assert info.track_width == pytest.approx(0.14)
+
+
+def test_contact_rules_and_equalities_inside_the_robot_are_kept(tmp_path):
+    rules = """<contact>
+    <exclude body1="bot" body2="left hub"/>
+    <exclude body1="left hub" body2="table"/>
+    <pair geom1="shell" geom2="skid"/>
+    <pair geom1="shell" geom2="ground"/>
+  </contact>
+  <equality>
+    <joint joint1="l_drive" joint2="r_drive"/>
+    <weld body1="table"/>
+    <weld body1="bot"/>
+  </equality>"""
+    table = '<body name="table" pos="1 1 0.2"><geom type="box" size="0.2 0.2 0.2"/></body>'
+    spec, _ = load_robot(robot_xml(tmp_path, before=table, actuators=rules))
+    model = spec.compile()
+    assert model.nexclude == 1 and model.npair == 1
+    assert model.neq == 1 and model.eq_type[0] == mujoco.mjtEq.mjEQ_JOINT
