@@ -40,6 +40,10 @@
     <default class="line">
       <!-- Markings: 10 mm wide painted lines, seen but never touched. -->
       <geom type="box" material="line" contype="0" conaffinity="0" group="2" mass="0"/>
+      <default class="arc">
+        <!-- One of the centre circle's 32 arcs: 2 r tan(pi / 32) long. -->
+        <geom size="0.0497 0.005 0.001"/>
+      </default>
     </default>
   </default>
 
@@ -68,9 +72,9 @@
       <geom name="wall_west" class="wall" pos="-2.525 0 0.05" size="0.025 2 0.05"/>
     </body>
 
-    <!-- Markings, 1 mm above the floor: boundary, halfway line, centre circle
-         (0.5 m radius, drawn as a ring of two discs) and the two target lines
-         at x = +-2 m where trials start and end. -->
+    <!-- Markings, 1 mm above the floor: boundary, halfway line, the start and
+         target lines at x = -2 m and x = +2 m, and the centre circle (0.5 m
+         radius, 32 straight arcs). -->
     <geom name="line_north" class="line" pos="0 1.995 0.001" size="2.5 0.005 0.001"/>
     <geom name="line_south" class="line" pos="0 -1.995 0.001" size="2.5 0.005 0.001"/>
     <geom name="line_east" class="line" pos="2.495 0 0.001" size="0.005 2 0.001"/>
@@ -80,8 +84,39 @@
       rgba="0.95 0.95 0.95 0.5"/>
     <geom name="line_target" class="line" pos="2 0 0.001" size="0.005 1.5 0.001"
       rgba="0.95 0.95 0.95 0.5"/>
-    <geom name="circle_outer" class="line" type="cylinder" pos="0 0 0.0005" size="0.5 0.0005"/>
-    <geom name="circle_inner" class="line" type="cylinder" pos="0 0 0.001" size="0.49 0.0006"
-      rgba="0.12 0.43 0.16 1"/>
+    <frame name="centre_circle">
+      <geom class="arc" pos="0.4976 0.0490 0.001" euler="0 0 1.66888"/>
+      <geom class="arc" pos="0.4785 0.1451 0.001" euler="0 0 1.86541"/>
+      <geom class="arc" pos="0.4410 0.2357 0.001" euler="0 0 2.06158"/>
+      <geom class="arc" pos="0.3865 0.3172 0.001" euler="0 0 2.25811"/>
+      <geom class="arc" pos="0.3172 0.3865 0.001" euler="0 0 2.45428"/>
+      <geom class="arc" pos="0.2357 0.4410 0.001" euler="0 0 2.65081"/>
+      <geom class="arc" pos="0.1451 0.4785 0.001" euler="0 0 2.84698"/>
+      <geom class="arc" pos="0.0490 0.4976 0.001" euler="0 0 3.04351"/>
+      <geom class="arc" pos="-0.0490 0.4976 0.001" euler="0 0 3.23968"/>
+      <geom class="arc" pos="-0.1451 0.4785 0.001" euler="0 0 3.43620"/>
+      <geom class="arc" pos="-0.2357 0.4410 0.001" euler="0 0 3.63238"/>
+      <geom class="arc" pos="-0.3172 0.3865 0.001" euler="0 0 3.82890"/>
+      <geom class="arc" pos="-0.3865 0.3172 0.001" euler="0 0 4.02508"/>
+      <geom class="arc" pos="-0.4410 0.2357 0.001" euler="0 0 4.22160"/>
+      <geom class="arc" pos="-0.4785 0.1451 0.001" euler="0 0 4.41778"/>
+      <geom class="arc" pos="-0.4976 0.0490 0.001" euler="0 0 4.61430"/>
+      <geom class="arc" pos="-0.4976 -0.0490 0.001" euler="0 0 4.81048"/>
+      <geom class="arc" pos="-0.4785 -0.1451 0.001" euler="0 0 5.00700"/>
+      <geom class="arc" pos="-0.4410 -0.2357 0.001" euler="0 0 5.20318"/>
+      <geom class="arc" pos="-0.3865 -0.3172 0.001" euler="0 0 5.39970"/>
+      <geom class="arc" pos="-0.3172 -0.3865 0.001" euler="0 0 5.59587"/>
+      <geom class="arc" pos="-0.2357 -0.4410 0.001" euler="0 0 5.79240"/>
+      <geom class="arc" pos="-0.1451 -0.4785 0.001" euler="0 0 5.98857"/>
+      <geom class="arc" pos="-0.0490 -0.4976 0.001" euler="0 0 6.18510"/>
+      <geom class="arc" pos="0.0490 -0.4976 0.001" euler="0 0 6.38127"/>
+      <geom class="arc" pos="0.1451 -0.4785 0.001" euler="0 0 6.57780"/>
+      <geom class="arc" pos="0.2357 -0.4410 0.001" euler="0 0 6.77397"/>
+      <geom class="arc" pos="0.3172 -0.3865 0.001" euler="0 0 6.97050"/>
+      <geom class="arc" pos="0.3865 -0.3172 0.001" euler="0 0 7.16667"/>
+      <geom class="arc" pos="0.4410 -0.2357 0.001" euler="0 0 7.36320"/>
+      <geom class="arc" pos="0.4785 -0.1451 0.001" euler="0 0 7.55937"/>
+      <geom class="arc" pos="0.4976 -0.0490 0.001" euler="0 0 7.75589"/>
+    </frame>
   </worldbody>
 </mujoco>

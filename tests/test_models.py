@@ -81,11 +81,11 @@ def test_field_geometry():
         inner = data.geom(name).xpos[axis] + side * g.size[axis]
         assert inner == pytest.approx(where, abs=1e-9), name
         assert g.contype and g.conaffinity, name
-    # markings are visual only
-    for g in range(model.ngeom):
-        name = model.geom(g).name
-        if name.startswith(("line_", "circle_")):
-            assert model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0, name
+    # only the floor and the walls collide; the markings are for looks
+    colliding = {model.geom(g).name for g in range(model.ngeom)
+                 if model.geom_contype[g] or model.geom_conaffinity[g]}
+    assert colliding == {"floor", *faces}
+    assert model.ngeom > 20  # lines and the centre circle's arcs
     assert model.vis.global_.offwidth >= 1920 and model.vis.global_.offheight >= 1080
     assert model.nlight >= 1
 
