@@ -451,3 +451,15 @@ def test_contact_rules_and_equalities_inside_the_robot_are_kept(tmp_path):
     model = spec.compile()
     assert model.nexclude == 1 and model.npair == 1
     assert model.neq == 1 and model.eq_type[0] == mujoco.mjtEq.mjEQ_JOINT
+
+
+@pytest.mark.parametrize("geom, radius", [
+    ('<geom type="sphere" size="0.035" mass="0.08"/>', 0.035),
+    ('<geom type="ellipsoid" size="0.04 0.01 0.04" mass="0.08"/>', 0.04),
+    ('<geom type="capsule" size="0.03 0.005" euler="90 0 0" mass="0.08"/>', 0.03),
+    ('<geom type="box" size="0.03 0.01 0.03" mass="0.08"/>', math.hypot(0.03, 0.03)),
+], ids=["sphere", "ellipsoid", "capsule", "box"])
+def test_wheel_radius_of_each_geom_type(tmp_path, geom, radius):
+    # the largest distance of the left wheel's geom from its axis; the right wheel is a 0.04 cylinder
+    _, info = load_robot(robot_xml(tmp_path, left_geom=geom))
+    assert info.wheel_radius == pytest.approx((radius + 0.04) / 2, abs=1e-9)
