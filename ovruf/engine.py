@@ -159,15 +159,20 @@ class _BatchRunner:
         self.cmd_pos = np.zeros((nsim, self.k, 2))
         self.cmd_vel = np.zeros((nsim, self.k, 2))
 
-        # log buffers, preallocated at the control rate
-        self.log_pose = np.zeros((nsim, rows, 3))
-        self.log_opp_pos = np.zeros((nsim, rows, self.k, 2))
-        self.log_opp_vel = np.zeros((nsim, rows, self.k, 2))
-        self.log_case = np.zeros((nsim, rows), dtype=np.int8)
-        self.log_F = np.zeros((nsim, rows, 2))
-        self.log_obstacle = np.zeros((nsim, rows), dtype=np.int8)
-        self.log_omega = np.zeros((nsim, rows))
-        self.log_power = np.zeros((nsim, rows))
+        # log buffers, preallocated at the control rate as a ring over loop iterations: iteration g
+        # writes row g % rows of every slot at once (plain row copies, no scatter), and a trial
+        # that started at iteration g0 reads its rows g0 .. g0 + n - 1 (n <= rows) when it ends
+        self.rows = rows
+        self.g = 0  # loop iterations so far
+        self.slot_g0 = np.zeros(nsim, dtype=np.int64)
+        self.log_pose = np.zeros((rows, nsim, 3))
+        self.log_opp_pos = np.zeros((rows, nsim, self.k, 2))
+        self.log_opp_vel = np.zeros((rows, nsim, self.k, 2))
+        self.log_case = np.zeros((rows, nsim), dtype=np.int8)
+        self.log_F = np.zeros((rows, nsim, 2))
+        self.log_obstacle = np.zeros((rows, nsim), dtype=np.int8)
+        self.log_omega = np.zeros((rows, nsim))
+        self.log_power = np.zeros((rows, nsim))
 
         self.t_grid = np.arange(rows) * self.dt
         self.pending = list(range(len(specs)))[::-1]  # popped from the end: trials in spec order
@@ -203,6 +208,7 @@ class _BatchRunner:
         self.slot_trial[slots] = trials
         self.slot_method[slots] = self.spec_method[trials]
         self.step[slots] = 0
+        self.slot_g0[slots] = self.g
         self.tau_left[slots] = 0.0
         self.tau_right[slots] = 0.0
         # a reused slot must not remember anything of its last trial: set_initial_state resets the
@@ -222,81 +228,98 @@ class _BatchRunner:
         active = self._start(np.arange(self.nsim))
         groups = self._groups(active)
         view = self.view
+        nsim = self.nsim
         while len(active):
-            # 1. state of every active slot, through the world's named bindings
+            # rows of the slot arrays that are active: a slice while the batch is full (no copies)
+            sel = slice(None) if len(active) == nsim else active
+            m = len(active)
+            r = self.g % self.rows
+
+            # 1. state of every slot, through the world's named bindings; logged as read
             H_all = view.robot_position()
-            H = H_all[active]
-            theta = view.robot_yaw()[active]
-            omega = view.robot_yaw_rate()[active]
-            v = view.robot_forward_speed()[active]
-            Vr = view.robot_velocity()[active]
-            wheel = view.wheel_speeds()[active]
-            O = view.opponent_positions()[active]
-            Vo = view.opponent_velocities()[active]
-            collide = view.robot_opponent_contact()[active]
-            wall = view.robot_wall_contact()[active]
-            k = self.step[active]
-            T = self.target[active]
+            theta_all = view.robot_yaw()
+            Vr_all = view.robot_velocity()
+            omega_all = view.robot_yaw_rate()
+            O_all = view.opponent_positions()
+            Vo_all = view.opponent_velocities()
+            self.log_pose[r, :, :2] = H_all
+            self.log_pose[r, :, 2] = theta_all
+            self.log_opp_pos[r] = O_all
+            self.log_opp_vel[r] = Vo_all
+            self.log_omega[r] = omega_all
+            H, theta, Vr, omega = H_all[sel], theta_all[sel], Vr_all[sel], omega_all[sel]
+            O, Vo = O_all[sel], Vo_all[sel]
+            # forward speed as WorldView.robot_forward_speed computes it, without a second yaw
+            v = Vr[:, 0] * np.cos(theta) + Vr[:, 1] * np.sin(theta)
+            wheel = view.wheel_speeds()[sel]
+            k = self.step[sel]
+            T = self.target[sel]
 
             # 2. navigation: each method once over its active slots
-            F = np.zeros((len(active), 2))
-            v_des = np.zeros(len(active))
-            case = np.zeros(len(active), dtype=np.int8)
-            obstacle = np.full(len(active), -1, dtype=np.int8)
-            for j, rows in groups:
-                out = self.drivers[j].step(active[rows], H[rows], theta[rows], Vr[rows], T[rows],
-                                           O[rows], Vo[rows], self.dt)
-                F[rows] = out.F
-                v_des[rows] = out.v_des
-                case[rows] = out.case
-                obstacle[rows] = out.obstacle
+            if len(groups) == 1:
+                j, _ = groups[0]
+                out = self.drivers[j].step(active, H, theta, Vr, T, O, Vo, self.dt)
+                F, v_des, case, obstacle = out.F, out.v_des, out.case, out.obstacle
+            else:
+                F = np.empty((m, 2))
+                v_des = np.empty(m)
+                case = np.empty(m, dtype=np.int8)
+                obstacle = np.empty(m, dtype=np.int8)
+                for j, rows in groups:
+                    out = self.drivers[j].step(active[rows], H[rows], theta[rows], Vr[rows], T[rows],
+                                               O[rows], Vo[rows], self.dt)
+                    F[rows] = out.F
+                    v_des[rows] = out.v_des
+                    case[rows] = out.case
+                    obstacle[rows] = out.obstacle
 
             # 3. control, once over all active slots
-            tl, tr = self.controller.torques(F, v_des, theta, omega, v, self.dt, ids=active)
-            power = np.abs(tl * wheel[:, 0]) + np.abs(tr * wheel[:, 1])
+            tl, tr = self.controller.torques(F, v_des, theta, omega, v, self.dt,
+                                             ids=None if m == nsim else active)
+            self.log_F[r, sel] = F
+            self.log_case[r, sel] = case
+            self.log_obstacle[r, sel] = obstacle
+            self.log_power[r, sel] = np.abs(tl * wheel[:, 0]) + np.abs(tr * wheel[:, 1])
 
-            # 4. log this control step
-            self.log_pose[active, k, :2] = H
-            self.log_pose[active, k, 2] = theta
-            self.log_opp_pos[active, k] = O
-            self.log_opp_vel[active, k] = Vo
-            self.log_F[active, k] = F
-            self.log_case[active, k] = case
-            self.log_obstacle[active, k] = obstacle
-            self.log_omega[active, k] = omega
-            self.log_power[active, k] = power
-
-            # 5. outcome of the state just read; ties go to the worse outcome
-            finite = (np.isfinite(H).all(axis=1) & np.isfinite(theta) & np.isfinite(omega) & np.isfinite(v)
-                      & np.isfinite(O).reshape(len(active), -1).all(axis=1)
-                      & np.isfinite(Vo).reshape(len(active), -1).all(axis=1))
-            warned = self.warning_number[active].any(axis=1)
-            dist = np.hypot(H[:, 0] - T[:, 0], H[:, 1] - T[:, 1])
-            outcome = np.select(
-                [~finite | warned, collide, wall, dist <= GOAL_TOLERANCE, k >= self.max_steps],
-                [_DIVERGED, _COLLISION, _WALL, _SUCCESS, _TIMEOUT], _RUNNING)
+            # 4. outcome of the state just read; ties go to the worse outcome. A NaN or inf
+            # anywhere in the state read makes the sum non-finite.
+            state_sum = (H[:, 0] + H[:, 1] + theta + omega + v
+                         + O.reshape(m, -1).sum(axis=1) + Vo.reshape(m, -1).sum(axis=1))
+            diverged = ~np.isfinite(state_sum) | self.warning_number[sel].any(axis=1)
+            reached = np.hypot(H[:, 0] - T[:, 0], H[:, 1] - T[:, 1]) <= GOAL_TOLERANCE
+            outcome = np.where(k >= self.max_steps, _TIMEOUT, _RUNNING)
+            outcome = np.where(reached, _SUCCESS, outcome)
+            outcome = np.where(view.robot_wall_contact()[sel], _WALL, outcome)
+            outcome = np.where(view.robot_opponent_contact()[sel], _COLLISION, outcome)
+            outcome = np.where(diverged, _DIVERGED, outcome)
             done = outcome != _RUNNING
+            any_done = bool(done.any())
 
-            # 6. the others step
-            live = active[~done]
+            # 5. the others step
+            live = active[~done] if any_done else active
             failed: dict[int, str] = {}
             if len(live):
-                self.tau_left[live] = tl[~done]
-                self.tau_right[live] = tr[~done]
+                if any_done:
+                    self.tau_left[live] = tl[~done]
+                    self.tau_right[live] = tr[~done]
+                else:
+                    self.tau_left[sel] = tl
+                    self.tau_right[sel] = tr
                 view.set_wheel_torques(self.tau_left, self.tau_right)
                 kl = self.step[live]
                 self.cmd_pos[live] = self.opp_target_pos[live, kl]
                 self.cmd_vel[live] = self.opp_target_vel[live, kl]
                 view.set_opponent_targets(self.cmd_pos, self.cmd_vel)
                 try:
-                    self.batch.step(live, nstep=CONTROL_SUBSTEPS)
+                    self.batch.step(None if len(live) == nsim else live, nstep=CONTROL_SUBSTEPS)
                 except mujoco.batch.SimulationError as e:
                     # those simulations kept their state; the others stepped
                     failed = {int(i): self.batch.error(int(i)) for i in e.ids}
                 self.step[live] += 1
+            self.g += 1
 
-            # 7. trials that ended: their record, and their slot for the next trial
-            if done.any() or failed:
+            # 6. trials that ended: their record, and their slot for the next trial
+            if any_done or failed:
                 ended = []
                 for row in np.flatnonzero(done):
                     s = int(active[row])
@@ -338,7 +361,8 @@ class _BatchRunner:
         spec = self.specs[trial]
         scenario = self.scenarios[trial]
         n = int(self.step[s]) + 1  # rows 0..step: the last is the state the outcome was read from
-        power = self.log_power[s, :n].copy()
+        ring = (self.slot_g0[s] + np.arange(n)) % self.rows
+        power = self.log_power[ring, s]
         power[-1] = 0.0  # the final command is never applied
         method = spec.method
         params = _jsonable(getattr(method, "params", None))
@@ -359,19 +383,19 @@ class _BatchRunner:
             "dt": self.dt,
             "r": r,
             "R": R,
-            "scenario": _scenario_json(scenario),
+            "scenario": _scenario_json(scenario),  # the scene itself: the log replays on its own
         }
         log = {
             "t": self.t_grid[:n].copy(),
-            "robot_pose": self.log_pose[s, :n].copy(),
-            "opp_pos": self.log_opp_pos[s, :n].copy(),
-            "opp_vel": self.log_opp_vel[s, :n].copy(),
-            "case": self.log_case[s, :n].copy(),
-            "F": self.log_F[s, :n].copy(),
-            "obstacle": self.log_obstacle[s, :n].copy(),
+            "robot_pose": self.log_pose[ring, s],
+            "opp_pos": self.log_opp_pos[ring, s],
+            "opp_vel": self.log_opp_vel[ring, s],
+            "case": self.log_case[ring, s],
+            "F": self.log_F[ring, s],
+            "obstacle": self.log_obstacle[ring, s],
             "target": self.target[s].copy(),
             "start": np.asarray(scenario.start, dtype=float),
-            "omega": self.log_omega[s, :n].copy(),
+            "omega": self.log_omega[ring, s],
             "power": power,
             "meta": np.array(json.dumps(meta)),
         }
@@ -393,7 +417,7 @@ class _BatchRunner:
         }
         for key, value in metrics.items():
             record.setdefault(key, value)
-        record["steps"] = n - 1
+        record["steps"] = n  # control steps logged, the final state included: the log's rows
         record["sim_time"] = (n - 1) * self.dt
         record["log"] = None if log_path is None else str(log_path)
         return record
@@ -489,6 +513,7 @@ def _protocol_metrics(log: dict, dt: float, r: float) -> dict:
         "case_shares": (counts / max(counts.sum(), 1)).tolist(),
         "turning_effort": float(np.abs(log["omega"]).mean()),
         "energy": float(log["power"].sum() * dt),
+        "steps": len(H),
     }
 
 
@@ -508,8 +533,9 @@ def _radii(method) -> tuple[float, float]:
 
 
 def _scenario_json(scenario):
+    # Scenario.to_json already gives plain JSON values
     to_json = getattr(scenario, "to_json", None)
-    return _jsonable(to_json()) if callable(to_json) else None
+    return to_json() if callable(to_json) else None
 
 
 def _jsonable(x):

@@ -56,7 +56,7 @@ def test_records_and_logs_have_the_documented_fields(tmp_path):
         assert log["opp_vel"].shape == (n, 3, 2) and log["F"].shape == (n, 2)
         assert log["case"].dtype == np.int8 and log["obstacle"].dtype == np.int8
         assert np.allclose(np.diff(log["t"]), 0.01)
-        assert r["sim_time"] == pytest.approx(log["t"][-1])
+        assert r["sim_time"] == pytest.approx(log["t"][-1]) and r["steps"] == n
         meta = json.loads(str(log["meta"]))
         assert meta["seed"] == 7 and meta["outcome"] == r["outcome"] and meta["label"] == r["method"]
         assert meta["r"] == 0.25 and meta["R"] == 0.8
