@@ -6,6 +6,7 @@ Prints three figures:
 - physics_limit_steps_per_s: physics steps per second of a bare `mujoco.batch.Batch.step` on the
   same model, with as many simulations and threads as the engine uses, every simulation at a protocol
   start with constant controls (wheels at a steady cruising torque, opponents holding their starts);
+  also with a constant turn (physics_limit_turning_*), which costs MuJoCo more per step;
 - closed_loop_steps_per_s: physics steps per second of `run_trials` on the protocol trials, everything
   included (scene draws, navigation, control, contact checks, logs, records, batch refills);
 - their ratio (wall clock), the same ratio in CPU time (steadier on a shared machine), the share of
@@ -38,8 +39,13 @@ def _cpu() -> float:
 
 
 def physics_limit(nsim: int, threads: int | None = None, control_steps: int = 200, robot=None,
-                  n_opponents: int = 3) -> dict:
-    """Bare Batch.step with constant controls, from protocol starts: wall and CPU cost per step."""
+                  n_opponents: int = 3, turn: float = 0.0) -> dict:
+    """Bare Batch.step with constant controls, from protocol starts: wall and CPU cost per step.
+
+    turn: a constant difference torque, as a share of the torque limit (0: straight ahead). A robot
+    that turns costs MuJoCo more per step (its wheels scrub) than one that drives straight, and a
+    trial does both, so the straight run is the strict reference and a steady turn the other bound.
+    """
     world = build_world(robot, n_opponents=n_opponents)
     b = mujoco.batch.Batch(world.model, nsim, nthread=0 if threads is None else threads)
     view = world.view(b)
@@ -52,7 +58,8 @@ def physics_limit(nsim: int, threads: int | None = None, control_steps: int = 20
     info = world.robot
     # the damping feed-forward of 0.35 m/s plus a little to accelerate: the robot cruises, not races
     cruise = info.wheel_damping * 0.35 / info.wheel_radius + 0.02 * info.torque_limit
-    view.set_wheel_torques(np.full(nsim, cruise), np.full(nsim, cruise))
+    diff = turn * info.torque_limit
+    view.set_wheel_torques(np.full(nsim, cruise - diff), np.full(nsim, cruise + diff))
     view.set_opponent_targets(opp, np.zeros_like(opp))
     b.step(nstep=CONTROL_SUBSTEPS)  # warm up outside the clock
     cpu0, t0 = _cpu(), time.perf_counter()
@@ -114,10 +121,15 @@ def bench(trials=100, methods=("ruf", "fruf", "ovruf"), threads=None, batch_size
     # again after the run: the machine is shared, so take the faster of the two
     again = physics_limit(nsim, threads=threads, robot=robot)
     limit = {k: max(limit[k], again[k]) if "per_s" in k else min(limit[k], again[k]) for k in limit}
+    turning = physics_limit(nsim, threads=threads, robot=robot, turn=0.15)
     return {"methods": list(methods), "trials_per_method": trials, "nsim": nsim,
-            "threads": threads or os.cpu_count(), **limit, **loop,
+            "threads": threads or os.cpu_count(), **limit,
+            "physics_limit_turning_steps_per_s": turning["physics_limit_steps_per_s"],
+            "physics_limit_turning_cpu_us_per_step": turning["physics_limit_cpu_us_per_step"], **loop,
             "ratio": loop["closed_loop_steps_per_s"] / limit["physics_limit_steps_per_s"],
-            "ratio_cpu": limit["physics_limit_cpu_us_per_step"] / loop["closed_loop_cpu_us_per_step"]}
+            "ratio_cpu": limit["physics_limit_cpu_us_per_step"] / loop["closed_loop_cpu_us_per_step"],
+            "ratio_cpu_vs_turning": (turning["physics_limit_cpu_us_per_step"]
+                                     / loop["closed_loop_cpu_us_per_step"])}
 
 
 def main(argv=None) -> int:
