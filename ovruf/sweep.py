@@ -370,7 +370,10 @@ def summarize(sweep: Sweep, records) -> list[dict]:
 
     order = {c.label: i for i, c in enumerate(sweep.configurations)}
     configs = {c.label: c for c in sweep.configurations}
-    mine = [r for r in records if r.get("method") in configs]
+    # by configuration and seed: the sums, and so the last bits of the means, never depend on the
+    # order the trials arrived in (Ray chunks, --resume)
+    mine = sorted((r for r in records if r.get("method") in configs),
+                  key=lambda r: (order[r["method"]], int(r["seed"])))
     rows = []
     for agg in aggregate(mine):
         config = configs[agg["method"]]
@@ -481,6 +484,11 @@ def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _axis(key: str) -> str:
+    name, _, index = key.partition(".")
+    return f"{key} (weight of A in case {index})" if name == "weights" and index else key
+
+
 def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
     """Success rate over a 2-parameter grid, one cell per configuration, annotated."""
     import matplotlib
@@ -500,8 +508,8 @@ def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
                       aspect="auto")
     ax.set_xticks(range(len(xs)), [_fmt(v) for v in xs])
     ax.set_yticks(range(len(ys)), [_fmt(v) for v in ys])
-    ax.set_xlabel(kx)
-    ax.set_ylabel(ky)
+    ax.set_xlabel(_axis(kx))
+    ax.set_ylabel(_axis(ky))
     n = max((row["trials"] for row in rows), default=0)
     ax.set_title(f"{sweep.method}: success rate ({n} seeds per cell)")
     for i in range(len(ys)):

@@ -266,6 +266,8 @@ def test_resume_after_a_crash_loses_nothing_and_duplicates_nothing(small_sweep, 
     key = lambda r: (r["method"], r["seed"])  # noqa: E731
     assert sorted(resumed, key=key) == sorted(full, key=key)  # bit-identical records
     assert resumed[:5] == full[:5]  # the finished trials were kept as they were
+    # the summary does not depend on the order the trials arrived in, to the last bit
+    assert (out / "summary.csv").read_bytes() == (first / "summary.csv").read_bytes()
 
 
 def test_summary_md_gives_the_paired_test_against_the_best(tmp_path):
