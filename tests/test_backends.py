@@ -79,12 +79,17 @@ def test_a_sweep_on_ray_writes_the_records_of_a_local_sweep(ray_session, tmp_pat
                       encoding="utf-8")
     for backend in ("local", "ray"):
         assert main(["sweep", "--config", str(config), "--out", str(tmp_path / backend),
-                     "--backend", backend]) == 0
+                     "--backend", backend, "--logs"]) == 0
     local, remote = ([json.loads(line) for line in (tmp_path / b / "sweep.jsonl").read_text().splitlines()]
                      for b in ("local", "ray"))
     key = lambda r: (r["method"], r["seed"])  # noqa: E731
+    for r in local + remote:
+        assert Path(r["log"]).parent.parent.name in ("local", "ray")
+        r["log"] = Path(r["log"]).name  # each in its own --out
     assert len(remote) == 4 and sorted(remote, key=key) == sorted(local, key=key)
     assert (tmp_path / "ray" / "summary.csv").read_text() == (tmp_path / "local" / "summary.csv").read_text()
+    logs = {b: {p.name: p.read_bytes() for p in (tmp_path / b / "logs").iterdir()} for b in ("local", "ray")}
+    assert len(logs["ray"]) == 4 and logs["ray"] == logs["local"]
 
 
 def test_an_unreachable_address_is_a_short_error_at_once(tmp_path, capsys):
