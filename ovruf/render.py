@@ -24,11 +24,13 @@ import numpy as np  # noqa: E402
 
 from .errors import UserError  # noqa: E402
 from .glyphs import GlyphAtlas, blit  # noqa: E402
-from .palette import OUTCOME_RGB, case_rgb  # noqa: E402
+from .palette import CASE_NAMES, OUTCOME_RGB, case_rgb  # noqa: E402
 
 MACRO_BLOCK = 16  # H.264 macroblock: imageio-ffmpeg would silently rescale other sizes
 RING_SEGMENTS = 32
 TRAIL_STEP = 0.04  # m between stored trail points: bounds the geom count whatever the duration
+OPP_TRAIL_STEP = 0.1  # m; opponents move straight between turns, a coarser trail is as faithful
+OPP_TRAIL_RGBA = (0.85, 0.2, 0.15, 1.0)
 OVERLAY_Z = 0.004  # m above the floor, under the bodies
 DEFAULT_R, DEFAULT_r = 0.8, 0.25
 
@@ -259,6 +261,7 @@ class _Overlay:
         g.specular = 0.0
         g.shininess = 0.0
         g.reflectance = 0.0
+        g.castshadow = 0
 
     def _next(self):
         s = self.scene
@@ -283,9 +286,11 @@ class _Overlay:
         mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, self.line_px if width is None else width,
                              self._a, self._b)
 
-    def polyline(self, pts, rgba_rows, width=None, z=OVERLAY_Z):
+    def polyline(self, pts, rgba, width=None, z=OVERLAY_Z):
+        """Segments between consecutive points; `rgba` one colour, or one row per segment."""
+        rows = np.ndim(rgba) == 2
         for i in range(len(pts) - 1):
-            self.line(pts[i], pts[i + 1], rgba_rows[i], width, z)
+            self.line(pts[i], pts[i + 1], rgba[i] if rows else rgba, width, z)
 
     def ring(self, center, radius, rgba, width=None):
         pts = center + radius * self.circle
@@ -311,6 +316,7 @@ class _Panel:
     x0: int
     trail: np.ndarray  # (cap, 2)
     trail_rgba: np.ndarray  # (cap, 4)
+    opp_samples: list  # per opponent: log rows where its trail has a vertex
     n_trail: int = 0
     done: bool = False  # its final frame is in the composite and stays there
 
@@ -334,9 +340,19 @@ class ComparisonRenderer:
         free = f"robot/{robot.free_joint}" if getattr(robot, "free_joint", None) else None
         self.poser = Poser(model, k, free_joint=free)
         self.camera = _top_camera(model)
-        cap = int(np.ceil(max(_path_length(lg) for lg in self.logs) / TRAIL_STEP)) + 4
-        max_geom = model.ngeom + 64 + 2 * RING_SEGMENTS + cap + 16
-        self.renderer = mujoco.Renderer(model, height=self.height, width=self.width, max_geom=max_geom)
+        cap = int(np.ceil(max(_path_length(lg.robot_pose[:, :2]) for lg in self.logs) / TRAIL_STEP)) + 4
+        samples = [[_trail_vertices(lg.opp_pos[:, j], OPP_TRAIL_STEP) for j in range(lg.opp_pos.shape[1])]
+                   for lg in self.logs]
+        opp_geoms = max(sum(len(v) + 1 for v in s) for s in samples)
+        max_geom = model.ngeom + 64 + 2 * RING_SEGMENTS + cap + opp_geoms + 16
+        try:
+            self.renderer = mujoco.Renderer(model, height=self.height, width=self.width, max_geom=max_geom)
+        except mujoco.FatalError as exc:
+            # The GL backend is fixed when mujoco is first imported: too late to set MUJOCO_GL here.
+            raise RuntimeError(
+                f"no offscreen OpenGL context ({exc}); set MUJOCO_GL=egl (or osmesa) in the environment, "
+                "or import ovruf.render before mujoco"
+            ) from None
         line_px = max(2.0, self.height / 128.0)
         self.overlay = _Overlay(self.renderer.scene, line_px=line_px,
                                 line_gain=_line_gain(self.renderer, model, self.camera, line_px))
@@ -345,7 +361,8 @@ class ComparisonRenderer:
         self.panels = []
         for i, lg in enumerate(self.logs):
             d = mujoco.MjData(model)
-            self.panels.append(_Panel(lg, d, i * self.width, np.zeros((cap, 2)), np.zeros((cap, 4))))
+            self.panels.append(
+                _Panel(lg, d, i * self.width, np.zeros((cap, 2)), np.zeros((cap, 4)), samples[i]))
         px = max(9, int(round(self.height / 26)))
         self.font = GlyphAtlas(px)
         self.big = GlyphAtlas(max(12, int(round(self.height / 14))), bold=True)
@@ -397,6 +414,12 @@ class ComparisonRenderer:
         ov = self.overlay
         ov.disc(lg.target, 0.05, (1.0, 0.84, 0.0, 1.0))
         ov.ring(lg.target, 0.12, (1.0, 0.84, 0.0, 1.0))
+        for j, rows in enumerate(p.opp_samples):
+            m = int(np.searchsorted(rows, i, side="right"))
+            if m:
+                pts = lg.opp_pos[rows[:m], j]
+                ov.polyline(pts, OPP_TRAIL_RGBA, width=0.6 * ov.line_px)
+                ov.line(pts[-1], lg.opp_pos[i, j], OPP_TRAIL_RGBA, width=0.6 * ov.line_px)
         n = p.n_trail
         if n >= 2:
             ov.polyline(p.trail[:n], p.trail_rgba[1:n])
@@ -422,8 +445,8 @@ class ComparisonRenderer:
         blit(view, f.mask(f"t = {tau:.2f} s"), pad, y, (1.0, 1.0, 1.0))
         y += f.cell_h
         # White on a box of the case's colour: the colour itself may be too dark to read as text.
-        blit(view, f.mask(f" case {case} ", cache=True), pad, y, (1.0, 1.0, 1.0), backdrop=0.9,
-             backdrop_rgb=case_rgb(case))
+        blit(view, f.mask(f" case {CASE_NAMES.get(case, case)} ", cache=True), pad, y, (1.0, 1.0, 1.0),
+             backdrop=0.9, backdrop_rgb=case_rgb(case))
         if ended and lg.outcome:
             text = lg.outcome.upper()
             if lg.outcome == "success":
@@ -466,9 +489,17 @@ def _line_gain(renderer: mujoco.Renderer, model, camera, line_px: float) -> floa
     return float(np.clip(v / (255.0 * grey), 0.25, 4.0))
 
 
-def _path_length(lg: TrialLog) -> float:
-    d = np.diff(lg.robot_pose[:, :2], axis=0)
+def _path_length(xy: np.ndarray) -> float:
+    d = np.diff(xy, axis=0)
     return float(np.hypot(d[:, 0], d[:, 1]).sum()) if len(d) else 0.0
+
+
+def _trail_vertices(xy: np.ndarray, step: float) -> np.ndarray:
+    """Rows of a path (N, 2) where its arc length first passes each multiple of `step` (row 0 first)."""
+    d = np.hypot(*np.diff(xy, axis=0).T) if len(xy) > 1 else np.zeros(0)
+    s = np.concatenate([[0.0], np.cumsum(d)])
+    marks = np.floor(s / step)
+    return np.flatnonzero(np.concatenate([[True], marks[1:] > marks[:-1]]))
 
 
 def open_writer(out, fps: float, crf: int = 23):
@@ -480,7 +511,8 @@ def open_writer(out, fps: float, crf: int = 23):
     return imageio.get_writer(
         str(out), format="FFMPEG", mode="I", fps=fps, codec="libx264", quality=None,
         pixelformat="yuv420p", macro_block_size=MACRO_BLOCK,
-        ffmpeg_params=["-crf", str(int(crf)), "-preset", "medium", "-movflags", "+faststart"],
+        # veryfast: a tenth of a frame's render time on two cores, and the clips stay small.
+        ffmpeg_params=["-crf", str(int(crf)), "-preset", "veryfast", "-movflags", "+faststart"],
         ffmpeg_log_level="error",
     )
 
