@@ -92,6 +92,15 @@ def test_a_sweep_on_ray_writes_the_records_of_a_local_sweep(ray_session, tmp_pat
     assert len(logs["ray"]) == 4 and logs["ray"] == logs["local"]
 
 
+def test_trials_on_ray_write_the_trials_jsonl_of_local(ray_session, tmp_path):
+    for backend in ("local", "ray"):
+        assert main(["trials", "--methods", "ruf,ovruf", "--trials", "2", "--seed", "7", "--no-logs",
+                     "--out", str(tmp_path / backend), "--backend", backend]) == 0
+    local, remote = (sorted((tmp_path / b / "trials.jsonl").read_text().splitlines())
+                     for b in ("local", "ray"))
+    assert len(remote) == 4 and remote == local
+
+
 def test_an_unreachable_address_is_a_short_error_at_once(tmp_path, capsys):
     start = time.monotonic()
     with pytest.raises(UserError, match=r"--address: no Ray cluster reachable at 127\.0\.0\.1:1"):
