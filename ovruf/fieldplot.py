@@ -31,6 +31,7 @@ class FieldGrid:
     U: np.ndarray
     V: np.ndarray
     case: np.ndarray
+    window: tuple  # (xmin, xmax, ymin, ymax) shown
     target: np.ndarray  # (2,)
     opp_pos: np.ndarray  # (K, 2)
     opp_vel: np.ndarray  # (K, 2)
@@ -38,16 +39,30 @@ class FieldGrid:
     R: float
 
 
-def grid_points(spacing: float = 0.125) -> tuple[np.ndarray, np.ndarray]:
-    """Cell centres of a regular grid over the field, `spacing` metres apart (none on the walls)."""
+def check_window(window) -> tuple[float, float, float, float]:
+    """(xmin, xmax, ymin, ymax) inside the field, non-empty; the whole field if None."""
+    if window is None:
+        return (*FIELD_X, *FIELD_Y)
+    w = tuple(float(v) for v in window)
+    if len(w) != 4 or not all(np.isfinite(w)):
+        raise ValueError(f"window: expected four numbers xmin,xmax,ymin,ymax, got {window!r}")
+    x0, x1, y0, y1 = w
+    if not (FIELD_X[0] <= x0 < x1 <= FIELD_X[1] and FIELD_Y[0] <= y0 < y1 <= FIELD_Y[1]):
+        raise ValueError(f"window: {x0:g},{x1:g},{y0:g},{y1:g} must be a non-empty box inside the field "
+                         f"x {FIELD_X[0]:g}..{FIELD_X[1]:g}, y {FIELD_Y[0]:g}..{FIELD_Y[1]:g} m")
+    return w
+
+
+def grid_points(spacing: float = 0.125, window=None) -> tuple[np.ndarray, np.ndarray]:
+    """Cell centres of a regular grid over the field (or `window` of it), about `spacing` metres
+    apart, none on the window's edges."""
     if not spacing > 0:
         raise ValueError(f"spacing: must be > 0, got {spacing}")
-    nx = max(int(round((FIELD_X[1] - FIELD_X[0]) / spacing)), 1)
-    ny = max(int(round((FIELD_Y[1] - FIELD_Y[0]) / spacing)), 1)
-    hx = (FIELD_X[1] - FIELD_X[0]) / nx
-    hy = (FIELD_Y[1] - FIELD_Y[0]) / ny
-    x = FIELD_X[0] + hx * (np.arange(nx) + 0.5)
-    y = FIELD_Y[0] + hy * (np.arange(ny) + 0.5)
+    x0, x1, y0, y1 = check_window(window)
+    nx = max(int(round((x1 - x0) / spacing)), 1)
+    ny = max(int(round((y1 - y0) / spacing)), 1)
+    x = x0 + (x1 - x0) / nx * (np.arange(nx) + 0.5)
+    y = y0 + (y1 - y0) / ny * (np.arange(ny) + 0.5)
     return np.meshgrid(x, y)
 
 
@@ -74,7 +89,7 @@ def _ring_radii(method) -> tuple[float, float]:
     return float(r), float(R)
 
 
-def field_grid(method, scenario, time: float, spacing: float = 0.125) -> FieldGrid:
+def field_grid(method, scenario, time: float, spacing: float = 0.125, window=None) -> FieldGrid:
     """F and the case of `method` at every grid point, for the scene of `scenario` at `time` seconds.
 
     One vectorised Navigator step serves the whole grid: each grid point is one "trial" of the batch.
@@ -82,7 +97,8 @@ def field_grid(method, scenario, time: float, spacing: float = 0.125) -> FieldGr
     from .navigation import Navigator
 
     method = _method(method)
-    X, Y = grid_points(spacing)
+    window = check_window(window)
+    X, Y = grid_points(spacing, window)
     n = X.size
     H = np.stack([X.ravel(), Y.ravel()], axis=-1)
     pos, vel = scenario.opponent_states(float(time))
@@ -104,6 +120,7 @@ def field_grid(method, scenario, time: float, spacing: float = 0.125) -> FieldGr
         U=F[:, 0].reshape(X.shape),
         V=F[:, 1].reshape(X.shape),
         case=np.asarray(out.case).reshape(X.shape).astype(int),
+        window=window,
         target=np.asarray(scenario.target, dtype=float),
         opp_pos=pos,
         opp_vel=vel,
@@ -139,8 +156,9 @@ def draw_field(ax, g: FieldGrid, opponent_radius: float = 0.1):
             ax.annotate("", xy=o + v, xytext=o, zorder=5,
                         arrowprops=dict(arrowstyle="-|>", color="crimson", lw=2.0, shrinkA=0, shrinkB=0))
     ax.plot(*g.target, marker="*", ms=16, mfc="gold", mec="k", zorder=5)
-    ax.set_xlim(FIELD_X[0] - 0.05, FIELD_X[1] + 0.05)
-    ax.set_ylim(FIELD_Y[0] - 0.05, FIELD_Y[1] + 0.05)
+    x0, x1, y0, y1 = g.window
+    ax.set_xlim(x0 - 0.05, x1 + 0.05)
+    ax.set_ylim(y0 - 0.05, y1 + 0.05)
     ax.set_aspect("equal")
     ax.set_title(g.label)
     ax.set_xlabel("x (m)")
@@ -163,7 +181,7 @@ def legend_handles(grids: list[FieldGrid]) -> list:
     return handles
 
 
-def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: int = 110):
+def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: int = 110, window=None):
     """Write a PNG with one field panel per method, side by side. Returns (FieldGrids, Quivers)."""
     import matplotlib
 
@@ -172,10 +190,12 @@ def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: in
 
     if isinstance(methods, str):
         methods = [m for m in methods.split(",") if m]
-    grids = [field_grid(m, scenario, time, spacing=grid) for m in methods]
+    grids = [field_grid(m, scenario, time, spacing=grid, window=window) for m in methods]
     if not grids:
         raise UserError("--method: give at least one method")
-    fig, axes = plt.subplots(1, len(grids), figsize=(5.6 * len(grids), 5.4), squeeze=False)
+    x0, x1, y0, y1 = grids[0].window
+    aspect = (y1 - y0) / (x1 - x0)
+    fig, axes = plt.subplots(1, len(grids), figsize=(5.6 * len(grids), 5.6 * aspect + 1.6), squeeze=False)
     quivers = []
     for i, (ax, g) in enumerate(zip(axes[0], grids, strict=True)):
         quivers.append(draw_field(ax, g))

@@ -62,6 +62,16 @@ def test_grid_covers_the_field_inside_the_walls():
     assert Y.min() == pytest.approx(-1.75) and Y.max() == pytest.approx(1.75)
 
 
+def test_window_limits_the_grid_and_keeps_the_arrows():
+    scenario = load_scenario("crossing")
+    g = field_grid("ovruf", scenario, 2.6, spacing=0.1, window=(-1.5, 2.5, -1.25, 1.25))
+    assert g.X.shape == (25, 40)
+    assert -1.5 < g.X.min() < g.X.max() < 2.5 and -1.25 < g.Y.min() < g.Y.max() < 1.25
+    F, case = _expected("ovruf", scenario, 2.6, g.X, g.Y)
+    np.testing.assert_allclose(np.stack([g.U.ravel(), g.V.ravel()], -1), F, atol=1e-12)
+    np.testing.assert_array_equal(g.case.ravel(), case)
+
+
 def test_cli_writes_png(tmp_path):
     out = tmp_path / "cli.png"
     assert main(["field", "--method", "ruf,ovruf:weights=3/2/3/1,R=0.9", "--scenario", "head_on",
@@ -73,6 +83,8 @@ def test_cli_writes_png(tmp_path):
     (["--scenario", "nowhere"], "unknown scenario"),
     (["--method", "zigzag"], "zigzag"),
     (["--time", "-1"], "--time"),
+    (["--window=-3,1,-1,1"], "inside the field"),
+    (["--window", "1,2,3"], "four numbers"),
 ])
 def test_cli_bad_input_exits_2_without_traceback(tmp_path, capsys, argv, words):
     assert main(["field", "--out", str(tmp_path / "x.png"), *argv]) == 2

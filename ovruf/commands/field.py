@@ -21,6 +21,8 @@ def register(subparsers) -> None:
     p.add_argument("--scenario", default="crossing", help="named scenario or a scenario JSON file")
     p.add_argument("--time", type=float, default=0.0, help="scene time T in seconds (default 0)")
     p.add_argument("--grid", type=float, default=0.125, help="grid spacing in metres (default 0.125)")
+    p.add_argument("--window", default=None, metavar="XMIN,XMAX,YMIN,YMAX",
+                   help="show only this box of the field, in metres (default: the whole field)")
     p.add_argument("--out", default="field.png", help="output PNG (default field.png)")
     p.set_defaults(func=run)
 
@@ -38,7 +40,15 @@ def run(args) -> int:
     methods = parse_methods(split_methods([str(args.method)]), where="--method")
     if not methods:
         raise UserError("--method: give at least one method")
+    from ..fieldplot import check_window
+
+    window = None
+    if args.window is not None:
+        try:
+            window = check_window([float(v) for v in str(args.window).split(",")])
+        except ValueError as exc:
+            raise UserError(f"--window {args.window}: {exc}") from None
     scenario = load_scenario(args.scenario)
-    field_plot(methods, scenario, args.time, args.out, grid=args.grid)
+    field_plot(methods, scenario, args.time, args.out, grid=args.grid, window=window)
     print(args.out)
     return 0
