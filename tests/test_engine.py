@@ -141,3 +141,14 @@ def test_bad_arguments_are_refused():
     with pytest.raises(TypeError, match=r"specs\[0\]"):
         run_trials([("ovruf", 0)])
     assert run_trials([]) == []
+
+
+def test_scenes_with_different_opponent_counts_run_in_one_call_in_order():
+    one = Scenario((-2.0, 0.0), (2.0, 0.0), (OpponentPath((0.0, 1.8), (Segment(20.0, (0.0, 0.0)),)),), "one")
+    none = _free_run((-2.0, 0.5), (2.0, 0.5), "none")
+    method = parse_method("ruf")
+    specs = [TrialSpec(method, 1, one), TrialSpec(method, 2, none), TrialSpec(method, 3)]
+    records = run_trials(specs, batch_size=1)
+    assert [r["seed"] for r in records] == [1, 2, 3]
+    assert [r["scenario"] for r in records] == ["one", "none", "protocol:3"]
+    assert records[1]["min_clearance"] is None and records[0]["min_clearance"] > 1.0
