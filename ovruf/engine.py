@@ -30,11 +30,10 @@ import mujoco.batch
 import numpy as np
 
 from ovruf.control import Controller, ControllerParams
+from ovruf.scenarios import GOAL_TOLERANCE, OPPONENT_RADIUS, TIME_LIMIT, protocol_scenario
 
 CONTROL_SUBSTEPS = 5  # physics steps per control step: 100 Hz on a 2 ms timestep
-TIME_LIMIT = 20.0  # s of simulated time
-GOAL_TOLERANCE = 0.1  # m: |H - T| at which a trial succeeds
-OPPONENT_RADIUS = 0.1  # m
+PROTOCOL_OPPONENTS = 3  # opponents of protocol_scenario(seed)
 DEFAULT_BATCH_SIZE = 256  # simulations per Batch: amortises the Python step over many trials
 OUTCOMES = ("success", "collision", "wall", "timeout", "diverged")
 
@@ -52,12 +51,12 @@ class TrialSpec:
     seed: int
     scenario: Any = None  # ovruf.scenarios.Scenario
 
-    def resolved_scenario(self):
-        if self.scenario is not None:
-            return self.scenario
-        from ovruf.scenarios import protocol_scenario
+    @property
+    def n_opponents(self) -> int:
+        return PROTOCOL_OPPONENTS if self.scenario is None else int(self.scenario.n_opponents)
 
-        return protocol_scenario(self.seed)
+    def resolved_scenario(self):
+        return protocol_scenario(self.seed) if self.scenario is None else self.scenario
 
 
 def run_trials(
@@ -90,23 +89,22 @@ def run_trials(
     log_dir = None if log_dir is None else Path(log_dir)
     if log_dir is not None:
         log_dir.mkdir(parents=True, exist_ok=True)
-    scenarios = [s.resolved_scenario() for s in specs]
+    tick = getattr(progress, "update", progress)  # a tqdm bar, or any callable
 
     records: list[dict | None] = [None] * len(specs)
     by_k: dict[int, list[int]] = {}
-    for i, sc in enumerate(scenarios):
-        by_k.setdefault(int(sc.n_opponents), []).append(i)
+    for i, spec in enumerate(specs):
+        by_k.setdefault(spec.n_opponents, []).append(i)
     for k, indices in sorted(by_k.items()):
         world = _build_world(robot, k)
-        runner = _BatchRunner(world, [specs[i] for i in indices], [scenarios[i] for i in indices],
-                              threads=threads, batch_size=batch_size, log_dir=log_dir,
-                              controller_params=controller_params)
+        runner = _BatchRunner(world, [specs[i] for i in indices], threads=threads, batch_size=batch_size,
+                              log_dir=log_dir, controller_params=controller_params)
         for j, record in runner.run():
             records[indices[j]] = record
             if on_record is not None:
                 on_record(record)
-            if progress is not None:
-                progress(1)
+            if tick is not None:
+                tick(1)
     return records  # type: ignore[return-value]
 
 
@@ -117,10 +115,10 @@ def run_trials(
 class _BatchRunner:
     """One Batch, its slots and their log buffers, for the trials that share an opponent count."""
 
-    def __init__(self, world, specs, scenarios, threads, batch_size, log_dir, controller_params):
+    def __init__(self, world, specs, threads, batch_size, log_dir, controller_params):
         self.world = world
         self.specs = specs
-        self.scenarios = scenarios
+        self.scenarios: list = [None] * len(specs)  # drawn when each trial starts
         self.log_dir = log_dir
         self.k = int(world.n_opponents)
         model = world.model
@@ -192,7 +190,9 @@ class _BatchRunner:
         yaw = np.zeros(m)
         opp0 = np.zeros((m, self.k, 2))
         for j, (s, i) in enumerate(zip(slots, trials, strict=True)):
-            sc = self.scenarios[i]
+            sc = self.scenarios[i] = self.specs[i].resolved_scenario()
+            if sc.n_opponents != self.k:
+                raise ValueError(f"scenario {sc.name!r}: {sc.n_opponents} opponents, the world has {self.k}")
             S = np.asarray(sc.start, dtype=float)
             T = np.asarray(sc.target, dtype=float)
             start[j] = S
@@ -360,6 +360,7 @@ class _BatchRunner:
         trial = int(self.slot_trial[s])
         spec = self.specs[trial]
         scenario = self.scenarios[trial]
+        self.scenarios[trial] = None  # done with it
         n = int(self.step[s]) + 1  # rows 0..step: the last is the state the outcome was read from
         ring = (self.slot_g0[s] + np.arange(n)) % self.rows
         power = self.log_power[ring, s]
