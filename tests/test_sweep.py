@@ -283,3 +283,21 @@ def test_summary_md_gives_the_paired_test_against_the_best(tmp_path):
     line = next(line for line in (tmp_path / "summary.md").read_text().splitlines() if f"`{b}`" in line)
     assert line.rstrip(" |").endswith("1 (2 / 1)")
     assert not (tmp_path / "heatmap.png").exists()  # one parameter: no heatmap
+
+
+def test_the_ablation_never_interferes_end_to_end():
+    # the TOML `inf` reaches the navigation: cases 2 and 4 (interfering) never fire, while OV-RUF as
+    # specified uses them on the same seeds
+    import tomllib
+
+    from ovruf.backends import run_specs
+
+    doc = tomllib.loads((RUNNERS / "sweep_velocity_ablation.toml").read_text(encoding="utf-8"))
+    doc["seeds"] = {"start": 0, "count": 6}
+    sweep = parse_sweep(doc, "ablation")
+    records = run_specs(sweep.specs(), threads=2)
+    spec, never = (sweep.configurations[0].label, sweep.configurations[1].label)
+    interfering = {label: sum(r["case_shares"][1] + r["case_shares"][3] for r in records
+                              if r["method"] == label) for label in (spec, never)}
+    assert interfering[never] == 0.0
+    assert interfering[spec] > 0.0
