@@ -234,3 +234,19 @@ def test_ninety_degree_heading_step_settles_fast_without_overshoot(which, car_xm
     assert yaw[0] < 0.5 * goal  # it starts from the step, not already there
     if which != "car":  # car.xml's body origin sits 0.07 m ahead of its axle, so it swings round
         assert drift < 0.05  # a turn in place stays in place
+
+
+def test_damping_feedforward_keeps_a_high_damping_robot_at_speed(car_xml):
+    # car.xml's wheels have 0.03 N m s/rad of damping, 0.5 N m of torque: without the c_w terms the
+    # speed loop alone (plus its clamped integral) leaves the car far slower
+    from ovruf.engine import TrialSpec, run_trials
+    from ovruf.navigation import parse_method
+    from ovruf.scenarios import Scenario
+
+    scene = Scenario((-2.0, 0.0), (2.0, 0.0), (), "free")
+    spec = [TrialSpec(parse_method("ovruf"), 0, scene)]
+    (with_ff,) = run_trials(spec, robot=car_xml)
+    no_ff = ControllerParams(damping_feedforward=False)
+    (without,) = run_trials(spec, robot=car_xml, controller_params=no_ff)
+    assert with_ff["outcome"] == "success"
+    assert without["outcome"] != "success" or without["time_to_goal"] > 1.5 * with_ff["time_to_goal"]
