@@ -177,8 +177,8 @@ class _BatchRunner:
 
     # -- slots -------------------------------------------------------------------------------------
 
-    def _start(self, slots: np.ndarray) -> None:
-        """Give each free slot the next pending trial: full reset, initial state, forward."""
+    def _start(self, slots: np.ndarray) -> np.ndarray:
+        """Give free slots the next pending trials (full reset, initial state, forward); return them."""
         slots = slots[: len(self.pending)]
         if len(slots) == 0:
             return slots
