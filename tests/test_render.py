@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import imageio.v2 as imageio
 import mujoco
@@ -190,3 +191,24 @@ def test_renderer_is_shared_and_sized_to_one_panel(logs, world):
         assert (cr.renderer.width, cr.renderer.height) == PANEL
         assert cr.frame.shape == (PANEL[1], 2 * PANEL[0], 3)
         assert isinstance(cr.renderer, mujoco.Renderer)
+
+
+def test_a_third_party_robot_replays_at_its_logged_poses(tmp_path, car_xml):
+    """MuJoCo's own car: the replay finds its free joint and keeps its height and build tilt."""
+    specs = [TrialSpec(parse_method("ovruf"), 0, load_scenario("crossing"))]
+    record = run_trials(specs, robot=str(car_xml), log_dir=tmp_path, threads=1)[0]
+    lg = TrialLog.load(record["log"])
+    world = world_for_logs([lg])  # the robot comes from the log's meta
+    assert Path(world.robot.path).resolve() == Path(car_xml).resolve()
+    body = world.model.body("robot/" + world.robot.body).id
+    with ComparisonRenderer(world, [lg], panel=(64, 64)) as cr:
+        p = cr.panels[0]
+        z0 = None
+        for i in (0, len(lg.t) // 2, len(lg.t) - 1):
+            cr.pose_panel(p, i)
+            np.testing.assert_allclose(p.data.xpos[body, :2], lg.robot_pose[i, :2], atol=1e-9)
+            yaw = world.view(p.data).robot_yaw()[0]
+            assert abs(np.angle(np.exp(1j * (yaw - lg.robot_pose[i, 2])))) < 1e-9
+            z0 = p.data.xpos[body, 2] if z0 is None else z0
+            assert p.data.xpos[body, 2] == pytest.approx(z0)
+        assert cr.render_frame(0).std() > 5
