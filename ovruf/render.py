@@ -23,6 +23,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .errors import UserError  # noqa: E402
+from .fieldplot import field_plot  # noqa: E402,F401  (docs/internals.md lists it beside the videos)
 from .glyphs import GlyphAtlas, blit  # noqa: E402
 from .palette import CASE_NAMES, OUTCOME_RGB, case_rgb  # noqa: E402
 
