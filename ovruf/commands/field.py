@@ -22,7 +22,8 @@ def register(subparsers) -> None:
     p.add_argument("--time", type=float, default=0.0, help="scene time T in seconds (default 0)")
     p.add_argument("--grid", type=float, default=0.125, help="grid spacing in metres (default 0.125)")
     p.add_argument("--window", default=None, metavar="XMIN,XMAX,YMIN,YMAX",
-                   help="show only this box of the field, in metres (default: the whole field)")
+                   help="show only this box of the field, in metres (default: the whole field); "
+                   "write --window=-1.5,2.5,-1.25,1.25 when XMIN is negative")
     p.add_argument("--out", default="field.png", help="output PNG (default field.png)")
     p.set_defaults(func=run)
 
