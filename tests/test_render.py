@@ -94,6 +94,22 @@ def test_panels_differ_where_the_trajectories_differ(logs, world):
         np.testing.assert_array_equal(_text_free(a0, cr), _text_free(c0, cr))
         apart = np.abs(_text_free(a, cr).astype(int) - _text_free(c, cr)).sum(-1) > 30
         assert apart.sum() > 40
+        # Where each robot stands (projected through the top camera), the two pictures differ.
+        i_r = cr.panels[0].log.t.searchsorted(k_apart / fps, side="right") - 1
+        i_o = cr.panels[2].log.t.searchsorted(k_apart / fps, side="right") - 1
+        for xy in (ruf.robot_pose[i_r, :2], ovruf.robot_pose[i_o, :2]):
+            u, v = _pixel(world.model, cr.panels[0].data, xy, PANEL)
+            patch = (slice(v - 1, v + 2), slice(u - 1, u + 2))  # the robot is ~6 px across here
+            assert np.median(np.abs(a[patch].astype(int) - c[patch]).sum(-1)) > 60
+
+
+def _pixel(model, data, xy, panel):
+    """Pixel (column, row) of field point xy through the fixed camera `top` (pinhole, fovy)."""
+    cam = model.camera("top").id
+    w, h = panel
+    f = 0.5 * h / np.tan(np.radians(model.cam_fovy[cam]) / 2)
+    p = data.cam_xmat[cam].reshape(3, 3).T @ (np.array([xy[0], xy[1], 0.05]) - data.cam_xpos[cam])
+    return int(round(w / 2 + f * p[0] / -p[2])), int(round(h / 2 - f * p[1] / -p[2]))
 
 
 def test_replayed_poses_equal_the_live_trials_logged_poses(logs, world):
