@@ -118,7 +118,8 @@ class TrialLog:
         n = len(t)
         if n == 0:
             raise UserError(f"{source}: trial log has no steps")
-        opp = np.asarray(log["opp_pos"], float).reshape(n, -1, 2)
+        opp = np.asarray(log["opp_pos"], float)
+        opp = opp.reshape(n, -1, 2) if opp.size else np.zeros((n, 0, 2))  # a scene may have no opponents
         return cls(
             t=t,
             robot_pose=np.asarray(log["robot_pose"], float).reshape(n, 3),

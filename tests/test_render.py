@@ -228,3 +228,18 @@ def test_a_third_party_robot_replays_at_its_logged_poses(tmp_path, car_xml):
             z0 = p.data.xpos[body, 2] if z0 is None else z0
             assert p.data.xpos[body, 2] == pytest.approx(z0)
         assert cr.render_frame(0).std() > 5
+
+
+def test_a_hand_written_log_without_opponents_renders(tmp_path):
+    """A log given as a dict, on a world with no opponents: the robot's panel changes as it drives."""
+    n = 60
+    t = np.arange(n) * 0.05
+    log = {"t": t, "robot_pose": np.stack([t - 1.0, 0 * t, 0 * t], -1), "opp_pos": np.zeros((n, 0, 2)),
+           "case": np.full(n, 5), "obstacle": np.full(n, -1), "target": np.array([2.0, 0.0]),
+           "meta": json.dumps({"label": "by hand", "outcome": "timeout"})}
+    world = world_for_logs([TrialLog.load(log)])
+    assert world.n_opponents == 0
+    info = render_comparison([log], tmp_path / "k0.mp4", fps=10, panel=(64, 64), progress=False, world=world)
+    frames = _frames(tmp_path / "k0.mp4")
+    assert info["frames"] == round((t[-1] + 1.0) * 10) == len(frames)
+    assert np.abs(frames[0].astype(int) - frames[20]).sum() > 0
