@@ -526,7 +526,11 @@ def world_for_logs(logs, robot=None, left_wheel=None, right_wheel=None, body=Non
     k = max(lg.opp_pos.shape[1] for lg in logs)
     if robot is None:
         paths = {lg.meta.get("robot") for lg in logs} - {None, ""}
-        robot = paths.pop() if len(paths) == 1 else None
+        if len(paths) > 1:
+            names = ", ".join(sorted(paths))
+            raise UserError(f"{logs[0].source}: the trials ran different robots ({names}); "
+                            "replay them separately, or pass --robot")
+        robot = paths.pop() if paths else None
     return build_world(robot=robot, n_opponents=k, left_wheel=left_wheel, right_wheel=right_wheel, body=body)
 
 
