@@ -32,6 +32,8 @@ RING_SEGMENTS = 32
 TRAIL_STEP = 0.04  # m between stored trail points: bounds the geom count whatever the duration
 OPP_TRAIL_STEP = 0.1  # m; opponents move straight between turns, a coarser trail is as faithful
 OPP_TRAIL_RGBA = (0.85, 0.2, 0.15, 1.0)
+HEADING_LENGTH = 0.4  # m, the arrow of F from the robot's centre (its first 0.1 m under the robot)
+HEADING_RGBA = (1.0, 1.0, 1.0, 1.0)
 OVERLAY_Z = 0.004  # m above the floor, under the bodies
 DEFAULT_R, DEFAULT_r = 0.8, 0.25
 
@@ -66,6 +68,7 @@ class TrialLog:
     start: np.ndarray
     meta: dict
     source: str
+    F: np.ndarray | None = None  # (N, 2) the method's heading, when the log has it
 
     @property
     def label(self) -> str:
@@ -130,6 +133,7 @@ class TrialLog:
             start=np.asarray(log.get("start", log["robot_pose"][0, :2]), float).reshape(2),
             meta=dict(meta),
             source=source,
+            F=np.asarray(log["F"], float).reshape(n, 2) if "F" in log else None,
         )
 
 
@@ -294,6 +298,15 @@ class _Overlay:
         for i in range(len(pts) - 1):
             self.line(pts[i], pts[i + 1], rgba[i] if rows else rgba, width, z)
 
+    def arrow(self, start, direction, length, rgba, width=None):
+        """A flat arrow: shaft and two head strokes, all lines."""
+        tip = start + length * direction
+        self.line(start, tip, rgba, width)
+        c, s = np.cos(2.6), np.sin(2.6)  # head strokes 149 degrees off the shaft
+        for sign in (1.0, -1.0):
+            back = (c * direction[0] - sign * s * direction[1], sign * s * direction[0] + c * direction[1])
+            self.line(tip, (tip[0] + 0.25 * length * back[0], tip[1] + 0.25 * length * back[1]), rgba, width)
+
     def ring(self, center, radius, rgba, width=None):
         pts = center + radius * self.circle
         for i in range(RING_SEGMENTS):
@@ -346,7 +359,7 @@ class ComparisonRenderer:
         samples = [[_trail_vertices(lg.opp_pos[:, j], OPP_TRAIL_STEP) for j in range(lg.opp_pos.shape[1])]
                    for lg in self.logs]
         opp_geoms = max(sum(len(v) + 1 for v in s) for s in samples)
-        max_geom = model.ngeom + 64 + 2 * RING_SEGMENTS + cap + opp_geoms + 16
+        max_geom = model.ngeom + 64 + 2 * RING_SEGMENTS + cap + opp_geoms + 16  # 16: target, arrow
         try:
             self.renderer = mujoco.Renderer(model, height=self.height, width=self.width, max_geom=max_geom)
         except mujoco.FatalError as exc:
@@ -427,6 +440,10 @@ class ComparisonRenderer:
             ov.polyline(p.trail[:n], p.trail_rgba[1:n])
         if n >= 1:
             ov.line(p.trail[n - 1], xy, p.trail_rgba[n - 1])
+        if lg.F is not None:
+            F = lg.F[i]
+            if F[0] * F[0] + F[1] * F[1] > 1e-12:
+                ov.arrow(xy, F / np.hypot(F[0], F[1]), HEADING_LENGTH, HEADING_RGBA, width=1.2 * ov.line_px)
         j = int(lg.obstacle[i])
         if 0 <= j < lg.opp_pos.shape[1]:
             small, big = lg.rings
