@@ -71,8 +71,9 @@ def run_trials(
 ) -> list[dict]:
     """Run every trial; return their records in the order of specs.
 
-    robot: None (models/robot.xml), a path, or a mapping of build_world's keywords (robot or path,
-    left_wheel, right_wheel, body). threads: the batch's threads (None: one per CPU). batch_size:
+    robot: None (models/robot.xml), a path, a mapping of build_world's keywords (robot or path,
+    left_wheel, right_wheel, body), or a built World (used as is for its opponent count).
+    threads: the batch's threads (None: one per CPU). batch_size:
     simulations per Batch (None: DEFAULT_BATCH_SIZE, or fewer if there are fewer trials). log_dir:
     where each trial's `<label>_<seed>.npz` goes (None: logs are not saved). on_record(record) is
     called as each trial ends; progress(1) too (a tqdm bar's `update` fits).
@@ -429,8 +430,14 @@ class _BatchRunner:
 
 
 def _build_world(robot, n_opponents: int):
-    from ovruf.world import build_world
+    from ovruf.world import World, build_world
 
+    if isinstance(robot, World) and robot.n_opponents == n_opponents:
+        return robot  # already compiled (runners/bench.py: the limit and the loop share one model)
+    if isinstance(robot, World):  # its robot, with another opponent count
+        info = robot.robot
+        robot = {"robot": info.path, "left_wheel": info.left_wheel, "right_wheel": info.right_wheel,
+                 "body": info.body}
     if robot is None or isinstance(robot, (str, Path)):
         return build_world(robot, n_opponents=n_opponents)
     if isinstance(robot, Mapping):

@@ -39,14 +39,18 @@ def _cpu() -> float:
 
 
 def physics_limit(nsim: int, threads: int | None = None, control_steps: int = 200, robot=None,
-                  n_opponents: int = 3, turn: float = 0.0) -> dict:
+                  n_opponents: int = 3, turn: float = 0.0, world=None) -> dict:
     """Bare Batch.step with constant controls, from protocol starts: wall and CPU cost per step.
 
     turn: a constant difference torque, as a share of the torque limit (0: straight ahead). A robot
     that turns costs MuJoCo more per step (its wheels scrub) than one that drives straight, and a
     trial does both, so the straight run is the strict reference and a steady turn the other bound.
+    world: an already built World (then robot and n_opponents are ignored), so that the limit and the
+    closed loop run on the same compiled model.
     """
-    world = build_world(robot, n_opponents=n_opponents)
+    if world is None:
+        world = build_world(robot, n_opponents=n_opponents)
+    n_opponents = world.n_opponents
     b = mujoco.batch.Batch(world.model, nsim, nthread=0 if threads is None else threads)
     view = world.view(b)
     scenes = [protocol_scenario(seed, n_opponents) for seed in range(nsim)]

@@ -1,0 +1,274 @@
+"""The one benchmark: the engine and the renderer against bare MuJoCo, in one run, on one machine.
+
+    python runners/bench.py [--quick] [--json FILE] [--repeats N] [--threads N] [--no-render]
+
+Everything runs on the same compiled 3-opponent world (one `build_world` call) and prints a table:
+
+- physics_limit_steps_per_s: bare `mujoco.batch.Batch.step` (5 substeps a call, as the engine calls
+  it) with constant controls, with as many simulations and threads as the engine uses. The constant
+  controls are printed with the table: see `CONSTANT_CONTROLS`;
+- closed_loop_steps_per_s: physics steps per wall second of `run_trials` running the protocol trials
+  (scene draws, navigation, control, contact checks, metrics, logs written as .npz, records);
+- closed_loop_ratio: the second over the first;
+- protocol_seconds, protocol_trials: the wall time of those trials (--quick: 3 methods x 20 seeds;
+  a full run: 3 x 100, the paper's protocol);
+- render_fps: composite frames per second of the `ovruf render` path (three panels, H.264 writer
+  included) on three of those trials' logs;
+- renderer_limit_fps: a bare `mujoco.Renderer` (update_scene + render) at one panel's size, divided
+  by the number of panels; render_ratio: render_fps over it;
+- navigation_us_per_robot: one `answer_nearest(ov_ruf, ...)` call on 1000 robots with 3 obstacles
+  each, per robot.
+
+Each timing is the median of --repeats runs after a warm-up; the physics limit and the closed loop
+alternate, so that both see the same load on a shared machine. It is a runner, never a test: tests
+call `bench()` with tiny sizes and assert no timing.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco loads: the render bench draws offscreen
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+
+if __package__ in (None, ""):
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the sibling bench modules
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+import bench_engine  # noqa: E402
+import bench_navigation  # noqa: E402
+
+from ovruf.engine import CONTROL_SUBSTEPS, DEFAULT_BATCH_SIZE, TrialSpec  # noqa: E402
+from ovruf.navigation import parse_method  # noqa: E402
+from ovruf.world import build_world  # noqa: E402
+
+KEYS = ("physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
+        "protocol_trials", "render_fps", "renderer_limit_fps", "render_ratio", "navigation_us_per_robot")
+METHODS = ("ruf", "fruf", "ovruf")
+
+# The bare run's constant controls: every simulation starts at a protocol start facing its target;
+# both wheels get the cruising torque (the damping feed-forward of 0.35 m/s, plus 2 % of the torque
+# limit to accelerate), and the right wheel TURN_SHARE of the torque limit more than the left, the
+# left that much less; the opponents' servos hold their start positions.
+# Why this is fair: in a trial the heading loop never commands equal torques for long (it corrects the
+# heading at every step and the fields swerve the robot), and a turning robot's wheels scrub, which
+# costs MuJoCo's solver more per step than rolling straight. A gentle steady turn (the robot keeps
+# a circle of a few metres, on the field, clear of the walls for the run's 2 s) is what a trial's
+# physics looks like; straight driving with equal torques, the cheapest physics there is, would be
+# a bound no trial runs at. Both bare rates are printed; the ratio uses the turn.
+TURN_SHARE = 0.05
+CONSTANT_CONTROLS = (f"wheels: cruise torque (damping feed-forward of 0.35 m/s + 2 % of the limit), "
+                     f"right +{TURN_SHARE:.0%} / left -{TURN_SHARE:.0%} of the torque limit (a steady "
+                     f"turn); opponents: servos holding their start positions")
+
+
+def _median(xs):
+    return float(statistics.median(xs))
+
+
+def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 3, threads=None,
+                            batch_size=None, control_steps: int = 200, log_dir=None) -> dict:
+    """The engine figures: medians of `repeats` alternating bare and closed-loop runs, after a warm-up.
+
+    log_dir: where the last repeat's trial logs stay (the render bench replays them); the others
+    write theirs to a temporary directory, as the protocol would.
+    """
+    specs = [TrialSpec(parse_method(m), seed) for m in methods for seed in range(trials)]
+    nsim = min(batch_size or DEFAULT_BATCH_SIZE, len(specs))  # what the engine uses
+    limit_kw = dict(threads=threads, control_steps=control_steps, world=world)
+    # warm-up: first calls (imports, allocators, the threads of a Batch) outside every clock
+    bench_engine.physics_limit(nsim, control_steps=max(1, control_steps // 10), threads=threads, world=world)
+    bench_engine.closed_loop(specs[: min(len(specs), 2)], threads=threads, batch_size=batch_size, robot=world)
+    limits, straights, loops = [], [], []
+    for rep in range(repeats):
+        limits.append(bench_engine.physics_limit(nsim, turn=TURN_SHARE, **limit_kw))
+        with tempfile.TemporaryDirectory() as tmp:
+            last = rep == repeats - 1 and log_dir is not None
+            loops.append(bench_engine.closed_loop(specs, threads=threads, batch_size=batch_size, robot=world,
+                                                  log_dir=log_dir if last else tmp))
+        straights.append(bench_engine.physics_limit(nsim, turn=0.0, **limit_kw))
+    limit = _median([x["physics_limit_steps_per_s"] for x in limits])
+    loop = _median([x["closed_loop_steps_per_s"] for x in loops])
+    straight = _median([x["physics_limit_steps_per_s"] for x in straights])
+    return {
+        "physics_limit_steps_per_s": limit,
+        "closed_loop_steps_per_s": loop,
+        "closed_loop_ratio": loop / limit,
+        "protocol_seconds": _median([x["wall_s"] for x in loops]),
+        "protocol_trials": len(specs),
+        # beside the table, not in the JSON
+        "nsim": nsim,
+        "straight_limit_steps_per_s": straight,
+        "in_step_share": _median([x["in_step_share"] for x in loops]),
+        "outcomes": loops[-1]["outcomes"],
+    }
+
+
+def _longest_seed(log_dir, methods) -> list[str]:
+    """The logs of the seed all of whose methods' trials last longest: no panel is held early."""
+    import numpy as np
+
+    from ovruf.engine import _label, _safe
+
+    by_seed: dict[int, list] = {}
+    for name in os.listdir(log_dir):
+        stem = name[:-4]
+        label, _, seed = stem.rpartition("_")
+        by_seed.setdefault(int(seed), []).append(label)
+    labels = [_safe(_label(parse_method(m))) for m in methods]
+    best, best_len = None, -1
+    for seed in sorted(by_seed):
+        if not all(lb in by_seed[seed] for lb in labels):
+            continue
+        n = min(len(np.load(os.path.join(log_dir, f"{lb}_{seed}.npz"))["t"]) for lb in labels)
+        if n > best_len:
+            best, best_len = seed, n
+    if best is None:
+        raise SystemExit("bench: no seed ran every method")
+    return [os.path.join(log_dir, f"{lb}_{best}.npz") for lb in labels]
+
+
+def render_figures(world, log_paths, panel=(480, 384), frames: int = 60, repeats: int = 3,
+                   fps: float = 30.0) -> dict:
+    """render_fps, renderer_limit_fps and render_ratio: medians of alternating runs after a warm-up,
+    over frames where every trial still runs (a held panel costs nothing and would flatter us)."""
+    import bench_render
+    import numpy as np
+
+    from ovruf.render import TrialLog
+
+    logs = [TrialLog.load(p) for p in log_paths]
+    frames = int(min(frames, np.floor(min(lg.t_end for lg in logs) * fps) - 1))
+    if frames < 2:
+        raise SystemExit("bench: the trials end too soon for a render measurement")
+    n = len(logs)
+    bench_render.bare_fps(world, panel, 2)  # warm-up: GL context, shaders
+    bench_render.composite_fps(world, logs, panel, 2, fps, encode=True)
+    bare, comp = [], []
+    for _ in range(repeats):
+        bare.append(bench_render.bare_fps(world, panel, frames * n)[0])
+        comp.append(bench_render.composite_fps(world, logs, panel, frames, fps, encode=True)[0])
+    limit = _median(bare) / n
+    composite = _median(comp)
+    return {"render_fps": composite, "renderer_limit_fps": limit, "render_ratio": composite / limit,
+            "render_frames": frames, "panel": f"{panel[0]}x{panel[1]}", "panels": n}
+
+
+def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, batch_size=None, robot=None,
+          control_steps: int = 200, render: bool = True, panel=(480, 384), render_frames: int = 60,
+          nav_robots: int = 1000, nav_obstacles: int = 3, nav_repeats: int = 300) -> dict:
+    """Every figure of the module docstring: {"figures": the JSON keys, "details": the rest}."""
+    world = build_world(robot, n_opponents=3)
+    with tempfile.TemporaryDirectory() as logs:
+        engine = physics_and_closed_loop(world, trials, methods, repeats, threads, batch_size,
+                                         control_steps, log_dir=logs)
+        if render:
+            rend = render_figures(world, _longest_seed(logs, methods), panel, render_frames, repeats)
+        else:
+            rend = {"render_fps": math.nan, "renderer_limit_fps": math.nan, "render_ratio": math.nan}
+    nav = bench_navigation.bench_navigation(nav_robots, nav_obstacles, nav_repeats)
+    figures = {**{k: engine[k] for k in KEYS if k in engine}, **{k: rend[k] for k in KEYS if k in rend},
+               "navigation_us_per_robot": nav["median_us_per_robot"]}
+    figures = {k: figures[k] for k in KEYS}
+    details = {
+        "methods": list(methods), "trials_per_method": trials, "repeats": repeats, "nsim": engine["nsim"],
+        "threads": threads or os.cpu_count(), "substeps_per_call": CONTROL_SUBSTEPS,
+        "constant_controls": CONSTANT_CONTROLS,
+        "straight_limit_steps_per_s": engine["straight_limit_steps_per_s"],
+        "closed_loop_ratio_vs_straight": (engine["closed_loop_steps_per_s"]
+                                          / engine["straight_limit_steps_per_s"]),
+        "in_step_share": engine["in_step_share"], "outcomes": engine["outcomes"],
+        "render": {k: v for k, v in rend.items() if k not in KEYS},
+        "navigation": {"robots": nav_robots, "obstacles": nav_obstacles, "repeats": nav_repeats},
+        "machine": machine(),
+    }
+    return {"figures": figures, "details": details}
+
+
+def machine() -> dict:
+    cpu = platform.processor() or "unknown"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {"cpus": os.cpu_count(), "cpu": cpu, "python": platform.python_version(),
+            "load_average": [round(x, 2) for x in os.getloadavg()]}
+
+
+def table(result: dict) -> str:
+    f, d = result["figures"], result["details"]
+    rows = [
+        ("physics_limit_steps_per_s", f"{f['physics_limit_steps_per_s']:,.0f}",
+         f"bare Batch.step, nsim {d['nsim']}, {d['threads']} threads, constant controls (below)"),
+        ("closed_loop_steps_per_s", f"{f['closed_loop_steps_per_s']:,.0f}",
+         "run_trials on the protocol, logs included"),
+        ("closed_loop_ratio", f"{f['closed_loop_ratio']:.3f}", "target >= 0.9"),
+        ("protocol_seconds", f"{f['protocol_seconds']:.2f}", "target <= 30 s for 300 trials"),
+        ("protocol_trials", f"{f['protocol_trials']}",
+         f"{len(d['methods'])} x {d['trials_per_method']} ({', '.join(d['methods'])})"),
+        ("render_fps", f"{f['render_fps']:.2f}", f"ovruf render, {d['render'].get('panels', 3)} panels "
+         f"{d['render'].get('panel', '')}, H.264 included"),
+        ("renderer_limit_fps", f"{f['renderer_limit_fps']:.2f}",
+         "bare mujoco.Renderer at one panel / panels"),
+        ("render_ratio", f"{f['render_ratio']:.3f}", "target >= 0.85"),
+        ("navigation_us_per_robot", f"{f['navigation_us_per_robot']:.3f}",
+         f"ov_ruf on {d['navigation']['robots']} robots x {d['navigation']['obstacles']} obstacles"),
+    ]
+    w0 = max(len(r[0]) for r in rows)
+    w1 = max(len(r[1]) for r in rows)
+    lines = [f"{k:<{w0}}  {v:>{w1}}  {note}" for k, v, note in rows]
+    m = d["machine"]
+    lines += [
+        "",
+        f"medians of {d['repeats']} repeats after a warm-up; {m['cpus']} CPUs, {m['cpu']}, "
+        f"load average {m['load_average']}",
+        f"constant controls of the bare run: {d['constant_controls']}",
+        f"straight driving instead (equal torques, the cheapest physics): "
+        f"{d['straight_limit_steps_per_s']:,.0f} steps/s, ratio {d['closed_loop_ratio_vs_straight']:.3f}",
+        f"share of the closed loop's wall time inside Batch.step: {d['in_step_share']:.3f}; "
+        f"outcomes {d['outcomes']}",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                epilog="The figures are medians of --repeats runs after a warm-up. "
+                                       "Never assert on them in tests: the machine may be shared.")
+    p.add_argument("--quick", action="store_true",
+                   help="3 methods x 20 protocol trials instead of the full 3 x 100")
+    p.add_argument("--json", metavar="FILE", default=None,
+                   help="also write the figures to FILE as JSON, under the keys of the table")
+    p.add_argument("--repeats", type=int, default=3, help="timed runs of each measurement (default 3)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="threads of the Batch, for the bare run and the engine alike (default: one per CPU)")
+    p.add_argument("--no-render", action="store_true",
+                   help="skip the render figures (they are then NaN)")
+    a = p.parse_args(argv)
+    if a.repeats < 1:
+        p.error("--repeats: must be >= 1")
+    if a.threads is not None and a.threads < 1:
+        p.error("--threads: must be >= 1")
+    result = bench(trials=20 if a.quick else 100, repeats=a.repeats, threads=a.threads,
+                   render=not a.no_render)
+    print(table(result))
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(result["figures"], fh, indent=2)
+            fh.write("\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
