@@ -12,6 +12,12 @@ bit-identical whatever the batch, the navigation and control are elementwise ove
 per-trial state (ORCA agents, the speed integral) reset when a trial starts, and the opponents follow
 paths computed from the scenario alone. The hot path is numpy over the active slots; Python loops
 over trials run only when a trial starts or ends.
+
+Batch.step releases the GIL, so it runs in a worker thread while the main thread does the per-trial
+work that no step waits for: the records and logs of trials that have ended, and the scenes (and
+opponent setpoint tables) of the trials about to start. That work is the same function of the same
+data whenever it runs, so the records do not change; records are still yielded in the order the
+trials ended.
 """
 
 from __future__ import annotations
@@ -20,7 +26,9 @@ import dataclasses
 import json
 import math
 import re
+from collections import deque
 from collections.abc import Callable, Iterable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,6 +43,7 @@ from ovruf.scenarios import GOAL_TOLERANCE, OPPONENT_RADIUS, TIME_LIMIT, protoco
 CONTROL_SUBSTEPS = 5  # physics steps per control step: 100 Hz on a 2 ms timestep
 PROTOCOL_OPPONENTS = 3  # opponents of protocol_scenario(seed)
 DEFAULT_BATCH_SIZE = 256  # simulations per Batch: amortises the Python step over many trials
+LOOKAHEAD = 64  # pending trials whose scenes are drawn ahead, while the batch steps
 OUTCOMES = ("success", "collision", "wall", "timeout", "diverged")
 
 # outcome codes in the hot path; 0 = still running
@@ -175,6 +184,51 @@ class _BatchRunner:
 
         self.t_grid = np.arange(rows) * self.dt
         self.pending = list(range(len(specs)))[::-1]  # popped from the end: trials in spec order
+        # work done while the batch steps: scenes drawn ahead (trial -> _prepare's tuple), and
+        # ended trials waiting for their log and record (FIFO), then their records, to be yielded
+        self.prepared: dict[int, tuple] = {}
+        self.to_finish: deque = deque()
+        self.finished: deque = deque()
+
+    # -- work that overlaps the physics --------------------------------------------------------------
+
+    def _prepare(self, i: int) -> tuple:
+        """Trial i's scene, start, heading, target and opponent setpoint tables (no slot touched)."""
+        sc = self.specs[i].resolved_scenario()
+        if sc.n_opponents != self.k:
+            raise ValueError(f"scenario {sc.name!r}: {sc.n_opponents} opponents, the world has {self.k}")
+        S = np.asarray(sc.start, dtype=float)
+        T = np.asarray(sc.target, dtype=float)
+        yaw = math.atan2(T[1] - S[1], T[0] - S[0])
+        pos, vel = sc.opponent_states(self.t_grid)
+        # the servos' setpoint moves on at the commanded velocity between control steps: the path's
+        # mean velocity over each hold puts it back on the path at every step
+        cmd_vel = np.empty_like(pos)
+        cmd_vel[:-1] = np.diff(pos, axis=0) / self.dt
+        cmd_vel[-1] = vel[-1]
+        return sc, S, T, yaw, pos, cmd_vel
+
+    def _one_job(self) -> bool:
+        """Do one piece of deferred work (an ended trial's record first, else a scene ahead);
+        False if there is none."""
+        if self.to_finish:
+            trial, job = self.to_finish.popleft()
+            self.finished.append((trial, self._complete(job)))
+            return True
+        for i in reversed(self.pending[-LOOKAHEAD:]):  # the next trials to start, in order
+            if i not in self.prepared:
+                self.prepared[i] = self._prepare(i)
+                return True
+        return False
+
+    def _step(self, ids) -> dict[int, str]:
+        """Batch.step on ids (worker thread); the simulations that raised, with their messages."""
+        try:
+            self.batch.step(ids, nstep=CONTROL_SUBSTEPS)
+        except mujoco.batch.SimulationError as e:
+            # those simulations kept their state; the others stepped
+            return {int(i): self.batch.error(int(i)) for i in e.ids}
+        return {}
 
     # -- slots -------------------------------------------------------------------------------------
 
@@ -191,20 +245,13 @@ class _BatchRunner:
         yaw = np.zeros(m)
         opp0 = np.zeros((m, self.k, 2))
         for j, (s, i) in enumerate(zip(slots, trials, strict=True)):
-            sc = self.scenarios[i] = self.specs[i].resolved_scenario()
-            if sc.n_opponents != self.k:
-                raise ValueError(f"scenario {sc.name!r}: {sc.n_opponents} opponents, the world has {self.k}")
-            S = np.asarray(sc.start, dtype=float)
-            T = np.asarray(sc.target, dtype=float)
+            prepared = self.prepared.pop(int(i), None)
+            sc, S, T, yaw[j], pos, cmd_vel = prepared if prepared is not None else self._prepare(int(i))
+            self.scenarios[i] = sc
             start[j] = S
-            yaw[j] = math.atan2(T[1] - S[1], T[0] - S[0])
             self.target[s] = T
-            pos, vel = sc.opponent_states(self.t_grid)
             self.opp_target_pos[s] = pos
-            # the servos' setpoint moves on at the commanded velocity between control steps: the
-            # path's mean velocity over each hold puts it back on the path at every step
-            self.opp_target_vel[s, :-1] = np.diff(pos, axis=0) / self.dt
-            self.opp_target_vel[s, -1] = vel[-1]
+            self.opp_target_vel[s] = cmd_vel
             opp0[j] = pos[0]
         self.slot_trial[slots] = trials
         self.slot_method[slots] = self.spec_method[trials]
@@ -226,6 +273,13 @@ class _BatchRunner:
 
     def run(self):
         """Yield (trial index, record) as trials end."""
+        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ovruf-step")
+        try:
+            yield from self._run(pool)
+        finally:
+            pool.shutdown(wait=True)
+
+    def _run(self, pool):
         active = self._start(np.arange(self.nsim))
         groups = self._groups(active)
         view = self.view
@@ -311,11 +365,10 @@ class _BatchRunner:
                 self.cmd_pos[live] = self.opp_target_pos[live, kl]
                 self.cmd_vel[live] = self.opp_target_vel[live, kl]
                 view.set_opponent_targets(self.cmd_pos, self.cmd_vel)
-                try:
-                    self.batch.step(None if len(live) == nsim else live, nstep=CONTROL_SUBSTEPS)
-                except mujoco.batch.SimulationError as e:
-                    # those simulations kept their state; the others stepped
-                    failed = {int(i): self.batch.error(int(i)) for i in e.ids}
+                stepping = pool.submit(self._step, None if len(live) == nsim else live)
+                while not stepping.done() and self._one_job():
+                    pass  # records of ended trials, scenes ahead: nothing of this step needs them
+                failed = stepping.result()
                 self.step[live] += 1
             self.g += 1
 
@@ -335,7 +388,7 @@ class _BatchRunner:
                 freed = []
                 for s, name, warning in ended:
                     trial = int(self.slot_trial[s])
-                    yield trial, self._finish(s, name, warning)
+                    self.to_finish.append((trial, self._gather(s, name, warning)))
                     self.slot_trial[s] = -1
                     self.slot_method[s] = -1
                     freed.append(s)
@@ -344,6 +397,12 @@ class _BatchRunner:
                 still = np.setdiff1d(live, freed, assume_unique=True)
                 active = np.union1d(still, started).astype(np.int64)
                 groups = self._groups(active)
+            while self.finished:
+                yield self.finished.popleft()
+        while self.to_finish:  # the last trials' records
+            self._one_job()
+        while self.finished:
+            yield self.finished.popleft()
 
     def _groups(self, active: np.ndarray) -> list[tuple[int, np.ndarray]]:
         """(method, rows of active) for every method with active slots."""
@@ -357,7 +416,8 @@ class _BatchRunner:
 
     # -- the end of a trial ------------------------------------------------------------------------
 
-    def _finish(self, s: int, outcome: str, warning: str | None) -> dict:
+    def _gather(self, s: int, outcome: str, warning: str | None) -> dict:
+        """Slot s's trial as it ended: copies of its log rows (the ring reuses them), its scene."""
         trial = int(self.slot_trial[s])
         spec = self.specs[trial]
         scenario = self.scenarios[trial]
@@ -366,6 +426,26 @@ class _BatchRunner:
         ring = (self.slot_g0[s] + np.arange(n)) % self.rows
         power = self.log_power[ring, s]
         power[-1] = 0.0  # the final command is never applied
+        log = {
+            "t": self.t_grid[:n].copy(),
+            "robot_pose": self.log_pose[ring, s],
+            "opp_pos": self.log_opp_pos[ring, s],
+            "opp_vel": self.log_opp_vel[ring, s],
+            "case": self.log_case[ring, s],
+            "F": self.log_F[ring, s],
+            "obstacle": self.log_obstacle[ring, s],
+            "target": self.target[s].copy(),
+            "start": np.asarray(scenario.start, dtype=float),
+            "omega": self.log_omega[ring, s],
+            "power": power,
+        }
+        return {"spec": spec, "scenario": scenario, "outcome": outcome, "warning": warning, "n": n,
+                "log": log}
+
+    def _complete(self, job: dict) -> dict:
+        """The trial's log file and its record, from what _gather copied."""
+        spec, scenario, outcome, warning = job["spec"], job["scenario"], job["outcome"], job["warning"]
+        n = job["n"]
         method = spec.method
         params = _jsonable(getattr(method, "params", None))
         r, R = _radii(method)
@@ -387,20 +467,7 @@ class _BatchRunner:
             "R": R,
             "scenario": _scenario_json(scenario),  # the scene itself: the log replays on its own
         }
-        log = {
-            "t": self.t_grid[:n].copy(),
-            "robot_pose": self.log_pose[ring, s],
-            "opp_pos": self.log_opp_pos[ring, s],
-            "opp_vel": self.log_opp_vel[ring, s],
-            "case": self.log_case[ring, s],
-            "F": self.log_F[ring, s],
-            "obstacle": self.log_obstacle[ring, s],
-            "target": self.target[s].copy(),
-            "start": np.asarray(scenario.start, dtype=float),
-            "omega": self.log_omega[ring, s],
-            "power": power,
-            "meta": np.array(json.dumps(meta)),
-        }
+        log = {**job["log"], "meta": np.array(json.dumps(meta))}
         log_path = None
         if self.log_dir is not None:
             log_path = self.log_dir / f"{_safe(_label(method))}_{int(spec.seed)}.npz"
