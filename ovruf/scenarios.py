@@ -141,9 +141,13 @@ class Scenario:
             empty = np.zeros((tt.shape[0], 0, 2))
             return (empty[0], empty[0].copy()) if scalar else (empty, empty.copy())
         times, pos, vel = self._tables
-        # Index of the segment in force: the last breakpoint at or before t (counting is vectorised
-        # over time and opponents; M is small).
-        idx = (times[None, :, :] <= tt[:, None, None]).sum(axis=-1) - 1
+        # Index of the segment in force: the last breakpoint at or before t, i.e. the number of
+        # breakpoints <= t, minus one. Each opponent's times are sorted (padding +inf last), so a
+        # binary search per opponent counts them; a NaN t, which counts none, takes the comparison.
+        if np.isnan(tt).any():
+            idx = (times[None, :, :] <= tt[:, None, None]).sum(axis=-1) - 1
+        else:
+            idx = np.stack([np.searchsorted(row, tt, side="right") for row in times], axis=-1) - 1
         idx = np.maximum(idx, 0)
         rows = np.arange(k)[None, :]
         elapsed = np.maximum(tt[:, None] - times[rows, idx], 0.0)
@@ -305,29 +309,47 @@ def _parse(obj: object, source: str) -> Scenario:
 # The seeded protocol
 
 
-def _reflect(pos: np.ndarray, velocity: np.ndarray, duration: float,
-             lo: np.ndarray, hi: np.ndarray) -> tuple[list[Segment], np.ndarray]:
-    """Split one straight move into pieces that bounce off the box [lo, hi] (mirror reflection)."""
+def _hit_time(p: float, v: float, lo: float, hi: float) -> float:
+    """When a coordinate moving at v from p meets lo or hi (inf if it does not move), >= 0."""
+    if v > 0:
+        t = (hi - p) / v
+    elif v < 0:
+        t = (lo - p) / v
+    else:
+        return math.inf
+    return t if t > 0.0 else 0.0  # a centre a rounding error past the wall bounces at once
+
+
+def _reflect(pos: tuple[float, float], velocity: tuple[float, float], duration: float,
+             lo: tuple[float, float], hi: tuple[float, float]) -> tuple[list[Segment], tuple[float, float]]:
+    """Split one straight move into pieces that bounce off the box [lo, hi] (mirror reflection).
+
+    Plain floats, one coordinate at a time: the same IEEE operations as numpy's on 2-vectors, at a
+    fraction of the cost (a protocol scene draws some 30 moves).
+    """
     pieces: list[Segment] = []
-    p = pos.copy()
-    v = velocity.copy()
+    px, py = pos
+    vx, vy = velocity
     remaining = duration
     while remaining > 0:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            hit = np.where(v > 0, (hi - p) / v, np.where(v < 0, (lo - p) / v, np.inf))
-        hit = np.maximum(hit, 0.0)  # a centre a rounding error past the wall bounces at once
-        th = float(hit.min())
+        hx = _hit_time(px, vx, lo[0], hi[0])
+        hy = _hit_time(py, vy, lo[1], hi[1])
+        th = hx if hx < hy else hy
         if th >= remaining:
-            pieces.append(Segment(remaining, (float(v[0]), float(v[1]))))
-            p = p + v * remaining
+            pieces.append(Segment(remaining, (vx, vy)))
+            px, py = px + vx * remaining, py + vy * remaining
             break
         if th > 0:
-            pieces.append(Segment(th, (float(v[0]), float(v[1]))))
-            p = p + v * th  # the same operation as OpponentPath.breakpoints, so both agree bit for bit
+            pieces.append(Segment(th, (vx, vy)))
+            # the same operation as OpponentPath.breakpoints, so both agree bit for bit
+            px, py = px + vx * th, py + vy * th
             remaining -= th
         # Flip every component that meets a wall now (both at a corner).
-        v = np.where(hit <= th, -v, v)
-    return pieces, p
+        if hx <= th:
+            vx = -vx
+        if hy <= th:
+            vy = -vy
+    return pieces, (px, py)
 
 
 def protocol_scenario(seed: int, n_opponents: int = 3) -> Scenario:
@@ -348,13 +370,14 @@ def protocol_scenario(seed: int, n_opponents: int = 3) -> Scenario:
     if isinstance(n_opponents, bool) or not isinstance(n_opponents, int | np.integer) or n_opponents < 0:
         raise ValueError(f"n_opponents: must be an integer >= 0, got {n_opponents!r}")
     rng = np.random.Generator(np.random.PCG64(int(seed)))
-    s = np.array([START_X, rng.uniform(*START_Y_RANGE)])
-    t = np.array([TARGET_X, rng.uniform(*START_Y_RANGE)])
+    # plain floats throughout: the same IEEE operations as on numpy 2-vectors, without their overhead
+    s = (START_X, float(rng.uniform(*START_Y_RANGE)))
+    t = (TARGET_X, float(rng.uniform(*START_Y_RANGE)))
 
-    starts: list[np.ndarray] = []
+    starts: list[tuple[float, float]] = []
     for i in range(n_opponents):
         for _ in range(_MAX_REDRAWS):
-            p = np.array([rng.uniform(*OPPONENT_X_RANGE), rng.uniform(*OPPONENT_Y_RANGE)])
+            p = (float(rng.uniform(*OPPONENT_X_RANGE)), float(rng.uniform(*OPPONENT_Y_RANGE)))
             if (math.dist(p, s) >= OPPONENT_MIN_FROM_START
                     and math.dist(p, t) >= OPPONENT_MIN_FROM_TARGET
                     and all(math.dist(p, q) >= OPPONENT_MIN_SEPARATION for q in starts)):
@@ -365,28 +388,27 @@ def protocol_scenario(seed: int, n_opponents: int = 3) -> Scenario:
                              f"{OPPONENT_MIN_SEPARATION} m apart in the protocol's start area")
 
     (x0, x1), (y0, y1) = FIELD
-    lo = np.array([x0 + REFLECT_MARGIN, y0 + REFLECT_MARGIN])
-    hi = np.array([x1 - REFLECT_MARGIN, y1 - REFLECT_MARGIN])
+    lo = (x0 + REFLECT_MARGIN, y0 + REFLECT_MARGIN)
+    hi = (x1 - REFLECT_MARGIN, y1 - REFLECT_MARGIN)
     paths = []
     for start in starts:
-        p = start.copy()
+        p = start
         elapsed = 0.0
         segments: list[Segment] = []
         while elapsed < TIME_LIMIT:
-            duration = rng.uniform(*SEGMENT_DURATION_RANGE)
-            speed = rng.uniform(*OPPONENT_SPEED_RANGE)
-            u = rng.uniform()
-            noise = rng.normal(0.0, HEADING_NOISE)
+            duration = float(rng.uniform(*SEGMENT_DURATION_RANGE))
+            speed = float(rng.uniform(*OPPONENT_SPEED_RANGE))
+            u = float(rng.uniform())
+            noise = float(rng.normal(0.0, HEADING_NOISE))
             duration = min(duration, TIME_LIMIT - elapsed)
-            aim = s + u * (t - s)
+            aim = (s[0] + u * (t[0] - s[0]), s[1] + u * (t[1] - s[1]))
             heading = math.atan2(aim[1] - p[1], aim[0] - p[0]) + noise
-            velocity = speed * np.array([math.cos(heading), math.sin(heading)])
+            velocity = (speed * math.cos(heading), speed * math.sin(heading))
             pieces, p = _reflect(p, velocity, duration, lo, hi)
             segments.extend(pieces)
             elapsed += duration
-        paths.append(OpponentPath((float(start[0]), float(start[1])), tuple(segments)))
-    return Scenario((float(s[0]), float(s[1])), (float(t[0]), float(t[1])), tuple(paths),
-                    f"protocol:{int(seed)}")
+        paths.append(OpponentPath(start, tuple(segments)))
+    return Scenario(s, t, tuple(paths), f"protocol:{int(seed)}")
 
 
 # ---------------------------------------------------------------------------------------------------
