@@ -292,9 +292,8 @@ class _BatchRunner:
 
             # 1. state of every slot, through the world's named bindings; logged as read
             H_all = view.robot_position()
-            theta_all = view.robot_yaw()
+            theta_all, omega_all = view.robot_yaw_and_rate()
             Vr_all = view.robot_velocity()
-            omega_all = view.robot_yaw_rate()
             O_all = view.opponent_positions()
             Vo_all = view.opponent_velocities()
             self.log_pose[r, :, :2] = H_all

@@ -173,6 +173,17 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ], axis=-1)
 
 
+def _rotated_z(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The z component of _rotate(q, v), (...,), with the same floating-point operations in the same
+    order (np.cross computes a1 b2 - a2 b1, ...), so bit-identical, without the two full crosses."""
+    w, ux, uy, uz = np.moveaxis(q, -1, 0)
+    vx, vy, vz = np.moveaxis(v, -1, 0)
+    tx = 2 * (uy * vz - uz * vy)
+    ty = 2 * (uz * vx - ux * vz)
+    tz = 2 * (ux * vy - uy * vx)
+    return vz + w * tz + (ux * ty - uy * tx)
+
+
 def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate (..., 3) vectors v by (..., 4) unit quaternions q."""
     w = q[..., :1]
@@ -222,7 +233,12 @@ class WorldView:
     def robot_yaw_rate(self) -> np.ndarray:
         """(n,) world-z angular velocity, rad/s (free joint angular velocity is in the body frame)."""
         w_local = self._qvel[:, self._c.free_qvel[3:]]
-        return _rotate(self._robot_quat(), w_local)[:, 2]
+        return _rotated_z(self._robot_quat(), w_local)
+
+    def robot_yaw_and_rate(self) -> tuple[np.ndarray, np.ndarray]:
+        """robot_yaw() and robot_yaw_rate() from one read of the orientation (the engine's hot path)."""
+        q = self._robot_quat()
+        return _quat_yaw(q), _rotated_z(q, self._qvel[:, self._c.free_qvel[3:]])
 
     def robot_velocity(self) -> np.ndarray:
         """(n, 2) world-frame velocity of the body origin, m/s."""
