@@ -23,7 +23,9 @@ Derived values (all from the robot compiled alone, at qpos0):
 - wheel_radius: the largest distance of a wheel's collision geoms from its hinge axis (a cylinder
   or sphere on the axis gives its radius; a box its corners; a mesh its vertices; an ellipsoid a
   dense sample of its surface), averaged over the two wheels;
-- track_width: the distance between the two wheel joints' anchors;
+- track_width: the lateral distance (along the robot's y axis) between the two wheels' centres, each
+  the mean of its collision geoms' centres projected onto its hinge axis (a hinge's anchor may sit
+  anywhere on that axis without changing the physics, so the anchors alone do not fix it);
 - mass: the robot body's subtree mass;
 - yaw_inertia: about the robot's vertical axis through its centre, every body of the subtree
   included by the parallel-axis theorem, as one rigid body (wheels locked: their spin inertia and
@@ -146,7 +148,8 @@ def load_robot(
 
     radii = [_wheel_radius(model, data, j, where) for j in (left, right)]
     wheel_radius = float(np.mean(radii))
-    track_width = float(np.linalg.norm(data.xanchor[left] - data.xanchor[right]))
+    centres = [_wheel_centre(model, data, j) for j in (left, right)]
+    track_width = float(abs((frame.T @ (centres[0] - centres[1]))[1]))
     mass = float(model.body_subtreemass[bid])
     yaw_inertia = _yaw_inertia(model, data, subtree, frame, origin)
     body_radius = _body_radius(model, data, subtree, frame, origin, where)
@@ -442,6 +445,19 @@ def _wheel_radius(model: mujoco.MjModel, data: mujoco.MjData, j: int, where: str
         radial = rel - np.outer(rel @ axis, axis)
         best = max(best, float(np.max(np.linalg.norm(radial, axis=1))))
     return best
+
+
+def _wheel_centre(model: mujoco.MjModel, data: mujoco.MjData, j: int) -> np.ndarray:
+    """The wheel's centre on its hinge axis: where its collision geoms' centres project, on average.
+
+    The rolling plane is fixed by the geoms, not by the joint's anchor, which may be anywhere on the
+    axis line. _wheel_radius has already checked that the wheel has a collision geom.
+    """
+    body = model.jnt_bodyid[j]
+    geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body and _collides(model, g)]
+    anchor, axis = data.xanchor[j], data.xaxis[j]
+    along = np.mean([(data.geom_xpos[g] - anchor) @ axis for g in geoms])
+    return anchor + along * axis
 
 
 def _body_radius(model, data, subtree, frame, origin, where) -> float:

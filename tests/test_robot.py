@@ -463,3 +463,26 @@ def test_wheel_radius_of_each_geom_type(tmp_path, geom, radius):
     # the largest distance of the left wheel's geom from its axis; the right wheel is a 0.04 cylinder
     _, info = load_robot(robot_xml(tmp_path, left_geom=geom))
     assert info.wheel_radius == pytest.approx((radius + 0.04) / 2, abs=1e-9)
+
+
+def test_track_width_ignores_where_a_wheel_joint_sits_on_its_axis(tmp_path):
+    # A hinge is the same joint wherever its anchor sits on its axis line: moving the anchors 2 cm
+    # along the axles changes nothing in the physics, so it must not change the track width or the
+    # gains. The oracle is the lateral distance between the compiled tyre geoms' centres.
+    text = DEFAULT_ROBOT.read_text()
+    for side, dy in (("left", 0.02), ("right", -0.01)):
+        old = f'<joint name="{side}_wheel" class="wheel"/>'
+        assert old in text
+        text = text.replace(old, f'<joint name="{side}_wheel" class="wheel" pos="0 {dy} 0"/>')
+    path = tmp_path / "robot_shifted_joints.xml"
+    path.write_text(text)
+    _, moved = load_robot(path)
+    _, default = load_robot()
+    model = mujoco.MjModel.from_xml_path(str(path))
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    tyres = data.geom("left_tyre").xpos - data.geom("right_tyre").xpos
+    anchors = data.joint("left_wheel").xanchor - data.joint("right_wheel").xanchor
+    assert np.linalg.norm(anchors) == pytest.approx(0.18)  # the anchors did move apart
+    assert moved.track_width == pytest.approx(abs(tyres[1]), abs=1e-12)
+    assert moved.track_width == pytest.approx(default.track_width, abs=1e-12)
