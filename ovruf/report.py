@@ -200,7 +200,8 @@ def _notes(ours: dict[str, dict], tests: Sequence[dict], records: Sequence[dict]
     if len(ran) >= 2 and all(ours[m]["mean_path_ratio"] is not None for m in ran):
         direct = min(ran, key=lambda m: ours[m]["mean_path_ratio"])
         clear = [m for m in ran if ours[m]["mean_min_clearance"] is not None]
-        text = (f"{direct} takes the most direct paths of the three (path ratio "
+        count = {2: "two", 3: "three"}.get(len(ran), str(len(ran)))  # the paper's methods that ran
+        text = (f"{direct} takes the most direct paths of the {count} (path ratio "
                 + ", ".join(f"{m} {ours[m]['mean_path_ratio']:.3f}" for m in ran) + ")")
         if clear:
             tight = min(clear, key=lambda m: ours[m]["mean_min_clearance"])

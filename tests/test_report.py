@@ -132,3 +132,12 @@ def test_reproduce_summary_md(run):
     assert md.startswith("# Reproduction of the paper's Table 1 and Table 2")
     assert "## Table 2: OV-RUF's case shares" in md and "| 1 | 40.0 % | 42 % |" in md
     assert "## All results" in md and "### Paired comparison" in md
+
+
+def test_closeness_note_counts_the_paper_methods_that_ran():
+    # Only two of the paper's three methods ran (a resumed or partial reproduce): the note must not
+    # speak of "the three".
+    records = paper_like({"ruf": 0.7, "ovruf": 0.6}, n=20, lengths={"ovruf": 4.0})
+    md = reproduce_markdown(aggregate(records), [], records)
+    assert "ovruf takes the most direct paths of the two (path ratio" in md
+    assert "of the three" not in md
