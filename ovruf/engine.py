@@ -13,11 +13,10 @@ per-trial state (ORCA agents, the speed integral) reset when a trial starts, and
 paths computed from the scenario alone. The hot path is numpy over the active slots; Python loops
 over trials run only when a trial starts or ends.
 
-Batch.step releases the GIL, so it runs in a worker thread while the main thread does the per-trial
-work that no step waits for: the records and logs of trials that have ended, and the scenes (and
-opponent setpoint tables) of the trials about to start. That work is the same function of the same
-data whenever it runs, so the records do not change; records are still yielded in the order the
-trials ended.
+The physics runs on every core (the Batch's threads), so Python work is not moved to other threads:
+on 2 cores a worker thread stepping the batch while the main thread wrote records, or two half
+batches taking turns, measured 10 % and 13 % slower than this plain loop (runners/bench.py), the
+cores being busy with physics already.
 """
 
 from __future__ import annotations
@@ -28,7 +27,6 @@ import math
 import re
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -43,7 +41,6 @@ from ovruf.scenarios import GOAL_TOLERANCE, OPPONENT_RADIUS, TIME_LIMIT, protoco
 CONTROL_SUBSTEPS = 5  # physics steps per control step: 100 Hz on a 2 ms timestep
 PROTOCOL_OPPONENTS = 3  # opponents of protocol_scenario(seed)
 DEFAULT_BATCH_SIZE = 256  # simulations per Batch: amortises the Python step over many trials
-LOOKAHEAD = 64  # pending trials whose scenes are drawn ahead, while the batch steps
 OUTCOMES = ("success", "collision", "wall", "timeout", "diverged")
 
 # outcome codes in the hot path; 0 = still running
@@ -107,8 +104,10 @@ def run_trials(
         by_k.setdefault(spec.n_opponents, []).append(i)
     for k, indices in sorted(by_k.items()):
         world = _build_world(robot, k)
-        runner = _BatchRunner(world, [specs[i] for i in indices], threads=threads, batch_size=batch_size,
-                              log_dir=log_dir, controller_params=controller_params)
+        mine = [specs[i] for i in indices]
+        nsim = min(batch_size or DEFAULT_BATCH_SIZE, len(mine))
+        runner = _BatchRunner(world, mine, threads=threads, nsim=nsim, log_dir=log_dir,
+                              controller_params=controller_params)
         for j, record in runner.run():
             records[indices[j]] = record
             if on_record is not None:
@@ -125,7 +124,7 @@ def run_trials(
 class _BatchRunner:
     """One Batch, its slots and their log buffers, for the trials that share an opponent count."""
 
-    def __init__(self, world, specs, threads, batch_size, log_dir, controller_params):
+    def __init__(self, world, specs, threads, nsim, log_dir, controller_params):
         self.world = world
         self.specs = specs
         self.scenarios: list = [None] * len(specs)  # drawn when each trial starts
@@ -135,7 +134,6 @@ class _BatchRunner:
         self.dt = CONTROL_SUBSTEPS * float(model.opt.timestep)
         self.max_steps = int(round(TIME_LIMIT / self.dt))
         rows = self.max_steps + 1  # state at t = 0, dt, ..., TIME_LIMIT
-        nsim = min(batch_size or DEFAULT_BATCH_SIZE, len(specs))
         self.nsim = nsim
         self.batch = mujoco.batch.Batch(model, nsim, nthread=0 if threads is None else int(threads))
         self.view = world.view(self.batch)
@@ -184,13 +182,9 @@ class _BatchRunner:
 
         self.t_grid = np.arange(rows) * self.dt
         self.pending = list(range(len(specs)))[::-1]  # popped from the end: trials in spec order
-        # work done while the batch steps: scenes drawn ahead (trial -> _prepare's tuple), and
-        # ended trials waiting for their log and record (FIFO), then their records, to be yielded
-        self.prepared: dict[int, tuple] = {}
-        self.to_finish: deque = deque()
-        self.finished: deque = deque()
+        self.to_finish: deque = deque()  # ended trials (their copied log rows), records to write
 
-    # -- work that overlaps the physics --------------------------------------------------------------
+    # -- scenes --------------------------------------------------------------------------------------
 
     def _prepare(self, i: int) -> tuple:
         """Trial i's scene, start, heading, target and opponent setpoint tables (no slot touched)."""
@@ -208,21 +202,8 @@ class _BatchRunner:
         cmd_vel[-1] = vel[-1]
         return sc, S, T, yaw, pos, cmd_vel
 
-    def _one_job(self) -> bool:
-        """Do one piece of deferred work (an ended trial's record first, else a scene ahead);
-        False if there is none."""
-        if self.to_finish:
-            trial, job = self.to_finish.popleft()
-            self.finished.append((trial, self._complete(job)))
-            return True
-        for i in reversed(self.pending[-LOOKAHEAD:]):  # the next trials to start, in order
-            if i not in self.prepared:
-                self.prepared[i] = self._prepare(i)
-                return True
-        return False
-
     def _step(self, ids) -> dict[int, str]:
-        """Batch.step on ids (worker thread); the simulations that raised, with their messages."""
+        """Batch.step on ids; the simulations that raised, with their messages."""
         try:
             self.batch.step(ids, nstep=CONTROL_SUBSTEPS)
         except mujoco.batch.SimulationError as e:
@@ -245,8 +226,7 @@ class _BatchRunner:
         yaw = np.zeros(m)
         opp0 = np.zeros((m, self.k, 2))
         for j, (s, i) in enumerate(zip(slots, trials, strict=True)):
-            prepared = self.prepared.pop(int(i), None)
-            sc, S, T, yaw[j], pos, cmd_vel = prepared if prepared is not None else self._prepare(int(i))
+            sc, S, T, yaw[j], pos, cmd_vel = self._prepare(int(i))
             self.scenarios[i] = sc
             start[j] = S
             self.target[s] = T
@@ -273,135 +253,140 @@ class _BatchRunner:
 
     def run(self):
         """Yield (trial index, record) as trials end."""
-        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ovruf-step")
-        try:
-            yield from self._run(pool)
-        finally:
-            pool.shutdown(wait=True)
+        self._begin()
+        while len(self.active):
+            live = self._before_step()
+            failed = self._step(None if len(live) == self.nsim else live) if len(live) else {}
+            self._after_step(failed)
+            while self.to_finish:
+                trial, job = self.to_finish.popleft()
+                yield trial, self._complete(job)
 
-    def _run(self, pool):
-        active = self._start(np.arange(self.nsim))
-        groups = self._groups(active)
+    def _begin(self) -> None:
+        self.active = self._start(np.arange(self.nsim))
+        self.groups = self._groups(self.active)
+
+    def _before_step(self) -> np.ndarray:
+        """Read, navigate, control, judge and command every active slot; return the slots to step.
+
+        What the step after it needs is written into the batch; what _after_step needs is kept."""
+        active, groups = self.active, self.groups
         view = self.view
         nsim = self.nsim
-        while len(active):
-            # rows of the slot arrays that are active: a slice while the batch is full (no copies)
-            sel = slice(None) if len(active) == nsim else active
-            m = len(active)
-            r = self.g % self.rows
+        # rows of the slot arrays that are active: a slice while the batch is full (no copies)
+        sel = slice(None) if len(active) == nsim else active
+        m = len(active)
+        r = self.g % self.rows
 
-            # 1. state of every slot, through the world's named bindings; logged as read
-            H_all = view.robot_position()
-            theta_all, omega_all = view.robot_yaw_and_rate()
-            Vr_all = view.robot_velocity()
-            O_all = view.opponent_positions()
-            Vo_all = view.opponent_velocities()
-            self.log_pose[r, :, :2] = H_all
-            self.log_pose[r, :, 2] = theta_all
-            self.log_opp_pos[r] = O_all
-            self.log_opp_vel[r] = Vo_all
-            self.log_omega[r] = omega_all
-            H, theta, Vr, omega = H_all[sel], theta_all[sel], Vr_all[sel], omega_all[sel]
-            O, Vo = O_all[sel], Vo_all[sel]
-            # forward speed as WorldView.robot_forward_speed computes it, without a second yaw
-            v = Vr[:, 0] * np.cos(theta) + Vr[:, 1] * np.sin(theta)
-            wheel = view.wheel_speeds()[sel]
-            k = self.step[sel]
-            T = self.target[sel]
+        # 1. state of every slot, through the world's named bindings; logged as read
+        H_all = view.robot_position()
+        theta_all, omega_all = view.robot_yaw_and_rate()
+        Vr_all = view.robot_velocity()
+        O_all = view.opponent_positions()
+        Vo_all = view.opponent_velocities()
+        self.log_pose[r, :, :2] = H_all
+        self.log_pose[r, :, 2] = theta_all
+        self.log_opp_pos[r] = O_all
+        self.log_opp_vel[r] = Vo_all
+        self.log_omega[r] = omega_all
+        H, theta, Vr, omega = H_all[sel], theta_all[sel], Vr_all[sel], omega_all[sel]
+        O, Vo = O_all[sel], Vo_all[sel]
+        # forward speed as WorldView.robot_forward_speed computes it, without a second yaw
+        v = Vr[:, 0] * np.cos(theta) + Vr[:, 1] * np.sin(theta)
+        wheel = view.wheel_speeds()[sel]
+        k = self.step[sel]
+        T = self.target[sel]
 
-            # 2. navigation: each method once over its active slots
-            if len(groups) == 1:
-                j, _ = groups[0]
-                out = self.drivers[j].step(active, H, theta, Vr, T, O, Vo, self.dt)
-                F, v_des, case, obstacle = out.F, out.v_des, out.case, out.obstacle
+        # 2. navigation: each method once over its active slots
+        if len(groups) == 1:
+            j, _ = groups[0]
+            out = self.drivers[j].step(active, H, theta, Vr, T, O, Vo, self.dt)
+            F, v_des, case, obstacle = out.F, out.v_des, out.case, out.obstacle
+        else:
+            F = np.empty((m, 2))
+            v_des = np.empty(m)
+            case = np.empty(m, dtype=np.int8)
+            obstacle = np.empty(m, dtype=np.int8)
+            for j, rows in groups:
+                out = self.drivers[j].step(active[rows], H[rows], theta[rows], Vr[rows], T[rows],
+                                           O[rows], Vo[rows], self.dt)
+                F[rows] = out.F
+                v_des[rows] = out.v_des
+                case[rows] = out.case
+                obstacle[rows] = out.obstacle
+
+        # 3. control, once over all active slots
+        tl, tr = self.controller.torques(F, v_des, theta, omega, v, self.dt,
+                                         ids=None if m == nsim else active)
+        self.log_F[r, sel] = F
+        self.log_case[r, sel] = case
+        self.log_obstacle[r, sel] = obstacle
+        self.log_power[r, sel] = np.abs(tl * wheel[:, 0]) + np.abs(tr * wheel[:, 1])
+
+        # 4. outcome of the state just read; ties go to the worse outcome. A NaN or inf
+        # anywhere in the state read makes the sum non-finite.
+        state_sum = (H[:, 0] + H[:, 1] + theta + omega + v
+                     + O.reshape(m, -1).sum(axis=1) + Vo.reshape(m, -1).sum(axis=1))
+        diverged = ~np.isfinite(state_sum) | self.warning_number[sel].any(axis=1)
+        reached = np.hypot(H[:, 0] - T[:, 0], H[:, 1] - T[:, 1]) <= GOAL_TOLERANCE
+        outcome = np.where(k >= self.max_steps, _TIMEOUT, _RUNNING)
+        outcome = np.where(reached, _SUCCESS, outcome)
+        outcome = np.where(view.robot_wall_contact()[sel], _WALL, outcome)
+        outcome = np.where(view.robot_opponent_contact()[sel], _COLLISION, outcome)
+        outcome = np.where(diverged, _DIVERGED, outcome)
+        done = outcome != _RUNNING
+        any_done = bool(done.any())
+
+        # 5. the others step
+        live = active[~done] if any_done else active
+        if len(live):
+            if any_done:
+                self.tau_left[live] = tl[~done]
+                self.tau_right[live] = tr[~done]
             else:
-                F = np.empty((m, 2))
-                v_des = np.empty(m)
-                case = np.empty(m, dtype=np.int8)
-                obstacle = np.empty(m, dtype=np.int8)
-                for j, rows in groups:
-                    out = self.drivers[j].step(active[rows], H[rows], theta[rows], Vr[rows], T[rows],
-                                               O[rows], Vo[rows], self.dt)
-                    F[rows] = out.F
-                    v_des[rows] = out.v_des
-                    case[rows] = out.case
-                    obstacle[rows] = out.obstacle
+                self.tau_left[sel] = tl
+                self.tau_right[sel] = tr
+            view.set_wheel_torques(self.tau_left, self.tau_right)
+            kl = self.step[live]
+            self.cmd_pos[live] = self.opp_target_pos[live, kl]
+            self.cmd_vel[live] = self.opp_target_vel[live, kl]
+            view.set_opponent_targets(self.cmd_pos, self.cmd_vel)
+        self._live, self._done, self._outcome, self._any_done = live, done, outcome, any_done
+        return live
 
-            # 3. control, once over all active slots
-            tl, tr = self.controller.torques(F, v_des, theta, omega, v, self.dt,
-                                             ids=None if m == nsim else active)
-            self.log_F[r, sel] = F
-            self.log_case[r, sel] = case
-            self.log_obstacle[r, sel] = obstacle
-            self.log_power[r, sel] = np.abs(tl * wheel[:, 0]) + np.abs(tr * wheel[:, 1])
-
-            # 4. outcome of the state just read; ties go to the worse outcome. A NaN or inf
-            # anywhere in the state read makes the sum non-finite.
-            state_sum = (H[:, 0] + H[:, 1] + theta + omega + v
-                         + O.reshape(m, -1).sum(axis=1) + Vo.reshape(m, -1).sum(axis=1))
-            diverged = ~np.isfinite(state_sum) | self.warning_number[sel].any(axis=1)
-            reached = np.hypot(H[:, 0] - T[:, 0], H[:, 1] - T[:, 1]) <= GOAL_TOLERANCE
-            outcome = np.where(k >= self.max_steps, _TIMEOUT, _RUNNING)
-            outcome = np.where(reached, _SUCCESS, outcome)
-            outcome = np.where(view.robot_wall_contact()[sel], _WALL, outcome)
-            outcome = np.where(view.robot_opponent_contact()[sel], _COLLISION, outcome)
-            outcome = np.where(diverged, _DIVERGED, outcome)
-            done = outcome != _RUNNING
-            any_done = bool(done.any())
-
-            # 5. the others step
-            live = active[~done] if any_done else active
-            failed: dict[int, str] = {}
-            if len(live):
-                if any_done:
-                    self.tau_left[live] = tl[~done]
-                    self.tau_right[live] = tr[~done]
-                else:
-                    self.tau_left[sel] = tl
-                    self.tau_right[sel] = tr
-                view.set_wheel_torques(self.tau_left, self.tau_right)
-                kl = self.step[live]
-                self.cmd_pos[live] = self.opp_target_pos[live, kl]
-                self.cmd_vel[live] = self.opp_target_vel[live, kl]
-                view.set_opponent_targets(self.cmd_pos, self.cmd_vel)
-                stepping = pool.submit(self._step, None if len(live) == nsim else live)
-                while not stepping.done() and self._one_job():
-                    pass  # records of ended trials, scenes ahead: nothing of this step needs them
-                failed = stepping.result()
-                self.step[live] += 1
-            self.g += 1
-
-            # 6. trials that ended: their record, and their slot for the next trial
-            if any_done or failed:
-                ended = []
-                for row in np.flatnonzero(done):
-                    s = int(active[row])
-                    name = _OUTCOME_NAMES[int(outcome[row])]
-                    warning = None
-                    if name == "diverged":
-                        warning = self._warning_text(s) or "non-finite state"
-                    ended.append((s, name, warning))
-                for s, message in failed.items():
-                    self.step[s] -= 1  # its last command was never applied
-                    ended.append((s, "diverged", f"SimulationError: {message}"))
-                freed = []
-                for s, name, warning in ended:
-                    trial = int(self.slot_trial[s])
-                    self.to_finish.append((trial, self._gather(s, name, warning)))
-                    self.slot_trial[s] = -1
-                    self.slot_method[s] = -1
-                    freed.append(s)
-                freed = np.array(sorted(freed), dtype=np.int64)
-                started = self._start(freed)
-                still = np.setdiff1d(live, freed, assume_unique=True)
-                active = np.union1d(still, started).astype(np.int64)
-                groups = self._groups(active)
-            while self.finished:
-                yield self.finished.popleft()
-        while self.to_finish:  # the last trials' records
-            self._one_job()
-        while self.finished:
-            yield self.finished.popleft()
+    def _after_step(self, failed: dict[int, str]) -> None:
+        """The step is done: advance the slots that stepped, end trials, refill their slots."""
+        active, live, done, outcome = self.active, self._live, self._done, self._outcome
+        any_done = self._any_done
+        if len(live):
+            self.step[live] += 1
+        self.g += 1
+        # 6. trials that ended: their record, and their slot for the next trial
+        if any_done or failed:
+            ended = []
+            for row in np.flatnonzero(done):
+                s = int(active[row])
+                name = _OUTCOME_NAMES[int(outcome[row])]
+                warning = None
+                if name == "diverged":
+                    warning = self._warning_text(s) or "non-finite state"
+                ended.append((s, name, warning))
+            for s, message in failed.items():
+                self.step[s] -= 1  # its last command was never applied
+                ended.append((s, "diverged", f"SimulationError: {message}"))
+            freed = []
+            for s, name, warning in ended:
+                trial = int(self.slot_trial[s])
+                self.to_finish.append((trial, self._gather(s, name, warning)))
+                self.slot_trial[s] = -1
+                self.slot_method[s] = -1
+                freed.append(s)
+            freed = np.array(sorted(freed), dtype=np.int64)
+            started = self._start(freed)
+            still = np.setdiff1d(live, freed, assume_unique=True)
+            active = np.union1d(still, started).astype(np.int64)
+            groups = self._groups(active)
+            self.active, self.groups = active, groups
 
     def _groups(self, active: np.ndarray) -> list[tuple[int, np.ndarray]]:
         """(method, rows of active) for every method with active slots."""
