@@ -15,8 +15,8 @@ over trials run only when a trial starts or ends.
 
 The physics runs on every core (the Batch's threads), so Python work is not moved to other threads:
 on 2 cores a worker thread stepping the batch while the main thread wrote records, or two half
-batches taking turns, measured 10 % and 13 % slower than this plain loop (runners/bench.py), the
-cores being busy with physics already.
+batches taking turns, measured 10 % and 13 % slower than this plain loop (3 x 100 protocol trials,
+the three alternated in one process), the cores being busy with physics already.
 """
 
 from __future__ import annotations
