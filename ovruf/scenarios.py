@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
+from .runfiles import read_text
 
 # The field of PROTOCOL.md, centred on the origin (m).
 FIELD = ((-2.5, 2.5), (-2.0, 2.0))
@@ -479,12 +480,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if path.suffix.lower() != ".json" and not path.exists():
         names = ", ".join(NAMED_SCENARIOS)
         raise UserError(f"unknown scenario '{text}': choose one of {names}, or give a .json file")
-    try:
-        raw = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise UserError(f"{text}: no such scenario file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{text}: cannot read: {exc}") from None
+    raw = read_text(path, "scenario")
     try:
         obj = json.loads(raw)
     except json.JSONDecodeError as exc:

@@ -27,15 +27,14 @@ from __future__ import annotations
 
 import csv
 import itertools
-import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .errors import UserError
+from .runfiles import read_toml
 
 TOP_KEYS = ("method", "seeds", "opponents", "scenario", "params", "grid", "random")
 RANDOM_KEYS = ("n_samples", "seed")
@@ -112,18 +111,7 @@ class Sweep:
 def load_sweep(path: str | Path) -> Sweep:
     """Read and check a sweep file; every problem is a UserError naming the file and the key."""
     path = Path(path)
-    where = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise UserError(f"{where}: no such sweep file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{where}: cannot read: {exc}") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{where}: invalid TOML: {exc}") from None
-    return parse_sweep(doc, where, base_dir=path.parent)
+    return parse_sweep(read_toml(path, "sweep"), str(path), base_dir=path.parent)
 
 
 def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None) -> Sweep:
@@ -526,45 +514,3 @@ def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
 # --------------------------------------------------------------------------------------------- files
 
 
-def check_manifest(path: str | Path, manifest: dict, resume: bool) -> None:
-    """On --resume, refuse a sweep file that changed what DIR's records mean; then record the union."""
-    path = Path(path)
-    new = json.loads(json.dumps(manifest))
-    if resume and path.exists():
-        try:
-            old = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            raise UserError(f"{path}: unreadable; remove it to resume without the check") from None
-        for key in ("method", "opponents", "scenario", "robot"):
-            if old.get(key) != new.get(key):
-                raise UserError(f"--resume: the {key} differs from the sweep in {path.parent}; "
-                                "use another --out")
-        old_configs = old.get("configurations", {})
-        for label, params in new["configurations"].items():
-            if label in old_configs and old_configs[label] != params:
-                raise UserError(f"--resume: {label!r} ran in {path.parent} with other parameters "
-                                "(the [params] table changed?); use another --out")
-        new["configurations"] = {**old_configs, **new["configurations"]}
-    path.write_text(json.dumps(new, indent=1) + "\n", encoding="utf-8")
-
-
-def read_records(path: str | Path) -> list[dict]:
-    """The complete lines of a sweep.jsonl; a line cut short by a crash is dropped (and truncated)."""
-    path = Path(path)
-    if not path.exists():
-        return []
-    records, good_end = [], 0
-    with open(path, "rb") as fh:
-        lines = fh.readlines()
-    for number, line in enumerate(lines, 1):
-        if not line.endswith(b"\n"):
-            break  # the last line, cut short by a crash: dropped, and truncated below
-        try:
-            records.append(json.loads(line))
-        except json.JSONDecodeError:
-            raise UserError(f"{path}: line {number} is not a JSON record; fix or remove it") from None
-        good_end += len(line)
-    if good_end != path.stat().st_size:
-        with open(path, "r+b") as fh:
-            fh.truncate(good_end)  # so that appended records start on a line of their own
-    return records

@@ -42,7 +42,8 @@ def run(args) -> int:
     from tqdm import tqdm
 
     from ..backends import run_specs
-    from ..sweep import check_manifest, jsonable, load_sweep, read_records, write_summary
+    from ..runfiles import check_manifest, prepare_out, read_records
+    from ..sweep import jsonable, load_sweep, write_summary
 
     if args.threads is not None and args.threads < 1:
         raise UserError(f"--threads: must be at least 1, got {args.threads}")
@@ -54,15 +55,12 @@ def run(args) -> int:
         from ..robot import load_robot
 
         load_robot(robot)  # a bad robot fails now, before anything is written
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"--out: cannot create {out}: {exc.strerror or exc}") from None
-    jsonl = out / "sweep.jsonl"
-    if not args.resume and jsonl.exists() and jsonl.stat().st_size > 0:
-        raise UserError(f"--out: {jsonl} exists; pass --resume to complete it, or choose another --out")
-    check_manifest(out / "run.json", sweep.manifest(robot), args.resume)
+    out, jsonl = prepare_out(args.out, "sweep.jsonl", args.resume)
+    # A changed sweep file must not mix its records with the old ones.
+    check_manifest(out / "run.json", sweep.manifest(robot), args.resume,
+                   fixed={"method": "method", "opponents": "opponent count", "scenario": "scenario",
+                          "robot": "robot"},
+                   table="configurations")
     done = {(r.get("method"), r.get("seed")) for r in read_records(jsonl)} if args.resume else set()
     if Path(args.config).resolve() != (out / "sweep.toml").resolve():
         shutil.copyfile(args.config, out / "sweep.toml")  # the study travels with its results

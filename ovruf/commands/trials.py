@@ -23,11 +23,11 @@ from __future__ import annotations
 import json
 import math
 import sys
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import UserError
+from ..runfiles import check_manifest, prepare_out, read_records, read_toml
 
 CONFIG_KEYS = ("trials", "seed", "opponents", "scenario", "robot", "left_wheel", "right_wheel", "body",
                "methods")
@@ -148,14 +148,7 @@ def read_config(path: str) -> tuple[dict, list | None]:
     from ..navigation import Method, parse_method
 
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such config file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{path}: invalid TOML: {exc}") from None
+    data = read_toml(p, "config")
     for key in data:
         if key not in CONFIG_KEYS:
             raise UserError(f"{path}: {key}: unknown key (known: {', '.join(CONFIG_KEYS)})")
@@ -287,35 +280,6 @@ def make_plan(args, methods: list | None = None) -> Plan:
 # Records on disk
 
 
-def read_records(path: Path) -> list[dict]:
-    """The complete records of a trials.jsonl. A last line cut short by a crash is dropped, and cut
-    from the file so that new records start on a line of their own; a bad line elsewhere is an error."""
-    if not path.exists():
-        return []
-    with open(path, "rb") as fh:
-        lines = fh.readlines()
-    records, good_end = [], 0
-    for number, line in enumerate(lines, 1):
-        last = number == len(lines)
-        try:
-            rec = json.loads(line)
-            if not isinstance(rec, dict) or "method" not in rec or "seed" not in rec:
-                raise ValueError("not a trial record")
-        except ValueError:
-            if last:
-                break  # a crash in mid-write: drop it
-            raise UserError(f"{path}: line {number} is not a trial record; fix or remove it") from None
-        if not line.endswith(b"\n"):
-            if last:
-                break  # complete JSON without its newline: the write was cut; run it again
-        records.append(rec)
-        good_end += len(line)
-    if good_end != path.stat().st_size:
-        with open(path, "r+b") as fh:
-            fh.truncate(good_end)
-    return records
-
-
 def _clean(x):
     """JSON-safe: NaN and infinities (which JSON cannot hold) become None."""
     if isinstance(x, float) and not math.isfinite(x):
@@ -325,27 +289,6 @@ def _clean(x):
     if isinstance(x, list | tuple):
         return [_clean(v) for v in x]
     return x
-
-
-def _check_manifest(out: Path, manifest: dict, resume: bool) -> None:
-    """On --resume, the run in DIR must mean the same thing: same methods under the same labels, the
-    same scenes and robot. Then record the union for the next resume."""
-    path = out / "run.json"
-    new = json.loads(json.dumps(manifest))
-    if resume and path.exists():
-        try:
-            old = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            raise UserError(f"{path}: unreadable; remove it to resume without the check") from None
-        for label, spec in new["methods"].items():
-            if label in old.get("methods", {}) and old["methods"][label] != spec:
-                raise UserError(f"--resume: {label!r} ran in {out} with other parameters "
-                                f"({old['methods'][label]}); use another label or --out")
-        for key, what in (("opponents", "opponent count"), ("scenario", "scenario"), ("robot", "robot")):
-            if old.get(key) != new.get(key):
-                raise UserError(f"--resume: the {what} differs from the run in {out}; use another --out")
-        new["methods"] = {**old.get("methods", {}), **new["methods"]}
-    path.write_text(json.dumps(new, indent=1) + "\n", encoding="utf-8")
 
 
 def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
@@ -358,15 +301,11 @@ def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
     from ..report import write_report
     from ..scenarios import protocol_scenario
 
-    out = Path(args.out or args.default_out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"--out: cannot create {out}: {exc.strerror or exc}") from None
-    jsonl = out / "trials.jsonl"
-    if not args.resume and jsonl.exists() and jsonl.stat().st_size > 0:
-        raise UserError(f"--out: {jsonl} exists; pass --resume to complete it, or choose another --out")
-    _check_manifest(out, plan.manifest(command), args.resume)
+    out, jsonl = prepare_out(args.out or args.default_out, "trials.jsonl", args.resume)
+    # The same methods under the same labels, the same scenes and robot.
+    check_manifest(out / "run.json", plan.manifest(command), args.resume,
+                   fixed={"opponents": "opponent count", "scenario": "scenario", "robot": "robot"},
+                   table="methods")
     done = {(r["method"], int(r["seed"])) for r in read_records(jsonl)} if args.resume else set()
 
     scenes = {}

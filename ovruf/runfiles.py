@@ -1,0 +1,107 @@
+"""The files a user hands us and the files of a run directory, shared by `trials`, `reproduce` and
+`sweep` (and scene files): every problem is a UserError that names the file.
+
+A run directory holds a JSON-lines file of records, appended and flushed as each trial ends, and a
+`run.json` manifest that says what the records mean, so that `--resume` can refuse to mix two
+different experiments in one file.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from collections.abc import Iterable
+from pathlib import Path
+
+from .errors import UserError
+
+
+def read_text(path: str | Path, what: str) -> str:
+    """The text of a user's file; `what` names it in the message ("scenario", "config", ...)."""
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise UserError(f"{path}: no such {what} file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: cannot read: {exc}") from None
+
+
+def read_toml(path: str | Path, what: str) -> dict:
+    try:
+        return tomllib.loads(read_text(path, what))
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{path}: invalid TOML: {exc}") from None
+
+
+def prepare_out(out: str | Path, jsonl_name: str, resume: bool) -> tuple[Path, Path]:
+    """Create the run directory; refuse to overwrite finished records unless resuming."""
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out: cannot create {out}: {exc.strerror or exc}") from None
+    jsonl = out / jsonl_name
+    if not resume and jsonl.exists() and jsonl.stat().st_size > 0:
+        raise UserError(f"--out: {jsonl} exists; pass --resume to complete it, or choose another --out")
+    return out, jsonl
+
+
+def read_records(path: str | Path, required: Iterable[str] = ("method", "seed")) -> list[dict]:
+    """The complete records of a JSON-lines file.
+
+    A last line cut short by a crash (no newline, or not JSON) is dropped and cut from the file, so
+    that appended records start on a line of their own; a bad line elsewhere is an error.
+    """
+    path = Path(path)
+    if not path.exists():
+        return []
+    required = tuple(required)
+    with open(path, "rb") as fh:
+        lines = fh.readlines()
+    records, good_end = [], 0
+    for number, line in enumerate(lines, 1):
+        last = number == len(lines)
+        if not line.endswith(b"\n") and last:
+            break  # the write was cut, even if what got out happens to parse: run that trial again
+        try:
+            rec = json.loads(line)
+            if not isinstance(rec, dict) or any(key not in rec for key in required):
+                raise ValueError("not a trial record")
+        except ValueError:
+            if last:
+                break
+            raise UserError(f"{path}: line {number} is not a trial record; fix or remove it") from None
+        records.append(rec)
+        good_end += len(line)
+    if good_end != path.stat().st_size:
+        with open(path, "r+b") as fh:
+            fh.truncate(good_end)
+    return records
+
+
+def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[str, str],
+                   table: str) -> None:
+    """On --resume, the records in the directory must mean what the new run means; then save the union.
+
+    fixed: manifest keys that must not change, each with the words that name it in the message.
+    table: the manifest key of a {label: parameters} table; a label may be added, but one that ran
+    before must keep its parameters.
+    """
+    path = Path(path)
+    new = json.loads(json.dumps(manifest))
+    if resume and path.exists():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            raise UserError(f"{path}: unreadable; remove it to resume without the check") from None
+        for key, what in fixed.items():
+            if old.get(key) != new.get(key):
+                raise UserError(f"--resume: the {what} differs from the run in {path.parent}; "
+                                "use another --out")
+        old_table = old.get(table, {})
+        for label, params in new[table].items():
+            if label in old_table and old_table[label] != params:
+                raise UserError(f"--resume: {label!r} ran in {path.parent} with other parameters "
+                                f"({old_table[label]}); use another label or --out")
+        new[table] = {**old_table, **new[table]}
+    path.write_text(json.dumps(new, indent=1) + "\n", encoding="utf-8")
