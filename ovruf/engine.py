@@ -36,11 +36,13 @@ import mujoco.batch
 import numpy as np
 
 from ovruf.control import Controller, ControllerParams
+from ovruf.metrics import trial_metrics
 from ovruf.scenarios import GOAL_TOLERANCE, OPPONENT_RADIUS, TIME_LIMIT, protocol_scenario
 
 CONTROL_SUBSTEPS = 5  # physics steps per control step: 100 Hz on a 2 ms timestep
 PROTOCOL_OPPONENTS = 3  # opponents of protocol_scenario(seed)
 DEFAULT_BATCH_SIZE = 256  # simulations per Batch: amortises the Python step over many trials
+DANGER_RADIUS = 0.25  # m, PROTOCOL.md's danger zone for the time-in-danger metric, between centres
 OUTCOMES = ("success", "collision", "wall", "timeout", "diverged")
 
 # outcome codes in the hot path; 0 = still running
@@ -456,7 +458,9 @@ class _BatchRunner:
         if self.log_dir is not None:
             log_path = self.log_dir / f"{_safe(_label(method))}_{int(spec.seed)}.npz"
             np.savez(log_path, **log)
-        metrics = _trial_metrics(log, outcome, time_to_goal, self.dt, r)
+        # the metric's danger zone is the protocol's, whatever the method's own r: sweeps over r
+        # stay comparable
+        metrics = trial_metrics(log, outcome, time_to_goal, dt_control=self.dt, r=DANGER_RADIUS)
         record = {
             "method": _label(method),
             "name": getattr(method, "name", str(method)),
@@ -541,39 +545,6 @@ class _NavRows:
     v_des: np.ndarray
     case: np.ndarray
     obstacle: np.ndarray
-
-
-def _trial_metrics(log: dict, outcome: str, time_to_goal, dt: float, r: float) -> dict:
-    try:
-        from ovruf.metrics import trial_metrics
-    except ImportError:
-        return _protocol_metrics(log, dt, r)
-    return trial_metrics(log, outcome, time_to_goal, dt_control=dt, r=r)
-
-
-def _protocol_metrics(log: dict, dt: float, r: float) -> dict:
-    """PROTOCOL.md's per-trial metrics, for when ovruf.metrics is not there."""
-    meta = json.loads(str(log["meta"]))
-    H = log["robot_pose"][:, :2]
-    path_length = float(np.hypot(*np.diff(H, axis=0).T).sum()) if len(H) > 1 else 0.0
-    straight = float(np.hypot(*(log["target"] - log["start"]))) - GOAL_TOLERANCE
-    d = np.hypot(*(log["opp_pos"] - H[:, None, :]).transpose(2, 0, 1))  # (N, K)
-    if d.shape[1]:
-        min_clearance = float(d.min() - meta["robot_radius"] - meta["opponent_radius"])
-        danger_share = float((d.min(axis=1) <= r).mean())
-    else:
-        min_clearance, danger_share = None, 0.0
-    counts = np.bincount(log["case"].astype(np.int64), minlength=6)[1:6]
-    return {
-        "path_length": path_length,
-        "path_ratio": path_length / straight if straight > 0 else None,
-        "min_clearance": min_clearance,
-        "danger_share": danger_share,
-        "case_shares": (counts / max(counts.sum(), 1)).tolist(),
-        "turning_effort": float(np.abs(log["omega"]).mean()),
-        "energy": float(log["power"].sum() * dt),
-        "steps": len(H),
-    }
 
 
 def _label(method) -> str:

@@ -69,6 +69,17 @@ def test_records_and_logs_have_the_documented_fields(tmp_path):
         assert r["path_length"] == pytest.approx(path, rel=1e-12)
 
 
+def test_time_in_danger_uses_the_protocol_radius_not_the_methods_r(tmp_path):
+    # PROTOCOL.md fixes the danger zone at 0.25 m between centres for the metric, so that a sweep
+    # over the method's r stays comparable. Seed 3: ruf with r = 0.4 comes within 0.4 m, not 0.25 m.
+    (rec,) = run_trials([TrialSpec(parse_method("ruf:r=0.4"), 3)], log_dir=tmp_path)
+    log = np.load(rec["log"])
+    d = np.hypot(*(log["opp_pos"] - log["robot_pose"][:, None, :2]).transpose(2, 0, 1)).min(axis=1)
+    assert json.loads(str(log["meta"]))["r"] == 0.4  # the method's own r is kept in the log
+    assert (d <= 0.4).mean() > 0.05  # the method's radius would count steps (not vacuous)
+    assert rec["danger_share"] == pytest.approx((d <= 0.25).mean(), abs=1e-15)
+
+
 def _free_run(start, target, name="free"):
     return Scenario(start, target, (), name)
 
