@@ -183,13 +183,33 @@ class _BatchRunner:
         self.log_power = np.zeros((rows, nsim))
 
         self.t_grid = np.arange(rows) * self.dt
+        # a scene is a function of the seed (protocol) or the spec's own Scenario object
+        self.scene_key = [("seed", int(sp.seed)) if sp.scenario is None else ("scene", id(sp.scenario))
+                          for sp in specs]
+        self.scene_uses: dict = {}
+        for key in self.scene_key:
+            self.scene_uses[key] = self.scene_uses.get(key, 0) + 1
+        self._scenes: dict = {}  # key -> [prepared tables, trials that took them]
         self.pending = list(range(len(specs)))[::-1]  # popped from the end: trials in spec order
         self.to_finish: deque = deque()  # ended trials (their copied log rows), records to write
 
     # -- scenes --------------------------------------------------------------------------------------
 
     def _prepare(self, i: int) -> tuple:
-        """Trial i's scene, start, heading, target and opponent setpoint tables (no slot touched)."""
+        """Trial i's scene, start, heading, target and opponent setpoint tables (no slot touched).
+
+        Methods compared on one seed share its scene: it is drawn and tabulated once, kept until
+        the last trial using it starts (the tables are read-only here; slots get copies)."""
+        key = self.scene_key[i]
+        entry = self._scenes.get(key)
+        if entry is None:
+            entry = self._scenes[key] = [self._tabulate(i), 0]
+        entry[1] += 1
+        if entry[1] == self.scene_uses[key]:
+            del self._scenes[key]
+        return entry[0]
+
+    def _tabulate(self, i: int) -> tuple:
         sc = self.specs[i].resolved_scenario()
         if sc.n_opponents != self.k:
             raise ValueError(f"scenario {sc.name!r}: {sc.n_opponents} opponents, the world has {self.k}")
