@@ -158,7 +158,7 @@ class _Columns:
 
 def _quat_yaw(q: np.ndarray) -> np.ndarray:
     """Heading of the body x axis in the world plane, from (..., 4) quaternions (w, x, y, z)."""
-    w, x, y, z = np.moveaxis(q, -1, 0)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
@@ -176,8 +176,8 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _rotated_z(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """The z component of _rotate(q, v), (...,), with the same floating-point operations in the same
     order (np.cross computes a1 b2 - a2 b1, ...), so bit-identical, without the two full crosses."""
-    w, ux, uy, uz = np.moveaxis(q, -1, 0)
-    vx, vy, vz = np.moveaxis(v, -1, 0)
+    w, ux, uy, uz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
     tx = 2 * (uy * vz - uz * vy)
     ty = 2 * (uz * vx - ux * vz)
     tz = 2 * (ux * vy - uy * vx)

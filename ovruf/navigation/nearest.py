@@ -11,6 +11,9 @@ def _obstacles(H, O, Vo):
     H = np.asarray(H, dtype=np.float64)
     O = np.asarray(O, dtype=np.float64)
     Vo = np.asarray(Vo, dtype=np.float64)
+    if (H.ndim == 2 and O.ndim == 3 and O.shape == Vo.shape and O.shape[0] == H.shape[0]
+            and H.shape[1] == 2 and O.shape[2] == 2):
+        return H, O, Vo  # the batch's (n, 2), (n, K, 2), (n, K, 2): nothing to broadcast
     if H.ndim < 1 or H.shape[-1] != 2:
         raise ValueError(f"H: expected shape (..., 2), got {H.shape}")
     for name, a in (("O", O), ("Vo", Vo)):
@@ -59,7 +62,9 @@ def answer_nearest(method, H, T, O, Vo, params=None, Vr=None):
     the obstacle answered to, -1 where the case is 5 (none). K == 0 gives F = A and case 5.
     """
     H, O, Vo = _obstacles(H, O, Vo)
-    H, T = as_vectors(H, T)
+    T = np.asarray(T, dtype=np.float64)
+    if T.shape != H.shape:  # as_vectors returns equal shapes as they are: skip its checks then
+        H, T = as_vectors(H, T)
     lead = H.shape[:-1]
     if O.shape[-2] == 0:
         Ax, Ay, _ = unit_xy(T[..., 0] - H[..., 0], T[..., 1] - H[..., 1])
