@@ -22,6 +22,7 @@ the three alternated in one process), the cores being busy with physics already.
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import math
 import re
@@ -351,13 +352,18 @@ class _BatchRunner:
                      + O.reshape(m, -1).sum(axis=1) + Vo.reshape(m, -1).sum(axis=1))
         diverged = ~np.isfinite(state_sum) | self.warning_number[sel].any(axis=1)
         reached = np.hypot(H[:, 0] - T[:, 0], H[:, 1] - T[:, 1]) <= GOAL_TOLERANCE
-        outcome = np.where(k >= self.max_steps, _TIMEOUT, _RUNNING)
-        outcome = np.where(reached, _SUCCESS, outcome)
-        outcome = np.where(view.robot_wall_contact()[sel], _WALL, outcome)
-        outcome = np.where(view.robot_opponent_contact()[sel], _COLLISION, outcome)
-        outcome = np.where(diverged, _DIVERGED, outcome)
-        done = outcome != _RUNNING
+        timeout = k >= self.max_steps
+        wall = view.robot_wall_contact()[sel]
+        collision = view.robot_opponent_contact()[sel]
+        done = diverged | collision | wall | reached | timeout
         any_done = bool(done.any())
+        outcome = None  # most steps end no trial: the outcomes are only sorted out when one does
+        if any_done:
+            outcome = np.where(timeout, _TIMEOUT, _RUNNING)
+            outcome = np.where(reached, _SUCCESS, outcome)
+            outcome = np.where(wall, _WALL, outcome)
+            outcome = np.where(collision, _COLLISION, outcome)
+            outcome = np.where(diverged, _DIVERGED, outcome)
 
         # 5. the others step
         live = active[~done] if any_done else active
@@ -477,7 +483,11 @@ class _BatchRunner:
         log_path = None
         if self.log_dir is not None:
             log_path = self.log_dir / f"{_safe(_label(method))}_{int(spec.seed)}.npz"
-            np.savez(log_path, **log)
+            # built in memory, written in one go: np.savez on a path seeks back over the file for
+            # every array's header (12 of them), which costs more than the arrays
+            buffer = io.BytesIO()
+            np.savez(buffer, **log)
+            log_path.write_bytes(buffer.getbuffer())
         # the metric's danger zone is the protocol's, whatever the method's own r: sweeps over r
         # stay comparable
         metrics = trial_metrics(log, outcome, time_to_goal, dt_control=self.dt, r=DANGER_RADIUS)
