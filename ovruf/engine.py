@@ -533,48 +533,19 @@ def _build_world(robot, n_opponents: int):
 
 
 class _MethodDriver:
-    """A method's navigation for whichever slots of the batch run it at a step.
-
-    Navigator.step takes all of its n trials at once. A stateless method (a registry entry with a
-    field function) answers each row from that row alone, so a Navigator sized to the slots that
-    run it this step gives exactly their answers. A stateful one (ORCA: one agent per trial) keeps
-    one single-trial Navigator per slot, so that its agent follows its own trial only.
-    """
+    """A method's navigation for whichever slots of the batch run it at a step: one Navigator over
+    all the slots, stepped on those (ORCA keeps an agent per slot, reset when its trial starts)."""
 
     def __init__(self, method, nsim: int):
         from ovruf.navigation import Navigator
 
-        self._Navigator = Navigator
-        self.method = method
-        info = getattr(method, "info", None)
-        self.stateless = info is not None and getattr(info, "field", None) is not None
-        self._sized: dict[int, Any] = {}  # stateless: a Navigator per number of rows
-        self._slots: list[Any] = [] if self.stateless else [Navigator(method, 1) for _ in range(nsim)]
+        self.nav = Navigator(method, nsim)
 
     def reset(self, slots: np.ndarray) -> None:
-        if not self.stateless:
-            for s in slots:
-                self._slots[int(s)].reset()
+        self.nav.reset(slots)
 
     def step(self, slots: np.ndarray, H, theta, Vr, T, O, Vo, dt):
-        if self.stateless:
-            m = len(slots)
-            nav = self._sized.get(m)
-            if nav is None:
-                nav = self._sized[m] = self._Navigator(self.method, m)
-            return nav.step(H, theta, Vr, T, O, Vo, dt)
-        outs = [self._slots[int(s)].step(H[i:i + 1], theta[i:i + 1], Vr[i:i + 1], T[i:i + 1],
-                                         O[i:i + 1], Vo[i:i + 1], dt) for i, s in enumerate(slots)]
-        return _NavRows(*(np.concatenate([getattr(o, f) for o in outs])
-                          for f in ("F", "v_des", "case", "obstacle")))
-
-
-@dataclass(frozen=True)
-class _NavRows:
-    F: np.ndarray
-    v_des: np.ndarray
-    case: np.ndarray
-    obstacle: np.ndarray
+        return self.nav.step(H, theta, Vr, T, O, Vo, dt, ids=slots)
 
 
 def _label(method) -> str:

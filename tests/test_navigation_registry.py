@@ -177,6 +177,34 @@ def test_navigator_orca_matches_its_agents():
     assert nav._agents[1]._sim is None and nav._agents[0]._sim is not None
 
 
+def test_navigator_steps_a_subset_of_its_trials_by_ids():
+    # a batch's trials come and go: rows given with ids answer as those trials, ORCA with their agents
+    H, theta, Vr, T, O, Vo = _batch(n=5, seed=3)
+    ids = np.array([1, 3, 4])
+    for name in ("ovruf", "fruf", "orca"):
+        whole, part = Navigator(name, 5), Navigator(name, 5)
+        alone = [Navigator(name, 1) for _ in range(5)]
+        for step in range(3):
+            rows = ids if step % 2 else np.array([0, 3])  # different subsets, each agent its own
+            out = part.step(H[rows], theta[rows], Vr[rows], T[rows], O[rows], Vo[rows], 0.01, ids=rows)
+            for j, i in enumerate(rows):
+                one = alone[i].step(H[i:i + 1], theta[i:i + 1], Vr[i:i + 1], T[i:i + 1], O[i:i + 1],
+                                    Vo[i:i + 1], 0.01)
+                np.testing.assert_array_equal(out.F[j], one.F[0])
+                np.testing.assert_array_equal(out.v_des[j], one.v_des[0])
+                assert out.case[j] == one.case[0] and out.obstacle[j] == one.obstacle[0]
+            if step == 0 and name != "orca":  # stateless: the rows of a full step
+                full = whole.step(H, theta, Vr, T, O, Vo, 0.01)
+                np.testing.assert_array_equal(out.F, full.F[rows])
+            H, O = H + Vr * 0.01, O + Vo * 0.01
+    nav = Navigator("ovruf", 5)
+    for bad in (np.array([5]), np.array([-1]), np.array([[1]]), np.array([0.5])):
+        with pytest.raises(ValueError, match="^ids: "):
+            nav.step(H[:1], theta[:1], Vr[:1], T[:1], O[:1], Vo[:1], 0.01, ids=bad)
+    with pytest.raises(ValueError, match="^H: "):  # rows and ids disagree
+        nav.step(H[:2], theta[:2], Vr[:2], T[:2], O[:2], Vo[:2], 0.01, ids=np.array([0, 1, 2]))
+
+
 def test_navigator_checks_shapes():
     H, theta, Vr, T, O, Vo = _batch()
     nav = Navigator("ovruf", 5)

@@ -57,9 +57,21 @@ class Navigator:
         for i in range(self.n) if ids is None else np.asarray(ids, dtype=np.int64).reshape(-1):
             self._agents[int(i)].reset()
 
-    def step(self, H, theta, Vr, T, O, Vo, dt) -> NavOutput:
-        """H, Vr, T (n, 2); theta (n,); O, Vo (n, K, 2); dt control period (s)."""
-        n = self.n
+    def step(self, H, theta, Vr, T, O, Vo, dt, ids=None) -> NavOutput:
+        """H, Vr, T (m, 2); theta (m,); O, Vo (m, K, 2); dt control period (s).
+
+        ids: which of the n trials the m rows are (distinct indices; None: all n, in order). A
+        batch whose trials come and go steps the ones running without a Navigator per subset:
+        ORCA's agents are the trials', the other methods answer each row from that row alone.
+        """
+        if ids is None:
+            n = self.n
+        else:
+            ids = np.asarray(ids)
+            if ids.ndim != 1 or ids.dtype.kind not in "iu" or (len(ids) and not (
+                    0 <= ids.min() and ids.max() < self.n)):
+                raise ValueError(f"ids: expected a 1-D array of trial indices in [0, {self.n}), got {ids!r}")
+            n = len(ids)
         H = _check("H", H, (n, 2))
         T = _check("T", T, (n, 2))
         Vr = _check("Vr", Vr, (n, 2))
@@ -72,16 +84,18 @@ class Navigator:
         if self._field is not None:
             F, case, obstacle = self._field(H, T, O, Vo, Vr, self.method.params)
             return NavOutput(F, speed_law(F, theta, HTn, self.v_max), case, obstacle)
-        return self._orca(H, theta, Vr, T, O, Vo, float(dt), HTn)
+        agents = self._agents if ids is None else [self._agents[i] for i in ids.tolist()]
+        return self._orca(agents, H, theta, Vr, T, O, Vo, float(dt), HTn)
 
-    def _orca(self, H, theta, Vr, T, O, Vo, dt, HTn) -> NavOutput:
+    def _orca(self, agents, H, theta, Vr, T, O, Vo, dt, HTn) -> NavOutput:
         p = self.method.params
         Ax, Ay, _ = unit_xy(T[:, 0] - H[:, 0], T[:, 1] - H[:, 1])
         A = np.stack((Ax, Ay), axis=-1)
         # Preferred velocity: the speed law's v_des for F = A, along A.
         pref = speed_law(A, theta, HTn, self.v_max)[:, None] * A
-        V = np.empty((self.n, 2))
-        for i, agent in enumerate(self._agents):  # pyrvo is one C++ object per trial
+        n = len(agents)
+        V = np.empty((n, 2))
+        for i, agent in enumerate(agents):  # pyrvo is one C++ object per trial
             V[i] = agent.velocity(H[i], Vr[i], pref[i], O[i], Vo[i], dt)
         Ux, Uy, speed = unit_xy(V[:, 0], V[:, 1])
         stopped = speed <= EPS  # ORCA answers "stand still": keep facing the target
@@ -89,8 +103,8 @@ class Navigator:
         K = O.shape[1]
         at_target = HTn <= EPS
         if K == 0:
-            case = np.full(self.n, 5, dtype=np.int8)
-            obstacle = np.full(self.n, -1, dtype=np.int64)
+            case = np.full(n, 5, dtype=np.int8)
+            obstacle = np.full(n, -1, dtype=np.int64)
         else:
             d = np.hypot(O[..., 0] - H[:, None, 0], O[..., 1] - H[:, None, 1])
             case = np.where((d <= p.R).any(axis=1) & ~at_target, 1, 5).astype(np.int8)
