@@ -411,8 +411,12 @@ class _BatchRunner:
                 freed.append(s)
             freed = np.array(sorted(freed), dtype=np.int64)
             started = self._start(freed)
-            still = np.setdiff1d(live, freed, assume_unique=True)
-            active = np.union1d(still, started).astype(np.int64)
+            # the slots running now, sorted: those that stepped and did not end, and those started
+            running = np.zeros(self.nsim, dtype=bool)
+            running[live] = True
+            running[freed] = False
+            running[started] = True
+            active = np.flatnonzero(running)
             groups = self._groups(active)
             self.active, self.groups = active, groups
 
@@ -435,20 +439,28 @@ class _BatchRunner:
         scenario = self.scenarios[trial]
         self.scenarios[trial] = None  # done with it
         n = int(self.step[s]) + 1  # rows 0..step: the last is the state the outcome was read from
-        ring = (self.slot_g0[s] + np.arange(n)) % self.rows
-        power = self.log_power[ring, s]
+        g0 = int(self.slot_g0[s]) % self.rows
+        wrap = g0 + n - self.rows  # rows past the ring's end continue at its start
+
+        def rows(a: np.ndarray) -> np.ndarray:
+            # one or two strided slices, copied (the same values as a fancy index over the ring)
+            if wrap <= 0:
+                return a[g0:g0 + n, s].copy()
+            return np.concatenate((a[g0:, s], a[:wrap, s]))
+
+        power = rows(self.log_power)
         power[-1] = 0.0  # the final command is never applied
         log = {
             "t": self.t_grid[:n].copy(),
-            "robot_pose": self.log_pose[ring, s],
-            "opp_pos": self.log_opp_pos[ring, s],
-            "opp_vel": self.log_opp_vel[ring, s],
-            "case": self.log_case[ring, s],
-            "F": self.log_F[ring, s],
-            "obstacle": self.log_obstacle[ring, s],
+            "robot_pose": rows(self.log_pose),
+            "opp_pos": rows(self.log_opp_pos),
+            "opp_vel": rows(self.log_opp_vel),
+            "case": rows(self.log_case),
+            "F": rows(self.log_F),
+            "obstacle": rows(self.log_obstacle),
             "target": self.target[s].copy(),
             "start": np.asarray(scenario.start, dtype=float),
-            "omega": self.log_omega[ring, s],
+            "omega": rows(self.log_omega),
             "power": power,
         }
         return {"spec": spec, "scenario": scenario, "outcome": outcome, "warning": warning, "n": n,
