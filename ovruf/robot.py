@@ -46,6 +46,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from .control import default_torque_limit
 from .errors import UserError
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
@@ -56,10 +57,6 @@ DEFAULT_ROBOT = MODELS / "robot.xml"
 _HORIZONTAL = math.sin(math.radians(5.0))
 _PARALLEL = math.cos(math.radians(5.0))
 _ALONG_Y = math.cos(math.radians(10.0))
-
-# Protocol numbers behind the default torque limit (PROTOCOL.md, the controller).
-_DEFAULT_ACCEL = 3.0  # m/s^2 at top speed
-_TOP_SPEED = 0.7  # m/s
 
 SITE = "imu"
 
@@ -162,7 +159,7 @@ def load_robot(
         if torque_limit <= 0:
             raise UserError(f"{where}: wheel joint actuatorfrcrange must contain 0 on both sides")
     else:
-        torque_limit = mass * _DEFAULT_ACCEL * wheel_radius / 2 + damping * _TOP_SPEED / wheel_radius
+        torque_limit = default_torque_limit(mass, wheel_radius, damping)
 
     names = (model.joint(left).name, model.joint(right).name)
     _add_drive(spec, robot, names, signs, torque_limit)
