@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .params import OVRUFParams, check_params
-from .terms import as_vectors, finish_xy, ring_geometry, ring_side, stack
+from .terms import as_vectors, finish_v, finish_xy, ring_geometry_v, ring_side, stack
 
 
 def blend(g, w, R):
@@ -14,14 +14,19 @@ def blend(g, w, R):
     RV uses the tie rule without velocity (clockwise), as the velocity-blind baselines must.
     """
     s = ring_side(g)
+    inside = (g.d <= R) & ~g.at_target
+    case = np.where(inside, 1, 5).astype(np.int8)
+    if g.A is not None:  # the same operations on (..., 2) arrays: one numpy call for both components
+        RV = stack(-s * g.ny, s * g.nx)
+        w2 = w[..., None]
+        F = finish_v((1.0 - w2) * g.A + w2 * RV, g.N)
+        return np.where(inside[..., None], F, g.A), case
     RVx = -s * g.ny
     RVy = s * g.nx
     one_minus = 1.0 - w
     Fx, Fy = finish_xy(one_minus * g.Ax + w * RVx, one_minus * g.Ay + w * RVy, g.nx, g.ny)
-    inside = (g.d <= R) & ~g.at_target
     Fx = np.where(inside, Fx, g.Ax)
     Fy = np.where(inside, Fy, g.Ay)
-    case = np.where(inside, 1, 5).astype(np.int8)
     return stack(Fx, Fy), case
 
 
@@ -32,6 +37,6 @@ def ruf(H, T, O, Vo, params: OVRUFParams | None = None):
     """
     p = check_params(params, OVRUFParams)
     H, T, O, Vo = as_vectors(H, T, O, Vo)
-    g = ring_geometry(H[..., 0], H[..., 1], T[..., 0], T[..., 1], O[..., 0], O[..., 1])
+    g = ring_geometry_v(H, T, O)
     w = np.clip((p.R - g.d) / (p.R - p.r), 0.0, 1.0)
     return blend(g, w, p.R)

@@ -22,6 +22,9 @@ def as_vectors(*arrays) -> list[np.ndarray]:
     for a in out:
         if a.ndim == 0 or a.shape[-1] != 2:
             raise ValueError(f"expected 2-D vectors of shape (..., 2), got shape {a.shape}")
+    shape = out[0].shape
+    if all(a.shape == shape for a in out):
+        return out  # the batch's equal shapes: broadcast_arrays would only make read-only views
     return list(np.broadcast_arrays(*out))
 
 
@@ -75,7 +78,11 @@ def wrap(angle):
 
 
 class Ring(NamedTuple):
-    """The terms every ring method shares, as component arrays of the broadcast batch shape."""
+    """The terms every ring method shares, as component arrays of the broadcast batch shape.
+
+    A and N (optional) are A and n as (..., 2) arrays, whose columns Ax, Ay and nx, ny are: the
+    methods finish and blend on them with one numpy call where they would make two on components.
+    """
 
     HTn: np.ndarray  # |HT|
     at_target: np.ndarray  # |HT| <= EPS: F is zero and the case is 5
@@ -86,6 +93,8 @@ class Ring(NamedTuple):
     d: np.ndarray  # |HO|
     nx: np.ndarray  # n = unit(H - O), or -A when the robot sits on the obstacle
     ny: np.ndarray
+    A: np.ndarray | None = None  # (..., 2)
+    N: np.ndarray | None = None  # (..., 2)
 
 
 def ring_geometry(Hx, Hy, Tx, Ty, Ox, Oy) -> Ring:
@@ -100,6 +109,30 @@ def ring_geometry(Hx, Hy, Tx, Ty, Ox, Oy) -> Ring:
     nx = np.where(apart, -HOx / safe, -Ax)
     ny = np.where(apart, -HOy / safe, -Ay)
     return Ring(HTn, HTn <= EPS, Ax, Ay, HOx, HOy, d, nx, ny)
+
+
+def ring_geometry_v(H, T, O) -> Ring:
+    """ring_geometry on (..., 2) arrays of one shape: the same operations on each element, done on
+    both components in one numpy call each (half the calls, the same bits)."""
+    HT = T - H
+    HTn = np.hypot(HT[..., 0], HT[..., 1])
+    ok = HTn > EPS
+    safe = np.where(ok, HTn, 1.0)[..., None]
+    A = np.where(ok[..., None], HT / safe, 0.0)
+    HO = O - H
+    d = np.hypot(HO[..., 0], HO[..., 1])
+    apart = d > EPS
+    safe = np.where(apart, d, 1.0)[..., None]
+    N = np.where(apart[..., None], -HO / safe, -A)
+    return Ring(HTn, HTn <= EPS, A[..., 0], A[..., 1], HO[..., 0], HO[..., 1], d, N[..., 0], N[..., 1], A, N)
+
+
+def finish_v(v, fallback) -> np.ndarray:
+    """finish_xy on (..., 2) arrays of one shape: v / |v| if |v| > DEGEN, else the fallback."""
+    n = np.hypot(v[..., 0], v[..., 1])
+    ok = n > DEGEN
+    safe = np.where(ok, n, 1.0)[..., None]
+    return np.where(ok[..., None], v / safe, fallback)
 
 
 def ring_side(g: Ring, Vox=None, Voy=None) -> np.ndarray:
@@ -125,4 +158,12 @@ def gamma_xy(g: Ring) -> np.ndarray:
 
 
 def stack(x, y) -> np.ndarray:
-    return np.stack((x, y), axis=-1)
+    """np.stack((x, y), axis=-1) for x, y of one shape, without np.stack's per-call overhead."""
+    x = np.asarray(x)
+    y = np.asarray(y)
+    if x.shape != y.shape or x.dtype != y.dtype:
+        return np.stack((x, y), axis=-1)
+    out = np.empty((*x.shape, 2), dtype=x.dtype)
+    out[..., 0] = x
+    out[..., 1] = y
+    return out
