@@ -12,7 +12,7 @@ import numpy as np
 
 from .params import OVRUFParams, check_params
 from .ruf import blend
-from .terms import as_vectors, gamma_xy, ring_geometry
+from .terms import as_vectors, gamma_xy, ring_geometry_v
 
 W_UNIVERSE = np.linspace(0.0, 1.0, 101)
 
@@ -36,19 +36,30 @@ _MID = trap(W_UNIVERSE, 0.25, 0.5, 0.5, 0.75)
 _HIGH = trap(W_UNIVERSE, 0.5, 1.0, 1.0, 1.0)
 
 
+def _trap(x, a, b, c, d):
+    """trap() on a float64 array, without its errstate: fuzzy_gain's terms never divide by zero
+    (a == b and c == d take the shoulder branch), and errstate costs more than a membership."""
+    left = np.where(x >= a, 1.0, 0.0) if a == b else (x - a) / (b - a)
+    right = np.where(x <= d, 1.0, 0.0) if c == d else (d - x) / (d - c)
+    return np.maximum(0.0, np.minimum(np.minimum(left, 1.0), right))
+
+
 def fuzzy_gain(d, g, r: float = 0.25, R: float = 0.8) -> np.ndarray:
     """The FRUF gain w in [0, 1] for distances d and angles g = |gamma| (arrays that broadcast)."""
-    d, g = np.broadcast_arrays(np.asarray(d, dtype=np.float64), np.asarray(g, dtype=np.float64))
+    d = np.asarray(d, dtype=np.float64)
+    g = np.asarray(g, dtype=np.float64)
+    if d.shape != g.shape:
+        d, g = np.broadcast_arrays(d, g)
     shape = d.shape
     d = d.reshape(-1)
     g = g.reshape(-1)
     m = 0.5 * (r + R)
-    near = trap(d, 0.0, 0.0, r, m)
-    medium = trap(d, r, m, m, R)
-    far = trap(d, m, R, math.inf, math.inf)
-    front = trap(g, 0.0, 0.0, math.pi / 8, math.pi / 3)
-    oblique = trap(g, math.pi / 8, math.pi / 3, math.pi / 3, math.pi / 2)
-    side = trap(g, math.pi / 3, math.pi / 2, math.pi, math.pi)
+    near = _trap(d, 0.0, 0.0, r, m)
+    medium = _trap(d, r, m, m, R)
+    far = _trap(d, m, R, math.inf, math.inf)
+    front = _trap(g, 0.0, 0.0, math.pi / 8, math.pi / 3)
+    oblique = _trap(g, math.pi / 8, math.pi / 3, math.pi / 3, math.pi / 2)
+    side = _trap(g, math.pi / 3, math.pi / 2, math.pi, math.pi)
     mn = np.minimum
     mx = np.maximum
     # Rule table (AND = min), aggregated per output term (max):
@@ -59,12 +70,17 @@ def fuzzy_gain(d, g, r: float = 0.25, R: float = 0.8) -> np.ndarray:
     high = mx(mx(mn(near, front), mn(near, oblique)), mn(medium, front))
     mid = mx(mx(mn(near, side), mn(medium, oblique)), mn(far, front))
     low = mx(mx(mn(medium, side), mn(far, oblique)), mn(far, side))
-    # Implication = min (clip each output term at its strength), aggregation = max: (N, 101).
-    agg = mx(mx(mn(low[:, None], _LOW), mn(mid[:, None], _MID)), mn(high[:, None], _HIGH))
+    # Implication = min (clip each output term at its strength), aggregation = max: (N, 101), in
+    # two preallocated buffers (the (N, 101) temporaries are most of the cost at a few hundred rows).
+    agg = mn(low[:, None], _LOW)
+    tmp = mn(mid[:, None], _MID)
+    mx(agg, tmp, out=agg)
+    mn(high[:, None], _HIGH, out=tmp)
+    mx(agg, tmp, out=agg)
     # Row-wise numpy sums, not a BLAS matmul: the same bits for a row whatever the batch size or the
     # number of BLAS threads (repeatable records).
     den = agg.sum(axis=1)
-    num = (agg * W_UNIVERSE).sum(axis=1)
+    num = np.multiply(agg, W_UNIVERSE, out=tmp).sum(axis=1)
     fired = den > 0.0
     w = np.where(fired, num / np.where(fired, den, 1.0), 0.0)  # w = 0 if nothing fires
     return w.reshape(shape)
@@ -77,7 +93,7 @@ def fruf(H, T, O, Vo, params: OVRUFParams | None = None):
     """
     p = check_params(params, OVRUFParams)
     H, T, O, Vo = as_vectors(H, T, O, Vo)
-    g = ring_geometry(H[..., 0], H[..., 1], T[..., 0], T[..., 1], O[..., 0], O[..., 1])
+    g = ring_geometry_v(H, T, O)
     inside = g.d <= p.R
     w = np.zeros_like(g.d)
     if inside.any():
