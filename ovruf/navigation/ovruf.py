@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .params import OVRUFParams, check_params
-from .terms import EPS, as_vectors, finish_xy, gamma_xy, ring_geometry, ring_side, stack, unit_xy
+from .terms import EPS, as_vectors, finish_v, gamma_xy, ring_geometry_v, ring_side, stack
 
 # Coefficients of A, RV and mu*OV in F, indexed by case (index 0 unused). Case 5 is F = A; it is
 # patched in afterwards so that finish() never renormalises A.
@@ -22,14 +22,14 @@ def ov_ruf(H, T, O, Vo, params: OVRUFParams | None = None):
     """
     p = check_params(params, OVRUFParams)
     H, T, O, Vo = as_vectors(H, T, O, Vo)
-    Tx, Ty, Ox, Oy = T[..., 0], T[..., 1], O[..., 0], O[..., 1]
     Vox, Voy = Vo[..., 0], Vo[..., 1]
-    g = ring_geometry(H[..., 0], H[..., 1], Tx, Ty, Ox, Oy)
+    # The terms on (..., 2) arrays: both components in one numpy call, the same element operations.
+    g = ring_geometry_v(H, T, O)
 
     s = ring_side(g, Vox, Voy)
-    RVx = -s * g.ny  # RV = s t, t = rot90(n) = (-n_y, n_x)
-    RVy = s * g.nx
-    interfering = (RVx * Vox + RVy * Voy >= 0.0) & (np.hypot(Vox, Voy) >= p.interference_min_speed)
+    RV = stack(-s * g.ny, s * g.nx)  # RV = s t, t = rot90(n) = (-n_y, n_x)
+    RVVo = RV * Vo
+    interfering = (RVVo[..., 0] + RVVo[..., 1] >= 0.0) & (np.hypot(Vox, Voy) >= p.interference_min_speed)
     on_path = np.abs(gamma_xy(g)) < p.gamma_threshold
 
     inner = g.d <= p.r
@@ -42,18 +42,25 @@ def ov_ruf(H, T, O, Vo, params: OVRUFParams | None = None):
     case[g.at_target] = 5
 
     # OV = unit(OT - HO), mu = |OT| / max(|HT|, EPS).
-    OTx = Tx - Ox
-    OTy = Ty - Oy
-    OVx, OVy, _ = unit_xy(OTx - g.HOx, OTy - g.HOy)
-    OTn = np.hypot(OTx, OTy)
-    mu = OTn / np.maximum(g.HTn, EPS)
+    OT = T - O
+    V = OT - g.HO
+    Vn = np.hypot(V[..., 0], V[..., 1])
+    OV = np.divide(V, Vn[..., None], out=np.zeros(V.shape), where=(Vn > EPS)[..., None])
+    mu = np.hypot(OT[..., 0], OT[..., 1]) / np.maximum(g.HTn, EPS)
 
-    weights = np.array((0.0, *p.weights, 1.0))
-    wA = weights[case]
-    sRV = _SIGN_RV[case]
-    sOV = _SIGN_OV[case] * mu
-    Fx, Fy = finish_xy(wA * g.Ax + sRV * RVx + sOV * OVx, wA * g.Ay + sRV * RVy + sOV * OVy, g.nx, g.ny)
-    free = case == 5
-    Fx = np.where(free, g.Ax, Fx)
-    Fy = np.where(free, g.Ay, Fy)
-    return stack(Fx, Fy), case
+    wA = _weights(p.weights)[case][..., None]
+    sRV = _SIGN_RV[case][..., None]
+    sOV = (_SIGN_OV[case] * mu)[..., None]
+    F = finish_v(wA * g.A + sRV * RV + sOV * OV, g.N)
+    return np.where((case == 5)[..., None], g.A, F), case
+
+
+def _weights(w) -> np.ndarray:
+    """The weights of A indexed by case, (0, w1..w4, 1), built once per distinct weights tuple."""
+    table = _WEIGHTS.get(w)
+    if table is None:
+        table = _WEIGHTS[w] = np.array((0.0, *w, 1.0))
+    return table
+
+
+_WEIGHTS: dict[tuple, np.ndarray] = {}

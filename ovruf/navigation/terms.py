@@ -80,7 +80,7 @@ def wrap(angle):
 class Ring(NamedTuple):
     """The terms every ring method shares, as component arrays of the broadcast batch shape.
 
-    A and N (optional) are A and n as (..., 2) arrays, whose columns Ax, Ay and nx, ny are: the
+    A, N and HO (optional) are A, n and HO as (..., 2) arrays, whose columns the components are: the
     methods finish and blend on them with one numpy call where they would make two on components.
     """
 
@@ -95,6 +95,7 @@ class Ring(NamedTuple):
     ny: np.ndarray
     A: np.ndarray | None = None  # (..., 2)
     N: np.ndarray | None = None  # (..., 2)
+    HO: np.ndarray | None = None  # (..., 2)
 
 
 def ring_geometry(Hx, Hy, Tx, Ty, Ox, Oy) -> Ring:
@@ -112,27 +113,24 @@ def ring_geometry(Hx, Hy, Tx, Ty, Ox, Oy) -> Ring:
 
 
 def ring_geometry_v(H, T, O) -> Ring:
-    """ring_geometry on (..., 2) arrays of one shape: the same operations on each element, done on
-    both components in one numpy call each (half the calls, the same bits)."""
+    """ring_geometry on (..., 2) arrays of one shape, with the same operation on each element: both
+    components in one numpy call, and where(ok, x / safe, fallback) as a division masked by ok into
+    the fallback (the same quotients where ok; two calls fewer per unit vector)."""
     HT = T - H
     HTn = np.hypot(HT[..., 0], HT[..., 1])
-    ok = HTn > EPS
-    safe = np.where(ok, HTn, 1.0)[..., None]
-    A = np.where(ok[..., None], HT / safe, 0.0)
+    A = np.divide(HT, HTn[..., None], out=np.zeros(HT.shape), where=(HTn > EPS)[..., None])
     HO = O - H
     d = np.hypot(HO[..., 0], HO[..., 1])
-    apart = d > EPS
-    safe = np.where(apart, d, 1.0)[..., None]
-    N = np.where(apart[..., None], -HO / safe, -A)
-    return Ring(HTn, HTn <= EPS, A[..., 0], A[..., 1], HO[..., 0], HO[..., 1], d, N[..., 0], N[..., 1], A, N)
+    # H - O is exactly -(O - H) in IEEE arithmetic, so -HO / d is unit(H - O) to the bit.
+    N = np.divide(-HO, d[..., None], out=-A, where=(d > EPS)[..., None])
+    return Ring(HTn, HTn <= EPS, A[..., 0], A[..., 1], HO[..., 0], HO[..., 1], d, N[..., 0], N[..., 1],
+                A, N, HO)
 
 
 def finish_v(v, fallback) -> np.ndarray:
     """finish_xy on (..., 2) arrays of one shape: v / |v| if |v| > DEGEN, else the fallback."""
     n = np.hypot(v[..., 0], v[..., 1])
-    ok = n > DEGEN
-    safe = np.where(ok, n, 1.0)[..., None]
-    return np.where(ok[..., None], v / safe, fallback)
+    return np.divide(v, n[..., None], out=np.array(fallback, dtype=np.float64), where=(n > DEGEN)[..., None])
 
 
 def ring_side(g: Ring, Vox=None, Voy=None) -> np.ndarray:
