@@ -36,11 +36,56 @@ _MID = trap(W_UNIVERSE, 0.25, 0.5, 0.5, 0.75)
 _HIGH = trap(W_UNIVERSE, 0.5, 1.0, 1.0, 1.0)
 
 
-def _trap(x, a, b, c, d):
-    """trap() on a float64 array, without its errstate: fuzzy_gain's terms never divide by zero
-    (a == b and c == d take the shoulder branch), and errstate costs more than a membership."""
-    left = np.where(x >= a, 1.0, 0.0) if a == b else (x - a) / (b - a)
-    right = np.where(x <= d, 1.0, 0.0) if c == d else (d - x) / (d - c)
+# The six input terms as rows: near, medium, far of d; front, oblique, side of g = |gamma|. Each row
+# is trap(a, b, c, d) as in trap(), evaluated for all six rows at once (one numpy call per step of
+# trap instead of six). Shoulder rows (a == b: near, front; c == d: far, side) take the 0/1 branch;
+# their ramp denominators are set to 1 (and far's infinite ends to 0) only so that the unused
+# ramp values stay finite and warning-free: they are overwritten.
+# Rule table (AND = min), aggregated per output term (max):
+#            front  oblique  side
+#   near     high   high     mid
+#   medium   high   mid      low
+#   far      mid    low      low
+# Row pairs (input term, angle term) of each rule, three per output term (high, mid, low), in the
+# order they are folded with max.
+_RULE_D = np.array([0, 0, 1, 0, 1, 2, 1, 2, 2])
+_RULE_G = np.array([3, 4, 3, 5, 4, 3, 5, 4, 5])
+
+
+def _term_table(r, R):
+    m = 0.5 * (r + R)
+    third = math.pi / 3
+    terms = ((0.0, 0.0, r, m), (r, m, m, R), (m, R, math.inf, math.inf),
+             (0.0, 0.0, math.pi / 8, third), (math.pi / 8, third, third, math.pi / 2),
+             (third, math.pi / 2, math.pi, math.pi))
+    a = np.array([[t[0]] for t in terms])
+    ba = np.array([[t[1] - t[0] if t[0] != t[1] else 1.0] for t in terms])
+    d = np.array([[t[3] if t[2] != t[3] else 0.0] for t in terms])
+    dc = np.array([[t[3] - t[2] if t[2] != t[3] else 1.0] for t in terms])
+    lo = [(i, t[0]) for i, t in enumerate(terms) if t[0] == t[1]]  # left shoulders
+    hi = [(i, t[3]) for i, t in enumerate(terms) if t[2] == t[3]]  # right shoulders
+    return a, ba, d, dc, lo, hi
+
+
+_TABLES: dict[tuple, tuple] = {}
+
+
+def _memberships(d, g, r, R) -> np.ndarray:
+    """The six input terms' memberships, (6, N): trap() of each row's (a, b, c, d), the same
+    operations in the same order (the shoulder's min with 1 is of 0 or 1, so it changes nothing)."""
+    table = _TABLES.get((r, R))
+    if table is None:
+        table = _TABLES[(r, R)] = _term_table(r, R)
+    a, ba, dd, dc, lo, hi = table
+    X = np.empty((6, d.shape[0]))
+    X[:3] = d
+    X[3:] = g
+    left = (X - a) / ba
+    for i, edge in lo:
+        left[i] = X[i] >= edge
+    right = (dd - X) / dc
+    for i, edge in hi:
+        right[i] = X[i] <= edge
     return np.maximum(0.0, np.minimum(np.minimum(left, 1.0), right))
 
 
@@ -53,23 +98,12 @@ def fuzzy_gain(d, g, r: float = 0.25, R: float = 0.8) -> np.ndarray:
     shape = d.shape
     d = d.reshape(-1)
     g = g.reshape(-1)
-    m = 0.5 * (r + R)
-    near = _trap(d, 0.0, 0.0, r, m)
-    medium = _trap(d, r, m, m, R)
-    far = _trap(d, m, R, math.inf, math.inf)
-    front = _trap(g, 0.0, 0.0, math.pi / 8, math.pi / 3)
-    oblique = _trap(g, math.pi / 8, math.pi / 3, math.pi / 3, math.pi / 2)
-    side = _trap(g, math.pi / 3, math.pi / 2, math.pi, math.pi)
+    M = _memberships(d, g, float(r), float(R))
     mn = np.minimum
     mx = np.maximum
-    # Rule table (AND = min), aggregated per output term (max):
-    #            front  oblique  side
-    #   near     high   high     mid
-    #   medium   high   mid      low
-    #   far      mid    low      low
-    high = mx(mx(mn(near, front), mn(near, oblique)), mn(medium, front))
-    mid = mx(mx(mn(near, side), mn(medium, oblique)), mn(far, front))
-    low = mx(mx(mn(medium, side), mn(far, oblique)), mn(far, side))
+    rules = mn(M[_RULE_D], M[_RULE_G])  # (9, N): high's three rules, then mid's, then low's
+    rules = rules.reshape(3, 3, -1)
+    high, mid, low = mx(mx(rules[:, 0], rules[:, 1]), rules[:, 2])
     # Implication = min (clip each output term at its strength), aggregation = max: (N, 101), in
     # two preallocated buffers (the (N, 101) temporaries are most of the cost at a few hundred rows).
     agg = mn(low[:, None], _LOW)
