@@ -47,8 +47,10 @@ def _nearest(H, O, Vo):
     d = np.hypot(O[..., 0] - H[..., None, 0], O[..., 1] - H[..., None, 1])
     index = np.argmin(d, axis=-1)  # argmin returns the first minimum: ties go to the lowest index
     if len(lead) == 1:
-        rows = np.arange(lead[0])
-        return O[rows, index], Vo[rows, index], index
+        # The picked rows by flat index: take() on (n K, 2) is cheaper than O[rows, index].
+        K = O.shape[1]
+        flat = index + K * np.arange(lead[0])
+        return O.reshape(-1, 2).take(flat, axis=0), Vo.reshape(-1, 2).take(flat, axis=0), index
     pick = index[..., None, None]
     O_n = np.take_along_axis(O, pick, axis=-2)[..., 0, :]
     Vo_n = np.take_along_axis(Vo, pick, axis=-2)[..., 0, :]

@@ -38,5 +38,7 @@ def ruf(H, T, O, Vo, params: OVRUFParams | None = None):
     p = check_params(params, OVRUFParams)
     H, T, O, Vo = as_vectors(H, T, O, Vo)
     g = ring_geometry_v(H, T, O)
-    w = np.clip((p.R - g.d) / (p.R - p.r), 0.0, 1.0)
+    # minimum(maximum()) is np.clip without its per-call overhead; the same values (R - d is never
+    # -0, the one input where the two could differ).
+    w = np.minimum(np.maximum((p.R - g.d) / (p.R - p.r), 0.0), 1.0)
     return blend(g, w, p.R)

@@ -19,5 +19,6 @@ def speed_law(F, theta, HT_norm, v_max: float = V_MAX) -> np.ndarray:
     F = np.asarray(F, dtype=np.float64)
     theta = np.asarray(theta, dtype=np.float64)
     cos_e = F[..., 0] * np.cos(theta) + F[..., 1] * np.sin(theta)
-    slow = np.clip(np.asarray(HT_norm, dtype=np.float64) / SLOW_RADIUS, MIN_FRACTION, 1.0)
+    # np.clip without its per-call overhead (the same values: the lower bound is not zero).
+    slow = np.minimum(np.maximum(np.asarray(HT_norm, dtype=np.float64) / SLOW_RADIUS, MIN_FRACTION), 1.0)
     return v_max * slow * np.maximum(cos_e, 0.0)
