@@ -198,3 +198,37 @@ def test_property_ruf_fruf_batch_equals_one_by_one(scenes):
         for i, (h, t, o, v) in enumerate(scenes):
             f, c = method(h, t, o, v)
             assert int(c) == int(case[i]) and f.tolist() == F[i].tolist()
+
+
+def _fuzzy_gain_term_by_term(d, g, r, R):
+    """The Mamdani system written out one trap() and one min/max at a time, on one row per input."""
+    m = 0.5 * (r + R)
+    near, medium, far = trap(d, 0.0, 0.0, r, m), trap(d, r, m, m, R), trap(d, m, R, math.inf, math.inf)
+    front = trap(g, 0.0, 0.0, math.pi / 8, math.pi / 3)
+    oblique = trap(g, math.pi / 8, math.pi / 3, math.pi / 3, math.pi / 2)
+    side = trap(g, math.pi / 3, math.pi / 2, math.pi, math.pi)
+    mn, mx = np.minimum, np.maximum
+    high = mx(mx(mn(near, front), mn(near, oblique)), mn(medium, front))
+    mid = mx(mx(mn(near, side), mn(medium, oblique)), mn(far, front))
+    low = mx(mx(mn(medium, side), mn(far, oblique)), mn(far, side))
+    u = np.linspace(0.0, 1.0, 101)
+    out = []
+    for i in range(len(d)):
+        agg = mx(mx(mn(low[i], trap(u, 0.0, 0.0, 0.0, 0.5)), mn(mid[i], trap(u, 0.25, 0.5, 0.5, 0.75))),
+                 mn(high[i], trap(u, 0.5, 1.0, 1.0, 1.0)))
+        den = agg.sum()
+        out.append((agg * u).sum() / den if den > 0.0 else 0.0)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("r, R", [(0.25, 0.8), (0.1, 2.0), (0.5, 0.5), (0.0, 1.0)])
+def test_fuzzy_gain_is_the_term_by_term_system_to_the_bit(r, R):
+    # The batched memberships and rules must be the same floating-point operations as the system
+    # written out term by term (records are compared byte for byte), also for degenerate radii
+    # (r == R, r == 0) where other terms become shoulders.
+    rng = np.random.default_rng(3)
+    m = 0.5 * (r + R)
+    d = np.concatenate(([0.0, r, m, R, 1.5 * R + 0.1], rng.uniform(0.0, 1.5 * R + 0.1, 60)))
+    g = np.concatenate(([0.0, math.pi / 8, math.pi / 3, math.pi / 2, math.pi], rng.uniform(0.0, math.pi, 60)))
+    ours = fuzzy_gain(d, g, r, R)
+    assert ours.tobytes() == _fuzzy_gain_term_by_term(d, g, r, R).tobytes()
