@@ -12,7 +12,7 @@ import numpy as np
 
 from .params import OVRUFParams, check_params
 from .ruf import blend
-from .terms import as_vectors, gamma_xy, ring_geometry_v
+from .terms import as_vectors, gamma_xy, ring_geometry
 
 W_UNIVERSE = np.linspace(0.0, 1.0, 101)
 
@@ -127,7 +127,7 @@ def fruf(H, T, O, Vo, params: OVRUFParams | None = None):
     """
     p = check_params(params, OVRUFParams)
     H, T, O, Vo = as_vectors(H, T, O, Vo)
-    g = ring_geometry_v(H, T, O)
+    g = ring_geometry(H, T, O)
     inside = g.d <= p.R
     w = np.zeros_like(g.d)
     if inside.any():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .params import OVRUFParams, check_params
-from .terms import EPS, as_vectors, finish_v, gamma_xy, ring_geometry_v, ring_side, stack
+from .terms import EPS, as_vectors, finish_v, gamma_xy, ring_geometry, ring_side, stack
 
 # Coefficients of A, RV and mu*OV in F, indexed by case (index 0 unused). Case 5 is F = A; it is
 # patched in afterwards so that finish() never renormalises A.
@@ -24,7 +24,7 @@ def ov_ruf(H, T, O, Vo, params: OVRUFParams | None = None):
     H, T, O, Vo = as_vectors(H, T, O, Vo)
     Vox, Voy = Vo[..., 0], Vo[..., 1]
     # The terms on (..., 2) arrays: both components in one numpy call, the same element operations.
-    g = ring_geometry_v(H, T, O)
+    g = ring_geometry(H, T, O)
 
     s = ring_side(g, Vox, Voy)
     RV = stack(-s * g.ny, s * g.nx)  # RV = s t, t = rot90(n) = (-n_y, n_x)

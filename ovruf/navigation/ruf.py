@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .params import OVRUFParams, check_params
-from .terms import as_vectors, finish_v, finish_xy, ring_geometry_v, ring_side, stack
+from .terms import as_vectors, finish_v, ring_geometry, ring_side, stack
 
 
 def blend(g, w, R):
@@ -16,18 +16,10 @@ def blend(g, w, R):
     s = ring_side(g)
     inside = (g.d <= R) & ~g.at_target
     case = np.where(inside, 1, 5).astype(np.int8)
-    if g.A is not None:  # the same operations on (..., 2) arrays: one numpy call for both components
-        RV = stack(-s * g.ny, s * g.nx)
-        w2 = w[..., None]
-        F = finish_v((1.0 - w2) * g.A + w2 * RV, g.N)
-        return np.where(inside[..., None], F, g.A), case
-    RVx = -s * g.ny
-    RVy = s * g.nx
-    one_minus = 1.0 - w
-    Fx, Fy = finish_xy(one_minus * g.Ax + w * RVx, one_minus * g.Ay + w * RVy, g.nx, g.ny)
-    Fx = np.where(inside, Fx, g.Ax)
-    Fy = np.where(inside, Fy, g.Ay)
-    return stack(Fx, Fy), case
+    RV = stack(-s * g.ny, s * g.nx)
+    w2 = w[..., None]
+    F = finish_v((1.0 - w2) * g.A + w2 * RV, g.N)
+    return np.where(inside[..., None], F, g.A), case
 
 
 def ruf(H, T, O, Vo, params: OVRUFParams | None = None):
@@ -37,7 +29,7 @@ def ruf(H, T, O, Vo, params: OVRUFParams | None = None):
     """
     p = check_params(params, OVRUFParams)
     H, T, O, Vo = as_vectors(H, T, O, Vo)
-    g = ring_geometry_v(H, T, O)
+    g = ring_geometry(H, T, O)
     # minimum(maximum()) is np.clip without its per-call overhead; the same values (R - d is never
     # -0, the one input where the two could differ).
     w = np.minimum(np.maximum((p.R - g.d) / (p.R - p.r), 0.0), 1.0)

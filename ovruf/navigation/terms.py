@@ -36,14 +36,6 @@ def unit_xy(x, y, eps=EPS):
     return np.where(ok, x / safe, 0.0), np.where(ok, y / safe, 0.0), n
 
 
-def finish_xy(x, y, fx, fy):
-    """finish(v, fallback): v / |v| if |v| > DEGEN, else the fallback."""
-    n = np.hypot(x, y)
-    ok = n > DEGEN
-    safe = np.where(ok, n, 1.0)
-    return np.where(ok, x / safe, fx), np.where(ok, y / safe, fy)
-
-
 def unit(v) -> np.ndarray:
     """v / |v| if |v| > EPS, else the zero vector."""
     (v,) = as_vectors(v)
@@ -66,8 +58,7 @@ def cross(a, b) -> np.ndarray:
 def finish(v, fallback) -> np.ndarray:
     """v / |v| if |v| > DEGEN, else the fallback (broadcast)."""
     v, fb = as_vectors(v, fallback)
-    x, y = finish_xy(v[..., 0], v[..., 1], fb[..., 0], fb[..., 1])
-    return np.stack((x, y), axis=-1)
+    return finish_v(v, fb)
 
 
 def wrap(angle):
@@ -78,11 +69,9 @@ def wrap(angle):
 
 
 class Ring(NamedTuple):
-    """The terms every ring method shares, as component arrays of the broadcast batch shape.
-
-    A, N and HO (optional) are A, n and HO as (..., 2) arrays, whose columns the components are: the
-    methods finish and blend on them with one numpy call where they would make two on components.
-    """
+    """The terms every ring method shares, for one broadcast batch shape: as components, which the
+    case tests read, and as (..., 2) arrays, on which the methods blend and finish with one numpy
+    call for both components."""
 
     HTn: np.ndarray  # |HT|
     at_target: np.ndarray  # |HT| <= EPS: F is zero and the case is 5
@@ -93,29 +82,16 @@ class Ring(NamedTuple):
     d: np.ndarray  # |HO|
     nx: np.ndarray  # n = unit(H - O), or -A when the robot sits on the obstacle
     ny: np.ndarray
-    A: np.ndarray | None = None  # (..., 2)
-    N: np.ndarray | None = None  # (..., 2)
-    HO: np.ndarray | None = None  # (..., 2)
+    A: np.ndarray  # (..., 2)
+    N: np.ndarray  # (..., 2)
+    HO: np.ndarray  # (..., 2)
 
 
-def ring_geometry(Hx, Hy, Tx, Ty, Ox, Oy) -> Ring:
-    """A, HO, d and the outward normal n (see NAVIGATION.md "Terms")."""
-    Ax, Ay, HTn = unit_xy(Tx - Hx, Ty - Hy)
-    HOx = Ox - Hx
-    HOy = Oy - Hy
-    d = np.hypot(HOx, HOy)
-    apart = d > EPS
-    safe = np.where(apart, d, 1.0)
-    # H - O is exactly -(O - H) in IEEE arithmetic, so -HO / d is unit(H - O) to the bit.
-    nx = np.where(apart, -HOx / safe, -Ax)
-    ny = np.where(apart, -HOy / safe, -Ay)
-    return Ring(HTn, HTn <= EPS, Ax, Ay, HOx, HOy, d, nx, ny)
+def ring_geometry(H, T, O) -> Ring:
+    """A, HO, d and the outward normal n (NAVIGATION.md "Terms") from (..., 2) arrays of one shape.
 
-
-def ring_geometry_v(H, T, O) -> Ring:
-    """ring_geometry on (..., 2) arrays of one shape, with the same operation on each element: both
-    components in one numpy call, and where(ok, x / safe, fallback) as a division masked by ok into
-    the fallback (the same quotients where ok; two calls fewer per unit vector)."""
+    Each unit vector is a division masked by its length test into the fallback: the same quotients
+    as unit(), both components in one numpy call."""
     HT = T - H
     HTn = np.hypot(HT[..., 0], HT[..., 1])
     A = np.divide(HT, HTn[..., None], out=np.zeros(HT.shape), where=(HTn > EPS)[..., None])
@@ -128,7 +104,7 @@ def ring_geometry_v(H, T, O) -> Ring:
 
 
 def finish_v(v, fallback) -> np.ndarray:
-    """finish_xy on (..., 2) arrays of one shape: v / |v| if |v| > DEGEN, else the fallback."""
+    """finish(v, fallback) on (..., 2) arrays of one shape: v / |v| if |v| > DEGEN, else the fallback."""
     n = np.hypot(v[..., 0], v[..., 1])
     return np.divide(v, n[..., None], out=np.array(fallback, dtype=np.float64), where=(n > DEGEN)[..., None])
 
