@@ -29,9 +29,22 @@
              inertia. -->
         <joint type="hinge" axis="0 1 0" damping="0.002" armature="2e-5"
           actuatorfrcrange="-0.15 0.15"/>
-        <!-- Rubber tyre: 0.03 m radius, 0.012 m wide, 0.05 kg, friction 1. -->
+        <!-- Rubber tyre: 0.03 m radius, 0.012 m wide, 0.05 kg, friction 1.
+             It touches the floor through the ellipsoid of class "tread":
+             this cylinder carries the mass and the look and does not
+             collide. -->
         <geom type="cylinder" size="0.03 0.006" euler="1.5707963 0 0" mass="0.05"
-          friction="1 0.005 0.0001" rgba="0.1 0.1 0.1 1"/>
+          contype="0" conaffinity="0" group="2" rgba="0.1 0.1 0.1 1"/>
+      </default>
+      <default class="tread">
+        <!-- The tyre's contact: an ellipsoid of the tyre's radius and width,
+             which meets a plane at one point under the axle. A cylinder meets
+             it at two, one per edge of the tread: they fight each other when
+             the robot turns (the contact scrubs), and MuJoCo pays for the
+             extra contact and the slip every step (about 16 % of a trial's
+             physics time). Massless: the cylinder above has the inertia. -->
+        <geom type="ellipsoid" size="0.03 0.006 0.03" mass="0"
+          friction="1 0.005 0.0001" group="3" rgba="0.1 0.1 0.1 1"/>
       </default>
       <default class="caster">
         <!-- Ball caster: 0.01 m radius, 0.01 kg, frictionless (condim 1) and
@@ -64,10 +77,12 @@
       <body name="left_wheel" pos="0 0.075 0">
         <joint name="left_wheel" class="wheel"/>
         <geom name="left_tyre" class="wheel"/>
+        <geom name="left_tread" class="tread"/>
       </body>
       <body name="right_wheel" pos="0 -0.075 0">
         <joint name="right_wheel" class="wheel"/>
         <geom name="right_tyre" class="wheel"/>
+        <geom name="right_tread" class="tread"/>
       </body>
     </body>
   </worldbody>
