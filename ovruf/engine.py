@@ -42,7 +42,9 @@ from ovruf.scenarios import GOAL_TOLERANCE, OPPONENT_RADIUS, TIME_LIMIT, protoco
 
 CONTROL_SUBSTEPS = 5  # physics steps per control step: 100 Hz on a 2 ms timestep
 PROTOCOL_OPPONENTS = 3  # opponents of protocol_scenario(seed)
-DEFAULT_BATCH_SIZE = 256  # simulations per Batch: amortises the Python step over many trials
+DEFAULT_BATCH_SIZE = 512  # simulations per Batch: amortises the Python step over many trials (about 0.5 MB of log
+# and setpoint buffers each, 256 MB in all). Measured on 2 cores (closed-loop ratio, 3 methods x 400
+# protocol trials): 256 slots 0.79, 512 slots 0.82, all 1200 at once 0.84
 DANGER_RADIUS = 0.25  # m, PROTOCOL.md's danger zone for the time-in-danger metric, between centres
 OUTCOMES = ("success", "collision", "wall", "timeout", "diverged")
 
