@@ -42,9 +42,10 @@ from ovruf.scenarios import GOAL_TOLERANCE, OPPONENT_RADIUS, TIME_LIMIT, protoco
 
 CONTROL_SUBSTEPS = 5  # physics steps per control step: 100 Hz on a 2 ms timestep
 PROTOCOL_OPPONENTS = 3  # opponents of protocol_scenario(seed)
-DEFAULT_BATCH_SIZE = 512  # simulations per Batch: amortises the Python step over many trials (about 0.5 MB of log
-# and setpoint buffers each, 256 MB in all). Measured on 2 cores (closed-loop ratio, 3 methods x 400
-# protocol trials): 256 slots 0.79, 512 slots 0.82, all 1200 at once 0.84
+# Simulations per Batch: the Python of a control step is paid once for all of them, so more is faster
+# (closed-loop ratio on 2 cores, 3 methods x 400 protocol trials: 256 slots 0.79, 512 slots 0.82, all
+# 1200 at once 0.84), at about 0.4 MB of log and setpoint buffers per slot, touched as trials use them.
+DEFAULT_BATCH_SIZE = 512
 DANGER_RADIUS = 0.25  # m, PROTOCOL.md's danger zone for the time-in-danger metric, between centres
 OUTCOMES = ("success", "collision", "wall", "timeout", "diverged")
 
@@ -163,8 +164,15 @@ class _BatchRunner:
         self.slot_method = np.full(nsim, -1, dtype=np.int64)
         self.step = np.zeros(nsim, dtype=np.int64)
         self.target = np.zeros((nsim, 2))
-        self.opp_target_pos = np.zeros((nsim, rows, self.k, 2))
-        self.opp_target_vel = np.zeros((nsim, rows, self.k, 2))
+        # the opponents' servo setpoints at every control step, one table per scene in use: the
+        # methods compared on a seed share its table (a third of the memory and of the copies in
+        # the protocol). slot_table: each slot's table; scene_table: key -> [table, slots on it]
+        self.table_pos = np.zeros((nsim, rows, self.k, 2))
+        self.table_vel = np.zeros((nsim, rows, self.k, 2))
+        self.free_tables = list(range(nsim))[::-1]
+        self.scene_table: dict = {}
+        self.slot_table = np.zeros(nsim, dtype=np.int64)
+        self.slot_key: list = [None] * nsim
         self.tau_left = np.zeros(nsim)
         self.tau_right = np.zeros(nsim)
         self.cmd_pos = np.zeros((nsim, self.k, 2))
@@ -255,8 +263,7 @@ class _BatchRunner:
             self.scenarios[i] = sc
             start[j] = S
             self.target[s] = T
-            self.opp_target_pos[s] = pos
-            self.opp_target_vel[s] = cmd_vel
+            self._hold_table(int(s), self.scene_key[i], pos, cmd_vel)
             opp0[j] = pos[0]
         self.slot_trial[slots] = trials
         self.slot_method[slots] = self.spec_method[trials]
@@ -273,6 +280,26 @@ class _BatchRunner:
             if len(mine):
                 driver.reset(mine)
         return slots
+
+    def _hold_table(self, s: int, key, pos, cmd_vel) -> None:
+        """Slot s reads the setpoint table of scene key, written now if no running slot holds it."""
+        held = self.scene_table.get(key)
+        if held is None:
+            table = self.free_tables.pop()  # never empty: each held table has a slot of its own
+            self.table_pos[table] = pos
+            self.table_vel[table] = cmd_vel
+            held = self.scene_table[key] = [table, 0]
+        held[1] += 1
+        self.slot_table[s] = held[0]
+        self.slot_key[s] = key
+
+    def _release_table(self, s: int) -> None:
+        held = self.scene_table[self.slot_key[s]]
+        held[1] -= 1
+        if held[1] == 0:
+            del self.scene_table[self.slot_key[s]]
+            self.free_tables.append(held[0])
+        self.slot_key[s] = None
 
     # -- the loop ----------------------------------------------------------------------------------
 
@@ -378,8 +405,9 @@ class _BatchRunner:
                 self.tau_right[sel] = tr
             view.set_wheel_torques(self.tau_left, self.tau_right)
             kl = self.step[live]
-            self.cmd_pos[live] = self.opp_target_pos[live, kl]
-            self.cmd_vel[live] = self.opp_target_vel[live, kl]
+            tables = self.slot_table[live]
+            self.cmd_pos[live] = self.table_pos[tables, kl]
+            self.cmd_vel[live] = self.table_vel[tables, kl]
             view.set_opponent_targets(self.cmd_pos, self.cmd_vel)
         self._live, self._done, self._outcome, self._any_done = live, done, outcome, any_done
         return live
@@ -409,6 +437,7 @@ class _BatchRunner:
                 trial = int(self.slot_trial[s])
                 self.to_finish.append((trial, self._gather(s, name, warning)))
                 self.slot_trial[s] = -1
+                self._release_table(s)
                 self.slot_method[s] = -1
                 freed.append(s)
             freed = np.array(sorted(freed), dtype=np.int64)
@@ -559,7 +588,8 @@ class _MethodDriver:
         self.nav.reset(slots)
 
     def step(self, slots: np.ndarray, H, theta, Vr, T, O, Vo, dt):
-        return self.nav.step(H, theta, Vr, T, O, Vo, dt, ids=slots)
+        # the engine's arrays are float64 of the right shapes by construction: no checks
+        return self.nav.step(H, theta, Vr, T, O, Vo, dt, ids=slots, check=False)
 
 
 def _label(method) -> str:

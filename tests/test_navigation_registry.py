@@ -214,3 +214,18 @@ def test_navigator_checks_shapes():
         nav.step(H, theta, Vr, T, O[:, :, 0], Vo, 0.01)
     with pytest.raises(ValueError, match="^n: "):
         Navigator("ovruf", 0)
+
+
+def test_navigator_unchecked_step_is_the_checked_step():
+    # the engine's path (check=False) skips only the checks: the same answers, to the bit, ORCA's
+    # agents included, on subsets given by ids
+    H, theta, Vr, T, O, Vo = _batch(n=6, seed=5)
+    for name in METHODS:
+        checked, unchecked = Navigator(name, 6), Navigator(name, 6)
+        for rows in (np.arange(6), np.array([0, 2, 5]), np.array([2, 5])):
+            a = checked.step(H[rows], theta[rows], Vr[rows], T[rows], O[rows], Vo[rows], 0.01, ids=rows)
+            b = unchecked.step(H[rows], theta[rows], Vr[rows], T[rows], O[rows], Vo[rows], 0.01, ids=rows,
+                               check=False)
+            for field in ("F", "v_des", "case", "obstacle"):
+                np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=f"{name} {field}")
+            H, O = H + Vr * 0.01, O + Vo * 0.01

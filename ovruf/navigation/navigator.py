@@ -57,13 +57,27 @@ class Navigator:
         for i in range(self.n) if ids is None else np.asarray(ids, dtype=np.int64).reshape(-1):
             self._agents[int(i)].reset()
 
-    def step(self, H, theta, Vr, T, O, Vo, dt, ids=None) -> NavOutput:
+    def step(self, H, theta, Vr, T, O, Vo, dt, ids=None, check: bool = True) -> NavOutput:
         """H, Vr, T (m, 2); theta (m,); O, Vo (m, K, 2); dt control period (s).
 
         ids: which of the n trials the m rows are (distinct indices; None: all n, in order). A
         batch whose trials come and go steps the ones running without a Navigator per subset:
         ORCA's agents are the trials', the other methods answer each row from that row alone.
+        check=False skips the shape and index checks, for a caller whose arrays are float64 of
+        those shapes by construction (the engine: a dozen checks a step are a tenth of RUF's cost).
         """
+        if check:
+            H, theta, Vr, T, O, Vo, ids = self._checked(H, theta, Vr, T, O, Vo, ids)
+        HTn = np.hypot(T[:, 0] - H[:, 0], T[:, 1] - H[:, 1])
+        if self._field is not None:
+            F, case, obstacle = self._field(H, T, O, Vo, Vr, self.method.params)
+            return NavOutput(F, speed_law(F, theta, HTn, self.v_max), case, obstacle)
+        agents = self._agents if ids is None else [self._agents[i] for i in np.asarray(ids).tolist()]
+        return self._orca(agents, H, theta, Vr, T, O, Vo, float(dt), HTn)
+
+    def _checked(self, H, theta, Vr, T, O, Vo, ids):
+        """step()'s inputs as float64 arrays of the shapes it needs; ValueError naming the first that
+        is not."""
         if ids is None:
             n = self.n
         else:
@@ -80,12 +94,7 @@ class Navigator:
         if O.ndim != 3 or O.shape[0] != n or O.shape[2] != 2:
             raise ValueError(f"O: expected shape ({n}, K, 2), got {O.shape}")
         Vo = _check("Vo", Vo, O.shape)
-        HTn = np.hypot(T[:, 0] - H[:, 0], T[:, 1] - H[:, 1])
-        if self._field is not None:
-            F, case, obstacle = self._field(H, T, O, Vo, Vr, self.method.params)
-            return NavOutput(F, speed_law(F, theta, HTn, self.v_max), case, obstacle)
-        agents = self._agents if ids is None else [self._agents[i] for i in ids.tolist()]
-        return self._orca(agents, H, theta, Vr, T, O, Vo, float(dt), HTn)
+        return H, theta, Vr, T, O, Vo, ids
 
     def _orca(self, agents, H, theta, Vr, T, O, Vo, dt, HTn) -> NavOutput:
         p = self.method.params
