@@ -159,6 +159,12 @@ def resolve_gains(robot_info, params: ControllerParams | None = None) -> Gains:
     )
 
 
+def _clip(x, lo, hi):
+    # np.clip's values (NaN stays NaN) for lo <= hi, without its Python-level wrapper: the engine
+    # calls four of these every control step
+    return np.minimum(np.maximum(x, lo), hi)
+
+
 class Controller:
     """The heading PD and speed PI loops for n trials at once; the speed integral is per trial."""
 
@@ -197,18 +203,18 @@ class Controller:
         rho, b, c_w = g.wheel_radius, g.track_width, g.wheel_damping
         tau_d = g.K_theta * e - g.K_omega * omega + c_w * omega * b / (2.0 * rho)
         # turning first: it gets up to the whole limit, the speed loop what is left
-        tau_d = np.clip(tau_d, -tau_max, tau_max)
+        tau_d = _clip(tau_d, -tau_max, tau_max)
         room = tau_max - np.abs(tau_d)
 
         integral = self.integral if ids is None else self.integral[ids]
         error = v_des - v
-        proposed = np.clip(integral + error * dt, -g.integral_limit, g.integral_limit)
+        proposed = _clip(integral + error * dt, -g.integral_limit, g.integral_limit)
         tau_s_raw = g.K_v * error + g.K_i * proposed + c_w * v_des / rho
-        tau_s = np.clip(tau_s_raw, -room, room)
+        tau_s = _clip(tau_s_raw, -room, room)
         # anti-windup (conditional integration): while the speed torque saturates the way the error
         # pushes, the integral holds its value
         winding = (tau_s_raw != tau_s) & (np.sign(error) == np.sign(tau_s_raw))
-        integral = np.where(winding, np.clip(integral, -g.integral_limit, g.integral_limit), proposed)
+        integral = np.where(winding, _clip(integral, -g.integral_limit, g.integral_limit), proposed)
         if ids is None:
             self.integral[:] = integral
         else:
