@@ -20,17 +20,16 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+# NAVIGATION.md's wrap, into (-pi, pi]: a target straight behind (e = pi) turns the robot the same
+# way in the speed law and here
+from ovruf.navigation.terms import wrap
+
 # Acceleration and top speed the default torque limit must afford (PROTOCOL.md): m 3 rho / 2 + c_w 0.7 / rho.
 DEFAULT_ACCELERATION = 3.0  # m/s^2
 TOP_SPEED = 0.7  # m/s
 
 # Share of the torque limit the speed integral may command on its own (anti-windup clamp).
 INTEGRAL_TORQUE_SHARE = 0.5
-
-
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Angle wrapped into [-pi, pi)."""
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def _check_positive(name: str, value: float | None, allow_none: bool = False,
@@ -196,7 +195,7 @@ class Controller:
         omega = np.asarray(omega, dtype=float)
         v = np.asarray(v, dtype=float)
         has_heading = (F[..., 0] != 0.0) | (F[..., 1] != 0.0)
-        e = np.where(has_heading, wrap_angle(np.arctan2(F[..., 1], F[..., 0]) - theta), 0.0)
+        e = np.where(has_heading, wrap(np.arctan2(F[..., 1], F[..., 0]) - theta), 0.0)
         v_des = np.where(has_heading, np.asarray(v_des, dtype=float), 0.0)
 
         tau_max = g.torque_limit

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from ovruf.control import Controller, ControllerParams, default_torque_limit, resolve_gains, wrap_angle
+from ovruf.control import Controller, ControllerParams, default_torque_limit, resolve_gains
 from ovruf.world import build_world
 
 # A hand-sized robot: rho 0.05 m, b 0.2 m, m 2 kg, I_z 0.01 kg m^2, c_w 0.01 N m s/rad, 1 N m.
@@ -148,9 +148,15 @@ def test_vectorised_rows_match_single_trials_and_reset_touches_only_its_ids():
     assert batch.integral[0] == before[0] and batch.integral[1] == 0
 
 
-def test_wrap_angle():
-    wrapped = wrap_angle(np.array([3 * np.pi / 2, -3 * np.pi / 2, 0.25]))
-    assert np.allclose(wrapped, [-np.pi / 2, np.pi / 2, 0.25])
+def test_heading_error_wraps_into_minus_pi_pi_closed_above():
+    # e = wrap(angle(F) - theta) in (-pi, pi], NAVIGATION.md's wrap: a target straight behind is
+    # e = +pi (turn counter-clockwise: tau_R > tau_L), and 3/2 pi either way is a quarter turn back.
+    # K_theta 0.1 N m/rad, the other terms off: tau_d = 0.1 e, under the 1 N m limit
+    c = Controller(ROBOT, ControllerParams(K_theta=0.1, K_omega=0.0, damping_feedforward=False), 1)
+    for F, theta, e in (((-1.0, 0.0), 0.0, math.pi), ((-1.0, 0.0), math.pi, 0.0),
+                        ((0.0, -1.0), math.pi, math.pi / 2), ((0.0, 1.0), -math.pi, -math.pi / 2)):
+        left, right = c.torques(np.array([F]), np.zeros(1), np.array([theta]), np.zeros(1), np.zeros(1), 0.01)
+        assert (right[0] - left[0]) / 2 == pytest.approx(0.1 * e, abs=1e-12), (F, theta)
 
 
 # ---------------------------------------------------------------------------------------------
