@@ -3,7 +3,9 @@
 One Batch per opponent count. Each simulation slot runs one trial at a time; every control step
 (100 Hz, 5 physics steps of 2 ms) reads the state of all active slots through the world's named
 bindings, runs each method's Navigator once over its active slots, the Controller once over all of
-them, writes the wheel torques and the opponents' servo targets, and steps only the active slots. A
+them, writes the wheel torques and the opponents' servo targets, and steps only the active slots,
+with `Batch.rollout` recording the contact sensors of every substep (a touch between two control
+steps still ends the trial: PROTOCOL.md's "any MuJoCo contact"; rollout costs 1 % over Batch.step). A
 trial that ends (success, collision, wall, timeout, diverged) frees its slot, which the next pending
 trial takes after a full reset, so the batch stays full.
 
@@ -176,6 +178,9 @@ class _BatchRunner:
         self.tau_left = np.zeros(nsim)
         self.tau_right = np.zeros(nsim)
         self.cmd_pos = np.zeros((nsim, self.k, 2))
+        # a touch at any physics step since the last control step (PROTOCOL.md: "any MuJoCo contact")
+        self.touched_opponent = np.zeros(nsim, dtype=bool)
+        self.touched_wall = np.zeros(nsim, dtype=bool)
         self.cmd_vel = np.zeros((nsim, self.k, 2))
 
         # log buffers, preallocated at the control rate as a ring over loop iterations: iteration g
@@ -236,13 +241,13 @@ class _BatchRunner:
         return sc, S, T, yaw, pos, cmd_vel
 
     def _step(self, ids) -> dict[int, str]:
-        """Batch.step on ids; the simulations that raised, with their messages."""
-        try:
-            self.batch.step(ids, nstep=CONTROL_SUBSTEPS)
-        except mujoco.batch.SimulationError as e:
-            # those simulations kept their state; the others stepped
-            return {int(i): self.batch.error(int(i)) for i in e.ids}
-        return {}
+        """The physics steps of ids (None: every slot), watching for touches at every substep; the
+        simulations that raised, with their messages (they kept their state; the others stepped)."""
+        opponent, wall, failed = self.view.step_watching_contacts(CONTROL_SUBSTEPS, ids)
+        rows = slice(None) if ids is None else ids
+        self.touched_opponent[rows] = opponent
+        self.touched_wall[rows] = wall
+        return failed
 
     # -- slots -------------------------------------------------------------------------------------
 
@@ -274,6 +279,10 @@ class _BatchRunner:
         # a reused slot must not remember anything of its last trial: set_initial_state resets the
         # simulation (state, warnings, warm-start), writes the start and runs the forward dynamics
         self.view.set_initial_state(slots, start, yaw, opp0)
+        # the forward pass of the start state: its sensors (a scene never starts touching, but a
+        # custom robot might)
+        self.touched_opponent[slots] = self.view.robot_opponent_contact()[slots]
+        self.touched_wall[slots] = self.view.robot_wall_contact()[slots]
         self.controller.reset(slots)
         for j, driver in enumerate(self.drivers):
             mine = slots[self.slot_method[slots] == j]
@@ -382,8 +391,8 @@ class _BatchRunner:
         diverged = ~np.isfinite(state_sum) | self.warning_number[sel].any(axis=1)
         reached = np.hypot(H[:, 0] - T[:, 0], H[:, 1] - T[:, 1]) <= GOAL_TOLERANCE
         timeout = k >= self.max_steps
-        wall = view.robot_wall_contact()[sel]
-        collision = view.robot_opponent_contact()[sel]
+        wall = self.touched_wall[sel]
+        collision = self.touched_opponent[sel]
         done = diverged | collision | wall | reached | timeout
         any_done = bool(done.any())
         outcome = None  # most steps end no trial: the outcomes are only sorted out when one does

@@ -21,6 +21,7 @@ sensor names); the hot path is then fancy indexing on the live arrays, vectorise
 Pose and velocity getters read the state (qpos, qvel), so they are current after any step; contact
 getters read sensordata, which after a step describes the state before its last substep unless the
 batch is stepped with stage=mjSTAGE_VEL (MjData: after mj_step1 or mj_forward).
+`step_watching_contacts` steps a batch and reports a touch at any substep (the engine's step).
 """
 
 from __future__ import annotations
@@ -277,6 +278,30 @@ class WorldView:
     def robot_wall_contact(self) -> np.ndarray:
         """(n,) bool: the robot touches a wall."""
         return self._sensordata()[:, self._c.contact_walls] > 0
+
+    def step_watching_contacts(self, nstep: int, ids=None) -> tuple[np.ndarray, np.ndarray, dict]:
+        """Step the batch's simulations ids (sorted; None: all) nstep substeps. Returns whether the
+        robot touched an opponent, and a wall, at any of them, (m,) bool each in the order of ids,
+        and {simulation: message} for those in which MuJoCo raised an error (they keep their state).
+
+        Batch.step leaves sensordata as of its last substep only, so a touch that begins and ends
+        between two calls would go unseen. Batch.rollout runs the same mj_step, recording the
+        contact sensors at every substep: each state the call starts from or passes through but the
+        last, which the next call records. A simulation whose warning counters rise stops at that
+        substep, as rollout does.
+        """
+        if not self.batched:
+            raise TypeError("step_watching_contacts needs a mujoco.batch.Batch")
+        m = self.n if ids is None else len(ids)
+        sd = np.zeros((m, int(nstep), self.world.model.nsensordata))
+        failed = {}
+        try:
+            self.target.rollout(int(nstep), record=("sensordata",), ids=ids, out={"sensordata": sd})
+        except mjbatch.SimulationError as e:  # the others stepped, and their records are in sd
+            failed = {int(i): self.target.error(int(i)) for i in e.ids}
+        opponent = (sd[:, :, self._c.contact_opp] > 0).any(axis=(1, 2))
+        wall = (sd[:, :, self._c.contact_walls] > 0).any(axis=1)
+        return opponent, wall, failed
 
     # -- setters ---------------------------------------------------------------------------------
 

@@ -236,7 +236,8 @@ def table(result: dict) -> str:
         f"constant controls of the bare run: {d['constant_controls']}",
         f"straight driving instead (equal torques, the cheapest physics): "
         f"{d['straight_limit_steps_per_s']:,.0f} steps/s, ratio {d['closed_loop_ratio_vs_straight']:.3f}",
-        f"share of the closed loop's wall time inside Batch.step: {d['in_step_share']:.3f}; "
+        f"share of the closed loop's wall time inside the physics calls (Batch.rollout): "
+        f"{d['in_step_share']:.3f}; "
         f"outcomes {d['outcomes']}",
     ]
     return "\n".join(lines)

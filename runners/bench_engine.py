@@ -10,7 +10,7 @@ Prints three figures:
 - closed_loop_steps_per_s: physics steps per second of `run_trials` on the protocol trials, everything
   included (scene draws, navigation, control, contact checks, logs, records, batch refills);
 - their ratio (wall clock), the same ratio in CPU time (steadier on a shared machine), the share of
-  the run's wall time spent inside Batch.step, and the wall time of the whole run.
+  the run's wall time spent inside the physics calls, and the wall time of the whole run.
 
 Timings on a shared machine are noisy: run it twice. It is a runner, never a test.
 """
@@ -82,24 +82,29 @@ def physics_limit_steps_per_s(nsim: int, threads: int | None = None, control_ste
 
 def closed_loop(specs, threads=None, batch_size=None, robot=None, log_dir=None) -> dict:
     """Run the trials; physics steps per second (wall and CPU), and the share of the wall time spent
-    inside Batch.step (what the physics costs there; the rest is the engine's own Python)."""
+    inside the physics calls (Batch.step, and Batch.rollout, which the engine steps with to see the
+    contacts of every substep; the rest is the engine's own Python)."""
     in_step = [0.0]
-    step = mujoco.batch.Batch.step
+    originals = {name: getattr(mujoco.batch.Batch, name) for name in ("step", "rollout")}
 
-    def timed(self, *args, **kwargs):
-        t = time.perf_counter()
-        try:
-            return step(self, *args, **kwargs)
-        finally:
-            in_step[0] += time.perf_counter() - t
+    def timed(call):
+        def run(self, *args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return call(self, *args, **kwargs)
+            finally:
+                in_step[0] += time.perf_counter() - t
+        return run
 
-    mujoco.batch.Batch.step = timed
+    for name, call in originals.items():
+        setattr(mujoco.batch.Batch, name, timed(call))
     try:
         cpu0, t0 = _cpu(), time.perf_counter()
         records = run_trials(specs, robot=robot, threads=threads, batch_size=batch_size, log_dir=log_dir)
         wall, cpu = time.perf_counter() - t0, _cpu() - cpu0
     finally:
-        mujoco.batch.Batch.step = step
+        for name, call in originals.items():
+            setattr(mujoco.batch.Batch, name, call)
     steps = sum(r["steps"] - 1 for r in records) * CONTROL_SUBSTEPS  # a log row per control step, + 1
     outcomes: dict[str, int] = {}
     for r in records:

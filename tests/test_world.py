@@ -318,6 +318,56 @@ def test_getters_agree_on_mjdata_and_batch(world3):
     assert contact[:, 1].any() and wall[:, 2].any() and not (contact[:, 0].any() or wall[:, 0].any())
 
 
+def test_step_watching_contacts_sees_every_substep(world3):
+    # The oracle: the same simulations stepped one substep a call, the contact sensors read after
+    # each (they describe the state that substep started from), or-ed over the control step. The
+    # physics must be the same to the bit as Batch.step, and a touch that ends within a control
+    # step, which Batch.step's last-substep sensors miss, must be seen.
+    model = world3.model
+    n = 4
+    rng = np.random.default_rng(11)
+    starts = np.array([[0.0, 0.0], [0.0, 0.0], [2.3, 1.0], [-2.0, 0.0]])
+    opps = np.array([[(0.2 + world3.robot.body_radius, 0.0), (1, 1), (-1, -1)]] * n, dtype=float)
+    opps[1, 0] = (0.0, 0.02 + 0.1 + world3.robot.body_radius)  # sweeps across the robot's side
+    opps[2:, 0] = (1.0, -1.5)
+    watched, stepped, single = (mjbatch.Batch(model, nsim=n, nthread=2) for _ in range(3))
+    views = [world3.view(b) for b in (watched, stepped, single)]
+    for v in views:
+        v.set_initial_state(None, starts, np.zeros(n), opps)
+    tau = world3.robot.torque_limit
+    pos = opps.copy()
+    saw_more = 0
+    seen = np.zeros((2, n), dtype=bool)
+    for _ in range(80):
+        left, right = rng.uniform(-0.3, 1.0, (2, n)) * tau
+        vel = rng.uniform(-0.5, 0.5, (n, 3, 2))
+        vel[1, 0] = (0.0, -2.0) if pos[1, 0, 1] > -0.3 else (0.0, 2.0)
+        for v in views:
+            v.set_wheel_torques(left, right)
+            v.set_opponent_targets(pos, vel)
+        opponent, wall, failed = views[0].step_watching_contacts(SUBSTEPS)
+        stepped.step(nstep=SUBSTEPS)
+        oracle = np.zeros((2, n), dtype=bool)
+        for _ in range(SUBSTEPS):
+            single.step(nstep=1)
+            oracle |= [views[2].robot_opponent_contact(), views[2].robot_wall_contact()]
+        assert failed == {}
+        np.testing.assert_array_equal(opponent, oracle[0])
+        np.testing.assert_array_equal(wall, oracle[1])
+        for a in (stepped, single):
+            np.testing.assert_array_equal(watched.bind("qpos"), a.bind("qpos"))
+            np.testing.assert_array_equal(watched.bind("qvel"), a.bind("qvel"))
+        last = np.array([views[1].robot_opponent_contact(), views[1].robot_wall_contact()])
+        saw_more += int((oracle & ~last).sum())
+        seen |= oracle
+        pos = pos + vel * DT_CONTROL
+    assert seen[0, :2].all() and seen[1, 2] and not seen[:, 3].any()  # both kinds, and free running
+    assert saw_more > 0  # touches that Batch.step's sensors alone would have missed
+    # a subset by ids: the flags come in the order of ids
+    opponent, wall, _ = views[0].step_watching_contacts(SUBSTEPS, ids=np.array([2, 3]))
+    assert opponent.shape == wall.shape == (2,)
+
+
 def test_initial_state_of_some_simulations_leaves_the_others(world3):
     batch = mjbatch.Batch(world3.model, nsim=3, nthread=1)
     view = world3.view(batch)
