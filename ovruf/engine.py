@@ -197,6 +197,10 @@ class _BatchRunner:
         self.log_obstacle = np.zeros((rows, nsim), dtype=np.int8)
         self.log_omega = np.zeros((rows, nsim))
         self.log_power = np.zeros((rows, nsim))
+        # the wheels' work over each hold: a torque held for a control step does |tau| |d angle| of
+        # work on a wheel that does not reverse within it, the exact integral of |tau omega| dt
+        self.wheel_angle = np.zeros((nsim, 2))  # at the last control step
+        self._live = np.zeros(0, dtype=np.int64)  # the slots the last control step stepped
 
         self.t_grid = np.arange(rows) * self.dt
         # a scene is a function of the seed (protocol) or the spec's own Scenario object
@@ -279,6 +283,7 @@ class _BatchRunner:
         # a reused slot must not remember anything of its last trial: set_initial_state resets the
         # simulation (state, warnings, warm-start), writes the start and runs the forward dynamics
         self.view.set_initial_state(slots, start, yaw, opp0)
+        self.wheel_angle[slots] = self.view.wheel_angles()[slots]
         # the forward pass of the start state: its sensors (a scene never starts touching, but a
         # custom robot might)
         self.touched_opponent[slots] = self.view.robot_opponent_contact()[slots]
@@ -350,11 +355,19 @@ class _BatchRunner:
         self.log_opp_pos[r] = O_all
         self.log_opp_vel[r] = Vo_all
         self.log_omega[r] = omega_all
+        # the power of the hold that has just ended, on its row, for the slots that stepped in it
+        angle = view.wheel_angles()
+        held = self._live
+        if len(held):
+            turned = np.abs(angle[held] - self.wheel_angle[held])
+            self.log_power[(self.g - 1) % self.rows, held] = (
+                np.abs(self.tau_left[held]) * turned[:, 0] + np.abs(self.tau_right[held]) * turned[:, 1]
+            ) / self.dt
+        self.wheel_angle[sel] = angle[sel]
         H, theta, Vr, omega = H_all[sel], theta_all[sel], Vr_all[sel], omega_all[sel]
         O, Vo = O_all[sel], Vo_all[sel]
         # forward speed as WorldView.robot_forward_speed computes it, without a second yaw
         v = Vr[:, 0] * np.cos(theta) + Vr[:, 1] * np.sin(theta)
-        wheel = view.wheel_speeds()[sel]
         k = self.step[sel]
         T = self.target[sel]
 
@@ -382,7 +395,6 @@ class _BatchRunner:
         self.log_F[r, sel] = F
         self.log_case[r, sel] = case
         self.log_obstacle[r, sel] = obstacle
-        self.log_power[r, sel] = np.abs(tl * wheel[:, 0]) + np.abs(tr * wheel[:, 1])
 
         # 4. outcome of the state just read; ties go to the worse outcome. A NaN or inf
         # anywhere in the state read makes the sum non-finite.
@@ -489,7 +501,7 @@ class _BatchRunner:
             return np.concatenate((a[g0:, s], a[:wrap, s]))
 
         power = rows(self.log_power)
-        power[-1] = 0.0  # the final command is never applied
+        power[-1] = 0.0  # the final command is never applied (the row holds a slot's old power)
         log = {
             "t": self.t_grid[:n].copy(),
             "robot_pose": rows(self.log_pose),

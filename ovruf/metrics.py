@@ -63,7 +63,8 @@ def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_contro
       the radii are the meta's robot_radius and opponent_radius when the log has them, else 0.1 each);
     - danger_share: share of steps whose nearest opponent centre is within r;
     - case_shares: share of steps in each case 1..5;
-    - turning_effort: mean |omega|; energy: sum of the wheels' |tau * omega| times dt_control.
+    - turning_effort: mean |omega|; energy: sum of the log's power (the wheels' mean |tau * omega| over
+      each control step) times dt_control.
     """
     if outcome not in OUTCOMES:
         raise ValueError(f"outcome: must be one of {', '.join(OUTCOMES)}, got {outcome!r}")

@@ -251,6 +251,10 @@ class WorldView:
         v = self.robot_velocity()
         return v[:, 0] * np.cos(yaw) + v[:, 1] * np.sin(yaw)
 
+    def wheel_angles(self) -> np.ndarray:
+        """(n, 2) [left, right] wheel angles, rad, growing as the robot drives forward."""
+        return self._qpos[:, self._c.wheel_qpos] * self._c.wheel_sign
+
     def wheel_speeds(self) -> np.ndarray:
         """(n, 2) [left, right] wheel speeds, rad/s, positive driving forward."""
         return self._qvel[:, self._c.wheel_qvel] * self._c.wheel_sign

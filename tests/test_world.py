@@ -368,6 +368,39 @@ def test_step_watching_contacts_sees_every_substep(world3):
     assert opponent.shape == wall.shape == (2,)
 
 
+@pytest.mark.parametrize("robot", ["default", "car"])
+def test_wheel_work_over_a_hold_is_torque_times_angle(robot, car_xml):
+    # The engine's energy: a torque held for a control step does |tau| |d angle| of work on each
+    # wheel. The oracle integrates |tau omega| over the substeps from the wheel speeds MuJoCo
+    # records after each (implicitfast advances a hinge by h times its new speed).
+    world = build_world(None if robot == "default" else car_xml, n_opponents=3)
+    n = 3
+    b = mjbatch.Batch(world.model, nsim=n, nthread=1)
+    view = world.view(b)
+    opps = np.array([HOMES[:3]] * n, dtype=float)
+    view.set_initial_state(None, np.array([[-2.0, 0.0], [0.0, -1.0], [1.0, 1.0]]), np.zeros(n), opps)
+    tau = world.robot.torque_limit
+    h = world.model.opt.timestep
+    wheels = (world.robot.left_wheel, world.robot.right_wheel)
+    dof = [world.model.joint(f"robot/{w}").dofadr[0] for w in wheels]
+    kinds = set()
+    for left, right in ((0.5, 0.5), (0.8, -0.3), (-0.4, 0.6), (0.1, 0.1)):
+        torques = np.array([[left, right]] * n) * tau * np.array([[1.0], [0.7], [0.4]])
+        view.set_wheel_torques(torques[:, 0], torques[:, 1])
+        before = view.wheel_angles().copy()
+        qvel = b.rollout(SUBSTEPS, record=("qvel",))["qvel"][:, :, dof] * np.array(world.robot.wheel_signs)
+        turned = np.abs(view.wheel_angles() - before)
+        oracle = (np.abs(torques[:, None, :] * qvel) * h).sum(axis=1)  # (n, 2) per wheel
+        work = np.abs(torques) * turned
+        steady = (np.sign(qvel) == np.sign(qvel[:, -1:, :])).all(axis=1)  # no reversal in the hold
+        np.testing.assert_allclose(work[steady], oracle[steady], rtol=1e-9)
+        # a wheel that reverses within the hold: the angle nets out, the work is a lower bound
+        assert (work[~steady] <= oracle[~steady] * (1 + 1e-12)).all()
+        kinds.update(steady.reshape(-1).tolist())
+        assert (oracle > 0).all()
+    assert True in kinds
+
+
 def test_initial_state_of_some_simulations_leaves_the_others(world3):
     batch = mjbatch.Batch(world3.model, nsim=3, nthread=1)
     view = world3.view(batch)
