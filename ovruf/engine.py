@@ -200,7 +200,6 @@ class _BatchRunner:
         # the wheels' work over each hold: a torque held for a control step does |tau| |d angle| of
         # work on a wheel that does not reverse within it, the exact integral of |tau omega| dt
         self.wheel_angle = np.zeros((nsim, 2))  # at the last control step
-        self._live = np.zeros(0, dtype=np.int64)  # the slots the last control step stepped
 
         self.t_grid = np.arange(rows) * self.dt
         # a scene is a function of the seed (protocol) or the spec's own Scenario object
@@ -355,15 +354,14 @@ class _BatchRunner:
         self.log_opp_pos[r] = O_all
         self.log_opp_vel[r] = Vo_all
         self.log_omega[r] = omega_all
-        # the power of the hold that has just ended, on its row, for the slots that stepped in it
+        # the power of the hold that has just ended, on its row. Written for every slot: the rows of
+        # a slot that did not step in it belong to no running trial (one that ended was copied out,
+        # one that started begins at this row), and a fresh slot's angle has not moved
         angle = view.wheel_angles()
-        held = self._live
-        if len(held):
-            turned = np.abs(angle[held] - self.wheel_angle[held])
-            self.log_power[(self.g - 1) % self.rows, held] = (
-                np.abs(self.tau_left[held]) * turned[:, 0] + np.abs(self.tau_right[held]) * turned[:, 1]
-            ) / self.dt
-        self.wheel_angle[sel] = angle[sel]
+        turned = np.abs(angle - self.wheel_angle)
+        self.log_power[(self.g - 1) % self.rows] = (
+            np.abs(self.tau_left) * turned[:, 0] + np.abs(self.tau_right) * turned[:, 1]) / self.dt
+        self.wheel_angle = angle
         H, theta, Vr, omega = H_all[sel], theta_all[sel], Vr_all[sel], omega_all[sel]
         O, Vo = O_all[sel], Vo_all[sel]
         # forward speed as WorldView.robot_forward_speed computes it, without a second yaw
