@@ -178,10 +178,10 @@ class _BatchRunner:
         self.tau_left = np.zeros(nsim)
         self.tau_right = np.zeros(nsim)
         self.cmd_pos = np.zeros((nsim, self.k, 2))
+        self.cmd_vel = np.zeros((nsim, self.k, 2))
         # a touch at any physics step since the last control step (PROTOCOL.md: "any MuJoCo contact")
         self.touched_opponent = np.zeros(nsim, dtype=bool)
         self.touched_wall = np.zeros(nsim, dtype=bool)
-        self.cmd_vel = np.zeros((nsim, self.k, 2))
 
         # log buffers, preallocated at the control rate as a ring over loop iterations: iteration g
         # writes row g % rows of every slot at once (plain row copies, no scatter), and a trial
