@@ -40,7 +40,9 @@ import numpy as np
 
 from ovruf.control import Controller, ControllerParams
 from ovruf.metrics import trial_metrics
+from ovruf.navigation import Navigator
 from ovruf.scenarios import GOAL_TOLERANCE, OPPONENT_RADIUS, TIME_LIMIT, protocol_scenario
+from ovruf.world import World, build_world, forward_speed
 
 CONTROL_SUBSTEPS = 5  # physics steps per control step: 100 Hz on a 2 ms timestep
 PROTOCOL_OPPONENTS = 3  # opponents of protocol_scenario(seed)
@@ -147,7 +149,8 @@ class _BatchRunner:
         self.view = world.view(self.batch)
         self.warning_number = self.batch.warning[..., 1]  # live (nsim, mjNWARNING) counters
 
-        # methods: one Navigator each, over all slots; a slot belongs to one method at a time
+        # methods: one Navigator each, over all slots; a slot belongs to one method at a time and
+        # steps with its method's Navigator under its own index (ORCA keeps an agent per slot)
         self.methods: list = []
         self.spec_method = np.empty(len(specs), dtype=np.int64)
         for i, spec in enumerate(specs):
@@ -158,7 +161,7 @@ class _BatchRunner:
             else:
                 self.methods.append(spec.method)
                 self.spec_method[i] = len(self.methods) - 1
-        self.drivers = [_MethodDriver(m, nsim) for m in self.methods]
+        self.navigators = [Navigator(m, nsim) for m in self.methods]
         self.controller = Controller(world.robot, controller_params, nsim)
 
         # per-slot trial state
@@ -288,10 +291,10 @@ class _BatchRunner:
         self.touched_opponent[slots] = self.view.robot_opponent_contact()[slots]
         self.touched_wall[slots] = self.view.robot_wall_contact()[slots]
         self.controller.reset(slots)
-        for j, driver in enumerate(self.drivers):
+        for j, nav in enumerate(self.navigators):
             mine = slots[self.slot_method[slots] == j]
             if len(mine):
-                driver.reset(mine)
+                nav.reset(mine)
         return slots
 
     def _hold_table(self, s: int, key, pos, cmd_vel) -> None:
@@ -364,15 +367,15 @@ class _BatchRunner:
         self.wheel_angle = angle
         H, theta, Vr, omega = H_all[sel], theta_all[sel], Vr_all[sel], omega_all[sel]
         O, Vo = O_all[sel], Vo_all[sel]
-        # forward speed as WorldView.robot_forward_speed computes it, without a second yaw
-        v = Vr[:, 0] * np.cos(theta) + Vr[:, 1] * np.sin(theta)
+        v = forward_speed(Vr, theta)  # WorldView.robot_forward_speed, without reading the yaw again
         k = self.step[sel]
         T = self.target[sel]
 
-        # 2. navigation: each method once over its active slots
+        # 2. navigation: each method once over its active slots (check=False: the arrays are
+        # float64 of the right shapes by construction)
         if len(groups) == 1:
             j, _ = groups[0]
-            out = self.drivers[j].step(active, H, theta, Vr, T, O, Vo, self.dt)
+            out = self.navigators[j].step(H, theta, Vr, T, O, Vo, self.dt, ids=active, check=False)
             F, v_des, case, obstacle = out.F, out.v_des, out.case, out.obstacle
         else:
             F = np.empty((m, 2))
@@ -380,8 +383,8 @@ class _BatchRunner:
             case = np.empty(m, dtype=np.int8)
             obstacle = np.empty(m, dtype=np.int8)
             for j, rows in groups:
-                out = self.drivers[j].step(active[rows], H[rows], theta[rows], Vr[rows], T[rows],
-                                           O[rows], Vo[rows], self.dt)
+                out = self.navigators[j].step(H[rows], theta[rows], Vr[rows], T[rows], O[rows], Vo[rows],
+                                              self.dt, ids=active[rows], check=False)
                 F[rows] = out.F
                 v_des[rows] = out.v_des
                 case[rows] = out.case
@@ -577,8 +580,6 @@ class _BatchRunner:
 
 
 def _build_world(robot, n_opponents: int):
-    from ovruf.world import World, build_world
-
     if isinstance(robot, World) and robot.n_opponents == n_opponents:
         return robot  # already compiled (runners/bench.py: the limit and the loop share one model)
     if isinstance(robot, World):  # its robot, with another opponent count
@@ -592,23 +593,6 @@ def _build_world(robot, n_opponents: int):
         path = kw.pop("robot", kw.pop("path", None))
         return build_world(path, n_opponents=n_opponents, **kw)
     raise TypeError(f"robot: expected None, a path or a mapping, got {type(robot).__name__}")
-
-
-class _MethodDriver:
-    """A method's navigation for whichever slots of the batch run it at a step: one Navigator over
-    all the slots, stepped on those (ORCA keeps an agent per slot, reset when its trial starts)."""
-
-    def __init__(self, method, nsim: int):
-        from ovruf.navigation import Navigator
-
-        self.nav = Navigator(method, nsim)
-
-    def reset(self, slots: np.ndarray) -> None:
-        self.nav.reset(slots)
-
-    def step(self, slots: np.ndarray, H, theta, Vr, T, O, Vo, dt):
-        # the engine's arrays are float64 of the right shapes by construction: no checks
-        return self.nav.step(H, theta, Vr, T, O, Vo, dt, ids=slots, check=False)
 
 
 def _label(method) -> str:

@@ -157,6 +157,12 @@ class _Columns:
         self.contact_walls = sensor(f"{p}contact_walls")
 
 
+def forward_speed(velocity: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """(n,) the component of (n, 2) world-plane velocities along headings yaw (n,): for a caller
+    that has read the yaw already (the engine)."""
+    return velocity[:, 0] * np.cos(yaw) + velocity[:, 1] * np.sin(yaw)
+
+
 def _quat_yaw(q: np.ndarray) -> np.ndarray:
     """Heading of the body x axis in the world plane, from (..., 4) quaternions (w, x, y, z)."""
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
@@ -247,9 +253,7 @@ class WorldView:
 
     def robot_forward_speed(self) -> np.ndarray:
         """(n,) velocity of the body origin along its heading, m/s."""
-        yaw = self.robot_yaw()
-        v = self.robot_velocity()
-        return v[:, 0] * np.cos(yaw) + v[:, 1] * np.sin(yaw)
+        return forward_speed(self.robot_velocity(), self.robot_yaw())
 
     def wheel_angles(self) -> np.ndarray:
         """(n, 2) [left, right] wheel angles, rad, growing as the robot drives forward."""

@@ -6,7 +6,7 @@ Everything runs on the same compiled 3-opponent world (one `build_world` call) a
 
 - physics_limit_steps_per_s: bare `mujoco.batch.Batch.step` (5 substeps a call, as the engine calls
   it) with constant controls, with as many simulations and threads as the engine uses. The constant
-  controls are printed with the table: see `CONSTANT_CONTROLS`;
+  controls are printed with the table: see `bench_engine.CONSTANT_CONTROLS`;
 - closed_loop_steps_per_s: physics steps per wall second of `run_trials` running the protocol trials
   (scene draws, navigation, control, contact checks, metrics, logs written as .npz, records);
 - closed_loop_ratio: the second over the first;
@@ -53,21 +53,6 @@ KEYS = ("physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_rat
         "protocol_trials", "render_fps", "renderer_limit_fps", "render_ratio", "navigation_us_per_robot")
 METHODS = ("ruf", "fruf", "ovruf")
 
-# The bare run's constant controls: every simulation starts at a protocol start facing its target;
-# both wheels get the cruising torque (the damping feed-forward of 0.35 m/s, plus 2 % of the torque
-# limit to accelerate), and the right wheel TURN_SHARE of the torque limit more than the left, the
-# left that much less; the opponents' servos hold their start positions.
-# Why this is fair: in a trial the heading loop never commands equal torques for long (it corrects the
-# heading at every step and the fields swerve the robot), and a turning robot's wheels scrub, which
-# costs MuJoCo's solver more per step than rolling straight. A gentle steady turn (the robot keeps
-# a circle of a few metres, on the field, clear of the walls for the run's 2 s) is what a trial's
-# physics looks like; straight driving with equal torques, the cheapest physics there is, would be
-# a bound no trial runs at. Both bare rates are printed; the ratio uses the turn.
-TURN_SHARE = 0.05
-CONSTANT_CONTROLS = (f"wheels: cruise torque (damping feed-forward of 0.35 m/s + 2 % of the limit), "
-                     f"right +{TURN_SHARE:.0%} / left -{TURN_SHARE:.0%} of the torque limit (a steady "
-                     f"turn); opponents: servos holding their start positions")
-
 
 def _median(xs):
     return float(statistics.median(xs))
@@ -88,7 +73,7 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
     bench_engine.closed_loop(specs[: min(len(specs), 2)], threads=threads, batch_size=batch_size, robot=world)
     limits, straights, loops = [], [], []
     for rep in range(repeats):
-        limits.append(bench_engine.physics_limit(nsim, turn=TURN_SHARE, **limit_kw))
+        limits.append(bench_engine.physics_limit(nsim, **limit_kw))  # the steady gentle turn
         with tempfile.TemporaryDirectory() as tmp:
             last = rep == repeats - 1 and log_dir is not None
             loops.append(bench_engine.closed_loop(specs, threads=threads, batch_size=batch_size, robot=world,
@@ -180,7 +165,7 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
     details = {
         "methods": list(methods), "trials_per_method": trials, "repeats": repeats, "nsim": engine["nsim"],
         "threads": threads or os.cpu_count(), "substeps_per_call": CONTROL_SUBSTEPS,
-        "constant_controls": CONSTANT_CONTROLS,
+        "constant_controls": bench_engine.CONSTANT_CONTROLS,
         "straight_limit_steps_per_s": engine["straight_limit_steps_per_s"],
         "closed_loop_ratio_vs_straight": (engine["closed_loop_steps_per_s"]
                                           / engine["straight_limit_steps_per_s"]),
