@@ -525,7 +525,7 @@ class _BatchRunner:
         n = job["n"]
         method = spec.method
         params = _jsonable(getattr(method, "params", None))
-        r, R = _radii(method)
+        r, R = method.rings
         time_to_goal = (n - 1) * self.dt if outcome == "success" else None
         robot_path = str(getattr(self.world.robot, "path", ""))
         meta = {
@@ -602,12 +602,6 @@ def _label(method) -> str:
 def _safe(label: str) -> str:
     """A label as a file name: path separators and the like become '_'."""
     return re.sub(r"[^A-Za-z0-9._=+-]", "_", label)
-
-
-def _radii(method) -> tuple[float, float]:
-    params = getattr(method, "params", None)
-    get = params.get if isinstance(params, Mapping) else (lambda key, default: getattr(params, key, default))
-    return float(get("r", 0.25)), float(get("R", 0.8))
 
 
 def _scenario_json(scenario):

@@ -77,18 +77,6 @@ def _method(method):
         raise UserError(f"--method {method}: {exc}") from None
 
 
-def _ring_radii(method) -> tuple[float, float]:
-    params = getattr(method, "params", None)
-    r = getattr(params, "r", None)
-    R = getattr(params, "R", None)
-    if r is None or R is None:
-        from .navigation import OVRUFParams
-
-        d = OVRUFParams()
-        r, R = d.r, d.R
-    return float(r), float(R)
-
-
 def field_grid(method, scenario, time: float, spacing: float = 0.125, window=None) -> FieldGrid:
     """F and the case of `method` at every grid point, for the scene of `scenario` at `time` seconds.
 
@@ -112,7 +100,7 @@ def field_grid(method, scenario, time: float, spacing: float = 0.125, window=Non
     nav.reset(np.arange(n))
     out = nav.step(H, np.zeros(n), np.zeros((n, 2)), T, O, Vo, DT_CONTROL)
     F = np.asarray(out.F, dtype=float).reshape(n, 2)
-    r, R = _ring_radii(method)
+    r, R = method.rings
     return FieldGrid(
         label=getattr(method, "label", None) or method.name,
         X=X,

@@ -229,3 +229,11 @@ def test_navigator_unchecked_step_is_the_checked_step():
             for field in ("F", "v_des", "case", "obstacle"):
                 np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=f"{name} {field}")
             H, O = H + Vr * 0.01, O + Vo * 0.01
+
+
+def test_rings_are_the_methods_own_radii_else_ovrufs():
+    # what logs, videos and field plots draw: apf and uvf have an R of their own, no r
+    assert parse_method("ovruf:r=0.3").rings == (0.3, 0.8)
+    assert parse_method("apf:R=1.2").rings == (0.25, 1.2)
+    assert parse_method("uvf:R=1.1").rings == (0.25, 1.1)
+    assert parse_method("ruf").rings == (OVRUFParams().r, OVRUFParams().R)

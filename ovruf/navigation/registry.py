@@ -167,6 +167,13 @@ class Method:
     def info(self) -> MethodInfo:
         return METHODS[self.name]
 
+    @property
+    def rings(self) -> tuple[float, float]:
+        """(r, R): the method's own radii where its parameters have them, else OV-RUF's defaults
+        (what logs, videos and field plots draw around the obstacle answered to)."""
+        default = OVRUFParams()
+        return (float(getattr(self.params, "r", default.r)), float(getattr(self.params, "R", default.R)))
+
     def params_dict(self) -> dict:
         """The parameters as plain JSON-ready values (tuples become lists)."""
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self.params).items()}
