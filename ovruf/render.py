@@ -346,7 +346,11 @@ class ComparisonRenderer:
         self.width, self.height = parse_panel(panel)
         self.fps = float(fps)
         model = world.model
-        k = max(lg.opp_pos.shape[1] for lg in self.logs)
+        k = _opponent_count(self.logs)
+        if k != world.n_opponents:
+            # The world's other opponents would stand at their homes in every frame, as if in the scene.
+            raise UserError(f"render: the world has {world.n_opponents} opponent(s), the logs {k} "
+                            f"({self.logs[0].source}); build it with world_for_logs")
         # The offscreen framebuffer must hold one panel; enlarging it on our own model is harmless.
         model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), self.width)
         model.vis.global_.offheight = max(int(model.vis.global_.offheight), self.height)
@@ -536,11 +540,23 @@ def open_writer(out, fps: float, crf: int = 23):
     )
 
 
+def _opponent_count(logs) -> int:
+    """The logs' common number of opponents; UserError naming the logs if they differ (one world,
+    one opponent count, serves every panel)."""
+    counts = [lg.opp_pos.shape[1] for lg in logs]
+    if len(set(counts)) > 1:
+        each = ", ".join(f"{lg.source if lg.source != '<dict>' else lg.label}: {k}"
+                         for lg, k in zip(logs, counts, strict=True))
+        raise UserError(f"render: the trials have different numbers of opponents ({each}); "
+                        "replay them separately")
+    return counts[0]
+
+
 def world_for_logs(logs, robot=None, left_wheel=None, right_wheel=None, body=None):
     """The replay world: the robot of the logs (or `robot`) with as many opponents as the logs have."""
     from .world import build_world
 
-    k = max(lg.opp_pos.shape[1] for lg in logs)
+    k = _opponent_count(logs)
     if robot is None:
         paths = {lg.meta.get("robot") for lg in logs} - {None, ""}
         if len(paths) > 1:

@@ -12,6 +12,7 @@ import pytest
 
 from ovruf.cli import main
 from ovruf.engine import TrialSpec, run_trials
+from ovruf.errors import UserError
 from ovruf.navigation import parse_method
 from ovruf.render import ComparisonRenderer, TrialLog, parse_panel, render_comparison, world_for_logs
 from ovruf.scenarios import load_scenario
@@ -243,3 +244,36 @@ def test_a_hand_written_log_without_opponents_renders(tmp_path):
     frames = _frames(tmp_path / "k0.mp4")
     assert info["frames"] == round((t[-1] + 1.0) * 10) == len(frames)
     assert np.abs(frames[0].astype(int) - frames[20]).sum() > 0
+
+
+def _hand_log(n_opponents: int, label: str) -> dict:
+    """A short straight drive with opponents standing still, as a trial log would hold it."""
+    n = 20
+    t = np.arange(n) * 0.05
+    opp = np.tile([[0.5 * j, 1.0] for j in range(n_opponents)], (n, 1, 1)).reshape(n, n_opponents, 2)
+    return {"t": t, "robot_pose": np.stack([t - 1.0, 0 * t, 0 * t], -1), "opp_pos": opp,
+            "case": np.full(n, 5), "obstacle": np.full(n, -1), "target": np.array([2.0, 0.0]),
+            "meta": json.dumps({"label": label, "outcome": "timeout"})}
+
+
+def test_logs_with_different_opponent_counts_are_refused_by_name(tmp_path, world):
+    """One world serves every panel: a 0-opponent log beside a 2-opponent log is a UserError naming
+    both, from world_for_logs and from the renderer given a world."""
+    paths = []
+    for k in (0, 2):
+        paths.append(tmp_path / f"k{k}.npz")
+        np.savez(paths[-1], **_hand_log(k, f"k{k}"))
+    logs = [TrialLog.load(p) for p in paths]
+    with pytest.raises(UserError, match="different numbers of opponents") as exc:
+        world_for_logs(logs)
+    assert f"{paths[0]}: 0" in str(exc.value) and f"{paths[1]}: 2" in str(exc.value)
+    with pytest.raises(UserError, match="different numbers of opponents"):
+        ComparisonRenderer(world_for_logs(logs[1:]), logs, panel=(64, 64))
+
+
+def test_a_world_with_other_opponents_than_the_logs_is_refused(logs, world):
+    """The world's extra opponents would stand at their homes in the video, as if in the scene."""
+    bare = TrialLog.load(_hand_log(0, "alone"))
+    assert world.n_opponents > 0
+    with pytest.raises(UserError, match=f"the world has {world.n_opponents} opponent"):
+        ComparisonRenderer(world, [bare], panel=(64, 64))
