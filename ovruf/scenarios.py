@@ -353,6 +353,15 @@ def _reflect(pos: tuple[float, float], velocity: tuple[float, float], duration: 
     return pieces, (px, py)
 
 
+def check_opponents(n: int, where: str) -> None:
+    """UserError naming `where` when n opponents do not fit the world (its home grid)."""
+    # world imports mujoco; this module stays pure numpy unless a run is about to need the world anyway
+    from .world import HOMES
+
+    if n > len(HOMES):
+        raise UserError(f"{where}: at most {len(HOMES)} opponents fit the world, got {n}")
+
+
 def protocol_scenario(seed: int, n_opponents: int = 3) -> Scenario:
     """The scene of one protocol trial, drawn exactly as PROTOCOL.md says, from PCG64(seed).
 
@@ -490,5 +499,5 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
 __all__ = [
     "FIELD", "ROBOT_RADIUS", "OPPONENT_RADIUS", "TIME_LIMIT", "Segment", "OpponentPath", "Scenario",
-    "protocol_scenario", "NAMED_SCENARIOS", "load_scenario",
+    "protocol_scenario", "check_opponents", "NAMED_SCENARIOS", "load_scenario",
 ]

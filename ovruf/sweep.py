@@ -35,6 +35,7 @@ import numpy as np
 
 from .errors import UserError
 from .runfiles import read_toml
+from .scenarios import check_opponents
 
 TOP_KEYS = ("method", "seeds", "opponents", "scenario", "params", "grid", "random")
 RANDOM_KEYS = ("n_samples", "seed")
@@ -149,6 +150,11 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
     opponents = doc.get("opponents", 3)
     if not _is_int(opponents) or opponents < 0:
         fail("opponents", f"expected an integer >= 0, got {opponents!r}")
+    # here, so that a sweep that cannot run fails before run.json and sweep.jsonl exist
+    if scenario is None:
+        check_opponents(opponents, f"{where}: opponents")
+    else:
+        check_opponents(scenario.n_opponents, f"{where}: scenario")
 
     fixed = doc.get("params", {})
     if not isinstance(fixed, dict):

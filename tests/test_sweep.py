@@ -144,6 +144,24 @@ def test_the_command_exits_2_with_one_line_on_a_bad_config(tmp_path, capsys, tex
     assert not (tmp_path / "out" / "sweep.jsonl").exists()
 
 
+@pytest.mark.parametrize("opponents", [29, 99])
+def test_too_many_opponents_exit_2_before_anything_is_written(tmp_path, capsys, opponents):
+    # 28 homes in the world: more opponents failed in build_world, after run.json was written
+    path = write(tmp_path / "many.toml", f'method = "ruf"\nseeds = {{count = 1}}\n'
+                 f'opponents = {opponents}\n[grid]\nR = [0.8]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", "--config", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"ovruf sweep: error: {path}: opponents: at most 28 opponents fit the world, "
+                   f"got {opponents}\n")
+    assert not out.exists()
+
+
+def test_the_most_opponents_that_fit_are_accepted():
+    sweep = parse_sweep({"method": "ruf", "seeds": {"count": 1}, "opponents": 28, "grid": {"R": [0.8]}})
+    assert sweep.opponents == 28 and sweep.specs()[0].scenario.n_opponents == 28
+
+
 def test_a_missing_sweep_file_exits_2(tmp_path, capsys):
     assert main(["sweep", "--config", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o")]) == 2
     assert "no such sweep file" in capsys.readouterr().err

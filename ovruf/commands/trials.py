@@ -200,7 +200,7 @@ def read_config(path: str) -> tuple[dict, list | None]:
 
 def make_plan(args, methods: list | None = None) -> Plan:
     """Flags over the config file over the defaults; every bad value is a UserError naming its flag."""
-    from ..scenarios import load_scenario
+    from ..scenarios import check_opponents, load_scenario
 
     settings, config_methods = ({}, None)
     if getattr(args, "config", None):
@@ -255,12 +255,7 @@ def make_plan(args, methods: list | None = None) -> Plan:
         if opponents < 0:
             raise UserError(f"{src('opponents')}: must be >= 0, got {opponents}")
 
-    from .. import world
-
-    most = len(world.HOMES)  # the world has a home for each opponent, and no more
-    if opponents > most:
-        where = f"{scenario_ref}: opponents" if scenario is not None else src("opponents")
-        raise UserError(f"{where}: at most {most} opponents fit the world, got {opponents}")
+    check_opponents(opponents, f"{scenario_ref}: opponents" if scenario is not None else src("opponents"))
 
     robot = None
     robot_kw = {k: pick(k) for k in ("robot", "left_wheel", "right_wheel", "body")}
