@@ -143,13 +143,15 @@ def load_robot(
     except UserError as exc:
         raise UserError(f"{exc}{hint}") from None
 
-    radii = [_wheel_radius(model, data, j, where) for j in (left, right)]
+    tyres = [_wheel_geoms(model, j, where) for j in (left, right)]
+    radii = [_wheel_radius(model, data, j, geoms) for j, geoms in zip((left, right), tyres, strict=True)]
     wheel_radius = float(np.mean(radii))
-    centres = [_wheel_centre(model, data, j) for j in (left, right)]
+    centres = [_wheel_centre(model, data, j, geoms) for j, geoms in zip((left, right), tyres, strict=True)]
     track_width = float(abs((frame.T @ (centres[0] - centres[1]))[1]))
     mass = float(model.body_subtreemass[bid])
     yaw_inertia = _yaw_inertia(model, data, subtree, frame, origin)
-    body_radius = _body_radius(model, data, subtree, frame, origin, where)
+    body_geoms = _collision_geoms(model, subtree, where, "the robot has no collision geom")
+    body_radius = _body_radius(model, data, body_geoms, frame, origin)
     damping = float(np.mean([model.dof_damping[model.jnt_dofadr[j]] for j in (left, right)]))
     signs = tuple(float(np.sign(frame.T @ data.xaxis[j])[1]) for j in (left, right))
 
@@ -427,14 +429,25 @@ def _collides(model: mujoco.MjModel, g: int) -> bool:
     return bool(model.geom_contype[g] or model.geom_conaffinity[g])
 
 
-def _wheel_radius(model: mujoco.MjModel, data: mujoco.MjData, j: int, where: str) -> float:
-    body = model.jnt_bodyid[j]
-    geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body and _collides(model, g)]
+def _collision_geoms(model: mujoco.MjModel, bodies: set[int], where: str, missing: str) -> list[int]:
+    """The collision geoms of `bodies`, in model order; none raises UserError "where: missing".
+
+    The one place that lists them and the one check, so no measure can run on an empty list.
+    """
+    geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] in bodies and _collides(model, g)]
     if not geoms:
-        raise UserError(
-            f"{where}: wheel joint {model.joint(j).name!r}: its body {model.body(body).name!r} "
-            "has no collision geom to roll on"
-        )
+        raise UserError(f"{where}: {missing}")
+    return geoms
+
+
+def _wheel_geoms(model: mujoco.MjModel, j: int, where: str) -> list[int]:
+    """What wheel joint j's body rolls on: its radius and its centre both come from these geoms."""
+    body = model.jnt_bodyid[j]
+    return _collision_geoms(model, {body}, where, f"wheel joint {model.joint(j).name!r}: its body "
+                            f"{model.body(body).name!r} has no collision geom to roll on")
+
+
+def _wheel_radius(model: mujoco.MjModel, data: mujoco.MjData, j: int, geoms: list[int]) -> float:
     anchor, axis = data.xanchor[j], data.xaxis[j]
     best = 0.0
     for g in geoms:
@@ -444,23 +457,18 @@ def _wheel_radius(model: mujoco.MjModel, data: mujoco.MjData, j: int, where: str
     return best
 
 
-def _wheel_centre(model: mujoco.MjModel, data: mujoco.MjData, j: int) -> np.ndarray:
+def _wheel_centre(model: mujoco.MjModel, data: mujoco.MjData, j: int, geoms: list[int]) -> np.ndarray:
     """The wheel's centre on its hinge axis: where its collision geoms' centres project, on average.
 
     The rolling plane is fixed by the geoms, not by the joint's anchor, which may be anywhere on the
-    axis line. _wheel_radius has already checked that the wheel has a collision geom.
+    axis line.
     """
-    body = model.jnt_bodyid[j]
-    geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body and _collides(model, g)]
     anchor, axis = data.xanchor[j], data.xaxis[j]
     along = np.mean([(data.geom_xpos[g] - anchor) @ axis for g in geoms])
     return anchor + along * axis
 
 
-def _body_radius(model, data, subtree, frame, origin, where) -> float:
-    geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] in subtree and _collides(model, g)]
-    if not geoms:
-        raise UserError(f"{where}: the robot has no collision geom")
+def _body_radius(model, data, geoms, frame, origin) -> float:
     best = 0.0
     for g in geoms:
         local = (_surface_points(model, data, g) - origin) @ frame
