@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import tomllib
-from collections.abc import Iterable
 from pathlib import Path
 
 from .errors import UserError
@@ -46,16 +45,40 @@ def prepare_out(out: str | Path, jsonl_name: str, resume: bool) -> tuple[Path, P
     return out, jsonl
 
 
-def read_records(path: str | Path, required: Iterable[str] = ("method", "seed")) -> list[dict]:
+def _record_problem(rec) -> str | None:
+    """What keeps a parsed line from being a trial record, as '<field>: <why>', or None.
+
+    --resume keys on (method, seed) and the reports count outcomes: a hand-edited line without them
+    must stop here with its line number, not as a KeyError deep in the summary.
+    """
+    from .metrics import OUTCOMES  # metrics imports scenarios, which imports this module
+
+    if not isinstance(rec, dict):
+        return "not a JSON object"
+    for key in ("method", "seed", "outcome"):
+        if key not in rec:
+            return f"{key}: missing"
+    if not isinstance(rec["method"], str):
+        return f"method: expected a string, got {json.dumps(rec['method'])}"
+    seed = rec["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        return f"seed: expected an integer >= 0, got {json.dumps(seed)}"
+    if rec["outcome"] not in OUTCOMES:
+        return f"outcome: expected one of {', '.join(OUTCOMES)}, got {json.dumps(rec['outcome'])}"
+    return None
+
+
+def read_records(path: str | Path) -> list[dict]:
     """The complete records of a JSON-lines file.
 
     A last line cut short by a crash (no newline, or not JSON) is dropped and cut from the file, so
-    that appended records start on a line of their own; a bad line elsewhere is an error.
+    that appended records start on a line of their own. A line elsewhere that is not JSON, and any
+    line that is JSON but not a trial record (a hand edit, not a crash), is a UserError naming the
+    line and the field.
     """
     path = Path(path)
     if not path.exists():
         return []
-    required = tuple(required)
     with open(path, "rb") as fh:
         lines = fh.readlines()
     records, good_end = [], 0
@@ -65,12 +88,13 @@ def read_records(path: str | Path, required: Iterable[str] = ("method", "seed"))
             break  # the write was cut, even if what got out happens to parse: run that trial again
         try:
             rec = json.loads(line)
-            if not isinstance(rec, dict) or any(key not in rec for key in required):
-                raise ValueError("not a trial record")
         except ValueError:
             if last:
                 break
             raise UserError(f"{path}: line {number} is not a trial record; fix or remove it") from None
+        problem = _record_problem(rec)
+        if problem:
+            raise UserError(f"{path}: line {number}: {problem}; fix or remove the line")
         records.append(rec)
         good_end += len(line)
     if good_end != path.stat().st_size:

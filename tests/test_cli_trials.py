@@ -184,6 +184,35 @@ def test_bad_input(tmp_path, capsys):
     assert not Path(out, "trials.jsonl").exists()  # nothing ran
 
 
+GOOD_LINE = '{"method": "ruf", "seed": 0, "outcome": "success"}\n'
+
+
+@pytest.mark.parametrize("line, field", [
+    ('{"method": "ruf", "seed": 999}', "line 2: outcome: missing"),
+    ('{"method": "ruf", "seed": 1, "outcome": "crashed"}', "line 2: outcome: expected one of success,"),
+    ('{"method": "ruf", "seed": "x", "outcome": "success"}',
+     'line 2: seed: expected an integer >= 0, got "x"'),
+    ('{"method": "ruf", "seed": 1.5, "outcome": "success"}', "line 2: seed: expected an integer"),
+    ('{"seed": 1, "outcome": "success"}', "line 2: method: missing"),
+    ('[1, 2]', "line 2: not a JSON object"),
+])
+def test_a_hand_edited_record_stops_resume_naming_the_line_and_field(tmp_path, capsys, line, field):
+    # once a KeyError 'outcome' or a ValueError from int(seed) on --resume
+    out = tmp_path / "run"
+    out.mkdir()
+    jsonl = out / "trials.jsonl"
+    jsonl.write_text(GOOD_LINE + line + "\n" + GOOD_LINE.replace('"seed": 0', '"seed": 2'))
+    before = jsonl.read_bytes()
+    err = run_bad(["trials", "--methods", "ruf", "--trials", "1", "--resume", "--out", str(out)], capsys)
+    assert err.startswith(f"ovruf trials: error: {jsonl}: {field}")
+    assert jsonl.read_bytes() == before  # a bad line is the user's to fix, never cut away
+    # the last line too: a complete line (with its newline) that parses is not a crash's cut
+    jsonl.write_text(GOOD_LINE + line + "\n")
+    assert f"{jsonl}: {field}" in run_bad(["trials", "--methods", "ruf", "--trials", "1", "--resume",
+                                            "--out", str(out)], capsys)
+    assert jsonl.read_text() == GOOD_LINE + line + "\n"
+
+
 def test_bad_input_in_a_subprocess_has_no_traceback(tmp_path):
     r = subprocess.run([sys.executable, *OVRUF, "reproduce", "--trials", "0", "--out",
                         str(tmp_path)], capture_output=True, text=True, timeout=60)

@@ -196,9 +196,9 @@ def test_summary_is_best_first_by_rate_then_lower_bound_then_time():
 
 def test_a_line_cut_short_by_a_crash_is_dropped_and_truncated(tmp_path):
     path = tmp_path / "sweep.jsonl"
-    path.write_text('{"method": "a", "seed": 0}\n{"method": "a", "se', encoding="utf-8")
-    assert read_records(path) == [{"method": "a", "seed": 0}]
-    assert path.read_text(encoding="utf-8") == '{"method": "a", "seed": 0}\n'
+    path.write_text('{"method": "a", "seed": 0, "outcome": "wall"}\n{"method": "a", "se', encoding="utf-8")
+    assert read_records(path) == [{"method": "a", "seed": 0, "outcome": "wall"}]
+    assert path.read_text(encoding="utf-8") == '{"method": "a", "seed": 0, "outcome": "wall"}\n'
 
 
 # ------------------------------------------------------------------------------------- end to end
