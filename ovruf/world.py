@@ -331,27 +331,27 @@ class WorldView:
         self._ctrl[:, self._c.opp_pos_ctrl] = vel
         self._ctrl[:, self._c.opp_vel_ctrl] = vel
 
-    def set_initial_state(self, ids, start, yaw, opp_pos) -> None:
-        """Start simulations `ids` (None: all; sorted ids or a mask) afresh, at rest: time 0,
-        warnings cleared.
+    def _rows(self, ids) -> np.ndarray:
+        """ids (None: all; sorted ids, or a mask as Batch calls take) as sorted simulation indices."""
+        if ids is None:
+            return np.arange(self.n)
+        sel = np.asarray(ids).reshape(-1)
+        if sel.dtype == bool:
+            sel = np.flatnonzero(sel)
+        sel = sel.astype(int)
+        if not self.batched and list(sel) != [0]:
+            raise ValueError(f"ids: one MjData holds simulation 0 only, got {ids!r}")
+        return sel
 
-        start (m, 2) robot position, yaw (m,) heading, opp_pos (m, K, 2) opponent positions. The
-        opponents' servos are set to hold their positions, the wheels' torques to zero. Runs the
-        forward dynamics, so sensors describe the new state.
+    def set_pose(self, ids, start, yaw, opp_pos) -> None:
+        """Place simulations `ids` (None: all; sorted ids or a mask): qpos only.
+
+        start (m, 2) robot position, yaw (m,) heading, opp_pos (m, K, 2) opponent positions. Nothing
+        else changes (no reset, servos, velocities or forward dynamics): run mj_forward (Batch.forward)
+        before reading anything derived from qpos, such as body poses or sensors.
         """
-        model = self.world.model
+        sel = self._rows(ids)
         c = self._c
-        if self.batched:
-            sel = np.arange(self.n) if ids is None else np.asarray(ids).reshape(-1)
-            if sel.dtype == bool:  # a mask, as Batch calls take
-                sel = np.flatnonzero(sel)
-            sel = sel.astype(int)
-            self.target.reset(sel, stage=mujoco.mjtStage.mjSTAGE_NONE)
-        else:
-            if ids is not None and list(np.asarray(ids).reshape(-1)) != [0]:
-                raise ValueError(f"ids: one MjData holds simulation 0 only, got {ids!r}")
-            sel = np.array([0])
-            mujoco.mj_resetData(model, self.target)
         m = len(sel)
         start = np.broadcast_to(np.asarray(start, dtype=float), (m, 2))
         yaw = np.broadcast_to(np.asarray(yaw, dtype=float), (m,))
@@ -368,10 +368,29 @@ class WorldView:
 
         rows = sel[:, None]
         self._qpos[rows, c.free_qpos] = qpos
+        # The slides' ref is the opponent's home: their qpos are its field coordinates.
         self._qpos[rows, c.opp_qpos.reshape(-1)] = opp_pos.reshape(m, -1)
-        self._act[rows, c.opp_setpoint.reshape(-1)] = opp_pos.reshape(m, -1)
-        # mj_resetData and Batch.reset already zeroed qvel, ctrl (so the servos hold still), the
-        # wheels' and the opponents' yaw angles.
+
+    def set_initial_state(self, ids, start, yaw, opp_pos) -> None:
+        """Start simulations `ids` (None: all; sorted ids or a mask) afresh, at rest: time 0,
+        warnings cleared.
+
+        start (m, 2) robot position, yaw (m,) heading, opp_pos (m, K, 2) opponent positions, placed
+        by `set_pose`. The opponents' servos are set to hold their positions, the wheels' torques to
+        zero. Runs the forward dynamics, so sensors describe the new state.
+        """
+        model = self.world.model
+        sel = self._rows(ids)
+        if self.batched:
+            self.target.reset(sel, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        else:
+            mujoco.mj_resetData(model, self.target)
+        # mj_resetData and Batch.reset zero qvel, ctrl (so the servos hold still), the wheels' and
+        # the opponents' yaw angles; the pose and the servos' setpoints are what is left to set.
+        self.set_pose(sel, start, yaw, opp_pos)
+        m = len(sel)
+        opp_pos = np.broadcast_to(np.asarray(opp_pos, dtype=float), (m, self.world.n_opponents, 2))
+        self._act[sel[:, None], self._c.opp_setpoint.reshape(-1)] = opp_pos.reshape(m, -1)
         if self.batched:
             self.target.forward(sel)
         else:

@@ -418,3 +418,53 @@ def test_initial_state_of_some_simulations_leaves_the_others(world3):
         assert view.robot_yaw()[1] == pytest.approx(np.pi / 2)
         np.testing.assert_array_equal(pos[[0, 2]], moved[[0, 2]])
         assert batch.time[1] == 0.0 and batch.time[0] > 0
+
+
+@pytest.mark.parametrize("ids", [None, [0], np.array([True])])
+def test_initial_state_of_one_mjdata_takes_none_its_id_or_a_mask(world3, ids):
+    """The ids forms the docstring names work on one MjData too, and mean the same."""
+    opp = np.array([HOMES[:3]], dtype=float)
+    ref = mujoco.MjData(world3.model)
+    world3.view(ref).set_initial_state(None, [[0.5, -0.5]], [1.0], opp)
+    data = mujoco.MjData(world3.model)
+    world3.view(data).set_initial_state(ids, [[0.5, -0.5]], [1.0], opp)
+    np.testing.assert_array_equal(data.qpos, ref.qpos)
+    np.testing.assert_array_equal(data.act, ref.act)
+    with pytest.raises(ValueError, match="simulation 0 only"):
+        world3.view(data).set_initial_state([1], [[0.5, -0.5]], [1.0], opp)
+
+
+def test_set_pose_writes_the_pose_of_set_initial_state_and_nothing_else(world3):
+    """qpos only: after running, the robot and opponents move to the pose given, exactly as
+    set_initial_state would place them; velocities, servos, controls and time stay."""
+    model = world3.model
+    batch = mjbatch.Batch(model, nsim=3, nthread=1)
+    view = world3.view(batch)
+    opps = np.array([HOMES[:3]] * 3, dtype=float)
+    view.set_initial_state(None, np.tile([-2.0, 0.0], (3, 1)), np.zeros(3), opps)
+    view.set_wheel_torques(np.full(3, 0.1), np.full(3, 0.1))
+    view.set_opponent_targets(opps, np.full((3, 3, 2), 0.2))
+    batch.step(nstep=50)
+    before = {k: batch.bind(k).copy() for k in ("qpos", "qvel", "act", "ctrl")}
+    time = batch.time.copy()
+    start, yaw, opp = [[1.0, -1.0]], [2.0], [[(0.3, 0.4), (-0.5, 1.0), (1.2, -0.7)]]
+    view.set_pose([1], start, yaw, opp)
+    after = {k: batch.bind(k) for k in ("qpos", "qvel", "act", "ctrl")}
+    for k in ("qvel", "act", "ctrl"):
+        np.testing.assert_array_equal(after[k], before[k], err_msg=k)
+    np.testing.assert_array_equal(batch.time, time)
+    np.testing.assert_array_equal(after["qpos"][[0, 2]], before["qpos"][[0, 2]])
+    fresh = mujoco.MjData(model)
+    world3.view(fresh).set_initial_state(None, start, yaw, opp)
+    c = world3._names
+    placed = np.concatenate([c.free_qpos, c.opp_qpos.reshape(-1)])
+    np.testing.assert_array_equal(after["qpos"][1, placed], fresh.qpos[placed])
+    # on one MjData, with the getters reading it back
+    data = mujoco.MjData(model)
+    one = world3.view(data)
+    one.set_pose(None, start, yaw, opp)
+    assert data.time == 0 and not data.act.any()
+    mujoco.mj_forward(model, data)
+    np.testing.assert_array_equal(one.robot_position(), [[1.0, -1.0]])
+    assert one.robot_yaw() == pytest.approx([2.0], abs=1e-12)
+    np.testing.assert_array_equal(one.opponent_positions()[0], opp[0])
