@@ -22,7 +22,7 @@ import numpy as np
 
 # NAVIGATION.md's wrap, into (-pi, pi]: a target straight behind (e = pi) turns the robot the same
 # way in the speed law and here
-from ovruf.navigation.terms import wrap
+from .angles import wrap
 
 # Acceleration and top speed the default torque limit must afford (PROTOCOL.md): m 3 rho / 2 + c_w 0.7 / rho.
 DEFAULT_ACCELERATION = 3.0  # m/s^2

@@ -2,6 +2,8 @@
 heading step on real MuJoCo robots (the default one, MuJoCo's car.xml and a third of our own)."""
 
 import math
+import subprocess
+import sys
 from types import SimpleNamespace
 
 import mujoco
@@ -41,6 +43,14 @@ def test_default_torque_limit_affords_3_m_s2_at_top_speed():
     # m 3 rho / 2 + c_w 0.7 / rho = 2 * 3 * 0.05 / 2 + 0.01 * 0.7 / 0.05 = 0.15 + 0.14
     assert resolve_gains(no_limit).torque_limit == pytest.approx(0.29)
     assert default_torque_limit(2.0, 0.05, 0.01) == pytest.approx(0.29)
+
+
+def test_controller_and_robot_load_without_the_navigation_package():
+    # ovruf.navigation's import loads every method and pyrvo; the controller needs only wrap
+    code = ("import sys, ovruf.robot, ovruf.control; "
+            "sys.exit(sorted({'ovruf.navigation', 'pyrvo'} & set(sys.modules)) or None)")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
 
 
 @pytest.mark.parametrize("field, value", [

@@ -11,6 +11,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+# wrap lives in ovruf.angles (the controller needs it without this package); re-exported here
+from ..angles import wrap as wrap
+
 EPS = 1e-9  # below this a length is zero (unit() returns the zero vector)
 TIE = 1e-9  # below this |t . A| (or |t . Vo|) is a tie in the choice of side
 DEGEN = 1e-6  # below this a weighted sum has cancelled and finish() falls back
@@ -59,13 +62,6 @@ def finish(v, fallback) -> np.ndarray:
     """v / |v| if |v| > DEGEN, else the fallback (broadcast)."""
     v, fb = as_vectors(v, fallback)
     return finish_v(v, fb)
-
-
-def wrap(angle):
-    """An angle wrapped into (-pi, pi]."""
-    a = np.asarray(angle, dtype=np.float64)
-    w = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
-    return w
 
 
 class Ring(NamedTuple):
