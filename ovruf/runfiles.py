@@ -9,6 +9,7 @@ different experiments in one file.
 from __future__ import annotations
 
 import json
+import math
 import tomllib
 from pathlib import Path
 
@@ -43,6 +44,28 @@ def prepare_out(out: str | Path, jsonl_name: str, resume: bool) -> tuple[Path, P
     if not resume and jsonl.exists() and jsonl.stat().st_size > 0:
         raise UserError(f"--out: {jsonl} exists; pass --resume to complete it, or choose another --out")
     return out, jsonl
+
+
+def json_safe(x):
+    """x with NaN and infinities, which JSON cannot hold, as None (null); dicts and lists recursively.
+
+    For trial records (trials.jsonl, sweep.jsonl): a metric that is undefined reads back as None, as
+    metrics.aggregate expects. Parameter values are not this: the engine writes an infinite parameter
+    as the string "inf" already (sweep.jsonable does the same for the sweep's own values), so it
+    stays readable as the parameter it was.
+    """
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {str(k): json_safe(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [json_safe(v) for v in x]
+    return x
+
+
+def record_line(record: dict) -> str:
+    """One JSON line of a record file, newline included; strict JSON (no NaN or Infinity)."""
+    return json.dumps(json_safe(record), allow_nan=False) + "\n"
 
 
 def _record_problem(rec) -> str | None:

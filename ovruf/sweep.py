@@ -344,7 +344,9 @@ def _scenario(value, base_dir, fail):
 
 
 def jsonable(x):
-    """Strict JSON: non-finite floats as the strings "inf", "-inf", "nan" (as the engine writes them)."""
+    """Parameter values as strict JSON: non-finite floats as the strings "inf", "-inf", "nan", as the
+    engine writes a record's params, so that `interference_min_speed = inf` stays inf (records' own
+    metrics go through runfiles.record_line instead, NaN and infinities as null)."""
     if isinstance(x, dict):
         return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, list | tuple):

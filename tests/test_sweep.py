@@ -18,7 +18,7 @@ from ovruf.cli import main
 from ovruf.errors import UserError
 from ovruf.navigation import OVRUFParams
 from ovruf.runfiles import read_records
-from ovruf.sweep import load_sweep, parse_sweep, summarize
+from ovruf.sweep import jsonable, load_sweep, parse_sweep, summarize
 
 RUNNERS = Path(__file__).resolve().parents[1] / "runners"
 
@@ -199,6 +199,26 @@ def test_a_line_cut_short_by_a_crash_is_dropped_and_truncated(tmp_path):
     path.write_text('{"method": "a", "seed": 0, "outcome": "wall"}\n{"method": "a", "se', encoding="utf-8")
     assert read_records(path) == [{"method": "a", "seed": 0, "outcome": "wall"}]
     assert path.read_text(encoding="utf-8") == '{"method": "a", "seed": 0, "outcome": "wall"}\n'
+
+
+def test_records_hold_undefined_metrics_as_null_and_infinite_parameters_as_inf():
+    # one encoder for trials.jsonl and sweep.jsonl: JSON has no NaN; a parameter of inf must stay inf
+    from ovruf.runfiles import record_line
+
+    sweep = load_sweep(RUNNERS / "sweep_velocity_ablation.toml")
+    never = sweep.configurations[1]
+    rec = {"method": never.label, "seed": 0, "outcome": "timeout", "time_to_goal": math.nan,
+           "min_clearance": math.inf, "case_shares": [0.5, -math.inf], "params": {"r": 0.25},
+           "sweep": jsonable(never.values)}
+    line = record_line(rec)
+    assert line.endswith("}\n") and line.count("\n") == 1
+    back = json.loads(line)
+    assert back["time_to_goal"] is None and back["min_clearance"] is None
+    assert back["case_shares"] == [0.5, None]
+    assert back["sweep"] == {"interference_min_speed": "inf"}
+    assert float(back["sweep"]["interference_min_speed"]) == math.inf
+    manifest = sweep.manifest()["configurations"][never.label]
+    assert manifest["interference_min_speed"] == "inf"  # run.json keeps it too, for --resume
 
 
 # ------------------------------------------------------------------------------------- end to end

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import shutil
 import sys
 from pathlib import Path
@@ -42,7 +41,7 @@ def run(args) -> int:
     from tqdm import tqdm
 
     from ..backends import run_specs
-    from ..runfiles import check_manifest, prepare_out, read_records
+    from ..runfiles import check_manifest, prepare_out, read_records, record_line
     from ..sweep import jsonable, load_sweep, write_summary
 
     if args.threads is not None and args.threads < 1:
@@ -75,7 +74,7 @@ def run(args) -> int:
 
             def on_record(record):
                 record = {**record, "sweep": values[record["method"]]}
-                fh.write(json.dumps(jsonable(record), allow_nan=False) + "\n")
+                fh.write(record_line(record))
                 fh.flush()  # a crash keeps every finished trial
 
             run_specs(todo, backend=args.backend, address=args.address, threads=args.threads,

@@ -20,14 +20,12 @@ Flags given on the command line win over the file.
 
 from __future__ import annotations
 
-import json
-import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import UserError
-from ..runfiles import check_manifest, prepare_out, read_records, read_toml
+from ..runfiles import check_manifest, prepare_out, read_records, read_toml, record_line
 
 CONFIG_KEYS = ("trials", "seed", "opponents", "scenario", "robot", "left_wheel", "right_wheel", "body",
                "methods")
@@ -275,17 +273,6 @@ def make_plan(args, methods: list | None = None) -> Plan:
 # Records on disk
 
 
-def _clean(x):
-    """JSON-safe: NaN and infinities (which JSON cannot hold) become None."""
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_clean(v) for v in x]
-    return x
-
-
 def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
     """Run the plan's missing trials into DIR, then write the report of all of DIR's records."""
     from tqdm import tqdm
@@ -330,7 +317,7 @@ def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
         with open(jsonl, "a", encoding="utf-8") as fh:
 
             def on_record(record: dict) -> None:
-                fh.write(json.dumps(_clean(record)) + "\n")
+                fh.write(record_line(record))
                 fh.flush()  # a crash keeps every finished trial
 
             if todo:
