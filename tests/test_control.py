@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from ovruf.control import Controller, ControllerParams, default_torque_limit, resolve_gains
+from ovruf.control import TOP_SPEED, Controller, ControllerParams, default_torque_limit, resolve_gains
 from ovruf.world import build_world
 
 # A hand-sized robot: rho 0.05 m, b 0.2 m, m 2 kg, I_z 0.01 kg m^2, c_w 0.01 N m s/rad, 1 N m.
@@ -43,6 +43,12 @@ def test_default_torque_limit_affords_3_m_s2_at_top_speed():
     # m 3 rho / 2 + c_w 0.7 / rho = 2 * 3 * 0.05 / 2 + 0.01 * 0.7 / 0.05 = 0.15 + 0.14
     assert resolve_gains(no_limit).torque_limit == pytest.approx(0.29)
     assert default_torque_limit(2.0, 0.05, 0.01) == pytest.approx(0.29)
+
+
+def test_top_speed_is_the_navigation_v_max():
+    # control.py writes 0.7 out rather than import it (see the next test); the two must not drift
+    from ovruf.navigation.speed import V_MAX
+    assert TOP_SPEED == V_MAX
 
 
 def test_controller_and_robot_load_without_the_navigation_package():
