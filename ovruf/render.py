@@ -1,7 +1,7 @@
 """Side-by-side comparison videos replayed from trial logs (the paper's Fig. 7, moving).
 
 The renderer never steps physics. For each video frame it looks up every trial's logged state at that
-instant, writes it into the world's qpos (robot free joint, opponents' slide joints), calls mj_forward
+instant, writes it into the world's qpos (`WorldView.set_pose`, as the engine placed it), calls mj_forward
 and draws the scene from the field's `top` camera with one offscreen `mujoco.Renderer` shared by all
 panels. Overlays are MuJoCo geoms appended to the renderer's scene (trail, target, R and r rings) and
 text from a cached glyph atlas, so no per-frame matplotlib. Frames stream into imageio's ffmpeg writer
@@ -26,6 +26,7 @@ from .errors import UserError  # noqa: E402
 from .fieldplot import field_plot  # noqa: E402,F401  (docs/internals.md lists it beside the videos)
 from .glyphs import GlyphAtlas, blit  # noqa: E402
 from .palette import CASE_NAMES, OUTCOME_RGB, case_rgb  # noqa: E402
+from .world import WorldView, build_world  # noqa: E402
 
 MACRO_BLOCK = 16  # H.264 macroblock: imageio-ffmpeg would silently rescale other sizes
 RING_SEGMENTS = 32
@@ -137,90 +138,6 @@ class TrialLog:
         )
 
 
-class Poser:
-    """Writes a logged pose into qpos: the robot's free joint and each opponent's slide joints.
-
-    The robot is turned about z from the file's pose, keeping its height and any built-in tilt, as
-    `WorldView.set_initial_state` places it. Joints are found by name prefix ("robot/", "opp<k>/"),
-    so any robot model works. A slide joint's qpos is qpos0 plus its body's displacement along the
-    joint axis from where qpos0 puts it (the world's slides have ref = home, so that is the
-    field coordinate itself).
-    """
-
-    def __init__(self, model: mujoco.MjModel, n_opponents: int, free_joint: str | None = None):
-        self.model = model
-        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, free_joint) if free_joint else -1
-        if jid < 0:
-            free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE
-                    and _name(model, j).startswith("robot/")]
-            if not free:
-                raise UserError("world model: no free joint under 'robot/' to replay the robot's pose")
-            jid = free[0]
-        self.robot_joint = jid
-        self.robot_body = int(model.jnt_bodyid[jid])
-        self.robot_adr = int(model.jnt_qposadr[jid])
-        a = self.robot_adr
-        self.z = float(model.qpos0[a + 2])
-        self.q0 = model.qpos0[a + 3:a + 7].copy()
-        w, x, y, z = self.q0
-        self.yaw0 = float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
-        self._turn = np.zeros(4)
-        self._quat = np.zeros(4)
-
-        data0 = mujoco.MjData(model)
-        mujoco.mj_kinematics(model, data0)
-        adrs, axes, ks, homes, bodies = [], [], [], [], []
-        for k in range(n_opponents):
-            slide = mujoco.mjtJoint.mjJNT_SLIDE
-            js = [j for j in range(model.njnt)
-                  if model.jnt_type[j] == slide and _name(model, j).startswith(f"opp{k}/")]
-            if not js:
-                raise UserError(f"world model: no slide joints under 'opp{k}/' to replay opponent {k}")
-            # The deepest body carrying a slide: it moves with every one of them.
-            body = max((int(model.jnt_bodyid[j]) for j in js), key=lambda b: _depth(model, b))
-            bodies.append(body)
-            for j in js:
-                axis_world = data0.xmat[model.jnt_bodyid[j]].reshape(3, 3) @ model.jnt_axis[j]
-                adrs.append(int(model.jnt_qposadr[j]))
-                axes.append(axis_world[:2])
-                ks.append(k)
-                homes.append(data0.xpos[body, :2])
-        self.opp_bodies = np.array(bodies, dtype=int)
-        self._opp_adr = np.array(adrs, dtype=int)
-        self._opp_axis = np.array(axes, dtype=float).reshape(-1, 2)
-        self._opp_k = np.array(ks, dtype=int)
-        self._opp_home = np.array(homes, dtype=float).reshape(-1, 2)
-        self._opp_q0 = model.qpos0[self._opp_adr].copy()
-
-    def apply(self, data: mujoco.MjData, pose: np.ndarray, opp_pos: np.ndarray) -> None:
-        a = self.robot_adr
-        q = data.qpos
-        q[a] = pose[0]
-        q[a + 1] = pose[1]
-        q[a + 2] = self.z
-        half = 0.5 * (pose[2] - self.yaw0)
-        self._turn[0] = np.cos(half)
-        self._turn[3] = np.sin(half)
-        mujoco.mju_mulQuat(self._quat, self._turn, self.q0)
-        q[a + 3:a + 7] = self._quat
-        if len(self._opp_adr):
-            # Slide axes are orthogonal unit vectors (x and y): projection recovers each coordinate.
-            disp = opp_pos[self._opp_k] - self._opp_home
-            q[self._opp_adr] = self._opp_q0 + np.einsum("ij,ij->i", disp, self._opp_axis)
-
-
-def _name(model, j) -> str:
-    return mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or ""
-
-
-def _depth(model, b: int) -> int:
-    n = 0
-    while b > 0:
-        b = int(model.body_parentid[b])
-        n += 1
-    return n
-
-
 def _top_camera(model) -> mujoco.MjvCamera:
     cam = mujoco.MjvCamera()
     cid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "top")
@@ -328,6 +245,7 @@ class _Overlay:
 class _Panel:
     log: TrialLog
     data: mujoco.MjData
+    view: WorldView  # the world's named access to `data`: set_pose writes a log row into its qpos
     x0: int
     trail: np.ndarray  # (cap, 2)
     trail_rgba: np.ndarray  # (cap, 4)
@@ -337,7 +255,10 @@ class _Panel:
 
 
 class ComparisonRenderer:
-    """Makes composite frames of several trial logs, one panel each, from one shared Renderer."""
+    """Makes composite frames of several trial logs, one panel each, from one shared Renderer.
+
+    `world` is a `build_world` World (`world_for_logs`) with as many opponents as every log has.
+    """
 
     def __init__(self, world, logs, panel=(480, 384), fps: float = 30.0):
         self.logs = [TrialLog.load(x) for x in logs]
@@ -355,9 +276,6 @@ class ComparisonRenderer:
         model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), self.width)
         model.vis.global_.offheight = max(int(model.vis.global_.offheight), self.height)
         self.model = model
-        robot = getattr(world, "robot", None)
-        free = f"robot/{robot.free_joint}" if getattr(robot, "free_joint", None) else None
-        self.poser = Poser(model, k, free_joint=free)
         self.camera = _top_camera(model)
         cap = int(np.ceil(max(_path_length(lg.robot_pose[:, :2]) for lg in self.logs) / TRAIL_STEP)) + 4
         samples = [[_trail_vertices(lg.opp_pos[:, j], OPP_TRAIL_STEP) for j in range(lg.opp_pos.shape[1])]
@@ -380,8 +298,8 @@ class ComparisonRenderer:
         self.panels = []
         for i, lg in enumerate(self.logs):
             d = mujoco.MjData(model)
-            self.panels.append(
-                _Panel(lg, d, i * self.width, np.zeros((cap, 2)), np.zeros((cap, 4)), samples[i]))
+            self.panels.append(_Panel(lg, d, world.view(d), i * self.width, np.zeros((cap, 2)),
+                                      np.zeros((cap, 4)), samples[i]))
         px = max(9, int(round(self.height / 26)))
         self.font = GlyphAtlas(px)
         self.big = GlyphAtlas(max(12, int(round(self.height / 14))), bold=True)
@@ -397,8 +315,9 @@ class ComparisonRenderer:
         return max(1, int(round(float(duration) * self.fps)))
 
     def pose_panel(self, p: _Panel, i: int) -> None:
+        """Log row i into the panel's MjData, as the trial placed it: qpos, then body poses."""
         lg = p.log
-        self.poser.apply(p.data, lg.robot_pose[i], lg.opp_pos[i])
+        p.view.set_pose(None, lg.robot_pose[i, :2], lg.robot_pose[i, 2], lg.opp_pos[i])
         mujoco.mj_forward(self.model, p.data)
 
     def render_frame(self, k: int) -> np.ndarray:
@@ -554,8 +473,6 @@ def _opponent_count(logs) -> int:
 
 def world_for_logs(logs, robot=None, left_wheel=None, right_wheel=None, body=None):
     """The replay world: the robot of the logs (or `robot`) with as many opponents as the logs have."""
-    from .world import build_world
-
     k = _opponent_count(logs)
     if robot is None:
         paths = {lg.meta.get("robot") for lg in logs} - {None, ""}

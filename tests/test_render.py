@@ -277,3 +277,16 @@ def test_a_world_with_other_opponents_than_the_logs_is_refused(logs, world):
     assert world.n_opponents > 0
     with pytest.raises(UserError, match=f"the world has {world.n_opponents} opponent"):
         ComparisonRenderer(world, [bare], panel=(64, 64))
+
+
+def test_replay_writes_the_logged_coordinates_themselves(logs, world):
+    """The log's positions were read from qpos: the replay puts the very same numbers back, so the
+    world's getters return them to the bit (heading within round-off of the quaternion)."""
+    with ComparisonRenderer(world, logs, panel=PANEL) as cr:
+        for p in cr.panels:
+            lg, view = p.log, world.view(p.data)
+            for i in range(0, len(lg.t), 7):
+                cr.pose_panel(p, i)
+                np.testing.assert_array_equal(view.robot_position()[0], lg.robot_pose[i, :2])
+                np.testing.assert_array_equal(view.opponent_positions()[0], lg.opp_pos[i])
+                assert abs(np.angle(np.exp(1j * (view.robot_yaw()[0] - lg.robot_pose[i, 2])))) < 1e-12
