@@ -127,8 +127,7 @@ def load_robot(
     model = _compile(spec, where)
 
     data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
-    mujoco.mj_comPos(model, data)
+    mujoco.mj_kinematics(model, data)  # frames and positions: all that the measures below read
     bid = model.body(robot.name).id
     origin = data.xpos[bid].copy()
     frame = data.xmat[bid].reshape(3, 3).copy()  # robot frame -> world
