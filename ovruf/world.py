@@ -93,7 +93,7 @@ def build_world(
     except ValueError as exc:
         raise UserError(f"{info.path}: the robot does not assemble with the field: "
                         f"{' '.join(str(exc).split())}") from None
-    return World(model=model, spec=spec, robot=info, n_opponents=int(n_opponents), field_xml=str(FIELD_XML))
+    return World(model=model, robot=info, n_opponents=int(n_opponents))
 
 
 @dataclass(frozen=True)
@@ -101,10 +101,8 @@ class World:
     """A compiled trial world. `model` is shared by every view; do not edit it per trial."""
 
     model: mujoco.MjModel
-    spec: mujoco.MjSpec
     robot: RobotInfo
     n_opponents: int
-    field_xml: str
     _names: _Columns = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -136,8 +134,6 @@ class _Columns:
         # (K, 2) columns for x and y, so one fancy index gives (n, K, 2).
         self.opp_qpos = np.array([[j.qposadr[0] for j in joints(a)] for a in ("x", "y")], dtype=int).T
         self.opp_qvel = np.array([[j.dofadr[0] for j in joints(a)] for a in ("x", "y")], dtype=int).T
-        self.opp_yaw_qpos = np.array([j.qposadr[0] for j in joints("yaw")], dtype=int)
-        self.opp_yaw_qvel = np.array([j.dofadr[0] for j in joints("yaw")], dtype=int)
 
         def columns(kind, address):
             ids = [[model.actuator(f"{opponent_prefix(i)}{a}_{kind}").id for a in ("x", "y")]
