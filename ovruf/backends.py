@@ -59,17 +59,23 @@ def run_specs(
     chunks for two per CPU, at most 64 specs each) is one task of one CPU.
     """
     specs = list(specs)
+    check_options(backend, threads, address)
+    if chunk_size is not None and chunk_size < 1:
+        raise UserError(f"chunk size: must be at least 1, got {chunk_size}")
+    if backend == "local":
+        return _run_local(specs, threads, robot, log_dir, _deliver(on_record, progress))
+    return _run_ray(specs, address, threads, robot, log_dir, _deliver(on_record, progress), chunk_size)
+
+
+def check_options(backend: str, threads: int | None, address: str | None) -> None:
+    """The --backend, --threads and --address flags, as UserErrors; the commands call it before they
+    write anything, and run_specs again for callers that come straight here."""
     if backend not in BACKENDS:
         raise UserError(f"--backend: unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
     if threads is not None and threads < 1:
         raise UserError(f"--threads: must be at least 1, got {threads}")
-    if chunk_size is not None and chunk_size < 1:
-        raise UserError(f"chunk size: must be at least 1, got {chunk_size}")
-    if backend == "local":
-        if address is not None:
-            raise UserError("--address: only meaningful with --backend ray")
-        return _run_local(specs, threads, robot, log_dir, _deliver(on_record, progress))
-    return _run_ray(specs, address, threads, robot, log_dir, _deliver(on_record, progress), chunk_size)
+    if backend == "local" and address is not None:
+        raise UserError("--address: only meaningful with --backend ray")
 
 
 def _deliver(on_record, progress):

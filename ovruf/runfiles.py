@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import tomllib
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from .errors import UserError
@@ -152,3 +154,34 @@ def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[s
                                 f"({old_table[label]}); use another label or --out")
         new[table] = {**old_table, **new[table]}
     path.write_text(json.dumps(new, indent=1) + "\n", encoding="utf-8")
+
+
+def run_missing(jsonl: Path, specs: Sequence, resume: bool, desc: str,
+                annotate: Callable[[dict], dict] | None = None, **run_options) -> None:
+    """Run the specs whose (label, seed) the records in `jsonl` lack (all of them unless resuming),
+    appending each record to `jsonl`, flushed, as its trial ends, so Ctrl-C or a crash keeps every
+    finished trial.
+
+    annotate(record) may add to a record before it is written; run_options go to
+    backends.run_specs (backend, address, threads, robot, log_dir). A tqdm bar on stderr counts all
+    of `specs`, the finished ones included.
+    """
+    from tqdm import tqdm
+
+    from .backends import run_specs
+
+    done = {(r["method"], r["seed"]) for r in read_records(jsonl)} if resume else set()
+    todo = [s for s in specs if (s.method.label, s.seed) not in done]
+    bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc=desc, unit="trial",
+               file=sys.stderr, dynamic_ncols=True)
+    try:
+        with open(jsonl, "a", encoding="utf-8") as fh:
+
+            def on_record(record: dict) -> None:
+                fh.write(record_line(annotate(record) if annotate else record))
+                fh.flush()  # a crash keeps every finished trial
+
+            if todo:
+                run_specs(todo, on_record=on_record, progress=bar, **run_options)
+    finally:
+        bar.close()

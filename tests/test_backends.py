@@ -135,3 +135,23 @@ def test_bad_backend_arguments_are_user_errors():
         run_specs([], backend="local", address="auto")
     with pytest.raises(UserError, match="--threads"):
         run_specs([], threads=0)
+
+
+@pytest.mark.parametrize("flags, words", [
+    (["--threads", "0"], "--threads: must be at least 1, got 0"),
+    (["--address", "auto"], "--address: only meaningful with --backend ray"),
+])
+@pytest.mark.parametrize("command", ["trials", "reproduce", "sweep"])
+def test_every_command_checks_the_backend_flags_before_writing(tmp_path, capsys, command, flags, words):
+    # one check (backends.check_options) for every command that runs trials
+    out = tmp_path / "out"
+    argv = [command, "--out", str(out), *flags]
+    if command == "trials":
+        argv += ["--methods", "ruf"]
+    if command == "sweep":
+        config = tmp_path / "s.toml"
+        config.write_text('method = "ruf"\nseeds = {count = 1}\n[grid]\nR = [0.9]\n', encoding="utf-8")
+        argv += ["--config", str(config)]
+    assert main(argv) == 2
+    assert capsys.readouterr().err == f"ovruf {command}: error: {words}\n"
+    assert not out.exists()

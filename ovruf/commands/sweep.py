@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import shutil
-import sys
 from pathlib import Path
 
 from ..errors import UserError
@@ -38,17 +37,16 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from tqdm import tqdm
-
-    from ..backends import run_specs
-    from ..runfiles import check_manifest, prepare_out, read_records, record_line
+    from ..backends import check_options
+    from ..runfiles import check_manifest, prepare_out, read_records, run_missing
     from ..sweep import jsonable, load_sweep, write_summary
 
-    if args.threads is not None and args.threads < 1:
-        raise UserError(f"--threads: must be at least 1, got {args.threads}")
-    if args.backend == "local" and args.address is not None:
-        raise UserError("--address: only meaningful with --backend ray")
+    check_options(args.backend, args.threads, args.address)
     sweep = load_sweep(args.config)
+    try:
+        specs = sweep.specs()  # the scenes too, before anything is written
+    except ValueError as exc:  # protocol_scenario: opponents that cannot be placed
+        raise UserError(f"{args.config}: opponents: {exc}") from None
     robot = None if args.robot is None else str(Path(args.robot).resolve())
     if robot is not None:
         from ..robot import load_robot
@@ -60,28 +58,17 @@ def run(args) -> int:
                    fixed={"method": "method", "opponents": "opponent count", "scenario": "scenario",
                           "robot": "robot"},
                    table="configurations")
-    done = {(r.get("method"), r.get("seed")) for r in read_records(jsonl)} if args.resume else set()
     if Path(args.config).resolve() != (out / "sweep.toml").resolve():
         shutil.copyfile(args.config, out / "sweep.toml")  # the study travels with its results
 
-    specs = sweep.specs()
-    todo = [s for s in specs if (s.method.label, s.seed) not in done]
     values = {c.label: jsonable(c.values) for c in sweep.configurations}
-    bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc="sweep", unit="trial",
-               file=sys.stderr, dynamic_ncols=True)
     try:
-        with open(jsonl, "a", encoding="utf-8") as fh:
-
-            def on_record(record):
-                record = {**record, "sweep": values[record["method"]]}
-                fh.write(record_line(record))
-                fh.flush()  # a crash keeps every finished trial
-
-            run_specs(todo, backend=args.backend, address=args.address, threads=args.threads,
-                      robot=robot, log_dir=out / "logs" if args.logs else None,
-                      on_record=on_record, progress=bar.update)
+        run_missing(jsonl, specs, args.resume, "sweep",
+                    annotate=lambda record: {**record, "sweep": values[record["method"]]},
+                    backend=args.backend, address=args.address, threads=args.threads, robot=robot,
+                    log_dir=out / "logs" if args.logs else None)
     finally:
-        bar.close()
+        # after Ctrl-C too: the summary of the trials that finished
         records = read_records(jsonl)
         rows = write_summary(sweep, records, out) if records else []
     if rows:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import UserError
-from ..runfiles import check_manifest, prepare_out, read_records, read_toml, record_line
+from ..runfiles import check_manifest, prepare_out, read_records, read_toml, run_missing
 
 CONFIG_KEYS = ("trials", "seed", "opponents", "scenario", "robot", "left_wheel", "right_wheel", "body",
                "methods")
@@ -198,6 +198,7 @@ def read_config(path: str) -> tuple[dict, list | None]:
 
 def make_plan(args, methods: list | None = None) -> Plan:
     """Flags over the config file over the defaults; every bad value is a UserError naming its flag."""
+    from ..backends import check_options
     from ..scenarios import check_opponents, load_scenario
 
     settings, config_methods = ({}, None)
@@ -234,10 +235,7 @@ def make_plan(args, methods: list | None = None) -> Plan:
     seed = pick("seed") or 0
     if seed < 0:
         raise UserError(f"{src('seed')}: must be >= 0, got {seed}")
-    if getattr(args, "threads", None) is not None and args.threads < 1:
-        raise UserError(f"--threads: must be at least 1, got {args.threads}")
-    if args.backend == "local" and args.address is not None:
-        raise UserError("--address: only meaningful with --backend ray")
+    check_options(args.backend, args.threads, args.address)
 
     scenario_ref = pick("scenario")
     opponents = pick("opponents")
@@ -275,57 +273,33 @@ def make_plan(args, methods: list | None = None) -> Plan:
 
 def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
     """Run the plan's missing trials into DIR, then write the report of all of DIR's records."""
-    from tqdm import tqdm
-
-    from ..backends import run_specs
     from ..engine import TrialSpec
     from ..metrics import wilson
     from ..report import write_report
     from ..scenarios import protocol_scenario
+
+    # Seed-major order: an interrupted run still holds every method on its first seeds (paired).
+    # The scenes are drawn before anything is written, so that one that cannot be drawn writes nothing.
+    specs = []
+    for seed in plan.seeds:
+        scene = plan.scenario
+        if scene is None:
+            try:
+                scene = protocol_scenario(seed, plan.opponents)
+            except ValueError as exc:
+                raise UserError(f"--opponents: {exc}") from None
+        specs.extend(TrialSpec(m, seed, scene) for m in plan.methods)
 
     out, jsonl = prepare_out(args.out or args.default_out, "trials.jsonl", args.resume)
     # The same methods under the same labels, the same scenes and robot.
     check_manifest(out / "run.json", plan.manifest(command), args.resume,
                    fixed={"opponents": "opponent count", "scenario": "scenario", "robot": "robot"},
                    table="methods")
-    done = {(r["method"], int(r["seed"])) for r in read_records(jsonl)} if args.resume else set()
-
-    scenes = {}
-    todo = []
-    # Seed-major order: an interrupted run still holds every method on its first seeds (paired).
-    for seed in plan.seeds:
-        for m in plan.methods:
-            if (m.label, seed) in done:
-                continue
-            if plan.scenario is not None:
-                scene = plan.scenario
-            else:
-                if seed not in scenes:
-                    try:
-                        scenes[seed] = protocol_scenario(seed, plan.opponents)
-                    except ValueError as exc:
-                        raise UserError(f"--opponents: {exc}") from None
-                scene = scenes[seed]
-            todo.append(TrialSpec(m, seed, scene))
-    total = len(plan.methods) * len(plan.seeds)
     if plan.scenario is not None and len(plan.seeds) > 1:
         print(f"ovruf {command}: note: the fixed scene {plan.scenario.name!r} is the same for every seed, "
               "and the physics is deterministic, so its trials repeat each other", file=sys.stderr)
-    bar = tqdm(total=total, initial=total - len(todo), desc=command, unit="trial", file=sys.stderr,
-               dynamic_ncols=True)
-    try:
-        with open(jsonl, "a", encoding="utf-8") as fh:
-
-            def on_record(record: dict) -> None:
-                fh.write(record_line(record))
-                fh.flush()  # a crash keeps every finished trial
-
-            if todo:
-                run_specs(todo, backend=args.backend, address=args.address, threads=args.threads,
-                          robot=plan.robot, log_dir=None if args.no_logs else out / "logs",
-                          on_record=on_record, progress=bar)
-    finally:
-        bar.close()
+    run_missing(jsonl, specs, args.resume, command, backend=args.backend, address=args.address,
+                threads=args.threads, robot=plan.robot, log_dir=None if args.no_logs else out / "logs")
     records = read_records(jsonl)
     order = [m.label for m in plan.methods]
     paths = write_report(records, out, reproduce=reproduce, title=f"Trials ({command})", order=order)
