@@ -78,15 +78,14 @@ def build_world(
         spec.attach(opp, frame=mount, prefix=opponent_prefix(i))
 
     robot_body = ROBOT_PREFIX + info.body
+    # intprm: data="found", default reduction, num=1: the number of contacts matched. Set on these
+    # sensors only, so that contact sensors of the field or the robot files keep their own.
     contact = dict(type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=mujoco.mjtObj.mjOBJ_XBODY,
-                   objname=robot_body, reftype=mujoco.mjtObj.mjOBJ_BODY)
+                   objname=robot_body, reftype=mujoco.mjtObj.mjOBJ_BODY, intprm=[1, 0, 1])
     for i in range(int(n_opponents)):
         spec.add_sensor(name=f"{ROBOT_PREFIX}contact_opp{i}", refname=f"{opponent_prefix(i)}opponent",
                         **contact)
     spec.add_sensor(name=f"{ROBOT_PREFIX}contact_walls", refname=WALLS_BODY, **contact)
-    for s in spec.sensors:
-        if s.type == mujoco.mjtSensor.mjSENS_CONTACT:
-            s.intprm[:3] = [1, 0, 1]  # data="found", default reduction, num=1: the number matched
 
     try:
         model = spec.compile()

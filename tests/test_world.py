@@ -468,3 +468,22 @@ def test_set_pose_writes_the_pose_of_set_initial_state_and_nothing_else(world3):
     np.testing.assert_array_equal(one.robot_position(), [[1.0, -1.0]])
     assert one.robot_yaw() == pytest.approx([2.0], abs=1e-12)
     np.testing.assert_array_equal(one.opponent_positions()[0], opp[0])
+
+
+def test_a_contact_sensor_of_the_field_file_keeps_its_own_settings(tmp_path, monkeypatch):
+    """build_world configures the contact sensors it adds, and only those."""
+    import ovruf.world
+
+    text = ovruf.world.FIELD_XML.read_text().replace(
+        "</mujoco>", '<sensor><contact name="mine" body1="walls" data="force" reduce="maxforce" num="2"/>'
+        "</sensor></mujoco>")
+    xml = tmp_path / "field_with_contact.xml"
+    xml.write_text(text)
+    own = mujoco.MjModel.from_xml_path(str(xml))
+    mine = own.sensor_intprm[own.sensor("mine").id]
+    assert list(mine) != [1, 0, 1]
+    monkeypatch.setattr(ovruf.world, "FIELD_XML", xml)
+    m = build_world(n_opponents=2).model
+    np.testing.assert_array_equal(m.sensor_intprm[m.sensor("mine").id], mine)
+    for name in ("robot/contact_opp0", "robot/contact_opp1", "robot/contact_walls"):
+        assert list(m.sensor_intprm[m.sensor(name).id]) == [1, 0, 1], name
