@@ -343,11 +343,13 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
 
 
 def write_report(records: Sequence[dict], out_dir: str | Path, reproduce: bool = False,
-                 title: str = "Trials", order: Sequence[str] | None = None) -> dict[str, Path]:
+                 title: str = "Trials", order: Sequence[str] | None = None
+                 ) -> tuple[dict[str, Path], list[dict]]:
     """Write summary.csv, summary.md, success.png and trajectories.png into out_dir.
 
     With reproduce=True, summary.md starts with the paper comparison. Methods come in `order` (labels;
-    others after them, as they first appear), else as they first appear. Returns the written paths.
+    others after them, as they first appear), else as they first appear. Returns the written paths
+    and the rows of summary.csv (metrics.aggregate's), so that a caller need not count again.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -368,4 +370,4 @@ def write_report(records: Sequence[dict], out_dir: str | Path, reproduce: bool =
     if rows:
         plot_success(rows, paths["success"])
         plot_trajectories(records, out, paths["trajectories"])
-    return paths
+    return paths, rows

@@ -53,6 +53,12 @@ def test_trials_end_to_end(tmp_path, capsys):
     assert "exact McNemar" in md and "| ruf | ovruf:weights=1/1/1/0.5 | 2 |" in md
     assert (out / "success.png").stat().st_size > 1000 and (out / "trajectories.png").stat().st_size > 1000
     assert "4/4" in captured.err and str(out / "summary.md") in captured.out  # the bar is on stderr
+    # one line per method, in --methods order, from the report's own counts
+    said = [line for line in captured.out.splitlines() if " succeeded " in line]
+    assert [line.split(": ")[0] for line in said] == ["ruf", "ovruf:weights=1/1/1/0.5"]
+    for line, row in zip(said, rows, strict=True):
+        k = sum(r["outcome"] == "success" for r in records if r["method"] == row["method"])
+        assert line.startswith(f"{row['method']}: {k}/2 succeeded ({50 * k:.0f} %, 95 % interval ")
     # Without --resume an existing run is not overwritten.
     assert main(["trials", "--methods", "ruf", "--trials", "1", "--out", str(out)]) == 2
     assert "pass --resume" in capsys.readouterr().err

@@ -48,11 +48,12 @@ def run(tmp_path):
 
 def test_write_report_files(run):
     out, records = run
-    paths = write_report(records, out)
+    paths, returned = write_report(records, out)
     with open(paths["csv"], newline="") as f:
         rows = list(csv.DictReader(f))
     assert list(rows[0])[: len(SUMMARY_COLUMNS)] == list(SUMMARY_COLUMNS)
     want = aggregate(records)
+    assert returned == want  # the rows the command prints its success lines from
     for got, exp in zip(rows, want, strict=True):
         assert got["method"] == exp["method"] and int(got["trials"]) == exp["trials"]
         for c in ("success_rate", "success_ci_low", "mean_path_length", "case1"):
@@ -97,9 +98,10 @@ def test_closeness_note_and_method_order(tmp_path):
     md = reproduce_markdown(aggregate(records), [], records)
     assert "ovruf takes the most direct paths of the three" in md
     assert "fruf passes closest to the opponents" in md and "ovruf collides most (40 %)" in md
-    paths = write_report(records, tmp_path, order=["ovruf", "ruf"])
+    paths, rows = write_report(records, tmp_path, order=["ovruf", "ruf"])
     with open(paths["csv"], newline="") as f:
         assert [row["method"] for row in csv.DictReader(f)] == ["ovruf", "ruf", "fruf"]
+    assert [row["method"] for row in rows] == ["ovruf", "ruf", "fruf"]
 
 
 def test_reproduce_note_follows_the_numbers():
@@ -127,7 +129,7 @@ def test_reproduce_note_follows_the_numbers():
 def test_reproduce_summary_md(run):
     out, _ = run
     records = paper_like({"ruf": 0.7, "fruf": 0.8, "ovruf": 0.9}, n=20)
-    paths = write_report(records, out, reproduce=True)
+    paths, _ = write_report(records, out, reproduce=True)
     md = paths["md"].read_text()
     assert md.startswith("# Reproduction of the paper's Table 1 and Table 2")
     assert "## Table 2: OV-RUF's case shares" in md and "| 1 | 40.0 % | 42 % |" in md

@@ -274,7 +274,6 @@ def make_plan(args, methods: list | None = None) -> Plan:
 def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
     """Run the plan's missing trials into DIR, then write the report of all of DIR's records."""
     from ..engine import TrialSpec
-    from ..metrics import wilson
     from ..report import write_report
     from ..scenarios import protocol_scenario
 
@@ -302,17 +301,12 @@ def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
                 threads=args.threads, robot=plan.robot, log_dir=None if args.no_logs else out / "logs")
     records = read_records(jsonl)
     order = [m.label for m in plan.methods]
-    paths = write_report(records, out, reproduce=reproduce, title=f"Trials ({command})", order=order)
-    by_method: dict[str, list[dict]] = {label: [] for label in order}
-    for r in records:
-        by_method.setdefault(r["method"], []).append(r)
-    for label, recs in by_method.items():
-        if not recs:
-            continue
-        k = sum(r["outcome"] == "success" for r in recs)
-        lo, hi = wilson(k, len(recs))
-        print(f"{label}: {k}/{len(recs)} succeeded ({100 * k / len(recs):.0f} %, "
-              f"95 % interval {100 * lo:.0f}-{100 * hi:.0f} %)")
+    paths, rows = write_report(records, out, reproduce=reproduce, title=f"Trials ({command})",
+                               order=order)
+    for row in rows:  # in `order`, then labels only the records know; none without records
+        k, n = row["successes"], row["trials"]
+        print(f"{row['method']}: {k}/{n} succeeded ({100 * k / n:.0f} %, "
+              f"95 % interval {100 * row['success_ci_low']:.0f}-{100 * row['success_ci_high']:.0f} %)")
     print(jsonl)
     for key in ("csv", "md", "success", "trajectories"):
         if paths[key].exists():
