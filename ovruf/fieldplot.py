@@ -159,14 +159,24 @@ def legend_handles(grids: list[FieldGrid]) -> list:
 
     present = sorted(set().union(*(np.unique(g.case).tolist() for g in grids)) & set(CASE_NAMES))
     handles = [Line2D([], [], color=CASE_RGB[c], lw=5, label=f"case {CASE_NAMES[c]}") for c in present]
-    g = grids[0]
     handles += [
         Line2D([], [], color="crimson", lw=2, label="opponent velocity (1 s of motion)"),
-        Line2D([], [], color="0.1", lw=1.2, label=f"r = {g.r:g} m"),
-        Line2D([], [], color="0.25", lw=1.0, ls="--", label=f"R = {g.R:g} m"),
+        Line2D([], [], color="0.1", lw=1.2, label=_radius_label("r", grids)),
+        Line2D([], [], color="0.25", lw=1.0, ls="--", label=_radius_label("R", grids)),
         Line2D([], [], color="gold", marker="*", ms=12, mec="k", lw=0, label="target"),
     ]
     return handles
+
+
+def _radius_label(name: str, grids: list[FieldGrid]) -> str:
+    """The legend's text for ring `name` ("r" or "R"): 'R = 0.8 m' when every panel draws that
+    radius, else each value with its panels' labels, 'R = 0.8 m (ruf, ovruf), 1.2 m (apf:R=1.2)'."""
+    by_value: dict[float, list[str]] = {}
+    for g in grids:
+        by_value.setdefault(getattr(g, name), []).append(g.label)
+    if len(by_value) == 1:
+        return f"{name} = {next(iter(by_value)):g} m"
+    return f"{name} = " + ", ".join(f"{v:g} m ({', '.join(labels)})" for v, labels in by_value.items())
 
 
 def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: int = 110, window=None):

@@ -91,3 +91,35 @@ def test_cli_bad_input_exits_2_without_traceback(tmp_path, capsys, argv, words):
     err = capsys.readouterr().err
     assert words in err and "Traceback" not in err
     assert not (tmp_path / "x.png").exists()
+
+
+def test_a_field_plot_of_apf_R_1_2_draws_R_1_2(tmp_path):
+    """The rings are the method's own (Method.rings), not OV-RUF's default R = 0.8 m."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    from ovruf.fieldplot import draw_field
+
+    scenario = load_scenario("crossing")
+    (g,), _ = field_plot(["apf:R=1.2"], scenario, 0.0, tmp_path / "apf.png", grid=0.5)
+    assert (g.r, g.R) == (0.25, 1.2)
+    fig, ax = plt.subplots()
+    draw_field(ax, g)
+    dashed = [p.radius for p in ax.patches if isinstance(p, Circle) and p.get_linestyle() == "--"]
+    plt.close(fig)
+    assert dashed == [1.2] * scenario.n_opponents
+
+
+def test_the_legend_names_each_panels_radius_when_they_differ():
+    from ovruf.fieldplot import legend_handles
+
+    scenario = load_scenario("crossing")
+    grids = [field_grid(m, scenario, 0.0, spacing=0.5) for m in ("ruf", "apf:R=1.2", "ovruf:r=0.3")]
+    labels = [h.get_label() for h in legend_handles(grids)]
+    assert "r = 0.25 m (ruf, apf:R=1.2), 0.3 m (ovruf:r=0.3)" in labels
+    assert "R = 0.8 m (ruf, ovruf:r=0.3), 1.2 m (apf:R=1.2)" in labels
+    same = [h.get_label() for h in legend_handles(grids[:1] * 2)]
+    assert "r = 0.25 m" in same and "R = 0.8 m" in same
