@@ -25,6 +25,7 @@ import numpy as np  # noqa: E402
 from .errors import UserError  # noqa: E402
 from .fieldplot import field_plot  # noqa: E402,F401  (docs/internals.md lists it beside the videos)
 from .glyphs import GlyphAtlas, blit  # noqa: E402
+from .navigation import OVRUFParams  # noqa: E402
 from .palette import CASE_NAMES, OUTCOME_RGB, case_rgb  # noqa: E402
 from .world import WorldView, build_world  # noqa: E402
 
@@ -36,7 +37,6 @@ OPP_TRAIL_RGBA = (0.85, 0.2, 0.15, 1.0)
 HEADING_LENGTH = 0.4  # m, the arrow of F from the robot's centre (its first 0.1 m under the robot)
 HEADING_RGBA = (1.0, 1.0, 1.0, 1.0)
 OVERLAY_Z = 0.004  # m above the floor, under the bodies
-DEFAULT_R, DEFAULT_r = 0.8, 0.25
 
 
 def parse_panel(text) -> tuple[int, int]:
@@ -81,11 +81,10 @@ class TrialLog:
 
     @property
     def rings(self) -> tuple[float, float]:
-        """(r, R) of the method, from the meta (the defaults of NAVIGATION.md if it has none)."""
-        params = self.meta.get("params") or {}
-        r = self.meta.get("r", params.get("r", DEFAULT_r) if isinstance(params, dict) else DEFAULT_r)
-        R = self.meta.get("R", params.get("R", DEFAULT_R) if isinstance(params, dict) else DEFAULT_R)
-        return float(r), float(R)
+        """(r, R) drawn around the obstacle answered to: the meta's (the engine writes Method.rings
+        there), else OV-RUF's defaults, as Method.rings falls back for a method without radii."""
+        default = OVRUFParams()
+        return float(self.meta.get("r", default.r)), float(self.meta.get("R", default.R))
 
     @property
     def t_end(self) -> float:

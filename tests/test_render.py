@@ -290,3 +290,15 @@ def test_replay_writes_the_logged_coordinates_themselves(logs, world):
                 np.testing.assert_array_equal(view.robot_position()[0], lg.robot_pose[i, :2])
                 np.testing.assert_array_equal(view.opponent_positions()[0], lg.opp_pos[i])
                 assert abs(np.angle(np.exp(1j * (view.robot_yaw()[0] - lg.robot_pose[i, 2])))) < 1e-12
+
+
+def test_rings_are_the_logs_r_and_R_else_ov_rufs_defaults(trials):
+    from ovruf.navigation import OVRUFParams
+
+    lg = TrialLog.load(trials[0]["log"])
+    assert lg.rings == parse_method(lg.meta["method"]).rings
+    own = _hand_log(0, "own")
+    own["meta"] = json.dumps({"label": "own", "r": 0.3, "R": 1.1})
+    assert TrialLog.load(own).rings == (0.3, 1.1)
+    default = OVRUFParams()
+    assert TrialLog.load(_hand_log(0, "bare")).rings == (default.r, default.R) != (0.3, 1.1)
