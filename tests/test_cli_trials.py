@@ -224,3 +224,14 @@ def test_bad_input_in_a_subprocess_has_no_traceback(tmp_path):
                         str(tmp_path)], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert r.stderr.strip() == "ovruf reproduce: error: --trials: must be at least 1, got 0"
+
+
+def test_trials_and_reproduce_default_out_and_trials():
+    from ovruf.cli import build_parser
+    from ovruf.commands.trials import DEFAULT_TRIALS
+
+    parser = build_parser()
+    for command, out in (("trials", "results/trials"), ("reproduce", "results/reproduce")):
+        args = parser.parse_args([command])
+        assert args.default_out == out and args.out is None
+        assert args.trials is None and DEFAULT_TRIALS == 100  # make_plan's default, for both

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 from .trials import add_run_arguments, execute, make_plan
 
-DEFAULT_TRIALS = 100
-
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -20,9 +18,9 @@ def register(subparsers) -> None:
         "(further rows) on the same seeds, and write DIR/summary.md with our Table 1 and Table 2 beside "
         "the paper's, DIR/summary.csv, DIR/trials.jsonl, logs and plots.",
     )
-    add_run_arguments(p, default_trials=DEFAULT_TRIALS, default_out="results/reproduce")
-    p.set_defaults(func=run, default_out="results/reproduce", methods=None, config=None, opponents=None,
-                   scenario=None)
+    add_run_arguments(p, default_out="results/reproduce")
+    # no --methods, --config, --opponents or --scenario here: make_plan takes absent ones as unset
+    p.set_defaults(func=run)
 
 
 def run(args) -> int:

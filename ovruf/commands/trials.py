@@ -54,14 +54,14 @@ def register(subparsers) -> None:
     p.add_argument("--scenario", default=None, metavar="NAME|FILE.json",
                    help="run one fixed scene instead of the seeded protocol: crossing, head_on, "
                    "overtake, static, crowd, or a scenario JSON file")
-    p.set_defaults(func=run, default_out="results/trials")
+    p.set_defaults(func=run)
 
 
-def add_run_arguments(p, default_trials: int | None = None, default_out: str = "results/trials") -> None:
-    """The flags `trials` and `reproduce` share."""
-    p.add_argument("--trials", type=int, default=default_trials, metavar="N",
-                   help="trials per method: seeds SEED .. SEED+N-1 "
-                   f"(default {default_trials or DEFAULT_TRIALS})")
+def add_run_arguments(p, default_out: str = "results/trials") -> None:
+    """The flags `trials` and `reproduce` share; `default_out` is where --out defaults to."""
+    # --trials defaults to None, not DEFAULT_TRIALS, so that a --config file's `trials` can apply
+    p.add_argument("--trials", type=int, default=None, metavar="N",
+                   help=f"trials per method: seeds SEED .. SEED+N-1 (default {DEFAULT_TRIALS})")
     p.add_argument("--seed", type=int, default=None, metavar="S", help="first seed (default 0)")
     p.add_argument("--robot", default=None, metavar="FILE",
                    help="robot MJCF (default: the bundled two-wheeled robot)")
@@ -80,6 +80,7 @@ def add_run_arguments(p, default_trials: int | None = None, default_out: str = "
                    help="keep DIR/trials.jsonl and run only the (method, seed) pairs it lacks")
     p.add_argument("--no-logs", action="store_true",
                    help="do not keep per-trial logs (DIR/logs/*.npz); trajectory plots need them")
+    p.set_defaults(default_out=default_out)
 
 
 # ---------------------------------------------------------------------------------------------------
