@@ -23,6 +23,7 @@ from ovruf.navigation import (
     speed_law,
     uvf,
 )
+from ovruf.navigation.apf import apf_with_nearest
 
 H0 = (0.0, 0.0)
 T0 = (2.0, 0.0)
@@ -301,3 +302,33 @@ def test_orca_params():
         OrcaParams(time_horizon=-1)
     with pytest.raises(ValueError, match="^max_neighbors: "):
         OrcaParams(max_neighbors=2.5)
+
+
+def test_uvf_one_robot_is_the_batch_row_to_the_bit():
+    # (d - d_min)^2 as np.square: on a numpy scalar, ** 2 goes through the C library's pow, which can
+    # be an ulp off the batch's exact x * x (1 row of these 3000 was, before)
+    rng = np.random.default_rng(7)
+    n = 3000
+    H = rng.uniform(-2, 2, (n, 2))
+    T = rng.uniform(-2, 2, (n, 2))
+    O = H + rng.uniform(-1.5, 1.5, (n, 2))
+    Vo = rng.uniform(-0.5, 0.5, (n, 2))
+    Vr = rng.uniform(-0.7, 0.7, (n, 2))
+    F, case = uvf(H, T, O, Vo, Vr)
+    for i in range(n):
+        f, c = uvf(H[i], T[i], O[i], Vo[i], Vr[i])
+        assert np.array_equal(f, F[i]) and c == case[i], i
+
+
+def test_apf_reports_the_nearest_obstacle_as_nearest_obstacle_picks_it():
+    rng = np.random.default_rng(3)
+    H = rng.uniform(-1, 1, (400, 2))
+    O = H[:, None, :] + rng.uniform(-0.5, 0.5, (400, 3, 2))
+    O[::7, 1] = O[::7, 0]  # exact ties: the lowest index
+    T = rng.uniform(-2, 2, (400, 2))
+    Vo = np.zeros_like(O)
+    F, case, index = apf_with_nearest(H, T, O, Vo)
+    np.testing.assert_array_equal(index, nearest_obstacle(H, O, Vo)[2])
+    np.testing.assert_array_equal(F, apf(H, T, O, Vo)[0])
+    _, _, none = apf_with_nearest(H, T, O[:, :0], Vo[:, :0])
+    assert (none == -1).all()

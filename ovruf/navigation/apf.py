@@ -33,6 +33,13 @@ def apf(H, T, O, Vo, params: APFParams | None = None):
     -A with d_i taken as EPS; a sum that cancels exactly (|v| <= EPS) falls back to straight away from
     the nearest obstacle, so that F stays a unit vector.
     """
+    F, case, _ = apf_with_nearest(H, T, O, Vo, params)
+    return F, case
+
+
+def apf_with_nearest(H, T, O, Vo, params: APFParams | None = None):
+    """apf(), and the index of the nearest obstacle (smallest d, ties to the lowest; -1 with no
+    obstacles), which the fallback of a cancelled sum already picks."""
     p = check_params(params, APFParams)
     H, O, Vo = _obstacles(H, O, Vo)
     H, T = as_vectors(H, T)
@@ -42,7 +49,7 @@ def apf(H, T, O, Vo, params: APFParams | None = None):
     at_target = HTn <= EPS
     lead = Hx.shape
     if O.shape[-2] == 0:
-        return stack(Ax, Ay), np.full(lead, 5, dtype=np.int8)
+        return stack(Ax, Ay), np.full(lead, 5, dtype=np.int8), np.full(lead, -1, dtype=np.int64)
     Dx = Hx[..., None] - O[..., 0]  # H - O_i, (..., K)
     Dy = Hy[..., None] - O[..., 1]
     d = np.hypot(Dx, Dy)
@@ -63,4 +70,4 @@ def apf(H, T, O, Vo, params: APFParams | None = None):
     Fx = np.where(any_active, Ux, Ax)
     Fy = np.where(any_active, Uy, Ay)
     case = np.where((d <= p.R).any(axis=-1) & ~at_target, 1, 5).astype(np.int8)
-    return stack(Fx, Fy), case
+    return stack(Fx, Fy), case, near[..., 0]

@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .nearest import nearest_obstacle
 from .orca import OrcaAgent
 from .registry import Method, parse_method
 from .speed import V_MAX, speed_law
@@ -64,7 +63,8 @@ class Navigator:
         batch whose trials come and go steps the ones running without a Navigator per subset:
         ORCA's agents are the trials', the other methods answer each row from that row alone.
         check=False skips the shape and index checks, for a caller whose arrays are float64 of
-        those shapes by construction (the engine: a dozen checks a step are a tenth of RUF's cost).
+        those shapes and whose ids are valid by construction (the engine: a dozen checks a step are
+        a tenth of RUF's cost). Unchecked, a negative id would silently pick another trial's ORCA agent.
         """
         if check:
             H, theta, Vr, T, O, Vo, ids = self._checked(H, theta, Vr, T, O, Vo, ids)
@@ -117,6 +117,6 @@ class Navigator:
         else:
             d = np.hypot(O[..., 0] - H[:, None, 0], O[..., 1] - H[:, None, 1])
             case = np.where((d <= p.R).any(axis=1) & ~at_target, 1, 5).astype(np.int8)
-            _, _, index = nearest_obstacle(H, O, Vo)
-            obstacle = np.where(case == 5, -1, index)
+            # the nearest obstacle, as nearest_obstacle picks it: argmin of these d, ties to the lowest
+            obstacle = np.where(case == 5, -1, d.argmin(axis=1))
         return NavOutput(F, speed, case, obstacle)

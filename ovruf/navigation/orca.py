@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pyrvo
 
-from .params import integer, positive, set_field
+from .params import check_params, integer, positive, set_field
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ class OrcaAgent:
     """
 
     def __init__(self, params: OrcaParams | None = None):
-        self.params = params if params is not None else OrcaParams()
+        self.params = check_params(params, OrcaParams)
         self._sim = None
         self._k = -1
         self._dt = None

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .params import OVRUFParams, check_params
-from .terms import EPS, as_vectors, finish_v, gamma_xy, ring_geometry, ring_side, stack
+from .terms import EPS, as_vectors, finish_v, gamma_xy, ring_geometry, ring_tangent
 
 # Coefficients of A, RV and mu*OV in F, indexed by case (index 0 unused). Case 5 is F = A; it is
 # patched in afterwards so that finish() never renormalises A.
@@ -26,8 +26,7 @@ def ov_ruf(H, T, O, Vo, params: OVRUFParams | None = None):
     # The terms on (..., 2) arrays: both components in one numpy call, the same element operations.
     g = ring_geometry(H, T, O)
 
-    s = ring_side(g, Vox, Voy)
-    RV = stack(-s * g.ny, s * g.nx)  # RV = s t, t = rot90(n) = (-n_y, n_x)
+    RV = ring_tangent(g, Vox, Voy)
     RVVo = RV * Vo
     interfering = (RVVo[..., 0] + RVVo[..., 1] >= 0.0) & (np.hypot(Vox, Voy) >= p.interference_min_speed)
     on_path = np.abs(gamma_xy(g)) < p.gamma_threshold

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .apf import APFParams, apf
+from .apf import APFParams, apf_with_nearest
 from .fruf import fruf
-from .nearest import answer_nearest, nearest_obstacle
+from .nearest import answer_nearest
 from .orca import OrcaParams
 from .ovruf import ov_ruf
 from .params import OVRUFParams
@@ -45,10 +45,7 @@ def _uvf(H, T, O, Vo, Vr, params):
 
 
 def _apf(H, T, O, Vo, Vr, params):
-    F, case = apf(H, T, O, Vo, params)
-    if np.shape(O)[-2] == 0:
-        return F, case, np.full(case.shape, -1, dtype=np.int64)
-    _, _, index = nearest_obstacle(H, O, Vo)
+    F, case, index = apf_with_nearest(H, T, O, Vo, params)
     return F, case, np.where(case == 5, -1, index)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .params import OVRUFParams, check_params
-from .terms import as_vectors, finish_v, ring_geometry, ring_side, stack
+from .terms import as_vectors, finish_v, ring_geometry, ring_tangent
 
 
 def blend(g, w, R):
@@ -13,10 +13,9 @@ def blend(g, w, R):
 
     RV uses the tie rule without velocity (clockwise), as the velocity-blind baselines must.
     """
-    s = ring_side(g)
     inside = (g.d <= R) & ~g.at_target
     case = np.where(inside, 1, 5).astype(np.int8)
-    RV = stack(-s * g.ny, s * g.nx)
+    RV = ring_tangent(g)
     w2 = w[..., None]
     F = finish_v((1.0 - w2) * g.A + w2 * RV, g.N)
     return np.where(inside[..., None], F, g.A), case

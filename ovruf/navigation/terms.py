@@ -122,6 +122,13 @@ def ring_side(g: Ring, Vox=None, Voy=None) -> np.ndarray:
     return np.where(np.abs(tA) > TIE, np.sign(tA), fallback)
 
 
+def ring_tangent(g: Ring, Vox=None, Voy=None) -> np.ndarray:
+    """RV = s t, the ring tangent t = rot90(n) = (-n_y, n_x) turned toward the target by ring_side's
+    s (..., 2)."""
+    s = ring_side(g, Vox, Voy)
+    return stack(-s * g.ny, s * g.nx)
+
+
 def gamma_xy(g: Ring) -> np.ndarray:
     """gamma = atan2(cross(A, HO), A . HO), in (-pi, pi]."""
     return np.arctan2(g.Ax * g.HOy - g.Ay * g.HOx, g.Ax * g.HOx + g.Ay * g.HOy)

@@ -54,14 +54,14 @@ def uvf(H, T, O, Vo, Vr, params: UVFParams | None = None):
     # (from a signed zero) is moved to pi to keep the spec's (-pi, pi].
     turn = np.arctan2(g.Ax * by - g.Ay * bx, g.Ax * bx + g.Ay * by)
     turn = np.where(turn == -np.pi, np.pi, turn)
-    gain = np.where(g.d <= p.d_min, 1.0, np.exp(-((g.d - p.d_min) ** 2) / (2.0 * p.delta**2)))
+    gain = np.where(g.d <= p.d_min, 1.0, np.exp(-np.square(g.d - p.d_min) / (2.0 * p.delta**2)))
     # F = A turned by G * turn: the same as (cos phi, sin phi) without forming phi_A = angle(A).
     c = np.cos(gain * turn)
     s = np.sin(gain * turn)
     Fx = g.Ax * c - g.Ay * s
     Fy = g.Ay * c + g.Ax * s
-    Fx, Fy, _ = unit_xy(Fx, Fy)  # A is unit to an ulp; keep F exactly as unit as the others
-    Fx = np.where(g.at_target, 0.0, Fx)
-    Fy = np.where(g.at_target, 0.0, Fy)
+    # A is unit to an ulp; keep F exactly as unit as the others. At the target A is zero, so F is
+    # the zero vector of unit_xy, +0.0 in both components.
+    Fx, Fy, _ = unit_xy(Fx, Fy)
     case = np.where((g.d <= p.R) & ~g.at_target, 1, 5).astype(np.int8)
     return stack(Fx, Fy), case
