@@ -313,6 +313,17 @@ class ComparisonRenderer:
             duration = self.t_end + hold
         return max(1, int(round(float(duration) * self.fps)))
 
+    def first_frame_at(self, time: float) -> int:
+        """The first frame whose time k / fps is at or after `time`. At t_end: the first frame in
+        which every panel shows its outcome (render_frame's own test, k / fps >= t_end)."""
+        k = max(int(np.ceil(float(time) * self.fps)), 0)
+        # The product time * fps can round across an integer that the quotient k / fps does not.
+        while k > 0 and (k - 1) / self.fps >= time:
+            k -= 1
+        while k / self.fps < time:
+            k += 1
+        return k
+
     def pose_panel(self, p: _Panel, i: int) -> None:
         """Log row i into the panel's MjData, as the trial placed it: qpos, then body poses."""
         lg = p.log
@@ -501,7 +512,7 @@ def render_comparison(logs, out, fps=30, panel=(480, 384), robot=None, duration=
         raise UserError(f"--duration: must be > 0 s, got {duration}")
     with ComparisonRenderer(world, logs, panel=panel, fps=fps) as cr:
         n = cr.n_frames(duration)
-        k_poster = min(int(np.ceil(cr.t_end * cr.fps)), n - 1)
+        k_poster = min(cr.first_frame_at(cr.t_end), n - 1)
         writer = open_writer(out, fps, crf=crf)
         try:
             for k in tqdm(range(n), desc="render", unit="frame", disable=not progress, leave=False):
@@ -528,8 +539,8 @@ def poster(logs, out, time=None, panel=(480, 384), robot=None, world=None, fps=3
     if world is None:
         world = world_for_logs(logs, robot)
     with ComparisonRenderer(world, logs, panel=panel, fps=fps) as cr:
-        # Through the first frame at or after `time`: at t_end every trial shows its outcome.
-        last = int(np.ceil((cr.t_end if time is None else float(time)) * cr.fps - 1e-9))
+        # Trails grow frame by frame: every frame up to the poster's is drawn.
+        last = cr.first_frame_at(cr.t_end if time is None else float(time))
         for k in range(last + 1):
             frame = cr.render_frame(k)
         frame = frame.copy()

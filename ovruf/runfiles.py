@@ -93,13 +93,14 @@ def _record_problem(rec) -> str | None:
     return None
 
 
-def read_records(path: str | Path) -> list[dict]:
+def read_records(path: str | Path, repair: bool = True) -> list[dict]:
     """The complete records of a JSON-lines file.
 
-    A last line cut short by a crash (no newline, or not JSON) is dropped and cut from the file, so
-    that appended records start on a line of their own. A line elsewhere that is not JSON, and any
-    line that is JSON but not a trial record (a hand edit, not a crash), is a UserError naming the
-    line and the field.
+    A last line cut short by a crash (no newline, or not JSON) is dropped and, with repair (for a run
+    that will append to the file), cut from the file, so that appended records start on a line of
+    their own; repair=False only reads (a replay, or a run that may still be writing). A line
+    elsewhere that is not JSON, and any line that is JSON but not a trial record (a hand edit, not a
+    crash), is a UserError naming the line and the field.
     """
     path = Path(path)
     if not path.exists():
@@ -122,7 +123,7 @@ def read_records(path: str | Path) -> list[dict]:
             raise UserError(f"{path}: line {number}: {problem}; fix or remove the line")
         records.append(rec)
         good_end += len(line)
-    if good_end != path.stat().st_size:
+    if repair and good_end != path.stat().st_size:
         with open(path, "r+b") as fh:
             fh.truncate(good_end)
     return records

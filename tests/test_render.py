@@ -177,6 +177,56 @@ def test_render_cli_replays_stored_results_without_simulating(tmp_path, trials, 
     assert _frames(out).shape == (3, 128, 160, 3)
 
 
+def stored(tmp_path, *recs, tail=""):
+    (tmp_path / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs) + tail)
+    return tmp_path / "trials.jsonl"
+
+
+def rec(method, seed, log="logs/x.npz", **extra):
+    return {"method": method, "seed": seed, "outcome": "success", "log": log, **extra}
+
+
+def test_stored_logs_skip_a_cut_last_line_and_leave_the_file_as_it_is(tmp_path):
+    from ovruf.commands.render import stored_logs
+
+    # a run still writing (or killed) has a last line without its newline: read past it, never cut it
+    jsonl = stored(tmp_path, rec("ruf", 0, "/a.npz"), rec("ovruf", 0, "/b.npz"),
+                   tail=json.dumps(rec("fruf", 0, "/c.npz")))
+    before = jsonl.read_bytes()
+    assert stored_logs(tmp_path, 0, None) == ["/a.npz", "/b.npz"]
+    assert stored_logs(tmp_path, 0, ["ovruf", "ruf"]) == ["/b.npz", "/a.npz"]
+    assert jsonl.read_bytes() == before
+    with pytest.raises(UserError, match=r"seed 0 has no trial of fruf; it has ruf, ovruf"):
+        stored_logs(tmp_path, 0, ["fruf"])
+
+
+@pytest.mark.parametrize("line, words", [
+    ('{"method": "ruf", "seed": "x", "outcome": "success"}', "line 1: seed: expected an integer"),
+    ('{"method": "ruf", "seed": 0}', "line 1: outcome: missing"),
+    ("not json", "line 1 is not a trial record"),
+])
+def test_stored_logs_name_the_line_and_field_of_a_bad_record(tmp_path, line, words):
+    from ovruf.commands.render import stored_logs
+
+    # "seed": "x" was a ValueError traceback from int() here
+    jsonl = stored(tmp_path, rec("ovruf", 0))
+    jsonl.write_text(line + "\n" + jsonl.read_text())
+    with pytest.raises(UserError) as info:
+        stored_logs(tmp_path, 0, None)
+    assert str(info.value).startswith(f"{jsonl}: {words}")
+
+
+def test_stored_logs_want_a_log_and_the_seed(tmp_path):
+    from ovruf.commands.render import stored_logs
+
+    stored(tmp_path, rec("ruf", 1), rec("ovruf", 0, log=None))
+    with pytest.raises(UserError, match="no trials with seed 2"):
+        stored_logs(tmp_path, 2, None)
+    with pytest.raises(UserError, match="the record of ovruf for seed 0 has no log"):
+        stored_logs(tmp_path, 0, None)
+    assert stored_logs(tmp_path, 1, None) == [str(tmp_path / "logs/x.npz")]  # relative to DIR
+
+
 @pytest.mark.parametrize("argv, words", [
     (["--panel", "481x300"], "multiple of 16"),
     (["--panel", "abc"], "WIDTHxHEIGHT"),

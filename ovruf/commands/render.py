@@ -10,7 +10,6 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco
 
-import json  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
@@ -95,30 +94,24 @@ def stored_logs(results: str | Path, seed: int, labels: list[str] | None) -> lis
 
     Read-only: a record cut short at the end of the file is skipped, never repaired here.
     """
+    from ..runfiles import read_records
+
     results = Path(results)
     jsonl = results / "trials.jsonl"
     if not jsonl.is_file():
         raise UserError(f"--results {results}: no trials.jsonl there")
     found: dict[str, str] = {}
-    with open(jsonl, encoding="utf-8") as fh:
-        lines = fh.readlines()
-    for number, line in enumerate(lines, 1):
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError:
-            if number == len(lines):
-                break
-            raise UserError(f"{jsonl}: line {number} is not a trial record") from None
-        if not isinstance(rec, dict) or int(rec.get("seed", -1)) != seed:
+    for rec in read_records(jsonl, repair=False):
+        if rec["seed"] != seed:
             continue
         log = rec.get("log")
         if not log:
-            raise UserError(f"{jsonl}: line {number}: record of {rec.get('method')} has no log "
+            raise UserError(f"{jsonl}: the record of {rec['method']} for seed {seed} has no log "
                             "(run `ovruf trials` with logs kept)")
         path = Path(log)
         if not path.is_absolute() and not path.exists():
             path = results / path
-        found.setdefault(str(rec.get("method")), str(path))
+        found.setdefault(rec["method"], str(path))
     if not found:
         raise UserError(f"{jsonl}: no trials with seed {seed}")
     if labels is None:
