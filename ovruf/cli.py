@@ -25,13 +25,9 @@ SUBCOMMANDS = (
 )
 
 
-class _Parser(argparse.ArgumentParser):
-    # argparse exits 2 on usage errors already; keep its short message, drop nothing.
-    pass
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    # argparse exits 2 with a one-line message on usage errors already, as UserError does
+    parser = argparse.ArgumentParser(
         prog="ovruf",
         description="OV-RUF navigation in MuJoCo: trials, tables, videos and field plots.",
     )

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .metrics import ALL_COLUMNS, aggregate, paired_tests
-from .scenarios import FIELD
+from .scenarios import FIELD, GOAL_TOLERANCE
 
 # The paper's Table 1 (success, path length m, time s, collision) and Table 2 (OV-RUF's case shares),
 # as PROTOCOL.md quotes them.
@@ -189,8 +189,7 @@ def _notes(ours: dict[str, dict], tests: Sequence[dict], records: Sequence[dict]
         notes.append(text)
     # 4. The paper's failures are all collisions; are ours?
     if all(abs(v[0] + v[3] - 1.0) < 1e-9 for v in PAPER_TABLE1.values()):
-        other = {m: ours[m]["timeout_rate"] + ours[m]["wall_rate"] + ours[m]["diverged_rate"]
-                 for m in ran if m in ours}
+        other = {m: ours[m]["timeout_rate"] + ours[m]["wall_rate"] + ours[m]["diverged_rate"] for m in ran}
         if any(v > 0 for v in other.values()):
             notes.append("In the paper success and collision add up to 100 % for every method, so it counts "
                          "no timeouts or wall hits. Here " + ", ".join(
@@ -211,7 +210,8 @@ def _notes(ours: dict[str, dict], tests: Sequence[dict], records: Sequence[dict]
         text += f"; {worst} collides most ({100 * ours[worst]['collision_rate']:.0f} %)."
         notes.append(text)
     # 5. Path length depends on the course; compare it as a ratio.
-    straight = [r["path_length"] / r["path_ratio"] + 0.1 for r in records
+    # path_ratio = path_length / (|T - S| - GOAL_TOLERANCE): give back |T - S|
+    straight = [r["path_length"] / r["path_ratio"] + GOAL_TOLERANCE for r in records
                 if r.get("path_ratio") and r.get("path_length")]
     if straight:
         ratios = ", ".join(f"{m} {_fmt(ours[m]['mean_path_ratio'], 3)}" for m in ran)

@@ -517,8 +517,3 @@ def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
     fig.tight_layout()
     fig.savefig(out)
     plt.close(fig)
-
-
-# --------------------------------------------------------------------------------------------- files
-
-

@@ -114,6 +114,10 @@ def test_reproduce_note_follows_the_numbers():
     assert "0.81" in md and "0.79" in md  # the paper's implied speeds, 6.82/8.45 and 5.43/6.87
     assert f"{4.6 / 7.2:.2f}" in md  # and ours
     assert "ORCA assumes reciprocity" in md and "collision 50 %" in md
+    # |T - S| from each record: path_length / path_ratio + GOAL_TOLERANCE (rec's ratio is to 3.9 m)
+    records[0]["path_ratio"] = records[0]["path_length"] / 2.9
+    md = reproduce_markdown(aggregate(records), [], records)
+    assert "distances; ours are 3.00 to 4.00 m (mean 4.00 m)" in md
     # Turn the numbers around: the note must say the opposite.
     records = paper_like({"ruf": 0.95, "fruf": 0.60, "ovruf": 0.50})
     from ovruf.metrics import paired_tests
