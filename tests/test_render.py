@@ -352,3 +352,30 @@ def test_rings_are_the_logs_r_and_R_else_ov_rufs_defaults(trials):
     assert TrialLog.load(own).rings == (0.3, 1.1)
     default = OVRUFParams()
     assert TrialLog.load(_hand_log(0, "bare")).rings == (default.r, default.R) != (0.3, 1.1)
+
+
+def test_the_poster_is_the_first_frame_in_which_every_trial_has_ended(tmp_path):
+    """t_end = 0.07 s at 100 fps: 0.07 * 100 rounds to 7.000000000000001, yet frame 7 (0.07 s) is the
+    first to show the outcome. render_comparison's --poster and poster() make that same picture."""
+    from ovruf.render import poster
+
+    log = _hand_log(0, "short")
+    log.update(t=np.array([0.0, 0.035, 0.07]),
+               robot_pose=np.array([[-1.0, 0, 0], [-0.9, 0, 0], [-0.8, 0, 0]]),
+               opp_pos=np.zeros((3, 0, 2)), case=np.full(3, 5), obstacle=np.full(3, -1))
+    world = world_for_logs([TrialLog.load(log)])
+    with ComparisonRenderer(world, [log], panel=(64, 64), fps=100) as cr:
+        done = []
+        for k in range(9):
+            cr.render_frame(k)
+            done.append(cr.panels[0].done)
+            if k == 7:
+                seventh = cr.frame.copy()
+        assert done.index(True) == 7 == cr.first_frame_at(cr.t_end)
+    png = tmp_path / "p.png"
+    info = render_comparison([log], tmp_path / "v.mp4", fps=100, panel=(64, 64), duration=0.2, progress=False,
+                             world=world, poster=png)
+    assert info["poster_frame"] == 7
+    np.testing.assert_array_equal(imageio.imread(png), seventh)
+    alone = poster([log], tmp_path / "q.png", world=world, panel=(64, 64), fps=100)
+    np.testing.assert_array_equal(alone, seventh)
