@@ -15,9 +15,9 @@ import numpy as np
 
 from .errors import UserError
 from .palette import CASE_NAMES, CASE_RGB
+from .scenarios import FIELD
 
-FIELD_X = (-2.5, 2.5)
-FIELD_Y = (-2.0, 2.0)
+FIELD_X, FIELD_Y = FIELD
 DT_CONTROL = 0.01  # s; only stateful methods (ORCA) use it
 
 

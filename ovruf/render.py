@@ -23,7 +23,6 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .errors import UserError  # noqa: E402
-from .fieldplot import field_plot  # noqa: E402,F401  (docs/internals.md lists it beside the videos)
 from .glyphs import GlyphAtlas, blit  # noqa: E402
 from .navigation import OVRUFParams  # noqa: E402
 from .palette import CASE_NAMES, OUTCOME_RGB, case_rgb  # noqa: E402
@@ -66,7 +65,6 @@ class TrialLog:
     case: np.ndarray
     obstacle: np.ndarray
     target: np.ndarray
-    start: np.ndarray
     meta: dict
     source: str
     F: np.ndarray | None = None  # (N, 2) the method's heading, when the log has it
@@ -130,7 +128,6 @@ class TrialLog:
             case=np.asarray(log["case"]).astype(np.int64).reshape(n),
             obstacle=np.asarray(log.get("obstacle", np.full(n, -1))).astype(np.int64).reshape(n),
             target=np.asarray(log["target"], float).reshape(2),
-            start=np.asarray(log.get("start", log["robot_pose"][0, :2]), float).reshape(2),
             meta=dict(meta),
             source=source,
             F=np.asarray(log["F"], float).reshape(n, 2) if "F" in log else None,
@@ -503,13 +500,15 @@ def render_comparison(logs, out, fps=30, panel=(480, 384), robot=None, duration=
     """
     from tqdm import tqdm
 
-    logs = [TrialLog.load(x) for x in logs]
-    if world is None:
-        world = world_for_logs(logs, robot, left_wheel, right_wheel)
+    # The cheap checks first: building the world compiles a model.
     if not fps > 0:
         raise UserError(f"--fps: must be > 0, got {fps}")
     if duration is not None and not duration > 0:
         raise UserError(f"--duration: must be > 0 s, got {duration}")
+    parse_panel(panel)
+    logs = [TrialLog.load(x) for x in logs]
+    if world is None:
+        world = world_for_logs(logs, robot, left_wheel, right_wheel)
     with ComparisonRenderer(world, logs, panel=panel, fps=fps) as cr:
         n = cr.n_frames(duration)
         k_poster = min(cr.first_frame_at(cr.t_end), n - 1)

@@ -379,3 +379,17 @@ def test_the_poster_is_the_first_frame_in_which_every_trial_has_ended(tmp_path):
     np.testing.assert_array_equal(imageio.imread(png), seventh)
     alone = poster([log], tmp_path / "q.png", world=world, panel=(64, 64), fps=100)
     np.testing.assert_array_equal(alone, seventh)
+
+
+@pytest.mark.parametrize("kw, words", [({"fps": 0}, "--fps"), ({"duration": -1.0}, "--duration"),
+                                       ({"panel": (100, 64)}, "multiple of 16")])
+def test_render_comparison_checks_its_numbers_before_building_a_world(tmp_path, monkeypatch, kw, words):
+    import ovruf.render
+
+    def no_world(*a, **k):
+        raise AssertionError("the world was built before the numbers were checked")
+
+    monkeypatch.setattr(ovruf.render, "build_world", no_world)
+    with pytest.raises(UserError, match=words):
+        render_comparison([_hand_log(0, "x")], tmp_path / "x.mp4", progress=False, **kw)
+    assert not (tmp_path / "x.mp4").exists()
