@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .metrics import ALL_COLUMNS, aggregate, paired_tests
+from .navigation.speed import V_MAX  # m/s, the paper's stated top speed
 from .scenarios import FIELD, GOAL_TOLERANCE
 
 # The paper's Table 1 (success, path length m, time s, collision) and Table 2 (OV-RUF's case shares),
@@ -25,7 +26,6 @@ PAPER_TABLE1 = {
 }
 PAPER_NAMES = {"ruf": "conventional RUF", "fruf": "FRUF", "ovruf": "OV-RUF"}
 PAPER_CASES = (0.42, 0.28, 0.08, 0.05, 0.17)
-TOP_SPEED = 0.7  # m/s, the paper's stated top speed
 REPRODUCE_METHODS = ("ruf", "fruf", "ovruf", "apf", "uvf", "orca")
 
 
@@ -150,13 +150,13 @@ def _notes(ours: dict[str, dict], tests: Sequence[dict], records: Sequence[dict]
     notes = []
     # 1. Speed: the paper's rows against its own top speed, and ours.
     implied = {m: v[1] / v[2] for m, v in PAPER_TABLE1.items()}
-    fast = [m for m, s in implied.items() if s > TOP_SPEED]
+    fast = [m for m, s in implied.items() if s > V_MAX]
     if fast:
         listed = ", ".join(f"{PAPER_NAMES[m]} {implied[m]:.2f}" for m in fast)
         measured = [(m, ours[m]["mean_path_length"] / ours[m]["mean_time_to_goal"])
                     for m in PAPER_TABLE1 if m in ours and ours[m]["mean_time_to_goal"]]
         text = (f"The paper's path lengths and times imply mean speeds (m/s) of {listed}, above its stated "
-                f"top speed of {TOP_SPEED} m/s, so its times cannot be matched by a robot that keeps to "
+                f"top speed of {V_MAX} m/s, so its times cannot be matched by a robot that keeps to "
                 "that limit.")
         if measured:
             text += " Ours, path over time on successful trials: " + ", ".join(

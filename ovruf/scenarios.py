@@ -27,7 +27,6 @@ FIELD = ((-2.5, 2.5), (-2.0, 2.0))
 ROBOT_RADIUS = 0.1  # m
 OPPONENT_RADIUS = 0.1  # m
 TIME_LIMIT = 20.0  # s of simulated time per trial
-ROBOT_TOP_SPEED = 0.7  # m/s, used to time the named scenes
 GOAL_TOLERANCE = 0.1  # m, |H - T| at which a trial succeeds
 
 # Constants of the seeded draw (PROTOCOL.md, "A trial, from its seed").
@@ -434,8 +433,11 @@ def crossing() -> Scenario:
     moving at 0.4 m/s straight down starts that far above the midpoint, so both arrive together.
     It carries on across the field and then stands.
     """
+    # here, not at the top: ovruf.navigation loads every method (and pyrvo), which scenes never need
+    from .navigation.speed import V_MAX
+
     speed = 0.4  # m/s
-    meet = math.dist(_S, (0.0, 0.0)) / ROBOT_TOP_SPEED
+    meet = math.dist(_S, (0.0, 0.0)) / V_MAX
     y0 = speed * meet
     end_y = -1.6
     seg = Segment((y0 - end_y) / speed, (0.0, -speed))

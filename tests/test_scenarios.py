@@ -165,6 +165,17 @@ def test_json_round_trip_is_exact():
     assert np.array_equal(back.opponent_states(t)[0], s.opponent_states(t)[0])
 
 
+def test_scenes_load_without_the_navigation_package():
+    # crossing() imports V_MAX when it runs; importing ovruf.scenarios must not load every method
+    import subprocess
+    import sys
+
+    code = ("import sys, ovruf.scenarios; "
+            "sys.exit(sorted({'ovruf.navigation', 'pyrvo', 'mujoco'} & set(sys.modules)) or None)")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+
+
 def test_named_scenarios():
     assert set(NAMED_SCENARIOS) == {"crossing", "head_on", "overtake", "static", "crowd"}
     for name, make in NAMED_SCENARIOS.items():

@@ -37,6 +37,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from ..navigation.speed import V_MAX
     from ..world import build_world
 
     # Built as the trials build it: the robot must also assemble with the field and an opponent.
@@ -54,7 +55,7 @@ def run(args) -> int:
     for key, unit in _UNITS.items():
         print(f"  {key:14s} {getattr(info, key):.6g} {unit}")
     if top_speed is not None:
-        note = "" if top_speed >= 0.7 else "  (below the protocol's 0.7 m/s)"
+        note = "" if top_speed >= V_MAX else f"  (below the protocol's {V_MAX} m/s)"
         print(f"  {'top_speed':14s} {top_speed:.6g} m/s at the torque limit, "
               f"against the wheels' damping{note}")
     return 0
