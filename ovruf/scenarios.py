@@ -298,9 +298,11 @@ def _parse(obj: object, source: str) -> Scenario:
             sw = f"{where}.segments[{n}]"
             s = _expect_keys(rs, sw, ("duration", "velocity"), ())
             duration = _expect_number(s["duration"], f"{sw}.duration")
-            if duration < 0:
-                raise ValueError(f"{sw}.duration: must be >= 0, got {_num(duration)}")
-            segments.append(Segment(duration, _expect_point(s["velocity"], f"{sw}.velocity")))
+            velocity = _expect_point(s["velocity"], f"{sw}.velocity")
+            try:
+                segments.append(Segment(duration, velocity))
+            except ValueError as exc:  # Segment's own checks ("duration: must be >= 0"), with the path
+                raise ValueError(f"{sw}.{exc}") from None
         opponents.append(OpponentPath(o_start, tuple(segments)))
     return Scenario(start, target, tuple(opponents), name)
 
