@@ -30,7 +30,7 @@ from .world import WorldView, build_world  # noqa: E402
 
 MACRO_BLOCK = 16  # H.264 macroblock: imageio-ffmpeg would silently rescale other sizes
 RING_SEGMENTS = 32
-TRAIL_STEP = 0.04  # m between stored trail points: bounds the geom count whatever the duration
+TRAIL_STEP = 0.04  # m of path between trail vertices: bounds the geom count whatever the duration
 OPP_TRAIL_STEP = 0.1  # m; opponents move straight between turns, a coarser trail is as faithful
 OPP_TRAIL_RGBA = (0.85, 0.2, 0.15, 1.0)
 HEADING_LENGTH = 0.4  # m, the arrow of F from the robot's centre (its first 0.1 m under the robot)
@@ -243,10 +243,9 @@ class _Panel:
     data: mujoco.MjData
     view: WorldView  # the world's named access to `data`: set_pose writes a log row into its qpos
     x0: int
-    trail: np.ndarray  # (cap, 2)
-    trail_rgba: np.ndarray  # (cap, 4)
+    trail_rows: np.ndarray  # log rows where the robot's trail has a vertex
+    trail_rgba: np.ndarray  # (len(trail_rows), 4) the case colour at each of them
     opp_samples: list  # per opponent: log rows where its trail has a vertex
-    n_trail: int = 0
     done: bool = False  # its final frame is in the composite and stays there
 
 
@@ -273,7 +272,9 @@ class ComparisonRenderer:
         model.vis.global_.offheight = max(int(model.vis.global_.offheight), self.height)
         self.model = model
         self.camera = _top_camera(model)
-        cap = int(np.ceil(max(_path_length(lg.robot_pose[:, :2]) for lg in self.logs) / TRAIL_STEP)) + 4
+        # Trails are fixed by the log, not by the frames drawn: the same at any fps and frame order.
+        trails = [_trail_vertices(lg.robot_pose[:, :2], TRAIL_STEP) for lg in self.logs]
+        cap = max(len(rows) for rows in trails) + 1  # the vertices, and the line on to the robot
         samples = [[_trail_vertices(lg.opp_pos[:, j], OPP_TRAIL_STEP) for j in range(lg.opp_pos.shape[1])]
                    for lg in self.logs]
         opp_geoms = max(sum(len(v) + 1 for v in s) for s in samples)
@@ -294,8 +295,8 @@ class ComparisonRenderer:
         self.panels = []
         for i, lg in enumerate(self.logs):
             d = mujoco.MjData(model)
-            self.panels.append(_Panel(lg, d, world.view(d), i * self.width, np.zeros((cap, 2)),
-                                      np.zeros((cap, 4)), samples[i]))
+            rgba = np.array([(*case_rgb(int(c)), 1.0) for c in lg.case[trails[i]]]).reshape(-1, 4)
+            self.panels.append(_Panel(lg, d, world.view(d), i * self.width, trails[i], rgba, samples[i]))
         px = max(9, int(round(self.height / 26)))
         self.font = GlyphAtlas(px)
         self.big = GlyphAtlas(max(12, int(round(self.height / 14))), bold=True)
@@ -347,12 +348,6 @@ class ComparisonRenderer:
         xy = lg.robot_pose[i, :2]
         case = int(lg.case[i])
         rgb = case_rgb(case)
-        if p.n_trail == 0 or np.hypot(*(xy - p.trail[p.n_trail - 1])) >= TRAIL_STEP:
-            if p.n_trail < len(p.trail):
-                p.trail[p.n_trail] = xy
-                p.trail_rgba[p.n_trail, :3] = rgb
-                p.trail_rgba[p.n_trail, 3] = 1.0
-                p.n_trail += 1
 
         r = self.renderer
         r.update_scene(p.data, camera=self.camera)
@@ -365,11 +360,10 @@ class ComparisonRenderer:
                 pts = lg.opp_pos[rows[:m], j]
                 ov.polyline(pts, OPP_TRAIL_RGBA, width=0.6 * ov.line_px)
                 ov.line(pts[-1], lg.opp_pos[i, j], OPP_TRAIL_RGBA, width=0.6 * ov.line_px)
-        n = p.n_trail
-        if n >= 2:
-            ov.polyline(p.trail[:n], p.trail_rgba[1:n])
-        if n >= 1:
-            ov.line(p.trail[n - 1], xy, p.trail_rgba[n - 1])
+        n = int(np.searchsorted(p.trail_rows, i, side="right"))  # row 0 is a vertex: n >= 1
+        pts = lg.robot_pose[p.trail_rows[:n], :2]
+        ov.polyline(pts, p.trail_rgba[1:n])  # each segment in the case at its end
+        ov.line(pts[-1], xy, p.trail_rgba[n - 1])
         if lg.F is not None:
             F = lg.F[i]
             if F[0] * F[0] + F[1] * F[1] > 1e-12:
@@ -436,11 +430,6 @@ def _line_gain(renderer: mujoco.Renderer, model, camera, line_px: float) -> floa
     # Pixels fully covered by the line (not anti-aliased edges): the brightest half.
     v = np.median(np.sort(values.mean(-1))[len(values) // 2:])
     return float(np.clip(v / (255.0 * grey), 0.25, 4.0))
-
-
-def _path_length(xy: np.ndarray) -> float:
-    d = np.diff(xy, axis=0)
-    return float(np.hypot(d[:, 0], d[:, 1]).sum()) if len(d) else 0.0
 
 
 def _trail_vertices(xy: np.ndarray, step: float) -> np.ndarray:

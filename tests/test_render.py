@@ -393,3 +393,19 @@ def test_render_comparison_checks_its_numbers_before_building_a_world(tmp_path, 
     with pytest.raises(UserError, match=words):
         render_comparison([_hand_log(0, "x")], tmp_path / "x.mp4", progress=False, **kw)
     assert not (tmp_path / "x.mp4").exists()
+
+
+def test_the_trail_is_the_logs_whatever_the_frames_drawn(logs, world):
+    """A frame is the same picture at any fps and whether or not the frames before it were drawn:
+    the trail's vertices are log rows, not the frames that happened to be rendered."""
+    t = 2.0
+    with ComparisonRenderer(world, logs, panel=PANEL, fps=10) as cr:
+        for k in range(21):
+            in_order = cr.render_frame(k)
+        in_order = in_order.copy()
+    with ComparisonRenderer(world, logs, panel=PANEL, fps=10) as cr:
+        alone = cr.render_frame(int(t * 10)).copy()
+    with ComparisonRenderer(world, logs, panel=PANEL, fps=2.5) as cr:
+        slower = cr.render_frame(int(t * 2.5)).copy()
+    np.testing.assert_array_equal(alone, in_order)
+    np.testing.assert_array_equal(slower, in_order)
