@@ -527,10 +527,7 @@ def poster(logs, out, time=None, panel=(480, 384), robot=None, world=None, fps=3
     if world is None:
         world = world_for_logs(logs, robot)
     with ComparisonRenderer(world, logs, panel=panel, fps=fps) as cr:
-        # Trails grow frame by frame: every frame up to the poster's is drawn.
-        last = cr.first_frame_at(cr.t_end if time is None else float(time))
-        for k in range(last + 1):
-            frame = cr.render_frame(k)
-        frame = frame.copy()
+        # A frame depends on its time only (trails come from the log): no need to draw those before.
+        frame = cr.render_frame(cr.first_frame_at(cr.t_end if time is None else float(time))).copy()
     _write_png(out, frame)
     return frame
