@@ -95,14 +95,10 @@ class Sweep:
         from .engine import TrialSpec
         from .scenarios import protocol_scenario
 
-        scenes = {}
-        for seed in self.seeds:
-            if self.scenario is not None:
-                scenes[seed] = self.scenario
-            elif self.opponents != 3:
-                scenes[seed] = protocol_scenario(seed, n_opponents=self.opponents)
-            else:
-                scenes[seed] = None  # the engine draws protocol_scenario(seed) itself
+        # every seed's scene drawn here, as `ovruf trials` does: one that cannot be drawn fails before
+        # anything runs, and the configurations on a seed share its Scenario object
+        scenes = {seed: self.scenario if self.scenario is not None
+                  else protocol_scenario(seed, n_opponents=self.opponents) for seed in self.seeds}
         return [TrialSpec(c.method, seed, scenes[seed]) for c in self.configurations for seed in self.seeds]
 
 
