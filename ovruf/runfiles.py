@@ -138,10 +138,11 @@ def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[s
     before must keep its parameters.
     """
     path = Path(path)
-    new = json.loads(json.dumps(manifest))
+    new = _finite_json(json.loads(json.dumps(manifest)))
     if resume and path.exists():
         try:
-            old = json.loads(path.read_text(encoding="utf-8"))
+            # a manifest from an older ovruf may hold Infinity: it reads back as "inf"
+            old = _finite_json(json.loads(path.read_text(encoding="utf-8")))
         except (OSError, ValueError):
             raise UserError(f"{path}: unreadable; remove it to resume without the check") from None
         for key, what in fixed.items():
@@ -154,7 +155,20 @@ def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[s
                 raise UserError(f"--resume: {label!r} ran in {path.parent} with other parameters "
                                 f"({old_table[label]}); use another label or --out")
         new[table] = {**old_table, **new[table]}
-    path.write_text(json.dumps(new, indent=1) + "\n", encoding="utf-8")
+    path.write_text(json.dumps(new, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+
+
+def _finite_json(x):
+    """x with every non-finite float as its string ("inf", "-inf", "nan"), as the engine writes an
+    infinite parameter in records, so that run.json is strict JSON (jq, JSON.parse) and compares
+    equal across writes; dicts and lists recursively."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    if isinstance(x, dict):
+        return {k: _finite_json(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_finite_json(v) for v in x]
+    return x
 
 
 def run_missing(jsonl: Path, specs: Sequence, resume: bool, desc: str,

@@ -83,6 +83,27 @@ def test_config_labels_and_fixed_scenario(tmp_path, capsys):
     check_records(records)
 
 
+def _strict_json(text):
+    def refuse(word):
+        raise ValueError(f"not strict JSON: {word}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_an_infinite_parameter_keeps_run_json_strict_and_resumable(tmp_path, capsys):
+    out = tmp_path / "inf"
+    argv = ["trials", "--methods", "ovruf:interference_min_speed=inf", "--trials", "1", "--opponents", "1",
+            "--out", str(out)]
+    assert main(argv) == 0, capsys.readouterr().err
+    manifest = _strict_json((out / "run.json").read_text())  # jq and JSON.parse read it too
+    params = manifest["methods"]["ovruf:interference_min_speed=inf"]["params"]
+    assert params["interference_min_speed"] == "inf"
+    # a run.json of an older ovruf held the bare Infinity: --resume still takes it as the same run
+    (out / "run.json").write_text((out / "run.json").read_text().replace('"inf"', "Infinity"))
+    assert main([*argv, "--trials", "2", "--resume"]) == 0, capsys.readouterr().err
+    assert len(lines(out / "trials.jsonl")) == 2
+    assert _strict_json((out / "run.json").read_text()) == manifest
+
+
 def test_reproduce_tiny(tmp_path, capsys):
     out = tmp_path / "repro"
     code = main(["reproduce", "--trials", "1", "--seed", "11", "--out", str(out)])
