@@ -19,6 +19,10 @@ Everything runs on the same compiled 3-opponent world (one `build_world` call) a
 - navigation_us_per_robot: one `answer_nearest(ov_ruf, ...)` call on 1000 robots with 3 obstacles
   each, per robot.
 
+Beside the table (not in --json): where the closed loop's wall time goes, per control step: the
+Python between the physics calls, the navigation calls' share of it, the ratio the loop would reach
+if that Python took no time (the ceiling), and how much Python per control step a ratio of 0.9 allows.
+
 Each timing is the median of --repeats runs after a warm-up; the physics limit and the closed loop
 alternate, so that both see the same load on a shared machine. It is a runner, never a test: tests
 call `bench()` with tiny sizes and assert no timing.
@@ -52,6 +56,7 @@ from ovruf.world import build_world  # noqa: E402
 KEYS = ("physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
         "protocol_trials", "render_fps", "renderer_limit_fps", "render_ratio", "navigation_us_per_robot")
 METHODS = ("ruf", "fruf", "ovruf")
+TARGET_RATIO = 0.9  # issue 6's closed_loop_ratio target
 
 
 def _median(xs):
@@ -82,6 +87,9 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
     limit = _median([x["physics_limit_steps_per_s"] for x in limits])
     loop = _median([x["closed_loop_steps_per_s"] for x in loops])
     straight = _median([x["physics_limit_steps_per_s"] for x in straights])
+    # each closed loop against the bare run beside it
+    budgets = [python_budget(lo, li["physics_limit_steps_per_s"])
+               for lo, li in zip(loops, limits, strict=True)]
     return {
         "physics_limit_steps_per_s": limit,
         "closed_loop_steps_per_s": loop,
@@ -92,7 +100,30 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
         "nsim": nsim,
         "straight_limit_steps_per_s": straight,
         "in_step_share": _median([x["in_step_share"] for x in loops]),
+        "budget": {k: _median([b[k] for b in budgets]) for k in budgets[0]},
         "outcomes": loops[-1]["outcomes"],
+    }
+
+
+def python_budget(loop: dict, limit: float, target: float = TARGET_RATIO) -> dict:
+    """What the closed loop's Python costs, and what the target ratio would allow it, per control step.
+
+    ceiling_ratio: the ratio if the Python between the physics calls took no time at all (the
+    physics in the loop, against the bare limit: it turns, steps with rollout, and steps fewer
+    simulations as trials end). python_us / navigation_us: the wall time outside the physics calls,
+    and inside the navigation calls, per control step. budget_us: the Python per control step that
+    would just reach `target` (negative: not even free Python would).
+    """
+    calls = max(loop["physics_calls"], 1)
+    steps = loop["physics_steps"]
+    return {
+        "ceiling_ratio": steps / loop["physics_s"] / limit,
+        "control_steps": loop["physics_calls"],
+        "python_us": 1e6 * (loop["wall_s"] - loop["physics_s"]) / calls,
+        "navigation_us": 1e6 * loop["navigation_s"] / calls,
+        "navigation_calls": loop["navigation_calls"] / calls,
+        "budget_us": 1e6 * (steps / (target * limit) - loop["physics_s"]) / calls,
+        "target": target,
     }
 
 
@@ -169,7 +200,8 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
         "straight_limit_steps_per_s": engine["straight_limit_steps_per_s"],
         "closed_loop_ratio_vs_straight": (engine["closed_loop_steps_per_s"]
                                           / engine["straight_limit_steps_per_s"]),
-        "in_step_share": engine["in_step_share"], "outcomes": engine["outcomes"],
+        "in_step_share": engine["in_step_share"], "python_budget": engine["budget"],
+        "outcomes": engine["outcomes"],
         "render": {k: v for k, v in rend.items() if k not in KEYS},
         "navigation": {"robots": nav_robots, "obstacles": nav_obstacles, "repeats": nav_repeats},
         "machine": machine(),
@@ -198,7 +230,7 @@ def table(result: dict) -> str:
          f"bare Batch.step, nsim {d['nsim']}, {d['threads']} threads, constant controls (below)"),
         ("closed_loop_steps_per_s", f"{f['closed_loop_steps_per_s']:,.0f}",
          "run_trials on the protocol, logs included"),
-        ("closed_loop_ratio", f"{f['closed_loop_ratio']:.3f}", "target >= 0.9"),
+        ("closed_loop_ratio", f"{f['closed_loop_ratio']:.3f}", f"target >= {TARGET_RATIO}"),
         ("protocol_seconds", f"{f['protocol_seconds']:.2f}", "target <= 30 s for 300 trials"),
         ("protocol_trials", f"{f['protocol_trials']}",
          f"{len(d['methods'])} x {d['trials_per_method']} ({', '.join(d['methods'])})"),
@@ -224,8 +256,18 @@ def table(result: dict) -> str:
         f"share of the closed loop's wall time inside the physics calls (Batch.rollout): "
         f"{d['in_step_share']:.3f}; "
         f"outcomes {d['outcomes']}",
+        _budget_line(d["python_budget"]),
     ]
     return "\n".join(lines)
+
+
+def _budget_line(b: dict) -> str:
+    budget = (f"a ratio of {b['target']} allows {b['budget_us']:.0f} us" if b["budget_us"] > 0
+              else f"a ratio of {b['target']} is out of reach even with none")
+    return (f"Python between the physics calls: {b['python_us']:.0f} us per control step "
+            f"({b['control_steps']:.0f} steps), navigation {b['navigation_us']:.0f} us of it "
+            f"({b['navigation_calls']:.2f} calls); with none at all the ratio would be "
+            f"{b['ceiling_ratio']:.3f}; {budget}")
 
 
 def main(argv=None) -> int:

@@ -4,8 +4,8 @@
   model, with as many simulations and threads as the engine uses, every simulation at a protocol
   start with the constant controls of CONSTANT_CONTROLS (wall and CPU time per step);
 - closed_loop(): physics steps per second of `run_trials` on protocol trials, everything included
-  (scene draws, navigation, control, contact checks, logs, records, batch refills), and the share of
-  its wall time inside the physics calls.
+  (scene draws, navigation, control, contact checks, logs, records, batch refills), and the wall
+  time inside the physics calls and inside the navigation calls.
 
 `python runners/bench.py --no-render` prints both and their ratio, as medians of repeats.
 """
@@ -19,6 +19,7 @@ import mujoco.batch
 import numpy as np
 
 from ovruf.engine import CONTROL_SUBSTEPS, run_trials
+from ovruf.navigation.navigator import Navigator
 from ovruf.scenarios import protocol_scenario
 from ovruf.world import build_world
 
@@ -77,34 +78,40 @@ def physics_limit(nsim: int, threads: int | None = None, control_steps: int = 20
 
 
 def closed_loop(specs, threads=None, batch_size=None, robot=None, log_dir=None) -> dict:
-    """Run the trials; physics steps per second (wall and CPU), and the share of the wall time spent
-    inside the physics calls (Batch.step, and Batch.rollout, which the engine steps with to see the
-    contacts of every substep; the rest is the engine's own Python)."""
-    in_step = [0.0]
-    originals = {name: getattr(mujoco.batch.Batch, name) for name in ("step", "rollout")}
+    """Run the trials; physics steps per second (wall and CPU), and where the wall time went: the
+    share inside the physics calls (Batch.step, and Batch.rollout, which the engine steps with to see
+    the contacts of every substep; the rest is the engine's own Python), the number of those calls
+    (one per control step of the lock-stepped loop) and the time inside the navigation calls."""
+    clocks = {"physics": [0.0, 0], "navigation": [0.0, 0]}  # seconds, calls
+    patched = [(mujoco.batch.Batch, "step", "physics"), (mujoco.batch.Batch, "rollout", "physics"),
+               (Navigator, "step", "navigation")]
+    originals = [(owner, name, getattr(owner, name)) for owner, name, _ in patched]
 
-    def timed(call):
+    def timed(call, clock):
         def run(self, *args, **kwargs):
             t = time.perf_counter()
             try:
                 return call(self, *args, **kwargs)
             finally:
-                in_step[0] += time.perf_counter() - t
+                clock[0] += time.perf_counter() - t
+                clock[1] += 1
         return run
 
-    for name, call in originals.items():
-        setattr(mujoco.batch.Batch, name, timed(call))
+    for (owner, name, call), (_, _, key) in zip(originals, patched, strict=True):
+        setattr(owner, name, timed(call, clocks[key]))
     try:
         cpu0, t0 = _cpu(), time.perf_counter()
         records = run_trials(specs, robot=robot, threads=threads, batch_size=batch_size, log_dir=log_dir)
         wall, cpu = time.perf_counter() - t0, _cpu() - cpu0
     finally:
-        for name, call in originals.items():
-            setattr(mujoco.batch.Batch, name, call)
+        for owner, name, call in originals:
+            setattr(owner, name, call)
     steps = sum(r["steps"] - 1 for r in records) * CONTROL_SUBSTEPS  # a log row per control step, + 1
     outcomes: dict[str, int] = {}
     for r in records:
         outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
     return {"closed_loop_steps_per_s": steps / wall, "closed_loop_cpu_us_per_step": 1e6 * cpu / steps,
-            "wall_s": wall, "in_step_share": in_step[0] / wall, "physics_steps": steps,
+            "wall_s": wall, "in_step_share": clocks["physics"][0] / wall, "physics_s": clocks["physics"][0],
+            "physics_calls": clocks["physics"][1], "navigation_s": clocks["navigation"][0],
+            "navigation_calls": clocks["navigation"][1], "physics_steps": steps,
             "trials": len(records), "outcomes": outcomes}

@@ -37,10 +37,34 @@ def test_bench_reports_every_key_positive_and_finite():
     assert math.isclose(figures["render_ratio"], figures["render_fps"] / figures["renderer_limit_fps"])
     assert out["details"]["nsim"] == 6  # the bare run had as many simulations as the engine
     assert out["details"]["render"]["panels"] == 3
+    # where the closed loop's time went: physics inside wall, navigation inside the rest
+    b = out["details"]["python_budget"]
+    assert b["ceiling_ratio"] >= figures["closed_loop_ratio"]
+    assert 0 < b["navigation_us"] <= b["python_us"]
+    assert 1 <= b["navigation_calls"] <= 3  # one call per method with running trials, per control step
+    assert b["control_steps"] >= 1
     text = mod.table(out)
     for key in mod.KEYS:
         assert key in text
     assert "constant controls" in text and "turn" in text
+    assert "with none at all the ratio would be" in text
+
+
+def test_python_budget_by_hand():
+    mod = _load()
+    # 100 control steps moved 50,000 physics steps in 0.5 s of physics calls and 0.6 s of wall
+    # time, 0.03 s of it in 300 navigation calls; the bare run did 125,000 steps/s
+    loop = {"physics_calls": 100, "physics_steps": 50_000, "physics_s": 0.5, "wall_s": 0.6,
+            "navigation_s": 0.03, "navigation_calls": 300}
+    b = mod.python_budget(loop, 125_000.0, target=0.7)
+    assert math.isclose(b["ceiling_ratio"], 0.8)  # 100,000 steps/s inside the calls
+    assert math.isclose(b["python_us"], 1000.0)
+    assert math.isclose(b["navigation_us"], 300.0) and b["navigation_calls"] == 3
+    # 0.7 allows 50,000 / 87,500 = 0.5714 s in all, 0.0714 s of it Python: 714 us a step
+    assert math.isclose(b["budget_us"], 1e6 * (50_000 / 87_500 - 0.5) / 100)
+    # 0.9 is above the 0.8 ceiling: no Python budget at all
+    assert mod.python_budget(loop, 125_000.0, target=0.9)["budget_us"] < 0
+    assert "out of reach" in mod._budget_line(mod.python_budget(loop, 125_000.0, target=0.9))
 
 
 def test_bench_help_explains_every_flag():
