@@ -110,8 +110,9 @@ def python_budget(loop: dict, limit: float, target: float = TARGET_RATIO) -> dic
 
     ceiling_ratio: the ratio if the Python between the physics calls took no time at all (the
     physics in the loop, against the bare limit: it turns, steps with rollout, and steps fewer
-    simulations as trials end). python_us / navigation_us: the wall time outside the physics calls,
-    and inside the navigation calls, per control step. budget_us: the Python per control step that
+    simulations as trials end). python_us / navigation_us / per_trial_us: the wall time outside the
+    physics calls, and inside the navigation calls and the trials' starts and ends (scenes, resets,
+    records, logs), per control step. budget_us: the Python per control step that
     would just reach `target` (negative: not even free Python would).
     """
     calls = max(loop["physics_calls"], 1)
@@ -122,6 +123,7 @@ def python_budget(loop: dict, limit: float, target: float = TARGET_RATIO) -> dic
         "python_us": 1e6 * (loop["wall_s"] - loop["physics_s"]) / calls,
         "navigation_us": 1e6 * loop["navigation_s"] / calls,
         "navigation_calls": loop["navigation_calls"] / calls,
+        "per_trial_us": 1e6 * loop["per_trial_s"] / calls,
         "budget_us": 1e6 * (steps / (target * limit) - loop["physics_s"]) / calls,
         "target": target,
     }
@@ -265,8 +267,9 @@ def _budget_line(b: dict) -> str:
     budget = (f"a ratio of {b['target']} allows {b['budget_us']:.0f} us" if b["budget_us"] > 0
               else f"a ratio of {b['target']} is out of reach even with none")
     return (f"Python between the physics calls: {b['python_us']:.0f} us per control step "
-            f"({b['control_steps']:.0f} steps), navigation {b['navigation_us']:.0f} us of it "
-            f"({b['navigation_calls']:.2f} calls); with none at all the ratio would be "
+            f"({b['control_steps']:.0f} steps): navigation {b['navigation_us']:.0f} us "
+            f"({b['navigation_calls']:.2f} calls), trials' starts and ends {b['per_trial_us']:.0f} us; "
+            f"with none at all the ratio would be "
             f"{b['ceiling_ratio']:.3f}; {budget}")
 
 

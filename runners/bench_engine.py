@@ -5,7 +5,7 @@
   start with the constant controls of CONSTANT_CONTROLS (wall and CPU time per step);
 - closed_loop(): physics steps per second of `run_trials` on protocol trials, everything included
   (scene draws, navigation, control, contact checks, logs, records, batch refills), and the wall
-  time inside the physics calls and inside the navigation calls.
+  time inside the physics calls, the navigation calls and each trial's start and end.
 
 `python runners/bench.py --no-render` prints both and their ratio, as medians of repeats.
 """
@@ -18,7 +18,7 @@ import time
 import mujoco.batch
 import numpy as np
 
-from ovruf.engine import CONTROL_SUBSTEPS, run_trials
+from ovruf.engine import CONTROL_SUBSTEPS, _BatchRunner, run_trials
 from ovruf.navigation.navigator import Navigator
 from ovruf.scenarios import protocol_scenario
 from ovruf.world import build_world
@@ -82,9 +82,12 @@ def closed_loop(specs, threads=None, batch_size=None, robot=None, log_dir=None) 
     share inside the physics calls (Batch.step, and Batch.rollout, which the engine steps with to see
     the contacts of every substep; the rest is the engine's own Python), the number of those calls
     (one per control step of the lock-stepped loop) and the time inside the navigation calls."""
-    clocks = {"physics": [0.0, 0], "navigation": [0.0, 0]}  # seconds, calls
+    clocks = {"physics": [0.0, 0], "navigation": [0.0, 0], "trials": [0.0, 0]}  # seconds, calls
+    # "trials": the work done once a trial, as it starts (its scene, tables, reset and forward) and
+    # as it ends (its rows copied out, metrics, record, .npz log)
     patched = [(mujoco.batch.Batch, "step", "physics"), (mujoco.batch.Batch, "rollout", "physics"),
-               (Navigator, "step", "navigation")]
+               (Navigator, "step", "navigation"), (_BatchRunner, "_start", "trials"),
+               (_BatchRunner, "_gather", "trials"), (_BatchRunner, "_complete", "trials")]
     originals = [(owner, name, getattr(owner, name)) for owner, name, _ in patched]
 
     def timed(call, clock):
@@ -113,5 +116,6 @@ def closed_loop(specs, threads=None, batch_size=None, robot=None, log_dir=None) 
     return {"closed_loop_steps_per_s": steps / wall, "closed_loop_cpu_us_per_step": 1e6 * cpu / steps,
             "wall_s": wall, "in_step_share": clocks["physics"][0] / wall, "physics_s": clocks["physics"][0],
             "physics_calls": clocks["physics"][1], "navigation_s": clocks["navigation"][0],
-            "navigation_calls": clocks["navigation"][1], "physics_steps": steps,
+            "navigation_calls": clocks["navigation"][1], "per_trial_s": clocks["trials"][0],
+            "physics_steps": steps,
             "trials": len(records), "outcomes": outcomes}

@@ -40,7 +40,8 @@ def test_bench_reports_every_key_positive_and_finite():
     # where the closed loop's time went: physics inside wall, navigation inside the rest
     b = out["details"]["python_budget"]
     assert b["ceiling_ratio"] >= figures["closed_loop_ratio"]
-    assert 0 < b["navigation_us"] <= b["python_us"]
+    assert 0 < b["navigation_us"] and 0 < b["per_trial_us"]
+    assert b["navigation_us"] + b["per_trial_us"] <= b["python_us"]
     assert 1 <= b["navigation_calls"] <= 3  # one call per method with running trials, per control step
     assert b["control_steps"] >= 1
     text = mod.table(out)
@@ -55,11 +56,12 @@ def test_python_budget_by_hand():
     # 100 control steps moved 50,000 physics steps in 0.5 s of physics calls and 0.6 s of wall
     # time, 0.03 s of it in 300 navigation calls; the bare run did 125,000 steps/s
     loop = {"physics_calls": 100, "physics_steps": 50_000, "physics_s": 0.5, "wall_s": 0.6,
-            "navigation_s": 0.03, "navigation_calls": 300}
+            "navigation_s": 0.03, "navigation_calls": 300, "per_trial_s": 0.02}
     b = mod.python_budget(loop, 125_000.0, target=0.7)
     assert math.isclose(b["ceiling_ratio"], 0.8)  # 100,000 steps/s inside the calls
     assert math.isclose(b["python_us"], 1000.0)
     assert math.isclose(b["navigation_us"], 300.0) and b["navigation_calls"] == 3
+    assert math.isclose(b["per_trial_us"], 200.0)
     # 0.7 allows 50,000 / 87,500 = 0.5714 s in all, 0.0714 s of it Python: 714 us a step
     assert math.isclose(b["budget_us"], 1e6 * (50_000 / 87_500 - 0.5) / 100)
     # 0.9 is above the 0.8 ceiling: no Python budget at all
