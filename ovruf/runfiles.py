@@ -53,7 +53,7 @@ def json_safe(x):
 
     For trial records (trials.jsonl, sweep.jsonl): a metric that is undefined reads back as None, as
     metrics.aggregate expects. Parameter values are not this: the engine writes an infinite parameter
-    as the string "inf" already (sweep.jsonable does the same for the sweep's own values), so it
+    as the string "inf" already (jsonable below does the same for parameters elsewhere), so it
     stays readable as the parameter it was.
     """
     if isinstance(x, float) and not math.isfinite(x):
@@ -62,6 +62,20 @@ def json_safe(x):
         return {str(k): json_safe(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
         return [json_safe(v) for v in x]
+    return x
+
+
+def jsonable(x):
+    """Parameter values as strict JSON: non-finite floats as the strings "inf", "-inf", "nan", as the
+    engine writes a record's params, so that `interference_min_speed = inf` stays inf in run.json and
+    sweep.jsonl (records' own metrics go through record_line instead, NaN and infinities as null);
+    dicts, lists and tuples recursively."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [jsonable(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
     return x
 
 
@@ -138,11 +152,11 @@ def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[s
     before must keep its parameters.
     """
     path = Path(path)
-    new = _finite_json(json.loads(json.dumps(manifest)))
+    new = jsonable(manifest)
     if resume and path.exists():
         try:
             # a manifest from an older ovruf may hold Infinity: it reads back as "inf"
-            old = _finite_json(json.loads(path.read_text(encoding="utf-8")))
+            old = jsonable(json.loads(path.read_text(encoding="utf-8")))
         except (OSError, ValueError):
             raise UserError(f"{path}: unreadable; remove it to resume without the check") from None
         for key, what in fixed.items():
@@ -156,19 +170,6 @@ def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[s
                                 f"({old_table[label]}); use another label or --out")
         new[table] = {**old_table, **new[table]}
     path.write_text(json.dumps(new, indent=1, allow_nan=False) + "\n", encoding="utf-8")
-
-
-def _finite_json(x):
-    """x with every non-finite float as its string ("inf", "-inf", "nan"), as the engine writes an
-    infinite parameter in records, so that run.json is strict JSON (jq, JSON.parse) and compares
-    equal across writes; dicts and lists recursively."""
-    if isinstance(x, float) and not math.isfinite(x):
-        return str(x)
-    if isinstance(x, dict):
-        return {k: _finite_json(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_finite_json(v) for v in x]
-    return x
 
 
 def run_missing(jsonl: Path, specs: Sequence, resume: bool, desc: str,

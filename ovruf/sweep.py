@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
-from .runfiles import read_toml
+from .runfiles import jsonable, read_toml
 from .scenarios import check_opponents
 
 TOP_KEYS = ("method", "seeds", "opponents", "scenario", "params", "grid", "random")
@@ -337,19 +337,6 @@ def _scenario(value, base_dir, fail):
 
 
 # ------------------------------------------------------------------------------------------ summary
-
-
-def jsonable(x):
-    """Parameter values as strict JSON: non-finite floats as the strings "inf", "-inf", "nan", as the
-    engine writes a record's params, so that `interference_min_speed = inf` stays inf (records' own
-    metrics go through runfiles.record_line instead, NaN and infinities as null)."""
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [jsonable(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return str(x)
-    return x
 
 
 def summarize(sweep: Sweep, records) -> list[dict]:

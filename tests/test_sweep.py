@@ -17,8 +17,8 @@ import pytest
 from ovruf.cli import main
 from ovruf.errors import UserError
 from ovruf.navigation import OVRUFParams
-from ovruf.runfiles import read_records
-from ovruf.sweep import jsonable, load_sweep, parse_sweep, summarize
+from ovruf.runfiles import jsonable, read_records
+from ovruf.sweep import load_sweep, parse_sweep, summarize
 
 RUNNERS = Path(__file__).resolve().parents[1] / "runners"
 

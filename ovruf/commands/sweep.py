@@ -38,8 +38,8 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from ..backends import check_options
-    from ..runfiles import check_manifest, prepare_out, read_records, run_missing
-    from ..sweep import jsonable, load_sweep, write_summary
+    from ..runfiles import check_manifest, jsonable, prepare_out, read_records, run_missing
+    from ..sweep import load_sweep, write_summary
 
     check_options(args.backend, args.threads, args.address)
     sweep = load_sweep(args.config)
