@@ -109,11 +109,11 @@ def python_budget(loop: dict, limit: float, target: float = TARGET_RATIO) -> dic
     """What the closed loop's Python costs, and what the target ratio would allow it, per control step.
 
     ceiling_ratio: the ratio if the Python between the physics calls took no time at all (the
-    physics in the loop, against the bare limit: it turns, steps with rollout, and steps fewer
-    simulations as trials end). python_us / navigation_us / per_trial_us: the wall time outside the
+    physics in the loop against the bare limit: its robots turn and come near opponents, and it
+    steps with rollout). python_us / navigation_us / per_trial_us: the wall time outside the
     physics calls, and inside the navigation calls and the trials' starts and ends (scenes, resets,
-    records, logs), per control step. budget_us: the Python per control step that
-    would just reach `target` (negative: not even free Python would).
+    records, logs), per control step. budget_us: the Python per control step that would just reach
+    `target` (negative: not even free Python would).
     """
     calls = max(loop["physics_calls"], 1)
     steps = loop["physics_steps"]

@@ -81,7 +81,8 @@ def closed_loop(specs, threads=None, batch_size=None, robot=None, log_dir=None) 
     """Run the trials; physics steps per second (wall and CPU), and where the wall time went: the
     share inside the physics calls (Batch.step, and Batch.rollout, which the engine steps with to see
     the contacts of every substep; the rest is the engine's own Python), the number of those calls
-    (one per control step of the lock-stepped loop) and the time inside the navigation calls."""
+    (one per control step of the lock-stepped loop), and the time inside the navigation calls and
+    inside each trial's start and end."""
     clocks = {"physics": [0.0, 0], "navigation": [0.0, 0], "trials": [0.0, 0]}  # seconds, calls
     # "trials": the work done once a trial, as it starts (its scene, tables, reset and forward) and
     # as it ends (its rows copied out, metrics, record, .npz log)
