@@ -13,7 +13,9 @@ import numpy as np
 from ..errors import UserError
 
 # (what the scene shows, obstacle position O (m), obstacle velocity Vo (m/s)); robot H = (0, 0),
-# target T = (2, 0), so the straight path runs along +x.
+# target T = (2, 0), so the straight path runs along +x. "{side}" is filled in from the heading the
+# method computes: which way a tie goes is the method's choice (RUF's clockwise rule passes above this
+# obstacle, OV-RUF passes below, away from its motion), so no label can be typed in for all of them.
 SCENES = (
     ("obstacle off the path (Fig. 2)", (0.30, 0.40), (0.00, 0.30)),
     ("on the path, moving clear (Fig. 3)", (0.40, 0.30), (0.00, 0.30)),
@@ -21,10 +23,25 @@ SCENES = (
     ("close, moving clear (Fig. 5)", (0.12, 0.16), (0.00, 0.30)),
     ("close, moving into the detour (Fig. 6)", (0.12, 0.16), (0.00, -0.30)),
     ("far away", (1.00, 1.00), (0.30, 0.00)),
-    ("dead ahead, moving up (tie: pass below)", (0.50, 0.00), (0.00, 0.30)),
+    ("dead ahead, moving up (tie: {side})", (0.50, 0.00), (0.00, 0.30)),
 )
 ROBOT = (0.0, 0.0)
 TARGET = (2.0, 0.0)
+SIDE_TOL = 1e-6  # |F_y| at or below this is straight on (APF's F has no sideways part at all here)
+
+
+def side(F) -> str:
+    """Which side of the +x path a heading F takes: "pass above" (+y), "pass below" or "straight on"."""
+    if F[1] > SIDE_TOL:
+        return "pass above"
+    if F[1] < -SIDE_TOL:
+        return "pass below"
+    return "straight on"
+
+
+def scene_label(what: str, F) -> str:
+    """A scene's text with "{side}" replaced by side(F)."""
+    return what.replace("{side}", side(F))
 
 
 def register(subparsers) -> None:
@@ -64,7 +81,7 @@ def table(method_text: str = "ovruf") -> str:
         gamma = abs(math.degrees(math.atan2(o[1] - ROBOT[1], o[0] - ROBOT[0])))
         F = out.F[i]
         rows.append((
-            what,
+            scene_label(what, F),
             f"({o[0]:.2f}, {o[1]:.2f})",
             f"({v[0]:+.2f}, {v[1]:+.2f})",
             f"{d:.2f}",
