@@ -46,11 +46,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from .assets import model_path
 from .control import default_torque_limit
 from .errors import UserError
 
-MODELS = Path(__file__).resolve().parent.parent / "models"
-DEFAULT_ROBOT = MODELS / "robot.xml"
+DEFAULT_ROBOT = model_path("robot.xml")
 
 # Axes within 5 degrees of horizontal count as horizontal, within 5 degrees of each other as
 # parallel; a wheel axis must be within 10 degrees of the robot's y axis.

@@ -33,11 +33,12 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from .assets import model_path
 from .errors import UserError
-from .robot import MODELS, RobotInfo, load_robot
+from .robot import RobotInfo, load_robot
 
-FIELD_XML = MODELS / "field.xml"
-OPPONENT_XML = MODELS / "opponent.xml"
+FIELD_XML = model_path("field.xml")
+OPPONENT_XML = model_path("opponent.xml")
 
 ROBOT_PREFIX = "robot/"
 WALLS_BODY = "walls"

@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from ovruf.robot import MODELS
+from ovruf.assets import MODELS
 from ovruf.world import build_world
 
 MODEL_FILES = sorted(MODELS.glob("*.xml"))
