@@ -22,6 +22,7 @@ import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
+from . import engine
 from .errors import UserError
 
 BACKENDS = ("local", "ray")
@@ -91,8 +92,6 @@ def _deliver(on_record, progress):
 
 
 def _run_local(specs, threads, robot, log_dir, deliver):
-    from . import engine
-
     if not specs:
         return []
     return engine.run_trials(specs, robot=robot, threads=threads, log_dir=log_dir, on_record=deliver)
@@ -166,8 +165,6 @@ def _run_chunk(specs, robot, want_logs):
     writes files identical to the local backend's. A UserError comes back as a value, so that its
     short message, not a remote traceback, reaches the user.
     """
-    from . import engine
-
     try:
         with tempfile.TemporaryDirectory(prefix="ovruf-chunk-") as tmp:
             records = engine.run_trials(

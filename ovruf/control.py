@@ -23,12 +23,11 @@ import numpy as np
 # NAVIGATION.md's wrap, into (-pi, pi]: a target straight behind (e = pi) turns the robot the same
 # way in the speed law and here
 from .angles import wrap
+from .protocol import V_MAX
 
 # Acceleration and top speed the default torque limit must afford (PROTOCOL.md): m 3 rho / 2 + c_w 0.7 / rho.
 DEFAULT_ACCELERATION = 3.0  # m/s^2
-# The same number as ovruf.navigation.speed.V_MAX (tests/test_control.py holds them equal), written
-# out because importing it would run ovruf/navigation/__init__, which loads every method and pyrvo.
-TOP_SPEED = 0.7  # m/s
+TOP_SPEED = V_MAX  # m/s
 
 # Share of the torque limit the speed integral may command on its own (anti-windup clamp).
 INTEGRAL_TORQUE_SHARE = 0.5

@@ -41,17 +41,22 @@ import numpy as np
 from ovruf.control import Controller, ControllerParams
 from ovruf.metrics import trial_metrics
 from ovruf.navigation import Navigator
-from ovruf.scenarios import GOAL_TOLERANCE, OPPONENT_RADIUS, TIME_LIMIT, protocol_scenario
+from ovruf.protocol import (
+    CONTROL_SUBSTEPS,
+    DANGER_RADIUS,
+    GOAL_TOLERANCE,
+    OPPONENT_RADIUS,
+    OUTCOMES,
+    PROTOCOL_OPPONENTS,
+    TIME_LIMIT,
+)
+from ovruf.scenarios import protocol_scenario
 from ovruf.world import World, build_world, forward_speed
 
-CONTROL_SUBSTEPS = 5  # physics steps per control step: 100 Hz on a 2 ms timestep
-PROTOCOL_OPPONENTS = 3  # opponents of protocol_scenario(seed)
 # Simulations per Batch: the Python of a control step is paid once for all of them, so more is faster
 # (closed-loop ratio on 2 cores, 3 methods x 400 protocol trials: 256 slots 0.79, 512 slots 0.82, all
 # 1200 at once 0.84), at about 0.4 MB of log and setpoint buffers per slot, touched as trials use them.
 DEFAULT_BATCH_SIZE = 512
-DANGER_RADIUS = 0.25  # m, PROTOCOL.md's danger zone for the time-in-danger metric, between centres
-OUTCOMES = ("success", "collision", "wall", "timeout", "diverged")
 
 # outcome codes in the hot path; 0 = still running
 _RUNNING, _SUCCESS, _COLLISION, _WALL, _TIMEOUT, _DIVERGED = range(6)

@@ -14,9 +14,8 @@ from fractions import Fraction
 
 import numpy as np
 
-from .scenarios import GOAL_TOLERANCE, OPPONENT_RADIUS, ROBOT_RADIUS
+from .protocol import GOAL_TOLERANCE, OPPONENT_RADIUS, OUTCOMES, ROBOT_RADIUS
 
-OUTCOMES = ("success", "collision", "wall", "timeout", "diverged")
 N_CASES = 5
 
 # The summary.csv columns the issue asks for, in order; extras follow them.

@@ -11,28 +11,14 @@ from __future__ import annotations
 import json
 import math
 import sys
-import tomllib
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from tqdm import tqdm
+
+from .backends import run_specs
 from .errors import UserError
-
-
-def read_text(path: str | Path, what: str) -> str:
-    """The text of a user's file; `what` names it in the message ("scenario", "config", ...)."""
-    try:
-        return Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such {what} file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot read: {exc}") from None
-
-
-def read_toml(path: str | Path, what: str) -> dict:
-    try:
-        return tomllib.loads(read_text(path, what))
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{path}: invalid TOML: {exc}") from None
+from .protocol import OUTCOMES
 
 
 def prepare_out(out: str | Path, jsonl_name: str, resume: bool) -> tuple[Path, Path]:
@@ -90,8 +76,6 @@ def _record_problem(rec) -> str | None:
     --resume keys on (method, seed) and the reports count outcomes: a hand-edited line without them
     must stop here with its line number, not as a KeyError deep in the summary.
     """
-    from .metrics import OUTCOMES  # metrics imports scenarios, which imports this module
-
     if not isinstance(rec, dict):
         return "not a JSON object"
     for key in ("method", "seed", "outcome"):
@@ -182,10 +166,6 @@ def run_missing(jsonl: Path, specs: Sequence, resume: bool, desc: str,
     backends.run_specs (backend, address, threads, robot, log_dir). A tqdm bar on stderr counts all
     of `specs`, the finished ones included.
     """
-    from tqdm import tqdm
-
-    from .backends import run_specs
-
     done = {(r["method"], r["seed"]) for r in read_records(jsonl)} if resume else set()
     todo = [s for s in specs if (s.method.label, s.seed) not in done]
     bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc=desc, unit="trial",

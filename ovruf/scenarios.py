@@ -20,14 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
-from .runfiles import read_text
-
-# The field of PROTOCOL.md, centred on the origin (m).
-FIELD = ((-2.5, 2.5), (-2.0, 2.0))
-ROBOT_RADIUS = 0.1  # m
-OPPONENT_RADIUS = 0.1  # m
-TIME_LIMIT = 20.0  # s of simulated time per trial
-GOAL_TOLERANCE = 0.1  # m, |H - T| at which a trial succeeds
+from .files import read_text
+from .protocol import FIELD, GOAL_TOLERANCE, HOMES, OPPONENT_RADIUS, ROBOT_RADIUS, TIME_LIMIT, V_MAX
 
 # Constants of the seeded draw (PROTOCOL.md, "A trial, from its seed").
 START_Y_RANGE = (-1.5, 1.5)
@@ -356,9 +350,6 @@ def _reflect(pos: tuple[float, float], velocity: tuple[float, float], duration: 
 
 def check_opponents(n: int, where: str) -> None:
     """UserError naming `where` when n opponents do not fit the world (its home grid)."""
-    # world imports mujoco; this module stays pure numpy unless a run is about to need the world anyway
-    from .world import HOMES
-
     if n > len(HOMES):
         raise UserError(f"{where}: at most {len(HOMES)} opponents fit the world, got {n}")
 
@@ -435,9 +426,6 @@ def crossing() -> Scenario:
     moving at 0.4 m/s straight down starts that far above the midpoint, so both arrive together.
     It carries on across the field and then stands.
     """
-    # here, not at the top: ovruf.navigation loads every method (and pyrvo), which scenes never need
-    from .navigation.speed import V_MAX
-
     speed = 0.4  # m/s
     meet = math.dist(_S, (0.0, 0.0)) / V_MAX
     y0 = speed * meet

@@ -33,9 +33,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .engine import TrialSpec
 from .errors import UserError
-from .runfiles import jsonable, read_toml
-from .scenarios import check_opponents
+from .files import read_toml
+from .metrics import aggregate, paired_tests
+from .navigation import METHODS, Method
+from .runfiles import jsonable
+from .scenarios import NAMED_SCENARIOS, check_opponents, load_scenario, protocol_scenario
 
 TOP_KEYS = ("method", "seeds", "opponents", "scenario", "params", "grid", "random")
 RANDOM_KEYS = ("n_samples", "seed")
@@ -92,9 +96,6 @@ class Sweep:
 
     def specs(self):
         """Every (configuration, seed) trial, configuration-major."""
-        from .engine import TrialSpec
-        from .scenarios import protocol_scenario
-
         # every seed's scene drawn here, as `ovruf trials` does: one that cannot be drawn fails before
         # anything runs, and the configurations on a seed share its Scenario object
         scenes = {seed: self.scenario if self.scenario is not None
@@ -211,15 +212,11 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
 
 
 def _registry():
-    from .navigation import METHODS
-
     return METHODS
 
 
 def _method(name, params, label, fail):
     """A Method from plain values; the parameters' own ValueError becomes the caller's UserError."""
-    from .navigation import Method
-
     try:
         return Method.from_mapping(name, params, label=label)
     except (ValueError, TypeError) as exc:
@@ -322,8 +319,6 @@ def _fmt(value) -> str:
 
 
 def _scenario(value, base_dir, fail):
-    from .scenarios import NAMED_SCENARIOS, load_scenario
-
     if not isinstance(value, str) or not value:
         fail("scenario", f"expected a scenario name or a .json file, got {value!r}")
     if value not in NAMED_SCENARIOS and base_dir is not None and not Path(value).is_absolute():
@@ -345,8 +340,6 @@ def summarize(sweep: Sweep, records) -> list[dict]:
     Best: the higher success rate, then the higher Wilson lower bound (more trials), then the shorter
     mean time to goal, then the file's order.
     """
-    from .metrics import aggregate
-
     order = {c.label: i for i, c in enumerate(sweep.configurations)}
     configs = {c.label: c for c in sweep.configurations}
     # by configuration and seed: the sums, and so the last bits of the means, never depend on the
@@ -374,8 +367,6 @@ def summarize(sweep: Sweep, records) -> list[dict]:
 
 def paired_against_best(rows: list[dict], records) -> dict[str, dict]:
     """Exact McNemar test of each configuration against the best one, on their shared seeds."""
-    from .metrics import paired_tests
-
     if len(rows) < 2:
         return {}
     best = rows[0]["method"]

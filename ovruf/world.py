@@ -35,6 +35,7 @@ from mujoco import batch as mjbatch
 
 from .assets import model_path
 from .errors import UserError
+from .protocol import HOMES
 from .robot import RobotInfo, load_robot
 
 FIELD_XML = model_path("field.xml")
@@ -43,11 +44,6 @@ OPPONENT_XML = model_path("opponent.xml")
 ROBOT_PREFIX = "robot/"
 WALLS_BODY = "walls"
 
-# Opponent home positions (m): a grid on the field away from the centre, where the default robot
-# sits in a freshly reset model.
-_HOME_X = (-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5)
-_HOME_Y = (1.5, -1.5, 0.9, -0.9)
-HOMES = tuple((x, y) for y in _HOME_Y for x in _HOME_X)
 
 
 def opponent_prefix(i: int) -> str:

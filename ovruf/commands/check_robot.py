@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from ..protocol import V_MAX
+
 _UNITS = {
     "wheel_radius": "m",
     "track_width": "m",
@@ -37,7 +39,6 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from ..navigation.speed import V_MAX
     from ..world import build_world
 
     # Built as the trials build it: the robot must also assemble with the field and an opponent.

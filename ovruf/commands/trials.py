@@ -25,7 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import UserError
-from ..runfiles import check_manifest, prepare_out, read_records, read_toml, run_missing
+from ..files import read_toml
+from ..runfiles import check_manifest, prepare_out, read_records, run_missing
 
 CONFIG_KEYS = ("trials", "seed", "opponents", "scenario", "robot", "left_wheel", "right_wheel", "body",
                "methods")

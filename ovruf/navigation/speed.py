@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-V_MAX = 0.7  # m/s, the paper's robot top speed
+from ..protocol import V_MAX
+
 SLOW_RADIUS = 0.5  # m: inside it the robot slows down toward the target
 MIN_FRACTION = 0.3  # the slow-down never goes below 30 % of v_max
 

@@ -1,0 +1,26 @@
+"""The protocol's constants, each defined once (docs/protocol.md): the field, the bodies, the clock,
+the top speed, the opponents' home grid and the outcomes of a trial.
+
+A leaf: it imports nothing, so that every module (navigation, scenarios, metrics, the engine, the
+run files) can read these without importing the others.
+"""
+
+# The field, centred on the origin (m).
+FIELD = ((-2.5, 2.5), (-2.0, 2.0))
+ROBOT_RADIUS = 0.1  # m, for collisions and clearances in the metrics
+OPPONENT_RADIUS = 0.1  # m
+TIME_LIMIT = 20.0  # s of simulated time per trial
+GOAL_TOLERANCE = 0.1  # m, |H - T| at which a trial succeeds
+DANGER_RADIUS = 0.25  # m between centres: the danger zone of the time-in-danger metric
+V_MAX = 0.7  # m/s, the paper's robot top speed
+CONTROL_SUBSTEPS = 5  # physics steps per control step: 100 Hz on a 2 ms timestep
+PROTOCOL_OPPONENTS = 3  # opponents of a protocol scene
+
+# Opponent home positions (m): a grid on the field away from the centre, where the opponents sit in
+# a freshly reset world; its size caps the number of opponents a world can hold.
+_HOME_X = (-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5)
+_HOME_Y = (1.5, -1.5, 0.9, -0.9)
+HOMES = tuple((x, y) for y in _HOME_Y for x in _HOME_X)
+
+# How a trial ends, in the order of the reports' columns.
+OUTCOMES = ("success", "collision", "wall", "timeout", "diverged")
