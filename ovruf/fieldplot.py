@@ -14,9 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
-from .navigation import Method, Navigator, parse_method
 from .palette import CASE_NAMES, CASE_RGB
-from .protocol import FIELD
+from .scenarios import FIELD
 
 FIELD_X, FIELD_Y = FIELD
 DT_CONTROL = 0.01  # s; only stateful methods (ORCA) use it
@@ -68,6 +67,8 @@ def grid_points(spacing: float = 0.125, window=None) -> tuple[np.ndarray, np.nda
 
 
 def _method(method):
+    from .navigation import Method, parse_method
+
     if isinstance(method, Method):
         return method
     try:
@@ -81,6 +82,8 @@ def field_grid(method, scenario, time: float, spacing: float = 0.125, window=Non
 
     One vectorised Navigator step serves the whole grid: each grid point is one "trial" of the batch.
     """
+    from .navigation import Navigator
+
     method = _method(method)
     window = check_window(window)
     X, Y = grid_points(spacing, window)
@@ -183,6 +186,8 @@ def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: in
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
+    from .plotfit import fit
+
     if isinstance(methods, str):
         methods = [m for m in methods.split(",") if m]
     grids = [field_grid(m, scenario, time, spacing=grid, window=window) for m in methods]
@@ -190,17 +195,19 @@ def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: in
         raise UserError("--method: give at least one method")
     x0, x1, y0, y1 = grids[0].window
     aspect = (y1 - y0) / (x1 - x0)
-    fig, axes = plt.subplots(1, len(grids), figsize=(5.6 * len(grids), 5.6 * aspect + 1.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(grids), figsize=(5.6 * len(grids), 5.6 * aspect + 1.6), squeeze=False,
+                             dpi=dpi, layout="constrained")
     quivers = []
     for i, (ax, g) in enumerate(zip(axes[0], grids, strict=True)):
         quivers.append(draw_field(ax, g))
         if i == 0:
             ax.set_ylabel("y (m)")
     name = getattr(scenario, "name", None) or "scenario"
-    fig.suptitle(f"heading F over the field: {name} at t = {time:g} s (robot at rest at each arrow)")
+    title = fig.suptitle(f"heading F over the field: {name} at t = {time:g} s (robot at rest at each arrow)")
     handles = legend_handles(grids)
-    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 5), fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.11, 1, 1))
+    fit(fig, titles=[title, *(ax.title for ax in axes[0])], legends=[
+        lambda ncols: fig.legend(handles=handles, loc="outside lower center", ncols=ncols, fontsize=8,
+                                 frameon=False)])
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi)

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from .metrics import ALL_COLUMNS, aggregate, paired_tests
-from .protocol import FIELD, GOAL_TOLERANCE, V_MAX
+from .navigation.speed import V_MAX  # m/s, the paper's stated top speed
+from .scenarios import FIELD, GOAL_TOLERANCE
 
 # The paper's Table 1 (success, path length m, time s, collision) and Table 2 (OV-RUF's case shares),
 # as PROTOCOL.md quotes them.
@@ -254,21 +255,23 @@ def _pyplot():
 
 def plot_success(rows: Sequence[dict], path: Path) -> None:
     """Success rate per method with its Wilson 95 % interval as error bars."""
+    from .plotfit import fit
+
     plt = _pyplot()
     names = [r["method"] for r in rows]
     rate = np.array([r["success_rate"] for r in rows]) * 100
     lo = np.maximum(rate - np.array([r["success_ci_low"] for r in rows]) * 100, 0.0)
     hi = np.maximum(np.array([r["success_ci_high"] for r in rows]) * 100 - rate, 0.0)
-    fig, ax = plt.subplots(figsize=(max(4.0, 1.1 * len(rows) + 2), 3.6), dpi=120)
+    fig, ax = plt.subplots(figsize=(max(4.0, 1.1 * len(rows) + 2), 3.6), dpi=120, layout="constrained")
     x = np.arange(len(rows))
     ax.bar(x, rate, color="tab:blue", alpha=0.8)
     ax.errorbar(x, rate, yerr=[lo, hi], fmt="none", ecolor="black", capsize=4)
     ax.set_xticks(x, names, rotation=20 if len(rows) > 4 else 0, ha="right" if len(rows) > 4 else "center")
     ax.set_ylim(0, 105)
     ax.set_ylabel("success (%)")
-    ax.set_title("Success rate, Wilson 95 % intervals")
+    title = ax.set_title("Success rate, Wilson 95 % intervals")
     ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
+    fit(fig, titles=[title])
     fig.savefig(path)
     plt.close(fig)
 
@@ -292,6 +295,8 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
 
     Returns how many trajectories were drawn (logs that cannot be found are skipped).
     """
+    from .plotfit import fit
+
     plt = _pyplot()
     methods: dict[str, dict[int, dict]] = {}
     for r in records:
@@ -302,7 +307,8 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
     seeds = sorted(shared)[:per_method] or sorted(next(iter(methods.values())))[:per_method]
     ncols = min(3, len(methods))
     nrows = math.ceil(len(methods) / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.6 * nrows), dpi=110, squeeze=False)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.6 * nrows), dpi=110, squeeze=False,
+                             layout="constrained")
     (x0, x1), (y0, y1) = FIELD
     drawn = 0
     for ax, (method, by_seed) in zip(axes.flat, methods.items(), strict=False):
@@ -334,8 +340,8 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
             ax.legend(fontsize=7, loc="lower right")
     for ax in list(axes.flat)[len(methods):]:
         ax.axis("off")
-    fig.suptitle("Trajectories (robot solid, opponents dashed; ^ start, * target)")
-    fig.tight_layout()
+    title = fig.suptitle("Trajectories (robot solid, opponents dashed; ^ start, * target)")
+    fit(fig, titles=[title, *(ax.title for ax in axes.flat[:len(methods)])])
     fig.savefig(path)
     plt.close(fig)
     return drawn

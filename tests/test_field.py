@@ -123,3 +123,15 @@ def test_the_legend_names_each_panels_radius_when_they_differ():
     assert "R = 0.8 m (ruf, ovruf:r=0.3), 1.2 m (apf:R=1.2)" in labels
     same = [h.get_label() for h in legend_handles(grids[:1] * 2)]
     assert "r = 0.25 m" in same and "R = 0.8 m" in same
+
+
+@pytest.mark.parametrize("methods", [["ovruf"], ["ruf", "fruf", "ovruf"]])
+def test_the_field_plot_keeps_its_title_and_legend_inside(tmp_path, monkeypatch, methods):
+    from figcheck import catch_saves
+
+    saved = catch_saves(monkeypatch)
+    field_plot(methods, load_scenario("crossing"), 1.0, tmp_path / "f.png", grid=0.5)
+    (s,) = saved
+    assert s["cut"] == []
+    assert any(t.startswith("heading F over the field") for t in s["titles"])
+    assert any("target" in texts for texts in s["legends"])

@@ -147,3 +147,27 @@ def test_closeness_note_counts_the_paper_methods_that_ran():
     md = reproduce_markdown(aggregate(records), [], records)
     assert "ovruf takes the most direct paths of the two (path ratio" in md
     assert "of the three" not in md
+
+
+def _records(tmp_path, methods):
+    (tmp_path / "logs").mkdir(exist_ok=True)
+    records = []
+    for m in methods:
+        for seed, outcome in enumerate(["success", "collision", "timeout", "wall"]):
+            make_log(tmp_path / "logs" / f"{m}_{seed}.npz", seed, 0.2 * seed)
+            records.append(rec(m, seed, outcome, tmp_path))
+    return records
+
+
+@pytest.mark.parametrize("methods", [["ovruf"], ["ruf", "fruf", "ovruf"]])
+def test_plots_keep_their_titles_and_legends_inside(tmp_path, monkeypatch, methods):
+    from figcheck import catch_saves
+
+    saved = catch_saves(monkeypatch)
+    write_report(_records(tmp_path, methods), tmp_path)
+    assert [s["path"].rsplit("/", 1)[1] for s in saved] == ["success.png", "trajectories.png"]
+    for s in saved:
+        assert s["cut"] == [], s["path"]
+    success, trajectories = saved
+    assert success["titles"] and trajectories["titles"]
+    assert trajectories["legends"]  # the seeds' outcomes at least

@@ -1,0 +1,71 @@
+"""Figures that keep their titles and legends inside, however few panels they have.
+
+matplotlib's layout engines move the axes to make room for titles and legends but never make the
+figure wider, so a suptitle or a figure legend wider than a one-panel figure was cut at the PNG's
+edges. fit() measures them with the figure's own renderer and, in this order (least change to the
+picture first), wraps titles at spaces, gives legends fewer columns, and widens the figure.
+"""
+
+from __future__ import annotations
+
+import textwrap
+
+MARGIN = 6  # px kept clear between a title or legend and the figure's edge
+
+
+def _width(artist, renderer) -> float:
+    return artist.get_window_extent(renderer).width
+
+
+def _wrap(text, avail: float, renderer) -> None:
+    """Rewrap `text` (a matplotlib Text) at spaces into as few lines of even length as keep it at most
+    `avail` px wide (or down to one word a line)."""
+    words = " ".join(text.get_text().split())
+    lines = 1
+    while _width(text, renderer) > avail and lines < len(words.split()):
+        lines += 1
+        # Even lines: each about len / lines characters, so the last line is not a lone word.
+        text.set_text(textwrap.fill(words, -(-len(words) // lines), break_long_words=False))
+
+
+def _fit_legend(make, avail: float, renderer):
+    """The legend make(ncols) with the most columns that fit `avail` px, on as few rows as that
+    allows with its entries spread evenly over them; make(1) if even that is too wide."""
+    legend = make(1)
+    n = max(len(legend.legend_handles), 1)
+    ncols = n
+    while True:
+        legend.remove()
+        legend = make(ncols)
+        if ncols == 1 or _width(legend, renderer) <= avail:
+            break
+        ncols -= 1
+    even = -(-n // -(-n // ncols))  # the same number of rows, with as few columns as that needs
+    if even != ncols:
+        legend.remove()
+        legend = make(even)
+    return legend
+
+
+def fit(fig, titles=(), legends=()) -> list:
+    """Make `titles` (Text artists: a suptitle, axes titles) and figure legends fit `fig`.
+
+    An axes title must fit its axes' width, anything else the figure's. Each of `legends` is a
+    function ncols -> Legend that adds the legend to the figure: matplotlib lays out a legend's
+    columns once, when it is made, so fewer columns means a new legend. Returns the legends made.
+    The figure must use a layout engine (constrained), so that a redraw makes room for the changes.
+    """
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    for text in titles:
+        ax = getattr(text, "axes", None)
+        avail = ax.get_position().width * fig.bbox.width if ax is not None else fig.bbox.width
+        _wrap(text, avail - 2 * MARGIN, renderer)
+    made = [_fit_legend(make, fig.bbox.width - 2 * MARGIN, renderer) for make in legends]
+    # What still does not fit (one long word, a legend of one wide column) gets a wider figure.
+    wide = [t for t in titles if getattr(t, "axes", None) is None] + made
+    need = max([_width(a, renderer) + 2 * MARGIN for a in wide], default=0.0)
+    if need > fig.bbox.width:
+        fig.set_figwidth(need / fig.dpi)
+    fig.canvas.draw()
+    return made
