@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
+from .navigation import Method, Navigator, parse_method
 from .palette import CASE_NAMES, CASE_RGB
-from .scenarios import FIELD
+from .protocol import FIELD
 
 FIELD_X, FIELD_Y = FIELD
 DT_CONTROL = 0.01  # s; only stateful methods (ORCA) use it
@@ -67,8 +68,6 @@ def grid_points(spacing: float = 0.125, window=None) -> tuple[np.ndarray, np.nda
 
 
 def _method(method):
-    from .navigation import Method, parse_method
-
     if isinstance(method, Method):
         return method
     try:
@@ -82,8 +81,6 @@ def field_grid(method, scenario, time: float, spacing: float = 0.125, window=Non
 
     One vectorised Navigator step serves the whole grid: each grid point is one "trial" of the batch.
     """
-    from .navigation import Navigator
-
     method = _method(method)
     window = check_window(window)
     X, Y = grid_points(spacing, window)

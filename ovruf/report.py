@@ -14,8 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .metrics import ALL_COLUMNS, aggregate, paired_tests
-from .navigation.speed import V_MAX  # m/s, the paper's stated top speed
-from .scenarios import FIELD, GOAL_TOLERANCE
+from .protocol import FIELD, GOAL_TOLERANCE, V_MAX
 
 # The paper's Table 1 (success, path length m, time s, collision) and Table 2 (OV-RUF's case shares),
 # as PROTOCOL.md quotes them.
