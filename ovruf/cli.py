@@ -11,6 +11,9 @@ import argparse
 import importlib
 import sys
 
+import mujoco
+
+from . import __version__
 from .errors import UserError
 
 # One module per subcommand keeps this file thin and lets each grow on its own.
@@ -31,6 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ovruf",
         description="OV-RUF navigation in MuJoCo: trials, tables, videos and field plots.",
     )
+    parser.add_argument("--version", action="version",
+                        version=f"ovruf {__version__} (MuJoCo {mujoco.__version__})")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS:
         importlib.import_module(f"ovruf.commands.{name}").register(sub)
@@ -40,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # run.json records the command line
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -26,6 +26,7 @@ from .errors import UserError  # noqa: E402
 from .glyphs import GlyphAtlas, blit  # noqa: E402
 from .navigation import OVRUFParams  # noqa: E402
 from .palette import CASE_NAMES, OUTCOME_RGB, case_rgb  # noqa: E402
+from .terminal import progress_bar  # noqa: E402
 from .world import WorldView, build_world  # noqa: E402
 
 MACRO_BLOCK = 16  # H.264 macroblock: imageio-ffmpeg would silently rescale other sizes
@@ -487,8 +488,6 @@ def render_comparison(logs, out, fps=30, panel=(480, 384), robot=None, duration=
     `poster`: also save, as a PNG, the frame at which the last trial has ended (or the last frame).
     Returns {'frames', 'size', 'out', 'poster_frame'}.
     """
-    from tqdm import tqdm
-
     # The cheap checks first: building the world compiles a model.
     if not fps > 0:
         raise UserError(f"--fps: must be > 0, got {fps}")
@@ -503,11 +502,13 @@ def render_comparison(logs, out, fps=30, panel=(480, 384), robot=None, duration=
         k_poster = min(cr.first_frame_at(cr.t_end), n - 1)
         writer = open_writer(out, fps, crf=crf)
         try:
-            for k in tqdm(range(n), desc="render", unit="frame", disable=not progress, leave=False):
-                frame = cr.render_frame(k)
-                writer.append_data(frame)
-                if poster is not None and k == k_poster:
-                    _write_png(poster, frame)
+            with progress_bar(progress, total=n, desc="render", unit="frame", leave=False) as bar:
+                for k in range(n):
+                    frame = cr.render_frame(k)
+                    writer.append_data(frame)
+                    if poster is not None and k == k_poster:
+                        _write_png(poster, frame)
+                    bar.update(1)
         finally:
             writer.close()
         size = cr.frame.shape[1], cr.frame.shape[0]

@@ -59,8 +59,33 @@ def write_csv(rows: Sequence[dict], path: Path) -> None:
             w.writerow(["" if row[c] is None else row[c] for c in ALL_COLUMNS])
 
 
+def fixed_scenes(records: Sequence[dict]) -> dict[str, str]:
+    """Methods whose trials all ran one fixed scene: label -> the scene's name.
+
+    The physics is deterministic, so such trials are copies of one trial: a rate over them is that
+    trial's outcome, and neither an interval nor a paired test means anything. Protocol scenes are
+    named per seed ("protocol:7"): several of them never share a name, and one is a sample of the
+    protocol, whose interval does mean something.
+    """
+    scenes: dict[str, set] = {}
+    counts: dict[str, int] = {}
+    for r in records:
+        scenes.setdefault(r["method"], set()).add(r.get("scenario"))
+        counts[r["method"]] = counts.get(r["method"], 0) + 1
+    # records without a scene name (written by hand, or by other tools) are taken as seeded
+    return {m: str(name) for m, s in scenes.items() if len(s) == 1 for name in s
+            if name is not None and (counts[m] > 1 or not str(name).startswith("protocol:"))}
+
+
 def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "Trials") -> str:
+    """rows: metrics.aggregate's; a row with `repeats_of` (a fixed scene's name) has no intervals."""
     lines = [f"# {title}", ""]
+    repeats = {r["method"]: r["repeats_of"] for r in rows if r.get("repeats_of")}
+    if repeats:
+        lines += [f"{', '.join(repeats)}: every trial ran the fixed scene "
+                  f"{', '.join(sorted(set(repeats.values())))}. The physics is deterministic, so more "
+                  "trials of it would repeat the first: no interval or paired test is given for them.",
+                  ""]
     lines += [
         "Rates are over all trials of a method, with Wilson 95 % intervals in brackets; time, path "
         "length and path ratio are mean ± standard deviation over its successful trials.", "",
@@ -69,10 +94,12 @@ def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        rep = r.get("repeats_of")
         lines.append(
-            f"| {r['method']} | {r['trials']} | {_pct(r['success_rate'])} "
-            f"{_ci(r['success_ci_low'], r['success_ci_high'])} | {_pct(r['collision_rate'])} "
-            f"{_ci(r['collision_ci_low'], r['collision_ci_high'])} | {_pct(r['wall_rate'])} "
+            f"| {r['method']} | {r['trials']}{' identical' if rep and r['trials'] > 1 else ''} "
+            f"| {_pct(r['success_rate'])} "
+            f"{'' if rep else _ci(r['success_ci_low'], r['success_ci_high'])} | {_pct(r['collision_rate'])} "
+            f"{'' if rep else _ci(r['collision_ci_low'], r['collision_ci_high'])} | {_pct(r['wall_rate'])} "
             f"| {_pct(r['timeout_rate'])} | {_pct(r['diverged_rate'])} "
             f"| {_pm(r['mean_time_to_goal'], r['std_time_to_goal'])} "
             f"| {_pm(r['mean_path_length'], r['std_path_length'])} "
@@ -94,6 +121,8 @@ def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "
         for t in tests:
             lines.append(f"| {t['a']} | {t['b']} | {t['pairs']} | {t['a_only']} | {t['b_only']} "
                          f"| {_p(t['p'])} |")
+    elif len(rows) > 1 and repeats:
+        lines.append("A fixed scene gives each method one trial, repeated: there is nothing to test.")
     else:
         lines.append("Only one method ran: nothing to compare.")
     return "\n".join(lines) + "\n"
@@ -259,8 +288,11 @@ def plot_success(rows: Sequence[dict], path: Path) -> None:
     plt = _pyplot()
     names = [r["method"] for r in rows]
     rate = np.array([r["success_rate"] for r in rows]) * 100
-    lo = np.maximum(rate - np.array([r["success_ci_low"] for r in rows]) * 100, 0.0)
-    hi = np.maximum(np.array([r["success_ci_high"] for r in rows]) * 100 - rate, 0.0)
+    # a method that ran one fixed scene has no interval (fixed_scenes): no error bar
+    lo = np.maximum(rate - np.array([r["success_ci_low"] if r["success_ci_low"] is not None
+                                     else r["success_rate"] for r in rows]) * 100, 0.0)
+    hi = np.maximum(np.array([r["success_ci_high"] if r["success_ci_high"] is not None
+                              else r["success_rate"] for r in rows]) * 100 - rate, 0.0)
     fig, ax = plt.subplots(figsize=(max(4.0, 1.1 * len(rows) + 2), 3.6), dpi=120, layout="constrained")
     x = np.arange(len(rows))
     ax.bar(x, rate, color="tab:blue", alpha=0.8)
@@ -361,7 +393,13 @@ def write_report(records: Sequence[dict], out_dir: str | Path, reproduce: bool =
         rank = {label: i for i, label in enumerate(order)}
         records = sorted(records, key=lambda r: rank.get(r["method"], len(rank)))  # stable
     rows = aggregate(records)
-    tests = paired_tests(records)
+    repeats = fixed_scenes(records)
+    for row in rows:
+        if row["method"] in repeats:
+            row["repeats_of"] = repeats[row["method"]]
+            for key in [k for k in row if k.endswith(("_ci_low", "_ci_high"))]:
+                row[key] = None
+    tests = [t for t in paired_tests(records) if t["a"] not in repeats and t["b"] not in repeats]
     paths = {"csv": out / "summary.csv", "md": out / "summary.md",
              "success": out / "success.png", "trajectories": out / "trajectories.png"}
     write_csv(rows, paths["csv"])

@@ -10,15 +10,13 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-
-from tqdm import tqdm
 
 from .backends import run_specs
 from .errors import UserError
 from .protocol import OUTCOMES
+from .terminal import progress_bar
 
 
 def prepare_out(out: str | Path, jsonl_name: str, resume: bool) -> tuple[Path, Path]:
@@ -128,12 +126,13 @@ def read_records(path: str | Path, repair: bool = True) -> list[dict]:
 
 
 def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[str, str],
-                   table: str) -> None:
+                   table: str, provenance: dict | None = None) -> None:
     """On --resume, the records in the directory must mean what the new run means; then save the union.
 
     fixed: manifest keys that must not change, each with the words that name it in the message.
     table: the manifest key of a {label: parameters} table; a label may be added, but one that ran
-    before must keep its parameters.
+    before must keep its parameters. provenance (ovruf.provenance) is appended to the manifest's
+    `provenance` list, one entry per run that wrote into the directory, oldest first.
     """
     path = Path(path)
     new = jsonable(manifest)
@@ -153,23 +152,28 @@ def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[s
                 raise UserError(f"--resume: {label!r} ran in {path.parent} with other parameters "
                                 f"({old_table[label]}); use another label or --out")
         new[table] = {**old_table, **new[table]}
+        if provenance is not None:
+            history = old.get("provenance")
+            new["provenance"] = (history if isinstance(history, list) else []) + [jsonable(provenance)]
+    elif provenance is not None:
+        new["provenance"] = [jsonable(provenance)]
     path.write_text(json.dumps(new, indent=1, allow_nan=False) + "\n", encoding="utf-8")
 
 
 def run_missing(jsonl: Path, specs: Sequence, resume: bool, desc: str,
-                annotate: Callable[[dict], dict] | None = None, **run_options) -> None:
+                annotate: Callable[[dict], dict] | None = None, progress: bool = True,
+                **run_options) -> None:
     """Run the specs whose (label, seed) the records in `jsonl` lack (all of them unless resuming),
     appending each record to `jsonl`, flushed, as its trial ends, so Ctrl-C or a crash keeps every
     finished trial.
 
     annotate(record) may add to a record before it is written; run_options go to
-    backends.run_specs (backend, address, threads, robot, log_dir). A tqdm bar on stderr counts all
-    of `specs`, the finished ones included.
+    backends.run_specs (backend, address, threads, robot, log_dir). A progress bar on stderr, when
+    `progress` and stderr is a terminal, counts all of `specs`, the finished ones included.
     """
     done = {(r["method"], r["seed"]) for r in read_records(jsonl)} if resume else set()
     todo = [s for s in specs if (s.method.label, s.seed) not in done]
-    bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc=desc, unit="trial",
-               file=sys.stderr, dynamic_ncols=True)
+    bar = progress_bar(progress, total=len(specs), initial=len(specs) - len(todo), desc=desc, unit="trial")
     try:
         with open(jsonl, "a", encoding="utf-8") as fh:
 

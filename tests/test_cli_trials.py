@@ -52,7 +52,8 @@ def test_trials_end_to_end(tmp_path, capsys):
     md = (out / "summary.md").read_text()
     assert "exact McNemar" in md and "| ruf | ovruf:weights=1/1/1/0.5 | 2 |" in md
     assert (out / "success.png").stat().st_size > 1000 and (out / "trajectories.png").stat().st_size > 1000
-    assert "4/4" in captured.err and str(out / "summary.md") in captured.out  # the bar is on stderr
+    # stderr is no terminal here, so no bar (tests/test_cli_basics.py draws one on a terminal)
+    assert "4/4" not in captured.err and str(out / "summary.md") in captured.out
     # one line per method, in --methods order, from the report's own counts
     said = [line for line in captured.out.splitlines() if " succeeded " in line]
     assert [line.split(": ")[0] for line in said] == ["ruf", "ovruf:weights=1/1/1/0.5"]
@@ -101,7 +102,10 @@ def test_an_infinite_parameter_keeps_run_json_strict_and_resumable(tmp_path, cap
     (out / "run.json").write_text((out / "run.json").read_text().replace('"inf"', "Infinity"))
     assert main([*argv, "--trials", "2", "--resume"]) == 0, capsys.readouterr().err
     assert len(lines(out / "trials.jsonl")) == 2
-    assert _strict_json((out / "run.json").read_text()) == manifest
+    resumed = _strict_json((out / "run.json").read_text())
+    assert [p["trials"] for p in resumed.pop("provenance")] == [1, 2]
+    manifest.pop("provenance")
+    assert resumed == manifest
 
 
 def test_reproduce_tiny(tmp_path, capsys):

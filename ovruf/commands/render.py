@@ -16,6 +16,7 @@ import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from ..errors import UserError  # noqa: E402
+from ..terminal import add_progress_flag  # noqa: E402
 
 DEFAULT_METHODS = "ruf,fruf,ovruf"
 
@@ -51,7 +52,7 @@ def register(subparsers) -> None:
     p.add_argument("--robot", default=None, help="robot MJCF file (default models/robot.xml)")
     p.add_argument("--left-wheel", default=None, help="the robot's left wheel joint name")
     p.add_argument("--right-wheel", default=None, help="the robot's right wheel joint name")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_progress_flag(p)
     p.set_defaults(func=run)
 
 
@@ -151,10 +152,9 @@ def run(args) -> int:
 
 
 def _simulate(args, robot, tmp: str, progress: bool) -> list[str]:
-    from tqdm import tqdm
-
     from ..engine import TrialSpec, run_trials
     from ..scenarios import load_scenario
+    from ..terminal import progress_bar
 
     methods = _methods(args)
     if args.protocol:
@@ -164,7 +164,7 @@ def _simulate(args, robot, tmp: str, progress: bool) -> list[str]:
     else:
         scenario = load_scenario(args.scenario or "crossing")
     specs = [TrialSpec(m, args.seed, scenario) for m in methods]
-    with tqdm(total=len(specs), desc="trials", unit="trial", disable=not progress, leave=False) as bar:
+    with progress_bar(progress, total=len(specs), desc="trials", unit="trial", leave=False) as bar:
         try:
             records = run_trials(specs, robot=robot, log_dir=Path(tmp) / "logs", progress=bar.update)
         except ValueError as exc:

@@ -6,6 +6,8 @@ import shutil
 from pathlib import Path
 
 from ..errors import UserError
+from ..provenance import provenance
+from ..terminal import add_progress_flag
 
 
 def register(subparsers) -> None:
@@ -33,6 +35,7 @@ def register(subparsers) -> None:
                    help="robot MJCF (default: the bundled robot); on a cluster it must exist on every node")
     p.add_argument("--logs", action="store_true",
                    help="also keep each trial's log under DIR/logs/ (large for big sweeps)")
+    add_progress_flag(p)
     p.set_defaults(func=run)
 
 
@@ -57,13 +60,14 @@ def run(args) -> int:
     check_manifest(out / "run.json", sweep.manifest(robot), args.resume,
                    fixed={"method": "method", "opponents": "opponent count", "scenario": "scenario",
                           "robot": "robot"},
-                   table="configurations")
+                   table="configurations",
+                   provenance=provenance(getattr(args, "argv", None), sweep.seeds, len(specs)))
     if Path(args.config).resolve() != (out / "sweep.toml").resolve():
         shutil.copyfile(args.config, out / "sweep.toml")  # the study travels with its results
 
     values = {c.label: jsonable(c.values) for c in sweep.configurations}
     try:
-        run_missing(jsonl, specs, args.resume, "sweep",
+        run_missing(jsonl, specs, args.resume, "sweep", progress=not args.no_progress,
                     annotate=lambda record: {**record, "sweep": values[record["method"]]},
                     backend=args.backend, address=args.address, threads=args.threads, robot=robot,
                     log_dir=out / "logs" if args.logs else None)

@@ -26,7 +26,9 @@ from pathlib import Path
 
 from ..errors import UserError
 from ..files import read_toml
+from ..provenance import provenance
 from ..runfiles import check_manifest, prepare_out, read_records, run_missing
+from ..terminal import add_progress_flag
 
 CONFIG_KEYS = ("trials", "seed", "opponents", "scenario", "robot", "left_wheel", "right_wheel", "body",
                "methods")
@@ -62,7 +64,8 @@ def add_run_arguments(p, default_out: str = "results/trials") -> None:
     """The flags `trials` and `reproduce` share; `default_out` is where --out defaults to."""
     # --trials defaults to None, not DEFAULT_TRIALS, so that a --config file's `trials` can apply
     p.add_argument("--trials", type=int, default=None, metavar="N",
-                   help=f"trials per method: seeds SEED .. SEED+N-1 (default {DEFAULT_TRIALS})")
+                   help=f"trials per method: seeds SEED .. SEED+N-1 (default {DEFAULT_TRIALS}; 1 with a "
+                   "fixed --scenario, whose trials would only repeat each other)")
     p.add_argument("--seed", type=int, default=None, metavar="S", help="first seed (default 0)")
     p.add_argument("--robot", default=None, metavar="FILE",
                    help="robot MJCF (default: the bundled two-wheeled robot)")
@@ -81,6 +84,7 @@ def add_run_arguments(p, default_out: str = "results/trials") -> None:
                    help="keep DIR/trials.jsonl and run only the (method, seed) pairs it lacks")
     p.add_argument("--no-logs", action="store_true",
                    help="do not keep per-trial logs (DIR/logs/*.npz); trajectory plots need them")
+    add_progress_flag(p)
     p.set_defaults(default_out=default_out)
 
 
@@ -230,8 +234,11 @@ def make_plan(args, methods: list | None = None) -> Plan:
             raise UserError(f"--methods: give at least one method (known: {', '.join(METHODS)}), "
                             "or a --config file with a [methods] table")
         _check_unique(methods, where)
+    scenario_ref = pick("scenario")
     trials = pick("trials")
-    trials = DEFAULT_TRIALS if trials is None else trials
+    if trials is None:
+        # a fixed scene is deterministic: more trials of it would only repeat the first
+        trials = 1 if scenario_ref is not None else DEFAULT_TRIALS
     if trials <= 0:
         raise UserError(f"{src('trials')}: must be at least 1, got {trials}")
     seed = pick("seed") or 0
@@ -239,7 +246,6 @@ def make_plan(args, methods: list | None = None) -> Plan:
         raise UserError(f"{src('seed')}: must be >= 0, got {seed}")
     check_options(args.backend, args.threads, args.address)
 
-    scenario_ref = pick("scenario")
     opponents = pick("opponents")
     scenario = None
     if scenario_ref is not None:
@@ -295,11 +301,13 @@ def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
     # The same methods under the same labels, the same scenes and robot.
     check_manifest(out / "run.json", plan.manifest(command), args.resume,
                    fixed={"opponents": "opponent count", "scenario": "scenario", "robot": "robot"},
-                   table="methods")
+                   table="methods",
+                   provenance=provenance(getattr(args, "argv", None), plan.seeds, len(specs)))
     if plan.scenario is not None and len(plan.seeds) > 1:
         print(f"ovruf {command}: note: the fixed scene {plan.scenario.name!r} is the same for every seed, "
               "and the physics is deterministic, so its trials repeat each other", file=sys.stderr)
-    run_missing(jsonl, specs, args.resume, command, backend=args.backend, address=args.address,
+    run_missing(jsonl, specs, args.resume, command, progress=not args.no_progress,
+                backend=args.backend, address=args.address,
                 threads=args.threads, robot=plan.robot, log_dir=None if args.no_logs else out / "logs")
     records = read_records(jsonl)
     order = [m.label for m in plan.methods]
@@ -307,6 +315,11 @@ def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
                                order=order)
     for row in rows:  # in `order`, then labels only the records know; none without records
         k, n = row["successes"], row["trials"]
+        if row.get("repeats_of"):
+            what = f"{n} identical repeats of" if n > 1 else "one trial of"
+            print(f"{row['method']}: {k}/{n} succeeded ({100 * k / n:.0f} %; {what} the fixed scene "
+                  f"{row['repeats_of']!r}, so no interval)")
+            continue
         print(f"{row['method']}: {k}/{n} succeeded ({100 * k / n:.0f} %, "
               f"95 % interval {100 * row['success_ci_low']:.0f}-{100 * row['success_ci_high']:.0f} %)")
     print(jsonl)

@@ -1,0 +1,52 @@
+"""Where a run's records came from, for run.json: the software, the machine, the seeds and the command.
+
+Records are bit-for-bit repeatable for the same ovruf and MuJoCo, so these are what a reader needs to
+repeat a run or to tell two runs' records apart.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+
+from . import __version__
+
+_CHECKOUT = Path(__file__).resolve().parent.parent
+
+
+def git_commit() -> tuple[str | None, bool | None]:
+    """(commit, dirty) of the checkout ovruf runs from; (None, None) for an installed wheel."""
+    if not (_CHECKOUT / ".git").exists() or not (_CHECKOUT / "pyproject.toml").exists():
+        return None, None
+    try:
+        commit = subprocess.run(["git", "-C", str(_CHECKOUT), "rev-parse", "HEAD"], capture_output=True,
+                                text=True, timeout=10, check=True).stdout.strip()
+        status = subprocess.run(["git", "-C", str(_CHECKOUT), "status", "--porcelain", "--", "ovruf",
+                                 "models"], capture_output=True, text=True, timeout=10, check=True).stdout
+    except (OSError, subprocess.SubprocessError):  # no git on this machine, or not a repository
+        return None, None
+    return commit or None, bool(status.strip())
+
+
+def provenance(command_line: list[str] | None, seeds: range | None, trials: int) -> dict:
+    """One run's provenance. seeds: the seeds it covers (None for a fixed scene's repeats);
+    trials: how many trials it asked for, finished ones included."""
+    commit, dirty = git_commit()
+    return {
+        "ovruf_version": __version__,
+        "mujoco_version": mujoco.__version__,
+        "python_version": platform.python_version(),
+        "platform": platform.platform(),
+        "cpu_count": os.cpu_count(),
+        "git_commit": commit,
+        "git_dirty": dirty,
+        "seeds": None if seeds is None else {"start": seeds.start, "count": len(seeds)},
+        "trials": int(trials),
+        "command_line": shlex.join(["ovruf", *(sys.argv[1:] if command_line is None else command_line)]),
+    }

@@ -1,0 +1,106 @@
+"""What a user reaches for first: --version, provenance in run.json, progress bars only on a terminal
+and when wanted, and a fixed scene that is not run (or reported) as if it were a sample."""
+
+import io
+import json
+import os
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import pytest
+
+import ovruf
+from ovruf.cli import main
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_version_names_ovruf_and_mujoco(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"ovruf {ovruf.__version__} (MuJoCo {mujoco.__version__})"
+
+
+def _git_head():
+    if not (REPO / ".git").exists():
+        return None
+    return subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True, text=True,
+                          check=True).stdout.strip()
+
+
+def test_run_json_records_provenance_once_per_run(tmp_path):
+    out = tmp_path / "run"
+    argv = ["trials", "--methods", "ruf", "--trials", "2", "--seed", "5", "--out", str(out), "--no-logs"]
+    assert main(argv) == 0
+    (prov,) = json.loads((out / "run.json").read_text())["provenance"]
+    assert prov["ovruf_version"] == ovruf.__version__
+    assert prov["mujoco_version"] == mujoco.__version__
+    assert prov["python_version"] == platform.python_version()
+    assert prov["platform"] == platform.platform()
+    assert prov["cpu_count"] == os.cpu_count()
+    assert prov["git_commit"] == _git_head()
+    assert prov["seeds"] == {"start": 5, "count": 2}
+    assert prov["trials"] == 2
+    assert prov["command_line"] == "ovruf " + " ".join(argv)
+    # a resumed run adds its own entry and keeps the first
+    assert main([*argv[:-1], "--resume", "--no-logs", "--methods", "ruf,fruf"]) == 0
+    history = json.loads((out / "run.json").read_text())["provenance"]
+    assert [h["trials"] for h in history] == [2, 4] and history[0] == prov
+
+
+class _Terminal(io.StringIO):
+    def isatty(self):
+        return True
+
+
+@pytest.mark.parametrize("tty, flag, drawn", [(False, [], False), (True, [], True),
+                                              (True, ["--no-progress"], False)])
+def test_progress_bar_only_on_a_terminal_and_when_wanted(tmp_path, monkeypatch, tty, flag, drawn):
+    err = _Terminal() if tty else io.StringIO()
+    monkeypatch.setattr(sys, "stderr", err)
+    assert main(["trials", "--methods", "ruf", "--trials", "1", "--out", str(tmp_path / "o"), "--no-logs",
+                 *flag]) == 0
+    assert ("trial/s" in err.getvalue() or "1/1" in err.getvalue()) == drawn
+
+
+def test_sweep_and_render_take_no_progress():
+    from ovruf.cli import build_parser
+
+    for command in ("trials", "reproduce", "sweep", "render"):
+        sub = build_parser()._subparsers._group_actions[0].choices[command]
+        assert "--no-progress" in sub._option_string_actions, command
+
+
+def test_a_fixed_scene_runs_once_and_reports_no_interval(tmp_path, capsys):
+    out = tmp_path / "fixed"
+    assert main(["trials", "--methods", "ruf,ovruf", "--scenario", "crossing", "--out", str(out),
+                 "--no-logs"]) == 0
+    records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
+    assert sorted(r["method"] for r in records) == ["ovruf", "ruf"]  # one trial per method
+    printed = capsys.readouterr().out
+    assert "interval" in printed and "95 % interval" not in printed
+
+
+def test_repeats_of_a_fixed_scene_say_so_instead_of_intervals_and_p_values(tmp_path, capsys):
+    out = tmp_path / "repeats"
+    assert main(["trials", "--methods", "ruf,ovruf", "--scenario", "crossing", "--trials", "4",
+                 "--out", str(out), "--no-logs"]) == 0
+    records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
+    assert len(records) == 8
+    md = (out / "summary.md").read_text()
+    table = [line for line in md.splitlines() if line.startswith(("| ruf ", "| ovruf "))][:2]
+    assert len(table) == 2 and all("4 identical" in row and "[" not in row for row in table)
+    assert "no interval or paired test" in md
+    assert "| A | B |" not in md  # no McNemar table: its p-value would be an artefact of repeats
+    rows = {r.split(",")[0]: r.split(",") for r in (out / "summary.csv").read_text().splitlines()[1:]}
+    header = (out / "summary.csv").read_text().splitlines()[0].split(",")
+    assert rows["ruf"][header.index("success_ci_low")] == ""
+    # a seeded run keeps its intervals and tests
+    seeded = tmp_path / "seeded"
+    assert main(["trials", "--methods", "ruf,ovruf", "--trials", "3", "--out", str(seeded), "--no-logs"]) == 0
+    md = (seeded / "summary.md").read_text()
+    assert "| A | B |" in md and "identical" not in md
