@@ -318,7 +318,31 @@ def _resolve_log(record: dict, out_dir: Path) -> Path | None:
     return None
 
 
-_MARKERS = {"success": "o", "collision": "X", "wall": "s", "timeout": "D", "diverged": "*"}
+# The robot's last position, by outcome. No shape is used twice on the plot: "*" is the target,
+# "^" the start, a hollow "o" an opponent.
+_MARKERS = {"success": "o", "collision": "X", "wall": "s", "timeout": "D", "diverged": "P"}
+_OTHER = "h"  # an outcome this table does not know
+
+
+def _trajectory_key(outcomes: Sequence[str]) -> list:
+    """The key's entries: the line styles, then every marker on the plot with what it marks (the
+    outcome markers for `outcomes` only, "other" for any outcome _MARKERS lacks). Grey, since each
+    seed has its own colour."""
+    from matplotlib.lines import Line2D
+
+    grey = "0.25"
+    handles = [
+        Line2D([], [], color=grey, lw=1.6, label="robot path (a colour per seed)"),
+        Line2D([], [], color=grey, lw=0.7, ls="--", label="opponent path"),
+        Line2D([], [], color=grey, ls="none", marker="o", mfc="none", ms=5,
+               label="opponent when the trial ended"),
+        Line2D([], [], color=grey, ls="none", marker="^", ms=6, label="robot start"),
+        Line2D([], [], color=grey, ls="none", marker="*", ms=10, label="target"),
+    ]
+    for outcome in outcomes:
+        handles.append(Line2D([], [], color=grey, ls="none", marker=_MARKERS.get(outcome, _OTHER), ms=7,
+                              mec="black", label=f"robot's end: {outcome}"))
+    return handles
 
 
 def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_method: int = 3) -> int:
@@ -338,10 +362,12 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
     seeds = sorted(shared)[:per_method] or sorted(next(iter(methods.values())))[:per_method]
     ncols = min(3, len(methods))
     nrows = math.ceil(len(methods) / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.6 * nrows), dpi=110, squeeze=False,
+    # 0.9 in below the panels for the key, so that it does not shrink them
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.6 * nrows + 0.9), dpi=110, squeeze=False,
                              layout="constrained")
     (x0, x1), (y0, y1) = FIELD
     drawn = 0
+    ended: set[str] = set()
     for ax, (method, by_seed) in zip(axes.flat, methods.items(), strict=False):
         ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="black", lw=1))
         for j, seed in enumerate(seeds):
@@ -356,23 +382,29 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
             colour = f"C{j % 10}"
             for k in range(opp.shape[1]):
                 ax.plot(opp[:, k, 0], opp[:, k, 1], color=colour, lw=0.7, ls="--", alpha=0.45)
-                ax.plot(*opp[-1, k], "o", color=colour, ms=4, alpha=0.45)
+                ax.plot(*opp[-1, k], "o", color=colour, mfc="none", ms=5, alpha=0.6)
             ax.plot(pose[:, 0], pose[:, 1], color=colour, lw=1.6, label=f"seed {seed}: {rec['outcome']}")
             ax.plot(*start, "^", color=colour, ms=6)
             ax.plot(*target, "*", color=colour, ms=10)
-            ax.plot(pose[-1, 0], pose[-1, 1], _MARKERS.get(rec["outcome"], "o"), color=colour, ms=7,
+            ax.plot(pose[-1, 0], pose[-1, 1], _MARKERS.get(rec["outcome"], _OTHER), color=colour, ms=7,
                     markeredgecolor="black")
+            ended.add(rec["outcome"] if rec["outcome"] in _MARKERS else "other")
             drawn += 1
         ax.set_xlim(x0 - 0.1, x1 + 0.1)
         ax.set_ylim(y0 - 0.1, y1 + 0.1)
         ax.set_aspect("equal")
         ax.set_title(method)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
         if ax.lines:
             ax.legend(fontsize=7, loc="lower right")
     for ax in list(axes.flat)[len(methods):]:
         ax.axis("off")
-    title = fig.suptitle("Trajectories (robot solid, opponents dashed; ^ start, * target)")
-    fit(fig, titles=[title, *(ax.title for ax in axes.flat[:len(methods)])])
+    title = fig.suptitle(f"Trajectories of seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}")
+    key = _trajectory_key([o for o in (*_MARKERS, "other") if o in ended])
+    fit(fig, titles=[title, *(ax.title for ax in axes.flat[:len(methods)])], legends=[
+        lambda ncols: fig.legend(handles=key, loc="outside lower center", ncols=ncols, fontsize=8,
+                                 frameon=False)])
     fig.savefig(path)
     plt.close(fig)
     return drawn

@@ -68,6 +68,7 @@ def catch_saves(monkeypatch) -> list[dict]:
             "titles": [t.get_text() for t in titles],
             "legends": [[t.get_text() for t in leg.get_texts()] for leg in legends],
             "path": str(args[0]) if args else str(kwargs.get("fname")),
+            "figure": self,  # closing it in pyplot leaves its artists to inspect
         })
         return real(self, *args, **kwargs)
 

@@ -155,7 +155,7 @@ def _records(tmp_path, methods):
     for m in methods:
         for seed, outcome in enumerate(["success", "collision", "timeout", "wall"]):
             make_log(tmp_path / "logs" / f"{m}_{seed}.npz", seed, 0.2 * seed)
-            records.append(rec(m, seed, outcome, tmp_path))
+            records.append({**rec(m, seed, outcome, tmp_path), "scenario": f"protocol:{seed}"})
     return records
 
 
@@ -171,3 +171,38 @@ def test_plots_keep_their_titles_and_legends_inside(tmp_path, monkeypatch, metho
     success, trajectories = saved
     assert success["titles"] and trajectories["titles"]
     assert trajectories["legends"]  # the seeds' outcomes at least
+
+
+def _marker_key(line):
+    """What tells a marker apart on the plot: its shape and whether it is hollow."""
+    return line.get_marker(), str(line.get_markerfacecolor()) == "none"
+
+
+def test_trajectories_have_units_and_a_key_for_every_marker(tmp_path, monkeypatch):
+    from figcheck import catch_saves
+
+    saved = catch_saves(monkeypatch)
+    records = _records(tmp_path, ["ruf", "ovruf"])
+    records[2]["outcome"] = "diverged"  # ruf's seed 2; ovruf's timed out
+    write_report(records, tmp_path)
+    fig = saved[1]["figure"]
+    panels = [ax for ax in fig.axes if ax.get_title() in ("ruf", "ovruf")]
+    assert len(panels) == 2
+    for ax in panels:
+        assert (ax.get_xlabel(), ax.get_ylabel()) == ("x (m)", "y (m)")
+    (key,) = fig.legends
+    named = {_marker_key(h): h.get_label() for h in key.legend_handles
+             if h.get_marker() not in (None, "None")}
+    assert len(named) == len(set(named.values()))  # one marker, one meaning
+    drawn = {_marker_key(line) for ax in panels for line in ax.lines
+             if line.get_marker() not in (None, "None", "")}
+    assert drawn <= set(named), f"markers drawn without a name in the key: {drawn - set(named)}"
+    labels = " | ".join(named.values())
+    for words in ("start", "target", "opponent", "success", "collision", "timeout", "diverged"):
+        assert words in labels
+    # The panels differ in one marker each: ruf's diverged end, ovruf's timed-out end.
+    ruf, ovruf = ({_marker_key(line) for line in ax.lines} for ax in panels)
+    assert ruf ^ ovruf == {("P", False), ("D", False)}
+    lines = {h.get_label(): h.get_linestyle() for h in key.legend_handles}
+    assert lines[next(k for k in lines if k.startswith("robot path"))] == "-"
+    assert lines[next(k for k in lines if k.startswith("opponent path"))] == "--"
