@@ -460,7 +460,8 @@ def _axis(key: str) -> str:
 
 
 def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
-    """Success rate over a 2-parameter grid, one cell per configuration, annotated."""
+    """Success rate over a 2-parameter grid, one cell per configuration, annotated; cells, their
+    labels and the colour bar all in percent."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -472,9 +473,9 @@ def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
     for row in rows:
         i = [_fmt(v) for v in ys].index(_fmt(row[ky]))
         j = [_fmt(v) for v in xs].index(_fmt(row[kx]))
-        rate[i, j] = row["success_rate"]
+        rate[i, j] = 100 * row["success_rate"]
     fig, ax = plt.subplots(figsize=(1.2 * len(xs) + 2.5, 0.8 * len(ys) + 2), dpi=120)
-    image = ax.imshow(np.ma.masked_invalid(rate), origin="lower", cmap="viridis", vmin=0, vmax=1,
+    image = ax.imshow(np.ma.masked_invalid(rate), origin="lower", cmap="viridis", vmin=0, vmax=100,
                       aspect="auto")
     ax.set_xticks(range(len(xs)), [_fmt(v) for v in xs])
     ax.set_yticks(range(len(ys)), [_fmt(v) for v in ys])
@@ -485,9 +486,9 @@ def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
     for i in range(len(ys)):
         for j in range(len(xs)):
             if np.isfinite(rate[i, j]):
-                ax.text(j, i, f"{100 * rate[i, j]:.0f} %", ha="center", va="center",
-                        color="black" if rate[i, j] > 0.6 else "white", fontsize=9)
-    fig.colorbar(image, ax=ax, label="success rate")
+                ax.text(j, i, f"{rate[i, j]:.0f} %", ha="center", va="center",
+                        color="black" if rate[i, j] > 60 else "white", fontsize=9)
+    fig.colorbar(image, ax=ax, label="success rate (%)")
     fig.tight_layout()
     fig.savefig(out)
     plt.close(fig)

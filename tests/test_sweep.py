@@ -340,3 +340,35 @@ def test_the_ablation_never_interferes_end_to_end():
                               if r["method"] == label) for label in (spec, never)}
     assert interfering[never] == 0.0
     assert interfering[spec] > 0.0
+
+
+def test_the_heatmap_cells_and_its_colour_bar_are_both_percent(tmp_path, monkeypatch):
+    from figcheck import catch_saves
+    from matplotlib.image import AxesImage
+
+    from ovruf.sweep import write_summary
+
+    saved = catch_saves(monkeypatch)
+    sweep = parse_sweep({"method": "ovruf", "seeds": {"count": 4},
+                         "grid": {"R": [0.6, 0.8], "r": [0.2, 0.25]}})
+    wins = dict(zip((c.label for c in sweep.configurations), (4, 3, 1, 0), strict=True))
+    records = [record(label, s, "success" if s < k else "collision", 7.0 if s < k else None)
+               for label, k in wins.items() for s in range(4)]
+    write_summary(sweep, records, tmp_path)
+    (s,) = saved
+    assert s["cut"] == []
+    fig = s["figure"]
+    heat, bar = fig.axes  # the cells, then the colour bar
+    (image,) = [a for a in heat.get_children() if isinstance(a, AxesImage)]
+    shown = np.ma.filled(image.get_array(), np.nan)
+    cells = {}
+    for text in heat.texts:
+        x, y = text.get_position()
+        cells[(round(y), round(x))] = text.get_text()
+    # By hand: 4, 3, 1 and 0 successes of 4 are 100, 75, 25 and 0 %.
+    assert sorted(cells.values()) == ["0 %", "100 %", "25 %", "75 %"]
+    for (i, j), label in cells.items():
+        assert float(label.removesuffix(" %")) == pytest.approx(shown[i, j])  # the colour is the number
+    assert image.norm.vmin == 0 and image.norm.vmax == 100
+    assert bar.get_ylim() == pytest.approx((0, 100))
+    assert "%" in bar.get_ylabel()
