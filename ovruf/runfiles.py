@@ -8,9 +8,12 @@ different experiments in one file.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import math
-from collections.abc import Callable, Sequence
+import os
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 from .backends import run_specs
@@ -18,14 +21,63 @@ from .errors import UserError
 from .protocol import OUTCOMES
 from .terminal import progress_bar
 
+LOCK_NAME = ".ovruf.lock"
+# The locks this process holds, by directory: an open file keeps its flock until the process ends,
+# and the kernel drops it when the process dies, however it dies, so a killed run leaves no stale lock.
+_LOCKS: dict[Path, object] = {}
+
+
+def lock_out(out: Path) -> None:
+    """Own the run directory for the rest of this process, or refuse: two processes appending to one
+    trials.jsonl would lose and duplicate records. The lock file holds the owner's PID, for the message."""
+    key = out.resolve()
+    if key in _LOCKS:
+        return
+    try:
+        fh = open(out / LOCK_NAME, "a+", encoding="utf-8")
+    except OSError as exc:
+        raise UserError(f"--out: cannot write in {out}: {exc.strerror or exc}") from None
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.seek(0)
+        pid = fh.read().strip() or "unknown"
+        fh.close()
+        raise UserError(f"--out {out}: another ovruf run (PID {pid}) is writing there; wait for it to end, "
+                        "or choose another --out") from None
+    fh.seek(0)
+    fh.truncate()
+    fh.write(f"{os.getpid()}\n")
+    fh.flush()
+    _LOCKS[key] = fh
+
+
+def unlock_out(out: Path) -> None:
+    """Give up the directory before the process ends (the Python API runs several in one process)."""
+    fh = _LOCKS.pop(Path(out).resolve(), None)
+    if fh is not None:
+        fh.close()
+
+
+@contextmanager
+def owned_out(out: str | Path, jsonl_name: str, resume: bool) -> Iterator[tuple[Path, Path]]:
+    """prepare_out, and the directory given up again when the block ends."""
+    out, jsonl = prepare_out(out, jsonl_name, resume)
+    try:
+        yield out, jsonl
+    finally:
+        unlock_out(out)
+
 
 def prepare_out(out: str | Path, jsonl_name: str, resume: bool) -> tuple[Path, Path]:
-    """Create the run directory; refuse to overwrite finished records unless resuming."""
+    """Create the run directory and own it (lock_out); refuse to overwrite finished records unless
+    resuming."""
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"--out: cannot create {out}: {exc.strerror or exc}") from None
+    lock_out(out)
     jsonl = out / jsonl_name
     if not resume and jsonl.exists() and jsonl.stat().st_size > 0:
         raise UserError(f"--out: {jsonl} exists; pass --resume to complete it, or choose another --out")

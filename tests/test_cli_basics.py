@@ -104,3 +104,53 @@ def test_repeats_of_a_fixed_scene_say_so_instead_of_intervals_and_p_values(tmp_p
     assert main(["trials", "--methods", "ruf,ovruf", "--trials", "3", "--out", str(seeded), "--no-logs"]) == 0
     md = (seeded / "summary.md").read_text()
     assert "| A | B |" in md and "identical" not in md
+
+
+# ---------------------------------------------------------------------------------------------------
+# One writer per run directory
+
+OVRUF = [sys.executable, "-m", "ovruf.cli"]
+
+
+def _start_writer(out, seeds=40):
+    cmd = [*OVRUF, "trials", "--methods", "ruf,ovruf", "--trials", str(seeds), "--opponents", "2",
+           "--threads", "1", "--out", str(out), "--no-logs"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    lock = out / ".ovruf.lock"
+    import time
+
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if lock.exists() and lock.read_text().strip() == str(proc.pid):
+            return proc, cmd
+        time.sleep(0.01)
+    raise AssertionError(f"the first writer never took its lock: {proc.communicate()[1]}")
+
+
+def test_a_second_writer_is_refused_and_the_first_keeps_every_record(tmp_path, capsys):
+    out = tmp_path / "shared_out"
+    proc, cmd = _start_writer(out)
+    try:
+        for extra in ([], ["--resume"]):
+            assert main(["trials", "--methods", "ruf", "--trials", "2", "--out", str(out), "--no-logs",
+                         *extra]) == 2
+            err = capsys.readouterr().err
+            assert f"PID {proc.pid}" in err and str(out) in err and len(err.strip().splitlines()) == 1
+    finally:
+        _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stderr
+    records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
+    pairs = [(r["method"], r["seed"]) for r in records]
+    assert len(pairs) == len(set(pairs)) == 80
+
+
+def test_a_killed_writer_leaves_no_stale_lock(tmp_path):
+    import signal
+
+    out = tmp_path / "killed_out"
+    proc, cmd = _start_writer(out)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert (out / ".ovruf.lock").read_text().strip() == str(proc.pid)  # the file stays; its lock went
+    assert main(["trials", "--methods", "ruf", "--trials", "1", "--out", str(out / "x"), "--no-logs"]) == 0
+    assert main([*cmd[cmd.index("trials"):], "--resume"]) == 0

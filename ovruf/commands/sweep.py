@@ -41,7 +41,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from ..backends import check_options
-    from ..runfiles import check_manifest, jsonable, prepare_out, read_records, run_missing
+    from ..runfiles import check_manifest, jsonable, owned_out, read_records, run_missing
     from ..sweep import load_sweep, write_summary
 
     check_options(args.backend, args.threads, args.address)
@@ -55,31 +55,31 @@ def run(args) -> int:
         from ..robot import load_robot
 
         load_robot(robot)  # a bad robot fails now, before anything is written
-    out, jsonl = prepare_out(args.out, "sweep.jsonl", args.resume)
-    # A changed sweep file must not mix its records with the old ones.
-    check_manifest(out / "run.json", sweep.manifest(robot), args.resume,
-                   fixed={"method": "method", "opponents": "opponent count", "scenario": "scenario",
-                          "robot": "robot"},
-                   table="configurations",
-                   provenance=provenance(getattr(args, "argv", None), sweep.seeds, len(specs)))
-    if Path(args.config).resolve() != (out / "sweep.toml").resolve():
-        shutil.copyfile(args.config, out / "sweep.toml")  # the study travels with its results
+    with owned_out(args.out, "sweep.jsonl", args.resume) as (out, jsonl):
+        # A changed sweep file must not mix its records with the old ones.
+        check_manifest(out / "run.json", sweep.manifest(robot), args.resume,
+                       fixed={"method": "method", "opponents": "opponent count", "scenario": "scenario",
+                              "robot": "robot"},
+                       table="configurations",
+                       provenance=provenance(getattr(args, "argv", None), sweep.seeds, len(specs)))
+        if Path(args.config).resolve() != (out / "sweep.toml").resolve():
+            shutil.copyfile(args.config, out / "sweep.toml")  # the study travels with its results
 
-    values = {c.label: jsonable(c.values) for c in sweep.configurations}
-    try:
-        run_missing(jsonl, specs, args.resume, "sweep", progress=not args.no_progress,
-                    annotate=lambda record: {**record, "sweep": values[record["method"]]},
-                    backend=args.backend, address=args.address, threads=args.threads, robot=robot,
-                    log_dir=out / "logs" if args.logs else None)
-    finally:
-        # after Ctrl-C too: the summary of the trials that finished
-        records = read_records(jsonl)
-        rows = write_summary(sweep, records, out) if records else []
-    if rows:
-        best = rows[0]
-        print(f"{len(records)} trials; best: {best['method']} "
-              f"(success {100 * best['success_rate']:.1f} %, {best['trials']} trials)")
-    for name in ("sweep.jsonl", "summary.md", "summary.csv", "heatmap.png"):
-        if (out / name).exists():
-            print(out / name)
+        values = {c.label: jsonable(c.values) for c in sweep.configurations}
+        try:
+            run_missing(jsonl, specs, args.resume, "sweep", progress=not args.no_progress,
+                        annotate=lambda record: {**record, "sweep": values[record["method"]]},
+                        backend=args.backend, address=args.address, threads=args.threads, robot=robot,
+                        log_dir=out / "logs" if args.logs else None)
+        finally:
+            # after Ctrl-C too: the summary of the trials that finished
+            records = read_records(jsonl)
+            rows = write_summary(sweep, records, out) if records else []
+        if rows:
+            best = rows[0]
+            print(f"{len(records)} trials; best: {best['method']} "
+                  f"(success {100 * best['success_rate']:.1f} %, {best['trials']} trials)")
+        for name in ("sweep.jsonl", "summary.md", "summary.csv", "heatmap.png"):
+            if (out / name).exists():
+                print(out / name)
     return 0

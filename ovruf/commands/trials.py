@@ -27,7 +27,7 @@ from pathlib import Path
 from ..errors import UserError
 from ..files import read_toml
 from ..provenance import provenance
-from ..runfiles import check_manifest, prepare_out, read_records, run_missing
+from ..runfiles import check_manifest, owned_out, read_records, run_missing
 from ..terminal import add_progress_flag
 
 CONFIG_KEYS = ("trials", "seed", "opponents", "scenario", "robot", "left_wheel", "right_wheel", "body",
@@ -297,35 +297,35 @@ def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
                 raise UserError(f"--opponents: {exc}") from None
         specs.extend(TrialSpec(m, seed, scene) for m in plan.methods)
 
-    out, jsonl = prepare_out(args.out or args.default_out, "trials.jsonl", args.resume)
-    # The same methods under the same labels, the same scenes and robot.
-    check_manifest(out / "run.json", plan.manifest(command), args.resume,
-                   fixed={"opponents": "opponent count", "scenario": "scenario", "robot": "robot"},
-                   table="methods",
-                   provenance=provenance(getattr(args, "argv", None), plan.seeds, len(specs)))
-    if plan.scenario is not None and len(plan.seeds) > 1:
-        print(f"ovruf {command}: note: the fixed scene {plan.scenario.name!r} is the same for every seed, "
-              "and the physics is deterministic, so its trials repeat each other", file=sys.stderr)
-    run_missing(jsonl, specs, args.resume, command, progress=not args.no_progress,
-                backend=args.backend, address=args.address,
-                threads=args.threads, robot=plan.robot, log_dir=None if args.no_logs else out / "logs")
-    records = read_records(jsonl)
-    order = [m.label for m in plan.methods]
-    paths, rows = write_report(records, out, reproduce=reproduce, title=f"Trials ({command})",
-                               order=order)
-    for row in rows:  # in `order`, then labels only the records know; none without records
-        k, n = row["successes"], row["trials"]
-        if row.get("repeats_of"):
-            what = f"{n} identical repeats of" if n > 1 else "one trial of"
-            print(f"{row['method']}: {k}/{n} succeeded ({100 * k / n:.0f} %; {what} the fixed scene "
-                  f"{row['repeats_of']!r}, so no interval)")
-            continue
-        print(f"{row['method']}: {k}/{n} succeeded ({100 * k / n:.0f} %, "
-              f"95 % interval {100 * row['success_ci_low']:.0f}-{100 * row['success_ci_high']:.0f} %)")
-    print(jsonl)
-    for key in ("csv", "md", "success", "trajectories"):
-        if paths[key].exists():
-            print(paths[key])
+    with owned_out(args.out or args.default_out, "trials.jsonl", args.resume) as (out, jsonl):
+        # The same methods under the same labels, the same scenes and robot.
+        check_manifest(out / "run.json", plan.manifest(command), args.resume,
+                       fixed={"opponents": "opponent count", "scenario": "scenario", "robot": "robot"},
+                       table="methods",
+                       provenance=provenance(getattr(args, "argv", None), plan.seeds, len(specs)))
+        if plan.scenario is not None and len(plan.seeds) > 1:
+            print(f"ovruf {command}: note: the fixed scene {plan.scenario.name!r} is the same for every "
+                  "seed, and the physics is deterministic, so its trials repeat each other", file=sys.stderr)
+        run_missing(jsonl, specs, args.resume, command, progress=not args.no_progress,
+                    backend=args.backend, address=args.address,
+                    threads=args.threads, robot=plan.robot, log_dir=None if args.no_logs else out / "logs")
+        records = read_records(jsonl)
+        order = [m.label for m in plan.methods]
+        paths, rows = write_report(records, out, reproduce=reproduce, title=f"Trials ({command})",
+                                   order=order)
+        for row in rows:  # in `order`, then labels only the records know; none without records
+            k, n = row["successes"], row["trials"]
+            if row.get("repeats_of"):
+                what = f"{n} identical repeats of" if n > 1 else "one trial of"
+                print(f"{row['method']}: {k}/{n} succeeded ({100 * k / n:.0f} %; {what} the fixed scene "
+                      f"{row['repeats_of']!r}, so no interval)")
+                continue
+            print(f"{row['method']}: {k}/{n} succeeded ({100 * k / n:.0f} %, "
+                  f"95 % interval {100 * row['success_ci_low']:.0f}-{100 * row['success_ci_high']:.0f} %)")
+        print(jsonl)
+        for key in ("csv", "md", "success", "trajectories"):
+            if paths[key].exists():
+                print(paths[key])
     return 0
 
 
