@@ -38,6 +38,9 @@ class FieldGrid:
     opp_vel: np.ndarray  # (K, 2)
     r: float
     R: float
+    # False for a method with no rings and no cases of its own (ORCA: Navigator labels its steps 1 or
+    # 5 by distance alone): its panel draws no rings, and arrows of one colour.
+    rings: bool = True
 
 
 def check_window(window) -> tuple[float, float, float, float]:
@@ -111,13 +114,21 @@ def field_grid(method, scenario, time: float, spacing: float = 0.125, window=Non
         opp_vel=vel,
         r=r,
         R=R,
+        # the ring fields' family (a field function in the registry) has radii and cases; ORCA,
+        # driven through pyrvo instead (field None), has neither
+        rings=method.info.field is not None,
     )
+
+
+NO_RINGS_RGB = (0.15, 0.15, 0.15)  # the arrows of a method without cases: no case's colour
+NO_RINGS_NOTE = "no rings or cases"
 
 
 def draw_field(ax, g: FieldGrid, opponent_radius: float = 0.1):
     """One panel: arrows coloured by case, opponents with velocity arrows and rings, the target.
 
-    Returns the Quiver artist (its U, V are the plotted F).
+    A method without rings (g.rings False) gets arrows of one colour, no rings, and says so in its
+    title. Returns the Quiver artist (its U, V are the plotted F).
     """
     from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.patches import Circle, Rectangle
@@ -126,15 +137,18 @@ def draw_field(ax, g: FieldGrid, opponent_radius: float = 0.1):
     norm = BoundaryNorm(np.arange(0.5, 6.0, 1.0), cmap.N)
     dx = abs(g.X[0, 1] - g.X[0, 0]) if g.X.shape[1] > 1 else 0.125
     # scale_units="xy": a unit F is drawn 0.8 grid steps long, so neighbours never overlap.
-    q = ax.quiver(
-        g.X, g.Y, g.U, g.V, g.case, cmap=cmap, norm=norm, angles="xy", scale_units="xy",
-        scale=1.0 / (0.8 * dx), width=0.0035, headwidth=3.5, headlength=4.0, zorder=2,
-    )
+    arrows = dict(angles="xy", scale_units="xy", scale=1.0 / (0.8 * dx), width=0.0035, headwidth=3.5,
+                  headlength=4.0, zorder=2)
+    if g.rings:
+        q = ax.quiver(g.X, g.Y, g.U, g.V, g.case, cmap=cmap, norm=norm, **arrows)
+    else:
+        q = ax.quiver(g.X, g.Y, g.U, g.V, color=NO_RINGS_RGB, **arrows)
     ax.add_patch(Rectangle((FIELD_X[0], FIELD_Y[0]), FIELD_X[1] - FIELD_X[0], FIELD_Y[1] - FIELD_Y[0],
                            fill=False, lw=1.5, ec="k", zorder=1))
     for o, v in zip(g.opp_pos, g.opp_vel, strict=True):
-        ax.add_patch(Circle(o, g.R, fill=False, ls="--", lw=1.0, ec="0.25", zorder=3))
-        ax.add_patch(Circle(o, g.r, fill=False, ls="-", lw=1.2, ec="0.1", zorder=3))
+        if g.rings:
+            ax.add_patch(Circle(o, g.R, fill=False, ls="--", lw=1.0, ec="0.25", zorder=3))
+            ax.add_patch(Circle(o, g.r, fill=False, ls="-", lw=1.2, ec="0.1", zorder=3))
         ax.add_patch(Circle(o, opponent_radius, fc="0.15", ec="k", zorder=4))
         if np.hypot(*v) > 1e-9:
             # Drawn as 1 s of motion, so its length reads in metres per second.
@@ -145,23 +159,28 @@ def draw_field(ax, g: FieldGrid, opponent_radius: float = 0.1):
     ax.set_xlim(x0 - 0.05, x1 + 0.05)
     ax.set_ylim(y0 - 0.05, y1 + 0.05)
     ax.set_aspect("equal")
-    ax.set_title(g.label)
+    ax.set_title(g.label if g.rings else f"{g.label} ({NO_RINGS_NOTE})")
     ax.set_xlabel("x (m)")
     return q
 
 
 def legend_handles(grids: list[FieldGrid]) -> list:
-    """Legend entries: the cases that occur in any panel, then the scene's marks."""
+    """Legend entries: the cases that occur in any panel with rings, an entry for the panels without
+    (ORCA's), then the scene's marks, with the rings only if some panel draws them."""
     from matplotlib.lines import Line2D
 
-    present = sorted(set().union(*(np.unique(g.case).tolist() for g in grids)) & set(CASE_NAMES))
+    ringed = [g for g in grids if g.rings]
+    plain = [g.label for g in grids if not g.rings]
+    present = sorted(set().union(*(np.unique(g.case).tolist() for g in ringed)) & set(CASE_NAMES))
     handles = [Line2D([], [], color=CASE_RGB[c], lw=5, label=f"case {CASE_NAMES[c]}") for c in present]
-    handles += [
-        Line2D([], [], color="crimson", lw=2, label="opponent velocity (1 s of motion)"),
-        Line2D([], [], color="0.1", lw=1.2, label=_radius_label("r", grids)),
-        Line2D([], [], color="0.25", lw=1.0, ls="--", label=_radius_label("R", grids)),
-        Line2D([], [], color="gold", marker="*", ms=12, mec="k", lw=0, label="target"),
-    ]
+    if plain:
+        handles.append(Line2D([], [], color=NO_RINGS_RGB, lw=5,
+                              label=f"{', '.join(plain)}: heading F, no cases and no rings"))
+    handles.append(Line2D([], [], color="crimson", lw=2, label="opponent velocity (1 s of motion)"))
+    if ringed:
+        handles += [Line2D([], [], color="0.1", lw=1.2, label=_radius_label("r", ringed)),
+                    Line2D([], [], color="0.25", lw=1.0, ls="--", label=_radius_label("R", ringed))]
+    handles.append(Line2D([], [], color="gold", marker="*", ms=12, mec="k", lw=0, label="target"))
     return handles
 
 

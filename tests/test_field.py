@@ -135,3 +135,39 @@ def test_the_field_plot_keeps_its_title_and_legend_inside(tmp_path, monkeypatch,
     assert s["cut"] == []
     assert any(t.startswith("heading F over the field") for t in s["titles"])
     assert any("target" in texts for texts in s["legends"])
+
+
+def _rings(ax):
+    from matplotlib.patches import Circle
+
+    # the opponents' bodies are filled discs; the rings are outlines
+    return [p.radius for p in ax.patches if isinstance(p, Circle) and not p.get_fill()]
+
+
+def test_orca_has_no_rings_and_no_case_colours(tmp_path, monkeypatch):
+    from figcheck import catch_saves
+    from matplotlib.quiver import Quiver
+
+    scenario = load_scenario("crossing")
+    saved = catch_saves(monkeypatch)
+    field_plot(["ruf", "orca"], scenario, 1.0, tmp_path / "f.png", grid=0.5)
+    field_plot(["orca"], scenario, 1.0, tmp_path / "orca.png", grid=0.5)
+    both, alone = (s["figure"] for s in saved)
+    assert [s["cut"] for s in saved] == [[], []]
+    ruf, orca = both.axes
+    n = scenario.n_opponents
+    assert sorted(_rings(ruf)) == [0.25] * n + [0.8] * n  # RUF's rings r and R round each opponent
+    assert _rings(orca) == []
+    (q_ruf,), (q_orca,) = ([c for c in ax.get_children() if isinstance(c, Quiver)] for ax in (ruf, orca))
+    assert q_ruf.get_array() is not None  # coloured by case
+    assert q_orca.get_array() is None and len({tuple(c) for c in q_orca.get_facecolors()}) == 1
+    assert "no rings" in orca.get_title() and "no rings" not in ruf.get_title()
+    (legend,) = both.legends
+    texts = [t.get_text() for t in legend.get_texts()]
+    assert "r = 0.25 m" in texts and "R = 0.8 m" in texts  # RUF's, with no ORCA value beside them
+    assert any("orca" in t and "no cases" in t for t in texts)
+    # ORCA alone: nothing in the key speaks of cases or rings but the note that it has none.
+    (legend,) = alone.legends
+    texts = [t.get_text() for t in legend.get_texts()]
+    assert not [t for t in texts if t.startswith(("case", "r =", "R ="))]
+    assert any("no cases" in t for t in texts)
