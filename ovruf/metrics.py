@@ -181,11 +181,17 @@ def aggregate(records: Iterable[dict]) -> list[dict]:
         for key in ("time_to_goal", "path_length", "path_ratio"):
             means[key] = _mean_std([r[key] for r in wins if r.get(key) is not None])
             row[f"mean_{key}"] = means[key][0]
-        weights = np.array([float(r.get("steps") or 1) for r in recs])
-        shares = np.array([r["case_shares"] for r in recs], dtype=float).reshape(n, N_CASES)
-        pooled = (weights @ shares) / weights.sum()
+        # pooled over the trials that report cases (a record without case_shares has none to pool)
+        cased = [r for r in recs
+                 if isinstance(r.get("case_shares"), list) and len(r["case_shares"]) == N_CASES]
+        if cased:
+            weights = np.array([float(r.get("steps") or 1) for r in cased])
+            shares = np.array([r["case_shares"] for r in cased], dtype=float)
+            pooled = [float(x) for x in (weights @ shares) / weights.sum()]
+        else:
+            pooled = [None] * N_CASES
         for i in range(N_CASES):
-            row[f"case{i + 1}"] = float(pooled[i])
+            row[f"case{i + 1}"] = pooled[i]
         for key in ("time_to_goal", "path_length", "path_ratio"):
             row[f"std_{key}"] = means[key][1]
         row["diverged_rate"] = counts["diverged"] / n

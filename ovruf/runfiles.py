@@ -120,25 +120,65 @@ def record_line(record: dict) -> str:
     return json.dumps(json_safe(record), allow_nan=False) + "\n"
 
 
+# The measured fields of a record and what each may hold; None (JSON null) is an undefined value.
+_NONNEGATIVE = ("time_to_goal", "path_length", "path_ratio", "energy", "turning_effort", "sim_time")
+_SHARES = ("danger_share",)
+_ANY_NUMBER = ("min_clearance",)
+# Only what keys and counts a record is required; a measured field a tool did not write reads as null.
+_REQUIRED = ("method", "seed", "outcome")
+
+
+def _number_problem(key: str, value, low: float | None = None, high: float | None = None) -> str | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        return f"{key}: expected a number or null, got {json.dumps(value)}"
+    if low is not None and value < low:
+        return f"{key}: must be >= {low:g}, got {json.dumps(value)}"
+    if high is not None and value > high:
+        return f"{key}: must be <= {high:g}, got {json.dumps(value)}"
+    return None
+
+
 def _record_problem(rec) -> str | None:
     """What keeps a parsed line from being a trial record, as '<field>: <why>', or None.
 
-    --resume keys on (method, seed) and the reports count outcomes: a hand-edited line without them
-    must stop here with its line number, not as a KeyError deep in the summary.
+    --resume keys on (method, seed) and the reports count outcomes and average the metrics: a
+    hand-edited line must stop here with its line number, not as a TypeError deep in the summary or
+    as a mean skewed by a negative time.
     """
     if not isinstance(rec, dict):
         return "not a JSON object"
-    for key in ("method", "seed", "outcome"):
+    for key in _REQUIRED:
         if key not in rec:
             return f"{key}: missing"
-    if not isinstance(rec["method"], str):
-        return f"method: expected a string, got {json.dumps(rec['method'])}"
+    if not isinstance(rec["method"], str) or not rec["method"]:
+        return f"method: expected a non-empty string, got {json.dumps(rec['method'])}"
     seed = rec["seed"]
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         return f"seed: expected an integer >= 0, got {json.dumps(seed)}"
-    if rec["outcome"] not in OUTCOMES:
+    if not isinstance(rec["outcome"], str) or rec["outcome"] not in OUTCOMES:
         return f"outcome: expected one of {', '.join(OUTCOMES)}, got {json.dumps(rec['outcome'])}"
-    return None
+    problems = ([_number_problem(k, rec.get(k), low=0.0) for k in _NONNEGATIVE]
+                + [_number_problem(k, rec.get(k), 0.0, 1.0) for k in _SHARES]
+                + [_number_problem(k, rec.get(k)) for k in _ANY_NUMBER])
+    if rec["outcome"] == "success" and "time_to_goal" in rec and rec["time_to_goal"] is None:
+        problems.append("time_to_goal: a successful trial needs its time, got null")
+    steps = rec.get("steps")
+    if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or steps < 0):
+        problems.append(f"steps: expected an integer >= 0, got {json.dumps(steps)}")
+    shares = rec.get("case_shares")
+    if shares is not None:
+        if not isinstance(shares, list) or not shares:
+            problems.append(f"case_shares: expected a list of shares or null, got {json.dumps(shares)}")
+        else:
+            problems += [_number_problem(f"case_shares[{i}]", x, 0.0, 1.0) for i, x in enumerate(shares)]
+            if any(x is None for x in shares):
+                problems.append("case_shares: a share is null")
+            elif not problems[-1:] or problems[-1] is None:
+                if abs(sum(shares) - 1.0) > 1e-6:
+                    problems.append(f"case_shares: must add up to 1, got {sum(shares):.6g}")
+    return next((p for p in problems if p), None)
 
 
 def read_records(path: str | Path, repair: bool = True) -> list[dict]:
@@ -156,6 +196,7 @@ def read_records(path: str | Path, repair: bool = True) -> list[dict]:
     with open(path, "rb") as fh:
         lines = fh.readlines()
     records, good_end = [], 0
+    seen: dict[tuple, int] = {}  # (method, seed) -> its line
     for number, line in enumerate(lines, 1):
         last = number == len(lines)
         if not line.endswith(b"\n") and last:
@@ -169,6 +210,11 @@ def read_records(path: str | Path, repair: bool = True) -> list[dict]:
         problem = _record_problem(rec)
         if problem:
             raise UserError(f"{path}: line {number}: {problem}; fix or remove the line")
+        key = (rec["method"], rec["seed"])
+        if key in seen:
+            raise UserError(f"{path}: line {number}: method {rec['method']!r}, seed {rec['seed']} again "
+                            f"(first on line {seen[key]}); remove one of the two lines")
+        seen[key] = number
         records.append(rec)
         good_end += len(line)
     if repair and good_end != path.stat().st_size:

@@ -1,0 +1,88 @@
+"""Every record read back is checked field by field, and a (method, seed) pair may appear once: a
+hand-edited or doubled line is an error naming the line, never a traceback or a skewed mean."""
+
+import json
+
+import pytest
+
+from ovruf.cli import main
+from ovruf.errors import UserError
+from ovruf.runfiles import read_records
+
+
+@pytest.fixture(scope="module")
+def good(tmp_path_factory):
+    out = tmp_path_factory.mktemp("records") / "run"
+    assert main(["trials", "--methods", "ruf,ovruf", "--trials", "3", "--out", str(out), "--no-logs"]) == 0
+    return [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
+
+
+def _write(tmp_path, records):
+    path = tmp_path / "trials.jsonl"
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+    return path
+
+
+def test_real_records_pass(tmp_path, good):
+    assert read_records(_write(tmp_path, good)) == good
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("path_ratio", "abc", "path_ratio: expected a number or null"),
+    ("time_to_goal", -5, "time_to_goal: must be >= 0"),
+    ("case_shares", [1], None),  # one share of 1 is a valid list; checked below with a sum
+    ("case_shares", [0.5, "x"], "case_shares[1]: expected a number"),
+    ("case_shares", [0.2, 0.2], "case_shares: must add up to 1"),
+    ("case_shares", "all", "case_shares: expected a list"),
+    ("danger_share", 1.5, "danger_share: must be <= 1"),
+    ("min_clearance", True, "min_clearance: expected a number"),
+    ("steps", -1, "steps: expected an integer >= 0"),
+    ("method", "", "method: expected a non-empty string"),
+    ("outcome", "won", "outcome: expected one of"),
+])
+def test_a_wrongly_typed_field_names_the_line_and_the_field(tmp_path, good, field, value, words):
+    records = [dict(r) for r in good]
+    records[2][field] = value
+    path = _write(tmp_path, records)
+    if words is None:
+        assert read_records(path)[2][field] == value
+        return
+    with pytest.raises(UserError) as exc:
+        read_records(path)
+    assert f"line 3: {words}" in str(exc.value) and str(path) in str(exc.value)
+
+
+def test_a_missing_case_shares_counts_as_none_and_a_success_needs_its_time(tmp_path, good):
+    from ovruf.metrics import aggregate
+
+    records = [dict(r) for r in good]
+    del records[1]["case_shares"]  # a tool that writes no cases; it reads and aggregates without them
+    rows = {r["method"]: r for r in aggregate(read_records(_write(tmp_path, records)))}
+    rest = [r for r in good if r["method"] == good[1]["method"] and r is not good[1]]
+    steps = sum(r["steps"] for r in rest)
+    expected = sum(r["case_shares"][0] * r["steps"] for r in rest) / steps
+    assert rows[good[1]["method"]]["case1"] == pytest.approx(expected, rel=1e-12)
+    records = [dict(r) for r in good]
+    win = next(i for i, r in enumerate(records) if r["outcome"] == "success")
+    records[win]["time_to_goal"] = None
+    with pytest.raises(UserError, match=f"line {win + 1}: time_to_goal: a successful trial needs its time"):
+        read_records(_write(tmp_path, records))
+
+
+def test_a_duplicate_pair_names_both_lines(tmp_path, good):
+    path = _write(tmp_path, [*good, good[1]])
+    with pytest.raises(UserError) as exc:
+        read_records(path)
+    assert f"line {len(good) + 1}:" in str(exc.value) and "first on line 2" in str(exc.value)
+
+
+def test_the_cli_reports_a_bad_record_in_one_line(tmp_path, good, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    records = [dict(r) for r in good]
+    records[0]["path_ratio"] = "abc"
+    _write(out, records)
+    assert main(["trials", "--methods", "ruf,ovruf", "--trials", "3", "--out", str(out), "--resume",
+                 "--no-logs"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "line 1: path_ratio" in err
