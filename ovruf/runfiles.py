@@ -203,7 +203,7 @@ def read_records(path: str | Path, repair: bool = True) -> list[dict]:
             break  # the write was cut, even if what got out happens to parse: run that trial again
         try:
             rec = json.loads(line)
-        except ValueError:
+        except (ValueError, RecursionError):
             if last:
                 break
             raise UserError(f"{path}: line {number} is not a trial record; fix or remove it") from None
@@ -238,8 +238,11 @@ def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[s
         try:
             # a manifest from an older ovruf may hold Infinity: it reads back as "inf"
             old = jsonable(json.loads(path.read_text(encoding="utf-8")))
-        except (OSError, ValueError):
+        except (OSError, ValueError, RecursionError):
             raise UserError(f"{path}: unreadable; remove it to resume without the check") from None
+        if not isinstance(old, dict):
+            raise UserError(f"{path}: not a run manifest (expected a JSON object, got "
+                            f"{type(old).__name__}); remove it to resume without the check")
         for key, what in fixed.items():
             if old.get(key) != new.get(key):
                 raise UserError(f"--resume: the {what} differs from the run in {path.parent}; "

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
-from .files import read_text
+from .files import read_json
 from .protocol import FIELD, GOAL_TOLERANCE, HOMES, OPPONENT_RADIUS, ROBOT_RADIUS, TIME_LIMIT, V_MAX
 
 # Constants of the seeded draw (PROTOCOL.md, "A trial, from its seed").
@@ -175,6 +175,8 @@ class Scenario:
             return _parse(obj, source)
         except ValueError as exc:
             raise UserError(f"{source}: {exc}") from None
+        except RecursionError:  # a structure nested past Python's limit, built by hand
+            raise UserError(f"{source}: nested too deeply to be a scene") from None
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -185,11 +187,22 @@ def _num(x: float) -> str:
     return f"{x:g}"
 
 
+def _short(value, limit: int = 60) -> str:
+    """A user's value for a message, cut to a readable length (a hostile file may hold anything)."""
+    try:
+        text = json.dumps(value)
+    except (TypeError, ValueError, RecursionError):
+        text = type(value).__name__
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _pair(value: Sequence[float], what: str) -> tuple[float, float]:
     try:
         a, b = (float(v) for v in value)
     except (TypeError, ValueError):
-        raise ValueError(f"{what}: expected two numbers, got {value!r}") from None
+        raise ValueError(f"{what}: expected two numbers, got {_short(value)}") from None
+    except OverflowError:  # an integer too large for a float, e.g. 401 digits
+        raise ValueError(f"{what}: a number is too large, got {_short(value)}") from None
     if not (math.isfinite(a) and math.isfinite(b)):
         raise ValueError(f"{what}: must be finite, got [{a}, {b}]")
     return (a, b)
@@ -243,15 +256,19 @@ def _first_problem(s: Scenario) -> str | None:
 def _expect_number(value: object, where: str) -> float:
     # bool is an int in Python; `true` as a duration is a mistake, not 1.
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"{where}: expected a number, got {json.dumps(value)}")
-    if not math.isfinite(value):
+        raise ValueError(f"{where}: expected a number, got {_short(value)}")
+    try:
+        number = float(value)
+    except OverflowError:  # an integer too large for a float, e.g. 401 digits
+        raise ValueError(f"{where}: too large, got {_short(value)}") from None
+    if not math.isfinite(number):
         raise ValueError(f"{where}: must be finite, got {value}")
-    return float(value)
+    return number
 
 
 def _expect_point(value: object, where: str) -> tuple[float, float]:
     if not isinstance(value, list) or len(value) != 2:
-        raise ValueError(f"{where}: expected [x, y], got {json.dumps(value)}")
+        raise ValueError(f"{where}: expected [x, y], got {_short(value)}")
     return (_expect_number(value[0], f"{where}[0]"), _expect_number(value[1], f"{where}[1]"))
 
 
@@ -481,12 +498,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if path.suffix.lower() != ".json" and not path.exists():
         names = ", ".join(NAMED_SCENARIOS)
         raise UserError(f"unknown scenario '{text}': choose one of {names}, or give a .json file")
-    raw = read_text(path, "scenario")
-    try:
-        obj = json.loads(raw)
-    except json.JSONDecodeError as exc:
-        raise UserError(f"{text}: invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
-    return Scenario.from_json(obj, source=text)
+    return Scenario.from_json(read_json(path, "scenario"), source=text)
 
 
 __all__ = [
