@@ -13,10 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_path
 from .errors import UserError
 from .navigation import Method, Navigator, parse_method
 from .palette import CASE_NAMES, CASE_RGB
+from .plotfit import fit
 from .protocol import FIELD
+
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")  # what matplotlib writes without extra packages
 
 FIELD_X, FIELD_Y = FIELD
 DT_CONTROL = 0.01  # s; only stateful methods (ORCA) use it
@@ -202,8 +206,9 @@ def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: in
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from .plotfit import fit
-
+    if Path(out).suffix.lower() not in PLOT_SUFFIXES:
+        raise UserError(f"--out {out}: a field plot is written as {', '.join(PLOT_SUFFIXES)}; "
+                        "give a name ending in one of them")
     if isinstance(methods, str):
         methods = [m for m in methods.split(",") if m]
     grids = [field_grid(m, scenario, time, spacing=grid, window=window) for m in methods]
@@ -224,8 +229,9 @@ def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: in
     fit(fig, titles=[title, *(ax.title for ax in axes[0])], legends=[
         lambda ncols: fig.legend(handles=handles, loc="outside lower center", ncols=ncols, fontsize=8,
                                  frameon=False)])
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi)
-    plt.close(fig)
+    try:
+        with atomic_path(out, "field plot") as tmp:
+            fig.savefig(tmp, dpi=dpi)
+    finally:
+        plt.close(fig)
     return grids, quivers

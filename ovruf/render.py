@@ -22,14 +22,19 @@ from pathlib import Path  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .atomic import atomic_path  # noqa: E402
 from .errors import UserError  # noqa: E402
 from .glyphs import GlyphAtlas, blit  # noqa: E402
 from .navigation import OVRUFParams  # noqa: E402
 from .palette import CASE_NAMES, OUTCOME_RGB, case_rgb  # noqa: E402
+from .protocol import TIME_LIMIT  # noqa: E402
 from .terminal import progress_bar  # noqa: E402
 from .world import WorldView, build_world  # noqa: E402
 
 MACRO_BLOCK = 16  # H.264 macroblock: imageio-ffmpeg would silently rescale other sizes
+# 10 minutes at 60 fps: far past any trial (a panel holds its last frame once its trial ends), and a
+# bound on what a mistyped --duration can make the renderer do
+MAX_FRAMES = 36_000
 RING_SEGMENTS = 32
 TRAIL_STEP = 0.04  # m of path between trail vertices: bounds the geom count whatever the duration
 OPP_TRAIL_STEP = 0.1  # m; opponents move straight between turns, a coarser trail is as faithful
@@ -493,6 +498,14 @@ def render_comparison(logs, out, fps=30, panel=(480, 384), robot=None, duration=
         raise UserError(f"--fps: must be > 0, got {fps}")
     if duration is not None and not duration > 0:
         raise UserError(f"--duration: must be > 0 s, got {duration}")
+    if duration is not None and duration * fps > MAX_FRAMES:
+        raise UserError(f"--duration {duration:g} at --fps {fps:g}: {duration * fps:.3g} frames, more than "
+                        f"{MAX_FRAMES:,} (a trial lasts at most {TIME_LIMIT:g} s; after it ends a panel "
+                        "only holds its last frame)")
+    if Path(out).suffix.lower() != ".mp4":
+        raise UserError(f"--out {out}: the video is an MP4; give a name ending in .mp4")
+    if poster is not None and Path(poster).suffix.lower() != ".png":
+        raise UserError(f"--poster {poster}: the poster is a PNG; give a name ending in .png")
     parse_panel(panel)
     logs = [TrialLog.load(x) for x in logs]
     if world is None:
@@ -500,17 +513,20 @@ def render_comparison(logs, out, fps=30, panel=(480, 384), robot=None, duration=
     with ComparisonRenderer(world, logs, panel=panel, fps=fps) as cr:
         n = cr.n_frames(duration)
         k_poster = min(cr.first_frame_at(cr.t_end), n - 1)
-        writer = open_writer(out, fps, crf=crf)
-        try:
-            with progress_bar(progress, total=n, desc="render", unit="frame", leave=False) as bar:
-                for k in range(n):
-                    frame = cr.render_frame(k)
-                    writer.append_data(frame)
-                    if poster is not None and k == k_poster:
-                        _write_png(poster, frame)
-                    bar.update(1)
-        finally:
-            writer.close()
+        with atomic_path(out, "video") as tmp:
+            writer = open_writer(tmp, fps, crf=crf)
+            try:
+                with progress_bar(progress, total=n, desc="render", unit="frame", leave=False) as bar:
+                    for k in range(n):
+                        frame = cr.render_frame(k)
+                        writer.append_data(frame)
+                        if poster is not None and k == k_poster:
+                            _write_png(poster, frame)
+                        bar.update(1)
+            finally:
+                # ffmpeg that could not open its output says so on stderr and raises nothing here:
+                # atomic_path then finds no file and says so
+                writer.close()
         size = cr.frame.shape[1], cr.frame.shape[0]
     return {"frames": n, "size": size, "out": str(out), "poster_frame": k_poster}
 
@@ -518,8 +534,8 @@ def render_comparison(logs, out, fps=30, panel=(480, 384), robot=None, duration=
 def _write_png(path, frame: np.ndarray) -> None:
     import imageio.v3 as iio
 
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    iio.imwrite(path, frame)
+    with atomic_path(path, "picture") as tmp:
+        iio.imwrite(tmp, frame)
 
 
 def poster(logs, out, time=None, panel=(480, 384), robot=None, world=None, fps=30) -> np.ndarray:

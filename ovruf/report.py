@@ -13,7 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_path, write_text
 from .metrics import ALL_COLUMNS, aggregate, paired_tests
+from .plotfit import fit
 from .protocol import FIELD, GOAL_TOLERANCE, V_MAX
 
 # The paper's Table 1 (success, path length m, time s, collision) and Table 2 (OV-RUF's case shares),
@@ -50,9 +52,17 @@ def _p(p: float) -> str:
     return f"{p:.3g}" if p >= 1e-4 else f"{p:.1e}"
 
 
+def _save(fig, path: Path) -> None:
+    try:
+        with atomic_path(path, "plot") as tmp:
+            fig.savefig(tmp)
+    finally:
+        _pyplot().close(fig)
+
+
 def write_csv(rows: Sequence[dict], path: Path) -> None:
     """One row per method; empty cells where a value is undefined (no successes, say)."""
-    with open(path, "w", newline="", encoding="utf-8") as f:
+    with atomic_path(path, "summary") as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(ALL_COLUMNS)
         for row in rows:
@@ -283,8 +293,6 @@ def _pyplot():
 
 def plot_success(rows: Sequence[dict], path: Path) -> None:
     """Success rate per method with its Wilson 95 % interval as error bars."""
-    from .plotfit import fit
-
     plt = _pyplot()
     names = [r["method"] for r in rows]
     rate = np.array([r["success_rate"] for r in rows]) * 100
@@ -303,8 +311,7 @@ def plot_success(rows: Sequence[dict], path: Path) -> None:
     title = ax.set_title("Success rate, Wilson 95 % intervals")
     ax.grid(axis="y", alpha=0.3)
     fit(fig, titles=[title])
-    fig.savefig(path)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def _resolve_log(record: dict, out_dir: Path) -> Path | None:
@@ -350,8 +357,6 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
 
     Returns how many trajectories were drawn (logs that cannot be found are skipped).
     """
-    from .plotfit import fit
-
     plt = _pyplot()
     methods: dict[str, dict[int, dict]] = {}
     for r in records:
@@ -405,8 +410,7 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
     fit(fig, titles=[title, *(ax.title for ax in axes.flat[:len(methods)])], legends=[
         lambda ncols: fig.legend(handles=key, loc="outside lower center", ncols=ncols, fontsize=8,
                                  frameon=False)])
-    fig.savefig(path)
-    plt.close(fig)
+    _save(fig, path)
     return drawn
 
 
@@ -440,7 +444,7 @@ def write_report(records: Sequence[dict], out_dir: str | Path, reproduce: bool =
         # The general tables follow the comparison, one heading level down.
         text = reproduce_markdown(rows, tests, records) + "\n#" + text.replace("\n## ", "\n### ")
     text += ("\n## Plots\n\n![success rates](success.png)\n\n![trajectories](trajectories.png)\n")
-    paths["md"].write_text(text, encoding="utf-8")
+    write_text(paths["md"], text, "summary")
     if rows:
         plot_success(rows, paths["success"])
         plot_trajectories(records, out, paths["trajectories"])

@@ -16,6 +16,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
+from .atomic import write_text
 from .backends import run_specs
 from .errors import UserError
 from .protocol import OUTCOMES
@@ -258,7 +259,7 @@ def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[s
             new["provenance"] = (history if isinstance(history, list) else []) + [jsonable(provenance)]
     elif provenance is not None:
         new["provenance"] = [jsonable(provenance)]
-    path.write_text(json.dumps(new, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    write_text(path, json.dumps(new, indent=1, allow_nan=False) + "\n", "run manifest")
 
 
 def run_missing(jsonl: Path, specs: Sequence, resume: bool, desc: str,
@@ -284,5 +285,9 @@ def run_missing(jsonl: Path, specs: Sequence, resume: bool, desc: str,
 
             if todo:
                 run_specs(todo, on_record=on_record, progress=bar, **run_options)
+    except OSError as exc:  # a full disk or a directory gone read-only, for a record or a log
+        where = exc.filename or jsonl
+        raise UserError(f"{where}: cannot write: {exc.strerror or exc}; the finished records are kept "
+                        f"in {jsonl}, and --resume completes the run") from None
     finally:
         bar.close()

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_path, write_text
 from .engine import TrialSpec
 from .errors import UserError
 from .files import read_toml
@@ -385,7 +386,8 @@ def write_summary(sweep: Sweep, records, out_dir: str | Path) -> list[dict]:
     out_dir = Path(out_dir)
     rows = summarize(sweep, records)
     columns = ["rank", "method", *sweep.keys, *SUMMARY_COLUMNS]
-    with open(out_dir / "summary.csv", "w", newline="", encoding="utf-8") as fh:
+    with (atomic_path(out_dir / "summary.csv", "summary") as tmp,
+          open(tmp, "w", newline="", encoding="utf-8") as fh):
         writer = csv.DictWriter(fh, fieldnames=columns)
         writer.writeheader()
         for row in rows:
@@ -395,7 +397,7 @@ def write_summary(sweep: Sweep, records, out_dir: str | Path) -> list[dict]:
     if sweep.mode == "grid" and len(sweep.keys) == 2 and rows:
         heatmap = out_dir / "heatmap.png"
         plot_heatmap(sweep, rows, heatmap)
-    (out_dir / "summary.md").write_text(_markdown(sweep, rows, tests, heatmap), encoding="utf-8")
+    write_text(out_dir / "summary.md", _markdown(sweep, rows, tests, heatmap), "summary")
     return rows
 
 
@@ -490,5 +492,8 @@ def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
                         color="black" if rate[i, j] > 60 else "white", fontsize=9)
     fig.colorbar(image, ax=ax, label="success rate (%)")
     fig.tight_layout()
-    fig.savefig(out)
-    plt.close(fig)
+    try:
+        with atomic_path(out, "heatmap") as tmp:
+            fig.savefig(tmp)
+    finally:
+        plt.close(fig)

@@ -165,7 +165,9 @@ def test_plots_keep_their_titles_and_legends_inside(tmp_path, monkeypatch, metho
 
     saved = catch_saves(monkeypatch)
     write_report(_records(tmp_path, methods), tmp_path)
-    assert [s["path"].rsplit("/", 1)[1] for s in saved] == ["success.png", "trajectories.png"]
+    # each plot is saved under a temporary name beside its own and renamed (ovruf.atomic)
+    assert [s["path"].rsplit("/", 1)[1].split(".")[1] for s in saved] == ["success", "trajectories"]
+    assert (tmp_path / "success.png").exists() and (tmp_path / "trajectories.png").exists()
     for s in saved:
         assert s["cut"] == [], s["path"]
     success, trajectories = saved
