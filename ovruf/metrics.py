@@ -14,9 +14,11 @@ from fractions import Fraction
 
 import numpy as np
 
-from .protocol import GOAL_TOLERANCE, OPPONENT_RADIUS, OUTCOMES, ROBOT_RADIUS
+from . import outcomes as outcome_registry
+from .outcomes import OUTCOMES
+from .protocol import GOAL_TOLERANCE, OPPONENT_RADIUS, ROBOT_RADIUS
 
-N_CASES = 5
+N_CASES = 5  # the summary's case columns: OV-RUF's cases 1..5
 
 # The summary.csv columns the issue asks for, in order; extras follow them.
 SUMMARY_COLUMNS = (
@@ -31,6 +33,19 @@ EXTRA_COLUMNS = (
     "mean_min_clearance", "mean_danger_share", "mean_turning_effort", "mean_energy",
 )
 ALL_COLUMNS = SUMMARY_COLUMNS + EXTRA_COLUMNS
+
+
+def outcome_columns(name: str) -> tuple[str, ...]:
+    """A registered outcome's columns (beyond the built-in ones): its rate and Wilson interval."""
+    return (f"{name}_rate", f"{name}_ci_low", f"{name}_ci_high")
+
+
+def all_columns() -> tuple[str, ...]:
+    """ALL_COLUMNS, then the columns of every outcome registered beyond the built-in ones, in the
+    registry's order (read now: a plugin's outcome registered after import is there)."""
+    extra = [c for o in outcome_registry.registered() if o.name not in outcome_registry.BUILT_IN
+             for c in outcome_columns(o.name)]
+    return ALL_COLUMNS + tuple(extra)
 
 
 def _finite_or_none(x: float) -> float | None:
@@ -53,7 +68,7 @@ def _radii(log: dict) -> float:
 
 
 def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_control: float = 0.01,
-                  r: float = 0.25) -> dict:
+                  r: float = 0.25, n_cases: int | None = N_CASES) -> dict:
     """The per-trial metrics of PROTOCOL.md from a trial log (see docs/internals.md for its arrays).
 
     - path_length: sum of |dH| over the logged control steps;
@@ -61,7 +76,8 @@ def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_contro
     - min_clearance: min over steps and opponents of centre distance minus both radii (None if K = 0;
       the radii are the meta's robot_radius and opponent_radius when the log has them, else 0.1 each);
     - danger_share: share of steps whose nearest opponent centre is within r;
-    - case_shares: share of steps in each case 1..5;
+    - case_shares: share of steps in each case 1..n_cases (the method's highest case number; None
+      for a method without cases, n_cases None: its log's cases are all 0);
     - turning_effort: mean |omega|; energy: sum of the log's power (the wheels' mean |tau * omega| over
       each control step) times dt_control.
     """
@@ -89,9 +105,15 @@ def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_contro
     case = np.asarray(log["case"]).astype(np.int64).reshape(-1)
     if case.size != n:
         raise ValueError(f"case: {case.size} steps, but robot_pose has {n}")
-    if np.any((case < 1) | (case > N_CASES)):
-        raise ValueError(f"case: values must be 1..{N_CASES}, got {sorted(set(case.tolist()))}")
-    case_shares = (np.bincount(case, minlength=N_CASES + 1)[1:] / n).tolist()
+    if n_cases is None:
+        if np.any(case != 0):
+            raise ValueError(f"case: a method without cases logs 0, got {sorted(set(case.tolist()))}")
+        case_shares = None
+    else:
+        # 0 is a step the method gave no case (a user's method may); OV-RUF labels every step
+        if np.any((case < 0) | (case > n_cases)) or (n_cases == N_CASES and np.any(case == 0)):
+            raise ValueError(f"case: values must be 1..{n_cases}, got {sorted(set(case.tolist()))}")
+        case_shares = (np.bincount(case, minlength=n_cases + 1)[1:] / n).tolist()
 
     omega = np.asarray(log["omega"], dtype=float).reshape(-1)
     power = np.asarray(log["power"], dtype=float).reshape(-1)
@@ -165,12 +187,17 @@ def aggregate(records: Iterable[dict]) -> list[dict]:
     Rates are shares of all trials of the method; means and standard deviations of time, path length
     and path ratio are over its successful trials (None when there are none); case shares are pooled
     over every control step of every trial (Table 2's "share of the run"), weighting each trial by its
-    `steps` when the records carry it.
+    `steps` when the records carry it; None for a method without cases (case_shares None), and
+    for a case number beyond the method's. Outcomes registered beyond the built-in ones add their
+    rate and interval (all_columns()).
     """
     rows = []
+    columns = all_columns()
+    names = tuple(OUTCOMES)
+    extra = [o for o in names if o not in outcome_registry.BUILT_IN]
     for method, recs in _group(records).items():
         n = len(recs)
-        counts = {o: sum(r["outcome"] == o for r in recs) for o in OUTCOMES}
+        counts = {o: sum(r["outcome"] == o for r in recs) for o in names}
         wins = [r for r in recs if r["outcome"] == "success"]
         row: dict = {"method": method, "trials": n}
         row["success_rate"] = counts["success"] / n
@@ -182,14 +209,8 @@ def aggregate(records: Iterable[dict]) -> list[dict]:
             means[key] = _mean_std([r[key] for r in wins if r.get(key) is not None])
             row[f"mean_{key}"] = means[key][0]
         # pooled over the trials that report cases (a record without case_shares has none to pool)
-        cased = [r for r in recs
-                 if isinstance(r.get("case_shares"), list) and len(r["case_shares"]) == N_CASES]
-        if cased:
-            weights = np.array([float(r.get("steps") or 1) for r in cased])
-            shares = np.array([r["case_shares"] for r in cased], dtype=float)
-            pooled = [float(x) for x in (weights @ shares) / weights.sum()]
-        else:
-            pooled = [None] * N_CASES
+        pooled = _pooled_cases([r for r in recs if isinstance(r.get("case_shares"), list)
+                                and r["case_shares"]])
         for i in range(N_CASES):
             row[f"case{i + 1}"] = pooled[i]
         for key in ("time_to_goal", "path_length", "path_ratio"):
@@ -200,8 +221,25 @@ def aggregate(records: Iterable[dict]) -> list[dict]:
         row["successes"] = counts["success"]
         for key in ("min_clearance", "danger_share", "turning_effort", "energy"):
             row[f"mean_{key}"] = _mean_std([r[key] for r in recs if r.get(key) is not None])[0]
-        rows.append({c: row[c] for c in ALL_COLUMNS})
+        for o in extra:
+            row[f"{o}_rate"] = counts[o] / n
+            row[f"{o}_ci_low"], row[f"{o}_ci_high"] = wilson(counts[o], n)
+        rows.append({c: row[c] for c in columns})
     return rows
+
+
+def _pooled_cases(recs: list[dict]) -> list[float | None]:
+    """Cases 1..N_CASES pooled over the steps of recs (their case_shares, lists of any length, cases
+    1 to its length); None for a case beyond all of them, and all None without records."""
+    if not recs:
+        return [None] * N_CASES
+    weights = np.array([float(r.get("steps") or 1) for r in recs])
+    width = max(len(r["case_shares"]) for r in recs)
+    shares = np.zeros((len(recs), max(width, N_CASES)))
+    for i, r in enumerate(recs):
+        shares[i, :len(r["case_shares"])] = r["case_shares"]
+    pooled = (weights @ shares) / weights.sum()
+    return [float(pooled[i]) if i < width else None for i in range(N_CASES)]
 
 
 def paired_tests(records: Iterable[dict]) -> list[dict]:

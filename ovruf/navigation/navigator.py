@@ -6,10 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .orca import OrcaAgent
+from ..errors import UserError
+from ..plugins import located
+from .obs import Obs
 from .registry import Method, parse_method
 from .speed import V_MAX, speed_law
-from .terms import EPS, unit_xy
 
 
 @dataclass(frozen=True)
@@ -17,7 +18,9 @@ class NavOutput:
     """One step's answer for n trials.
 
     F (n, 2) unit heading (zero only on the target); v_des (n,) desired forward speed (m/s);
-    case (n,) int8 1..5; obstacle (n,) index of the obstacle answered to, -1 when the case is 5.
+    case (n,) int8: the method's case of each row (1..5 for OV-RUF), 0 for a method without cases;
+    obstacle (n,) index of the obstacle answered to, -1 when none (the case is 5, or the method
+    does not say).
     """
 
     F: np.ndarray
@@ -34,8 +37,9 @@ def _check(name, a, shape):
 
 
 class Navigator:
-    """A method driving n trials at once. Stateless methods are vectorised over the batch; ORCA keeps one
-    pyrvo simulator per trial (reset(ids) gives those trials fresh agents).
+    """A method driving n trials at once: the method's object from its factory(params, n), stepped
+    over any subset of the n trials by ids (stateless methods answer each row from that row alone;
+    ORCA keeps one pyrvo simulator per trial). reset(ids) starts those trials again.
 
     v_max (m/s) is the speed law's top speed (ORCA's preferred speed too).
     """
@@ -46,34 +50,101 @@ class Navigator:
             raise ValueError(f"n: expected a positive number of trials, got {n!r}")
         self.n = int(n)
         self.v_max = float(v_max)
-        self._field = self.method.info.field
-        self._agents = None if self._field else [OrcaAgent(self.method.params) for _ in range(self.n)]
+        self.info = self.method.info
+        self._trusted = self.info.built_in
+        self._impl = self._call("factory", self.info.factory, self.method.params, self.n)
+        if not callable(getattr(self._impl, "step", None)):
+            raise UserError(f"method {self.info.name}: factory(params, n) returned {self._impl!r}, which "
+                            "has no step(obs); a stateless function takes (obs, params)")
+        self._reset = getattr(self._impl, "reset", None)
+        self._agents = getattr(self._impl, "agents", None)  # ORCA's, for tests
+        self._allowed = np.array([0, *self.info.case_names], dtype=np.int64)
 
     def reset(self, ids=None) -> None:
-        """Trials `ids` (all if None) start again: ORCA builds new agents for them."""
-        if self._agents is None:
+        """Trials `ids` (all if None) start again (ORCA: new agents)."""
+        if self._reset is None:
             return
-        for i in range(self.n) if ids is None else np.asarray(ids, dtype=np.int64).reshape(-1):
-            self._agents[int(i)].reset()
+        ids = np.arange(self.n) if ids is None else np.asarray(ids, dtype=np.int64).reshape(-1)
+        self._call("reset", self._reset, ids)
 
-    def step(self, H, theta, Vr, T, O, Vo, dt, ids=None, check: bool = True) -> NavOutput:
-        """H, Vr, T (m, 2); theta (m,); O, Vo (m, K, 2); dt control period (s).
+    def step(self, H, theta, Vr, T, O, Vo, dt, ids=None, check: bool = True, omega=None,
+             t=None) -> NavOutput:
+        """H, Vr, T (m, 2); theta (m,); O, Vo (m, K, 2); dt control period (s); omega (m,) yaw rate
+        and t (m,) the trials' times (zeros if None).
 
         ids: which of the n trials the m rows are (distinct indices; None: all n, in order). A
-        batch whose trials come and go steps the ones running without a Navigator per subset:
-        ORCA's agents are the trials', the other methods answer each row from that row alone.
+        batch whose trials come and go steps the ones running without a Navigator per subset.
         check=False skips the shape and index checks, for a caller whose arrays are float64 of
         those shapes and whose ids are valid by construction (the engine: a dozen checks a step are
-        a tenth of RUF's cost). Unchecked, a negative id would silently pick another trial's ORCA agent.
+        a tenth of RUF's cost). Unchecked, a negative id would silently pick another trial's state.
         """
         if check:
             H, theta, Vr, T, O, Vo, ids = self._checked(H, theta, Vr, T, O, Vo, ids)
-        HTn = np.hypot(T[:, 0] - H[:, 0], T[:, 1] - H[:, 1])
-        if self._field is not None:
-            F, case, obstacle = self._field(H, T, O, Vo, Vr, self.method.params)
-            return NavOutput(F, speed_law(F, theta, HTn, self.v_max), case, obstacle)
-        agents = self._agents if ids is None else [self._agents[i] for i in np.asarray(ids).tolist()]
-        return self._orca(agents, H, theta, Vr, T, O, Vo, float(dt), HTn)
+        m = len(H)
+        if omega is None:
+            omega = np.zeros(m)
+        if t is None:
+            t = np.zeros(m)
+        obs = Obs(H, theta, Vr, omega, T, O, Vo, ids, dt, t, self.v_max)
+        if self._trusted:
+            F, v_des, case, obstacle = self._impl.step(obs)
+        else:
+            F, v_des, case, obstacle = self._user_output(self._call("step", self._impl.step, obs), m)
+        if v_des is None:
+            v_des = speed_law(F, theta, obs.HT_norm, self.v_max)
+        return NavOutput(F, v_des, case, obstacle)
+
+    def _call(self, what, fn, *args):
+        """A user's code, its failures a UserError naming the method, its file and line."""
+        if self._trusted:
+            return fn(*args)
+        try:
+            return fn(*args)
+        except UserError:
+            raise
+        except Exception as exc:
+            raise UserError(f"method {self.info.name}: {what}: {located(exc)}") from exc
+
+    def _user_output(self, out, m):
+        """(F, v_des, case, obstacle) from what a user's step returned, checked against m rows."""
+        name = self.info.name
+        if isinstance(out, NavOutput):
+            out = (out.F, out.v_des, out.case, out.obstacle)
+        elif not isinstance(out, tuple):
+            out = (out,)
+        if not 1 <= len(out) <= 4:
+            raise UserError(f"method {name}: step returned {len(out)} values; expected F, or "
+                            "(F, v_des) or (F, v_des, case)")
+        F, v_des, case, obstacle = (*out, None, None, None)[:4]
+        F = np.asarray(F, dtype=np.float64)
+        if F.shape != (m, 2):
+            raise UserError(f"method {name}: step returned F of shape {F.shape} for {m} rows; "
+                            f"expected ({m}, 2)")
+        if v_des is not None:
+            v_des = np.asarray(v_des, dtype=np.float64)
+            if v_des.shape != (m,):
+                raise UserError(f"method {name}: step returned v_des of shape {v_des.shape} for {m} "
+                                f"rows; expected ({m},) or None (the speed law)")
+        if case is None:
+            case = np.zeros(m, dtype=np.int8)
+        else:
+            if not self.info.cases:
+                raise UserError(f"method {name}: step returned cases, but the method was registered "
+                                "without them: register_method(..., cases={1: 'name', ...})")
+            case = np.asarray(case)
+            if case.shape != (m,) or case.dtype.kind not in "iu" or not np.isin(case, self._allowed).all():
+                raise UserError(f"method {name}: step returned cases {np.unique(case).tolist()} of shape "
+                                f"{case.shape}; expected ({m},) integers among its cases "
+                                f"{self._allowed[1:].tolist()} (0: none)")
+            case = case.astype(np.int8)
+        if obstacle is None:
+            obstacle = np.full(m, -1, dtype=np.int64)
+        else:
+            obstacle = np.asarray(obstacle)
+            if obstacle.shape != (m,) or obstacle.dtype.kind not in "iu":
+                raise UserError(f"method {name}: step returned obstacle of shape {obstacle.shape}; "
+                                f"expected ({m},) integer indices (-1: none)")
+        return F, v_des, case, obstacle
 
     def _checked(self, H, theta, Vr, T, O, Vo, ids):
         """step()'s inputs as float64 arrays of the shapes it needs; ValueError naming the first that
@@ -95,28 +166,3 @@ class Navigator:
             raise ValueError(f"O: expected shape ({n}, K, 2), got {O.shape}")
         Vo = _check("Vo", Vo, O.shape)
         return H, theta, Vr, T, O, Vo, ids
-
-    def _orca(self, agents, H, theta, Vr, T, O, Vo, dt, HTn) -> NavOutput:
-        p = self.method.params
-        Ax, Ay, _ = unit_xy(T[:, 0] - H[:, 0], T[:, 1] - H[:, 1])
-        A = np.stack((Ax, Ay), axis=-1)
-        # Preferred velocity: the speed law's v_des for F = A, along A.
-        pref = speed_law(A, theta, HTn, self.v_max)[:, None] * A
-        n = len(agents)
-        V = np.empty((n, 2))
-        for i, agent in enumerate(agents):  # pyrvo is one C++ object per trial
-            V[i] = agent.velocity(H[i], Vr[i], pref[i], O[i], Vo[i], dt)
-        Ux, Uy, speed = unit_xy(V[:, 0], V[:, 1])
-        stopped = speed <= EPS  # ORCA answers "stand still": keep facing the target
-        F = np.stack((np.where(stopped, Ax, Ux), np.where(stopped, Ay, Uy)), axis=-1)
-        K = O.shape[1]
-        at_target = HTn <= EPS
-        if K == 0:
-            case = np.full(n, 5, dtype=np.int8)
-            obstacle = np.full(n, -1, dtype=np.int64)
-        else:
-            d = np.hypot(O[..., 0] - H[:, None, 0], O[..., 1] - H[:, None, 1])
-            case = np.where((d <= p.R).any(axis=1) & ~at_target, 1, 5).astype(np.int8)
-            # the nearest obstacle, as nearest_obstacle picks it: argmin of these d, ties to the lowest
-            obstacle = np.where(case == 5, -1, d.argmin(axis=1))
-        return NavOutput(F, speed, case, obstacle)

@@ -11,78 +11,204 @@ Values are numbers ("0.5", "1e-3", "inf"), "pi" multiples ("pi/4", "3*pi/8") for
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-import numpy as np
+from ..plugins import load_entry_points
+from .params import OVRUFParams, integer
 
-from .apf import APFParams, apf_with_nearest
-from .fruf import fruf
-from .nearest import answer_nearest
-from .orca import OrcaParams
-from .ovruf import ov_ruf
-from .params import OVRUFParams
-from .ruf import ruf
-from .uvf import UVFParams, uvf
-
-
-def _ovruf(H, T, O, Vo, Vr, params):
-    return answer_nearest(ov_ruf, H, T, O, Vo, params)
-
-
-def _ruf(H, T, O, Vo, Vr, params):
-    return answer_nearest(ruf, H, T, O, Vo, params)
-
-
-def _fruf(H, T, O, Vo, Vr, params):
-    return answer_nearest(fruf, H, T, O, Vo, params)
-
-
-def _uvf(H, T, O, Vo, Vr, params):
-    return answer_nearest(uvf, H, T, O, Vo, params, Vr=Vr)
-
-
-def _apf(H, T, O, Vo, Vr, params):
-    F, case, index = apf_with_nearest(H, T, O, Vo, params)
-    return F, case, np.where(case == 5, -1, index)
+MAX_CASE = 127  # case labels are int8 in the logs; 0 is "no case"
 
 
 @dataclass(frozen=True)
 class MethodInfo:
-    """One registry entry.
+    """One registry entry (register_method builds it).
 
-    field(H, T, O, Vo, Vr, params) -> (F, case, obstacle) over (n, K, 2) obstacles, for the stateless
-    methods; None for ORCA, which Navigator drives through one OrcaAgent per trial.
+    factory(params, n) -> an object with step(obs) and optionally reset(ids), for n lock-stepped
+    trials; function: the plain fn(obs, params) it was registered as, if it was (stateless).
     keys: the parameters a user may set (RUF and FRUF read only r and R from OVRUFParams).
+    cases: ((number, name), ...) the method's own cases, in order; () for a method without cases.
+    rings: plots and videos draw the rings r and R about the obstacle answered to.
+    field(H, T, O, Vo, Vr, params) -> (F, case, obstacle) over (n, K, 2) obstacles: the built-in
+    stateless methods as pure functions; None for the others.
+    built_in: its outputs are trusted (the Navigator checks a user method's shapes every step).
     """
 
     name: str
     params_type: type
     keys: tuple[str, ...]
     summary: str
-    field: Callable | None
+    factory: Callable
+    cases: tuple[tuple[int, str], ...] = ()
+    rings: bool = False
+    field: Callable | None = None
+    function: Callable | None = None
+    built_in: bool = False
+    source: str = ""
+
+    @property
+    def case_names(self) -> dict[int, str]:
+        return dict(self.cases)
+
+    @property
+    def n_cases(self) -> int | None:
+        """The highest case number (records list the shares of cases 1 to it); None without cases."""
+        return max(c for c, _ in self.cases) if self.cases else None
+
+    def units(self) -> dict[str, str]:
+        """Each key's unit, from its dataclass field's metadata {"unit": ...} ("" where none)."""
+        fields = {f.name: f for f in dataclasses.fields(self.params_type)}
+        return {k: str(fields[k].metadata.get("unit", "")) for k in self.keys}
+
+    def defaults(self) -> dict:
+        d = self.params_type()
+        return {k: getattr(d, k) for k in self.keys}
 
 
 def _keys(cls) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(cls))
 
 
-METHODS: dict[str, MethodInfo] = {
-    info.name: info
-    for info in (
-        MethodInfo("ovruf", OVRUFParams, _keys(OVRUFParams),
-                   "OV-RUF: ring field informed by the obstacle's velocity (the paper's method)", _ovruf),
-        MethodInfo("ruf", OVRUFParams, ("r", "R"), "conventional ring univector field (baseline)", _ruf),
-        MethodInfo("fruf", OVRUFParams, ("r", "R"), "ring field with a fuzzy gain (baseline)", _fruf),
-        MethodInfo("apf", APFParams, _keys(APFParams), "artificial potential field (Khatib)", _apf),
-        MethodInfo("uvf", UVFParams, _keys(UVFParams),
-                   "univector field with a moving virtual obstacle", _uvf),
-        MethodInfo("orca", OrcaParams, _keys(OrcaParams),
-                   "ORCA through pyrvo (assumes reciprocal avoidance)", None),
-    )
-}
+@dataclass(frozen=True)
+class NoParams:
+    """The parameters of a method registered without any."""
+
+
+METHODS: dict[str, MethodInfo] = {}
+_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+
+
+def _stateless(fn) -> bool:
+    """fn(obs, params) (or fn(obs)) rather than factory(params, n): the first parameter's name says,
+    or a single parameter."""
+    if isinstance(fn, type):
+        return False
+    try:
+        params = [p for p in inspect.signature(fn).parameters.values()
+                  if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    except (TypeError, ValueError):
+        return False
+    return len(params) == 1 or (bool(params) and params[0].name == "obs")
+
+
+class _Function:
+    """A stateless fn(obs, params) as a method object."""
+
+    def __init__(self, fn, params, takes_params: bool):
+        self.fn, self.params, self.takes_params = fn, params, takes_params
+
+    def reset(self, ids) -> None:
+        pass
+
+    def step(self, obs):
+        return self.fn(obs, self.params) if self.takes_params else self.fn(obs)
+
+
+def _function_factory(fn):
+    try:
+        takes_params = len([p for p in inspect.signature(fn).parameters.values()
+                            if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]) >= 2
+    except (TypeError, ValueError):
+        takes_params = True
+
+    def factory(params, n):
+        return _Function(fn, params, takes_params)
+
+    return factory
+
+
+def _check_cases(name: str, cases) -> tuple[tuple[int, str], ...]:
+    if not cases:
+        return ()
+    items = cases.items() if isinstance(cases, Mapping) else enumerate(cases, start=1)
+    out = []
+    for number, label in items:
+        if isinstance(number, bool) or not isinstance(number, int) or not 1 <= number <= MAX_CASE:
+            raise ValueError(f"cases: {name}'s case numbers are integers 1..{MAX_CASE}, got {number!r}")
+        out.append((number, str(label)))
+    return tuple(sorted(out))
+
+
+def register_method(name: str, factory: Callable, params: type | None = None, summary: str = "", *,
+                    cases=None, keys: tuple[str, ...] | None = None, rings: bool | None = None,
+                    replace: bool = False, field: Callable | None = None,
+                    _built_in: bool = False) -> MethodInfo:
+    """Add a navigation method under `name` (lower-case letters, digits and _).
+
+    factory(params, n) returns an object with step(obs) and optionally reset(ids), driving n
+    lock-stepped trials; a plain function fn(obs, params) -> F (its first parameter named obs)
+    is a stateless method. step returns F (m, 2), or a tuple (F, v_des) or (F, v_des, case): v_des
+    (m,) m/s or None for the speed law, case (m,) the case of each row (see `cases`).
+    params: a frozen dataclass type whose fields, all with defaults, are the method's parameters
+    (`name:key=value` on the command line, a table in TOML); None: no parameters. A field's
+    metadata {"unit": "m"} is listed by `ovruf methods`.
+    cases: the method's own cases, {number: name} (numbers 1..127) or a list of names (1, 2, ...);
+    None: the method has no cases (records say none, not "case 5").
+    keys: the fields a user may set (default: all). rings: plots and videos draw the rings r and
+    R of its parameters (default: when the parameters have an R). replace: take the place of a
+    method of that name (a plugin loaded again); otherwise a name in use is a ValueError.
+    """
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise ValueError(f"name: a method name is lower-case letters, digits and _, starting with a "
+                         f"letter, got {name!r}")
+    if name in METHODS and not replace:
+        raise ValueError(f"name: the method {name!r} is registered already")
+    if not callable(factory):
+        raise ValueError(f"factory: {name}: expected factory(params, n) or fn(obs, params), got {factory!r}")
+    params = NoParams if params is None else params
+    if not (isinstance(params, type) and dataclasses.is_dataclass(params)):
+        raise ValueError(f"params: {name}: expected a frozen dataclass type, got {params!r}")
+    if not params.__dataclass_params__.frozen:
+        raise ValueError(f"params: {name}: {params.__name__} must be a frozen dataclass "
+                         "(@dataclass(frozen=True))")
+    try:
+        params()
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"params: {name}: {params.__name__}() must give the defaults ({exc})") from None
+    all_keys = _keys(params)
+    keys = all_keys if keys is None else tuple(keys)
+    unknown = [k for k in keys if k not in all_keys]
+    if unknown:
+        raise ValueError(f"keys: {name}: {unknown[0]!r} is not a field of {params.__name__}")
+    function = None
+    if _stateless(factory):
+        function, factory = factory, _function_factory(factory)
+    if rings is None:
+        rings = "R" in all_keys
+    info = MethodInfo(name, params, keys, str(summary), factory, _check_cases(name, cases), bool(rings),
+                      field, function, _built_in, _where(function or factory))
+    METHODS[name] = info
+    return info
+
+
+def unregister_method(name: str) -> None:
+    """Remove a user's method (tests; the built-in ones stay)."""
+    info = METHODS.get(name)
+    if info is not None and info.built_in:
+        raise ValueError(f"name: {name!r} is a built-in method")
+    METHODS.pop(name, None)
+
+
+def _where(obj) -> str:
+    """The file a method was defined in, for messages."""
+    code = getattr(obj, "__code__", None)
+    if code is not None:
+        return code.co_filename
+    return str(getattr(inspect.getmodule(obj), "__file__", "") or "")
+
+
+def method_info(name: str) -> MethodInfo:
+    """The registry entry; an unknown name loads the installed plugins (the `ovruf.methods` entry
+    points) once and looks again, so that an installed method is found on a Ray worker too."""
+    info = METHODS.get(name)
+    if info is None and load_entry_points():
+        info = METHODS.get(name)
+    if info is None:
+        raise ValueError(f"method: unknown method {name!r}; known methods: {_known()}")
+    return info
 
 
 def _known() -> str:
@@ -114,19 +240,49 @@ def _scalar(key: str, text: str) -> float:
 
 
 def _convert(info: MethodInfo, key: str, value):
-    """A user value (string from the CLI, or a TOML value) in the type of the field's default."""
+    """A user value (string from the CLI, or a TOML value) in the type of the field's default.
+
+    The built-in parameter classes check their values themselves; a user's dataclass gets the
+    values already in its defaults' types (numbers as floats, integers as ints, a vector of the
+    default's length), so that its `name:key=value` fails with the built-ins' messages."""
     if key not in info.keys:
         raise ValueError(f"{key}: not a parameter of {info.name}; valid keys: {', '.join(info.keys)}")
     default = getattr(info.params_type(), key)
     if isinstance(default, tuple):
         if isinstance(value, str):
-            return tuple(_factor(key, part) for part in value.split("/"))
-        if isinstance(value, list | tuple):
-            return tuple(_factor(key, v) if isinstance(v, str) else v for v in value)
-        raise ValueError(f"{key}: expected {len(default)} numbers, got {value!r}")
-    if isinstance(value, str) and not isinstance(default, int):
-        return _scalar(key, value)
-    return value  # numbers, and integer fields, go to the dataclass, which checks them
+            vector = tuple(_factor(key, part) for part in value.split("/"))
+        elif isinstance(value, list | tuple):
+            vector = tuple(_factor(key, v) if isinstance(v, str) else v for v in value)
+        else:
+            raise ValueError(f"{key}: expected {len(default)} numbers, got {value!r}")
+        if not info.built_in:
+            if len(vector) != len(default):
+                raise ValueError(f"{key}: expected {len(default)} numbers, got {_format(value)!r}")
+            vector = tuple(_real(key, v) for v in vector)
+        return vector
+    if isinstance(default, bool):
+        return _boolean(key, value)
+    if isinstance(default, int):
+        return value if info.built_in else integer(key, value, minimum=-(2**63))
+    if isinstance(default, float):
+        if isinstance(value, str):
+            return _scalar(key, value)
+        return value if info.built_in else _real(key, value)
+    return value  # strings and other types go to the dataclass as given
+
+
+def _real(key: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{key}: expected a number, got {value!r}")
+    return float(value)
+
+
+def _boolean(key: str, value) -> bool:
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, str) and value.strip().lower() in ("true", "false", "1", "0", "yes", "no"):
+        return value.strip().lower() in ("true", "1", "yes")
+    raise ValueError(f"{key}: expected true or false, got {value!r}")
 
 
 def _format(value) -> str:
@@ -147,9 +303,7 @@ class Method:
     label: str | None = None
 
     def __post_init__(self):
-        if self.name not in METHODS:
-            raise ValueError(f"method: unknown method {self.name!r}; known methods: {_known()}")
-        info = METHODS[self.name]
+        info = method_info(self.name)
         if self.params is None:
             object.__setattr__(self, "params", info.params_type())
         elif not isinstance(self.params, info.params_type):
@@ -162,7 +316,7 @@ class Method:
 
     @property
     def info(self) -> MethodInfo:
-        return METHODS[self.name]
+        return method_info(self.name)
 
     @property
     def rings(self) -> tuple[float, float]:
@@ -181,9 +335,7 @@ class Method:
 
         label None gives "name:key=value,..." in the mapping's order (just "name" with no parameters).
         """
-        if name not in METHODS:
-            raise ValueError(f"method: unknown method {name!r}; known methods: {_known()}")
-        info = METHODS[name]
+        info = method_info(name)
         mapping = dict(mapping or {})
         values = {str(k): _convert(info, str(k), v) for k, v in mapping.items()}
         params = info.params_type(**values)
@@ -199,10 +351,8 @@ def parse_method(text: str) -> Method:
         raise ValueError(f"method: expected a method name such as 'ovruf'; known methods: {_known()}")
     label = text.strip()
     name, _, rest = label.partition(":")
-    name = name.strip()
-    if name not in METHODS:
-        raise ValueError(f"method: unknown method {name!r}; known methods: {_known()}")
-    info = METHODS[name]
+    info = method_info(name.strip())
+    name = info.name
     values: dict[str, object] = {}
     for item in rest.split(",") if rest.strip() else ():
         key, eq, value = item.partition("=")

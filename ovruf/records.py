@@ -1,0 +1,97 @@
+"""A trial's record (one JSON line of trials.jsonl) and its log's meta, from what the task kept.
+
+The record's fields are docs/internals.md's ("A record"); the metrics come from the log itself
+(metrics.trial_metrics), so a record can be recomputed from its log.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from collections.abc import Mapping
+
+import numpy as np
+
+from .metrics import trial_metrics
+from .protocol import DANGER_RADIUS, OPPONENT_RADIUS
+
+
+def label(method) -> str:
+    return str(getattr(method, "label", None) or getattr(method, "name", method))
+
+
+def safe(text: str) -> str:
+    """A label as a file name: path separators and the like become '_'."""
+    return re.sub(r"[^A-Za-z0-9._=+-]", "_", text)
+
+
+def scenario_json(scenario):
+    # Scenario.to_json already gives plain JSON values
+    to_json = getattr(scenario, "to_json", None)
+    return to_json() if callable(to_json) else None
+
+
+def jsonable(x):
+    """Parameters as JSON values: dataclasses to dicts, tuples and arrays to lists."""
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return {f.name: jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)}
+    if isinstance(x, Mapping):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    return x
+
+
+def trial_meta(spec, scenario, outcome, warning, time_to_goal, robot, dt) -> dict:
+    """The log's meta: what a replay needs without the record (docs/internals.md, "Trial log")."""
+    method = spec.method
+    r, R = method.rings
+    info = method.info
+    return {
+        "method": getattr(method, "name", str(method)),
+        "label": label(method),
+        "params": jsonable(getattr(method, "params", None)),
+        "seed": int(spec.seed),
+        "outcome": outcome,
+        "warning": warning,
+        "time_to_goal": time_to_goal,
+        "robot": str(getattr(robot, "path", "")),
+        "robot_radius": float(getattr(robot, "body_radius", 0.1)),
+        "opponent_radius": OPPONENT_RADIUS,
+        "dt": dt,
+        "r": r,
+        "R": R,
+        "scenario": scenario_json(scenario),  # the scene itself: the log replays on its own
+        "cases": {str(c): name for c, name in info.cases},  # the method's own; {} for none
+    }
+
+
+def trial_record(spec, scenario, log: dict, outcome, warning, time_to_goal, robot, dt, n) -> dict:
+    """The record of a trial whose log (meta included) is `log`; "log" (its path) is left None."""
+    method = spec.method
+    # the metric's danger zone is the protocol's, whatever the method's own r: sweeps over r
+    # stay comparable
+    metrics = trial_metrics(log, outcome, time_to_goal, dt_control=dt, r=DANGER_RADIUS,
+                            n_cases=method.info.n_cases)
+    record = {
+        "method": label(method),
+        "name": getattr(method, "name", str(method)),
+        "params": jsonable(getattr(method, "params", None)),
+        "seed": int(spec.seed),
+        "scenario": getattr(scenario, "name", None),
+        "robot": str(getattr(robot, "path", "")),
+        "outcome": outcome,
+        "warning": warning,
+        "time_to_goal": time_to_goal,
+    }
+    for key, value in metrics.items():
+        record.setdefault(key, value)
+    record["steps"] = n  # control steps logged, the final state included: the log's rows
+    record["sim_time"] = (n - 1) * dt
+    record["log"] = None
+    return record

@@ -1,0 +1,308 @@
+"""The Task seam: what a trial means, batched over the engine's active slots.
+
+The engine (ovruf.engine) owns the simulation slots, the `mujoco.batch.Batch`, the log buffers and
+the files; a Task owns the trials: how one starts, what the robot is told at each control step, how
+it ends and what is recorded. Every hook works on all active slots at once (numpy over rows, no
+loop over trials), in the spirit of dm_control's Task (initialize_episode, before_step,
+get_termination):
+
+    initialize_episode(slots, trials)     # set up the trials given these (sorted) slots
+    before_step(ctx) -> state             # read the state, command every active slot, log its row
+    get_termination(state) -> codes|None  # (m,) outcome codes, 0 still running; None: none ends
+    end_episode(slot)                     # the slot's trial ended (free what it held)
+    trial_log(trial, slot, rows, n)       # the trial's log arrays, from its rows of the buffers
+    record(trial, log, outcome, warning, n) -> (log, record)   # the meta, and the record's fields
+
+`ctx` is the engine's per-step view of the slots (SlotContext); `state` is the task's TrialState
+over the active rows. Outcome codes index `outcomes` + 1, the task's snapshot of the ordered
+outcome registry (ovruf.outcomes).
+
+ProtocolTask, the default, is the trial of docs/protocol.md built from three named parts: the
+navigation (`MethodNavigation`: each trial's registered method), the opponents (`ScriptedOpponents`:
+their pre-drawn paths) and the drive (`TorqueDrive`: the Controller's wheel torques). A task with
+other parts (opponents that react to the robot, another drive) is the same class given other parts.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from . import outcomes as outcome_registry
+from .part_drive import TorqueDrive
+from .part_navigation import MethodNavigation
+from .part_opponents import ScriptedOpponents
+from .protocol import CONTROL_SUBSTEPS, TIME_LIMIT
+from .records import trial_meta, trial_record
+from .world import forward_speed
+
+
+class SlotContext:
+    """What the engine tells a task at each control step (attributes, updated in place).
+
+    nsim: slots in the batch; active: the running slots, sorted (a new array whenever they change);
+    sel: active, or slice(None) while every slot runs (no copies); step (nsim,): control steps each
+    slot's trial has run; row / prev_row: the log buffers' rows of this step and the last;
+    log: name -> buffer (rows, nsim, ...) of each of the task's log_channels; touched_opponent,
+    touched_wall (nsim,): a contact at any physics step since the last control step; warnings
+    (nsim, mjNWARNING): MuJoCo's warning counters, live.
+    """
+
+    def __init__(self, nsim, log, warnings):
+        self.nsim = nsim
+        self.active = np.zeros(0, dtype=np.int64)
+        self.sel = self.active
+        self.step = np.zeros(nsim, dtype=np.int64)
+        self.row = 0
+        self.prev_row = -1
+        self.log = log
+        self.touched_opponent = np.zeros(nsim, dtype=bool)
+        self.touched_wall = np.zeros(nsim, dtype=bool)
+        self.warnings = warnings
+
+
+class TrialState:
+    """The state a task read at one control step, over its m active slots (rows).
+
+    H (m, 2) robot centre (m), theta (m,) yaw (rad), omega (m,) yaw rate (rad/s), v (m,) forward
+    speed (m/s), Vr (m, 2) robot velocity; T (m, 2) target; O, Vo (m, K, 2) the opponents' centres
+    and velocities; k (m,) control steps run, t (m,) = k dt the trials' times (s); dt the control
+    period, max_steps the steps of the time limit; ids (m,) the slots (stable over a trial's run);
+    touched_opponent, touched_wall (m,) bool: a contact since the last control step; warnings
+    (m, mjNWARNING) MuJoCo's warning counters. sel: the rows in the engine's slot arrays.
+    """
+
+    __slots__ = ("H", "theta", "omega", "v", "Vr", "T", "O", "Vo", "k", "t", "dt", "max_steps", "ids",
+                 "sel", "m", "touched_opponent", "touched_wall", "warnings")
+
+    def __init__(self, **values):
+        for key, value in values.items():
+            setattr(self, key, value)
+
+
+class Scene:
+    """A trial's scene, shared by the trials that run it (the methods compared on one seed): the
+    Scenario, start S, target T, start yaw, and what the parts prepared from it (parts[name])."""
+
+    __slots__ = ("key", "scenario", "S", "T", "yaw", "parts")
+
+    def __init__(self, key, scenario, S, T, yaw):
+        self.key, self.scenario, self.S, self.T, self.yaw = key, scenario, S, T, yaw
+        self.parts: dict = {}
+
+
+class Task:
+    """The hooks the engine calls; see the module's docstring. Subclass it, or write any class with
+    these attributes and methods, and pass its factory to run_trials(task=...)."""
+
+    dt: float  # the control period (s)
+    substeps: int  # physics steps per control step
+    max_steps: int  # control steps of the longest trial (the log buffers hold max_steps + 1 rows)
+    log_channels: dict  # name -> (shape of one row, dtype): the engine's log buffers
+    outcomes: tuple  # the Outcomes its codes index (code = index + 1)
+
+    def initialize_episode(self, slots: np.ndarray, trials: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def before_step(self, ctx: SlotContext):
+        raise NotImplementedError
+
+    def get_termination(self, state) -> np.ndarray | None:
+        raise NotImplementedError
+
+    def end_episode(self, slot: int) -> None:
+        pass
+
+    def trial_log(self, trial: int, slot: int, rows: dict, n: int) -> dict:
+        raise NotImplementedError
+
+    def record(self, trial: int, log: dict, outcome: str, warning: str | None, n: int) -> tuple[dict, dict]:
+        raise NotImplementedError
+
+
+def _judge(outcomes, state) -> np.ndarray | None:
+    """Outcome codes (index + 1) of the state's rows, 0 for those still running; None if none ends.
+
+    Most steps end no trial: the codes are only sorted out when one does, the highest priority
+    winning (ties to the later registered)."""
+    masks = [o.rule(state) for o in outcomes]
+    done = masks[0]
+    for mask in masks[1:]:
+        done = done | mask
+    if not done.any():
+        return None
+    codes = np.zeros(state.m, dtype=np.int64)
+    for i in sorted(range(len(outcomes)), key=lambda i: outcomes[i].priority):
+        codes = np.where(masks[i], i + 1, codes)
+    return codes
+
+
+class ProtocolTask(Task):
+    """The protocol's trial (docs/protocol.md), built from a navigation, an opponents and a drive part.
+
+    specs: the TrialSpecs the batch runs (their method and scene); nsim: its slots.
+    """
+
+    log_channels: dict
+
+    def __init__(self, world, view, specs, nsim: int, controller_params=None, navigation=None,
+                 opponents=None, drive=None):
+        self.world, self.view, self.specs, self.nsim = world, view, specs, nsim
+        self.k = int(world.n_opponents)
+        self.substeps = CONTROL_SUBSTEPS
+        self.dt = CONTROL_SUBSTEPS * float(world.model.opt.timestep)
+        self.max_steps = int(round(TIME_LIMIT / self.dt))
+        rows = self.max_steps + 1  # state at t = 0, dt, ..., TIME_LIMIT
+        self.t_grid = np.arange(rows) * self.dt
+        self.outcomes = outcome_registry.registered()
+        self.log_channels = {
+            "robot_pose": ((3,), np.float64),
+            "opp_pos": ((self.k, 2), np.float64),
+            "opp_vel": ((self.k, 2), np.float64),
+            "case": ((), np.int8),
+            "F": ((2,), np.float64),
+            "obstacle": ((), np.int8),
+            "omega": ((), np.float64),
+            "power": ((), np.float64),
+        }
+
+        # the methods of the batch, each once; a trial's index into them
+        methods: list = []
+        self.spec_method = np.empty(len(specs), dtype=np.int64)
+        for i, spec in enumerate(specs):
+            for j, m in enumerate(methods):
+                if m == spec.method:
+                    self.spec_method[i] = j
+                    break
+            else:
+                methods.append(spec.method)
+                self.spec_method[i] = len(methods) - 1
+        self.navigation = navigation or MethodNavigation(methods, nsim)
+        self.opponents = opponents or ScriptedOpponents(nsim, self.k, rows, self.dt, self.t_grid)
+        self.drive = drive or TorqueDrive(world, view, nsim, self.dt, controller_params)
+        self.parts = {"navigation": self.navigation, "opponents": self.opponents, "drive": self.drive}
+
+        self.target = np.zeros((nsim, 2))
+        self.cmd_pos = np.zeros((nsim, self.k, 2))
+        self.cmd_vel = np.zeros((nsim, self.k, 2))
+        self.trial_scene: dict[int, Scene] = {}  # running trials' scenes, until their record
+        # a scene is a function of the seed (protocol) or the spec's own Scenario object; it is
+        # drawn once and kept until the last trial using it starts
+        self.scene_key = [("seed", int(sp.seed)) if sp.scenario is None else ("scene", id(sp.scenario))
+                          for sp in specs]
+        self.scene_uses: dict = {}
+        for key in self.scene_key:
+            self.scene_uses[key] = self.scene_uses.get(key, 0) + 1
+        self._scenes: dict = {}  # key -> [Scene, trials that took it]
+
+    # -- the start of a trial ------------------------------------------------------------------
+
+    def _scene(self, i: int) -> Scene:
+        key = self.scene_key[i]
+        entry = self._scenes.get(key)
+        if entry is None:
+            entry = self._scenes[key] = [self._draw(key, i), 0]
+        entry[1] += 1
+        if entry[1] == self.scene_uses[key]:
+            del self._scenes[key]
+        return entry[0]
+
+    def _draw(self, key, i: int) -> Scene:
+        sc = self.specs[i].resolved_scenario()
+        if sc.n_opponents != self.k:
+            raise ValueError(f"scenario {sc.name!r}: {sc.n_opponents} opponents, the world has {self.k}")
+        S = np.asarray(sc.start, dtype=float)
+        T = np.asarray(sc.target, dtype=float)
+        return Scene(key, sc, S, T, math.atan2(T[1] - S[1], T[0] - S[0]))
+
+    def initialize_episode(self, slots: np.ndarray, trials: np.ndarray) -> None:
+        scenes = [self._scene(int(i)) for i in trials]
+        for i, scene in zip(trials.tolist(), scenes, strict=True):
+            self.trial_scene[i] = scene
+        start = np.array([sc.S for sc in scenes]).reshape(len(slots), 2)
+        yaw = np.array([sc.yaw for sc in scenes])
+        self.target[slots] = np.array([sc.T for sc in scenes]).reshape(len(slots), 2)
+        opp0 = self.opponents.initialize_episode(slots, scenes)
+        # a reused slot must not remember anything of its last trial: set_initial_state resets the
+        # simulation (state, warnings, warm-start), writes the start and runs the forward dynamics
+        self.view.set_initial_state(slots, start, yaw, opp0)
+        self.drive.initialize_episode(slots)
+        self.navigation.initialize_episode(slots, self.spec_method[trials])
+
+    # -- a control step ------------------------------------------------------------------------
+
+    def before_step(self, ctx: SlotContext) -> TrialState:
+        """Read every slot, log the state row; navigate, control and command the active slots."""
+        view, log, r = self.view, ctx.log, ctx.row
+        active, sel = ctx.active, ctx.sel
+        # state of every slot, through the world's named bindings; logged as read
+        H_all = view.robot_position()
+        theta_all, omega_all = view.robot_yaw_and_rate()
+        Vr_all = view.robot_velocity()
+        O_all = view.opponent_positions()
+        Vo_all = view.opponent_velocities()
+        pose = log["robot_pose"]
+        pose[r, :, :2] = H_all
+        pose[r, :, 2] = theta_all
+        log["opp_pos"][r] = O_all
+        log["opp_vel"][r] = Vo_all
+        log["omega"][r] = omega_all
+        self.drive.log_power(ctx)
+        theta, Vr = theta_all[sel], Vr_all[sel]
+        k = ctx.step[sel]
+        s = TrialState(
+            H=H_all[sel], theta=theta, omega=omega_all[sel], Vr=Vr, O=O_all[sel], Vo=Vo_all[sel],
+            v=forward_speed(Vr, theta),  # WorldView.robot_forward_speed, without reading the yaw again
+            T=self.target[sel], k=k, t=k * self.dt, dt=self.dt, max_steps=self.max_steps, ids=active,
+            sel=sel, m=len(active), touched_opponent=ctx.touched_opponent[sel],
+            touched_wall=ctx.touched_wall[sel], warnings=ctx.warnings[sel])
+
+        F, v_des, case, obstacle = self.navigation.step(s)
+        self.drive.command(s, F, v_des)
+        log["F"][r, sel] = F
+        log["case"][r, sel] = case
+        log["obstacle"][r, sel] = obstacle
+        # every active slot's targets: one that ends now never steps with them (see TorqueDrive)
+        self.cmd_pos[sel], self.cmd_vel[sel] = self.opponents.command(s)
+        view.set_opponent_targets(self.cmd_pos, self.cmd_vel)
+        return s
+
+    def get_termination(self, state: TrialState) -> np.ndarray | None:
+        return _judge(self.outcomes, state)
+
+    def end_episode(self, slot: int) -> None:
+        self.opponents.end_episode(slot)
+        self.navigation.end_episode(slot)
+
+    # -- the end of a trial --------------------------------------------------------------------
+
+    def trial_log(self, trial: int, slot: int, rows: dict, n: int) -> dict:
+        """The log of docs/internals.md ("Trial log") from the trial's rows of the buffers."""
+        scene = self.trial_scene[trial]
+        log = {
+            "t": self.t_grid[:n].copy(),
+            "robot_pose": rows["robot_pose"],
+            "opp_pos": rows["opp_pos"],
+            "opp_vel": rows["opp_vel"],
+            "case": rows["case"],
+            "F": rows["F"],
+            "obstacle": rows["obstacle"],
+            "target": self.target[slot].copy(),
+            "start": np.asarray(scene.scenario.start, dtype=float),
+            "omega": rows["omega"],
+            "power": rows["power"],
+        }
+        self.drive.finish_log(log)
+        return log
+
+    def record(self, trial: int, log: dict, outcome: str, warning: str | None, n: int) -> tuple[dict, dict]:
+        spec = self.specs[trial]
+        scenario = self.trial_scene.pop(trial).scenario  # done with it
+        time_to_goal = (n - 1) * self.dt if outcome == "success" else None
+        meta = trial_meta(spec, scenario, outcome, warning, time_to_goal, self.world.robot, self.dt)
+        log = {**log, "meta": np.array(json.dumps(meta))}
+        record = trial_record(spec, scenario, log, outcome, warning, time_to_goal, self.world.robot,
+                              self.dt, n)
+        return log, record
