@@ -21,6 +21,7 @@ SUBCOMMANDS = (
     "demo",
     "sweep",
     "check_robot",
+    "robots",
     "trials",
     "reproduce",
     "field",

@@ -1,8 +1,8 @@
 """The custom-robot contract: any two-wheeled MJCF robot becomes the trial robot.
 
-`load_robot(path)` reads an MJCF file and returns a child `MjSpec` holding the robot alone, ready to
-be attached to the field (`ovruf.world.build_world`), with the values the controller needs derived
-from the compiled robot (`RobotInfo`).
+`load_robot(robot)` reads an MJCF file, or a bundled robot by name, and returns a child `MjSpec`
+holding the robot alone, ready to be attached to the field (`ovruf.world.build_world`), with the
+values the controller needs derived from the compiled robot (`RobotInfo`).
 
 What is kept and what is dropped:
 - The robot is the first body under worldbody with a free joint, or the body named by `body`. Every
@@ -34,7 +34,14 @@ Derived values (all from the robot compiled alone, at qpos0):
   (measured the same way as the wheel radius);
 - wheel_damping: the mean of the wheel joints' damping c_w;
 - torque_limit: the smaller wheel `actuatorfrcrange` bound, or, where neither wheel sets one,
-  m 3 rho / 2 + c_w 0.7 / rho (PROTOCOL.md: 3 m/s^2 at top speed).
+  m 3 rho / 2 + c_w 0.7 / rho (docs/protocol.md: 3 m/s^2 at top speed).
+
+Names and files (`resolve_robot`): a robot argument that is a bare word (letters, digits, `_`, `-`:
+no `/`, no `.`) names a bundled robot (`ovruf.assets.ROBOTS`: default, vss, burger; `ovruf robots`
+lists them); anything else is a file path, so `./vss` or `vss.xml` is a file even where a bundled
+name is spelt the same. An unknown name is a UserError that lists the bundled names. A bundled
+robot's RobotInfo.path is its name, so records, logs and run.json say "vss" and a replay or a Ray
+worker resolves it from its own installed package; a file's is the path as given.
 """
 
 from __future__ import annotations
@@ -46,11 +53,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .assets import model_path
+from .assets import DEFAULT_ROBOT_NAME, ROBOTS, is_robot_name
 from .control import default_torque_limit
 from .errors import UserError
 
-DEFAULT_ROBOT = model_path("robot.xml")
+DEFAULT_ROBOT = ROBOTS[DEFAULT_ROBOT_NAME].path
 
 # Axes within 5 degrees of horizontal count as horizontal, within 5 degrees of each other as
 # parallel; a wheel axis must be within 10 degrees of the robot's y axis.
@@ -65,6 +72,7 @@ SITE = "imu"
 class RobotInfo:
     """What the controller and the reports need to know of a robot, derived from its compiled model.
 
+    `path` is what load_robot resolves again: a bundled robot's name, or the file's path as given.
     Names are those of the robot file (without the "robot/" prefix the world adds). `free_joint` is
     the robot's free joint (named "root" here if the file leaves it unnamed). `wheel_signs` is +1 for
     a wheel whose axis points along +y, -1 along -y: the actuators' gear, so that positive torque
@@ -93,9 +101,35 @@ class RobotInfo:
             "mass": self.mass,
             "yaw_inertia": self.yaw_inertia,
             "body_radius": self.body_radius,
+            "wheel_damping": self.wheel_damping,
+            "torque_limit": self.torque_limit,
             "left_wheel": self.left_wheel,
             "right_wheel": self.right_wheel,
         }
+
+
+def resolve_robot(robot: str | Path | None, where: str = "robot") -> tuple[Path, str | None]:
+    """(the MJCF file, the bundled name or None) of a robot argument; None is the default robot.
+
+    A str that is a bare word is a bundled name (see the module docstring); a Path is always a file.
+    An unknown name raises UserError, `where` (the flag or file key it came from) first.
+    """
+    if robot is None:
+        robot = DEFAULT_ROBOT_NAME
+    if isinstance(robot, str) and is_robot_name(robot):
+        if robot not in ROBOTS:
+            raise UserError(f"{where} {robot!r}: no bundled robot of that name (bundled: "
+                            f"{', '.join(ROBOTS)}; see `ovruf robots`); a robot file needs a path "
+                            f"with '/' or a suffix, e.g. ./{robot} or {robot}.xml")
+        return ROBOTS[robot].path, robot
+    return Path(robot), None
+
+
+def robot_ref(robot: str | Path, where: str = "--robot") -> str:
+    """A robot argument as run.json and the workers keep it: a bundled name as is, a file as its
+    absolute path (so that a resumed run or a Ray worker finds the same file from anywhere)."""
+    _, name = resolve_robot(robot, where)
+    return name if name is not None else str(Path(robot).resolve())
 
 
 def load_robot(
@@ -104,16 +138,17 @@ def load_robot(
     right_wheel: str | None = None,
     body: str | None = None,
 ) -> tuple[mujoco.MjSpec, RobotInfo]:
-    """Read a robot MJCF; return (a fresh child spec of the robot alone, its RobotInfo).
+    """Read a robot MJCF or a bundled robot by name (None: the default robot); return (a fresh
+    child spec of the robot alone, its RobotInfo).
 
     Raises UserError, naming the file and the element, on every bad input.
     """
-    path = Path(path) if path is not None else DEFAULT_ROBOT
-    where = str(path)
-    if not path.is_file():
+    file, name = resolve_robot(path)
+    where = str(file)
+    if not file.is_file():
         raise UserError(f"{where}: no such robot file")
     try:
-        spec = mujoco.MjSpec.from_file(str(path))
+        spec = mujoco.MjSpec.from_file(str(file))
     except ValueError as exc:
         raise UserError(f"{where}: {_one_line(exc)}") from None
 
@@ -167,7 +202,7 @@ def load_robot(
     _compile(spec, where)  # the additions must compile too
 
     info = RobotInfo(
-        path=str(path),
+        path=name if name is not None else str(path),
         body=robot.name,
         left_wheel=names[0],
         right_wheel=names[1],

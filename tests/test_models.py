@@ -3,12 +3,14 @@ controls with no MuJoCo warning; plus the field's geometry the protocol relies o
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 import pytest
 
-from ovruf.assets import MODELS
-from ovruf.world import build_world
+from ovruf.assets import MODELS, ROBOTS
+from ovruf.world import HOMES, build_world
 
 MODEL_FILES = sorted(MODELS.glob("*.xml"))
 DURATION = 2.0  # s
@@ -33,8 +35,8 @@ def _assert_quiet(data: mujoco.MjData, what: str) -> None:
     assert np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all(), what
 
 
-def test_models_directory_holds_the_three_models():
-    assert {p.name for p in MODEL_FILES} == {"field.xml", "robot.xml", "opponent.xml"}
+def test_models_directory_holds_the_field_the_opponent_and_the_bundled_robots():
+    assert {p.name for p in MODEL_FILES} == {"field.xml", "opponent.xml"} | {r.file for r in ROBOTS.values()}
 
 
 @pytest.mark.parametrize("path", MODEL_FILES, ids=lambda p: p.name)
@@ -58,6 +60,33 @@ def test_world_steps_under_random_controls_without_warnings(k):
     z = data.body("robot/robot").xmat.reshape(3, 3)[:, 2]
     assert z[2] > 0.9
     assert data.joint("robot/root").qpos[2] == pytest.approx(0.03, abs=0.005)
+
+
+@pytest.mark.parametrize("robot", [name for name in ROBOTS if name != "default"])
+def test_a_bundled_robots_world_steps_under_random_controls_without_warnings(robot):
+    world = build_world(robot, n_opponents=3)
+    data = mujoco.MjData(world.model)
+    _step_random(world.model, data, seed=7)
+    _assert_quiet(data, f"{robot} world")
+
+
+@pytest.mark.parametrize("robot", [name for name in ROBOTS if name != "default"])
+def test_a_bundled_robot_stays_on_its_wheels_under_its_own_random_torques(robot):
+    # The opponents hold their homes (random opponent setpoints, as above, send them across the
+    # field, and a 2 kg opponent knocks a light robot over); the robot's own torques must not tip it.
+    world = build_world(robot, n_opponents=3)
+    model, data = world.model, mujoco.MjData(world.model)
+    view = world.view(data)
+    view.set_initial_state(None, [[0.0, 0.0]], [0.0], [HOMES[:3]])  # the servos' setpoints too
+    tau = world.robot.torque_limit
+    rng = np.random.default_rng(3)
+    for _ in range(int(DURATION / model.opt.timestep) // 10):
+        view.set_wheel_torques(*rng.uniform(-tau, tau, 2))
+        mujoco.mj_step(model, data, 10)
+        body = data.body(f"robot/{world.robot.body}")
+        assert body.xmat.reshape(3, 3)[2, 2] > math.cos(math.radians(2))  # level
+    _assert_quiet(data, f"{robot} world")
+    assert body.xpos[2] == pytest.approx(world.robot.wheel_radius, abs=0.002)  # on its wheels
 
 
 def test_car_world_steps_under_random_controls_without_warnings(car_xml):

@@ -25,7 +25,8 @@ def register(subparsers) -> None:
         "two wheel hinges with parallel horizontal axes, left at +y) and print its wheel radius, "
         "track width, mass, yaw inertia and body radius, as the controller will use them.",
     )
-    p.add_argument("file", help="robot MJCF file")
+    p.add_argument("robot", metavar="ROBOT",
+                   help="a bundled name (see `ovruf robots`) or an MJCF file")
     p.add_argument("--left-wheel", metavar="NAME", default=None,
                    help="name of the left wheel's hinge joint (default: found from the axes)")
     p.add_argument("--right-wheel", metavar="NAME", default=None,
@@ -34,15 +35,17 @@ def register(subparsers) -> None:
                    help="the robot body (default: the first body under worldbody with a free joint)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object: wheel_radius, track_width, mass, yaw_inertia, body_radius, "
-                   "left_wheel, right_wheel")
+                   "wheel_damping, torque_limit, left_wheel, right_wheel")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from ..robot import resolve_robot
     from ..world import build_world
 
+    file, name = resolve_robot(args.robot, "ROBOT")
     # Built as the trials build it: the robot must also assemble with the field and an opponent.
-    world = build_world(args.file, n_opponents=1, left_wheel=args.left_wheel, right_wheel=args.right_wheel,
+    world = build_world(args.robot, n_opponents=1, left_wheel=args.left_wheel, right_wheel=args.right_wheel,
                         body=args.body)
     info = world.robot
 
@@ -51,7 +54,8 @@ def run(args) -> int:
         return 0
     # Where the torque limit meets the wheels' viscous loss: 2 tau / rho = 2 c_w v / rho^2.
     top_speed = info.torque_limit * info.wheel_radius / info.wheel_damping if info.wheel_damping > 0 else None
-    print(f"{info.path}: body {info.body!r}, "
+    label = info.path if name is None else f"{name} ({file})"
+    print(f"{label}: body {info.body!r}, "
           f"wheels {info.left_wheel!r} (left) and {info.right_wheel!r} (right)")
     for key, unit in _UNITS.items():
         print(f"  {key:14s} {getattr(info, key):.6g} {unit}")

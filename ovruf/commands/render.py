@@ -49,7 +49,9 @@ def register(subparsers) -> None:
     p.add_argument("--panel", default="480x384",
                    help="panel size WIDTHxHEIGHT in pixels, multiples of 16 (default 480x384)")
     p.add_argument("--crf", type=int, default=23, help="H.264 quality, 0-51, lower is better (default 23)")
-    p.add_argument("--robot", default=None, help="robot MJCF file (default models/robot.xml)")
+    p.add_argument("--robot", default=None, metavar="NAME|FILE",
+                   help="the robot: a bundled name (see `ovruf robots`) or an MJCF file (default: the "
+                   "robot the logs name, or default)")
     p.add_argument("--left-wheel", default=None, help="the robot's left wheel joint name")
     p.add_argument("--right-wheel", default=None, help="the robot's right wheel joint name")
     add_progress_flag(p)
@@ -87,6 +89,10 @@ def _methods(args):
 def _robot_kw(args):
     if args.robot is None and args.left_wheel is None and args.right_wheel is None:
         return None
+    if args.robot is not None:
+        from ..robot import resolve_robot
+
+        resolve_robot(args.robot, "--robot")  # an unknown name fails before any trial runs
     return {"robot": args.robot, "left_wheel": args.left_wheel, "right_wheel": args.right_wheel}
 
 

@@ -31,8 +31,9 @@ def register(subparsers) -> None:
                    "(default: all)")
     p.add_argument("--resume", action="store_true",
                    help="keep DIR/sweep.jsonl and run only the trials it lacks")
-    p.add_argument("--robot", default=None, metavar="FILE",
-                   help="robot MJCF (default: the bundled robot); on a cluster it must exist on every node")
+    p.add_argument("--robot", default=None, metavar="NAME|FILE",
+                   help="the robot: a bundled name (see `ovruf robots`) or an MJCF file (default: default); "
+                   "on a cluster a file must exist on every node, a name resolves on each")
     p.add_argument("--logs", action="store_true",
                    help="also keep each trial's log under DIR/logs/ (large for big sweeps)")
     add_progress_flag(p)
@@ -50,10 +51,10 @@ def run(args) -> int:
         specs = sweep.specs()  # the scenes too, before anything is written
     except ValueError as exc:  # protocol_scenario: opponents that cannot be placed
         raise UserError(f"{args.config}: opponents: {exc}") from None
-    robot = None if args.robot is None else str(Path(args.robot).resolve())
-    if robot is not None:
-        from ..robot import load_robot
+    from ..robot import load_robot, robot_ref
 
+    robot = None if args.robot is None else robot_ref(args.robot)
+    if robot is not None:
         load_robot(robot)  # a bad robot fails now, before anything is written
     with owned_out(args.out, "sweep.jsonl", args.resume) as (out, jsonl):
         # A changed sweep file must not mix its records with the old ones.

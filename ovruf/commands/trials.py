@@ -10,7 +10,8 @@ An experiment file (`--config FILE.toml`) holds what the flags hold, with a labe
     seed = 0
     opponents = 3           # protocol scenes with this many opponents; or
     # scenario = "crossing" # one fixed scene: a name or a .json file (relative to this file)
-    # robot = "my_robot.xml"   left_wheel = "..."   right_wheel = "..."   body = "..."
+    # robot = "vss"         # a bundled name (ovruf robots), or a file: "my_robot.xml" (relative to this file)
+    # left_wheel = "..."   right_wheel = "..."   body = "..."
     [methods]
     baseline = "ruf"                           # label = a method spec, as --methods takes it
     "OV-RUF light" = { method = "ovruf", params = { weights = [1, 1, 1, 0.5] } }
@@ -24,6 +25,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..assets import is_robot_name
 from ..errors import UserError
 from ..files import read_toml
 from ..provenance import provenance
@@ -67,8 +69,8 @@ def add_run_arguments(p, default_out: str = "results/trials") -> None:
                    help=f"trials per method: seeds SEED .. SEED+N-1 (default {DEFAULT_TRIALS}; 1 with a "
                    "fixed --scenario, whose trials would only repeat each other)")
     p.add_argument("--seed", type=int, default=None, metavar="S", help="first seed (default 0)")
-    p.add_argument("--robot", default=None, metavar="FILE",
-                   help="robot MJCF (default: the bundled two-wheeled robot)")
+    p.add_argument("--robot", default=None, metavar="NAME|FILE",
+                   help="the robot: a bundled name (see `ovruf robots`) or an MJCF file (default: default)")
     p.add_argument("--left-wheel", default=None, metavar="NAME", help="the robot's left wheel joint")
     p.add_argument("--right-wheel", default=None, metavar="NAME", help="the robot's right wheel joint")
     p.add_argument("--body", default=None, metavar="NAME", help="the robot's body (default: the first "
@@ -168,7 +170,12 @@ def read_config(path: str) -> tuple[dict, list | None]:
             v = data[key]
             if not isinstance(v, str) or not v:
                 raise UserError(f"{path}: {key}: expected a string, got {v!r}")
-            if key == "robot" or (key == "scenario" and v.lower().endswith(".json")):
+            # a file is relative to this file; a bundled robot's or a scene's name is not a file
+            if key == "robot":
+                file = not is_robot_name(v)
+            else:
+                file = key == "scenario" and v.lower().endswith(".json")
+            if file:
                 v = str((p.parent / v).resolve()) if not Path(v).is_absolute() else v
             settings[key] = v
     methods = None
@@ -264,10 +271,10 @@ def make_plan(args, methods: list | None = None) -> Plan:
     robot = None
     robot_kw = {k: pick(k) for k in ("robot", "left_wheel", "right_wheel", "body")}
     if any(v is not None for v in robot_kw.values()):
-        from ..robot import load_robot
+        from ..robot import load_robot, robot_ref
 
-        if robot_kw["robot"] is not None:
-            robot_kw["robot"] = str(Path(robot_kw["robot"]).resolve())
+        if robot_kw["robot"] is not None:  # a bundled name stays a name: a Ray worker resolves it too
+            robot_kw["robot"] = robot_ref(robot_kw["robot"], src("robot"))
         # Check the robot now, before any output is written; the engine builds it again per world.
         load_robot(robot_kw["robot"], left_wheel=robot_kw["left_wheel"],
                    right_wheel=robot_kw["right_wheel"], body=robot_kw["body"])
