@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .outcomes import colour as outcome_colour
+
 CASE_NAMES = {
     1: "1 reactive",
     2: "2 reactive, interfering",
@@ -29,12 +31,9 @@ CASE_RGB = np.array(
     ]
 )
 
-OUTCOME_RGB = {
-    "success": (0.00, 0.62, 0.45),
-    "collision": (0.84, 0.15, 0.10),
-    "wall": (0.84, 0.37, 0.00),
-    "timeout": (0.90, 0.60, 0.00),
-}
+def outcome_rgb(outcome: str) -> tuple[float, float, float]:
+    """An outcome's colour, from the outcome registry (white for one it does not know)."""
+    return outcome_colour(outcome, (1.0, 1.0, 1.0))
 
 
 def case_rgb(case) -> np.ndarray:

@@ -1,5 +1,5 @@
 """The protocol's constants, each defined once (docs/protocol.md): the field, the bodies, the clock,
-the top speed, the opponents' home grid and the outcomes of a trial.
+the top speed and the opponents' home grid. The outcomes of a trial are ovruf.outcomes' registry.
 
 A leaf: it imports nothing, so that every module (navigation, scenarios, metrics, the engine, the
 run files) can read these without importing the others.
@@ -21,6 +21,3 @@ PROTOCOL_OPPONENTS = 3  # opponents of a protocol scene
 _HOME_X = (-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5)
 _HOME_Y = (1.5, -1.5, 0.9, -0.9)
 HOMES = tuple((x, y) for y in _HOME_Y for x in _HOME_X)
-
-# How a trial ends, in the order of the reports' columns.
-OUTCOMES = ("success", "collision", "wall", "timeout", "diverged")

@@ -26,7 +26,7 @@ from .atomic import atomic_path  # noqa: E402
 from .errors import UserError  # noqa: E402
 from .glyphs import GlyphAtlas, blit  # noqa: E402
 from .navigation import OVRUFParams  # noqa: E402
-from .palette import CASE_NAMES, OUTCOME_RGB, case_rgb  # noqa: E402
+from .palette import CASE_NAMES, case_rgb, outcome_rgb  # noqa: E402
 from .protocol import TIME_LIMIT  # noqa: E402
 from .terminal import progress_bar  # noqa: E402
 from .world import WorldView, build_world  # noqa: E402
@@ -89,6 +89,15 @@ class TrialLog:
         there), else OV-RUF's defaults, as Method.rings falls back for a method without radii."""
         default = OVRUFParams()
         return float(self.meta.get("r", default.r)), float(self.meta.get("R", default.R))
+
+    @property
+    def case_names(self) -> dict[int, str]:
+        """The method's own cases, {number: "number name"}, from the meta (the engine writes them);
+        an older log without them has OV-RUF's. {} for a method without cases."""
+        cases = self.meta.get("cases")
+        if not isinstance(cases, dict):
+            return dict(CASE_NAMES)
+        return {int(c): f"{c} {name}" for c, name in cases.items()}
 
     @property
     def t_end(self) -> float:
@@ -308,6 +317,15 @@ class ComparisonRenderer:
         self.big = GlyphAtlas(max(12, int(round(self.height / 14))), bold=True)
 
     @property
+    def case_names(self) -> dict[int, str]:
+        """The method's own cases, {number: "number name"}, from the meta (the engine writes them);
+        an older log without them has OV-RUF's. {} for a method without cases."""
+        cases = self.meta.get("cases")
+        if not isinstance(cases, dict):
+            return dict(CASE_NAMES)
+        return {int(c): f"{c} {name}" for c, name in cases.items()}
+
+    @property
     def t_end(self) -> float:
         return max(lg.t_end for lg in self.logs)
 
@@ -394,15 +412,17 @@ class ComparisonRenderer:
         blit(view, f.mask(f"t = {tau:.2f} s"), pad, y, (1.0, 1.0, 1.0))
         y += f.cell_h
         # White on a box of the case's colour: the colour itself may be too dark to read as text.
-        blit(view, f.mask(f" case {CASE_NAMES.get(case, case)} ", cache=True), pad, y, (1.0, 1.0, 1.0),
-             backdrop=0.9, backdrop_rgb=case_rgb(case))
+        # A method without cases logs 0 and gets no box.
+        if case:
+            blit(view, f.mask(f" case {lg.case_names.get(case, case)} ", cache=True), pad, y,
+                 (1.0, 1.0, 1.0), backdrop=0.9, backdrop_rgb=case_rgb(case))
         if ended and lg.outcome:
             text = lg.outcome.upper()
             if lg.outcome == "success":
                 text += f" {lg.t_end:.2f} s"
             m = self.big.mask(text, cache=True)
             x = max((self.width - m.shape[1]) // 2, 0)
-            blit(view, m, x, self.height - m.shape[0] - 2 * pad, OUTCOME_RGB.get(lg.outcome, (1, 1, 1)))
+            blit(view, m, x, self.height - m.shape[0] - 2 * pad, outcome_rgb(lg.outcome))
 
     def close(self) -> None:
         self.renderer.close()

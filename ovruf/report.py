@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
+from . import outcomes as outcome_registry
 from .atomic import atomic_path, write_text
-from .metrics import ALL_COLUMNS, aggregate, paired_tests
+from .metrics import aggregate, all_columns, paired_tests
 from .plotfit import fit
 from .protocol import FIELD, GOAL_TOLERANCE, V_MAX
 
@@ -64,9 +65,10 @@ def write_csv(rows: Sequence[dict], path: Path) -> None:
     """One row per method; empty cells where a value is undefined (no successes, say)."""
     with atomic_path(path, "summary") as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
-        w.writerow(ALL_COLUMNS)
+        columns = all_columns()  # with the registered outcomes' columns
+        w.writerow(columns)
         for row in rows:
-            w.writerow(["" if row[c] is None else row[c] for c in ALL_COLUMNS])
+            w.writerow(["" if row.get(c) is None else row[c] for c in columns])
 
 
 def fixed_scenes(records: Sequence[dict]) -> dict[str, str]:
@@ -91,6 +93,8 @@ def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "
     """rows: metrics.aggregate's; a row with `repeats_of` (a fixed scene's name) has no intervals."""
     lines = [f"# {title}", ""]
     repeats = {r["method"]: r["repeats_of"] for r in rows if r.get("repeats_of")}
+    # outcomes registered beyond the built-in ones (a plugin's) get a column each, after diverged
+    extra = [o.name for o in outcome_registry.registered() if o.name not in outcome_registry.BUILT_IN]
     if repeats:
         lines += [f"{', '.join(repeats)}: every trial ran the fixed scene "
                   f"{', '.join(sorted(set(repeats.values())))}. The physics is deterministic, so more "
@@ -99,18 +103,20 @@ def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "
     lines += [
         "Rates are over all trials of a method, with Wilson 95 % intervals in brackets; time, path "
         "length and path ratio are mean ± standard deviation over its successful trials.", "",
-        "| method | trials | success | collision | wall | timeout | diverged | time to goal (s) "
-        "| path length (m) | path ratio |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| method | trials | success | collision | wall | timeout | diverged | "
+        + "".join(f"{o} | " for o in extra)
+        + "time to goal (s) | path length (m) | path ratio |",
+        "|---|---|---|---|---|---|---|" + "---|" * len(extra) + "---|---|---|",
     ]
     for r in rows:
         rep = r.get("repeats_of")
+        others = "".join(f"| {_pct(r[f'{o}_rate'])} " for o in extra)
         lines.append(
             f"| {r['method']} | {r['trials']}{' identical' if rep and r['trials'] > 1 else ''} "
             f"| {_pct(r['success_rate'])} "
             f"{'' if rep else _ci(r['success_ci_low'], r['success_ci_high'])} | {_pct(r['collision_rate'])} "
             f"{'' if rep else _ci(r['collision_ci_low'], r['collision_ci_high'])} | {_pct(r['wall_rate'])} "
-            f"| {_pct(r['timeout_rate'])} | {_pct(r['diverged_rate'])} "
+            f"| {_pct(r['timeout_rate'])} | {_pct(r['diverged_rate'])} {others}"
             f"| {_pm(r['mean_time_to_goal'], r['std_time_to_goal'])} "
             f"| {_pm(r['mean_path_length'], r['std_path_length'])} "
             f"| {_pm(r['mean_path_ratio'], r['std_path_ratio'], 3)} |")

@@ -19,7 +19,7 @@ from pathlib import Path
 from .atomic import write_text
 from .backends import run_specs
 from .errors import UserError
-from .protocol import OUTCOMES
+from .outcomes import OUTCOMES
 from .terminal import progress_bar
 
 LOCK_NAME = ".ovruf.lock"

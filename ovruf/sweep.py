@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import outcomes as outcome_registry
 from .atomic import atomic_path, write_text
 from .engine import TrialSpec
 from .errors import UserError
@@ -54,6 +55,12 @@ SUMMARY_COLUMNS = (
     "collision_rate", "wall_rate", "timeout_rate", "diverged_rate", "mean_path_length",
     "mean_path_ratio", "mean_min_clearance",
 )
+
+
+def summary_columns() -> tuple[str, ...]:
+    """SUMMARY_COLUMNS, then the rate of each outcome registered beyond the built-in ones."""
+    return SUMMARY_COLUMNS + tuple(f"{o.name}_rate" for o in outcome_registry.registered()
+                                   if o.name not in outcome_registry.BUILT_IN)
 
 
 @dataclass(frozen=True)
@@ -352,7 +359,7 @@ def summarize(sweep: Sweep, records) -> list[dict]:
         config = configs[agg["method"]]
         row = {"method": agg["method"]}
         row.update({key: config.values[key] for key in sweep.keys})
-        row.update({c: agg[c] for c in SUMMARY_COLUMNS})
+        row.update({c: agg[c] for c in summary_columns()})
         rows.append(row)
 
     def best(row):
@@ -385,7 +392,7 @@ def write_summary(sweep: Sweep, records, out_dir: str | Path) -> list[dict]:
     """summary.csv, summary.md and, for a 2-parameter grid, heatmap.png; returns the rows."""
     out_dir = Path(out_dir)
     rows = summarize(sweep, records)
-    columns = ["rank", "method", *sweep.keys, *SUMMARY_COLUMNS]
+    columns = ["rank", "method", *sweep.keys, *summary_columns()]
     with (atomic_path(out_dir / "summary.csv", "summary") as tmp,
           open(tmp, "w", newline="", encoding="utf-8") as fh):
         writer = csv.DictWriter(fh, fieldnames=columns)

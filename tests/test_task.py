@@ -7,6 +7,7 @@ the current state. Neither needs an edit inside ovruf/.
 
 from __future__ import annotations
 
+import csv
 import math
 
 import numpy as np
@@ -16,7 +17,11 @@ import ovruf
 from ovruf import metrics, outcomes
 from ovruf.engine import OUTCOMES, TrialSpec, run_trials
 from ovruf.navigation import Method, unregister_method
+from ovruf.palette import outcome_rgb
+from ovruf.report import summary_markdown, write_csv
+from ovruf.runfiles import read_records, record_line
 from ovruf.scenarios import OpponentPath, Scenario, Segment
+from ovruf.sweep import summary_columns
 from ovruf.task import ProtocolTask
 
 
@@ -66,7 +71,20 @@ def test_a_registered_outcome_ends_trials_and_gets_summary_columns(standing_meth
     assert rows["standstill"]["stalled_rate"] == 1.0 and rows["ovruf"]["stalled_rate"] == 0.0
     assert rows["standstill"]["stalled_ci_low"] == pytest.approx(metrics.wilson(1, 1)[0])
     assert all(rows["standstill"][f"case{i}"] is None for i in range(1, 6))
-    assert outcomes.colour("stalled") == (0.6, 0.4, 0.8)
+    # the files a run writes: summary.csv and summary.md have its column, trials.jsonl reads back
+    write_csv(list(rows.values()), tmp_path / "summary.csv")
+    with open(tmp_path / "summary.csv", newline="") as f:
+        table = list(csv.DictReader(f))
+    assert [float(r["stalled_rate"]) for r in table] == [1.0, 0.0]
+    assert table[0]["case1"] == "" and float(table[1]["case5"]) > 0.5  # none for standstill
+    md = summary_markdown(list(rows.values()), [])
+    head = next(line for line in md.splitlines() if line.startswith("| method | trials"))
+    assert "| diverged | stalled | time to goal (s) |" in head
+    assert "| standstill | 1 | 0 % " in md and "| 100 % |" in md
+    (tmp_path / "trials.jsonl").write_text(record_line(still) + record_line(moving))
+    assert [r["outcome"] for r in read_records(tmp_path / "trials.jsonl")] == ["stalled", "success"]
+    assert "stalled_rate" in summary_columns()
+    assert outcomes.colour("stalled") == outcome_rgb("stalled") == (0.6, 0.4, 0.8)
 
 
 def test_ties_go_to_the_higher_priority():
