@@ -101,6 +101,13 @@ def test_trials_on_ray_write_the_trials_jsonl_of_local(ray_session, tmp_path):
     assert len(remote) == 4 and remote == local
 
 
+def test_a_bundled_robot_name_resolves_on_the_workers(ray_session):
+    # the name travels, not a path: each worker finds the robot in its own installed package
+    local = run_specs(specs()[:2], robot={"robot": "vss"})
+    remote = run_specs(specs()[:2], backend="ray", robot={"robot": "vss"}, chunk_size=1)
+    assert remote == local and [r["robot"] for r in remote] == ["vss", "vss"]
+
+
 def test_an_unreachable_address_is_a_short_error_at_once(tmp_path, capsys):
     start = time.monotonic()
     with pytest.raises(UserError, match=r"--address: no Ray cluster reachable at 127\.0\.0\.1:1"):

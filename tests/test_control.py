@@ -1,5 +1,5 @@
 """The wheel-torque controller: its gains and limits against hand-worked numbers, and a 90-degree
-heading step on real MuJoCo robots (the default one, MuJoCo's car.xml and a third of our own)."""
+heading step on real MuJoCo robots (the bundled ones, MuJoCo's car.xml and one written here)."""
 
 import math
 import subprocess
@@ -239,9 +239,12 @@ def big_robot(tmp_path_factory):
     return path
 
 
-@pytest.mark.parametrize("which", ["default", "car", "big"])
-def test_ninety_degree_heading_step_settles_fast_without_overshoot(which, car_xml, big_robot):
-    robot = {"default": None, "car": car_xml, "big": big_robot}[which]
+@pytest.mark.parametrize("which", ["default", "vss", "burger", "car", "big"])
+def test_ninety_degree_heading_step_settles_fast_without_overshoot(which, request, big_robot):
+    # the car only where MuJoCo's file is beside the checkout; the bundled robots cover the rest
+    robot = {"default": None, "big": big_robot}.get(which, which)
+    if which == "car":
+        robot = request.getfixturevalue("car_xml")
     world = build_world(robot, n_opponents=0)
     if which == "big":  # the third robot really is a different size
         assert world.robot.mass > 4 and world.robot.body_radius > 0.15 and world.robot.torque_limit > 0
@@ -254,7 +257,9 @@ def test_ninety_degree_heading_step_settles_fast_without_overshoot(which, car_xm
     assert settle < 0.6, f"{which}: settles in {settle:.2f} s"
     assert overshoot < 0.15, f"{which}: overshoot {overshoot:.1%}"
     assert yaw[0] < 0.5 * goal  # it starts from the step, not already there
-    if which != "car":  # car.xml's body origin sits 0.07 m ahead of its axle, so it swings round
+    if which == "burger":  # its mass centre sits 0.029 m behind the axle: the tyres let it swing a little
+        assert drift < 0.1
+    elif which != "car":  # car.xml's body origin sits 0.07 m ahead of its axle, so it swings round
         assert drift < 0.05  # a turn in place stays in place
 
 
@@ -272,3 +277,39 @@ def test_damping_feedforward_keeps_a_high_damping_robot_at_speed(car_xml):
     (without,) = run_trials(spec, robot=car_xml, controller_params=no_ff)
     assert with_ff["outcome"] == "success"
     assert without["outcome"] != "success" or without["time_to_goal"] > 1.5 * with_ff["time_to_goal"]
+
+
+def _cruise(world, params, seconds=4.0):
+    """Forward speed after cruising at v_des = 0.7 m/s straight ahead, started at that speed."""
+    model, info = world.model, world.robot
+    data = mujoco.MjData(model)
+    view = world.view(data)
+    view.set_initial_state(None, [[-2.3, 0.0]], [0.0], np.zeros((1, 0, 2)))
+    data.joint("robot/root").qvel[0] = TOP_SPEED
+    for wheel, sign in zip((info.left_wheel, info.right_wheel), info.wheel_signs, strict=True):
+        data.joint(f"robot/{wheel}").qvel[0] = sign * TOP_SPEED / info.wheel_radius
+    controller = Controller(info, params, 1)
+    for _ in range(round(seconds / 0.01)):
+        left, right = controller.torques(np.array([[1.0, 0.0]]), np.array([TOP_SPEED]), view.robot_yaw(),
+                                         view.robot_yaw_rate(), view.robot_forward_speed(), 0.01)
+        view.set_wheel_torques(left, right)
+        mujoco.mj_step(model, data, 5)
+    assert not data.warning.number.any()
+    return view.robot_forward_speed()[0], controller
+
+
+def test_damping_feedforward_holds_the_vss_at_top_speed():
+    # The bundled VSS robot needs c_w v / rho = 0.0001 * 0.7 / 0.025 = 0.0028 N m per wheel against
+    # its damping at 0.7 m/s; the speed integral may command half its 0.005 N m limit, 0.0025 N m.
+    # With the feed-forward it cruises at 0.7 m/s; without, the clamped integral leaves it where
+    # K_v e + 0.0025 = c_w (0.7 - e) / rho: e = (0.0028 - 0.0025) / (K_v + c_w / rho).
+    world = build_world("vss", n_opponents=0)
+    info = world.robot
+    assert info.wheel_damping * TOP_SPEED / info.wheel_radius > 0.5 * info.torque_limit  # not vacuous
+    v, _ = _cruise(world, ControllerParams())
+    assert v == pytest.approx(TOP_SPEED, abs=2e-4)
+    v, controller = _cruise(world, ControllerParams(damping_feedforward=False))
+    K_v, c_rho = controller.gains.K_v, info.wheel_damping / info.wheel_radius
+    assert controller.integral[0] == pytest.approx(controller.gains.integral_limit)  # clamped
+    e = (c_rho * TOP_SPEED - 0.5 * info.torque_limit) / (K_v + c_rho)
+    assert v == pytest.approx(TOP_SPEED - e, abs=1e-3)

@@ -84,9 +84,12 @@ def _free_run(start, target, name="free"):
     return Scenario(start, target, (), name)
 
 
-@pytest.mark.parametrize("which", ["default", "car"])
-def test_without_opponents_the_robot_reaches_the_target_within_its_speed(which, car_xml):
-    robot = None if which == "default" else car_xml
+@pytest.mark.parametrize("which", ["default", "vss", "burger", "car"])
+def test_without_opponents_the_robot_reaches_the_target_within_its_speed(which, request):
+    # a bundled name, or MuJoCo's car where it is beside the checkout (its absence skips the car only)
+    robot = {"default": None, "car": None}.get(which, which)
+    if which == "car":
+        robot = request.getfixturevalue("car_xml")
     scenes = [_free_run((-2.0, 0.0), (2.0, 0.0)), _free_run((-2.0, 1.2), (2.0, -1.4))]
     specs = [TrialSpec(parse_method(m), i, sc) for i, sc in enumerate(scenes) for m in ("ovruf", "apf")]
     for r, spec in zip(run_trials(specs, robot=robot), specs, strict=True):

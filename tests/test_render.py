@@ -260,13 +260,20 @@ def test_renderer_is_shared_and_sized_to_one_panel(logs, world):
         assert isinstance(cr.renderer, mujoco.Renderer)
 
 
-def test_a_third_party_robot_replays_at_its_logged_poses(tmp_path, car_xml):
-    """MuJoCo's own car: the replay finds its free joint and keeps its height and build tilt."""
+@pytest.mark.parametrize("which", ["burger", "car"])
+def test_a_robot_of_its_own_replays_at_its_logged_poses(tmp_path, which, request):
+    """A robot other than the default, named (the bundled Burger) or a file (MuJoCo's own car, where
+    it is beside the checkout): the replay finds it from the log, its free joint, and keeps its
+    height and build tilt."""
+    robot = str(request.getfixturevalue("car_xml")) if which == "car" else which
     specs = [TrialSpec(parse_method("ovruf"), 0, load_scenario("crossing"))]
-    record = run_trials(specs, robot=str(car_xml), log_dir=tmp_path, threads=1)[0]
+    record = run_trials(specs, robot=robot, log_dir=tmp_path, threads=1)[0]
     lg = TrialLog.load(record["log"])
     world = world_for_logs([lg])  # the robot comes from the log's meta
-    assert Path(world.robot.path).resolve() == Path(car_xml).resolve()
+    if which == "car":
+        assert Path(world.robot.path).resolve() == Path(robot).resolve()
+    else:
+        assert world.robot.path == which and lg.meta["robot"] == which
     body = world.model.body("robot/" + world.robot.body).id
     with ComparisonRenderer(world, [lg], panel=(64, 64)) as cr:
         p = cr.panels[0]

@@ -78,7 +78,7 @@ def test_default_robot_inertia_matches_the_mass_matrix():
 
 
 # ------------------------------------------------------------------------------------------------
-# MuJoCo's car
+# MuJoCo's car (beside the checkout only; tests/test_robots.py checks the same on the bundled robots)
 
 
 def test_car_derived_values(car_xml):
@@ -129,7 +129,7 @@ def test_check_robot_json_for_the_car(car_xml, capsys):
     assert main(["check-robot", str(car_xml), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out) == {"wheel_radius", "track_width", "mass", "yaw_inertia", "body_radius",
-                        "left_wheel", "right_wheel"}
+                        "wheel_damping", "torque_limit", "left_wheel", "right_wheel"}
     assert out["left_wheel"] == "left" and out["right_wheel"] == "right"
     assert out["track_width"] == pytest.approx(0.12)
 

@@ -226,13 +226,25 @@ def test_opponent_pushes_back_but_can_be_pushed():
 # Contacts
 
 
-@pytest.mark.parametrize("robot", ["default", "car"])
-def test_contact_sensors_tell_opponent_wall_and_nothing_apart(robot, car_xml):
-    world = build_world(None if robot == "default" else car_xml, n_opponents=3)
+def _robot_file(robot, request):
+    """build_world's robot for a test parameter: a bundled name, or MuJoCo's car where it is present."""
+    if robot == "car":
+        return request.getfixturevalue("car_xml")
+    return None if robot == "default" else robot
+
+
+# Where each robot's farthest collision point lies, seen from its centre (rad): anywhere on the default
+# robot's rim, the VSS lid's corner, the Burger body's rear corner, the car's rear wheel rim.
+FARTHEST = {"default": math.pi / 2, "vss": math.pi / 4, "burger": math.atan2(0.07, -0.102),
+            "car": math.atan2(0.07, -0.1)}
+
+
+@pytest.mark.parametrize("robot", ["default", "vss", "burger", "car"])
+def test_contact_sensors_tell_opponent_wall_and_nothing_apart(robot, request):
+    world = build_world(_robot_file(robot, request), n_opponents=3)
     data = mujoco.MjData(world.model)
     reach = world.robot.body_radius + 0.1 - 0.005  # 5 mm overlap with an opponent
-    # the robot's farthest point: anywhere on the default robot's rim, the car's rear wheel rim
-    corner = math.pi / 2 if robot == "default" else math.atan2(0.07, -0.1)
+    corner = FARTHEST[robot]
 
     def at(start, yaw, opp):
         view = _start(world, data, start=start, yaw=yaw, opp=opp)
@@ -368,12 +380,12 @@ def test_step_watching_contacts_sees_every_substep(world3):
     assert opponent.shape == wall.shape == (2,)
 
 
-@pytest.mark.parametrize("robot", ["default", "car"])
-def test_wheel_work_over_a_hold_is_torque_times_angle(robot, car_xml):
+@pytest.mark.parametrize("robot", ["default", "vss", "burger", "car"])
+def test_wheel_work_over_a_hold_is_torque_times_angle(robot, request):
     # The engine's energy: a torque held for a control step does |tau| |d angle| of work on each
     # wheel. The oracle integrates |tau omega| over the substeps from the wheel speeds MuJoCo
     # records after each (implicitfast advances a hinge by h times its new speed).
-    world = build_world(None if robot == "default" else car_xml, n_opponents=3)
+    world = build_world(_robot_file(robot, request), n_opponents=3)
     n = 3
     b = mjbatch.Batch(world.model, nsim=n, nthread=1)
     view = world.view(b)
