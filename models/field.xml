@@ -9,7 +9,7 @@
 <mujoco model="ovruf_field">
   <compiler angle="radian" autolimits="true"/>
 
-  <!-- 2 ms physics step (PROTOCOL.md); implicitfast handles the opponents'
+  <!-- 2 ms physics step (docs/protocol.md); implicitfast handles the opponents'
        velocity servos and the wheels' damping implicitly; elliptic cones give
        isotropic wheel friction. -->
   <option timestep="0.002" integrator="implicitfast" cone="elliptic"/>

@@ -11,7 +11,7 @@ import numpy as np
 
 
 def wrap(angle):
-    """An angle wrapped into (-pi, pi] (NAVIGATION.md's wrap)."""
+    """An angle wrapped into (-pi, pi] (docs/methods.md's wrap)."""
     a = np.asarray(angle, dtype=np.float64)
     w = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
     return w

@@ -1,4 +1,4 @@
-"""Field heading and desired speed to the two wheel torques (PROTOCOL.md, "The controller").
+"""Field heading and desired speed to the two wheel torques (docs/protocol.md, "The controller").
 
 A PD loop on heading and a PI loop on forward speed, each with a feed-forward that cancels the wheel
 joints' own damping. The gains follow from the compiled robot (wheel radius rho, track width b, mass m,
@@ -20,12 +20,13 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-# NAVIGATION.md's wrap, into (-pi, pi]: a target straight behind (e = pi) turns the robot the same
+# docs/methods.md's wrap, into (-pi, pi]: a target straight behind (e = pi) turns the robot the same
 # way in the speed law and here
 from .angles import wrap
 from .protocol import V_MAX
 
-# Acceleration and top speed the default torque limit must afford (PROTOCOL.md): m 3 rho / 2 + c_w 0.7 / rho.
+# Acceleration and top speed the default torque limit must afford (docs/protocol.md):
+# m 3 rho / 2 + c_w 0.7 / rho.
 DEFAULT_ACCELERATION = 3.0  # m/s^2
 TOP_SPEED = V_MAX  # m/s
 

@@ -1,4 +1,4 @@
-"""Many trials in lock-step on `mujoco.batch.Batch` (PROTOCOL.md: a trial, its outcome, its log).
+"""Many trials in lock-step on `mujoco.batch.Batch` (docs/protocol.md: a trial, its outcome, its log).
 
 The engine owns the simulation slots, the Batch, the log buffers and the files; a Task (ovruf.task,
 the protocol's ProtocolTask by default) owns what a trial means. One Batch per opponent count. Each
@@ -6,7 +6,7 @@ slot runs one trial at a time; every control step (100 Hz, 5 physics steps of 2 
 the state of all active slots, commands them and writes their log row (task.before_step), judges
 them against the outcome registry (task.get_termination), and the engine steps the slots that go
 on, with `Batch.rollout` recording the contact sensors of every substep (a touch between two
-control steps still ends the trial: PROTOCOL.md's "any MuJoCo contact"; rollout costs 1 % over
+control steps still ends the trial: docs/protocol.md's "any MuJoCo contact"; rollout costs 1 % over
 Batch.step). A trial that ends frees its slot, which the next pending trial takes after a full
 reset (task.initialize_episode), so the batch stays full.
 

@@ -1,6 +1,6 @@
 """Metrics of one trial, aggregates of a method, Wilson intervals and the exact McNemar test.
 
-Everything here follows PROTOCOL.md ("Metrics of one trial", "Aggregates of a method") and works on
+Everything here follows docs/protocol.md ("Metrics of one trial", "Aggregates of a method") and works on
 plain numbers: a trial log (the arrays the engine saves) and records (dicts, one line of trials.jsonl).
 Values a JSON file cannot hold (NaN, infinity) come out as None.
 """
@@ -69,7 +69,7 @@ def _radii(log: dict) -> float:
 
 def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_control: float = 0.01,
                   r: float = 0.25, n_cases: int | None = N_CASES) -> dict:
-    """The per-trial metrics of PROTOCOL.md from a trial log (see docs/internals.md for its arrays).
+    """The per-trial metrics of docs/protocol.md from a trial log (see docs/internals.md for its arrays).
 
     - path_length: sum of |dH| over the logged control steps;
     - path_ratio: path_length / (|T - S| - 0.1), the straight line to the goal circle;

@@ -1,7 +1,7 @@
 """Colours and names of the navigation cases, shared by the field plots and the videos.
 
 One table, so that a case reads the same colour in a PNG and in an MP4. Case numbers are those of
-NAVIGATION.md: 1-4 the OV-RUF avoidance cases (RUF and FRUF label every step inside R as case 1), 5 the
+docs/methods.md: 1-4 the OV-RUF avoidance cases (RUF and FRUF label every step inside R as case 1), 5 the
 free run to the target.
 """
 

@@ -1,7 +1,7 @@
 """The drive part of a task: the robot's wheels under torque, from a heading and a speed.
 
 `TorqueDrive` is the protocol's differential drive: the Controller (a PD loop on heading, a PI loop
-on speed, PROTOCOL.md) over all active slots at once, its torques held for a control step, and the
+on speed, docs/protocol.md) over all active slots at once, its torques held for a control step, and the
 wheels' power logged for the energy metric.
 
     initialize_episode(slots)            # after the reset: the controller's integral, the wheels

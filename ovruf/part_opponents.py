@@ -1,6 +1,6 @@
 """The opponents part of a task: what the opponents' servos are told at each control step.
 
-`scripted` (the protocol's, PROTOCOL.md): each opponent follows its scene's pre-drawn path. The
+`scripted` (the protocol's, docs/protocol.md): each opponent follows its scene's pre-drawn path. The
 setpoints of a scene are tabulated once, at every control step of the time limit, and the methods
 compared on one seed share its table (a third of the memory and of the copies in the protocol).
 

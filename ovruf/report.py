@@ -20,7 +20,7 @@ from .plotfit import fit
 from .protocol import FIELD, GOAL_TOLERANCE, V_MAX
 
 # The paper's Table 1 (success, path length m, time s, collision) and Table 2 (OV-RUF's case shares),
-# as PROTOCOL.md quotes them.
+# as the paper prints them.
 PAPER_TABLE1 = {
     "ruf": (0.74, 6.82, 8.45, 0.26),
     "fruf": (0.82, 6.15, 7.92, 0.18),
@@ -121,7 +121,8 @@ def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "
             f"| {_pm(r['mean_path_length'], r['std_path_length'])} "
             f"| {_pm(r['mean_path_ratio'], r['std_path_ratio'], 3)} |")
     lines += ["", "## Case shares", "",
-              "Share of control steps in each case of NAVIGATION.md, pooled over all trials.", "",
+              "Share of control steps in each navigation case (ovruf's docs/methods.md), pooled over all "
+              "trials.", "",
               "| method | case 1 | case 2 | case 3 | case 4 | case 5 | min clearance (m) | time in danger |",
               "|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -160,8 +161,9 @@ def reproduce_markdown(rows: Sequence[dict], tests: Sequence[dict], records: Seq
     ours = _by_method(rows)
     lines = ["# Reproduction of the paper's Table 1 and Table 2", ""]
     n_trials = sorted({r["trials"] for r in rows})
-    lines += [f"Protocol of PROTOCOL.md, {', '.join(map(str, n_trials))} seeded trials per method, the same "
-              "seeds (and so the same opponents on the same paths) for every method.", "",
+    lines += [f"The trial protocol of ovruf's docs/protocol.md, {', '.join(map(str, n_trials))} seeded "
+              "trials per method, the same seeds (and so the same opponents on the same paths) for every "
+              "method.", "",
               "## Table 1", "",
               "| method | success (ours) | success (paper) | path length m (ours) | (paper) "
               "| time s (ours) | (paper) | collision (ours) | (paper) |",

@@ -23,7 +23,7 @@ from .errors import UserError
 from .files import read_json
 from .protocol import FIELD, GOAL_TOLERANCE, HOMES, OPPONENT_RADIUS, ROBOT_RADIUS, TIME_LIMIT, V_MAX
 
-# Constants of the seeded draw (PROTOCOL.md, "A trial, from its seed").
+# Constants of the seeded draw (docs/protocol.md, "A trial, from its seed").
 START_Y_RANGE = (-1.5, 1.5)
 START_X, TARGET_X = -2.0, 2.0
 OPPONENT_X_RANGE = (-1.5, 1.5)
@@ -152,7 +152,7 @@ class Scenario:
         return p, v
 
     def to_json(self) -> dict:
-        """The PROTOCOL.md scene format; `Scenario.from_json(s.to_json())` gives back an equal scene."""
+        """The docs/protocol.md scene format; `Scenario.from_json(s.to_json())` gives back an equal scene."""
         return {
             "name": self.name,
             "start": list(self.start),
@@ -372,7 +372,7 @@ def check_opponents(n: int, where: str) -> None:
 
 
 def protocol_scenario(seed: int, n_opponents: int = 3) -> Scenario:
-    """The scene of one protocol trial, drawn exactly as PROTOCOL.md says, from PCG64(seed).
+    """The scene of one protocol trial, drawn exactly as docs/protocol.md says, from PCG64(seed).
 
     Draw order (each a scalar draw of the one Generator):
       1. S_y ~ U(-1.5, 1.5), then T_y ~ U(-1.5, 1.5); S = (-2, S_y), T = (2, T_y).

@@ -165,7 +165,7 @@ def test_vectorised_rows_match_single_trials_and_reset_touches_only_its_ids():
 
 
 def test_heading_error_wraps_into_minus_pi_pi_closed_above():
-    # e = wrap(angle(F) - theta) in (-pi, pi], NAVIGATION.md's wrap: a target straight behind is
+    # e = wrap(angle(F) - theta) in (-pi, pi], docs/methods.md's wrap: a target straight behind is
     # e = +pi (turn counter-clockwise: tau_R > tau_L), and 3/2 pi either way is a quarter turn back.
     # K_theta 0.1 N m/rad, the other terms off: tau_d = 0.1 e, under the 1 N m limit
     c = Controller(ROBOT, ControllerParams(K_theta=0.1, K_omega=0.0, damping_feedforward=False), 1)

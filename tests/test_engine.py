@@ -70,7 +70,7 @@ def test_records_and_logs_have_the_documented_fields(tmp_path):
 
 
 def test_time_in_danger_uses_the_protocol_radius_not_the_methods_r(tmp_path):
-    # PROTOCOL.md fixes the danger zone at 0.25 m between centres for the metric, so that a sweep
+    # docs/protocol.md fixes the danger zone at 0.25 m between centres for the metric, so that a sweep
     # over the method's r stays comparable. Seed 3: ruf with r = 0.4 comes within 0.4 m, not 0.25 m.
     (rec,) = run_trials([TrialSpec(parse_method("ruf:r=0.4"), 3)], log_dir=tmp_path)
     log = np.load(rec["log"])

@@ -1,4 +1,4 @@
-"""A scalar, plain-Python reading of NAVIGATION.md, written apart from ovruf.navigation, for the tests.
+"""A scalar, plain-Python reading of docs/methods.md, written apart from ovruf.navigation, for the tests.
 
 It uses numpy only for hypot and atan2 (on scalars), so that its floats are the library's floats and
 cases can be compared exactly; the logic (branches, tie rules, fallbacks) is written out again here.

@@ -112,7 +112,7 @@ def test_fuzzy_gain_broadcasts():
 
 
 def _skfuzzy_system(r=0.25, R=0.8):
-    """The FRUF system of NAVIGATION.md built in skfuzzy.control, the oracle for the numpy version."""
+    """The FRUF system of docs/methods.md built in skfuzzy.control, the oracle for the numpy version."""
     import skfuzzy as fuzz
     from skfuzzy import control as ctrl
 

@@ -34,7 +34,7 @@ def fold(x, v):
 
 
 def reference_draw(seed, k):
-    """PROTOCOL.md's draw, written again from the text, step by step, with plain Python floats.
+    """docs/protocol.md's draw, written again from the text, step by step, with plain Python floats.
 
     Returns S, T, the opponents' starts and, per opponent, a list of (t0, duration, p0, v) with p0 the
     (unfolded) start of each drawn segment and v its velocity before any bounce."""

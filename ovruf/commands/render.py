@@ -33,7 +33,7 @@ def register(subparsers) -> None:
                    help="named scenario (crossing, head_on, ...) or a scenario JSON file; default: crossing, "
                    "or the seed's protocol scene with --protocol")
     p.add_argument("--protocol", action="store_true",
-                   help="use the protocol scene of --seed (PROTOCOL.md) instead of a named scenario")
+                   help="use the protocol scene of --seed (docs/protocol.md) instead of a named scenario")
     p.add_argument("--seed", type=int, default=0, help="trial seed (default 0)")
     p.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
                    help=f"methods, comma- or space-separated, one panel each (default {DEFAULT_METHODS}); "

@@ -1,6 +1,6 @@
 """Navigation methods, pure vectorised numpy (no mujoco): OV-RUF, its baselines and its peers.
 
-The math follows the project's NAVIGATION spec to the letter; docs/internals.md fixes the names.
+The math follows docs/methods.md to the letter; docs/internals.md fixes the names.
 """
 
 from . import builtin  # noqa: F401  (registers the six built-in methods)

@@ -20,7 +20,7 @@ from .speed import speed_law
 from .terms import EPS, unit_xy
 from .uvf import UVFParams, uvf
 
-# OV-RUF's own cases (NAVIGATION.md, paper eq. 5); the others label a step inside R case 1
+# OV-RUF's own cases (docs/methods.md, paper eq. 5); the others label a step inside R case 1
 OVRUF_CASES = {1: "reactive", 2: "reactive, interfering", 3: "danger", 4: "danger, interfering",
                5: "free"}
 INSIDE_R_CASES = {1: "inside R", 5: "free"}

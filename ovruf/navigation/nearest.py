@@ -1,4 +1,4 @@
-"""Several obstacles: the ring methods and UVF answer to the nearest one (NAVIGATION.md)."""
+"""Several obstacles: the ring methods and UVF answer to the nearest one (docs/methods.md)."""
 
 from __future__ import annotations
 

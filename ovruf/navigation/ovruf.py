@@ -1,4 +1,4 @@
-"""OV-RUF, paper eq. 5, exactly as NAVIGATION.md fixes it: one obstacle, any broadcast batch shape."""
+"""OV-RUF, paper eq. 5, exactly as docs/methods.md fixes it: one obstacle, any broadcast batch shape."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The speed law shared by every method but ORCA (NAVIGATION.md "Speed law")."""
+"""The speed law shared by every method but ORCA (docs/methods.md "Speed law")."""
 
 from __future__ import annotations
 

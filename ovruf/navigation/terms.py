@@ -1,4 +1,4 @@
-"""Helpers and the shared ring terms of NAVIGATION.md ("Helpers", "Terms").
+"""Helpers and the shared ring terms of docs/methods.md ("Helpers", "Terms").
 
 Public helpers take vectors of shape (..., 2). The ring terms are computed on separate x and y
 component arrays: for a thousand robots, numpy's per-call overhead dominates, and working on
@@ -84,7 +84,7 @@ class Ring(NamedTuple):
 
 
 def ring_geometry(H, T, O) -> Ring:
-    """A, HO, d and the outward normal n (NAVIGATION.md "Terms") from (..., 2) arrays of one shape.
+    """A, HO, d and the outward normal n (docs/methods.md "Terms") from (..., 2) arrays of one shape.
 
     Each unit vector is a division masked by its length test into the fallback: the same quotients
     as unit(), both components in one numpy call."""
