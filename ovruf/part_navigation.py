@@ -52,8 +52,9 @@ class MethodNavigation:
         groups = self._groups_of(s.ids)
         if len(groups) == 1:
             j, _ = groups[0]
-            out = self.navigators[j].step(s.H, s.theta, s.Vr, s.T, s.O, s.Vo, s.dt, ids=s.ids, check=False,
-                                          omega=s.omega, t=s.t)
+            nav = self.navigators[j]
+            out = nav.step(s.H, s.theta, s.Vr, s.T, s.O, s.Vo, s.dt, ids=s.ids, check=False, omega=s.omega,
+                           t=s.t if nav.needs_clock else None)
             return out.F, out.v_des, out.case, out.obstacle
         m = s.m
         F = np.empty((m, 2))
@@ -61,9 +62,10 @@ class MethodNavigation:
         case = np.empty(m, dtype=np.int8)
         obstacle = np.empty(m, dtype=np.int8)
         for j, rows in groups:
-            out = self.navigators[j].step(s.H[rows], s.theta[rows], s.Vr[rows], s.T[rows], s.O[rows],
-                                          s.Vo[rows], s.dt, ids=s.ids[rows], check=False,
-                                          omega=s.omega[rows], t=s.t[rows])
+            nav = self.navigators[j]
+            out = nav.step(s.H[rows], s.theta[rows], s.Vr[rows], s.T[rows], s.O[rows], s.Vo[rows], s.dt,
+                           ids=s.ids[rows], check=False, omega=s.omega[rows],
+                           t=s.t[rows] if nav.needs_clock else None)
             F[rows] = out.F
             v_des[rows] = out.v_des
             case[rows] = out.case

@@ -68,18 +68,29 @@ class TrialState:
 
     H (m, 2) robot centre (m), theta (m,) yaw (rad), omega (m,) yaw rate (rad/s), v (m,) forward
     speed (m/s), Vr (m, 2) robot velocity; T (m, 2) target; O, Vo (m, K, 2) the opponents' centres
-    and velocities; k (m,) control steps run, t (m,) = k dt the trials' times (s); dt the control
-    period, max_steps the steps of the time limit; ids (m,) the slots (stable over a trial's run);
-    touched_opponent, touched_wall (m,) bool: a contact since the last control step; warnings
-    (m, mjNWARNING) MuJoCo's warning counters. sel: the rows in the engine's slot arrays.
+    and velocities; k (m,) control steps run, t (m,) = k dt the trials' times (s, computed on first
+    use); dt the control period, max_steps the steps of the time limit; ids (m,) the slots (stable
+    over a trial's run); touched_opponent, touched_wall (m,) bool: a contact since the last control
+    step; warnings (m, mjNWARNING) MuJoCo's warning counters. sel: the rows in the engine's slot
+    arrays (ids, or slice(None) while every slot runs); m: the number of rows.
     """
 
-    __slots__ = ("H", "theta", "omega", "v", "Vr", "T", "O", "Vo", "k", "t", "dt", "max_steps", "ids",
+    __slots__ = ("H", "theta", "omega", "v", "Vr", "T", "O", "Vo", "k", "_t", "dt", "max_steps", "ids",
                  "sel", "m", "touched_opponent", "touched_wall", "warnings")
 
-    def __init__(self, **values):
-        for key, value in values.items():
-            setattr(self, key, value)
+    def __init__(self, H, theta, omega, v, Vr, T, O, Vo, k, dt, max_steps, ids, sel, touched_opponent,
+                 touched_wall, warnings):
+        self.H, self.theta, self.omega, self.v, self.Vr = H, theta, omega, v, Vr
+        self.T, self.O, self.Vo = T, O, Vo
+        self.k, self.dt, self.max_steps, self.ids, self.sel, self.m = k, dt, max_steps, ids, sel, len(ids)
+        self.touched_opponent, self.touched_wall, self.warnings = touched_opponent, touched_wall, warnings
+        self._t = None
+
+    @property
+    def t(self) -> np.ndarray:
+        if self._t is None:
+            self._t = self.k * self.dt
+        return self._t
 
 
 class Scene:
@@ -251,13 +262,10 @@ class ProtocolTask(Task):
         log["omega"][r] = omega_all
         self.drive.log_power(ctx)
         theta, Vr = theta_all[sel], Vr_all[sel]
-        k = ctx.step[sel]
-        s = TrialState(
-            H=H_all[sel], theta=theta, omega=omega_all[sel], Vr=Vr, O=O_all[sel], Vo=Vo_all[sel],
-            v=forward_speed(Vr, theta),  # WorldView.robot_forward_speed, without reading the yaw again
-            T=self.target[sel], k=k, t=k * self.dt, dt=self.dt, max_steps=self.max_steps, ids=active,
-            sel=sel, m=len(active), touched_opponent=ctx.touched_opponent[sel],
-            touched_wall=ctx.touched_wall[sel], warnings=ctx.warnings[sel])
+        # v: WorldView.robot_forward_speed, without reading the yaw again
+        s = TrialState(H_all[sel], theta, omega_all[sel], forward_speed(Vr, theta), Vr, self.target[sel],
+                       O_all[sel], Vo_all[sel], ctx.step[sel], self.dt, self.max_steps, active, sel,
+                       ctx.touched_opponent[sel], ctx.touched_wall[sel], ctx.warnings[sel])
 
         F, v_des, case, obstacle = self.navigation.step(s)
         self.drive.command(s, F, v_des)

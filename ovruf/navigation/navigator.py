@@ -58,7 +58,11 @@ class Navigator:
                             "has no step(obs); a stateless function takes (obs, params)")
         self._reset = getattr(self._impl, "reset", None)
         self._agents = getattr(self._impl, "agents", None)  # ORCA's, for tests
-        self._allowed = np.array([0, *self.info.case_names], dtype=np.int64)
+        self._allowed = np.array(list(self.info.case_names), dtype=np.int64)
+        # the built-in field functions are called as they are (the factory's object is the same
+        # function behind an Obs); a clock is built for the methods that may read it
+        self._field = self.info.field if self._trusted else None
+        self.needs_clock = not self._trusted
 
     def reset(self, ids=None) -> None:
         """Trials `ids` (all if None) start again (ORCA: new agents)."""
@@ -80,6 +84,11 @@ class Navigator:
         """
         if check:
             H, theta, Vr, T, O, Vo, ids = self._checked(H, theta, Vr, T, O, Vo, ids)
+        if self._field is not None:
+            # a built-in field function: straight to it, without an Obs (a few us a call)
+            HTn = np.hypot(T[:, 0] - H[:, 0], T[:, 1] - H[:, 1])
+            F, case, obstacle = self._field(H, T, O, Vo, Vr, self.method.params)
+            return NavOutput(F, speed_law(F, theta, HTn, self.v_max), case, obstacle)
         m = len(H)
         if omega is None:
             omega = np.zeros(m)
@@ -126,6 +135,9 @@ class Navigator:
                 raise UserError(f"method {name}: step returned v_des of shape {v_des.shape} for {m} "
                                 f"rows; expected ({m},) or None (the speed law)")
         if case is None:
+            if self.info.cases:
+                raise UserError(f"method {name}: step returned no cases, but the method was registered "
+                                f"with cases {self._allowed.tolist()}: return (F, v_des, case)")
             case = np.zeros(m, dtype=np.int8)
         else:
             if not self.info.cases:
@@ -135,7 +147,7 @@ class Navigator:
             if case.shape != (m,) or case.dtype.kind not in "iu" or not np.isin(case, self._allowed).all():
                 raise UserError(f"method {name}: step returned cases {np.unique(case).tolist()} of shape "
                                 f"{case.shape}; expected ({m},) integers among its cases "
-                                f"{self._allowed[1:].tolist()} (0: none)")
+                                f"{self._allowed.tolist()}")
             case = case.astype(np.int8)
         if obstacle is None:
             obstacle = np.full(m, -1, dtype=np.int64)
