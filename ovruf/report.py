@@ -31,6 +31,11 @@ PAPER_CASES = (0.42, 0.28, 0.08, 0.05, 0.17)
 REPRODUCE_METHODS = ("ruf", "fruf", "ovruf", "apf", "uvf", "orca")
 
 
+def cell(text) -> str:
+    """A label as a Markdown table cell: a "|" would end the cell (GitHub reads "\\|" inside code too)."""
+    return str(text).replace("|", "\\|")
+
+
 def _fmt(x: float | None, digits: int = 2) -> str:
     return "–" if x is None else f"{x:.{digits}f}"
 
@@ -112,7 +117,7 @@ def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "
         rep = r.get("repeats_of")
         others = "".join(f"| {_pct(r[f'{o}_rate'])} " for o in extra)
         lines.append(
-            f"| {r['method']} | {r['trials']}{' identical' if rep and r['trials'] > 1 else ''} "
+            f"| {cell(r['method'])} | {r['trials']}{' identical' if rep and r['trials'] > 1 else ''} "
             f"| {_pct(r['success_rate'])} "
             f"{'' if rep else _ci(r['success_ci_low'], r['success_ci_high'])} | {_pct(r['collision_rate'])} "
             f"{'' if rep else _ci(r['collision_ci_low'], r['collision_ci_high'])} | {_pct(r['wall_rate'])} "
@@ -127,7 +132,7 @@ def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "
               "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         cases = " | ".join(_pct(r[f"case{i}"], 1) for i in range(1, 6))
-        lines.append(f"| {r['method']} | {cases} | {_fmt(r['mean_min_clearance'], 3)} "
+        lines.append(f"| {cell(r['method'])} | {cases} | {_fmt(r['mean_min_clearance'], 3)} "
                      f"| {_pct(r['mean_danger_share'], 1)} |")
     lines += ["", "## Paired comparison of success (exact McNemar test)", ""]
     if tests:
@@ -136,7 +141,7 @@ def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "
                   "| A | B | shared seeds | only A succeeded | only B succeeded | p |",
                   "|---|---|---|---|---|---|"]
         for t in tests:
-            lines.append(f"| {t['a']} | {t['b']} | {t['pairs']} | {t['a_only']} | {t['b_only']} "
+            lines.append(f"| {cell(t['a'])} | {cell(t['b'])} | {t['pairs']} | {t['a_only']} | {t['b_only']} "
                          f"| {_p(t['p'])} |")
     elif len(rows) > 1 and repeats:
         lines.append("A fixed scene gives each method one trial, repeated: there is nothing to test.")

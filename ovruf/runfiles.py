@@ -22,6 +22,11 @@ from .errors import UserError
 from .outcomes import OUTCOMES
 from .terminal import progress_bar
 
+# One run plans every trial up front (its scenes are drawn before anything is written): a million is
+# days of CPU here and a few GB of plans, and a typo of many more would only eat memory.
+MAX_TRIALS = 1_000_000
+MAX_SEED = 2**63  # numpy's PCG64 takes any integer; records and logs keep a seed as a signed 64-bit one
+
 LOCK_NAME = ".ovruf.lock"
 # The locks this process holds, by directory: an open file keeps its flock until the process ends,
 # and the kernel drops it when the process dies, however it dies, so a killed run leaves no stale lock.
@@ -73,6 +78,8 @@ def owned_out(out: str | Path, jsonl_name: str, resume: bool) -> Iterator[tuple[
 def prepare_out(out: str | Path, jsonl_name: str, resume: bool) -> tuple[Path, Path]:
     """Create the run directory and own it (lock_out); refuse to overwrite finished records unless
     resuming."""
+    if not str(out).strip():  # Path("") is the working directory: never what was meant
+        raise UserError("--out: an empty path; give a directory")
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)

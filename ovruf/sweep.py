@@ -40,7 +40,8 @@ from .errors import UserError
 from .files import read_toml
 from .metrics import aggregate, paired_tests
 from .navigation import METHODS, Method
-from .runfiles import jsonable
+from .report import cell
+from .runfiles import MAX_SEED, MAX_TRIALS, jsonable
 from .scenarios import NAMED_SCENARIOS, check_opponents, load_scenario, protocol_scenario
 
 TOP_KEYS = ("method", "seeds", "opponents", "scenario", "params", "grid", "random")
@@ -184,6 +185,9 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
             if len({_fmt(v) for v in values}) != len(values):
                 fail(f"grid.{key}", "repeated value")
         keys = tuple(grid)
+        size = math.prod(len(v) for v in grid.values())
+        if size > MAX_TRIALS:
+            fail("grid", f"{size:,} configurations, more than {MAX_TRIALS:,} in one sweep")
         points = [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*grid.values())]
         section, mode = "grid", "grid"
     else:
@@ -193,6 +197,8 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
         n_samples, sample_seed = rnd.get("n_samples"), rnd.get("seed", 0)
         if not _is_int(n_samples) or n_samples < 1:
             fail("random.n_samples", f"required: an integer >= 1, got {n_samples!r}")
+        if n_samples > MAX_TRIALS:
+            fail("random.n_samples", f"at most {MAX_TRIALS:,} configurations in one sweep, got {n_samples}")
         if not _is_int(sample_seed) or sample_seed < 0:
             fail("random.seed", f"expected an integer >= 0, got {sample_seed!r}")
         dists = _flatten({k: v for k, v in rnd.items() if k not in RANDOM_KEYS}, leaf=_is_distribution)
@@ -215,6 +221,9 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
             continue  # random draws that round to the same point run once
         labels.add(label)
         configurations.append(Configuration(method, point))
+    if count * len(configurations) > MAX_TRIALS or start + count > MAX_SEED:
+        fail("seeds", f"{len(configurations)} configurations x {count} seeds from {start}: more than "
+             f"{MAX_TRIALS:,} trials, or seeds past 2^63 - 1; split the study into several sweeps")
     return Sweep(where, name, int(start), int(count), int(opponents), scenario, mode, keys, grid,
                  tuple(configurations))
 
@@ -449,7 +458,7 @@ def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
             mine, best = ((test["a_only"], test["b_only"]) if test["a"] == row["method"]
                           else (test["b_only"], test["a_only"]))
             p = f"{test['p']:.3g} ({best} / {mine})"
-        cells = [str(row["rank"]), f"`{row['method']}`", *(_fmt(row[k]) for k in sweep.keys),
+        cells = [str(row["rank"]), f"`{cell(row['method'])}`", *(_fmt(row[k]) for k in sweep.keys),
                  str(row["trials"]), _pct(row["success_rate"]),
                  f"{_pct(row['success_ci_low'])} to {_pct(row['success_ci_high'])}",
                  _num(row["mean_time_to_goal"]), _num(row["mean_path_length"]),

@@ -157,3 +157,61 @@ def test_a_read_only_directory(tmp_path, capsys):
             assert "Read-only file system" in err.splitlines()[-1], err
     finally:
         subprocess.run(["umount", "-l", str(ro)], check=False)
+
+
+# ---------------------------------------------------------------------------------------------------
+# Requests that would run nothing, run the wrong thing, or never finish
+
+@pytest.mark.parametrize("argv, words", [
+    (["trials", "--methods", ""], "--methods: no method"),
+    (["trials", "--methods", ",,,"], "--methods: no method"),
+    (["trials", "--methods", "ruf", "--out", ""], "--out: an empty path"),
+    (["trials", "--methods", "ruf", "--trials", "99999999999999999999"], "more than 1,000,000 trials"),
+    (["trials", "--methods", "ruf", "--seed", str(2**63)], "seeds must lie in 0 .. 2^63 - 1"),
+])
+def test_flags_that_would_run_nothing_or_never_end(tmp_path, monkeypatch, capsys, argv, words):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []  # nothing written, not even results/trials
+
+
+def test_a_config_asking_for_too_many_trials(tmp_path, capsys):
+    config = tmp_path / "big.toml"
+    config.write_text('trials = 99999999999\n[methods]\na = "ruf"\n')
+    assert main(["trials", "--config", str(config), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert f"{config}: trials" in err and "more than 1,000,000" in err
+
+
+@pytest.mark.parametrize("body, words", [
+    ('method = "ovruf"\nseeds = {start = 0, count = 2}\n[random]\nn_samples = 99999999999\n'
+     'r = {low = 0.1, high = 0.3}\n', "random.n_samples: at most 1,000,000"),
+    ('method = "ovruf"\nseeds = {start = 0, count = 2}\n[grid]\n'
+     + "".join(f'"weights.{i}" = [' + ", ".join(str(v) for v in range(1, 40)) + "]\n" for i in (1, 2, 3, 4)),
+     "configurations, more than 1,000,000"),
+    ('method = "ovruf"\nseeds = {start = 0, count = 9999999}\n[grid]\nr = [0.1, 0.2]\n',
+     "seeds: 2 configurations"),
+])
+def test_sweeps_too_big_to_finish(tmp_path, capsys, body, words):
+    config = tmp_path / "sweep.toml"
+    config.write_text(body)
+    assert main(["sweep", "--config", str(config), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_labels_that_would_break_a_table_or_a_line(tmp_path, capsys):
+    config = tmp_path / "labels.toml"
+    config.write_text('trials = 2\n[methods]\n"a|b" = "ruf"\n"c" = "ovruf"\n')
+    out = tmp_path / "pipes"
+    assert main(["trials", "--config", str(config), "--out", str(out), "--no-logs"]) == 0
+    md = (out / "summary.md").read_text().splitlines()
+    rows = [line for line in md if line.startswith("| a")]
+    header = next(line for line in md if line.startswith("| method"))
+    # the escaped pipe keeps the row's cell count that of its header (the first table: the rates)
+    assert rows[0].startswith("| a\\|b |") and rows[0].replace("\\|", "").count("|") == header.count("|")
+    config.write_text('trials = 2\n[methods]\n"a\\nb" = "ruf"\n')
+    assert main(["trials", "--config", str(config), "--out", str(tmp_path / "newline"), "--no-logs"]) == 2
+    assert "control character" in capsys.readouterr().err

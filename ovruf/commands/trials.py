@@ -29,7 +29,7 @@ from ..assets import is_robot_name
 from ..errors import UserError
 from ..files import read_toml
 from ..provenance import provenance
-from ..runfiles import check_manifest, owned_out, read_records, run_missing
+from ..runfiles import MAX_SEED, MAX_TRIALS, check_manifest, owned_out, read_records, run_missing
 from ..terminal import add_progress_flag
 
 CONFIG_KEYS = ("trials", "seed", "opponents", "scenario", "robot", "left_wheel", "right_wheel", "body",
@@ -142,8 +142,13 @@ def parse_methods(specs: list[str], where: str = "--methods") -> list:
 
 
 def _check_unique(methods: list, where: str) -> None:
+    """Labels name records, logs and table rows: unique, and free of characters that would break a
+    line of trials.jsonl's readers or of summary.md (a newline, a tab, any control character)."""
     seen = set()
     for m in methods:
+        if any(ord(ch) < 32 or ord(ch) == 127 for ch in m.label):
+            raise UserError(f"{where}: the label {m.label!r} holds a control character (a newline, a tab); "
+                            "labels are one line of printable text")
         if m.label in seen:
             raise UserError(f"{where}: the label {m.label!r} is given twice")
         seen.add(m.label)
@@ -229,9 +234,12 @@ def make_plan(args, methods: list | None = None) -> Plan:
         return "--" + name.replace("_", "-")
 
     if methods is None:
-        if args.methods:
+        if args.methods is not None:
             methods = parse_methods(split_methods(args.methods))
             where = "--methods"
+            if not methods:
+                raise UserError(f"--methods: no method in {' '.join(args.methods)!r}; give at least one, "
+                                "e.g. --methods ruf,ovruf")
         elif config_methods:
             methods = config_methods
             where = f"{args.config}: methods"
@@ -248,9 +256,13 @@ def make_plan(args, methods: list | None = None) -> Plan:
         trials = 1 if scenario_ref is not None else DEFAULT_TRIALS
     if trials <= 0:
         raise UserError(f"{src('trials')}: must be at least 1, got {trials}")
+    if trials * len(methods) > MAX_TRIALS:
+        raise UserError(f"{src('trials')}: {trials} seeds x {len(methods)} methods is more than "
+                        f"{MAX_TRIALS:,} trials for one run; run it in parts (--seed S --trials N, one "
+                        "--out each)")
     seed = pick("seed") or 0
-    if seed < 0:
-        raise UserError(f"{src('seed')}: must be >= 0, got {seed}")
+    if seed < 0 or seed + trials > MAX_SEED:
+        raise UserError(f"{src('seed')}: seeds must lie in 0 .. 2^63 - 1, got {seed} .. {seed + trials - 1}")
     check_options(args.backend, args.threads, args.address)
 
     opponents = pick("opponents")
@@ -304,7 +316,8 @@ def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
                 raise UserError(f"--opponents: {exc}") from None
         specs.extend(TrialSpec(m, seed, scene) for m in plan.methods)
 
-    with owned_out(args.out or args.default_out, "trials.jsonl", args.resume) as (out, jsonl):
+    out_arg = args.default_out if args.out is None else args.out
+    with owned_out(out_arg, "trials.jsonl", args.resume) as (out, jsonl):
         # The same methods under the same labels, the same scenes and robot.
         check_manifest(out / "run.json", plan.manifest(command), args.resume,
                        fixed={"opponents": "opponent count", "scenario": "scenario", "robot": "robot"},
