@@ -163,6 +163,7 @@ def load_robot(
 
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)  # frames and positions: all that the measures below read
+    _check_finite(model, data, where)
     bid = model.body(robot.name).id
     origin = data.xpos[bid].copy()
     frame = data.xmat[bid].reshape(3, 3).copy()  # robot frame -> world
@@ -176,6 +177,8 @@ def load_robot(
         left, right = _wheels(model, data, frame, origin, hinges, left_wheel, right_wheel, where, robot.name)
     except UserError as exc:
         raise UserError(f"{exc}{hint}") from None
+    _check_on_floor(model, data, _collision_geoms(model, subtree, where, "the robot has no collision geom"),
+                    where)
 
     tyres = [_wheel_geoms(model, j, where) for j in (left, right)]
     radii = [_wheel_radius(model, data, j, geoms) for j, geoms in zip((left, right), tyres, strict=True)]
@@ -461,6 +464,37 @@ def _sphere_points(radius: float) -> np.ndarray:
 
 def _collides(model: mujoco.MjModel, g: int) -> bool:
     return bool(model.geom_contype[g] or model.geom_conaffinity[g])
+
+
+def _check_finite(model: mujoco.MjModel, data: mujoco.MjData, where: str) -> None:
+    """A NaN or an infinity in a pos, quat or size (MuJoCo parses "nan") would give NaN gains and
+    NaN figures: name the first body or geom it reaches."""
+    bodies = ~np.isfinite(data.xpos).all(axis=1)
+    geoms = ~(np.isfinite(data.geom_xpos).all(axis=1) & np.isfinite(model.geom_size).all(axis=1))
+    for kind, bad in (("body", bodies), ("geom", geoms)):
+        if bad.any():
+            i = int(np.argmax(bad))
+            name = getattr(model, kind)(i).name or f"#{i}"
+            raise UserError(f"{where}: {kind} {name!r}: its position or size is not a number "
+                            "(NaN or infinity in the file)")
+
+
+# How far the robot's lowest collision point may be from the floor at the file's pose: it starts
+# there, so a robot under the floor never drives and one above it drops when the trial starts.
+FLOOR_TOLERANCE = (-0.005, 0.02)  # m, below and above z = 0
+
+
+def _check_on_floor(model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int], where: str) -> None:
+    """The lowest point of the geoms' boxes (MuJoCo's geom_aabb, turned into the world) at qpos0."""
+    lowest = math.inf
+    for g in geoms:
+        up = data.geom_xmat[g].reshape(3, 3)[2]  # the world z axis in the geom's frame
+        centre, half = model.geom_aabb[g][:3], model.geom_aabb[g][3:]
+        lowest = min(lowest, float(data.geom_xpos[g][2] + up @ centre - np.abs(up) @ half))
+    if not FLOOR_TOLERANCE[0] <= lowest <= FLOOR_TOLERANCE[1]:
+        side = "below" if lowest < 0 else "above"
+        raise UserError(f"{where}: the robot's lowest collision geom is {abs(lowest):.3g} m {side} the floor "
+                        "at the file's pose; place the robot's body so that its wheels rest on z = 0")
 
 
 def _collision_geoms(model: mujoco.MjModel, bodies: set[int], where: str, missing: str) -> list[int]:

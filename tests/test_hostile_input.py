@@ -215,3 +215,43 @@ def test_labels_that_would_break_a_table_or_a_line(tmp_path, capsys):
     config.write_text('trials = 2\n[methods]\n"a\\nb" = "ruf"\n')
     assert main(["trials", "--config", str(config), "--out", str(tmp_path / "newline"), "--no-logs"]) == 2
     assert "control character" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------------------
+# Robots that cannot drive: a NaN in the geometry, a body under or above the floor
+
+def _robot_variant(tmp_path, name, old, new):
+    from ovruf.assets import model_path
+
+    text = model_path("robot.xml").read_text()
+    assert text.count(old) == 1
+    path = tmp_path / f"{name}.xml"
+    path.write_text(text.replace(old, new))
+    return path
+
+
+@pytest.mark.parametrize("name, old, new, words", [
+    ("nan", '<body name="left_wheel" pos="0 0.075 0">', '<body name="left_wheel" pos="0 nan 0">',
+     "body 'left_wheel': its position or size is not a number"),
+    ("sunk", '<body name="robot" pos="0 0 0.03"', '<body name="robot" pos="0 0 -1"',
+     "1.03 m below the floor"),
+    ("lifted", '<body name="robot" pos="0 0 0.03"', '<body name="robot" pos="0 0 0.5"',
+     "0.47 m above the floor"),
+])
+def test_a_robot_that_cannot_drive_is_refused_everywhere(tmp_path, capsys, name, old, new, words):
+    robot = _robot_variant(tmp_path, name, old, new)
+    for argv in (["check-robot", str(robot)], ["check-robot", str(robot), "--json"],
+                 ["trials", "--methods", "ruf", "--trials", "1", "--robot", str(robot),
+                  "--out", str(tmp_path / f"o_{name}"), "--no-logs"]):
+        assert main(argv) == 2, argv
+        captured = capsys.readouterr()
+        assert words in captured.err and str(robot) in captured.err and captured.out == ""
+
+
+def test_a_robot_resting_on_the_floor_within_a_few_millimetres_is_taken(tmp_path):
+    from ovruf.robot import load_robot
+
+    robot = _robot_variant(tmp_path, "settled", '<body name="robot" pos="0 0 0.03"',
+                           '<body name="robot" pos="0 0 0.027"')
+    _, info = load_robot(robot)  # 3 mm into the floor: contact pushes it out at once
+    assert info.wheel_radius == pytest.approx(0.03)
