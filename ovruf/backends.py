@@ -7,7 +7,9 @@ each record to `on_record` as its chunk comes back, so `trials.jsonl` is appende
 locally and `--resume` works the same way.
 
 Logs travel back with the records and the driver writes them: on a real cluster the workers' disks
-are not ours, so only the driver's `log_dir` is known to exist.
+are not ours, so only the driver's `log_dir` is known to exist. Plugins travel out with each chunk
+(ovruf.plugins.loaded(): a file's source, a module's name), and the worker loads them before it
+unpickles the chunk's specs, whose parameters may be a plugin's dataclass.
 
 `ray` is an optional extra and is imported only when the Ray backend is asked for.
 """
@@ -17,12 +19,13 @@ from __future__ import annotations
 import logging
 import math
 import os
+import pickle
 import socket
 import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from . import engine
+from . import engine, plugins
 from .errors import UserError
 
 BACKENDS = ("local", "ray")
@@ -158,14 +161,23 @@ def _chunk_size(n_specs, cluster_cpus):
     return max(1, min(MAX_CHUNK, per_cpu))
 
 
-def _run_chunk(specs, robot, want_logs):
-    """One Ray task: run `specs` as one engine call on this worker; return records and log bytes.
+def _run_chunk(specs_pickle, robot, want_logs, plugin_list=()):
+    """One Ray task: run the pickled specs as one engine call on this worker; return records and log
+    bytes.
 
-    Logs are written to a private temporary directory and returned as bytes, so that the driver
-    writes files identical to the local backend's. A UserError comes back as a value, so that its
-    short message, not a remote traceback, reaches the user.
+    The driver's plugins are loaded first (a file from the source it sent), so that the specs'
+    methods and parameters exist here. Logs are written to a private temporary directory and
+    returned as bytes, so that the driver writes files identical to the local backend's. A UserError
+    comes back as a value, so that its short message, not a remote traceback, reaches the user.
     """
     try:
+        plugins.load_all(plugin_list)
+        try:
+            specs = pickle.loads(specs_pickle)
+        except (AttributeError, ImportError) as exc:
+            return {"error": f"--backend ray: a worker cannot rebuild the trials' methods ({exc}); a method "
+                    "or parameter class defined in a script or notebook must come from a plugin file "
+                    "(--plugin FILE.py) or an installed package to reach the workers"}
         with tempfile.TemporaryDirectory(prefix="ovruf-chunk-") as tmp:
             records = engine.run_trials(
                 specs, robot=robot, threads=1, log_dir=tmp if want_logs else None
@@ -193,9 +205,11 @@ def _run_ray(specs, address, threads, robot, log_dir, deliver, chunk_size):
         size = chunk_size or _chunk_size(len(specs), cpus)
         task = ray.remote(num_cpus=1, max_retries=1)(_run_chunk)
         want_logs = log_dir is not None
+        loaded = plugins.loaded()
         starts = {}
         for start in range(0, len(specs), size):
-            ref = task.remote(specs[start : start + size], robot, want_logs)
+            chunk = pickle.dumps(specs[start : start + size])
+            ref = task.remote(chunk, robot, want_logs, loaded)
             starts[ref] = start
             pending.append(ref)
         results: list[dict | None] = [None] * len(specs)

@@ -13,7 +13,7 @@ import sys
 
 import mujoco
 
-from . import __version__
+from . import __version__, plugins
 from .errors import UserError
 
 # One module per subcommand keeps this file thin and lets each grow on its own.
@@ -26,7 +26,12 @@ SUBCOMMANDS = (
     "reproduce",
     "field",
     "render",
+    "methods",
 )
+
+# The subcommands that name navigation methods: they take --plugin, and load the installed plugins
+# (the ovruf.methods entry points) before they run.
+PLUGIN_COMMANDS = ("trials", "sweep", "reproduce", "render", "field", "methods")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,7 +45,22 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS:
         importlib.import_module(f"ovruf.commands.{name}").register(sub)
+    for name in PLUGIN_COMMANDS:
+        sub.choices[name].add_argument(
+            "--plugin", action="append", default=[], metavar="FILE.py|MODULE",
+            help="load a plugin first: a Python file or an importable module that registers methods "
+            "or outcomes (ovruf.register_method, ovruf.register_outcome); repeatable. Under --backend "
+            "ray a file's content goes to the workers with the trials")
     return parser
+
+
+def load_plugins(args) -> None:
+    """The installed plugins, then each --plugin in order; a broken one is a UserError."""
+    if args.command not in PLUGIN_COMMANDS:
+        return
+    plugins.load_entry_points()
+    for ref in args.plugin:
+        plugins.load_plugin(ref)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -51,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        load_plugins(args)
         return int(args.func(args) or 0)
     except UserError as exc:
         print(f"ovruf {args.command}: error: {exc}", file=sys.stderr)

@@ -120,6 +120,14 @@ def loaded() -> tuple[Plugin, ...]:
     return tuple(_LOADED.values())
 
 
+def unload(plugin: Plugin) -> None:
+    """Forget a loaded plugin (its module and its place in loaded()), so that loading it again runs
+    it again; what it registered stays registered (unregister that first). For tests."""
+    _LOADED.pop(plugin.module, None)
+    if plugin.source is not None:
+        sys.modules.pop(plugin.module, None)
+
+
 def load_all(plugins) -> None:
     """Load what `loaded()` gave in another process (a Ray worker): sources run, modules import."""
     for p in plugins:
@@ -149,5 +157,5 @@ def load_entry_points(force: bool = False) -> bool:
     return True
 
 
-__all__ = ["Plugin", "load_plugin", "load_source", "loaded", "load_all", "load_entry_points",
-           "ENTRY_POINT_GROUP"]
+__all__ = ["Plugin", "load_plugin", "load_source", "loaded", "load_all", "load_entry_points", "unload",
+           "located", "ENTRY_POINT_GROUP"]

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .nearest import _obstacles
-from .params import check_params, nonnegative, positive, set_field
+from .params import check_params, nonnegative, positive, set_field, unit
 from .terms import EPS, as_vectors, stack, unit_xy
 
 
@@ -15,8 +15,8 @@ from .terms import EPS, as_vectors, stack, unit_xy
 class APFParams:
     """eta: repulsive gain (m^3, since the term is eta (1/d - 1/R) / d^2); R: influence radius (m)."""
 
-    eta: float = 0.05
-    R: float = 0.8
+    eta: float = field(default=0.05, metadata=unit("m^3"))
+    R: float = field(default=0.8, metadata=unit("m"))
 
     def __post_init__(self):
         set_field(self, "eta", nonnegative("eta", self.eta))

@@ -10,12 +10,12 @@ here is the usual "reciprocal method against non-reciprocal movers" and results 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pyrvo
 
-from .params import check_params, integer, positive, set_field
+from .params import check_params, integer, positive, set_field, unit
 
 
 @dataclass(frozen=True)
@@ -34,14 +34,14 @@ class OrcaParams:
     R (m): the step is labelled case 1 when an obstacle is within R, else case 5.
     """
 
-    neighbor_dist: float = 2.5
+    neighbor_dist: float = field(default=2.5, metadata=unit("m"))
     max_neighbors: int = 10
-    time_horizon: float = 1.5
-    robot_radius: float = 0.15
-    obstacle_radius: float = 0.15
-    max_speed: float = 0.7
-    obstacle_max_speed: float = 1.0
-    R: float = 0.8
+    time_horizon: float = field(default=1.5, metadata=unit("s"))
+    robot_radius: float = field(default=0.15, metadata=unit("m"))
+    obstacle_radius: float = field(default=0.15, metadata=unit("m"))
+    max_speed: float = field(default=0.7, metadata=unit("m/s"))
+    obstacle_max_speed: float = field(default=1.0, metadata=unit("m/s"))
+    R: float = field(default=0.8, metadata=unit("m"))
 
     def __post_init__(self):
         for name in ("neighbor_dist", "time_horizon", "robot_radius", "obstacle_radius", "max_speed",

@@ -7,7 +7,7 @@ ValueError("<field>: <why>") so that the CLI can name the flag or file it came f
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 
 def real(name: str, value) -> float:
@@ -57,6 +57,11 @@ def integer(name: str, value, minimum: int = 1) -> int:
     return x
 
 
+def unit(value: str) -> dict:
+    """A dataclass field's metadata naming its unit, as `ovruf methods` lists it."""
+    return {"unit": value}
+
+
 def set_field(obj, name: str, value) -> None:
     # Frozen dataclasses normalise their own fields (ints to floats, lists to tuples) in __post_init__.
     object.__setattr__(obj, name, value)
@@ -74,11 +79,11 @@ class OVRUFParams:
       interferes" (OV-RUF without its velocity test, an ablation).
     """
 
-    r: float = 0.25
-    R: float = 0.8
-    gamma_threshold: float = math.pi / 4
+    r: float = field(default=0.25, metadata=unit("m"))
+    R: float = field(default=0.8, metadata=unit("m"))
+    gamma_threshold: float = field(default=math.pi / 4, metadata=unit("rad"))
     weights: tuple[float, float, float, float] = (3.0, 2.0, 3.0, 1.0)
-    interference_min_speed: float = 0.05
+    interference_min_speed: float = field(default=0.05, metadata=unit("m/s"))
 
     def __post_init__(self):
         r = positive("r", self.r)

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from .params import check_params, nonnegative, positive, set_field
+from .params import check_params, nonnegative, positive, set_field, unit
 from .terms import EPS, as_vectors, ring_geometry, stack, unit_xy
 
 
@@ -15,10 +15,10 @@ class UVFParams:
     """k0: look-ahead of the virtual obstacle (s); d_min: full-avoidance radius (m, the ring's r);
     delta: width of the Gaussian blend (m); R: radius inside which the step is labelled case 1 (m)."""
 
-    k0: float = 0.5
-    d_min: float = 0.25
-    delta: float = 0.2
-    R: float = 0.8
+    k0: float = field(default=0.5, metadata=unit("s"))
+    d_min: float = field(default=0.25, metadata=unit("m"))
+    delta: float = field(default=0.2, metadata=unit("m"))
+    R: float = field(default=0.8, metadata=unit("m"))
 
     def __post_init__(self):
         set_field(self, "k0", nonnegative("k0", self.k0))
