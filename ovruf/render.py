@@ -115,8 +115,9 @@ class TrialLog:
                     log = {k: z[k] for k in z.files}
             except FileNotFoundError:
                 raise UserError(f"{source}: trial log not found") from None
-            except (OSError, ValueError) as exc:
-                raise UserError(f"{source}: not a readable .npz trial log ({exc})") from None
+            except Exception as exc:  # a cut or corrupt zip fails in zipfile, in zlib or in numpy
+                raise UserError(f"{source}: not a readable .npz trial log ({type(exc).__name__}: "
+                                f"{' '.join(str(exc).split())[:120]})") from None
         missing = [k for k in ("t", "robot_pose", "opp_pos", "case", "target") if k not in log]
         if missing:
             raise UserError(f"{source}: trial log lacks field(s) {', '.join(missing)}")
@@ -130,22 +131,41 @@ class TrialLog:
                 meta = json.loads(meta) if meta else {}
             except json.JSONDecodeError:
                 raise UserError(f"{source}: field meta is not JSON") from None
-        t = np.asarray(log["t"], float)
+        if not isinstance(meta, dict):
+            raise UserError(f"{source}: field meta is not a JSON object")
+
+        def field(key, shape, dtype=float, default=None):
+            """log[key] as `shape` (-1: any length), finite; a UserError naming the field otherwise."""
+            value = log.get(key, default)
+            try:
+                array = np.asarray(value, dtype=dtype)
+                if array.size == 0:  # reshape cannot infer the -1 of an empty array
+                    shape = tuple(0 if s == -1 else s for s in shape)
+                array = array.reshape(shape)
+            except (ValueError, TypeError):
+                got = getattr(np.asarray(value), "shape", "?")
+                raise UserError(f"{source}: field {key} has shape {got}, expected "
+                                f"{tuple('K' if s == -1 else s for s in shape)}") from None
+            if array.dtype.kind == "f" and not np.all(np.isfinite(array)):
+                raise UserError(f"{source}: field {key} holds NaN or infinite values")
+            return array
+
+        t = field("t", (-1,))
         n = len(t)
         if n == 0:
             raise UserError(f"{source}: trial log has no steps")
-        opp = np.asarray(log["opp_pos"], float)
-        opp = opp.reshape(n, -1, 2) if opp.size else np.zeros((n, 0, 2))  # a scene may have no opponents
+        if np.any(np.diff(t) <= 0):
+            raise UserError(f"{source}: field t must increase step by step")
         return cls(
             t=t,
-            robot_pose=np.asarray(log["robot_pose"], float).reshape(n, 3),
-            opp_pos=opp,
-            case=np.asarray(log["case"]).astype(np.int64).reshape(n),
-            obstacle=np.asarray(log.get("obstacle", np.full(n, -1))).astype(np.int64).reshape(n),
-            target=np.asarray(log["target"], float).reshape(2),
+            robot_pose=field("robot_pose", (n, 3)),
+            opp_pos=field("opp_pos", (n, -1, 2)),  # a scene may have no opponents
+            case=field("case", (n,), np.int64),
+            obstacle=field("obstacle", (n,), np.int64, np.full(n, -1)),
+            target=field("target", (2,)),
             meta=dict(meta),
             source=source,
-            F=np.asarray(log["F"], float).reshape(n, 2) if "F" in log else None,
+            F=field("F", (n, 2)) if "F" in log else None,
         )
 
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from . import outcomes as outcome_registry
 from .atomic import atomic_path, write_text
+from .files import log_file
 from .metrics import aggregate, all_columns, paired_tests
 from .plotfit import fit
 from .protocol import FIELD, GOAL_TOLERANCE, V_MAX
@@ -328,14 +329,8 @@ def plot_success(rows: Sequence[dict], path: Path) -> None:
 
 
 def _resolve_log(record: dict, out_dir: Path) -> Path | None:
-    raw = record.get("log")
-    if not raw:
-        return None
-    p = Path(raw)
-    for cand in ([p] if p.is_absolute() else [out_dir / p, p]):
-        if cand.exists():
-            return cand
-    return None
+    path = log_file(record, out_dir)
+    return path if path is not None and path.exists() else None
 
 
 # The robot's last position, by outcome. No shape is used twice on the plot: "*" is the target,

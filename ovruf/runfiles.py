@@ -19,6 +19,7 @@ from pathlib import Path
 from .atomic import write_text
 from .backends import run_specs
 from .errors import UserError
+from .files import relative_log
 from .outcomes import OUTCOMES
 from .terminal import progress_bar
 
@@ -287,6 +288,7 @@ def run_missing(jsonl: Path, specs: Sequence, resume: bool, desc: str,
         with open(jsonl, "a", encoding="utf-8") as fh:
 
             def on_record(record: dict) -> None:
+                record = relative_log(record, jsonl.parent)
                 fh.write(record_line(annotate(record) if annotate else record))
                 fh.flush()  # a crash keeps every finished trial
 

@@ -83,9 +83,8 @@ def test_a_sweep_on_ray_writes_the_records_of_a_local_sweep(ray_session, tmp_pat
     local, remote = ([json.loads(line) for line in (tmp_path / b / "sweep.jsonl").read_text().splitlines()]
                      for b in ("local", "ray"))
     key = lambda r: (r["method"], r["seed"])  # noqa: E731
-    for r in local + remote:
-        assert Path(r["log"]).parent.parent.name in ("local", "ray")
-        r["log"] = Path(r["log"]).name  # each in its own --out
+    for r in local + remote:  # relative to each run's own --out: the same text
+        assert r["log"] == f"logs/{Path(r['log']).name}"
     assert len(remote) == 4 and sorted(remote, key=key) == sorted(local, key=key)
     assert (tmp_path / "ray" / "summary.csv").read_text() == (tmp_path / "local" / "summary.csv").read_text()
     logs = {b: {p.name: p.read_bytes() for p in (tmp_path / b / "logs").iterdir()} for b in ("local", "ray")}

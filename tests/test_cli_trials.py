@@ -44,7 +44,7 @@ def test_trials_end_to_end(tmp_path, capsys):
     assert sorted((r["method"], r["seed"]) for r in records) == [
         ("ovruf:weights=1/1/1/0.5", 3), ("ovruf:weights=1/1/1/0.5", 4), ("ruf", 3), ("ruf", 4)]
     check_records(records)
-    assert all(Path(r["log"]).exists() for r in records)
+    assert all((out / r["log"]).exists() and not Path(r["log"]).is_absolute() for r in records)
     with open(out / "summary.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert list(rows[0])[: len(SUMMARY_COLUMNS)] == list(SUMMARY_COLUMNS)

@@ -1,6 +1,7 @@
 """Hostile input gets one line naming the file and what is wrong, and exit 2: never a traceback."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -255,3 +256,66 @@ def test_a_robot_resting_on_the_floor_within_a_few_millimetres_is_taken(tmp_path
                            '<body name="robot" pos="0 0 0.027"')
     _, info = load_robot(robot)  # 3 mm into the floor: contact pushes it out at once
     assert info.wheel_radius == pytest.approx(0.03)
+
+
+# ---------------------------------------------------------------------------------------------------
+# Logs: stored relative to the run, and a bad one is named, never a traceback
+
+@pytest.fixture(scope="module")
+def logged_run(tmp_path_factory):
+    import os
+
+    base = tmp_path_factory.mktemp("logged")
+    old = os.getcwd()
+    os.chdir(base)
+    try:
+        assert main(["trials", "--methods", "ruf,ovruf", "--trials", "2", "--out", "run"]) == 0
+    finally:
+        os.chdir(old)
+    return base / "run"
+
+
+def test_log_paths_are_relative_to_the_run_and_a_moved_copy_reads_its_own(logged_run, tmp_path,
+                                                                          monkeypatch):
+    import shutil
+
+    records = [json.loads(line) for line in (logged_run / "trials.jsonl").read_text().splitlines()]
+    assert {r["log"] for r in records} == {f"logs/{m}_{s}.npz" for m in ("ruf", "ovruf") for s in (0, 1)}
+    copy = tmp_path / "elsewhere" / "copy"
+    shutil.copytree(logged_run, copy)
+    monkeypatch.chdir(tmp_path)  # neither the run's directory nor its parent
+    from ovruf.commands.render import stored_logs
+
+    assert [Path(p) for p in stored_logs(copy, 1, ["ovruf", "ruf"])] == [
+        copy / "logs" / "ovruf_1.npz", copy / "logs" / "ruf_1.npz"]
+
+
+@pytest.mark.parametrize("damage, words", [
+    ("truncate", "not a readable .npz trial log"),
+    ("short", "field robot_pose has shape (5, 3)"),
+    ("nan_time", "field t holds NaN"),
+])
+def test_render_from_a_damaged_log(logged_run, tmp_path, capsys, damage, words):
+    import shutil
+
+    import numpy as np
+
+    run = tmp_path / "run"
+    shutil.copytree(logged_run, run)
+    log = run / "logs" / "ruf_0.npz"
+    if damage == "truncate":
+        log.write_bytes(log.read_bytes()[: log.stat().st_size // 2])
+    else:
+        arrays = dict(np.load(log))
+        if damage == "short":
+            arrays["robot_pose"] = arrays["robot_pose"][:5]
+        else:
+            arrays["t"] = arrays["t"].copy()
+            arrays["t"][3] = np.nan
+        with open(log, "wb") as fh:
+            np.savez(fh, **arrays)
+    assert main(["render", "--results", str(run), "--seed", "0", "--methods", "ruf", "--fps", "2",
+                 "--panel", "64x64", "--out", str(tmp_path / "v.mp4"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert words in err and str(log) in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "v.mp4").exists()

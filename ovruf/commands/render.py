@@ -101,6 +101,7 @@ def stored_logs(results: str | Path, seed: int, labels: list[str] | None) -> lis
 
     Read-only: a record cut short at the end of the file is skipped, never repaired here.
     """
+    from ..files import log_file
     from ..runfiles import read_records
 
     results = Path(results)
@@ -115,10 +116,7 @@ def stored_logs(results: str | Path, seed: int, labels: list[str] | None) -> lis
         if not log:
             raise UserError(f"{jsonl}: the record of {rec['method']} for seed {seed} has no log "
                             "(run `ovruf trials` with logs kept)")
-        path = Path(log)
-        if not path.is_absolute() and not path.exists():
-            path = results / path
-        found.setdefault(rec["method"], str(path))
+        found.setdefault(rec["method"], str(log_file(rec, results)))
     if not found:
         raise UserError(f"{jsonl}: no trials with seed {seed}")
     if labels is None:
