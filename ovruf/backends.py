@@ -26,6 +26,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from . import engine, plugins
+from .atomic import atomic_path
 from .errors import UserError
 
 BACKENDS = ("local", "ray")
@@ -236,8 +237,6 @@ def _run_ray(specs, address, threads, robot, log_dir, deliver, chunk_size):
 def _write_log(log_dir, relative, data):
     """Write one returned log under `log_dir` and return the path the local backend would record."""
     path = Path(log_dir) / relative
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+    with atomic_path(path, "trial log") as tmp:
+        tmp.write_bytes(data)
     return str(path)

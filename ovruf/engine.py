@@ -35,11 +35,12 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from ovruf.atomic import atomic_path
 from ovruf.control import ControllerParams
 from ovruf.outcomes import OUTCOMES
 from ovruf.protocol import CONTROL_SUBSTEPS, PROTOCOL_OPPONENTS
 from ovruf.records import label as _label
-from ovruf.records import safe as _safe
+from ovruf.records import log_name
 from ovruf.scenarios import protocol_scenario
 from ovruf.task import ProtocolTask, SlotContext
 from ovruf.world import World, build_world
@@ -276,12 +277,14 @@ class _BatchRunner:
         log, record = self.task.record(trial, job["log"], job["outcome"], job["warning"], job["n"])
         if self.log_dir is not None:
             spec = self.specs[trial]
-            log_path = self.log_dir / f"{_safe(_label(spec.method))}_{int(spec.seed)}.npz"
+            log_path = self.log_dir / log_name(_label(spec.method), spec.seed)
             # built in memory, written in one go: np.savez on a path seeks back over the file for
-            # every array's header (12 of them), which costs more than the arrays
+            # every array's header (12 of them), which costs more than the arrays; under a
+            # temporary name, so that a full disk or a kill never leaves half a log
             buffer = io.BytesIO()
             np.savez(buffer, **log)
-            log_path.write_bytes(buffer.getbuffer())
+            with atomic_path(log_path, "trial log") as tmp:
+                tmp.write_bytes(buffer.getbuffer())
             record["log"] = str(log_path)
         return record
 

@@ -7,6 +7,7 @@ The record's fields are docs/internals.md's ("A record"); the metrics come from 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import re
 from collections.abc import Mapping
@@ -24,6 +25,16 @@ def label(method) -> str:
 def safe(text: str) -> str:
     """A label as a file name: path separators and the like become '_'."""
     return re.sub(r"[^A-Za-z0-9._=+-]", "_", text)
+
+
+def log_name(label: str, seed: int) -> str:
+    """A trial's log file name, one per (label, seed): the label as a file name and, where that had
+    to change a character, a short hash of the label itself, so that labels such as "a/b" and "a b"
+    (both "a_b") never share a file."""
+    name = safe(label)
+    if name != label:
+        name += "-" + hashlib.sha256(label.encode("utf-8")).hexdigest()[:8]
+    return f"{name}_{int(seed)}.npz"
 
 
 def scenario_json(scenario):

@@ -319,3 +319,19 @@ def test_render_from_a_damaged_log(logged_run, tmp_path, capsys, damage, words):
     err = capsys.readouterr().err
     assert words in err and str(log) in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "v.mp4").exists()
+
+
+def test_labels_that_map_to_one_file_name_get_a_log_each(tmp_path):
+    config = tmp_path / "labels.toml"
+    config.write_text('trials = 1\n[methods]\n"a/b" = "ruf"\n"a b" = "ovruf"\n"a_b" = "fruf"\n')
+    out = tmp_path / "run"
+    assert main(["trials", "--config", str(config), "--out", str(out)]) == 0
+    records = {json.loads(line)["method"]: json.loads(line)
+               for line in (out / "trials.jsonl").read_text().splitlines()}
+    assert len({r["log"] for r in records.values()}) == 3 and len(list((out / "logs").iterdir())) == 3
+    assert records["a_b"]["log"] == "logs/a_b_0.npz"  # a label that is a file name already keeps it
+    import numpy as np
+
+    for label, record in records.items():  # each record points at its own method's log
+        meta = json.loads(str(np.load(out / record["log"])["meta"]))
+        assert meta.get("label", meta.get("method")) == label
