@@ -6,9 +6,21 @@ A user's method or outcome is a registration, not an edit (docs/internals.md):
     ovruf.register_outcome(name, rule, colour)                      # a way a trial ends
 """
 
+import importlib
+
 __version__ = "0.1.0"
 
-from .navigation.registry import register_method  # noqa: E402
 from .outcomes import register_outcome  # noqa: E402
+
+# Attributes loaded on first use (PEP 562): importing ovruf, as every submodule does, must not pull
+# in the navigation package and pyrvo, which scenes, robots and the controller do without.
+_LAZY = {"register_method": "ovruf.navigation.registry"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'ovruf' has no attribute {name!r}")
+
 
 __all__ = ["__version__", "register_method", "register_outcome"]

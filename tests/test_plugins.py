@@ -50,8 +50,13 @@ def brake():
 
 
 def _records(out: Path) -> dict:
+    """A run's records by (label, seed), their log paths resolved (a run stores them relative to it)."""
     lines = (out / "trials.jsonl").read_text().splitlines()
-    return {(r["method"], r["seed"]): r for r in map(json.loads, lines)}
+    records = {(r["method"], r["seed"]): r for r in map(json.loads, lines)}
+    for r in records.values():
+        if r.get("log"):
+            r["log"] = str(out / r["log"])
+    return records
 
 
 # ---- a plugin file on the command line -----------------------------------------------------------
