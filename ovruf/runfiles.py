@@ -8,7 +8,9 @@ different experiments in one file.
 
 from __future__ import annotations
 
+import dataclasses
 import fcntl
+import hashlib
 import json
 import math
 import os
@@ -16,11 +18,14 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
+from . import __version__
 from .atomic import write_text
 from .backends import run_specs
+from .control import ControllerParams
 from .errors import UserError
 from .files import relative_log
 from .outcomes import OUTCOMES
+from .robot import resolve_robot
 from .terminal import progress_bar
 
 # One run plans every trial up front (its scenes are drawn before anything is written): a million is
@@ -232,17 +237,56 @@ def read_records(path: str | Path, repair: bool = True) -> list[dict]:
     return records
 
 
+# What, besides the methods and the scenes, fixes what records mean: run.json holds all of it, and
+# every record the part a reader needs to tell records of two experiments apart.
+IDENTITY = {"n_opponents": "opponent count", "robot_sha256": "robot file's content",
+            "controller": "controller parameters", "ovruf_version": "ovruf version"}
+RECORD_IDENTITY = ("n_opponents", "robot_sha256", "ovruf_version")
+
+
+def experiment_identity(robot: dict | None, n_opponents: int, controller=None) -> dict:
+    """The identity of an experiment on `robot` (build_world's keywords, None for the default robot)
+    with `n_opponents`: the robot file's SHA-256 (a file edited between a run and its --resume is
+    another robot, whatever its path), the controller's parameters and the ovruf version."""
+    path, _ = resolve_robot(None if robot is None else robot.get("robot"))
+    try:
+        digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read the robot file: {exc.strerror or exc}") from None
+    return {"n_opponents": int(n_opponents), "robot_sha256": digest,
+            "controller": jsonable(dataclasses.asdict(controller or ControllerParams())),
+            "ovruf_version": __version__}
+
+
+def check_record_identity(jsonl: Path, identity: dict, resume: bool) -> None:
+    """On --resume, refuse records whose identity differs from the new run's. Checked before run.json
+    is written, and whether or not it exists: a deleted run.json must not let two robots' or two
+    opponent counts' records mix."""
+    if not resume:
+        return
+    for number, rec in enumerate(read_records(jsonl), 1):
+        for key in RECORD_IDENTITY:
+            if key in rec and rec[key] != identity[key]:
+                there, now = (str(v)[:16] for v in (rec[key], identity[key]))  # a digest's start will do
+                raise UserError(f"--resume: {jsonl}: line {number} is a record of another experiment "
+                                f"({IDENTITY[key]}: {there} there, {now} now); use another --out")
+
+
 def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[str, str],
-                   table: str, provenance: dict | None = None) -> None:
+                   table: str, provenance: dict | None = None, identity: dict | None = None,
+                   records: Path | None = None) -> None:
     """On --resume, the records in the directory must mean what the new run means; then save the union.
 
     fixed: manifest keys that must not change, each with the words that name it in the message.
     table: the manifest key of a {label: parameters} table; a label may be added, but one that ran
     before must keep its parameters. provenance (ovruf.provenance) is appended to the manifest's
-    `provenance` list, one entry per run that wrote into the directory, oldest first.
+    `provenance` list, one entry per run that wrote into the directory, oldest first. identity
+    (experiment_identity) joins the manifest, each of its keys fixed; on --resume the `records`
+    file's records must carry it too (check_record_identity), checked before run.json is written.
     """
     path = Path(path)
-    new = jsonable(manifest)
+    new = jsonable({**manifest, **(identity or {})})
+    fixed = {**fixed, **{k: IDENTITY[k] for k in identity or {}}}
     if resume and path.exists():
         try:
             # a manifest from an older ovruf may hold Infinity: it reads back as "inf"
@@ -253,6 +297,9 @@ def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[s
             raise UserError(f"{path}: not a run manifest (expected a JSON object, got "
                             f"{type(old).__name__}); remove it to resume without the check")
         for key, what in fixed.items():
+            if key in IDENTITY and key not in old:
+                raise UserError(f"--resume: {path} records no {what}: an older ovruf wrote it, and its "
+                                "records cannot be told from this run's; use another --out")
             if old.get(key) != new.get(key):
                 raise UserError(f"--resume: the {what} differs from the run in {path.parent}; "
                                 "use another --out")
@@ -267,12 +314,14 @@ def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[s
             new["provenance"] = (history if isinstance(history, list) else []) + [jsonable(provenance)]
     elif provenance is not None:
         new["provenance"] = [jsonable(provenance)]
+    if identity is not None and records is not None:  # with run.json or without it: the records tell
+        check_record_identity(records, identity, resume)
     write_text(path, json.dumps(new, indent=1, allow_nan=False) + "\n", "run manifest")
 
 
 def run_missing(jsonl: Path, specs: Sequence, resume: bool, desc: str,
                 annotate: Callable[[dict], dict] | None = None, progress: bool = True,
-                **run_options) -> None:
+                identity: dict | None = None, **run_options) -> None:
     """Run the specs whose (label, seed) the records in `jsonl` lack (all of them unless resuming),
     appending each record to `jsonl`, flushed, as its trial ends, so Ctrl-C or a crash keeps every
     finished trial.
@@ -280,7 +329,10 @@ def run_missing(jsonl: Path, specs: Sequence, resume: bool, desc: str,
     annotate(record) may add to a record before it is written; run_options go to
     backends.run_specs (backend, address, threads, robot, log_dir). A progress bar on stderr, when
     `progress` and stderr is a terminal, counts all of `specs`, the finished ones included.
+    identity (experiment_identity): its RECORD_IDENTITY part is written into every record
+    (check_record_identity reads it back on --resume).
     """
+    stamp = {k: identity[k] for k in RECORD_IDENTITY} if identity else {}
     done = {(r["method"], r["seed"]) for r in read_records(jsonl)} if resume else set()
     todo = [s for s in specs if (s.method.label, s.seed) not in done]
     bar = progress_bar(progress, total=len(specs), initial=len(specs) - len(todo), desc=desc, unit="trial")
@@ -288,7 +340,7 @@ def run_missing(jsonl: Path, specs: Sequence, resume: bool, desc: str,
         with open(jsonl, "a", encoding="utf-8") as fh:
 
             def on_record(record: dict) -> None:
-                record = relative_log(record, jsonl.parent)
+                record = {**relative_log(record, jsonl.parent), **stamp}
                 fh.write(record_line(annotate(record) if annotate else record))
                 fh.flush()  # a crash keeps every finished trial
 

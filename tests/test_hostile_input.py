@@ -335,3 +335,52 @@ def test_labels_that_map_to_one_file_name_get_a_log_each(tmp_path):
     for label, record in records.items():  # each record points at its own method's log
         meta = json.loads(str(np.load(out / record["log"])["meta"]))
         assert meta.get("label", meta.get("method")) == label
+
+
+# ---------------------------------------------------------------------------------------------------
+# --resume of another experiment
+
+def test_resume_refuses_an_edited_robot_file_with_or_without_run_json(tmp_path, capsys):
+    from ovruf.assets import model_path
+
+    robot = tmp_path / "mine.xml"
+    robot.write_text(model_path("robot.xml").read_text())
+    out = tmp_path / "run"
+    argv = ["trials", "--methods", "ruf", "--robot", str(robot), "--out", str(out), "--no-logs"]
+    assert main([*argv, "--trials", "2"]) == 0
+    before = (out / "trials.jsonl").read_bytes()
+    manifest = json.loads((out / "run.json").read_text())
+    assert len(manifest["robot_sha256"]) == 64 and manifest["n_opponents"] == 3
+    assert manifest["controller"]["omega_n"] == 20.0 and manifest["ovruf_version"]
+    robot.write_text(robot.read_text().replace('mass="0.05"', 'mass="8"', 1))  # same path, other robot
+    assert main([*argv, "--trials", "3", "--resume"]) == 2
+    assert "the robot file's content differs" in capsys.readouterr().err
+    assert json.loads((out / "run.json").read_text()) == manifest  # refused before anything is written
+    (out / "run.json").unlink()  # as an error message might tempt a user to
+    assert main([*argv, "--trials", "3", "--resume"]) == 2
+    assert "line 1 is a record of another experiment (robot file's content" in capsys.readouterr().err
+    assert (out / "trials.jsonl").read_bytes() == before and not (out / "run.json").exists()
+
+
+def test_resume_refuses_another_opponent_count_even_without_run_json(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["trials", "--methods", "ruf", "--trials", "2", "--out", str(out), "--no-logs"]
+    assert main(argv) == 0
+    records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
+    assert {r["n_opponents"] for r in records} == {3}
+    (out / "run.json").unlink()
+    assert main([*argv, "--opponents", "5", "--resume"]) == 2
+    assert "(opponent count: 3 there, 5 now)" in capsys.readouterr().err
+    assert main([*argv, "--trials", "3", "--resume"]) == 0  # the same experiment resumes
+    assert len((out / "trials.jsonl").read_text().splitlines()) == 3
+
+
+def test_resume_refuses_a_run_json_of_an_older_ovruf(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["trials", "--methods", "ruf", "--trials", "1", "--out", str(out), "--no-logs"]
+    assert main(argv) == 0
+    manifest = json.loads((out / "run.json").read_text())
+    del manifest["robot_sha256"]
+    (out / "run.json").write_text(json.dumps(manifest))
+    assert main([*argv, "--resume"]) == 2
+    assert "records no robot file's content: an older ovruf wrote it" in capsys.readouterr().err
