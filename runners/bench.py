@@ -133,24 +133,22 @@ def _longest_seed(log_dir, methods) -> list[str]:
     """The logs of the seed all of whose methods' trials last longest: no panel is held early."""
     import numpy as np
 
-    from ovruf.engine import _label, _safe
+    from ovruf.records import label, log_name
 
-    by_seed: dict[int, list] = {}
-    for name in os.listdir(log_dir):
-        stem = name[:-4]
-        label, _, seed = stem.rpartition("_")
-        by_seed.setdefault(int(seed), []).append(label)
-    labels = [_safe(_label(parse_method(m))) for m in methods]
+    labels = [label(parse_method(m)) for m in methods]
+    seeds = sorted({int(name[:-4].rpartition("_")[2]) for name in os.listdir(log_dir)
+                    if name.endswith(".npz")})
     best, best_len = None, -1
-    for seed in sorted(by_seed):
-        if not all(lb in by_seed[seed] for lb in labels):
+    for seed in seeds:
+        paths = [os.path.join(log_dir, log_name(lb, seed)) for lb in labels]
+        if not all(os.path.exists(p) for p in paths):
             continue
-        n = min(len(np.load(os.path.join(log_dir, f"{lb}_{seed}.npz"))["t"]) for lb in labels)
+        n = min(len(np.load(p)["t"]) for p in paths)
         if n > best_len:
             best, best_len = seed, n
     if best is None:
         raise SystemExit("bench: no seed ran every method")
-    return [os.path.join(log_dir, f"{lb}_{best}.npz") for lb in labels]
+    return [os.path.join(log_dir, log_name(lb, best)) for lb in labels]
 
 
 def render_figures(world, log_paths, panel=(480, 384), frames: int = 60, repeats: int = 3,
