@@ -403,3 +403,16 @@ def test_videos_and_field_plots_cope_with_a_method_without_cases(wait_method, tm
                   tmp_path / "field.png")
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "field.png").stat().st_size > 1000
+
+
+def test_a_sweep_over_a_plugins_parameter(tmp_path):
+    config = tmp_path / "s.toml"
+    config.write_text('method = "brake"\nseeds = {start = 0, count = 2}\n[grid]\nfactor = [1.0, 0.2]\n')
+    done = _ovruf("sweep", "--plugin", BRAKE, "--config", config, "--out", tmp_path / "out")
+    assert done.returncode == 0, done.stderr
+    lines = [json.loads(line) for line in (tmp_path / "out" / "sweep.jsonl").read_text().splitlines()]
+    assert sorted((r["method"], r["seed"]) for r in lines) == [
+        ("brake:factor=0.2", 0), ("brake:factor=0.2", 1), ("brake:factor=1", 0), ("brake:factor=1", 1)]
+    assert {r["sweep"]["factor"] for r in lines} == {1.0, 0.2}
+    done = _ovruf("sweep", "--config", config, "--out", tmp_path / "without")  # no plugin, no method
+    assert done.returncode == 2 and "unknown method 'brake'" in done.stderr
