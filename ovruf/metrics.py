@@ -110,8 +110,8 @@ def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_contro
             raise ValueError(f"case: a method without cases logs 0, got {sorted(set(case.tolist()))}")
         case_shares = None
     else:
-        # 0 is a step the method gave no case (a user's method may); OV-RUF labels every step
-        if np.any((case < 0) | (case > n_cases)) or (n_cases == N_CASES and np.any(case == 0)):
+        # a method with cases labels every step with one of them (Navigator checks a user's)
+        if np.any((case < 1) | (case > n_cases)):
             raise ValueError(f"case: values must be 1..{n_cases}, got {sorted(set(case.tolist()))}")
         case_shares = (np.bincount(case, minlength=n_cases + 1)[1:] / n).tolist()
 
