@@ -16,11 +16,13 @@ unpickles the chunk's specs, whose parameters may be a plugin's dataclass.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
 import pickle
 import socket
+import sys
 import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -34,6 +36,7 @@ BACKENDS = ("local", "ray")
 # Chunks bound how many trials share one Batch on a worker; more chunks than CPUs keep every CPU busy
 # to the end and let records stream back while others still run.
 MAX_CHUNK = 64
+DEFAULT_RETRIES = 1  # reruns of a chunk whose worker died (a node lost, memory), before giving up
 CHUNKS_PER_CPU = 2
 
 # A refused or silent address should fail in seconds, not after Ray's own minute-long retries.
@@ -52,6 +55,7 @@ def run_specs(
     on_record: Callable[[dict], None] | None = None,
     chunk_size: int | None = None,
     progress=None,
+    retries: int = DEFAULT_RETRIES,
 ) -> list[dict]:
     """Run every spec and return the records in the order of `specs`.
 
@@ -61,20 +65,34 @@ def run_specs(
     With `backend="ray"`, `address=None` starts a private Ray instance of `threads` (default: all) CPUs
     and stops it at the end; `"auto"` or `"host:port"` joins a running cluster, which is left running,
     as is a Ray session the caller opened already. Each chunk of `chunk_size` specs (default: enough
-    chunks for two per CPU, at most 64 specs each) is one task of one CPU.
+    chunks for two per CPU, at most 64 specs each) is one task of one CPU, which Ray runs again up to
+    `retries` times when its worker dies.
     """
     specs = list(specs)
-    check_options(backend, threads, address)
+    check_options(backend, threads, address, retries)
     if chunk_size is not None and chunk_size < 1:
         raise UserError(f"chunk size: must be at least 1, got {chunk_size}")
     if backend == "local":
         return _run_local(specs, threads, robot, log_dir, _deliver(on_record, progress))
-    return _run_ray(specs, address, threads, robot, log_dir, _deliver(on_record, progress), chunk_size)
+    # Ray's own reports (a worker died, a task is retried) are printed on stdout, where they would mix
+    # with the command's results: they go to stderr while it runs
+    with contextlib.redirect_stdout(sys.stderr):
+        return _run_ray(specs, address, threads, robot, log_dir, _deliver(on_record, progress), chunk_size,
+                        retries)
 
 
-def check_options(backend: str, threads: int | None, address: str | None) -> None:
-    """The --backend, --threads and --address flags, as UserErrors; the commands call it before they
-    write anything, and run_specs again for callers that come straight here."""
+def add_retries_flag(parser) -> None:
+    parser.add_argument("--retries", type=int, default=DEFAULT_RETRIES, metavar="N",
+                        help="with --backend ray: how often Ray reruns a chunk of trials whose worker died "
+                        f"(default {DEFAULT_RETRIES}); then the run stops, keeping the finished records")
+
+
+def check_options(backend: str, threads: int | None, address: str | None,
+                  retries: int | None = None) -> None:
+    """The --backend, --threads, --address and --retries flags, as UserErrors; the commands call it
+    before they write anything, and run_specs again for callers that come straight here."""
+    if retries is not None and (isinstance(retries, bool) or not isinstance(retries, int) or retries < 0):
+        raise UserError(f"--retries: must be an integer >= 0, got {retries!r}")
     if backend not in BACKENDS:
         raise UserError(f"--backend: unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
     if threads is not None and threads < 1:
@@ -195,7 +213,20 @@ def _run_chunk(specs_pickle, robot, want_logs, plugin_list=()):
     return {"records": records, "logs": logs}
 
 
-def _run_ray(specs, address, threads, robot, log_dir, deliver, chunk_size):
+def _chunk_failure(exc: Exception, n: int, retries: int) -> str:
+    """The one line a user gets for a chunk Ray gave up on."""
+    text = " ".join(str(exc).split())
+    if "No module named 'ovruf'" in text:
+        return ("--backend ray: a worker of the cluster has no ovruf (No module named 'ovruf'); install "
+                "the same ovruf on every node")
+    tries = f"{retries} retr{'y' if retries == 1 else 'ies'}"
+    return (f"--backend ray: a chunk of {n} trials failed on its worker after {tries} "
+            f"({type(exc).__name__}: {text[:160]}); the finished records are kept, --resume runs the "
+            "rest, and --retries sets how often Ray tries again")
+
+
+def _run_ray(specs, address, threads, robot, log_dir, deliver, chunk_size, retries=None):
+    retries = DEFAULT_RETRIES if retries is None else retries
     ray = import_ray()
     if not specs:
         return []
@@ -204,7 +235,7 @@ def _run_ray(specs, address, threads, robot, log_dir, deliver, chunk_size):
     try:
         cpus = int(ray.cluster_resources().get("CPU", 1))
         size = chunk_size or _chunk_size(len(specs), cpus)
-        task = ray.remote(num_cpus=1, max_retries=1)(_run_chunk)
+        task = ray.remote(num_cpus=1, max_retries=retries)(_run_chunk)
         want_logs = log_dir is not None
         loaded = plugins.loaded()
         starts = {}
@@ -217,7 +248,11 @@ def _run_ray(specs, address, threads, robot, log_dir, deliver, chunk_size):
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for ref in done:
-                reply = ray.get(ref)
+                try:
+                    reply = ray.get(ref)
+                except ray.exceptions.RayError as exc:  # a worker that died, or a task that raised
+                    n = min(size, len(specs) - starts[ref])
+                    raise UserError(_chunk_failure(exc, n, retries)) from None
                 if "error" in reply:
                     raise UserError(reply["error"])
                 start = starts[ref]

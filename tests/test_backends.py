@@ -8,6 +8,7 @@ protocol trials, a handful of them.
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -161,3 +162,37 @@ def test_every_command_checks_the_backend_flags_before_writing(tmp_path, capsys,
     assert main(argv) == 2
     assert capsys.readouterr().err == f"ovruf {command}: error: {words}\n"
     assert not out.exists()
+
+
+CRASH_PLUGIN = '''
+import os
+
+import ovruf
+
+
+def crash(obs, params):
+    os._exit(7)  # the worker process dies, as on a node lost or killed for memory
+
+
+ovruf.register_method("crash", crash, summary="kills the worker it runs in")
+'''
+
+
+def test_a_chunk_whose_worker_dies_after_its_retries_is_one_line_and_ray_keeps_off_stdout(tmp_path):
+    plugin = tmp_path / "crash.py"
+    plugin.write_text(CRASH_PLUGIN)
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "ovruf.cli", "trials", "--plugin", str(plugin), "--methods",
+                        "crash", "--trials", "2", "--backend", "ray", "--threads", "2", "--retries", "0",
+                        "--out", str(out), "--no-logs"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2, r.stderr[-2000:]
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("ovruf trials: error: --backend ray: a chunk of") and "after 0 retries" in last
+    assert "WorkerCrashedError" in last and "Traceback" not in r.stderr
+    assert "raylet" not in r.stdout and "worker died" not in r.stdout.lower()
+    assert (out / "trials.jsonl").read_text() == ""  # nothing finished, nothing claimed
+
+
+def test_retries_must_be_a_count(capsys):
+    assert main(["trials", "--methods", "ruf", "--retries", "-1", "--backend", "ray"]) == 2
+    assert "--retries: must be an integer >= 0" in capsys.readouterr().err

@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+from ..backends import add_retries_flag
 from ..errors import UserError
 from ..provenance import provenance
 from ..terminal import add_progress_flag
@@ -26,6 +27,7 @@ def register(subparsers) -> None:
     p.add_argument("--address", default=None, metavar="ADDR",
                    help="with --backend ray: join the Ray cluster at ADDR (auto, or HOST:PORT); "
                    "without it a private Ray instance is started and stopped")
+    add_retries_flag(p)
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="CPUs to use: the batch's threads (local) or the private Ray instance's CPUs "
                    "(default: all)")
@@ -45,7 +47,7 @@ def run(args) -> int:
     from ..runfiles import check_manifest, jsonable, owned_out, read_records, run_missing
     from ..sweep import load_sweep, write_summary
 
-    check_options(args.backend, args.threads, args.address)
+    check_options(args.backend, args.threads, args.address, args.retries)
     sweep = load_sweep(args.config)
     try:
         specs = sweep.specs()  # the scenes too, before anything is written
@@ -71,7 +73,7 @@ def run(args) -> int:
             run_missing(jsonl, specs, args.resume, "sweep", progress=not args.no_progress,
                         annotate=lambda record: {**record, "sweep": values[record["method"]]},
                         backend=args.backend, address=args.address, threads=args.threads, robot=robot,
-                        log_dir=out / "logs" if args.logs else None)
+                        log_dir=out / "logs" if args.logs else None, retries=args.retries)
         finally:
             # after Ctrl-C too: the summary of the trials that finished
             records = read_records(jsonl)

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..assets import is_robot_name
+from ..backends import add_retries_flag
 from ..errors import UserError
 from ..files import read_toml
 from ..provenance import provenance
@@ -89,6 +90,7 @@ def add_run_arguments(p, default_out: str = "results/trials") -> None:
                    help="where trials run: this process (default) or Ray tasks")
     p.add_argument("--address", default=None, metavar="ADDR",
                    help="with --backend ray: join the Ray cluster at ADDR (auto, or HOST:PORT)")
+    add_retries_flag(p)
     p.add_argument("--out", default=None, metavar="DIR", help=f"output directory (default {default_out})")
     p.add_argument("--resume", action="store_true",
                    help="keep DIR/trials.jsonl and run only the (method, seed) pairs it lacks")
@@ -271,7 +273,7 @@ def make_plan(args, methods: list | None = None) -> Plan:
     seed = pick("seed") or 0
     if seed < 0 or seed + trials > MAX_SEED:
         raise UserError(f"{src('seed')}: seeds must lie in 0 .. 2^63 - 1, got {seed} .. {seed + trials - 1}")
-    check_options(args.backend, args.threads, args.address)
+    check_options(args.backend, args.threads, args.address, args.retries)
 
     opponents = pick("opponents")
     scenario = None
@@ -338,7 +340,8 @@ def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
                   "seed, and the physics is deterministic, so its trials repeat each other", file=sys.stderr)
         run_missing(jsonl, specs, args.resume, command, progress=not args.no_progress, identity=identity,
                     backend=args.backend, address=args.address,
-                    threads=args.threads, robot=plan.robot, log_dir=None if args.no_logs else out / "logs")
+                    threads=args.threads, robot=plan.robot, log_dir=None if args.no_logs else out / "logs",
+                    retries=args.retries)
         records = read_records(jsonl)
         order = [m.label for m in plan.methods]
         paths, rows = write_report(records, out, reproduce=reproduce, title=f"Trials ({command})",
