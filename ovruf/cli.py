@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 import mujoco
@@ -79,6 +80,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"ovruf {args.command}: interrupted; finished results were kept", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader went away (`ovruf robots --json | head`): nothing more to print. Python would
+        # report the pipe again when it flushes stdout at exit, so stdout goes to devnull first.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # what a shell reports for a command ended by SIGPIPE
 
 
 if __name__ == "__main__":

@@ -154,3 +154,14 @@ def test_a_killed_writer_leaves_no_stale_lock(tmp_path):
     assert (out / ".ovruf.lock").read_text().strip() == str(proc.pid)  # the file stays; its lock went
     assert main(["trials", "--methods", "ruf", "--trials", "1", "--out", str(out / "x"), "--no-logs"]) == 0
     assert main([*cmd[cmd.index("trials"):], "--resume"]) == 0
+
+
+@pytest.mark.parametrize("argv", [["robots", "--json"], ["robots"], ["--help"]])
+def test_a_reader_that_goes_away_is_no_traceback(argv):
+    # `ovruf robots --json | head -c 10`: the pipe is closed before ovruf writes
+    proc = subprocess.Popen([sys.executable, "-m", "ovruf.cli", *argv], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=60)
+    assert "Traceback" not in err and "BrokenPipe" not in err, err

@@ -45,6 +45,11 @@ def test_model_compiles_and_steps_without_warnings(path):
     assert model.opt.timestep == pytest.approx(0.002)
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    if path.name in {r.file for r in ROBOTS.values()}:
+        # a robot file has no floor: stepped alone it would only fall. The tests below step each
+        # robot in the world, on the field's floor, and check it stays on its wheels.
+        assert model.nbody > 1 and model.njnt > 2
+        return
     data = mujoco.MjData(model)
     _step_random(model, data, seed=1)
     _assert_quiet(data, path.name)
