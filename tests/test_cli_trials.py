@@ -120,11 +120,24 @@ def test_reproduce_tiny(tmp_path, capsys):
     assert "| ovruf |" in md and "94 %" in md and "## Where and why they differ" in md
 
 
+# A method whose robot never moves: its trials run to the 20 s limit, so a run that mixes it with
+# ruf is surely still going when ruf's first records land, however fast the machine.
+STAND_PLUGIN = """
+import numpy as np
+
+import ovruf
+
+ovruf.register_method("stand", lambda obs, params: np.zeros_like(obs.H), summary="never moves")
+"""
+
+
 def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
     out = tmp_path / "killed"
-    seeds = 15  # enough that the run is still going when its first record lands
-    cmd = [sys.executable, *OVRUF, "trials", "--methods", "ruf,ovruf", "--trials", str(seeds),
-           "--opponents", "2", "--threads", "1", "--out", str(out)]
+    seeds = 15
+    plugin = tmp_path / "stand.py"
+    plugin.write_text(STAND_PLUGIN)
+    cmd = [sys.executable, *OVRUF, "trials", "--plugin", str(plugin), "--methods", "ruf,stand",
+           "--trials", str(seeds), "--opponents", "2", "--threads", "1", "--out", str(out)]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     jsonl = out / "trials.jsonl"
@@ -148,8 +161,9 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
     records = lines(jsonl)
     pairs = [(x["method"], x["seed"]) for x in records]
     assert len(pairs) == len(set(pairs)) == 2 * seeds  # nothing lost, nothing twice
-    assert set(pairs) == {(m, s) for m in ("ruf", "ovruf") for s in range(seeds)}
-    check_records(records)
+    assert set(pairs) == {(m, s) for m in ("ruf", "stand") for s in range(seeds)}
+    check_records([x for x in records if x["method"] == "ruf"])  # "stand" has no cases
+    assert {x["outcome"] for x in records if x["method"] == "stand"} == {"timeout"}
     # And the pieced-together run holds exactly the records of a run never interrupted.
     clean = tmp_path / "clean"
     r = subprocess.run(cmd[: cmd.index("--out")] + ["--out", str(clean)], capture_output=True, text=True,
