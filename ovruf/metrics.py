@@ -166,6 +166,37 @@ def mcnemar_exact(a_success: Sequence[bool], b_success: Sequence[bool]) -> float
     return float(min(Fraction(1), 2 * tail))
 
 
+def sign_test(b: int, c: int) -> float:
+    """Exact two-sided sign test of b pairs against c (ties left out): McNemar's p from the counts.
+
+    p = min(1, 2 * P[X <= min(b, c)]), X ~ Binomial(b + c, 1/2); 1 if b + c = 0.
+    """
+    if isinstance(b, bool) or isinstance(c, bool) or int(b) != b or int(c) != c or b < 0 or c < 0:
+        raise ValueError(f"b, c: need counts >= 0, got b={b!r}, c={c!r}")
+    b, c = int(b), int(c)
+    n = b + c
+    if n == 0:
+        return 1.0
+    tail = Fraction(sum(math.comb(n, i) for i in range(min(b, c) + 1)), 2**n)
+    return float(min(Fraction(1), 2 * tail))
+
+
+def holm(pvalues: Sequence[float]) -> list[float]:
+    """Holm's step-down adjustment of a family of p-values, in the order given.
+
+    The i-th smallest p (i = 1..m) becomes max over j <= i of min(1, (m - j + 1) p_(j)): reject where
+    the adjusted p is below alpha and the family's error rate stays at most alpha.
+    """
+    m = len(pvalues)
+    order = sorted(range(m), key=lambda i: (pvalues[i], i))
+    out = [1.0] * m
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * float(pvalues[i])))
+        out[i] = running
+    return out
+
+
 def _mean_std(values: list[float]) -> tuple[float | None, float | None]:
     if not values:
         return None, None

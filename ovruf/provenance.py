@@ -34,6 +34,21 @@ def git_commit() -> tuple[str | None, bool | None]:
     return commit or None, bool(status.strip())
 
 
+def code_commit(exclude: tuple[str, ...] = ()) -> str | None:
+    """The last commit that changed ovruf's code or models (paths in `exclude`, relative to the
+    checkout, left out), or None outside a git checkout. Unlike HEAD it stays the same across commits
+    that change nothing a result depends on, such as the commit that adds a result computed here."""
+    if not (_CHECKOUT / ".git").exists() or not (_CHECKOUT / "pyproject.toml").exists():
+        return None
+    paths = ["ovruf", "models", *(f":(exclude){p}" for p in exclude)]
+    try:
+        commit = subprocess.run(["git", "-C", str(_CHECKOUT), "log", "-1", "--format=%H", "--", *paths],
+                                capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return commit or None
+
+
 def provenance(command_line: list[str] | None, seeds: range | None, trials: int) -> dict:
     """One run's provenance. seeds: the seeds it covers (None for a fixed scene's repeats);
     trials: how many trials it asked for, finished ones included."""

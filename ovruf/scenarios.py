@@ -35,6 +35,9 @@ SEGMENT_DURATION_RANGE = (1.0, 3.0)  # s
 OPPONENT_SPEED_RANGE = (0.2, 0.5)  # m/s
 HEADING_NOISE = math.radians(30.0)  # standard deviation of the heading about the aim point
 REFLECT_MARGIN = 0.15  # m: the centres of protocol opponents stay this far inside the field
+# How protocol opponents choose each segment's heading (docs/protocol.md, "Opponent motion"): "aimed"
+# at a point of the start-target line (the default, what the protocol has always drawn), or "random".
+MOTIONS = ("aimed", "random")
 # A cap on redraws only so that an impossible request (too many opponents) fails instead of hanging;
 # feasible requests never come near it, so it does not change any draw.
 _MAX_REDRAWS = 10_000
@@ -371,7 +374,14 @@ def check_opponents(n: int, where: str) -> None:
         raise UserError(f"{where}: at most {len(HOMES)} opponents fit the world, got {n}")
 
 
-def protocol_scenario(seed: int, n_opponents: int = 3) -> Scenario:
+def check_motion(motion, where: str) -> str:
+    """The opponent motion's name, or a UserError naming `where`."""
+    if motion not in MOTIONS:
+        raise UserError(f"{where}: unknown opponent motion {_short(motion)}; choose {' or '.join(MOTIONS)}")
+    return motion
+
+
+def protocol_scenario(seed: int, n_opponents: int = 3, motion: str = "aimed") -> Scenario:
     """The scene of one protocol trial, drawn exactly as docs/protocol.md says, from PCG64(seed).
 
     Draw order (each a scalar draw of the one Generator):
@@ -383,11 +393,17 @@ def protocol_scenario(seed: int, n_opponents: int = 3) -> Scenario:
          The heading points from the opponent's position at the segment's start to S + u (T - S), plus
          the noise. A move that would take the centre closer than 0.15 m to the field's edge reflects
          off that edge; the drawn segment is then stored as its pieces between bounces.
+    motion "random" draws three numbers per segment instead of four: duration, speed and a heading
+    ~ U(-pi, pi), aimed at nothing. Steps 1 and 2 are the same draws, so a seed keeps its start, target
+    and opponent starts; the scene is named "protocol:SEED:random".
     """
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"seed: must be an integer >= 0, got {seed!r}")
     if isinstance(n_opponents, bool) or not isinstance(n_opponents, int | np.integer) or n_opponents < 0:
         raise ValueError(f"n_opponents: must be an integer >= 0, got {n_opponents!r}")
+    if motion not in MOTIONS:
+        raise ValueError(f"motion: expected one of {', '.join(MOTIONS)}, got {motion!r}")
+    aimed = motion == "aimed"
     rng = np.random.Generator(np.random.PCG64(int(seed)))
     # plain floats throughout: the same IEEE operations as on numpy 2-vectors, without their overhead
     s = (START_X, float(rng.uniform(*START_Y_RANGE)))
@@ -417,17 +433,20 @@ def protocol_scenario(seed: int, n_opponents: int = 3) -> Scenario:
         while elapsed < TIME_LIMIT:
             duration = float(rng.uniform(*SEGMENT_DURATION_RANGE))
             speed = float(rng.uniform(*OPPONENT_SPEED_RANGE))
-            u = float(rng.uniform())
-            noise = float(rng.normal(0.0, HEADING_NOISE))
+            if aimed:
+                u = float(rng.uniform())
+                noise = float(rng.normal(0.0, HEADING_NOISE))
+                aim = (s[0] + u * (t[0] - s[0]), s[1] + u * (t[1] - s[1]))
+                heading = math.atan2(aim[1] - p[1], aim[0] - p[0]) + noise
+            else:
+                heading = float(rng.uniform(-math.pi, math.pi))
             duration = min(duration, TIME_LIMIT - elapsed)
-            aim = (s[0] + u * (t[0] - s[0]), s[1] + u * (t[1] - s[1]))
-            heading = math.atan2(aim[1] - p[1], aim[0] - p[0]) + noise
             velocity = (speed * math.cos(heading), speed * math.sin(heading))
             pieces, p = _reflect(p, velocity, duration, lo, hi)
             segments.extend(pieces)
             elapsed += duration
         paths.append(OpponentPath(start, tuple(segments)))
-    return Scenario(s, t, tuple(paths), f"protocol:{int(seed)}")
+    return Scenario(s, t, tuple(paths), f"protocol:{int(seed)}" + ("" if aimed else ":random"))
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -503,5 +522,5 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
 __all__ = [
     "FIELD", "ROBOT_RADIUS", "OPPONENT_RADIUS", "TIME_LIMIT", "Segment", "OpponentPath", "Scenario",
-    "protocol_scenario", "check_opponents", "NAMED_SCENARIOS", "load_scenario",
+    "protocol_scenario", "check_opponents", "check_motion", "MOTIONS", "NAMED_SCENARIOS", "load_scenario",
 ]

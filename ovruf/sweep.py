@@ -17,6 +17,13 @@ A sweep file (see `runners/sweep_*.toml`):
     seed = 1
     R = {low = 0.5, high = 1.2}
     interference_min_speed = {low = 0.01, high = 0.3, log = true}
+    [holdout]                        # optional: the best `top` configurations again, on other seeds,
+    seeds = {start = 0, count = 300} # beside these methods (ovruf.holdout)
+    compare = ["ruf", "fruf"]
+    top = 1
+
+`opponent_motion = "random"` (default "aimed") draws the protocol opponents' headings at random
+(docs/protocol.md).
 
 Each configuration becomes one `Method` whose label lists the swept parameters in full, for example
 `ovruf:weights=1/2/3/1`, which `ovruf trials --methods` accepts as it is. Every configuration runs on
@@ -38,13 +45,15 @@ from .atomic import atomic_path, write_text
 from .engine import TrialSpec
 from .errors import UserError
 from .files import read_toml
-from .metrics import aggregate, paired_tests
-from .navigation import METHODS, Method
+from .metrics import aggregate, holm, paired_tests
+from .navigation import METHODS, Method, parse_method
 from .report import cell
 from .runfiles import MAX_SEED, MAX_TRIALS, jsonable
-from .scenarios import NAMED_SCENARIOS, check_opponents, load_scenario, protocol_scenario
+from .scenarios import MOTIONS, NAMED_SCENARIOS, check_opponents, load_scenario, protocol_scenario
 
-TOP_KEYS = ("method", "seeds", "opponents", "scenario", "params", "grid", "random")
+TOP_KEYS = ("method", "seeds", "opponents", "opponent_motion", "scenario", "params", "grid", "random",
+            "holdout")
+HOLDOUT_KEYS = ("seeds", "compare", "top")
 RANDOM_KEYS = ("n_samples", "seed")
 DISTRIBUTION_KEYS = ("low", "high", "log")
 SIGNIFICANT = 4  # random draws are rounded so that a label gives the parameters exactly
@@ -77,6 +86,20 @@ class Configuration:
 
 
 @dataclass(frozen=True)
+class Holdout:
+    """The [holdout] table: seeds the search never saw, and the methods to set the best beside."""
+
+    seed_start: int
+    seed_count: int
+    compare: tuple = ()  # ovruf.navigation.Method, labels unique
+    top: int = 1
+
+    @property
+    def seeds(self) -> range:
+        return range(self.seed_start, self.seed_start + self.seed_count)
+
+
+@dataclass(frozen=True)
 class Sweep:
     path: str
     method: str
@@ -88,6 +111,9 @@ class Sweep:
     keys: tuple[str, ...]  # the swept keys, in file order
     grid: dict = field(default_factory=dict)  # grid mode: key -> list of values, in file order
     configurations: tuple[Configuration, ...] = ()
+    opponent_motion: str = "aimed"  # protocol scenes only (None with a fixed scenario)
+    holdout: Holdout | None = None
+    document: dict = field(default_factory=dict)  # the file as parsed: the study, to run again
 
     @property
     def seeds(self) -> range:
@@ -95,21 +121,32 @@ class Sweep:
 
     def manifest(self, robot=None) -> dict:
         """What fixes the records' meaning; a resumed sweep must agree with it where both have it."""
-        return jsonable({
+        manifest = {
             "method": self.method,
             "opponents": None if self.scenario is not None else self.opponents,
+            "opponent_motion": self.opponent_motion,
             "scenario": None if self.scenario is None else self.scenario.to_json(),
             "robot": robot,
             "configurations": {c.label: c.method.params_dict() for c in self.configurations},
-        })
+        }
+        if self.holdout is not None:
+            h = self.holdout
+            manifest["holdout"] = {"seeds": {"start": h.seed_start, "count": h.seed_count}, "top": h.top,
+                                   "compare": {m.label: m.params_dict() for m in h.compare}}
+        return jsonable(manifest)
 
     def specs(self):
         """Every (configuration, seed) trial, configuration-major."""
         # every seed's scene drawn here, as `ovruf trials` does: one that cannot be drawn fails before
         # anything runs, and the configurations on a seed share its Scenario object
+        return self.specs_for([c.method for c in self.configurations], self.seeds)
+
+    def specs_for(self, methods, seeds) -> list:
+        """Every (method, seed) trial of these methods on these seeds' scenes, method-major."""
         scenes = {seed: self.scenario if self.scenario is not None
-                  else protocol_scenario(seed, n_opponents=self.opponents) for seed in self.seeds}
-        return [TrialSpec(c.method, seed, scenes[seed]) for c in self.configurations for seed in self.seeds]
+                  else protocol_scenario(seed, n_opponents=self.opponents, motion=self.opponent_motion)
+                  for seed in seeds}
+        return [TrialSpec(m, seed, scenes[seed]) for m in methods for seed in seeds]
 
 
 # ------------------------------------------------------------------------------------------ parsing
@@ -161,6 +198,15 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
         check_opponents(opponents, f"{where}: opponents")
     else:
         check_opponents(scenario.n_opponents, f"{where}: scenario")
+
+    motion = doc.get("opponent_motion", "aimed")
+    if motion not in MOTIONS:
+        fail("opponent_motion", f"expected {' or '.join(repr(m) for m in MOTIONS)}, got {motion!r}")
+    if scenario is not None:
+        if "opponent_motion" in doc:
+            fail("opponent_motion", "a fixed scenario's opponents follow its own paths; give one or "
+                 "the other")
+        motion = None
 
     fixed = doc.get("params", {})
     if not isinstance(fixed, dict):
@@ -224,8 +270,70 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
     if count * len(configurations) > MAX_TRIALS or start + count > MAX_SEED:
         fail("seeds", f"{len(configurations)} configurations x {count} seeds from {start}: more than "
              f"{MAX_TRIALS:,} trials, or seeds past 2^63 - 1; split the study into several sweeps")
+    holdout = None
+    if "holdout" in doc:
+        if scenario is not None:
+            fail("holdout", "a fixed scenario is the same for every seed: there are no other seeds to "
+                 "hold out")
+        holdout = _holdout(doc["holdout"], range(start, start + count), configurations, fail)
     return Sweep(where, name, int(start), int(count), int(opponents), scenario, mode, keys, grid,
-                 tuple(configurations))
+                 tuple(configurations), motion, holdout, jsonable(doc))
+
+
+def _holdout(table, training: range, configurations, fail) -> Holdout:
+    if not isinstance(table, dict):
+        fail("holdout", "expected a table, e.g. [holdout] seeds = {start = 0, count = 300}")
+    unknown = [k for k in table if k not in HOLDOUT_KEYS]
+    if unknown:
+        fail(f"holdout.{unknown[0]}", f"unknown key; expected some of {', '.join(HOLDOUT_KEYS)}")
+    seeds = table.get("seeds")
+    if not isinstance(seeds, dict):
+        fail("holdout.seeds", "required: a table, e.g. seeds = {start = 0, count = 300}")
+    extra = [k for k in seeds if k not in ("start", "count")]
+    if extra:
+        fail(f"holdout.seeds.{extra[0]}", "unknown key; expected start and count")
+    start, count = seeds.get("start", 0), seeds.get("count")
+    if not _is_int(start) or start < 0:
+        fail("holdout.seeds.start", f"expected an integer >= 0, got {start!r}")
+    if not _is_int(count) or count < 1:
+        fail("holdout.seeds.count", f"expected an integer >= 1, got {count!r}")
+    if start < training.stop and training.start < start + count:
+        fail("holdout.seeds", f"seeds {start}..{start + count - 1} overlap the training seeds "
+             f"{training.start}..{training.stop - 1}; held-out seeds must be ones the search never ran")
+    compare = table.get("compare", [])
+    if not isinstance(compare, list) or not all(isinstance(c, str) for c in compare):
+        fail("holdout.compare", f"expected a list of method specs, e.g. [\"ruf\", \"fruf\"], got {compare!r}")
+    methods, labels = [], {c.label for c in configurations}
+    for i, text in enumerate(compare):
+        try:
+            method = parse_method(text)  # the registry's own parser: a plugin's method works too
+        except (ValueError, TypeError) as exc:
+            fail(f"holdout.compare[{i}]", str(exc))
+        if method.label in labels:
+            fail(f"holdout.compare[{i}]", f"{method.label!r} is already a configuration or given twice")
+        labels.add(method.label)
+        methods.append(method)
+    top = table.get("top", 1)
+    if not _is_int(top) or not 1 <= top <= len(configurations):
+        fail("holdout.top", f"expected an integer from 1 to the {len(configurations)} configurations, "
+             f"got {top!r}")
+    # the chosen, the ablation and the compared methods, each on every held-out seed
+    if count * (top + 1 + len(methods)) > MAX_TRIALS or start + count > MAX_SEED:
+        fail("holdout.seeds", f"{count} held-out seeds from {start}: more than {MAX_TRIALS:,} trials, or "
+             "seeds past 2^63 - 1")
+    return Holdout(int(start), int(count), tuple(methods), int(top))
+
+
+def ablation(sweep: Sweep, config: Configuration) -> Method | None:
+    """OV-RUF's velocity ablation of a configuration: the same with interference_min_speed = inf, under
+    which no obstacle ever interferes (cases 2 and 4 never fire); None for another method, or for a
+    configuration that is blind already."""
+    if sweep.method != "ovruf" or math.isinf(config.method.params.interference_min_speed):
+        return None
+    params = {**config.method.params_dict(), "interference_min_speed": math.inf}
+    shown = [*_swept_fields(sweep.keys), "interference_min_speed"]
+    label = f"{sweep.method}:" + ",".join(f"{k}={_fmt(params[k])}" for k in dict.fromkeys(shown))
+    return Method.from_mapping(sweep.method, params, label=label)
 
 
 def _registry():
@@ -383,7 +491,9 @@ def summarize(sweep: Sweep, records) -> list[dict]:
 
 
 def paired_against_best(rows: list[dict], records) -> dict[str, dict]:
-    """Exact McNemar test of each configuration against the best one, on their shared seeds."""
+    """Exact McNemar test of each configuration against the best one, on their shared seeds, with its
+    Holm-adjusted p ("p_holm") over all of them: the best was picked from many, and some of the others
+    would look worse than it by chance alone."""
     if len(rows) < 2:
         return {}
     best = rows[0]["method"]
@@ -393,12 +503,15 @@ def paired_against_best(rows: list[dict], records) -> dict[str, dict]:
     for test in paired_tests(chosen):
         if best in (test["a"], test["b"]):
             other = test["b"] if test["a"] == best else test["a"]
-            out[other] = test
+            out[other] = dict(test)
+    for test, adjusted in zip(out.values(), holm([t["p"] for t in out.values()]), strict=True):
+        test["p_holm"] = adjusted
     return out
 
 
-def write_summary(sweep: Sweep, records, out_dir: str | Path) -> list[dict]:
-    """summary.csv, summary.md and, for a 2-parameter grid, heatmap.png; returns the rows."""
+def write_summary(sweep: Sweep, records, out_dir: str | Path, appendix: str = "") -> list[dict]:
+    """summary.csv, summary.md (then `appendix`, Markdown: the held-out section) and, for a
+    2-parameter grid, heatmap.png; returns the rows."""
     out_dir = Path(out_dir)
     rows = summarize(sweep, records)
     columns = ["rank", "method", *sweep.keys, *summary_columns()]
@@ -413,7 +526,7 @@ def write_summary(sweep: Sweep, records, out_dir: str | Path) -> list[dict]:
     if sweep.mode == "grid" and len(sweep.keys) == 2 and rows:
         heatmap = out_dir / "heatmap.png"
         plot_heatmap(sweep, rows, heatmap)
-    write_text(out_dir / "summary.md", _markdown(sweep, rows, tests, heatmap), "summary")
+    write_text(out_dir / "summary.md", _markdown(sweep, rows, tests, heatmap) + appendix, "summary")
     return rows
 
 
@@ -435,7 +548,7 @@ def _num(x, digits=2) -> str:
 
 def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
     where = f"scenario `{sweep.scenario.name}`" if sweep.scenario is not None else (
-        f"protocol scenes with {sweep.opponents} opponents")
+        f"protocol scenes with {sweep.opponents} opponents ({sweep.opponent_motion} motion)")
     seeds = f"{sweep.seed_start}..{sweep.seed_start + sweep.seed_count - 1}"
     lines = [
         f"# Sweep: `{sweep.method}` ({sweep.mode}, {len(sweep.configurations)} configurations)",
@@ -444,25 +557,28 @@ def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
         f"{where}. Best first: success rate, then its Wilson 95 % lower bound, then mean time to goal.",
         "Times and path lengths are means over successful trials. The p-value is the exact McNemar test "
         "of success against the best configuration, on the shared seeds; in brackets, the seeds only "
-        "the best succeeded on / only this one succeeded on.",
+        "the best succeeded on / only this one succeeded on. The best was picked from all of them, so "
+        "its lead over any one is also tested with Holm's adjustment over all the tests of the column "
+        "(Holm).",
         "",
     ]
     head = ["#", "configuration", *sweep.keys, "trials", "success", "95 % CI", "time (s)", "path (m)",
-            "collision", "wall", "timeout", "p vs best"]
+            "collision", "wall", "timeout", "p vs best", "Holm"]
     lines.append("| " + " | ".join(head) + " |")
     lines.append("|" + "|".join("---" for _ in head) + "|")
     for row in rows:
         test = tests.get(row["method"])
-        p = "-"
+        p = adjusted = "-"
         if test is not None:
             mine, best = ((test["a_only"], test["b_only"]) if test["a"] == row["method"]
                           else (test["b_only"], test["a_only"]))
             p = f"{test['p']:.3g} ({best} / {mine})"
+            adjusted = f"{test['p_holm']:.3g}"
         cells = [str(row["rank"]), f"`{cell(row['method'])}`", *(_fmt(row[k]) for k in sweep.keys),
                  str(row["trials"]), _pct(row["success_rate"]),
                  f"{_pct(row['success_ci_low'])} to {_pct(row['success_ci_high'])}",
                  _num(row["mean_time_to_goal"]), _num(row["mean_path_length"]),
-                 _pct(row["collision_rate"]), _pct(row["wall_rate"]), _pct(row["timeout_rate"]), p]
+                 _pct(row["collision_rate"]), _pct(row["wall_rate"]), _pct(row["timeout_rate"]), p, adjusted]
         lines.append("| " + " | ".join(cells) + " |")
     missing = [c.label for c in sweep.configurations if c.label not in {r["method"] for r in rows}]
     if missing:

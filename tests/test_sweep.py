@@ -320,7 +320,9 @@ def test_summary_md_gives_the_paired_test_against_the_best(tmp_path):
     assert [r["method"] for r in rows] == [a, b]
     # seeds 1 and 2: only a succeeded; seed 3: only b. Exact McNemar: 2 * P(X <= 1 | 3, 1/2) = 1.
     line = next(line for line in (tmp_path / "summary.md").read_text().splitlines() if f"`{b}`" in line)
-    assert line.rstrip(" |").endswith("1 (2 / 1)")
+    cells = [c.strip() for c in line.strip(" |").split(" | ")]
+    # one test: Holm's adjustment leaves it as it is
+    assert cells[-2:] == ["1 (2 / 1)", "1"]
     assert not (tmp_path / "heatmap.png").exists()  # one parameter: no heatmap
 
 

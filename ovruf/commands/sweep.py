@@ -18,7 +18,9 @@ def register(subparsers) -> None:
         description="Run every configuration of a sweep file on the same seeds. Writes DIR/sweep.jsonl "
         "(one record per trial, with its parameters), DIR/summary.md and DIR/summary.csv (every "
         "configuration with its success rate, Wilson interval and mean time, best first) and, for a "
-        "2-parameter grid, DIR/heatmap.png. See runners/sweep_*.toml for examples.",
+        "2-parameter grid, DIR/heatmap.png. With a [holdout] table the best configurations then run "
+        "again on the held-out seeds beside the compared methods (DIR/holdout.jsonl, a held-out section "
+        "in summary.md, DIR/tuned_METHOD.json). See runners/*.toml for examples.",
     )
     p.add_argument("--config", required=True, metavar="SWEEP.toml", help="the sweep file (TOML)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
@@ -36,6 +38,9 @@ def register(subparsers) -> None:
     p.add_argument("--robot", default=None, metavar="NAME|FILE",
                    help="the robot: a bundled name (see `ovruf robots`) or an MJCF file (default: default); "
                    "on a cluster a file must exist on every node, a name resolves on each")
+    p.add_argument("--opponent-motion", default=None, choices=("aimed", "random"),
+                   help="how protocol opponents pick their headings: aimed at the start-target line "
+                   "(default) or random (see docs/protocol.md); wins over the file's opponent_motion")
     p.add_argument("--logs", action="store_true",
                    help="also keep each trial's log under DIR/logs/ (large for big sweeps)")
     add_progress_flag(p)
@@ -44,11 +49,48 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from ..backends import check_options
-    from ..runfiles import check_manifest, jsonable, owned_out, read_records, run_missing
-    from ..sweep import load_sweep, write_summary
+    from ..sweep import load_sweep
 
     check_options(args.backend, args.threads, args.address, args.retries)
-    sweep = load_sweep(args.config)
+    sweep = with_motion(load_sweep(args.config), args.opponent_motion, args.config)
+    run_sweep(sweep, args, args.config)
+    return 0
+
+
+def with_motion(sweep, motion, where):
+    """The sweep with --opponent-motion's motion, if given."""
+    import dataclasses
+
+    if motion is None:
+        return sweep
+    if sweep.scenario is not None:
+        raise UserError(f"--opponent-motion: {where} runs the fixed scenario {sweep.scenario.name!r}, whose "
+                        "opponents follow its own paths")
+    return dataclasses.replace(sweep, opponent_motion=motion)
+
+
+def run_sweep(sweep, args, config=None):
+    """Run a sweep into args.out (its search, then its held-out stage) and write its summaries; the
+    held-out result (DIR/tuned_METHOD.json), or None. args: the sweep command's options; config: the
+    sweep file, copied into DIR (None: a study given as a document, written there as sweep.json)."""
+    import json
+
+    from ..atomic import write_text
+    from ..holdout import (
+        annotate,
+        holdout_markdown,
+        plan_holdout,
+        summarize_holdout,
+        training_complete,
+        tuned_name,
+        tuned_result,
+        write_tuned,
+    )
+    from ..provenance import code_commit
+    from ..runfiles import check_manifest, jsonable, owned_out, read_records, run_missing
+    from ..sweep import paired_against_best, summarize, write_summary
+    from ..tuned import COMMITTED
+
     try:
         specs = sweep.specs()  # the scenes too, before anything is written
     except ValueError as exc:  # protocol_scenario: opponents that cannot be placed
@@ -58,31 +100,80 @@ def run(args) -> int:
     robot = None if args.robot is None else robot_ref(args.robot)
     if robot is not None:
         load_robot(robot)  # a bad robot fails now, before anything is written
+    result = None
     with owned_out(args.out, "sweep.jsonl", args.resume) as (out, jsonl):
+        held = out / "holdout.jsonl"
+        if sweep.holdout is not None and not args.resume and held.exists() and held.stat().st_size > 0:
+            raise UserError(f"--out: {held} exists; pass --resume to complete it, or choose another --out")
         # A changed sweep file must not mix its records with the old ones.
         check_manifest(out / "run.json", sweep.manifest(robot), args.resume,
                        fixed={"method": "method", "opponents": "opponent count", "scenario": "scenario",
-                              "robot": "robot"},
+                              "robot": "robot", **_fixed(out, sweep, args.resume)},
                        table="configurations",
                        provenance=provenance(getattr(args, "argv", None), sweep.seeds, len(specs)))
-        if Path(args.config).resolve() != (out / "sweep.toml").resolve():
-            shutil.copyfile(args.config, out / "sweep.toml")  # the study travels with its results
+        if config is None:
+            write_text(out / "sweep.json", json.dumps(sweep.document, indent=1) + "\n", "sweep")
+        elif Path(config).resolve() != (out / "sweep.toml").resolve():
+            shutil.copyfile(config, out / "sweep.toml")  # the study travels with its results
 
         values = {c.label: jsonable(c.values) for c in sweep.configurations}
+        options = dict(progress=not args.no_progress, backend=args.backend, address=args.address,
+                       threads=args.threads, robot=robot, log_dir=out / "logs" if args.logs else None,
+                       retries=args.retries)
+        appendix, held_summary, plan = "", None, None
         try:
-            run_missing(jsonl, specs, args.resume, "sweep", progress=not args.no_progress,
-                        annotate=lambda record: {**record, "sweep": values[record["method"]]},
-                        backend=args.backend, address=args.address, threads=args.threads, robot=robot,
-                        log_dir=out / "logs" if args.logs else None, retries=args.retries)
+            run_missing(jsonl, specs, args.resume, "sweep",
+                        annotate=lambda record: {**record, "sweep": values[record["method"]],
+                                                 "opponent_motion": sweep.opponent_motion},
+                        **options)
+            records = read_records(jsonl)
+            if sweep.holdout is not None and training_complete(sweep, records):
+                plan = plan_holdout(sweep, summarize(sweep, records))
+                held_specs = sweep.specs_for(plan.methods, sweep.holdout.seeds)
+                run_missing(held, held_specs, args.resume, "holdout",
+                            annotate=annotate(plan, sweep.opponent_motion), **options)
         finally:
             # after Ctrl-C too: the summary of the trials that finished
             records = read_records(jsonl)
-            rows = write_summary(sweep, records, out) if records else []
+            if plan is not None:
+                held_summary = summarize_holdout(sweep, plan, read_records(held))
+                appendix = holdout_markdown(sweep, plan, held_summary)
+            rows = write_summary(sweep, records, out, appendix) if records else []
+        if held_summary is not None and held_summary["complete"]:
+            tests = paired_against_best(rows, records)
+            result = tuned_result(sweep, rows, tests, plan, held_summary, robot, code_commit((COMMITTED,)))
+            write_tuned(result, out / tuned_name(sweep))
         if rows:
             best = rows[0]
             print(f"{len(records)} trials; best: {best['method']} "
                   f"(success {100 * best['success_rate']:.1f} %, {best['trials']} trials)")
-        for name in ("sweep.jsonl", "summary.md", "summary.csv", "heatmap.png"):
+        if held_summary is not None:
+            for row in held_summary["rows"]:
+                print(f"held out: {row['method']}: {row['successes']}/{row['trials']} succeeded "
+                      f"({100 * row['success_rate']:.1f} %)")
+        names = ["sweep.jsonl", "holdout.jsonl", "summary.md", "summary.csv", "heatmap.png"]
+        for name in names + ([tuned_name(sweep)] if result is not None else []):
             if (out / name).exists():
                 print(out / name)
-    return 0
+    return result
+
+
+def _fixed(out: Path, sweep, resume: bool) -> dict:
+    """The manifest keys a resumed sweep must keep beside the method's, scene's and robot's: the
+    opponent motion (trials.motion_key), and the [holdout] table once its records exist or a run.json
+    names one (adding a [holdout] to a finished search is a way to run it)."""
+    from ..files import read_json
+    from .trials import motion_key
+
+    fixed = motion_key(out, sweep.opponent_motion, resume)
+    named = False
+    if resume and (out / "run.json").exists():
+        try:
+            old = read_json(out / "run.json", "run manifest")
+        except UserError:
+            old = None  # check_manifest names the problem
+        named = isinstance(old, dict) and "holdout" in old
+    held = out / "holdout.jsonl"
+    if named or (held.exists() and held.stat().st_size > 0):
+        fixed["holdout"] = "[holdout] table"
+    return fixed

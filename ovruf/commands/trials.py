@@ -9,6 +9,7 @@ An experiment file (`--config FILE.toml`) holds what the flags hold, with a labe
     trials = 100            # seeds seed .. seed + trials - 1
     seed = 0
     opponents = 3           # protocol scenes with this many opponents; or
+    # opponent_motion = "random"   # their headings at random, not aimed at the start-target line
     # scenario = "crossing" # one fixed scene: a name or a .json file (relative to this file)
     # robot = "vss"         # a bundled name (ovruf robots), or a file: "my_robot.xml" (relative to this file)
     # left_wheel = "..."   right_wheel = "..."   body = "..."
@@ -41,8 +42,8 @@ from ..runfiles import (
 )
 from ..terminal import add_progress_flag
 
-CONFIG_KEYS = ("trials", "seed", "opponents", "scenario", "robot", "left_wheel", "right_wheel", "body",
-               "methods")
+CONFIG_KEYS = ("trials", "seed", "opponents", "opponent_motion", "scenario", "robot", "left_wheel",
+               "right_wheel", "body", "methods")
 METHOD_KEYS = ("method", "params")
 DEFAULT_TRIALS = 100
 DEFAULT_OPPONENTS = 3
@@ -68,6 +69,10 @@ def register(subparsers) -> None:
     p.add_argument("--scenario", default=None, metavar="NAME|FILE.json",
                    help="run one fixed scene instead of the seeded protocol: crossing, head_on, "
                    "overtake, static, crowd, or a scenario JSON file")
+    p.add_argument("--opponent-motion", default=None, choices=("aimed", "random"),
+                   help="how protocol opponents pick each segment's heading: aimed at the start-target "
+                   "line (default) or at random (docs/protocol.md); a seed keeps its start, target and "
+                   "opponent starts")
     p.set_defaults(func=run)
 
 
@@ -111,6 +116,7 @@ class Plan:
     opponents: int
     scenario: object  # Scenario | None: None = the seeded protocol
     robot: dict | None  # build_world's keywords, or None for the bundled robot
+    opponent_motion: str | None = "aimed"  # protocol scenes' (scenarios.MOTIONS); None: a fixed scene
 
     def manifest(self, command: str) -> dict:
         """What fixes the records' meaning; a resumed run must agree with it."""
@@ -118,6 +124,7 @@ class Plan:
             "command": command,
             "methods": {m.label: {"name": m.name, "params": m.params_dict()} for m in self.methods},
             "opponents": None if self.scenario is not None else self.opponents,
+            "opponent_motion": self.opponent_motion,
             "scenario": None if self.scenario is None else self.scenario.to_json(),
             "robot": self.robot,
         }
@@ -180,7 +187,7 @@ def read_config(path: str) -> tuple[dict, list | None]:
             if isinstance(v, bool) or not isinstance(v, int):
                 raise UserError(f"{path}: {key}: expected an integer, got {v!r}")
             settings[key] = v
-    for key in ("scenario", "robot", "left_wheel", "right_wheel", "body"):
+    for key in ("opponent_motion", "scenario", "robot", "left_wheel", "right_wheel", "body"):
         if key in data:
             v = data[key]
             if not isinstance(v, str) or not v:
@@ -193,6 +200,10 @@ def read_config(path: str) -> tuple[dict, list | None]:
             if file:
                 v = str((p.parent / v).resolve()) if not Path(v).is_absolute() else v
             settings[key] = v
+    if "opponent_motion" in settings:
+        from ..scenarios import check_motion
+
+        check_motion(settings["opponent_motion"], f"{path}: opponent_motion")
     methods = None
     if "methods" in data:
         table = data["methods"]
@@ -289,6 +300,13 @@ def make_plan(args, methods: list | None = None) -> Plan:
             raise UserError(f"{src('opponents')}: must be >= 0, got {opponents}")
 
     check_opponents(opponents, f"{scenario_ref}: opponents" if scenario is not None else src("opponents"))
+    motion = pick("opponent_motion")
+    if scenario is not None:
+        if motion is not None:
+            raise UserError(f"{src('opponent_motion')}: a fixed scenario ({src('scenario')}) moves its "
+                            "opponents along its own paths; give one or the other")
+    elif motion is None:
+        motion = "aimed"
 
     robot = None
     robot_kw = {k: pick(k) for k in ("robot", "left_wheel", "right_wheel", "body")}
@@ -301,15 +319,33 @@ def make_plan(args, methods: list | None = None) -> Plan:
         load_robot(robot_kw["robot"], left_wheel=robot_kw["left_wheel"],
                    right_wheel=robot_kw["right_wheel"], body=robot_kw["body"])
         robot = {k: v for k, v in robot_kw.items() if v is not None}
-    return Plan(methods, range(seed, seed + trials), int(opponents), scenario, robot)
+    return Plan(methods, range(seed, seed + trials), int(opponents), scenario, robot, motion)
 
 
 # ---------------------------------------------------------------------------------------------------
 # Records on disk
 
 
-def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
-    """Run the plan's missing trials into DIR, then write the report of all of DIR's records."""
+def motion_key(out: Path, motion: str | None, resume: bool) -> dict:
+    """The opponent motion as a manifest key a resumed run must keep, except when the run being
+    resumed was written before there was one (its run.json lacks the key; its opponents were aimed)."""
+    from ..files import read_json
+
+    if resume and motion == "aimed" and (out / "run.json").exists():
+        try:
+            old = read_json(out / "run.json", "run manifest")
+        except UserError:
+            old = None  # check_manifest names the problem
+        if isinstance(old, dict) and "opponent_motion" not in old:
+            return {}
+    return {"opponent_motion": "opponent motion"}
+
+
+def execute(plan: Plan, args, command: str, reproduce: bool = False, out: str | Path | None = None,
+            report=None) -> int:
+    """Run the plan's missing trials into DIR (`out`, else --out, else the command's default), then
+    write the report of all of DIR's records: report(records, out, order) -> (paths, rows), by default
+    report.write_report's."""
     from ..engine import TrialSpec
     from ..report import write_report
     from ..scenarios import protocol_scenario
@@ -321,17 +357,18 @@ def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
         scene = plan.scenario
         if scene is None:
             try:
-                scene = protocol_scenario(seed, plan.opponents)
+                scene = protocol_scenario(seed, plan.opponents, plan.opponent_motion)
             except ValueError as exc:
                 raise UserError(f"--opponents: {exc}") from None
         specs.extend(TrialSpec(m, seed, scene) for m in plan.methods)
 
-    out_arg = args.default_out if args.out is None else args.out
+    out_arg = out if out is not None else args.default_out if args.out is None else args.out
     with owned_out(out_arg, "trials.jsonl", args.resume) as (out, jsonl):
         # The same methods under the same labels, the same scenes and robot.
         identity = experiment_identity(plan.robot, plan.opponents)
         check_manifest(out / "run.json", plan.manifest(command), args.resume,
-                       fixed={"opponents": "opponent count", "scenario": "scenario", "robot": "robot"},
+                       fixed={"opponents": "opponent count", "scenario": "scenario", "robot": "robot",
+                              **motion_key(out, plan.opponent_motion, args.resume)},
                        table="methods",
                        provenance=provenance(getattr(args, "argv", None), plan.seeds, len(specs)),
                        identity=identity, records=jsonl)
@@ -339,13 +376,17 @@ def execute(plan: Plan, args, command: str, reproduce: bool = False) -> int:
             print(f"ovruf {command}: note: the fixed scene {plan.scenario.name!r} is the same for every "
                   "seed, and the physics is deterministic, so its trials repeat each other", file=sys.stderr)
         run_missing(jsonl, specs, args.resume, command, progress=not args.no_progress, identity=identity,
+                    annotate=lambda record: {**record, "opponent_motion": plan.opponent_motion},
                     backend=args.backend, address=args.address,
                     threads=args.threads, robot=plan.robot, log_dir=None if args.no_logs else out / "logs",
                     retries=args.retries)
         records = read_records(jsonl)
         order = [m.label for m in plan.methods]
-        paths, rows = write_report(records, out, reproduce=reproduce, title=f"Trials ({command})",
-                                   order=order)
+        if report is None:
+            paths, rows = write_report(records, out, reproduce=reproduce, title=f"Trials ({command})",
+                                       order=order)
+        else:
+            paths, rows = report(records, out, order)
         for row in rows:  # in `order`, then labels only the records know; none without records
             k, n = row["successes"], row["trials"]
             if row.get("repeats_of"):
