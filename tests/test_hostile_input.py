@@ -384,3 +384,17 @@ def test_resume_refuses_a_run_json_of_an_older_ovruf(tmp_path, capsys):
     (out / "run.json").write_text(json.dumps(manifest))
     assert main([*argv, "--resume"]) == 2
     assert "records no robot file's content: an older ovruf wrote it" in capsys.readouterr().err
+
+
+def test_a_sweep_resume_refuses_another_robot_with_or_without_run_json(tmp_path, capsys):
+    config = tmp_path / "s.toml"
+    config.write_text('method = "ovruf"\nseeds = {start = 0, count = 2}\n[grid]\nR = [0.7, 0.9]\n')
+    out = tmp_path / "sweep"
+    assert main(["sweep", "--config", str(config), "--out", str(out)]) == 0
+    records = [json.loads(line) for line in (out / "sweep.jsonl").read_text().splitlines()]
+    assert {(r["n_opponents"], len(r["robot_sha256"])) for r in records} == {(3, 64)}
+    assert main(["sweep", "--config", str(config), "--out", str(out), "--robot", "vss", "--resume"]) == 2
+    assert "differs" in capsys.readouterr().err
+    (out / "run.json").unlink()
+    assert main(["sweep", "--config", str(config), "--out", str(out), "--robot", "vss", "--resume"]) == 2
+    assert "another experiment (robot file's content" in capsys.readouterr().err

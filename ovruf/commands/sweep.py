@@ -87,7 +87,15 @@ def run_sweep(sweep, args, config=None):
         write_tuned,
     )
     from ..provenance import code_commit
-    from ..runfiles import check_manifest, jsonable, owned_out, read_records, run_missing
+    from ..runfiles import (
+        check_manifest,
+        check_record_identity,
+        experiment_identity,
+        jsonable,
+        owned_out,
+        read_records,
+        run_missing,
+    )
     from ..sweep import paired_against_best, summarize, write_summary
     from ..tuned import COMMITTED
 
@@ -106,11 +114,15 @@ def run_sweep(sweep, args, config=None):
         if sweep.holdout is not None and not args.resume and held.exists() and held.stat().st_size > 0:
             raise UserError(f"--out: {held} exists; pass --resume to complete it, or choose another --out")
         # A changed sweep file must not mix its records with the old ones.
+        n_opponents = sweep.scenario.n_opponents if sweep.scenario is not None else sweep.opponents
+        identity = experiment_identity(None if robot is None else {"robot": robot}, n_opponents)
+        check_record_identity(held, identity, args.resume)
         check_manifest(out / "run.json", sweep.manifest(robot), args.resume,
                        fixed={"method": "method", "opponents": "opponent count", "scenario": "scenario",
                               "robot": "robot", **_fixed(out, sweep, args.resume)},
                        table="configurations",
-                       provenance=provenance(getattr(args, "argv", None), sweep.seeds, len(specs)))
+                       provenance=provenance(getattr(args, "argv", None), sweep.seeds, len(specs)),
+                       identity=identity, records=jsonl)
         if config is None:
             write_text(out / "sweep.json", json.dumps(sweep.document, indent=1) + "\n", "sweep")
         elif Path(config).resolve() != (out / "sweep.toml").resolve():
@@ -119,7 +131,7 @@ def run_sweep(sweep, args, config=None):
         values = {c.label: jsonable(c.values) for c in sweep.configurations}
         options = dict(progress=not args.no_progress, backend=args.backend, address=args.address,
                        threads=args.threads, robot=robot, log_dir=out / "logs" if args.logs else None,
-                       retries=args.retries)
+                       retries=args.retries, identity=identity)
         appendix, held_summary, plan = "", None, None
         try:
             run_missing(jsonl, specs, args.resume, "sweep",
