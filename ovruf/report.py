@@ -159,17 +159,23 @@ def _by_method(rows: Sequence[dict]) -> dict[str, dict]:
     return {r["method"]: r for r in rows}
 
 
-def reproduce_markdown(rows: Sequence[dict], tests: Sequence[dict], records: Sequence[dict]) -> str:
+def reproduce_markdown(rows: Sequence[dict], tests: Sequence[dict], records: Sequence[dict],
+                       tuned: str | None = None) -> str:
     """Our Table 1 and Table 2 beside the paper's, and a note on where and why they differ.
 
     The note is written from the measured numbers: every claim in it is a comparison made here.
+    tuned: the label of OV-RUF with tuned weights, if it ran: Table 2 gets its column.
     """
     ours = _by_method(rows)
     lines = ["# Reproduction of the paper's Table 1 and Table 2", ""]
     n_trials = sorted({r["trials"] for r in rows})
+    motions = sorted({str(r["opponent_motion"]) for r in records if r.get("opponent_motion")})
+    moving = "" if not motions else (" Opponent motion: " + ", ".join(motions) + (
+        " (headings at random, aimed at nothing)." if motions == ["random"] else
+        " (headings aimed at the robot's start-target line)." if motions == ["aimed"] else "."))
     lines += [f"The trial protocol of ovruf's docs/protocol.md, {', '.join(map(str, n_trials))} seeded "
               "trials per method, the same seeds (and so the same opponents on the same paths) for every "
-              "method.", "",
+              f"method.{moving}", "",
               "## Table 1", "",
               "| method | success (ours) | success (paper) | path length m (ours) | (paper) "
               "| time s (ours) | (paper) | collision (ours) | (paper) |",
@@ -187,12 +193,15 @@ def reproduce_markdown(rows: Sequence[dict], tests: Sequence[dict], records: Seq
             f"| {ps[0]} | {_fmt(r['mean_path_length'])} | {ps[1]} | {_fmt(r['mean_time_to_goal'])} "
             f"| {ps[2]} | {_pct(r['collision_rate'])} {_ci(r['collision_ci_low'], r['collision_ci_high'])} "
             f"| {ps[3]} |")
+    tuned_row = ours.get(tuned) if tuned else None
     lines += ["", "## Table 2: OV-RUF's case shares", "",
-              "| case | ours | paper |", "|---|---|---|"]
+              "| case | ours | paper |" + (" ours, tuned weights |" if tuned_row else ""),
+              "|---|---|---|" + ("---|" if tuned_row else "")]
     ov = ours.get("ovruf")
     for i in range(5):
         mine = _pct(ov[f"case{i + 1}"], 1) if ov else "not run"
-        lines.append(f"| {i + 1} | {mine} | {_pct(PAPER_CASES[i])} |")
+        extra = f" {_pct(tuned_row[f'case{i + 1}'], 1)} |" if tuned_row else ""
+        lines.append(f"| {i + 1} | {mine} | {_pct(PAPER_CASES[i])} |{extra}")
     lines += ["", "## Where and why they differ", ""]
     lines += [f"- {s}" for s in _notes(ours, tests, records)]
     return "\n".join(lines) + "\n"
@@ -423,11 +432,12 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
 
 
 def write_report(records: Sequence[dict], out_dir: str | Path, reproduce: bool = False,
-                 title: str = "Trials", order: Sequence[str] | None = None
-                 ) -> tuple[dict[str, Path], list[dict]]:
+                 title: str = "Trials", order: Sequence[str] | None = None, appendix: str = "",
+                 tuned: str | None = None) -> tuple[dict[str, Path], list[dict]]:
     """Write summary.csv, summary.md, success.png and trajectories.png into out_dir.
 
-    With reproduce=True, summary.md starts with the paper comparison. Methods come in `order` (labels;
+    With reproduce=True, summary.md starts with the paper comparison (Table 2 with a column for the
+    label `tuned`, if given), then `appendix` (Markdown: the claims). Methods come in `order` (labels;
     others after them, as they first appear), else as they first appear. Returns the written paths
     and the rows of summary.csv (metrics.aggregate's), so that a caller need not count again.
     """
@@ -450,7 +460,8 @@ def write_report(records: Sequence[dict], out_dir: str | Path, reproduce: bool =
     text = summary_markdown(rows, tests, title="All results" if reproduce else title)
     if reproduce:
         # The general tables follow the comparison, one heading level down.
-        text = reproduce_markdown(rows, tests, records) + "\n#" + text.replace("\n## ", "\n### ")
+        text = (reproduce_markdown(rows, tests, records, tuned) + appendix + "\n#"
+                + text.replace("\n## ", "\n### "))
     text += ("\n## Plots\n\n![success rates](success.png)\n\n![trajectories](trajectories.png)\n")
     write_text(paths["md"], text, "summary")
     if rows:

@@ -113,7 +113,14 @@ def test_reproduce_tiny(tmp_path, capsys):
     code = main(["reproduce", "--trials", "1", "--seed", "11", "--out", str(out)])
     assert code == 0, capsys.readouterr().err
     records = lines(out / "trials.jsonl")
-    assert sorted(r["method"] for r in records) == sorted(["ruf", "fruf", "ovruf", "apf", "uvf", "orca"])
+    # the paper's rows and the peers, then OV-RUF blind to interference and with the committed tuned
+    # weights (ovruf.tuned), blind and not
+    from ovruf.tuned import load_tuned
+
+    tuned = load_tuned().label
+    assert sorted(r["method"] for r in records) == sorted(
+        ["ruf", "fruf", "ovruf", "apf", "uvf", "orca", "ovruf:interference_min_speed=inf", tuned,
+         f"{tuned},interference_min_speed=inf"])
     check_records(records)
     md = (out / "summary.md").read_text()
     assert md.startswith("# Reproduction of the paper's Table 1 and Table 2")
