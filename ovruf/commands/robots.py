@@ -30,8 +30,11 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(rows))
         return 0
-    width = max(len(r["name"]) for r in rows)
-    for r in rows:
-        print(f"{r['name']:{width}s}  {r['mass']:.3g} kg, wheels {r['wheel_radius']:.3g} m, "
-              f"track {r['track_width']:.3g} m, radius {r['body_radius']:.3g} m  {r['summary']}")
+    # one aligned table: the name, the figures, then the summary, so that the columns read down
+    table = [(r["name"], f"{r['mass']:.3g} kg", f"wheels {r['wheel_radius']:.3g} m",
+              f"track {r['track_width']:.3g} m", f"radius {r['body_radius']:.3g} m", r["summary"])
+             for r in rows]
+    widths = [max(len(row[i]) for row in table) for i in range(len(table[0]) - 1)]
+    for row in table:
+        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=False)) + "  " + row[-1])
     return 0
