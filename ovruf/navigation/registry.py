@@ -150,6 +150,8 @@ def register_method(name: str, factory: Callable, params: type | None = None, su
     keys: the fields a user may set (default: all). rings: plots and videos draw the rings r and
     R of its parameters (default: when the parameters have an R). replace: take the place of a
     method of that name (a plugin loaded again); otherwise a name in use is a ValueError.
+    field: the method as a pure function (H, T, O, Vo, Vr, params) -> (F, case, obstacle) over any
+    batch, which the built-ins give (Navigator calls theirs directly; field plots draw its rings).
     """
     if not isinstance(name, str) or not _NAME.match(name):
         raise ValueError(f"name: a method name is lower-case letters, digits and _, starting with a "
