@@ -314,6 +314,13 @@ def _study(tuned, seeds: range, robot, source: str) -> list[str]:
              f"({training.get('configurations', '?')} configurations) of `{tuned.method}` on seeds "
              f"{tuned.training_seeds.start}..{tuned.training_seeds.stop - 1}, {tuned.opponent_motion} "
              f"opponents, robot `{tuned.robot}`, chose `{tuned.label}`."]
+    ranked = training.get("rows") or []
+    if ranked:
+        tied = [r for r in ranked[1:] if r.get("successes") == ranked[0].get("successes")]
+        if tied:
+            lines[-1] += (f" {len(tied)} other configuration{'s' if len(tied) > 1 else ''} ("
+                          + ", ".join(f"`{r['label']}`" for r in tied) + ") succeeded as often there; the "
+                          "search's order then takes the better Wilson bound and the shorter mean time.")
     overlap = set(seeds) & set(tuned.training_seeds)
     if overlap:
         lines.append(f"**This run's seeds are not all held out**: {len(overlap)} of them trained the "
@@ -332,6 +339,10 @@ def _study(tuned, seeds: range, robot, source: str) -> list[str]:
                   f"{tuned.holdout_seeds.stop - 1} it succeeded on {100 * chosen['success_rate']:.1f} % "
                   f"[{100 * lo:.0f}, {100 * hi:.0f}] of {chosen['trials']}; beside it "
                   + "; ".join(parts) + " (exact McNemar, unadjusted)."]
+        if len(seeds) < chosen["trials"]:
+            lines.append(f"The tuned column above rests on this run's {len(seeds)} seeds, the study's on "
+                         f"{chosen['trials']}: a difference the study shows may fall short of significance "
+                         "here.")
     prov = doc["provenance"]
     lines += ["", f"Computed with ovruf {prov.get('ovruf_version')} and MuJoCo "
               f"{prov.get('mujoco_version')} at code commit `{prov.get('git_commit')}`."]

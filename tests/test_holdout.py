@@ -279,3 +279,31 @@ def test_holm_and_the_sign_test_against_hand_worked_values():
     assert sign_test(0, 0) == 1.0 and sign_test(3, 3) == 1.0
     with pytest.raises(ValueError):
         sign_test(-1, 2)
+
+
+def test_the_sweep_says_whether_the_committed_study_came_back_byte_for_byte(study, tmp_path, monkeypatch,
+                                                                             capsys):
+    config, first = study
+    committed = tmp_path / "committed.json"
+    committed.write_bytes((first / "tuned_ovruf.json").read_bytes())
+    monkeypatch.setattr("ovruf.tuned.committed_path", lambda: committed)
+
+    def again(name):
+        out = tmp_path / name
+        out.mkdir()
+        for f in ("sweep.jsonl", "holdout.jsonl", "run.json"):  # every trial done: nothing runs
+            (out / f).write_bytes((first / f).read_bytes())
+        capsys.readouterr()
+        assert main(["sweep", "--plugin", str(BRAKE), "--config", str(config), "--out", str(out), "--resume",
+                     "--no-progress"]) == 0
+        return capsys.readouterr().out
+
+    assert "the committed study's result, byte for byte" in again("same")
+    doc = json.loads(committed.read_text())
+    doc["provenance"]["git_commit"] = "0" * 40
+    committed.write_text(json.dumps(doc, indent=1) + "\n")
+    said = again("commit")
+    assert "the same results; only its provenance differs (git_commit 0000" in said
+    doc["holdout"]["rows"][0]["successes"] += 1
+    committed.write_text(json.dumps(doc, indent=1) + "\n")
+    assert "other results than the committed ones" in again("results")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -73,8 +74,6 @@ def run_sweep(sweep, args, config=None):
     """Run a sweep into args.out (its search, then its held-out stage) and write its summaries; the
     held-out result (DIR/tuned_METHOD.json), or None. args: the sweep command's options; config: the
     sweep file, copied into DIR (None: a study given as a document, written there as sweep.json)."""
-    import json
-
     from ..atomic import write_text
     from ..holdout import (
         annotate,
@@ -155,6 +154,7 @@ def run_sweep(sweep, args, config=None):
             tests = paired_against_best(rows, records)
             result = tuned_result(sweep, rows, tests, plan, held_summary, robot, code_commit((COMMITTED,)))
             write_tuned(result, out / tuned_name(sweep))
+            _against_committed(result, out / tuned_name(sweep))
         if rows:
             best = rows[0]
             print(f"{len(records)} trials; best: {best['method']} "
@@ -168,6 +168,29 @@ def run_sweep(sweep, args, config=None):
             if (out / name).exists():
                 print(out / name)
     return result
+
+
+def _against_committed(result: dict, path: Path) -> None:
+    """If this was the committed study (ovruf.tuned), say whether its result came back byte for byte."""
+    from ..tuned import committed_path
+
+    committed = committed_path()
+    try:
+        theirs = committed.read_bytes()
+        old = json.loads(theirs)
+    except (OSError, ValueError):
+        return
+    if not isinstance(old, dict) or any(old.get(k) != result[k] for k in ("study", "robot")):
+        return
+    if path.read_bytes() == theirs:
+        print(f"{path}: the committed study's result, byte for byte")
+        return
+    same = {k: v for k, v in old.items() if k != "provenance"} == {k: v for k, v in result.items()
+                                                                   if k != "provenance"}
+    print(f"{path}: the committed study, with " + (
+        "the same results; only its provenance differs (" + ", ".join(
+            f"{k} {old['provenance'].get(k)} there, {v} here" for k, v in result["provenance"].items()
+            if old["provenance"].get(k) != v) + ")" if same else "other results than the committed ones"))
 
 
 def _fixed(out: Path, sweep, resume: bool) -> dict:
