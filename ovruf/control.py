@@ -191,15 +191,19 @@ class Controller:
         stop), v_des (m,) m/s, theta (m,) yaw, omega (m,) yaw rate, v (m,) forward speed, dt the
         control period (s). Only the trials ids advance their integral.
         """
-        g = self.gains
         F = np.asarray(F, dtype=float)
         theta = np.asarray(theta, dtype=float)
-        omega = np.asarray(omega, dtype=float)
-        v = np.asarray(v, dtype=float)
         has_heading = (F[..., 0] != 0.0) | (F[..., 1] != 0.0)
         e = np.where(has_heading, wrap(np.arctan2(F[..., 1], F[..., 0]) - theta), 0.0)
         v_des = np.where(has_heading, np.asarray(v_des, dtype=float), 0.0)
+        return self.torques_from_error(e, v_des, omega, v, dt, ids)
 
+    def torques_from_error(self, e, v_des, omega, v, dt, ids=None) -> tuple[np.ndarray, np.ndarray]:
+        """torques() given the heading error e (m,) in (-pi, pi] rather than a heading: for a caller
+        that commands a heading relative to the robot (ovruf.envs), whose error is then exact."""
+        g = self.gains
+        omega = np.asarray(omega, dtype=float)
+        v = np.asarray(v, dtype=float)
         tau_max = g.torque_limit
         rho, b, c_w = g.wheel_radius, g.track_width, g.wheel_damping
         tau_d = g.K_theta * e - g.K_omega * omega + c_w * omega * b / (2.0 * rho)

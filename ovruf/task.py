@@ -246,6 +246,16 @@ class ProtocolTask(Task):
 
     def before_step(self, ctx: SlotContext) -> TrialState:
         """Read every slot, log the state row; navigate, control and command the active slots."""
+        state = self.observe(ctx)
+        self.act(ctx, state)
+        return state
+
+    # observe and act are before_step's two halves, for a caller that returns the state before it
+    # is told the command (ovruf.envs: a Gymnasium step ends on an observation). Call observe once
+    # per control step: it also closes the last hold's power row.
+
+    def observe(self, ctx: SlotContext) -> TrialState:
+        """Read every slot and log its state row; the active slots' TrialState."""
         view, log, r = self.view, ctx.log, ctx.row
         active, sel = ctx.active, ctx.sel
         # state of every slot, through the world's named bindings; logged as read
@@ -263,10 +273,13 @@ class ProtocolTask(Task):
         self.drive.log_power(ctx)
         theta, Vr = theta_all[sel], Vr_all[sel]
         # v: WorldView.robot_forward_speed, without reading the yaw again
-        s = TrialState(H_all[sel], theta, omega_all[sel], forward_speed(Vr, theta), Vr, self.target[sel],
-                       O_all[sel], Vo_all[sel], ctx.step[sel], self.dt, self.max_steps, active, sel,
-                       ctx.touched_opponent[sel], ctx.touched_wall[sel], ctx.warnings[sel])
+        return TrialState(H_all[sel], theta, omega_all[sel], forward_speed(Vr, theta), Vr, self.target[sel],
+                          O_all[sel], Vo_all[sel], ctx.step[sel], self.dt, self.max_steps, active, sel,
+                          ctx.touched_opponent[sel], ctx.touched_wall[sel], ctx.warnings[sel])
 
+    def act(self, ctx: SlotContext, s: TrialState) -> None:
+        """Navigate, control and command the active slots from the state observe read; log the command."""
+        view, log, r, sel = self.view, ctx.log, ctx.row, ctx.sel
         F, v_des, case, obstacle = self.navigation.step(s)
         self.drive.command(s, F, v_des)
         log["F"][r, sel] = F
@@ -275,7 +288,6 @@ class ProtocolTask(Task):
         # every active slot's targets: one that ends now never steps with them (see TorqueDrive)
         self.cmd_pos[sel], self.cmd_vel[sel] = self.opponents.command(s)
         view.set_opponent_targets(self.cmd_pos, self.cmd_vel)
-        return s
 
     def get_termination(self, state: TrialState) -> np.ndarray | None:
         return _judge(self.outcomes, state)
