@@ -1,0 +1,37 @@
+"""Gymnasium environments on ovruf's protocol (docs/envs.md). Importing this module registers
+
+    ovruf/Navigate-v0      NavigateEnv; gymnasium.make_vec(..., vectorization_mode="vector_entry_point")
+                           gives NavigateVectorEnv, every sub-env in one mujoco.batch.Batch
+
+so that gymnasium.make("ovruf.envs:ovruf/Navigate-v0") works without importing it first. Needs the
+`gym` extra: pip install "ovruf[gym]".
+"""
+
+import os
+
+# before mujoco loads, which fixes its GL backend: render_mode="rgb_array" draws offscreen
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+try:
+    import gymnasium
+except ImportError:  # pragma: no cover - the extra is installed in every test environment
+    raise ImportError('ovruf.envs needs gymnasium: pip install "ovruf[gym]"') from None
+
+from .config import EnvConfig, PolicyDriver, RewardParams  # noqa: E402
+from .navigate import NavigateEnv  # noqa: E402
+from .policy import MethodPolicy  # noqa: E402
+from .vector import NavigateVectorEnv  # noqa: E402
+
+ENV_ID = "ovruf/Navigate-v0"
+
+if ENV_ID not in gymnasium.registry:
+    gymnasium.register(
+        id=ENV_ID,
+        entry_point="ovruf.envs.navigate:NavigateEnv",
+        vector_entry_point="ovruf.envs.vector:NavigateVectorEnv",
+        # the env ends its own episodes at the protocol's 20 s (truncated): no TimeLimit wrapper
+        max_episode_steps=None,
+    )
+
+__all__ = ["ENV_ID", "EnvConfig", "MethodPolicy", "NavigateEnv", "NavigateVectorEnv", "PolicyDriver",
+           "RewardParams"]

@@ -1,0 +1,195 @@
+"""What an ovruf env is built from: its settings (EnvConfig) and its reward (RewardParams), both frozen
+and checked, and the stand-in method of the records of episodes a policy drove (PolicyDriver).
+
+A bad value is a ValueError naming the parameter, as everywhere in ovruf's Python API.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..control import ControllerParams
+from ..errors import UserError
+from ..navigation import METHODS, OVRUFParams
+from ..navigation.params import integer
+from ..protocol import HOMES, PROTOCOL_OPPONENTS
+from ..scenarios import Scenario, load_scenario
+
+ACTION_TYPES = ("heading", "torque")
+OBSERVATION_TYPES = ("box", "dict")
+# the opponents parts that exist (ovruf.part_opponents); there is no registry of behaviours yet
+OPPONENT_BEHAVIORS = ("scripted",)
+
+
+def _finite(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{name}: expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name}: must be finite, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class RewardParams:
+    """The reward of one env step (docs/envs.md, "Reward").
+
+    progress * (distance before - distance after) - time * dt, where the distance is the robot
+    centre's to the target (m) and dt the step (0.01 s); on the step that ends the episode, plus
+    success, or minus collision or wall. Other endings (timeout, diverged, a registered outcome)
+    add nothing.
+    """
+
+    progress: float = field(default=1.0, metadata={"unit": "1/m"})
+    success: float = 10.0
+    collision: float = 10.0
+    wall: float = 10.0
+    time: float = field(default=0.1, metadata={"unit": "1/s"})
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            object.__setattr__(self, f.name, _finite(f.name, getattr(self, f.name)))
+
+    def terminal(self) -> dict[str, float]:
+        """The reward added on the step that ends an episode, by outcome."""
+        return {"success": self.success, "collision": -self.collision, "wall": -self.wall}
+
+
+def _reward(value) -> RewardParams:
+    if value is None:
+        return RewardParams()
+    if isinstance(value, RewardParams):
+        return value
+    if isinstance(value, Mapping):
+        known = {f.name for f in dataclasses.fields(RewardParams)}
+        unknown = sorted(set(value) - known)
+        if unknown:
+            raise ValueError(f"reward: unknown key {unknown[0]!r} (known: {', '.join(sorted(known))})")
+        try:
+            return RewardParams(**value)
+        except ValueError as exc:
+            raise ValueError(f"reward: {exc}") from None
+    raise ValueError(f"reward: expected a RewardParams or a mapping of its fields, got {value!r}")
+
+
+def _label(value) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise ValueError(f"label: expected a non-empty string, got {value!r}")
+    if any(ord(c) < 32 or ord(c) == 127 for c in value):
+        raise ValueError(f"label: must not hold control characters, got {value!r}")
+    name = value.strip().partition(":")[0]
+    if name in METHODS:
+        # its records would pass for the method's own in a report beside ovruf trials
+        raise ValueError(f"label: {value!r} names the registered method {name!r}; give a policy's "
+                         "records a label of their own")
+    return value.strip()
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """An env's settings, as gymnasium.make("ovruf.envs:ovruf/Navigate-v0", **kwargs) takes them.
+
+    robot: a bundled name or an MJCF file (None: the default robot). n_opponents: opponents of a
+    protocol scene (default 3; with a fixed scenario, its own count). opponent_behavior: how the
+    opponents move ("scripted": along their scene's paths). scenario: a Scenario, a named scene or a
+    scene file, run by every episode (None: protocol scenes from seeds). action_type: "heading" or
+    "torque"; observation_type: "box" or "dict". observed_opponents: the K nearest opponents the
+    observation holds (default n_opponents). reward: RewardParams or a mapping of its fields.
+    controller: ControllerParams of the heading and speed loops. label: the method label of the
+    records of episodes a policy drove.
+    """
+
+    robot: str | Path | None = None
+    n_opponents: int | None = None
+    opponent_behavior: str = "scripted"
+    scenario: Scenario | str | Path | None = None
+    action_type: str = "heading"
+    observation_type: str = "box"
+    observed_opponents: int | None = None
+    reward: RewardParams | Mapping | None = None
+    controller: ControllerParams | None = None
+    label: str = "policy"
+
+    def __post_init__(self) -> None:
+        if self.robot is not None and not isinstance(self.robot, str | Path):
+            raise ValueError(f"robot: expected a bundled robot's name or an MJCF file, got {self.robot!r}")
+        if self.opponent_behavior not in OPPONENT_BEHAVIORS:
+            raise ValueError(f"opponent_behavior: unknown behaviour {self.opponent_behavior!r}; ovruf's "
+                             f"opponents are {' or '.join(repr(b) for b in OPPONENT_BEHAVIORS)} (they follow "
+                             "their scene's paths)")
+        for name, allowed in (("action_type", ACTION_TYPES), ("observation_type", OBSERVATION_TYPES)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name}: expected {' or '.join(repr(a) for a in allowed)}, "
+                                 f"got {getattr(self, name)!r}")
+        scenario = self.scenario
+        if scenario is not None:
+            scenario = resolve_scenario(scenario, "scenario")
+            object.__setattr__(self, "scenario", scenario)
+        k = self.n_opponents
+        if k is not None:
+            k = integer("n_opponents", k, minimum=0)
+            if k > len(HOMES):
+                raise ValueError(f"n_opponents: at most {len(HOMES)} opponents fit the world, got {k}")
+            if scenario is not None and k != scenario.n_opponents:
+                raise ValueError(f"n_opponents: {k}, but the scenario {scenario.name!r} has "
+                                 f"{scenario.n_opponents} opponent(s); leave n_opponents out")
+        else:
+            k = PROTOCOL_OPPONENTS if scenario is None else scenario.n_opponents
+        object.__setattr__(self, "n_opponents", k)
+        seen = self.observed_opponents
+        seen = k if seen is None else integer("observed_opponents", seen, minimum=0)
+        object.__setattr__(self, "observed_opponents", seen)
+        object.__setattr__(self, "reward", _reward(self.reward))
+        if self.controller is not None and not isinstance(self.controller, ControllerParams):
+            raise ValueError(f"controller: expected a ControllerParams, got {self.controller!r}")
+        object.__setattr__(self, "label", _label(self.label))
+
+    @classmethod
+    def from_kwargs(cls, kwargs: dict) -> EnvConfig:
+        """The settings from an env's keyword arguments; an unknown one is a ValueError naming it."""
+        known = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(kwargs) - set(known))
+        if unknown:
+            raise ValueError(f"{unknown[0]}: not a parameter of ovruf/Navigate-v0 (its parameters: "
+                             f"{', '.join(known)}, render_mode, render_size)")
+        return cls(**kwargs)
+
+
+def resolve_scenario(value, where: str) -> Scenario:
+    """A Scenario from a Scenario, a named scene or a scene file; ValueError naming `where`."""
+    if isinstance(value, Scenario):
+        return value
+    if isinstance(value, str | Path):
+        try:
+            return load_scenario(value)
+        except UserError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+    raise ValueError(f"{where}: expected a Scenario, a named scene or a .json file, got {value!r}")
+
+
+@dataclass(frozen=True)
+class _NoCases:
+    cases: tuple = ()
+    n_cases: None = None
+
+
+@dataclass(frozen=True)
+class PolicyDriver:
+    """The method of a record whose episode a policy drove (no reference method): a label, no
+    parameters and no cases (its log's case column is 0 and its record's case_shares null)."""
+
+    label: str
+    name: str = "policy"
+    params: None = None
+
+    @property
+    def info(self) -> _NoCases:
+        return _NoCases()
+
+    @property
+    def rings(self) -> tuple[float, float]:
+        default = OVRUFParams()
+        return float(default.r), float(default.R)

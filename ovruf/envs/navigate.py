@@ -1,0 +1,129 @@
+"""NavigateEnv: ovruf/Navigate-v0, one robot crossing the field among opponents (docs/envs.md).
+
+One episode is one trial of `ovruf trials`: the same world (MuJoCo at 2 ms), scene, opponents,
+controller, outcome rules and record; one step is one control step (10 ms, 5 physics steps).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .config import EnvConfig, resolve_scenario
+from .core import EnvCore
+from .observation import as_dict, space
+from .rendering import EpisodeRenderer
+
+MAX_SEED = 2**63  # records keep a seed as a signed 64-bit integer, as ovruf trials does
+OPTION_KEYS = ("scenario",)
+
+
+def action_space(action_type: str) -> spaces.Box:
+    if action_type == "heading":
+        # [heading relative to the robot's (rad), speed as a share of the top speed 0.7 m/s]
+        low, high = np.array([-math.pi, 0.0], np.float32), np.array([math.pi, 1.0], np.float32)
+        return spaces.Box(low, high, dtype=np.float32)
+    return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)  # [left, right] wheel torque / limit
+
+
+def check_seed(seed, where: str = "seed") -> int:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed < MAX_SEED:
+        raise ValueError(f"{where}: expected an integer in [0, 2**63), got {seed!r}")
+    return int(seed)
+
+
+def check_options(options) -> dict:
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise ValueError(f"options: expected a dict, got {options!r}")
+    unknown = sorted(set(options) - set(OPTION_KEYS))
+    if unknown:
+        raise ValueError(f"options: unknown key {unknown[0]!r} (known: {', '.join(OPTION_KEYS)})")
+    return options
+
+
+def step_info(core: EnvCore, s: int) -> dict:
+    """A step's info for slot s: the scene, the time, the reference's case; at the end, the outcome,
+    the time to goal and the record (the fields of a trials.jsonl line)."""
+    info = {"seed": int(core.seed[s]), "scenario": core.scene_name[s],
+            "t": float(core.ctx.step[s]) * core.dt, "case": int(core.navigation.case[s])}
+    ended = core.ended.get(s)
+    if ended is not None:
+        info["outcome"] = ended.outcome
+        info["time_to_goal"] = ended.record["time_to_goal"]
+        info["record"] = copy.deepcopy(ended.record)
+    return info
+
+
+class NavigateEnv(gym.Env):
+    """ovruf/Navigate-v0. Keyword arguments: those of EnvConfig (robot, n_opponents,
+    opponent_behavior, scenario, action_type, observation_type, observed_opponents, reward,
+    controller, label), render_mode ("rgb_array" or None) and render_size (width, height in pixels,
+    multiples of 16)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
+
+    def __init__(self, render_mode: str | None = None, render_size=(480, 384), **kwargs):
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        self.config = EnvConfig.from_kwargs(kwargs)
+        self.core = EnvCore(self.config, 1, threads=1, single=True)
+        self.action_space = action_space(self.config.action_type)
+        self.observation_space = space(self.config.observation_type, self.config.observed_opponents)
+        self.render_mode = render_mode
+        self.render_size = tuple(render_size)
+        self._renderer = None
+        self._slot = np.zeros(1, dtype=np.int64)
+
+    def _obs(self, flat: np.ndarray):
+        if self.config.observation_type == "dict":
+            return as_dict(flat[0], self.config.observed_opponents)
+        return flat[0].copy()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            check_seed(seed)
+        super().reset(seed=seed)
+        options = check_options(options)
+        scene_seed = int(seed) if seed is not None else int(self.np_random.integers(MAX_SEED))
+        fixed = options.get("scenario")
+        if fixed is not None:
+            fixed = resolve_scenario(fixed, "options['scenario']")
+        obs, _ = self.core.reset(self._slot, [scene_seed], [self.core.scene(scene_seed, fixed)])
+        return self._obs(obs), step_info(self.core, 0)
+
+    def step(self, action):
+        core = self.core
+        if core.state is None:
+            raise RuntimeError("step: call reset() first")
+        if not (core.running[0] or core.pending[0]):
+            raise RuntimeError("step: the episode has ended (terminated or truncated); call reset()")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (2,):
+            raise ValueError(f"action: expected shape (2,), got {a.shape}")
+        obs, reward, ended = core.step(a[None])
+        terminated = truncated = False
+        if ended[0]:
+            truncated = core.ended[0].outcome == "timeout"
+            terminated = not truncated
+        return self._obs(obs), float(reward[0]), terminated, truncated, step_info(core, 0)
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self.core.state is None:
+            raise RuntimeError("render: call reset() first")
+        if self._renderer is None:
+            self._renderer = EpisodeRenderer(self.core.world, self.render_size)
+        ended = self.core.ended.get(0)
+        return self._renderer.frame(self.core.episode_log(0), None if ended is None else ended.outcome)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

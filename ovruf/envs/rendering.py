@@ -1,0 +1,66 @@
+"""render_mode="rgb_array": the episode so far drawn as one panel of `ovruf render`.
+
+The same top camera, trail coloured by case, heading arrow, target, rings and text as
+ovruf.render.ComparisonRenderer, which draws it: one renderer for the env's life, shown the
+episode's log as it grows (the renderer replays logs and never steps physics).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ..palette import case_rgb
+from ..protocol import TIME_LIMIT
+from ..render import OPP_TRAIL_STEP, TRAIL_STEP, ComparisonRenderer, TrialLog, _trail_vertices
+
+# The trails' vertices are counted when the renderer is made, and a scene holds a fixed number of
+# geoms: room for a robot driving 1.5 m/s and opponents 1 m/s for the whole time limit
+ROBOT_TRAIL_CAPACITY = int(1.5 * TIME_LIMIT / TRAIL_STEP)
+OPPONENT_TRAIL_CAPACITY = int(1.0 * TIME_LIMIT / OPP_TRAIL_STEP)
+
+
+def _capacity_log(k: int) -> dict:
+    """A log whose trails have as many vertices as an episode's can: what sizes the scene."""
+    n = max(ROBOT_TRAIL_CAPACITY, OPPONENT_TRAIL_CAPACITY) + 1
+    t = np.arange(n) * 0.01
+    x = np.arange(n, dtype=float)
+    pose = np.zeros((n, 3))
+    pose[:ROBOT_TRAIL_CAPACITY + 1, 0] = x[:ROBOT_TRAIL_CAPACITY + 1] * TRAIL_STEP * 1.01
+    opp = np.zeros((n, k, 2))
+    m = OPPONENT_TRAIL_CAPACITY + 1
+    opp[:m, :, 0] = (x[:m] * OPP_TRAIL_STEP * 1.01)[:, None]
+    return {"t": t, "robot_pose": pose, "opp_pos": opp, "case": np.zeros(n, dtype=np.int8),
+            "target": np.zeros(2), "meta": {}}
+
+
+class EpisodeRenderer:
+    def __init__(self, world, size=(480, 384)):
+        self.renderer = ComparisonRenderer(world, [_capacity_log(world.n_opponents)], panel=size)
+        self.panel = self.renderer.panels[0]
+
+    def frame(self, log: dict, outcome: str | None) -> np.ndarray:
+        """The panel at the log's last row; with its outcome once the episode has ended."""
+        if outcome is not None:
+            log = {**log, "meta": {**_meta(log), "outcome": outcome}}
+        lg = TrialLog.load(log)
+        p = self.panel
+        p.log = lg
+        p.trail_rows = _trail_vertices(lg.robot_pose[:, :2], TRAIL_STEP)
+        p.trail_rgba = np.array([(*case_rgb(int(c)), 1.0) for c in lg.case[p.trail_rows]]).reshape(-1, 4)
+        p.opp_samples = [_trail_vertices(lg.opp_pos[:, j], OPP_TRAIL_STEP)
+                         for j in range(lg.opp_pos.shape[1])]
+        i = len(lg.t) - 1
+        self.renderer._draw_panel(p, i, float(lg.t[i]), outcome is not None)
+        return self.renderer.frame.copy()
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+def _meta(log: dict) -> dict:
+    meta = log.get("meta", {})
+    if isinstance(meta, np.ndarray):
+        meta = json.loads(str(meta))
+    return dict(meta)

@@ -1,0 +1,121 @@
+"""The protocol's task with its commands from outside: the env's two parts and its ProtocolTask.
+
+The env steps ovruf's own ProtocolTask (ovruf.task): the same scenes, opponents, controller, outcome
+rules, logs and records as `ovruf trials`. Only where the command comes from differs, through two
+parts: CommandNavigation hands the task the heading (or nothing) the env was given for each slot, and
+CommandDrive turns it into wheel torques, through the Controller as TorqueDrive does, or passes
+torques through. Each episode of a slot is a trial of that slot (trial index = slot).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..part_drive import TorqueDrive
+from ..protocol import CONTROL_SUBSTEPS
+from ..task import ProtocolTask
+
+
+class CommandNavigation:
+    """The navigation part: what the env set for each slot this step (F for the log, v_des, case,
+    obstacle), over every slot."""
+
+    name = "commands"
+
+    def __init__(self, nsim: int):
+        self.F = np.zeros((nsim, 2))
+        self.v_des = np.zeros(nsim)
+        self.case = np.zeros(nsim, dtype=np.int8)
+        self.obstacle = np.full(nsim, -1, dtype=np.int8)
+
+    def initialize_episode(self, slots, methods) -> None:
+        pass
+
+    def end_episode(self, slot: int) -> None:
+        pass
+
+    def step(self, state):
+        sel = state.sel
+        return self.F[sel], self.v_des[sel], self.case[sel], self.obstacle[sel]
+
+
+class CommandDrive(TorqueDrive):
+    """The drive part: per slot, a reference method's heading and speed through the Controller (as
+    TorqueDrive, bit for bit), or the action's, a heading error and a speed, or its wheel torques."""
+
+    name = "commands"
+
+    def __init__(self, world, view, nsim: int, dt: float, controller_params=None, action_type="heading"):
+        super().__init__(world, view, nsim, dt, controller_params)
+        self.action_type = action_type
+        self.exact = np.zeros(nsim, dtype=bool)  # the slot follows a reference method's F and v_des
+        self.error = np.zeros(nsim)  # heading actions: the heading error (rad)
+        self.torque = np.zeros((nsim, 2))  # torque actions: [left, right] (N m)
+
+    @property
+    def torque_limit(self) -> float:
+        return float(self.controller.gains.torque_limit)
+
+    def command(self, state, F, v_des) -> None:
+        # the env commands every slot (state.sel is all of them); only the slots it steps matter
+        exact = self.exact
+        c = self.controller
+        if exact.all():
+            self.tau_left[:], self.tau_right[:] = c.torques(F, v_des, state.theta, state.omega, state.v,
+                                                            self.dt)
+        else:
+            ref = np.flatnonzero(exact)
+            own = np.flatnonzero(~exact)
+            if len(ref):
+                self.tau_left[ref], self.tau_right[ref] = c.torques(
+                    F[ref], v_des[ref], state.theta[ref], state.omega[ref], state.v[ref], self.dt, ids=ref)
+            if self.action_type == "heading":
+                self.tau_left[own], self.tau_right[own] = c.torques_from_error(
+                    self.error[own], v_des[own], state.omega[own], state.v[own], self.dt, ids=own)
+            else:
+                self.tau_left[own] = self.torque[own, 0]
+                self.tau_right[own] = self.torque[own, 1]
+        self.view.set_wheel_torques(self.tau_left, self.tau_right)
+
+    def preview(self, state, F, v_des, ids=None) -> tuple[np.ndarray, np.ndarray]:
+        """The torques the Controller would give the slots ids (None: all) for F and v_des now, its
+        integral left as it was (a reference method's torque action)."""
+        c = self.controller
+        saved = c.integral.copy()
+        try:
+            return c.torques(F, v_des, state.theta, state.omega, state.v, self.dt, ids=ids)
+        finally:
+            c.integral[:] = saved
+
+
+class EnvTask(ProtocolTask):
+    """ProtocolTask over the env's slots, each running one episode (a trial) at a time.
+
+    start(slots, specs) begins the slots' episodes: spec i is the TrialSpec of slots[i] (its driver
+    as the method, its seed, its scene). Every episode draws its own scene.
+    """
+
+    def __init__(self, world, view, nsim: int, placeholder, controller_params=None, action_type="heading"):
+        dt = CONTROL_SUBSTEPS * float(world.model.opt.timestep)
+        super().__init__(world, view, [placeholder] * nsim, nsim, controller_params=controller_params,
+                         navigation=CommandNavigation(nsim),
+                         drive=CommandDrive(world, view, nsim, dt, controller_params, action_type))
+        self.specs = list(self.specs)
+        self.scene_key = list(self.scene_key)
+        self._episodes = 0
+
+    def start(self, slots: np.ndarray, specs) -> None:
+        for s, spec in zip(slots.tolist(), specs, strict=True):
+            self._episodes += 1
+            self.specs[s] = spec
+            # a key of its own: a setpoint table is shared only by the slots of one episode (one)
+            self.scene_key[s] = ("episode", self._episodes)
+        self.initialize_episode(slots, slots)
+
+    def _scene(self, i: int):
+        return self._draw(self.scene_key[i], i)
+
+    def abandon(self, slot: int) -> None:
+        """The slot's episode stops unfinished (a reset): free what it held, keep no record."""
+        self.end_episode(slot)
+        self.trial_scene.pop(slot, None)

@@ -1,0 +1,186 @@
+"""NavigateVectorEnv: N ovruf/Navigate-v0 sub-envs stepped together in one `mujoco.batch.Batch` call.
+
+    envs = gymnasium.make_vec("ovruf.envs:ovruf/Navigate-v0", num_envs=256,
+                              vectorization_mode="vector_entry_point")
+
+Gymnasium's next-step autoreset (its default): the step after a sub-env's episode ends starts its next
+episode instead (reward 0, not terminated, the action ignored), on a scene seed drawn from that
+sub-env's generator, as NavigateEnv.reset() draws one. So sub-env i, reset with seed s + i and given
+the same actions, is a NavigateEnv reset with seed s + i and reset() after each episode, bit for bit.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .config import EnvConfig, resolve_scenario
+from .core import EnvCore
+from .navigate import MAX_SEED, action_space, check_options, check_seed
+from .observation import as_dict, space
+from .rendering import EpisodeRenderer
+
+AUTORESET_MODES = {"next_step": AutoresetMode.NEXT_STEP, "disabled": AutoresetMode.DISABLED}
+
+
+def _autoreset_mode(value) -> AutoresetMode:
+    if isinstance(value, AutoresetMode) and value in AUTORESET_MODES.values():
+        return value
+    if isinstance(value, str) and value in AUTORESET_MODES:
+        return AUTORESET_MODES[value]
+    raise ValueError(f"autoreset_mode: expected 'next_step' or 'disabled' (AutoresetMode.NEXT_STEP or "
+                     f"DISABLED), got {value!r}")
+
+
+class NavigateVectorEnv(VectorEnv):
+    """num_envs sub-envs of NavigateEnv's keyword arguments; threads: the Batch's (None: every CPU).
+
+    autoreset_mode: "next_step" (Gymnasium's default), or "disabled": a sub-env whose episode has
+    ended stands still (no physics, reward 0, not terminated or truncated again, its last
+    observation) until reset(options={"reset_mask": mask}) starts it again, which is how an
+    evaluation runs each seed once. render_mode="rgb_array" renders a tuple of one frame per sub-env.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"], "render_fps": 100}
+
+    def __init__(self, num_envs: int = 1, threads: int | None = None, autoreset_mode="next_step",
+                 render_mode: str | None = None, render_size=(480, 384), **kwargs):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
+            raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
+        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
+            raise ValueError(f"threads: expected an integer >= 1 or None, got {threads!r}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        self.metadata = {**self.metadata, "autoreset_mode": _autoreset_mode(autoreset_mode)}
+        self.config = EnvConfig.from_kwargs(kwargs)
+        self.num_envs = int(num_envs)
+        self.core = EnvCore(self.config, self.num_envs, threads=threads)
+        self.single_action_space = action_space(self.config.action_type)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.single_observation_space = space(self.config.observation_type, self.config.observed_opponents)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.render_mode = render_mode
+        self.render_size = tuple(render_size)
+        self._renderer = None
+        self._rngs: list = [None] * self.num_envs  # each sub-env's generator of scene seeds
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._next_step = self.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+
+    def _rng(self, i: int) -> np.random.Generator:
+        if self._rngs[i] is None:
+            self._rngs[i], _ = seeding.np_random()
+        return self._rngs[i]
+
+    def _obs(self, flat: np.ndarray):
+        if self.config.observation_type == "dict":
+            return as_dict(flat, self.config.observed_opponents)
+        return flat.copy()
+
+    def reset(self, *, seed: int | list | None = None, options: dict | None = None):
+        """Every sub-env starts a new episode; with options={"reset_mask": mask} (bool (num_envs,))
+        only those, the others going on. seed: an int (sub-env i gets seed + i), a list of one seed
+        or None per sub-env, or None (each draws its scene seed from its generator);
+        options={"scenario": ...} a fixed scene for these episodes."""
+        n = self.num_envs
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            mask = np.ones(n, dtype=bool)
+        elif not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (n,)
+                  and mask.any()):
+            raise ValueError(f"options['reset_mask']: expected a numpy bool array of shape ({n},) with a "
+                             f"True, got {mask!r}")
+        if seed is None:
+            seeds = [None] * n
+        elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            super().reset(seed=check_seed(seed))
+            seeds = [check_seed(int(seed) + i, f"seed + {i}") for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"seed: {len(seeds)} seeds for {n} sub-envs")
+            seeds = [None if s is None else check_seed(s, f"seed[{i}]") for i, s in enumerate(seeds)]
+        options = check_options(options)
+        fixed = options.get("scenario")
+        if fixed is not None:
+            fixed = resolve_scenario(fixed, "options['scenario']")
+        slots = np.flatnonzero(mask)
+        scene_seeds = []
+        for i in slots.tolist():
+            if seeds[i] is not None:
+                self._rngs[i], _ = seeding.np_random(seeds[i])
+                scene_seeds.append(seeds[i])
+            else:
+                scene_seeds.append(int(self._rng(i).integers(MAX_SEED)))
+        scenes = [self.core.scene(s, fixed) for s in scene_seeds]
+        obs, _ = self.core.reset(slots, scene_seeds, scenes)
+        self._autoreset[slots] = False
+        infos = self._infos(np.zeros(n, dtype=bool))
+        for key in [k for k in infos if k.startswith("_")]:
+            infos[key] &= mask
+        return self._obs(obs), infos
+
+    def step(self, actions):
+        core = self.core
+        if core.state is None:
+            raise RuntimeError("step: call reset() first")
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, 2):
+            raise ValueError(f"actions: expected shape ({self.num_envs}, 2), got {a.shape}")
+        restart = None
+        if self._next_step and self._autoreset.any():
+            slots = np.flatnonzero(self._autoreset)
+            seeds = [int(self._rng(i).integers(MAX_SEED)) for i in slots.tolist()]
+            restart = (slots, seeds, [core.scene(s) for s in seeds])
+        obs, reward, ended = core.step(a, restart)
+        timeout = np.zeros(self.num_envs, dtype=bool)
+        for s in np.flatnonzero(ended).tolist():
+            timeout[s] = core.ended[s].outcome == "timeout"
+        self._autoreset = ended
+        return self._obs(obs), reward, ended & ~timeout, ended & timeout, self._infos(ended)
+
+    def _infos(self, ended: np.ndarray) -> dict:
+        """NavigateEnv's info keys, batched as Gymnasium's vector envs batch them (an array per key and
+        a mask "_key" of the sub-envs that have it)."""
+        core, n = self.core, self.num_envs
+        every = np.ones(n, dtype=bool)
+        names = np.empty(n, dtype=object)
+        names[:] = core.scene_name
+        infos = {"seed": core.seed.copy(), "scenario": names, "t": core.ctx.step * core.dt,
+                 "case": core.navigation.case.astype(np.int64)}
+        for key in list(infos):
+            infos[f"_{key}"] = every.copy()
+        if ended.any():
+            # object arrays: a time to goal is a number or None, a record a dict (trials.jsonl's fields)
+            for key in ("outcome", "time_to_goal", "record"):
+                infos[key] = np.full(n, None, dtype=object)
+                infos[f"_{key}"] = ended.copy()
+            for s in np.flatnonzero(ended).tolist():
+                e = core.ended[s]
+                infos["outcome"][s] = e.outcome
+                infos["time_to_goal"][s] = e.record["time_to_goal"]
+                infos["record"][s] = copy.deepcopy(e.record)
+        return infos
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self.core.state is None:
+            raise RuntimeError("render: call reset() first")
+        if self._renderer is None:
+            self._renderer = EpisodeRenderer(self.core.world, self.render_size)
+        frames = []
+        for s in range(self.num_envs):
+            ended = self.core.ended.get(s)
+            outcome = None if ended is None else ended.outcome
+            frames.append(self._renderer.frame(self.core.episode_log(s), outcome))
+        return tuple(frames)
+
+    def close_extras(self, **kwargs):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

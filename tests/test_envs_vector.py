@@ -1,0 +1,267 @@
+"""ovruf.envs on mujoco.batch: the vector env is N single envs bit for bit (autoresets included), and
+MethodPolicy makes an episode the trial `ovruf trials` runs, bit for bit: the six built-in methods on
+seeds 0-19 against the golden records and logs (tests/golden, the engine's), plugins against
+run_trials."""
+
+import gzip
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import ovruf
+from ovruf import plugins
+from ovruf.engine import TrialSpec, run_trials
+from ovruf.envs import ENV_ID, MethodPolicy, NavigateEnv, NavigateVectorEnv
+from ovruf.navigation import parse_method, unregister_method
+from ovruf.scenarios import protocol_scenario
+
+HERE = Path(__file__).resolve().parent
+GOLDEN = HERE / "golden" / "protocol.json.gz"
+BRAKE = HERE.parent / "examples" / "plugins" / "brake.py"
+BUILT_IN = ("ruf", "fruf", "ovruf", "apf", "uvf", "orca")
+MAKE_ID = f"ovruf.envs:{ENV_ID}"
+
+
+def _line(x) -> str:
+    return json.dumps(x, sort_keys=True, allow_nan=True)
+
+
+def _digest(a: np.ndarray) -> str:  # tests/test_golden.py's
+    a = np.ascontiguousarray(a)
+    h = hashlib.sha256(f"{a.dtype.str}{a.shape}".encode())
+    h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _without_log(record: dict) -> dict:
+    return {k: v for k, v in record.items() if k != "log"}
+
+
+def _make_vec(n, **kw):
+    return gym.make_vec(MAKE_ID, num_envs=n, vectorization_mode="vector_entry_point", **kw)
+
+
+def _first_episodes(env, policy, n):
+    """Step until each of n sub-envs (autoreset disabled) has ended: {sub-env: (record, log)}."""
+    obs, ended = None, {}
+    while len(ended) < n:
+        obs, _, _, _, info = env.step(policy(obs))
+        for i in np.flatnonzero(info.get("_record", [])):
+            ended[int(i)] = (info["record"][i], env.unwrapped.core.ended[int(i)].log)
+    return ended
+
+
+def test_every_built_in_method_on_seeds_0_to_19_is_its_golden_trial_bit_for_bit():
+    golden = json.loads(gzip.decompress(GOLDEN.read_bytes()))
+    gold = {(t["record"]["name"], t["record"]["seed"]): t for t in golden["trials"]}
+    methods = [m for m in BUILT_IN for _ in range(20)]
+    seeds = [s for _ in BUILT_IN for s in range(20)]
+    env = _make_vec(len(methods), autoreset_mode="disabled")
+    policy = MethodPolicy(methods, env)
+    env.reset(seed=seeds)
+    ended = _first_episodes(env, policy, len(methods))
+    outcomes = set()
+    for i, (record, log) in ended.items():
+        theirs = gold[(methods[i], seeds[i])]
+        where = f"{methods[i]} seed {seeds[i]}"
+        assert record["method"] == methods[i] and record["seed"] == seeds[i], where
+        for key, value in theirs["record"].items():  # outcome, time_to_goal, path_length, ... as JSON
+            assert _line(record[key]) == _line(value), f"{where}: {key}"
+        for key, value in theirs["arrays"].items():  # every log array, byte for byte
+            assert _digest(log[key]) == value, f"{where}: log {key}"
+        outcomes.add(record["outcome"])
+    assert {"success", "collision"} <= outcomes
+
+
+@dataclass(frozen=True)
+class CountParams:
+    share: float = 0.8
+
+
+class Count:
+    """A stateful user method: straight at the target, at `share` of the top speed for the first 50
+    steps of each trial (a count per trial, cleared by reset)."""
+
+    def __init__(self, params, n):
+        self.params, self.count = params, np.full(n, -1)
+
+    def reset(self, ids):
+        self.count[ids] = 0
+
+    def step(self, obs):
+        assert np.all(self.count[obs.ids] >= 0)
+        self.count[obs.ids] += 1
+        A = obs.T - obs.H
+        F = A / np.hypot(A[:, 0], A[:, 1])[:, None]
+        return F, np.where(self.count[obs.ids] <= 50, self.params.share * obs.v_max, obs.v_max)
+
+
+@pytest.fixture
+def user_methods():
+    plugin = plugins.load_plugin(str(BRAKE))
+    ovruf.register_method("count", Count, CountParams, "straight, slowly at first")
+    yield
+    unregister_method("count")
+    unregister_method("brake")
+    plugins.unload(plugin)
+
+
+def test_plugin_methods_drive_the_env_as_run_trials_runs_them(user_methods):
+    methods = ["brake:factor=0.5", "brake:factor=0.5", "count:share=0.3", "count"]
+    seeds = [0, 2, 1, 3]
+    env = NavigateVectorEnv(len(methods), autoreset_mode="disabled")
+    policy = MethodPolicy(methods, env)
+    env.reset(seed=seeds)
+    ended = _first_episodes(env, policy, len(methods))
+    theirs = run_trials([TrialSpec(parse_method(m), s) for m, s in zip(methods, seeds, strict=True)])
+    for i, record in enumerate(theirs):
+        assert _without_log(ended[i][0]) == _without_log(record), methods[i]
+    assert {r["name"] for r in theirs} == {"brake", "count"}
+
+
+def _compare_with_single_envs(vec, singles, actions_of, steps):
+    """Step the vector env and the single envs with the same actions (singles reset when they end, as
+    the vector env autoresets); every return equal. The single envs' records, in order."""
+    n = len(singles)
+    done = [False] * n
+    records = [[] for _ in range(n)]
+    for k in range(steps):
+        actions = actions_of(k)
+        vo, vr, vterm, vtrunc, vinfo = vec.step(actions)
+        for i, env in enumerate(singles):
+            if done[i]:  # the vector env's autoreset step: a fresh episode, reward 0
+                o, info = env.reset()
+                r, term, trunc, done[i] = 0.0, False, False, False
+                assert vinfo["seed"][i] == info["seed"] and vinfo["t"][i] == 0.0
+            else:
+                o, r, term, trunc, info = env.step(actions[i])
+                done[i] = term or trunc
+                if done[i]:
+                    assert vinfo["_record"][i] and vinfo["record"][i] == info["record"]
+                    assert vinfo["outcome"][i] == info["outcome"]
+                    records[i].append(info["record"])
+            if isinstance(o, dict):
+                assert all(np.array_equal(o[key], vo[key][i]) for key in o), (i, k)
+            else:
+                assert np.array_equal(o, vo[i]), (i, k)
+            assert (r, term, trunc) == (vr[i], vterm[i], vtrunc[i]), (i, k)
+            assert vinfo["case"][i] == info["case"]
+    return records
+
+
+def test_the_vector_env_is_n_single_envs_bit_for_bit_autoresets_included():
+    seeds = [0, 1]
+    vec = _make_vec(2)
+    assert isinstance(vec.unwrapped, NavigateVectorEnv)
+    assert vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    assert vec.action_space.shape == (2, 2) and vec.single_observation_space.shape == (19,)
+    singles = [NavigateEnv() for _ in seeds]
+    # sub-env 0 follows ORCA (stateful: an agent per trial) from one episode to the next, 1 stands
+    # still until its 20 s run out (seed 1: no opponent comes by)
+    vec_policy, single_policy = MethodPolicy(["orca", None], vec), MethodPolicy("orca", singles[0])
+    vo, vinfo = vec.reset(seed=seeds)
+    for i, (env, seed) in enumerate(zip(singles, seeds, strict=True)):
+        o, info = env.reset(seed=seed)
+        assert np.array_equal(o, vo[i]) and vinfo["seed"][i] == info["seed"] == seed
+
+    def actions_of(k):
+        a = np.zeros((2, 2), np.float32)
+        a[0] = vec_policy(None)[0]
+        assert np.array_equal(a[0], single_policy(None))
+        return a
+
+    records = _compare_with_single_envs(vec, singles, actions_of, 2003)
+    assert [r["outcome"] for r in records[1]] == ["timeout"]
+    assert len(records[0]) >= 2  # autoresets, on new seeds
+    assert len({r["seed"] for r in records[0]}) == len(records[0])
+    # the reference's episodes, the first and those after autoresets, are ORCA's trials
+    theirs = run_trials([TrialSpec(parse_method("orca"), r["seed"]) for r in records[0]])
+    assert [_without_log(r) for r in records[0]] == [_without_log(r) for r in theirs]
+
+
+def test_torque_actions_and_dict_observations_likewise():
+    kw = dict(action_type="torque", observation_type="dict", n_opponents=2)
+    vec = NavigateVectorEnv(2, **kw)
+    singles = [NavigateEnv(**kw) for _ in range(2)]
+    # sub-env 1's full torque is the reference's action too as OV-RUF speeds up: it drives sub-env 0 only
+    vec_policy, single_policy = MethodPolicy(["ovruf", None], vec), MethodPolicy("ovruf", singles[0])
+    vec.reset(seed=[4, 5])
+    for env, seed in zip(singles, (4, 5), strict=True):
+        env.reset(seed=seed)
+
+    def actions_of(k):
+        a = np.ones((2, 2), np.float32)  # sub-env 1: full torque ahead, into whatever is there
+        a[0] = vec_policy(None)[0]
+        assert np.array_equal(a[0], single_policy(None))
+        return a
+
+    records = _compare_with_single_envs(vec, singles, actions_of, 700)
+    assert records[0] and records[1]
+    # the reference through its torques is OV-RUF's trial too (ovruf trials --opponents 2)
+    theirs = run_trials([TrialSpec(parse_method("ovruf"), r["seed"], protocol_scenario(r["seed"], 2))
+                         for r in records[0]])
+    assert [_without_log(r) for r in records[0]] == [_without_log(r) for r in theirs]
+
+
+def test_a_masked_reset_restarts_those_sub_envs_and_leaves_the_others_bit_for_bit():
+    vec = NavigateVectorEnv(2)
+    singles = [NavigateEnv(), NavigateEnv()]
+    vec.reset(seed=[0, 3])
+    singles[0].reset(seed=0)
+    singles[1].reset(seed=3)
+    ahead = np.array([[0.2, 1.0], [0.0, 1.0]], np.float32)
+    for _ in range(40):
+        vec.step(ahead)
+        for env, a in zip(singles, ahead, strict=True):
+            env.step(a)
+    obs, info = vec.reset(seed=[9, None], options={"reset_mask": np.array([True, False])})
+    o, _ = singles[0].reset(seed=9)
+    assert np.array_equal(obs[0], o) and info["_seed"].tolist() == [True, False] and info["seed"][0] == 9
+    # sub-env 1 went on: its record, energy included, is the single env's that was never reset
+    while True:
+        _, _, term, trunc, vinfo = vec.step(ahead)
+        _, _, sterm, strunc, sinfo = singles[1].step(ahead[1])
+        assert (term[1], trunc[1]) == (sterm, strunc)
+        if sterm or strunc:
+            break
+    assert vinfo["record"][1] == sinfo["record"] and sinfo["record"]["energy"] > 0
+
+
+def test_disabled_autoreset_holds_an_ended_sub_env_still():
+    vec = NavigateVectorEnv(2, autoreset_mode="disabled")
+    assert vec.metadata["autoreset_mode"] == AutoresetMode.DISABLED
+    obs, _ = vec.reset(seed=[0, 1])
+    into_wall = np.array([[0.0, 1.0], [0.0, 0.0]], np.float32)
+    while True:
+        obs, reward, term, trunc, info = vec.step(into_wall)
+        if term[0] or trunc[0]:
+            break
+    last = obs[0].copy()
+    for _ in range(3):
+        obs, reward, term, trunc, info = vec.step(into_wall)
+        assert np.array_equal(obs[0], last) and reward[0] == 0.0 and not (term[0] or trunc[0])
+        assert "_record" not in info
+    assert not vec.unwrapped.core.running[0] and vec.unwrapped.core.running[1]
+
+
+def test_bad_vector_calls_are_refused():
+    with pytest.raises(ValueError, match="num_envs"):
+        NavigateVectorEnv(0)
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        NavigateVectorEnv(2, autoreset_mode="same_step")
+    vec = NavigateVectorEnv(2)
+    with pytest.raises(ValueError, match="name_or_method: 1 methods for 2 sub-env"):
+        MethodPolicy(["ruf"], vec)
+    with pytest.raises(ValueError, match="seed: 3 seeds for 2"):
+        vec.reset(seed=[1, 2, 3])
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions: expected shape \(2, 2\)"):
+        vec.step(np.zeros(2))
+    with pytest.raises(ValueError, match="reset_mask"):
+        vec.reset(options={"reset_mask": np.array([False, False])})
