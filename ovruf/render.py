@@ -84,6 +84,11 @@ class TrialLog:
         return str(self.meta.get("outcome") or "")
 
     @property
+    def behavior(self) -> str:
+        """What the opponents did (ovruf.behaviors); a log of an older ovruf: scripted."""
+        return str(self.meta.get("opponent_behavior") or "scripted")
+
+    @property
     def rings(self) -> tuple[float, float]:
         """(r, R) drawn around the obstacle answered to: the meta's (the engine writes Method.rings
         there), else OV-RUF's defaults, as Method.rings falls back for a method without radii."""
@@ -337,15 +342,6 @@ class ComparisonRenderer:
         self.big = GlyphAtlas(max(12, int(round(self.height / 14))), bold=True)
 
     @property
-    def case_names(self) -> dict[int, str]:
-        """The method's own cases, {number: "number name"}, from the meta (the engine writes them);
-        an older log without them has OV-RUF's. {} for a method without cases."""
-        cases = self.meta.get("cases")
-        if not isinstance(cases, dict):
-            return dict(CASE_NAMES)
-        return {int(c): f"{c} {name}" for c, name in cases.items()}
-
-    @property
     def t_end(self) -> float:
         return max(lg.t_end for lg in self.logs)
 
@@ -429,7 +425,9 @@ class ComparisonRenderer:
         y = pad
         blit(view, f.mask(lg.label, cache=True), pad, y, (1.0, 1.0, 1.0))
         y += f.cell_h
-        blit(view, f.mask(f"t = {tau:.2f} s"), pad, y, (1.0, 1.0, 1.0))
+        # opponents that react are named on the clock's line (scripted ones, the default, are not)
+        clock = f"t = {tau:.2f} s" + ("" if lg.behavior == "scripted" else f", {lg.behavior} opponents")
+        blit(view, f.mask(clock), pad, y, (1.0, 1.0, 1.0))
         y += f.cell_h
         # White on a box of the case's colour: the colour itself may be too dark to read as text.
         # A method without cases logs 0 and gets no box.
