@@ -17,7 +17,11 @@ Everything runs on the same compiled 3-opponent world (one `build_world` call) a
 - renderer_limit_fps: a bare `mujoco.Renderer` (update_scene + render) at one panel's size, divided
   by the number of panels; render_ratio: render_fps over it;
 - navigation_us_per_robot: one `answer_nearest(ov_ruf, ...)` call on 1000 robots with 3 obstacles
-  each, per robot.
+  each, per robot;
+- vector_env_steps_per_s: physics steps per wall second of the Gymnasium vector env (ovruf.envs,
+  256 sub-envs in one Batch, driven by MethodPolicy with the same methods, next-step autoreset:
+  `bench_envs.vector_env`), and vector_env_ratio: it over closed_loop_steps_per_s (NaN without the
+  gym extra).
 
 Beside the table (not in --json): where the closed loop's wall time goes, per control step: the
 Python between the physics calls, the navigation calls' share of it, the ratio the loop would reach
@@ -47,6 +51,7 @@ if __package__ in (None, ""):
     sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 import bench_engine  # noqa: E402
+import bench_envs  # noqa: E402
 import bench_navigation  # noqa: E402
 
 from ovruf.engine import CONTROL_SUBSTEPS, DEFAULT_BATCH_SIZE, TrialSpec  # noqa: E402
@@ -54,9 +59,12 @@ from ovruf.navigation import parse_method  # noqa: E402
 from ovruf.world import build_world  # noqa: E402
 
 KEYS = ("physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
-        "protocol_trials", "render_fps", "renderer_limit_fps", "render_ratio", "navigation_us_per_robot")
+        "protocol_trials", "render_fps", "renderer_limit_fps", "render_ratio", "navigation_us_per_robot",
+        "vector_env_steps_per_s", "vector_env_ratio")
 METHODS = ("ruf", "fruf", "ovruf")
 TARGET_RATIO = 0.9  # issue 6's closed_loop_ratio target
+TARGET_ENV_RATIO = 0.7  # issue 16's vector_env_ratio target, with 256 sub-envs
+VECTOR_ENVS = 256
 
 
 def _median(xs):
@@ -64,19 +72,24 @@ def _median(xs):
 
 
 def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 3, threads=None,
-                            batch_size=None, control_steps: int = 200, log_dir=None) -> dict:
-    """The engine figures: medians of `repeats` alternating bare and closed-loop runs, after a warm-up.
+                            batch_size=None, control_steps: int = 200, log_dir=None,
+                            vector_envs: int = VECTOR_ENVS, vector_steps: int = 600) -> dict:
+    """The engine figures: medians of `repeats` alternating bare and closed-loop runs, after a warm-up,
+    and of the vector env's runs beside them (vector_envs 0: none).
 
     log_dir: where the last repeat's trial logs stay (the render bench replays them); the others
     write theirs to a temporary directory, as the protocol would.
     """
+    envs = vector_envs > 0 and bench_envs.available()
     specs = [TrialSpec(parse_method(m), seed) for m in methods for seed in range(trials)]
     nsim = min(batch_size or DEFAULT_BATCH_SIZE, len(specs))  # what the engine uses
     limit_kw = dict(threads=threads, control_steps=control_steps, world=world)
     # warm-up: first calls (imports, allocators, the threads of a Batch) outside every clock
     bench_engine.physics_limit(nsim, control_steps=max(1, control_steps // 10), threads=threads, world=world)
     bench_engine.closed_loop(specs[: min(len(specs), 2)], threads=threads, batch_size=batch_size, robot=world)
-    limits, straights, loops = [], [], []
+    if envs:
+        bench_envs.vector_env(min(vector_envs, 8), methods, control_steps=2, threads=threads)
+    limits, straights, loops, vectors = [], [], [], []
     for rep in range(repeats):
         limits.append(bench_engine.physics_limit(nsim, **limit_kw))  # the steady gentle turn
         with tempfile.TemporaryDirectory() as tmp:
@@ -84,16 +97,22 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
             loops.append(bench_engine.closed_loop(specs, threads=threads, batch_size=batch_size, robot=world,
                                                   log_dir=log_dir if last else tmp))
         straights.append(bench_engine.physics_limit(nsim, turn=0.0, **limit_kw))
+        if envs:
+            vectors.append(bench_envs.vector_env(vector_envs, methods, vector_steps, threads=threads))
     limit = _median([x["physics_limit_steps_per_s"] for x in limits])
     loop = _median([x["closed_loop_steps_per_s"] for x in loops])
     straight = _median([x["physics_limit_steps_per_s"] for x in straights])
     # each closed loop against the bare run beside it
     budgets = [python_budget(lo, li["physics_limit_steps_per_s"])
                for lo, li in zip(loops, limits, strict=True)]
+    vector = _median([x["vector_env_steps_per_s"] for x in vectors]) if vectors else math.nan
     return {
         "physics_limit_steps_per_s": limit,
         "closed_loop_steps_per_s": loop,
         "closed_loop_ratio": loop / limit,
+        "vector_env_steps_per_s": vector,
+        "vector_env_ratio": vector / loop,
+        "vector_envs": vector_envs if vectors else 0,
         "protocol_seconds": _median([x["wall_s"] for x in loops]),
         "protocol_trials": len(specs),
         # beside the table, not in the JSON
@@ -179,12 +198,14 @@ def render_figures(world, log_paths, panel=(480, 384), frames: int = 60, repeats
 
 def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, batch_size=None, robot=None,
           control_steps: int = 200, render: bool = True, panel=(480, 384), render_frames: int = 60,
-          nav_robots: int = 1000, nav_obstacles: int = 3, nav_repeats: int = 300) -> dict:
+          nav_robots: int = 1000, nav_obstacles: int = 3, nav_repeats: int = 300,
+          vector_envs: int = VECTOR_ENVS, vector_steps: int = 600) -> dict:
     """Every figure of the module docstring: {"figures": the JSON keys, "details": the rest}."""
     world = build_world(robot, n_opponents=3)
     with tempfile.TemporaryDirectory() as logs:
         engine = physics_and_closed_loop(world, trials, methods, repeats, threads, batch_size,
-                                         control_steps, log_dir=logs)
+                                         control_steps, log_dir=logs, vector_envs=vector_envs,
+                                         vector_steps=vector_steps)
         if render:
             rend = render_figures(world, _longest_seed(logs, methods), panel, render_frames, repeats)
         else:
@@ -195,6 +216,7 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
     figures = {k: figures[k] for k in KEYS}
     details = {
         "methods": list(methods), "trials_per_method": trials, "repeats": repeats, "nsim": engine["nsim"],
+        "vector_envs": engine["vector_envs"], "vector_steps": vector_steps,
         "threads": threads or os.cpu_count(), "substeps_per_call": CONTROL_SUBSTEPS,
         "constant_controls": bench_engine.CONSTANT_CONTROLS,
         "straight_limit_steps_per_s": engine["straight_limit_steps_per_s"],
@@ -241,6 +263,11 @@ def table(result: dict) -> str:
         ("render_ratio", f"{f['render_ratio']:.3f}", "target >= 0.85"),
         ("navigation_us_per_robot", f"{f['navigation_us_per_robot']:.3f}",
          f"ov_ruf on {d['navigation']['robots']} robots x {d['navigation']['obstacles']} obstacles"),
+        ("vector_env_steps_per_s", f"{f['vector_env_steps_per_s']:,.0f}",
+         f"ovruf.envs vector env, {d['vector_envs']} sub-envs, MethodPolicy, {d['vector_steps']} steps"
+         if d["vector_envs"] else "not measured (pip install \"ovruf[gym]\")"),
+        ("vector_env_ratio", f"{f['vector_env_ratio']:.3f}",
+         f"over closed_loop_steps_per_s; target >= {TARGET_ENV_RATIO} with 256 sub-envs"),
     ]
     w0 = max(len(r[0]) for r in rows)
     w1 = max(len(r[1]) for r in rows)
@@ -276,7 +303,8 @@ def main(argv=None) -> int:
                                 epilog="The figures are medians of --repeats runs after a warm-up. "
                                        "Never assert on them in tests: the machine may be shared.")
     p.add_argument("--quick", action="store_true",
-                   help="3 methods x 20 protocol trials instead of the full 3 x 100")
+                   help="3 methods x 20 protocol trials instead of the full 3 x 100, and 200 vector "
+                   "env steps instead of 600")
     p.add_argument("--json", metavar="FILE", default=None,
                    help="also write the figures to FILE as JSON, under the keys of the table")
     p.add_argument("--repeats", type=int, default=3, help="timed runs of each measurement (default 3)")
@@ -290,7 +318,7 @@ def main(argv=None) -> int:
     if a.threads is not None and a.threads < 1:
         p.error("--threads: must be >= 1")
     result = bench(trials=20 if a.quick else 100, repeats=a.repeats, threads=a.threads,
-                   render=not a.no_render)
+                   render=not a.no_render, vector_steps=200 if a.quick else 600)
     print(table(result))
     if a.json:
         with open(a.json, "w") as fh:

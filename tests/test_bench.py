@@ -22,12 +22,14 @@ def _load():
 def test_bench_reports_every_key_positive_and_finite():
     mod = _load()
     out = mod.bench(trials=2, methods=("ruf", "fruf", "ovruf"), repeats=1, control_steps=2,
-                    panel=(64, 64), render_frames=3, nav_robots=10, nav_obstacles=3, nav_repeats=3)
+                    panel=(64, 64), render_frames=3, nav_robots=10, nav_obstacles=3, nav_repeats=3,
+                    vector_envs=4, vector_steps=3)
     figures = out["figures"]
     assert tuple(figures) == mod.KEYS
     assert set(mod.KEYS) == {
         "physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
-        "protocol_trials", "render_fps", "renderer_limit_fps", "render_ratio", "navigation_us_per_robot"}
+        "protocol_trials", "render_fps", "renderer_limit_fps", "render_ratio", "navigation_us_per_robot",
+        "vector_env_steps_per_s", "vector_env_ratio"}
     for key, value in figures.items():
         assert math.isfinite(value) and value > 0, key
     assert figures["protocol_trials"] == 6
@@ -35,6 +37,9 @@ def test_bench_reports_every_key_positive_and_finite():
     assert math.isclose(figures["closed_loop_ratio"],
                         figures["closed_loop_steps_per_s"] / figures["physics_limit_steps_per_s"])
     assert math.isclose(figures["render_ratio"], figures["render_fps"] / figures["renderer_limit_fps"])
+    assert math.isclose(figures["vector_env_ratio"],
+                        figures["vector_env_steps_per_s"] / figures["closed_loop_steps_per_s"])
+    assert out["details"]["vector_envs"] == 4
     assert out["details"]["nsim"] == 6  # the bare run had as many simulations as the engine
     assert out["details"]["render"]["panels"] == 3
     # where the closed loop's time went: physics inside wall, navigation inside the rest
@@ -83,7 +88,7 @@ def test_bench_json_file_has_exactly_the_keys(tmp_path, monkeypatch):
 
     def tiny(**kw):  # main's sizes shrunk: the CLI path, not the timings, is under test
         return real(trials=1, methods=("ovruf",), repeats=1, threads=kw["threads"], render=kw["render"],
-                    control_steps=2, nav_robots=5, nav_repeats=2)
+                    control_steps=2, nav_robots=5, nav_repeats=2, vector_envs=2, vector_steps=2)
 
     monkeypatch.setattr(mod, "bench", tiny)
     out = tmp_path / "bench.json"
@@ -93,3 +98,15 @@ def test_bench_json_file_has_exactly_the_keys(tmp_path, monkeypatch):
     assert data["protocol_trials"] == 1
     assert all(math.isnan(data[k]) for k in ("render_fps", "renderer_limit_fps", "render_ratio"))
     assert data["physics_limit_steps_per_s"] > 0
+
+
+def test_the_vector_env_bench_counts_the_physics_steps_of_the_sub_envs_that_stepped():
+    _load()
+    import bench_envs
+
+    out = bench_envs.vector_env(3, control_steps=4, warmup=1)
+    # no episode ends within 5 steps of the protocol's: every sub-env stepped, 5 substeps each time
+    assert out["episodes_ended"] == 0
+    assert out["physics_steps"] == 3 * 4 * 5 and out["env_steps"] == 12
+    assert out["vector_env_steps_per_s"] == out["physics_steps"] / out["wall_s"]
+
