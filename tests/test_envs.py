@@ -36,8 +36,8 @@ def test_gymnasium_check_env_passes(action_type, observation_type):
     env = gym.make(MAKE_ID, action_type=action_type, observation_type=observation_type)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        # the render check (a renderer each, half a second of EGL) once: drawing ignores both types
-        check_env(env.unwrapped, skip_render_check=(action_type, observation_type) != ("heading", "box"))
+        # rendering (half a second of EGL for a renderer) is checked below against ovruf render's own
+        check_env(env.unwrapped, skip_render_check=True)
     messages = [str(w.message) for w in caught]
     expected = [HEADING_WARNING] if action_type == "heading" else []
     assert [m for m in messages if not any(e in m for e in expected)] == []
