@@ -216,6 +216,7 @@ def test_rgb_array_draws_the_panel_ovruf_render_draws(tmp_path):
     ({"observed_opponents": -1}, "observed_opponents"),
     ({"frame_skip": 5}, "frame_skip: not a parameter of ovruf/Navigate-v0"),
     ({"render_mode": "human"}, "render_mode"),
+    ({"render_mode": "rgb_array", "render_size": (100, 64)}, "render_size: width 100 must be a multiple"),
 ])
 def test_bad_parameters_are_refused_naming_them(kwargs, match):
     with pytest.raises(ValueError, match=match):

@@ -13,6 +13,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ..errors import UserError
+from ..render import parse_panel
 from .config import EnvConfig, resolve_scenario
 from .core import EnvCore
 from .observation import as_dict, space
@@ -34,6 +36,15 @@ def check_seed(seed, where: str = "seed") -> int:
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed < MAX_SEED:
         raise ValueError(f"{where}: expected an integer in [0, 2**63), got {seed!r}")
     return int(seed)
+
+
+def check_render(render_mode, render_size, modes) -> tuple[int, int]:
+    if render_mode not in (None, *modes):
+        raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+    try:
+        return parse_panel(render_size)
+    except UserError as exc:  # its message names the CLI's flag
+        raise ValueError(f"render_size: {str(exc).partition(': ')[2]}") from None
 
 
 def check_options(options) -> dict:
@@ -69,14 +80,12 @@ class NavigateEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
 
     def __init__(self, render_mode: str | None = None, render_size=(480, 384), **kwargs):
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        self.render_size = check_render(render_mode, render_size, self.metadata["render_modes"])
         self.config = EnvConfig.from_kwargs(kwargs)
         self.core = EnvCore(self.config, 1, threads=1, single=True)
         self.action_space = action_space(self.config.action_type)
         self.observation_space = space(self.config.observation_type, self.config.observed_opponents)
         self.render_mode = render_mode
-        self.render_size = tuple(render_size)
         self._renderer = None
         self._slot = np.zeros(1, dtype=np.int64)
 
@@ -87,7 +96,7 @@ class NavigateEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is not None:
-            check_seed(seed)
+            seed = check_seed(seed)  # a numpy integer too: Gymnasium's seeding takes an int
         super().reset(seed=seed)
         options = check_options(options)
         scene_seed = int(seed) if seed is not None else int(self.np_random.integers(MAX_SEED))

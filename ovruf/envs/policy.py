@@ -80,8 +80,8 @@ class MethodPolicy:
         self.slot_method = np.array(index, dtype=np.int64)
         self.core = core
         self.navigation = MethodNavigation(self.methods, n)
-        # every slot keeps its method: the part's groups are then fixed (it caches them per
-        # active array, which the env never changes)
+        # every slot keeps its method for good (the env never ends the part's trials, it starts them
+        # again): the part's groups of rows by method then hold for any rows the env hands it
         self.navigation.slot_method[:] = self.slot_method
         core.attach(self)
 

@@ -20,7 +20,7 @@ from gymnasium.vector.utils import batch_space
 
 from .config import EnvConfig, resolve_scenario
 from .core import EnvCore
-from .navigate import MAX_SEED, action_space, check_options, check_seed
+from .navigate import MAX_SEED, action_space, check_options, check_render, check_seed
 from .observation import as_dict, space
 from .rendering import EpisodeRenderer
 
@@ -53,8 +53,7 @@ class NavigateVectorEnv(VectorEnv):
             raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
         if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
             raise ValueError(f"threads: expected an integer >= 1 or None, got {threads!r}")
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        self.render_size = check_render(render_mode, render_size, self.metadata["render_modes"])
         self.metadata = {**self.metadata, "autoreset_mode": _autoreset_mode(autoreset_mode)}
         self.config = EnvConfig.from_kwargs(kwargs)
         self.num_envs = int(num_envs)
@@ -64,7 +63,6 @@ class NavigateVectorEnv(VectorEnv):
         self.single_observation_space = space(self.config.observation_type, self.config.observed_opponents)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.render_mode = render_mode
-        self.render_size = tuple(render_size)
         self._renderer = None
         self._rngs: list = [None] * self.num_envs  # each sub-env's generator of scene seeds
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
