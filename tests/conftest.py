@@ -20,3 +20,20 @@ def car_xml() -> Path:
     if not CAR_XML.exists():
         pytest.skip("MuJoCo's car.xml is not beside this checkout (../shared/third_party/mujoco_car)")
     return CAR_XML
+
+
+@pytest.fixture(autouse=True)
+def _registries_as_they_were():
+    """A test that registers a method or an outcome, or loads a plugin (main(["--plugin", ...]) does),
+    leaves the registries as it found them: a later test must not see, say, a `brake` method among
+    the built-in six."""
+    from ovruf import outcomes, plugins
+    from ovruf.navigation import registry
+
+    saved = (dict(registry.METHODS), dict(outcomes._REGISTRY), dict(plugins._LOADED),
+             plugins._ENTRY_POINTS_LOADED)
+    yield
+    for live, before in zip((registry.METHODS, outcomes._REGISTRY, plugins._LOADED), saved, strict=False):
+        live.clear()
+        live.update(before)
+    plugins._ENTRY_POINTS_LOADED = saved[3]
