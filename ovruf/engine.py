@@ -24,7 +24,9 @@ the three alternated in one process), the cores being busy with physics already.
 
 from __future__ import annotations
 
+import contextlib
 import io
+import os
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
@@ -35,8 +37,8 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from ovruf.atomic import atomic_path
 from ovruf.control import ControllerParams
+from ovruf.errors import UserError
 from ovruf.outcomes import OUTCOMES
 from ovruf.protocol import CONTROL_SUBSTEPS, PROTOCOL_OPPONENTS
 from ovruf.records import label as _label
@@ -283,10 +285,25 @@ class _BatchRunner:
             # temporary name, so that a full disk or a kill never leaves half a log
             buffer = io.BytesIO()
             np.savez(buffer, **log)
-            with atomic_path(log_path, "trial log") as tmp:
-                tmp.write_bytes(buffer.getbuffer())
+            _write_whole(log_path, buffer.getbuffer())
             record["log"] = str(log_path)
         return record
+
+
+def _write_whole(path: Path, data) -> None:
+    """data under `path`, whole or not at all, as atomic.atomic_path gives it: a temporary file beside
+    it, renamed over it. Without atomic_path's touch and size checks, which are for writers that can
+    fail without raising (ffmpeg); a trial ends in one of these calls. A full disk is a UserError
+    naming the log."""
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.partial{path.suffix}")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise UserError(f"{path}: cannot write the trial log: {exc.strerror or exc}") from None
 
 
 # ---------------------------------------------------------------------------------------------------
