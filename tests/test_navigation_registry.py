@@ -29,7 +29,9 @@ from ovruf.navigation import (
 
 
 def test_the_six_methods():
-    assert set(METHODS) == {"ovruf", "ruf", "fruf", "apf", "uvf", "orca"}
+    # the built-in ones: installed plugins (the navground extra's, say) may have added others
+    assert {name for name, info in METHODS.items() if info.built_in} == {"ovruf", "ruf", "fruf", "apf", "uvf",
+                                                                         "orca"}
     assert METHODS["ruf"].keys == ("r", "R") and METHODS["fruf"].params_type is OVRUFParams
 
 
@@ -54,7 +56,9 @@ def test_parse_method_defaults_and_label():
 @pytest.mark.parametrize(
     "text, pattern",
     [
-        ("nope", r"^method: unknown method 'nope'; known methods: ovruf, ruf, fruf, apf, uvf, orca$"),
+        # the built-in six first; installed plugins' methods (the navground extra's) may follow
+        ("nope", r"^method: unknown method 'nope'; known methods: ovruf, ruf, fruf, apf, uvf, orca"
+                 r"(, [a-z-]+)*$"),
         ("", r"^method: .*known methods"),
         ("ovruf:speed=1", r"^speed: not a parameter of ovruf; valid keys: r, R, gamma_threshold, weights, "
                           r"interference_min_speed$"),
@@ -149,7 +153,7 @@ def test_navigator_apf_uvf_and_empty_field():
     F, case, obstacle = answer_nearest(uvf, H, T, O, Vo, Vr=Vr)
     np.testing.assert_array_equal(out.F, F)
     np.testing.assert_array_equal(out.obstacle, obstacle)
-    for name in METHODS:
+    for name in [m for m, info in METHODS.items() if info.built_in]:  # an installed plugin's are its own
         out = Navigator(name, 5).step(H, theta, Vr, T, np.zeros((5, 0, 2)), np.zeros((5, 0, 2)), 0.01)
         A = (T - H) / np.hypot(*(T - H).T)[:, None]
         np.testing.assert_allclose(out.F, A, atol=1e-6 if name == "orca" else 0)

@@ -78,7 +78,7 @@ class NoParams:
 
 
 METHODS: dict[str, MethodInfo] = {}
-_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+_NAME = re.compile(r"^[a-z][a-z0-9_-]*$")
 
 
 def _stateless(fn) -> bool:
@@ -136,7 +136,7 @@ def register_method(name: str, factory: Callable, params: type | None = None, su
                     cases=None, keys: tuple[str, ...] | None = None, rings: bool | None = None,
                     replace: bool = False, field: Callable | None = None,
                     _built_in: bool = False) -> MethodInfo:
-    """Add a navigation method under `name` (lower-case letters, digits and _).
+    """Add a navigation method under `name` (lower-case letters, digits, _ and -).
 
     factory(params, n) returns an object with step(obs) and optionally reset(ids), driving n
     lock-stepped trials; a plain function fn(obs, params) -> F (its first parameter named obs)
@@ -154,7 +154,7 @@ def register_method(name: str, factory: Callable, params: type | None = None, su
     batch, which the built-ins give (Navigator calls theirs directly; field plots draw its rings).
     """
     if not isinstance(name, str) or not _NAME.match(name):
-        raise ValueError(f"name: a method name is lower-case letters, digits and _, starting with a "
+        raise ValueError(f"name: a method name is lower-case letters, digits, _ and -, starting with a "
                          f"letter, got {name!r}")
     if name in METHODS and not replace:
         raise ValueError(f"name: the method {name!r} is registered already")
