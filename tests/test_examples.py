@@ -30,3 +30,20 @@ def test_the_example_experiment_runs_its_labels_on_the_vss_robot(tmp_path):
     assert {r["robot"] for r in records} == {"vss"}
     light = next(r for r in records if r["method"] == "OV-RUF light")
     assert light["params"]["weights"] == [1.0, 1.0, 1.0, 0.5]
+
+
+def test_the_readme_plugin_example_runs_as_written(tmp_path):
+    import re
+
+    readme = (EXAMPLES.parent / "README.md").read_text()
+    section = readme[readme.index("## Your own navigation method: plugins"):]
+    code = re.findall(r"```python\n(.*?)```", section, re.S)[0]
+    plugin = tmp_path / "straight.py"
+    plugin.write_text(code)
+    out = tmp_path / "straight"
+    assert main(["trials", "--plugin", str(plugin), "--methods", "straight,straight:gain=2", "--trials", "2",
+                 "--out", str(out), "--no-logs"]) == 0
+    records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
+    assert sorted(r["method"] for r in records) == ["straight", "straight", "straight:gain=2",
+                                                     "straight:gain=2"]
+    assert {r["params"]["gain"] for r in records} == {1.0, 2.0}
