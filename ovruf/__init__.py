@@ -1,9 +1,10 @@
 """ovruf: the Obstacle's Velocity-Informed Ring Univector Field (OV-RUF) in MuJoCo.
 
-A user's method or outcome is a registration, not an edit (docs/internals.md):
+A user's method, outcome or opponent behaviour is a registration, not an edit (docs/internals.md):
 
     ovruf.register_method(name, factory, params=None, summary="")   # a navigation method
     ovruf.register_outcome(name, rule, colour)                      # a way a trial ends
+    ovruf.register_opponents(name, factory, summary="")             # what the opponents do
 """
 
 import importlib
@@ -14,7 +15,7 @@ from .outcomes import register_outcome  # noqa: E402
 
 # Attributes loaded on first use (PEP 562): importing ovruf, as every submodule does, must not pull
 # in the navigation package and pyrvo, which scenes, robots and the controller do without.
-_LAZY = {"register_method": "ovruf.navigation.registry"}
+_LAZY = {"register_method": "ovruf.navigation.registry", "register_opponents": "ovruf.behaviors"}
 
 
 def __getattr__(name):
@@ -23,4 +24,4 @@ def __getattr__(name):
     raise AttributeError(f"module 'ovruf' has no attribute {name!r}")
 
 
-__all__ = ["__version__", "register_method", "register_outcome"]
+__all__ = ["__version__", "register_method", "register_outcome", "register_opponents"]

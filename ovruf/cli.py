@@ -49,9 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
     for name in PLUGIN_COMMANDS:
         sub.choices[name].add_argument(
             "--plugin", action="append", default=[], metavar="FILE.py|MODULE",
-            help="load a plugin first: a Python file or an importable module that registers methods "
-            "or outcomes (ovruf.register_method, ovruf.register_outcome); repeatable. Under --backend "
-            "ray a file's content goes to the workers with the trials")
+            help="load a plugin first: a Python file or an importable module that registers methods, "
+            "outcomes or opponent behaviours (ovruf.register_method, ovruf.register_outcome, "
+            "ovruf.register_opponents); repeatable. Under --backend ray a file's content goes to the "
+            "workers with the trials")
     return parser
 
 

@@ -13,7 +13,8 @@ reset (task.initialize_episode), so the batch stays full.
 A record depends only on (method, parameters, seed, robot): the physics of one simulation is
 bit-identical whatever the batch, the navigation and control are elementwise over trials with
 per-trial state (ORCA agents, the speed integral) reset when a trial starts, and the opponents follow
-paths computed from the scenario alone. The hot path is numpy over the active slots; Python loops
+paths computed from the scenario alone, or react to the robot through draws of the trial's own seed
+(ovruf.behaviors). The hot path is numpy over the active slots; Python loops
 over trials run only when a trial starts or ends.
 
 The physics runs on every core (the Batch's threads), so Python work is not moved to other threads:
@@ -37,6 +38,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from ovruf.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.control import ControllerParams
 from ovruf.errors import UserError
 from ovruf.outcomes import OUTCOMES
@@ -55,11 +57,17 @@ DEFAULT_BATCH_SIZE = 512
 
 @dataclass(frozen=True)
 class TrialSpec:
-    """One trial: a method on a seed. scenario None means the protocol scene protocol_scenario(seed)."""
+    """One trial: a method on a seed. scenario None means the protocol scene protocol_scenario(seed);
+    opponent_behavior: what the opponents do (ovruf.behaviors: scripted, pursue, orca, a user's)."""
 
     method: Any  # ovruf.navigation.Method
     seed: int
     scenario: Any = None  # ovruf.scenarios.Scenario
+    opponent_behavior: str = DEFAULT_BEHAVIOR
+
+    def __post_init__(self):
+        if not isinstance(self.opponent_behavior, str) or not self.opponent_behavior:
+            raise TypeError(f"opponent_behavior: expected a behaviour's name, got {self.opponent_behavior!r}")
 
     @property
     def n_opponents(self) -> int:
@@ -106,11 +114,15 @@ def run_trials(
     tick = getattr(progress, "update", progress)  # a tqdm bar, or any callable
 
     records: list[dict | None] = [None] * len(specs)
-    by_k: dict[int, list[int]] = {}
+    # one Batch per opponent count (a world each) and opponent behaviour (a task's opponents part)
+    groups: dict[tuple[int, str], list[int]] = {}
     for i, spec in enumerate(specs):
-        by_k.setdefault(spec.n_opponents, []).append(i)
-    for k, indices in sorted(by_k.items()):
-        world = _build_world(robot, k)
+        groups.setdefault((spec.n_opponents, spec.opponent_behavior), []).append(i)
+    worlds: dict[int, World] = {}
+    for (k, _), indices in sorted(groups.items()):
+        if k not in worlds:
+            worlds[k] = _build_world(robot, k)
+        world = worlds[k]
         mine = [specs[i] for i in indices]
         nsim = min(batch_size or DEFAULT_BATCH_SIZE, len(mine))
         runner = _BatchRunner(world, mine, threads=threads, nsim=nsim, log_dir=log_dir,
@@ -279,7 +291,7 @@ class _BatchRunner:
         log, record = self.task.record(trial, job["log"], job["outcome"], job["warning"], job["n"])
         if self.log_dir is not None:
             spec = self.specs[trial]
-            log_path = self.log_dir / log_name(_label(spec.method), spec.seed)
+            log_path = self.log_dir / log_name(_label(spec.method), spec.seed, spec.opponent_behavior)
             # built in memory, written in one go: np.savez on a path seeks back over the file for
             # every array's header (12 of them), which costs more than the arrays; under a
             # temporary name, so that a full disk or a kill never leaves half a log

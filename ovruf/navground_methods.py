@@ -39,7 +39,7 @@ BEHAVIORS = {"ng-hl": "HL", "ng-hrvo": "HRVO", "ng-orca": "ORCA"}
 
 @dataclass(frozen=True)
 class NavgroundParams:
-    """What every navground behaviour is given (the issue's setting: a 2WDiff robot, 0.1 m margin)."""
+    """What every navground behaviour is given: a 2WDiff robot, a 0.1 m safety margin (README)."""
 
     radius: float = field(default=ROBOT_RADIUS, metadata={"unit": "m"})
     safety_margin: float = field(default=0.1, metadata={"unit": "m"})

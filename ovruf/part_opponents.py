@@ -6,12 +6,14 @@ compared on one seed share its table (a third of the memory and of the copies in
 
 An opponents part has the hooks a task calls on all active slots at once:
 
-    initialize_episode(slots, scenes) -> (m, K, 2) start positions   # before the reset
-    command(state) -> (pos, vel), each (m, K, 2)                      # every control step
-    end_episode(slot)                                                 # its trial ended
+    initialize_episode(slots, scenes, seeds) -> (m, K, 2) start positions   # before the reset
+    command(state) -> (pos, vel), each (m, K, 2)                             # every control step
+    end_episode(slot)                                                        # its trial ended
 
-`command` sees the current state (TrialState: the robot's and the opponents' positions and
-velocities, the trials' times), so an opponent that reacts to the robot fits the same hook.
+`seeds` are the trials' seeds (a behaviour draws from PCG64([seed, 1])). `command` sees the current
+state (TrialState: the robot's and the opponents' positions and velocities, the trials' times), so
+an opponent that reacts to the robot fits the same hook: ovruf.behaviors registers `pursue` and
+`orca` beside this one.
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ class ScriptedOpponents:
             tables = scene.parts[self.name] = (pos, cmd_vel)
         return tables
 
-    def initialize_episode(self, slots, scenes) -> np.ndarray:
+    def initialize_episode(self, slots, scenes, seeds=None) -> np.ndarray:
         start = np.zeros((len(slots), self.table_pos.shape[2], 2))
         for j, (s, scene) in enumerate(zip(slots.tolist(), scenes, strict=True)):
             pos, cmd_vel = self.tabulate(scene)

@@ -1,13 +1,14 @@
-"""Plugins: Python files or modules that register navigation methods or outcomes.
+"""Plugins: Python files or modules that register navigation methods, outcomes or opponent behaviours.
 
     ovruf trials --plugin my_method.py --methods brake,ovruf       # a file: it need not be installed
     ovruf trials --plugin my_package.nav --methods brake            # an importable module
     pip install my-method-package                                   # an entry point: nothing to pass
 
-A plugin registers what it adds when it is loaded, through `ovruf.register_method` and
-`ovruf.register_outcome`. Installed packages announce theirs in the entry-point group
-`ovruf.methods` (in pyproject.toml: `[project.entry-points."ovruf.methods"] brake = "my_pkg"`); an
-entry point names a module, imported, or a function, imported and called with no arguments.
+A plugin registers what it adds when it is loaded, through `ovruf.register_method`,
+`ovruf.register_outcome` and `ovruf.register_opponents`. Installed packages announce theirs in the
+entry-point group `ovruf.methods` (in pyproject.toml: `[project.entry-points."ovruf.methods"] brake =
+"my_pkg"`); an entry point names a module, imported, or a function, imported and called with no
+arguments.
 
 A file is read once and run as a module of its own (named after its content, so that the same file
 gives the same module, and its classes pickle, in every process); `loaded()` lists what this

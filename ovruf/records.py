@@ -27,14 +27,16 @@ def safe(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._=+-]", "_", text)
 
 
-def log_name(label: str, seed: int) -> str:
-    """A trial's log file name, one per (label, seed): the label as a file name and, where that had
-    to change a character, a short hash of the label itself, so that labels such as "a/b" and "a b"
-    (both "a_b") never share a file."""
+def log_name(label: str, seed: int, behavior: str = "scripted") -> str:
+    """A trial's log file name, one per (label, seed, opponent behaviour): the label as a file name
+    and, where that had to change a character, a short hash of the label itself, so that labels such
+    as "a/b" and "a b" (both "a_b") never share a file; a behaviour other than scripted follows the
+    seed ("ovruf_3.pursue.npz"), so that one directory can hold a seed under several behaviours."""
     name = safe(label)
     if name != label:
         name += "-" + hashlib.sha256(label.encode("utf-8")).hexdigest()[:8]
-    return f"{name}_{int(seed)}.npz"
+    tail = "" if behavior == "scripted" else f".{safe(behavior)}"
+    return f"{name}_{int(seed)}{tail}.npz"
 
 
 def scenario_json(scenario):
@@ -58,8 +60,9 @@ def jsonable(x):
     return x
 
 
-def trial_meta(spec, scenario, outcome, warning, time_to_goal, robot, dt) -> dict:
-    """The log's meta: what a replay needs without the record (docs/internals.md, "Trial log")."""
+def trial_meta(spec, scenario, outcome, warning, time_to_goal, robot, dt, behavior="scripted") -> dict:
+    """The log's meta: what a replay needs without the record (docs/internals.md, "Trial log");
+    behavior: the opponents' (ovruf.behaviors), which videos name."""
     method = spec.method
     r, R = method.rings
     info = method.info
@@ -79,10 +82,12 @@ def trial_meta(spec, scenario, outcome, warning, time_to_goal, robot, dt) -> dic
         "R": R,
         "scenario": scenario_json(scenario),  # the scene itself: the log replays on its own
         "cases": {str(c): name for c, name in info.cases},  # the method's own; {} for none
+        "opponent_behavior": behavior,
     }
 
 
-def trial_record(spec, scenario, log: dict, outcome, warning, time_to_goal, robot, dt, n) -> dict:
+def trial_record(spec, scenario, log: dict, outcome, warning, time_to_goal, robot, dt, n,
+                 behavior="scripted") -> dict:
     """The record of a trial whose log (meta included) is `log`; "log" (its path) is left None."""
     method = spec.method
     # the metric's danger zone is the protocol's, whatever the method's own r: sweeps over r
@@ -95,6 +100,7 @@ def trial_record(spec, scenario, log: dict, outcome, warning, time_to_goal, robo
         "params": jsonable(getattr(method, "params", None)),
         "seed": int(spec.seed),
         "scenario": getattr(scenario, "name", None),
+        "opponent_behavior": behavior,
         "robot": str(getattr(robot, "path", "")),
         "outcome": outcome,
         "warning": warning,

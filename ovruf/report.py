@@ -15,6 +15,7 @@ import numpy as np
 
 from . import outcomes as outcome_registry
 from .atomic import atomic_path, write_text
+from .behavior_report import behaviors_of, opponents_line
 from .files import log_file
 from .metrics import aggregate, all_columns, paired_tests
 from .plotfit import fit
@@ -175,7 +176,7 @@ def reproduce_markdown(rows: Sequence[dict], tests: Sequence[dict], records: Seq
         " (headings aimed at the robot's start-target line)." if motions == ["aimed"] else "."))
     lines += [f"The trial protocol of ovruf's docs/protocol.md, {', '.join(map(str, n_trials))} seeded "
               "trials per method, the same seeds (and so the same opponents on the same paths) for every "
-              f"method.{moving}", "",
+              f"method.{moving} {opponents_line(records)}", "",
               "## Table 1", "",
               "| method | success (ours) | success (paper) | path length m (ours) | (paper) "
               "| time s (ours) | (paper) | collision (ours) | (paper) |",
@@ -357,7 +358,7 @@ def _trajectory_key(outcomes: Sequence[str]) -> list:
     grey = "0.25"
     handles = [
         Line2D([], [], color=grey, lw=1.6, label="robot path (a colour per seed)"),
-        Line2D([], [], color=grey, lw=0.7, ls="--", label="opponent path"),
+        Line2D([], [], color=grey, lw=0.7, ls="--", label="opponent path (as logged)"),
         Line2D([], [], color=grey, ls="none", marker="o", mfc="none", ms=5,
                label="opponent when the trial ended"),
         Line2D([], [], color=grey, ls="none", marker="^", ms=6, label="robot start"),
@@ -422,7 +423,9 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
             ax.legend(fontsize=7, loc="lower right")
     for ax in list(axes.flat)[len(methods):]:
         ax.axis("off")
-    title = fig.suptitle(f"Trajectories of seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}")
+    behaviors = behaviors_of(records)
+    title = fig.suptitle(f"Trajectories of seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}, "
+                         f"{' and '.join(behaviors)} opponents")
     key = _trajectory_key([o for o in (*_MARKERS, "other") if o in ended])
     fit(fig, titles=[title, *(ax.title for ax in axes.flat[:len(methods)])], legends=[
         lambda ncols: fig.legend(handles=key, loc="outside lower center", ncols=ncols, fontsize=8,
@@ -433,8 +436,9 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
 
 def write_report(records: Sequence[dict], out_dir: str | Path, reproduce: bool = False,
                  title: str = "Trials", order: Sequence[str] | None = None, appendix: str = "",
-                 tuned: str | None = None) -> tuple[dict[str, Path], list[dict]]:
-    """Write summary.csv, summary.md, success.png and trajectories.png into out_dir.
+                 tuned: str | None = None, plots: bool = True) -> tuple[dict[str, Path], list[dict]]:
+    """Write summary.csv, summary.md, success.png and trajectories.png into out_dir (the two plots
+    only with `plots`).
 
     With reproduce=True, summary.md starts with the paper comparison (Table 2 with a column for the
     label `tuned`, if given), then `appendix` (Markdown: the claims). Methods come in `order` (labels;
@@ -458,13 +462,16 @@ def write_report(records: Sequence[dict], out_dir: str | Path, reproduce: bool =
              "success": out / "success.png", "trajectories": out / "trajectories.png"}
     write_csv(rows, paths["csv"])
     text = summary_markdown(rows, tests, title="All results" if reproduce else title)
+    if not reproduce and records:  # reproduce_markdown says it in its own first paragraph
+        text = text.replace("\n\n", f"\n\n{opponents_line(records)}\n\n", 1)
     if reproduce:
         # The general tables follow the comparison, one heading level down.
         text = (reproduce_markdown(rows, tests, records, tuned) + appendix + "\n#"
                 + text.replace("\n## ", "\n### "))
-    text += ("\n## Plots\n\n![success rates](success.png)\n\n![trajectories](trajectories.png)\n")
+    if plots:
+        text += ("\n## Plots\n\n![success rates](success.png)\n\n![trajectories](trajectories.png)\n")
     write_text(paths["md"], text, "summary")
-    if rows:
+    if rows and plots:
         plot_success(rows, paths["success"])
         plot_trajectories(records, out, paths["trajectories"])
     return paths, rows

@@ -272,6 +272,18 @@ def check_record_identity(jsonl: Path, identity: dict, resume: bool) -> None:
                                 f"({IDENTITY[key]}: {there} there, {now} now); use another --out")
 
 
+def check_record_value(jsonl: Path, key: str, value, default, what: str, resume: bool) -> None:
+    """On --resume, refuse records whose `key` differs from this run's `value` (a record without the
+    key, an older ovruf's, holds `default`): with run.json or without it, the records tell."""
+    if not resume:
+        return
+    for number, rec in enumerate(read_records(jsonl, repair=False), 1):
+        there = rec.get(key, default)
+        if there != value:
+            raise UserError(f"--resume: {jsonl}: line {number} is a record of another experiment "
+                            f"({what}: {there} there, {value} now); use another --out")
+
+
 def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[str, str],
                    table: str, provenance: dict | None = None, identity: dict | None = None,
                    records: Path | None = None) -> None:

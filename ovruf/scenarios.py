@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -38,6 +39,8 @@ REFLECT_MARGIN = 0.15  # m: the centres of protocol opponents stay this far insi
 # How protocol opponents choose each segment's heading (docs/protocol.md, "Opponent motion"): "aimed"
 # at a point of the start-target line (the default, what the protocol has always drawn), or "random".
 MOTIONS = ("aimed", "random")
+# the names ovruf.behaviors registers; whether one is registered is the commands' check
+_BEHAVIOR_NAME = re.compile(r"^[a-z][a-z0-9_-]*$")
 # A cap on redraws only so that an impossible request (too many opponents) fails instead of hanging;
 # feasible requests never come near it, so it does not change any draw.
 _MAX_REDRAWS = 10_000
@@ -89,12 +92,16 @@ class OpponentPath:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A whole scene. Validates itself: a ValueError names the entry, e.g. `opponents[1].start`."""
+    """A whole scene. Validates itself: a ValueError names the entry, e.g. `opponents[1].start`.
+
+    opponent_behavior: the opponent behaviour the scene asks for (ovruf.behaviors; a scene file's
+    "opponent_behavior"), None for the default; a flag or an experiment file wins over it."""
 
     start: tuple[float, float]
     target: tuple[float, float]
     opponents: tuple[OpponentPath, ...] = ()
     name: str = "custom"
+    opponent_behavior: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _pair(self.start, "start"))
@@ -103,6 +110,9 @@ class Scenario:
         problem = _first_problem(self)
         if problem:
             raise ValueError(problem)
+        b = self.opponent_behavior
+        if b is not None and not (isinstance(b, str) and _BEHAVIOR_NAME.match(b)):
+            raise ValueError(f"opponent_behavior: expected a behaviour's name or None, got {b!r}")
 
     @property
     def n_opponents(self) -> int:
@@ -169,6 +179,7 @@ class Scenario:
                 }
                 for o in self.opponents
             ],
+            **({} if self.opponent_behavior is None else {"opponent_behavior": self.opponent_behavior}),
         }
 
     @classmethod
@@ -290,7 +301,7 @@ def _expect_keys(obj: object, where: str, required: tuple[str, ...], optional: t
 
 
 def _parse(obj: object, source: str) -> Scenario:
-    top = _expect_keys(obj, "", ("start", "target"), ("opponents", "name"))
+    top = _expect_keys(obj, "", ("start", "target"), ("opponents", "name", "opponent_behavior"))
     start = _expect_point(top["start"], "start")
     target = _expect_point(top["target"], "target")
     name = top.get("name", Path(source).stem)
@@ -318,7 +329,11 @@ def _parse(obj: object, source: str) -> Scenario:
             except ValueError as exc:  # Segment's own checks ("duration: must be >= 0"), with the path
                 raise ValueError(f"{sw}.{exc}") from None
         opponents.append(OpponentPath(o_start, tuple(segments)))
-    return Scenario(start, target, tuple(opponents), name)
+    behavior = top.get("opponent_behavior")
+    if behavior is not None and not (isinstance(behavior, str) and _BEHAVIOR_NAME.match(behavior)):
+        raise ValueError(f"opponent_behavior: expected a behaviour's name (scripted, pursue, orca or a "
+                         f"plugin's), got {json.dumps(behavior)}")
+    return Scenario(start, target, tuple(opponents), name, behavior)
 
 
 # ---------------------------------------------------------------------------------------------------

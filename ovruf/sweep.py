@@ -23,7 +23,8 @@ A sweep file (see `runners/sweep_*.toml`):
     top = 1
 
 `opponent_motion = "random"` (default "aimed") draws the protocol opponents' headings at random
-(docs/protocol.md).
+(docs/protocol.md). `opponent_behavior = "pursue"` (default "scripted", or a fixed scenario's own)
+says what the opponents do (ovruf.behaviors).
 
 Each configuration becomes one `Method` whose label lists the swept parameters in full, for example
 `ovruf:weights=1/2/3/1`, which `ovruf trials --methods` accepts as it is. Every configuration runs on
@@ -42,6 +43,8 @@ import numpy as np
 
 from . import outcomes as outcome_registry
 from .atomic import atomic_path, write_text
+from .behaviors import DEFAULT as DEFAULT_BEHAVIOR
+from .behaviors import check_behavior
 from .engine import TrialSpec
 from .errors import UserError
 from .files import read_toml
@@ -51,8 +54,8 @@ from .report import cell
 from .runfiles import MAX_SEED, MAX_TRIALS, jsonable
 from .scenarios import MOTIONS, NAMED_SCENARIOS, check_opponents, load_scenario, protocol_scenario
 
-TOP_KEYS = ("method", "seeds", "opponents", "opponent_motion", "scenario", "params", "grid", "random",
-            "holdout")
+TOP_KEYS = ("method", "seeds", "opponents", "opponent_motion", "opponent_behavior", "scenario", "params",
+            "grid", "random", "holdout")
 HOLDOUT_KEYS = ("seeds", "compare", "top")
 RANDOM_KEYS = ("n_samples", "seed")
 DISTRIBUTION_KEYS = ("low", "high", "log")
@@ -114,6 +117,7 @@ class Sweep:
     opponent_motion: str = "aimed"  # protocol scenes only (None with a fixed scenario)
     holdout: Holdout | None = None
     document: dict = field(default_factory=dict)  # the file as parsed: the study, to run again
+    opponent_behavior: str = DEFAULT_BEHAVIOR  # what the opponents do (ovruf.behaviors)
 
     @property
     def seeds(self) -> range:
@@ -125,6 +129,7 @@ class Sweep:
             "method": self.method,
             "opponents": None if self.scenario is not None else self.opponents,
             "opponent_motion": self.opponent_motion,
+            "opponent_behavior": self.opponent_behavior,
             "scenario": None if self.scenario is None else self.scenario.to_json(),
             "robot": robot,
             "configurations": {c.label: c.method.params_dict() for c in self.configurations},
@@ -146,7 +151,7 @@ class Sweep:
         scenes = {seed: self.scenario if self.scenario is not None
                   else protocol_scenario(seed, n_opponents=self.opponents, motion=self.opponent_motion)
                   for seed in seeds}
-        return [TrialSpec(m, seed, scenes[seed]) for m in methods for seed in seeds]
+        return [TrialSpec(m, seed, scenes[seed], self.opponent_behavior) for m in methods for seed in seeds]
 
 
 # ------------------------------------------------------------------------------------------ parsing
@@ -207,6 +212,12 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
             fail("opponent_motion", "a fixed scenario's opponents follow its own paths; give one or "
                  "the other")
         motion = None
+    if "opponent_behavior" in doc:
+        behavior = check_behavior(doc["opponent_behavior"], f"{where}: opponent_behavior")
+    elif scenario is not None and scenario.opponent_behavior is not None:
+        behavior = check_behavior(scenario.opponent_behavior, f"{where}: scenario: opponent_behavior")
+    else:
+        behavior = DEFAULT_BEHAVIOR
 
     fixed = doc.get("params", {})
     if not isinstance(fixed, dict):
@@ -277,7 +288,7 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
                  "hold out")
         holdout = _holdout(doc["holdout"], range(start, start + count), configurations, fail)
     return Sweep(where, name, int(start), int(count), int(opponents), scenario, mode, keys, grid,
-                 tuple(configurations), motion, holdout, jsonable(doc))
+                 tuple(configurations), motion, holdout, jsonable(doc), behavior)
 
 
 def _holdout(table, training: range, configurations, fail) -> Holdout:
@@ -549,6 +560,7 @@ def _num(x, digits=2) -> str:
 def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
     where = f"scenario `{sweep.scenario.name}`" if sweep.scenario is not None else (
         f"protocol scenes with {sweep.opponents} opponents ({sweep.opponent_motion} motion)")
+    where += f", {sweep.opponent_behavior} opponents"
     seeds = f"{sweep.seed_start}..{sweep.seed_start + sweep.seed_count - 1}"
     lines = [
         f"# Sweep: `{sweep.method}` ({sweep.mode}, {len(sweep.configurations)} configurations)",

@@ -18,9 +18,10 @@ over the active rows. Outcome codes index `outcomes` + 1, the task's snapshot of
 outcome registry (ovruf.outcomes).
 
 ProtocolTask, the default, is the trial of docs/protocol.md built from three named parts: the
-navigation (`MethodNavigation`: each trial's registered method), the opponents (`ScriptedOpponents`:
-their pre-drawn paths) and the drive (`TorqueDrive`: the Controller's wheel torques). A task with
-other parts (opponents that react to the robot, another drive) is the same class given other parts.
+navigation (`MethodNavigation`: each trial's registered method), the opponents (the trials' opponent
+behaviour from ovruf.behaviors: `ScriptedOpponents`, their pre-drawn paths, by default) and the drive
+(`TorqueDrive`: the Controller's wheel torques). A task with other parts (another drive) is the same
+class given other parts.
 """
 
 from __future__ import annotations
@@ -31,9 +32,10 @@ import math
 import numpy as np
 
 from . import outcomes as outcome_registry
+from .behaviors import DEFAULT as DEFAULT_BEHAVIOR
+from .behaviors import OpponentSetup, make_opponents
 from .part_drive import TorqueDrive
 from .part_navigation import MethodNavigation
-from .part_opponents import ScriptedOpponents
 from .protocol import CONTROL_SUBSTEPS, TIME_LIMIT
 from .records import trial_meta, trial_record
 from .world import forward_speed
@@ -153,7 +155,9 @@ def _judge(outcomes, state) -> np.ndarray | None:
 class ProtocolTask(Task):
     """The protocol's trial (docs/protocol.md), built from a navigation, an opponents and a drive part.
 
-    specs: the TrialSpecs the batch runs (their method and scene); nsim: its slots.
+    specs: the TrialSpecs the batch runs (their method and scene, and one opponent behaviour for all
+    of them: the engine gives each behaviour its own Batch); nsim: its slots. opponents: a part to use
+    instead of the specs' behaviour (records name its `name`).
     """
 
     log_channels: dict
@@ -191,7 +195,16 @@ class ProtocolTask(Task):
                 methods.append(spec.method)
                 self.spec_method[i] = len(methods) - 1
         self.navigation = navigation or MethodNavigation(methods, nsim)
-        self.opponents = opponents or ScriptedOpponents(nsim, self.k, rows, self.dt, self.t_grid)
+        behaviors = {getattr(sp, "opponent_behavior", DEFAULT_BEHAVIOR) for sp in specs} or {DEFAULT_BEHAVIOR}
+        if len(behaviors) > 1:
+            raise ValueError(f"specs: one opponent behaviour per task, got {sorted(behaviors)}")
+        if opponents is None:
+            self.behavior = behaviors.pop()
+            opponents = make_opponents(self.behavior, OpponentSetup(nsim, self.k, self.dt, self.t_grid))
+        else:
+            self.behavior = str(getattr(opponents, "name", "custom"))
+        self.opponents = opponents
+        self.spec_seed = np.array([int(sp.seed) for sp in specs], dtype=np.int64)
         self.drive = drive or TorqueDrive(world, view, nsim, self.dt, controller_params)
         self.parts = {"navigation": self.navigation, "opponents": self.opponents, "drive": self.drive}
 
@@ -235,7 +248,7 @@ class ProtocolTask(Task):
         start = np.array([sc.S for sc in scenes]).reshape(len(slots), 2)
         yaw = np.array([sc.yaw for sc in scenes])
         self.target[slots] = np.array([sc.T for sc in scenes]).reshape(len(slots), 2)
-        opp0 = self.opponents.initialize_episode(slots, scenes)
+        opp0 = self.opponents.initialize_episode(slots, scenes, self.spec_seed[trials])
         # a reused slot must not remember anything of its last trial: set_initial_state resets the
         # simulation (state, warnings, warm-start), writes the start and runs the forward dynamics
         self.view.set_initial_state(slots, start, yaw, opp0)
@@ -321,8 +334,9 @@ class ProtocolTask(Task):
         spec = self.specs[trial]
         scenario = self.trial_scene.pop(trial).scenario  # done with it
         time_to_goal = (n - 1) * self.dt if outcome == "success" else None
-        meta = trial_meta(spec, scenario, outcome, warning, time_to_goal, self.world.robot, self.dt)
+        meta = trial_meta(spec, scenario, outcome, warning, time_to_goal, self.world.robot, self.dt,
+                          self.behavior)
         log = {**log, "meta": np.array(json.dumps(meta))}
         record = trial_record(spec, scenario, log, outcome, warning, time_to_goal, self.world.robot,
-                              self.dt, n)
+                              self.dt, n, self.behavior)
         return log, record

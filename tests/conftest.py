@@ -24,16 +24,17 @@ def car_xml() -> Path:
 
 @pytest.fixture(autouse=True)
 def _registries_as_they_were():
-    """A test that registers a method or an outcome, or loads a plugin (main(["--plugin", ...]) does),
-    leaves the registries as it found them: a later test must not see, say, a `brake` method among
-    the built-in six."""
-    from ovruf import outcomes, plugins
+    """A test that registers a method, an outcome or an opponent behaviour, or loads a plugin
+    (main(["--plugin", ...]) does), leaves the registries as it found them: a later test must not see,
+    say, a `brake` method among the built-in six."""
+    from ovruf import behaviors, outcomes, plugins
     from ovruf.navigation import registry
 
     saved = (dict(registry.METHODS), dict(outcomes._REGISTRY), dict(plugins._LOADED),
-             plugins._ENTRY_POINTS_LOADED)
+             dict(behaviors.BEHAVIORS), plugins._ENTRY_POINTS_LOADED)
     yield
-    for live, before in zip((registry.METHODS, outcomes._REGISTRY, plugins._LOADED), saved, strict=False):
+    for live, before in zip((registry.METHODS, outcomes._REGISTRY, plugins._LOADED, behaviors.BEHAVIORS),
+                            saved, strict=False):
         live.clear()
         live.update(before)
-    plugins._ENTRY_POINTS_LOADED = saved[3]
+    plugins._ENTRY_POINTS_LOADED = saved[4]

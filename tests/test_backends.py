@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ovruf import backends
@@ -90,6 +91,21 @@ def test_a_sweep_on_ray_writes_the_records_of_a_local_sweep(ray_session, tmp_pat
     assert (tmp_path / "ray" / "summary.csv").read_text() == (tmp_path / "local" / "summary.csv").read_text()
     logs = {b: {p.name: p.read_bytes() for p in (tmp_path / b / "logs").iterdir()} for b in ("local", "ray")}
     assert len(logs["ray"]) == 4 and logs["ray"] == logs["local"]
+
+
+def test_reactive_opponents_on_ray_give_the_local_records_and_logs(ray_session, tmp_path):
+    # pursue and orca, whose opponents react to the robot each step (orca through a pyrvo simulator per
+    # trial and draws of PCG64([seed, 1])): chunks of 3 split a behaviour's trials between workers
+    reactive = [TrialSpec(parse_method(m), seed, None, behavior)
+                for behavior in ("pursue", "orca") for seed in (4, 5) for m in ("ovruf", "orca")]
+    local = run_specs(reactive, log_dir=tmp_path / "local")
+    remote = run_specs(reactive, backend="ray", log_dir=tmp_path / "ray", chunk_size=3)
+    strip = lambda records: [{**r, "log": Path(r["log"]).name} for r in records]  # noqa: E731
+    assert strip(remote) == strip(local)
+    assert {r["opponent_behavior"] for r in remote} == {"pursue", "orca"}
+    for mine, theirs in zip(remote, local, strict=True):  # array by array (a zip stamps its write time)
+        with np.load(mine["log"]) as a, np.load(theirs["log"]) as b:
+            assert a.files == b.files and all(np.array_equal(a[k], b[k]) for k in a.files)
 
 
 def test_trials_on_ray_write_the_trials_jsonl_of_local(ray_session, tmp_path):

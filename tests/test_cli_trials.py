@@ -125,6 +125,18 @@ def test_reproduce_tiny(tmp_path, capsys):
     md = (out / "summary.md").read_text()
     assert md.startswith("# Reproduction of the paper's Table 1 and Table 2")
     assert "| ovruf |" in md and "94 %" in md and "## Where and why they differ" in md
+    # the six methods again with opponents that react, on the same seed: a row each in the table
+    runs = {"scripted": records}
+    for name in ("pursue", "orca"):
+        runs[name] = lines(out / name / "trials.jsonl")
+        assert sorted(r["method"] for r in runs[name]) == ["apf", "fruf", "orca", "ovruf", "ruf", "uvf"]
+        assert {(r["opponent_behavior"], r["seed"]) for r in runs[name]} == {(name, 11)}
+    assert "## Opponents that react" in md
+    one = {"success": "100 % [21, 100]; 0/0/0", "collision": "0 % [0, 79]; 100/0/0",
+           "wall": "0 % [0, 79]; 0/100/0", "timeout": "0 % [0, 79]; 0/0/100"}  # Wilson of 1 of 1, 0 of 1
+    for m in ("ruf", "fruf", "ovruf", "apf", "uvf", "orca"):
+        cells = [one[next(r["outcome"] for r in runs[b] if r["method"] == m)] for b in runs]
+        assert f"| {m} | {' | '.join(cells)} |" in md
 
 
 # A method whose robot never moves: its trials run to the 20 s limit, so a run that mixes it with

@@ -128,7 +128,7 @@ class Pursuers:
         self.setpoint = np.zeros((nsim, k, 2))
         self.dt = dt
 
-    def initialize_episode(self, slots, scenes):
+    def initialize_episode(self, slots, scenes, seeds):
         start = np.array([s.scenario.opponent_states(0.0)[0] for s in scenes]).reshape(len(slots), -1, 2)
         self.setpoint[slots] = start
         return start

@@ -52,6 +52,10 @@ def register(subparsers) -> None:
     p.add_argument("--robot", default=None, metavar="NAME|FILE",
                    help="the robot: a bundled name (see `ovruf robots`) or an MJCF file (default: the "
                    "robot the logs name, or default)")
+    p.add_argument("--opponent-behavior", default=None, metavar="NAME",
+                   help="what the opponents do in the trials run here: scripted (their paths; default, or "
+                   "the scene file's), pursue, orca, or a plugin's (docs/protocol.md); with --results, the "
+                   "stored trials' own")
     p.add_argument("--left-wheel", default=None, help="the robot's left wheel joint name")
     p.add_argument("--right-wheel", default=None, help="the robot's right wheel joint name")
     add_progress_flag(p)
@@ -139,8 +143,9 @@ def run(args) -> int:
     robot = _robot_kw(args)
     with tempfile.TemporaryDirectory(prefix="ovruf-render-") as tmp:
         if args.results is not None:
-            if args.scenario is not None or args.protocol:
-                raise UserError("--results replays stored trials: --scenario/--protocol do not apply")
+            if args.scenario is not None or args.protocol or args.opponent_behavior is not None:
+                raise UserError("--results replays stored trials: --scenario/--protocol/--opponent-behavior "
+                                "do not apply")
             labels = [m.label for m in _methods(args)] if args.methods else None
             logs = stored_logs(args.results, args.seed, labels)
         else:
@@ -156,6 +161,7 @@ def run(args) -> int:
 
 
 def _simulate(args, robot, tmp: str, progress: bool) -> list[str]:
+    from ..behaviors import DEFAULT, check_behavior
     from ..engine import TrialSpec, run_trials
     from ..scenarios import load_scenario
     from ..terminal import progress_bar
@@ -167,7 +173,13 @@ def _simulate(args, robot, tmp: str, progress: bool) -> list[str]:
         scenario = None
     else:
         scenario = load_scenario(args.scenario or "crossing")
-    specs = [TrialSpec(m, args.seed, scenario) for m in methods]
+    if args.opponent_behavior is not None:
+        behavior = check_behavior(args.opponent_behavior, "--opponent-behavior")
+    elif scenario is not None and scenario.opponent_behavior is not None:
+        behavior = check_behavior(scenario.opponent_behavior, f"{args.scenario}: opponent_behavior")
+    else:
+        behavior = DEFAULT
+    specs = [TrialSpec(m, args.seed, scenario, behavior) for m in methods]
     with progress_bar(progress, total=len(specs), desc="trials", unit="trial", leave=False) as bar:
         try:
             records = run_trials(specs, robot=robot, log_dir=Path(tmp) / "logs", progress=bar.update)

@@ -5,7 +5,9 @@ ovruf, with apf, uvf and orca as further rows; OV-RUF also runs blind to interfe
 ablation), and with the tuned weights of the committed study (ovruf.tuned), blind and not. Then it
 writes DIR/summary.md with the comparison, the paper's claims with a verdict each and an honest note
 on where and why the numbers differ, plus everything `ovruf trials` writes. By default all of it runs
-twice, with the opponents aimed at the robot's line (DIR) and moving at random (DIR/random).
+twice, with the opponents aimed at the robot's line (DIR) and moving at random (DIR/random), and the
+six methods run again on the first seeds with opponents that react (DIR/pursue, DIR/orca), for a table
+of every method under each opponent behaviour.
 """
 
 from __future__ import annotations
@@ -15,9 +17,12 @@ import dataclasses
 from pathlib import Path
 
 from ..errors import UserError
-from .trials import add_run_arguments, execute, make_plan
+from .trials import add_behavior_flag, add_run_arguments, execute, make_plan
 
 BLIND = "interference_min_speed=inf"  # OV-RUF never sees interference: cases 2 and 4 never fire
+REACTIVE = ("pursue", "orca")  # the behaviours of the reactive table, beside scripted
+# Seeds of the reactive table: 2 x 6 x 20 trials keep a default run near a minute on 2 cores here
+REACTIVE_TRIALS = 20
 
 
 def register(subparsers) -> None:
@@ -39,6 +44,12 @@ def register(subparsers) -> None:
     p.add_argument("--retune", action="store_true",
                    help="derive the tuned weights again: run the committed study (its search, then its "
                    "held-out seeds; about 10,000 trials) into DIR/retune and use its result instead")
+    add_behavior_flag(p, default="all", extra=". Here also all (default): scripted for the paper's tables "
+                      "and claims, and a table of every method under " + " and ".join(REACTIVE)
+                      + " (DIR/pursue, DIR/orca); a name runs everything under that behaviour alone")
+    p.add_argument("--reactive-trials", type=int, default=REACTIVE_TRIALS, metavar="N",
+                   help=f"seeds per method of the reactive-opponent table, the first N of the run's "
+                   f"(default {REACTIVE_TRIALS}, at most --trials; 0 leaves the table out)")
     # no --methods, --config, --opponents or --scenario here: make_plan takes absent ones as unset
     p.set_defaults(func=run)
 
@@ -51,6 +62,7 @@ def tuned_methods(tuned) -> tuple:
 
 
 def run(args) -> int:
+    from ..behavior_report import behaviors_markdown
     from ..claims import Labels, claims_markdown
     from ..navigation import Method, parse_method
     from ..report import REPRODUCE_METHODS, write_report
@@ -68,8 +80,12 @@ def run(args) -> int:
     printed = Labels("ovruf", blind.label)
     retuned = Labels(tuned_ov.label, tuned_blind.label)
 
-    # make_plan must not read the motion: here it is "both" or one of them, set per run below
-    base = make_plan(argparse.Namespace(**{**vars(args), "opponent_motion": None}), methods=methods)
+    # make_plan must not read the motion or the behaviour: here they may be "both" or "all", and
+    # they are set per run below
+    base = make_plan(argparse.Namespace(**{**vars(args), "opponent_motion": None, "opponent_behavior": None}),
+                     methods=methods)
+    behavior, reactive = _behaviors(args)
+    base = dataclasses.replace(base, opponent_behavior=behavior)
     robot = (base.robot or {}).get("robot", "default")
     motions = ("aimed", "random") if args.opponent_motion == "both" else (args.opponent_motion,)
     order = [m.label for m in methods]
@@ -87,9 +103,26 @@ def run(args) -> int:
                 out=out / motion, report=plain)
         runs[motion] = read_records(out / motion / "trials.jsonl", repair=False)
 
+    # The reactive behaviours' table: the six methods again on the first seeds, each behaviour in a
+    # directory of its own (its records and summary), the main motion's scenes. Without plots: their
+    # trajectories figure alone costs 2.8 s a directory here, a fifth of what the table adds
+    reacted = {}
+    n_reactive = min(len(base.seeds), args.reactive_trials)
+    six = [m for m in methods if m.name in REPRODUCE_METHODS and m.label == m.name]
+    for name in reactive if n_reactive else ():
+        print(f"{name} opponents, {n_reactive} seeds, in {out / name}:")
+        seeds = range(base.seeds.start, base.seeds.start + n_reactive)
+        execute(dataclasses.replace(base, opponent_motion=motions[0], opponent_behavior=name, methods=six,
+                                    seeds=seeds), args, "reproduce", out=out / name,
+                report=lambda records, o, order_, name=name: write_report(
+                    records, o, title=f"Trials (reproduce, {name} opponents)", order=order_, plots=False))
+        reacted[name] = read_records(out / name / "trials.jsonl", repair=False)
+
     def report(records, o, order_):
         both = {motions[0]: records, **runs}
         claims = claims_markdown(both, printed, retuned, tuned, base.seeds, robot, order, source)
+        if reacted:
+            claims += behaviors_markdown({behavior: records, **reacted}, [m.label for m in six], motions[0])
         return write_report(records, o, reproduce=True, title="Trials (reproduce)", order=order_,
                             appendix=claims, tuned=tuned_ov.label)
 
@@ -97,6 +130,18 @@ def run(args) -> int:
         print(f"{motions[0]} opponents, in {out}:")
     return execute(dataclasses.replace(base, opponent_motion=motions[0]), args, "reproduce", out=out,
                    report=report)
+
+
+def _behaviors(args) -> tuple[str, tuple[str, ...]]:
+    """The behaviour of the paper's runs and those of the reactive table: "all" is scripted and
+    REACTIVE; a name is that behaviour alone."""
+    from ..behaviors import DEFAULT, check_behavior
+
+    if args.reactive_trials < 0:
+        raise UserError(f"--reactive-trials: must be >= 0, got {args.reactive_trials}")
+    if args.opponent_behavior == "all":
+        return DEFAULT, REACTIVE
+    return check_behavior(args.opponent_behavior, "--opponent-behavior"), ()
 
 
 def _retune(args, out: Path):

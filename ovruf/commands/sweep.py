@@ -42,6 +42,9 @@ def register(subparsers) -> None:
     p.add_argument("--opponent-motion", default=None, choices=("aimed", "random"),
                    help="how protocol opponents pick their headings: aimed at the start-target line "
                    "(default) or random (see docs/protocol.md); wins over the file's opponent_motion")
+    p.add_argument("--opponent-behavior", default=None, metavar="NAME",
+                   help="what the opponents do: scripted (their paths; default), pursue, orca, or a plugin's "
+                   "(see docs/protocol.md); wins over the file's opponent_behavior")
     p.add_argument("--logs", action="store_true",
                    help="also keep each trial's log under DIR/logs/ (large for big sweeps)")
     add_progress_flag(p)
@@ -54,6 +57,7 @@ def run(args) -> int:
 
     check_options(args.backend, args.threads, args.address, args.retries)
     sweep = with_motion(load_sweep(args.config), args.opponent_motion, args.config)
+    sweep = with_behavior(sweep, getattr(args, "opponent_behavior", None))
     run_sweep(sweep, args, args.config)
     return 0
 
@@ -70,11 +74,23 @@ def with_motion(sweep, motion, where):
     return dataclasses.replace(sweep, opponent_motion=motion)
 
 
+def with_behavior(sweep, behavior):
+    """The sweep with --opponent-behavior's behaviour, if given."""
+    import dataclasses
+
+    from ..behaviors import check_behavior
+
+    if behavior is None:
+        return sweep
+    return dataclasses.replace(sweep, opponent_behavior=check_behavior(behavior, "--opponent-behavior"))
+
+
 def run_sweep(sweep, args, config=None):
     """Run a sweep into args.out (its search, then its held-out stage) and write its summaries; the
     held-out result (DIR/tuned_METHOD.json), or None. args: the sweep command's options; config: the
     sweep file, copied into DIR (None: a study given as a document, written there as sweep.json)."""
     from ..atomic import write_text
+    from ..behaviors import DEFAULT as DEFAULT_BEHAVIOR
     from ..holdout import (
         annotate,
         holdout_markdown,
@@ -89,6 +105,7 @@ def run_sweep(sweep, args, config=None):
     from ..runfiles import (
         check_manifest,
         check_record_identity,
+        check_record_value,
         experiment_identity,
         jsonable,
         owned_out,
@@ -116,6 +133,9 @@ def run_sweep(sweep, args, config=None):
         n_opponents = sweep.scenario.n_opponents if sweep.scenario is not None else sweep.opponents
         identity = experiment_identity(None if robot is None else {"robot": robot}, n_opponents)
         check_record_identity(held, identity, args.resume)
+        for records_file in (jsonl, held):
+            check_record_value(records_file, "opponent_behavior", sweep.opponent_behavior, DEFAULT_BEHAVIOR,
+                               "opponent behaviour", args.resume)
         check_manifest(out / "run.json", sweep.manifest(robot), args.resume,
                        fixed={"method": "method", "opponents": "opponent count", "scenario": "scenario",
                               "robot": "robot", **_fixed(out, sweep, args.resume)},
@@ -198,9 +218,10 @@ def _fixed(out: Path, sweep, resume: bool) -> dict:
     opponent motion (trials.motion_key), and the [holdout] table once its records exist or a run.json
     names one (adding a [holdout] to a finished search is a way to run it)."""
     from ..files import read_json
-    from .trials import motion_key
+    from .trials import behavior_key, motion_key
 
-    fixed = motion_key(out, sweep.opponent_motion, resume)
+    fixed = {**motion_key(out, sweep.opponent_motion, resume),
+             **behavior_key(out, sweep.opponent_behavior, resume)}
     named = False
     if resume and (out / "run.json").exists():
         try:

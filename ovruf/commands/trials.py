@@ -10,6 +10,7 @@ An experiment file (`--config FILE.toml`) holds what the flags hold, with a labe
     seed = 0
     opponents = 3           # protocol scenes with this many opponents; or
     # opponent_motion = "random"   # their headings at random, not aimed at the start-target line
+    # opponent_behavior = "pursue" # what the opponents do: scripted (their paths), pursue, orca
     # scenario = "crossing" # one fixed scene: a name or a .json file (relative to this file)
     # robot = "vss"         # a bundled name (ovruf robots), or a file: "my_robot.xml" (relative to this file)
     # left_wheel = "..."   right_wheel = "..."   body = "..."
@@ -28,6 +29,8 @@ from pathlib import Path
 
 from ..assets import is_robot_name
 from ..backends import add_retries_flag
+from ..behaviors import DEFAULT as DEFAULT_BEHAVIOR
+from ..behaviors import check_behavior
 from ..errors import UserError
 from ..files import read_toml
 from ..provenance import provenance
@@ -35,6 +38,7 @@ from ..runfiles import (
     MAX_SEED,
     MAX_TRIALS,
     check_manifest,
+    check_record_value,
     experiment_identity,
     owned_out,
     read_records,
@@ -42,8 +46,8 @@ from ..runfiles import (
 )
 from ..terminal import add_progress_flag
 
-CONFIG_KEYS = ("trials", "seed", "opponents", "opponent_motion", "scenario", "robot", "left_wheel",
-               "right_wheel", "body", "methods")
+CONFIG_KEYS = ("trials", "seed", "opponents", "opponent_motion", "opponent_behavior", "scenario", "robot",
+               "left_wheel", "right_wheel", "body", "methods")
 METHOD_KEYS = ("method", "params")
 DEFAULT_TRIALS = 100
 DEFAULT_OPPONENTS = 3
@@ -73,7 +77,17 @@ def register(subparsers) -> None:
                    help="how protocol opponents pick each segment's heading: aimed at the start-target "
                    "line (default) or at random (docs/protocol.md); a seed keeps its start, target and "
                    "opponent starts")
+    add_behavior_flag(p)
     p.set_defaults(func=run)
+
+
+def add_behavior_flag(p, default=None, extra: str = "") -> None:
+    """--opponent-behavior: what the opponents do (ovruf.behaviors), a different axis from
+    --opponent-motion, which says how scripted paths are drawn."""
+    p.add_argument("--opponent-behavior", default=default, metavar="NAME",
+                   help="what the opponents do: scripted (follow the scene's paths; default), pursue (head "
+                   "for the robot), orca (walk to goals of their own, avoiding each other and the robot), "
+                   f"or a plugin's (ovruf.register_opponents); see docs/protocol.md{extra}")
 
 
 def add_run_arguments(p, default_out: str = "results/trials") -> None:
@@ -117,6 +131,7 @@ class Plan:
     scenario: object  # Scenario | None: None = the seeded protocol
     robot: dict | None  # build_world's keywords, or None for the bundled robot
     opponent_motion: str | None = "aimed"  # protocol scenes' (scenarios.MOTIONS); None: a fixed scene
+    opponent_behavior: str = "scripted"  # what the opponents do (ovruf.behaviors)
 
     def manifest(self, command: str) -> dict:
         """What fixes the records' meaning; a resumed run must agree with it."""
@@ -125,6 +140,7 @@ class Plan:
             "methods": {m.label: {"name": m.name, "params": m.params_dict()} for m in self.methods},
             "opponents": None if self.scenario is not None else self.opponents,
             "opponent_motion": self.opponent_motion,
+            "opponent_behavior": self.opponent_behavior,
             "scenario": None if self.scenario is None else self.scenario.to_json(),
             "robot": self.robot,
         }
@@ -187,7 +203,8 @@ def read_config(path: str) -> tuple[dict, list | None]:
             if isinstance(v, bool) or not isinstance(v, int):
                 raise UserError(f"{path}: {key}: expected an integer, got {v!r}")
             settings[key] = v
-    for key in ("opponent_motion", "scenario", "robot", "left_wheel", "right_wheel", "body"):
+    for key in ("opponent_motion", "opponent_behavior", "scenario", "robot", "left_wheel", "right_wheel",
+                "body"):
         if key in data:
             v = data[key]
             if not isinstance(v, str) or not v:
@@ -204,6 +221,8 @@ def read_config(path: str) -> tuple[dict, list | None]:
         from ..scenarios import check_motion
 
         check_motion(settings["opponent_motion"], f"{path}: opponent_motion")
+    if "opponent_behavior" in settings:
+        check_behavior(settings["opponent_behavior"], f"{path}: opponent_behavior")
     methods = None
     if "methods" in data:
         table = data["methods"]
@@ -307,6 +326,13 @@ def make_plan(args, methods: list | None = None) -> Plan:
                             "opponents along its own paths; give one or the other")
     elif motion is None:
         motion = "aimed"
+    behavior = pick("opponent_behavior")
+    if behavior is not None:
+        behavior = check_behavior(behavior, src("opponent_behavior"))
+    elif scenario is not None and scenario.opponent_behavior is not None:
+        behavior = check_behavior(scenario.opponent_behavior, f"{scenario_ref}: opponent_behavior")
+    else:
+        behavior = DEFAULT_BEHAVIOR
 
     robot = None
     robot_kw = {k: pick(k) for k in ("robot", "left_wheel", "right_wheel", "body")}
@@ -319,7 +345,7 @@ def make_plan(args, methods: list | None = None) -> Plan:
         load_robot(robot_kw["robot"], left_wheel=robot_kw["left_wheel"],
                    right_wheel=robot_kw["right_wheel"], body=robot_kw["body"])
         robot = {k: v for k, v in robot_kw.items() if v is not None}
-    return Plan(methods, range(seed, seed + trials), int(opponents), scenario, robot, motion)
+    return Plan(methods, range(seed, seed + trials), int(opponents), scenario, robot, motion, behavior)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -341,6 +367,21 @@ def motion_key(out: Path, motion: str | None, resume: bool) -> dict:
     return {"opponent_motion": "opponent motion"}
 
 
+def behavior_key(out: Path, behavior: str, resume: bool) -> dict:
+    """The opponent behaviour as a manifest key a resumed run must keep, except when the run being
+    resumed was written before there was one (its run.json lacks the key; its opponents were scripted)."""
+    from ..files import read_json
+
+    if resume and behavior == DEFAULT_BEHAVIOR and (out / "run.json").exists():
+        try:
+            old = read_json(out / "run.json", "run manifest")
+        except UserError:
+            old = None  # check_manifest names the problem
+        if isinstance(old, dict) and "opponent_behavior" not in old:
+            return {}
+    return {"opponent_behavior": "opponent behaviour"}
+
+
 def execute(plan: Plan, args, command: str, reproduce: bool = False, out: str | Path | None = None,
             report=None) -> int:
     """Run the plan's missing trials into DIR (`out`, else --out, else the command's default), then
@@ -360,15 +401,19 @@ def execute(plan: Plan, args, command: str, reproduce: bool = False, out: str | 
                 scene = protocol_scenario(seed, plan.opponents, plan.opponent_motion)
             except ValueError as exc:
                 raise UserError(f"--opponents: {exc}") from None
-        specs.extend(TrialSpec(m, seed, scene) for m in plan.methods)
+        specs.extend(TrialSpec(m, seed, scene, plan.opponent_behavior) for m in plan.methods)
 
     out_arg = out if out is not None else args.default_out if args.out is None else args.out
     with owned_out(out_arg, "trials.jsonl", args.resume) as (out, jsonl):
         # The same methods under the same labels, the same scenes and robot.
         identity = experiment_identity(plan.robot, plan.opponents)
+        # before run.json is written: records of other opponents must not get this run's manifest
+        check_record_value(jsonl, "opponent_behavior", plan.opponent_behavior, DEFAULT_BEHAVIOR,
+                           "opponent behaviour", args.resume)
         check_manifest(out / "run.json", plan.manifest(command), args.resume,
                        fixed={"opponents": "opponent count", "scenario": "scenario", "robot": "robot",
-                              **motion_key(out, plan.opponent_motion, args.resume)},
+                              **motion_key(out, plan.opponent_motion, args.resume),
+                              **behavior_key(out, plan.opponent_behavior, args.resume)},
                        table="methods",
                        provenance=provenance(getattr(args, "argv", None), plan.seeds, len(specs)),
                        identity=identity, records=jsonl)
