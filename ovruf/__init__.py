@@ -8,8 +8,16 @@ A user's method, outcome or opponent behaviour is a registration, not an edit (d
 """
 
 import importlib
+import os
+import sys
 
 __version__ = "0.1.0"
+
+# ovruf renders only offscreen (mujoco.Renderer), and MuJoCo picks its OpenGL backend when it is
+# first imported, which any command does long before it renders. On Linux EGL works with a GPU or
+# with Mesa's software EGL and needs no display; elsewhere MuJoCo's own default stays.
+if sys.platform.startswith("linux"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
 
 from .outcomes import register_outcome  # noqa: E402
 

@@ -165,3 +165,14 @@ def test_a_reader_that_goes_away_is_no_traceback(argv):
     err = proc.stderr.read().decode()
     proc.wait(timeout=60)
     assert "Traceback" not in err and "BrokenPipe" not in err, err
+
+
+def test_render_works_without_mujoco_gl_set(tmp_path):
+    # MuJoCo picks its OpenGL backend when first imported, which every command does before it renders
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    out = tmp_path / "v.mp4"
+    r = subprocess.run([sys.executable, "-m", "ovruf.cli", "render", "--methods", "ruf", "--fps", "2",
+                        "--duration", "1", "--panel", "64x64", "--out", str(out), "--no-progress"],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr[-1500:]
+    assert out.stat().st_size > 0
