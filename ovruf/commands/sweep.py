@@ -215,13 +215,13 @@ def _against_committed(result: dict, path: Path) -> None:
 
 def _fixed(out: Path, sweep, resume: bool) -> dict:
     """The manifest keys a resumed sweep must keep beside the method's, scene's and robot's: the
-    opponent motion (trials.motion_key), and the [holdout] table once its records exist or a run.json
-    names one (adding a [holdout] to a finished search is a way to run it)."""
+    opponent motion and behaviour (trials.later_keys), and the [holdout] table once its records
+    exist or a run.json names one (adding a [holdout] to a finished search is a way to run it)."""
     from ..files import read_json
-    from .trials import behavior_key, motion_key
+    from .trials import later_keys
 
-    fixed = {**motion_key(out, sweep.opponent_motion, resume),
-             **behavior_key(out, sweep.opponent_behavior, resume)}
+    fixed = later_keys(out, resume, opponent_motion=sweep.opponent_motion,
+                       opponent_behavior=sweep.opponent_behavior)
     named = False
     if resume and (out / "run.json").exists():
         try:

@@ -352,34 +352,26 @@ def make_plan(args, methods: list | None = None) -> Plan:
 # Records on disk
 
 
-def motion_key(out: Path, motion: str | None, resume: bool) -> dict:
-    """The opponent motion as a manifest key a resumed run must keep, except when the run being
-    resumed was written before there was one (its run.json lacks the key; its opponents were aimed)."""
+# Manifest keys added after runs were written without them: (key, its words in a message, the value
+# every run of before had).
+_LATER_KEYS = (("opponent_motion", "opponent motion", "aimed"),
+               ("opponent_behavior", "opponent behaviour", DEFAULT_BEHAVIOR))
+
+
+def later_keys(out: Path, resume: bool, **values) -> dict:
+    """The opponent motion and behaviour as manifest keys a resumed run must keep (values: this run's,
+    by key), except a key that the run being resumed was written without (an older run.json) while
+    this run asks for what that run had: aimed, scripted."""
     from ..files import read_json
 
-    if resume and motion == "aimed" and (out / "run.json").exists():
+    old = None
+    if resume and (out / "run.json").exists():
         try:
             old = read_json(out / "run.json", "run manifest")
         except UserError:
-            old = None  # check_manifest names the problem
-        if isinstance(old, dict) and "opponent_motion" not in old:
-            return {}
-    return {"opponent_motion": "opponent motion"}
-
-
-def behavior_key(out: Path, behavior: str, resume: bool) -> dict:
-    """The opponent behaviour as a manifest key a resumed run must keep, except when the run being
-    resumed was written before there was one (its run.json lacks the key; its opponents were scripted)."""
-    from ..files import read_json
-
-    if resume and behavior == DEFAULT_BEHAVIOR and (out / "run.json").exists():
-        try:
-            old = read_json(out / "run.json", "run manifest")
-        except UserError:
-            old = None  # check_manifest names the problem
-        if isinstance(old, dict) and "opponent_behavior" not in old:
-            return {}
-    return {"opponent_behavior": "opponent behaviour"}
+            pass  # check_manifest names the problem
+    return {key: words for key, words, before in _LATER_KEYS
+            if not (isinstance(old, dict) and key not in old and values[key] == before)}
 
 
 def execute(plan: Plan, args, command: str, reproduce: bool = False, out: str | Path | None = None,
@@ -412,8 +404,8 @@ def execute(plan: Plan, args, command: str, reproduce: bool = False, out: str | 
                            "opponent behaviour", args.resume)
         check_manifest(out / "run.json", plan.manifest(command), args.resume,
                        fixed={"opponents": "opponent count", "scenario": "scenario", "robot": "robot",
-                              **motion_key(out, plan.opponent_motion, args.resume),
-                              **behavior_key(out, plan.opponent_behavior, args.resume)},
+                              **later_keys(out, args.resume, opponent_motion=plan.opponent_motion,
+                                           opponent_behavior=plan.opponent_behavior)},
                        table="methods",
                        provenance=provenance(getattr(args, "argv", None), plan.seeds, len(specs)),
                        identity=identity, records=jsonl)
