@@ -1,5 +1,9 @@
 """ovruf: the Obstacle's Velocity-Informed Ring Univector Field (OV-RUF) in MuJoCo.
 
+Trials from Python, the code path of `ovruf trials` (README, "From Python"):
+
+    results = ovruf.run(["ruf", "ovruf"], seeds=range(100))   # Results: .records, .summary(), .paired_tests()
+
 A user's method, outcome or opponent behaviour is a registration, not an edit (docs/internals.md):
 
     ovruf.register_method(name, factory, params=None, summary="")   # a navigation method
@@ -19,11 +23,13 @@ __version__ = "0.1.0"
 if sys.platform.startswith("linux"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
+from .errors import UserError  # noqa: E402
 from .outcomes import register_outcome  # noqa: E402
 
 # Attributes loaded on first use (PEP 562): importing ovruf, as every submodule does, must not pull
 # in the navigation package and pyrvo, which scenes, robots and the controller do without.
-_LAZY = {"register_method": "ovruf.navigation.registry", "register_opponents": "ovruf.behaviors"}
+_LAZY = {"register_method": "ovruf.navigation.registry", "register_opponents": "ovruf.behaviors",
+         "run": "ovruf.api", "Results": "ovruf.api", "Method": "ovruf.navigation.registry"}
 
 
 def __getattr__(name):
@@ -32,4 +38,5 @@ def __getattr__(name):
     raise AttributeError(f"module 'ovruf' has no attribute {name!r}")
 
 
-__all__ = ["__version__", "register_method", "register_outcome", "register_opponents"]
+__all__ = ["__version__", "run", "Results", "Method", "UserError", "register_method", "register_outcome",
+           "register_opponents"]

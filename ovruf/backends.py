@@ -88,17 +88,19 @@ def add_retries_flag(parser) -> None:
 
 
 def check_options(backend: str, threads: int | None, address: str | None,
-                  retries: int | None = None) -> None:
+                  retries: int | None = None, flag: str = "--") -> None:
     """The --backend, --threads, --address and --retries flags, as UserErrors; the commands call it
-    before they write anything, and run_specs again for callers that come straight here."""
+    before they write anything, and run_specs again for callers that come straight here. `flag`
+    prefixes the names in messages ("": the keyword arguments of ovruf.run)."""
     if retries is not None and (isinstance(retries, bool) or not isinstance(retries, int) or retries < 0):
-        raise UserError(f"--retries: must be an integer >= 0, got {retries!r}")
+        raise UserError(f"{flag}retries: must be an integer >= 0, got {retries!r}")
     if backend not in BACKENDS:
-        raise UserError(f"--backend: unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
-    if threads is not None and threads < 1:
-        raise UserError(f"--threads: must be at least 1, got {threads}")
+        raise UserError(f"{flag}backend: unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
+        raise UserError(f"{flag}threads: must be at least 1, got {threads!r}")
     if backend == "local" and address is not None:
-        raise UserError("--address: only meaningful with --backend ray")
+        ray = "--backend ray" if flag else "backend='ray'"
+        raise UserError(f"{flag}address: only meaningful with {ray}")
 
 
 def _deliver(on_record, progress):

@@ -11,6 +11,7 @@ import platform
 import shlex
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import mujoco
@@ -49,9 +50,20 @@ def code_commit(exclude: tuple[str, ...] = ()) -> str | None:
     return commit or None
 
 
-def provenance(command_line: list[str] | None, seeds: range | None, trials: int) -> dict:
-    """One run's provenance. seeds: the seeds it covers (None for a fixed scene's repeats);
-    trials: how many trials it asked for, finished ones included."""
+def provenance(command_line: list[str] | str | None, seeds: Sequence[int] | None, trials: int) -> dict:
+    """One run's provenance. command_line: the words after `ovruf` (None: sys.argv's), or a string
+    kept as it is (a run from Python); seeds: the seeds it covers (None for a fixed scene's repeats),
+    a range as its start and count; trials: how many trials it asked for, finished ones included."""
+    if isinstance(command_line, str):
+        line = command_line
+    else:
+        line = shlex.join(["ovruf", *(sys.argv[1:] if command_line is None else command_line)])
+    if seeds is None:
+        seed_info = None
+    elif isinstance(seeds, range) and seeds.step == 1:
+        seed_info = {"start": seeds.start, "count": len(seeds)}
+    else:
+        seed_info = {"list": [int(s) for s in seeds], "count": len(seeds)}
     commit, dirty = git_commit()
     return {
         "ovruf_version": __version__,
@@ -61,7 +73,7 @@ def provenance(command_line: list[str] | None, seeds: range | None, trials: int)
         "cpu_count": os.cpu_count(),
         "git_commit": commit,
         "git_dirty": dirty,
-        "seeds": None if seeds is None else {"start": seeds.start, "count": len(seeds)},
+        "seeds": seed_info,
         "trials": int(trials),
-        "command_line": shlex.join(["ovruf", *(sys.argv[1:] if command_line is None else command_line)]),
+        "command_line": line,
     }

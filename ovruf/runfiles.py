@@ -331,28 +331,35 @@ def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[s
     write_text(path, json.dumps(new, indent=1, allow_nan=False) + "\n", "run manifest")
 
 
+def stamp(identity: dict | None) -> dict:
+    """The part of an experiment's identity every record carries (RECORD_IDENTITY)."""
+    return {k: identity[k] for k in RECORD_IDENTITY} if identity else {}
+
+
 def run_missing(jsonl: Path, specs: Sequence, resume: bool, desc: str,
                 annotate: Callable[[dict], dict] | None = None, progress: bool = True,
-                identity: dict | None = None, **run_options) -> None:
+                identity: dict | None = None, force_progress: bool = False, **run_options) -> None:
     """Run the specs whose (label, seed) the records in `jsonl` lack (all of them unless resuming),
     appending each record to `jsonl`, flushed, as its trial ends, so Ctrl-C or a crash keeps every
     finished trial.
 
     annotate(record) may add to a record before it is written; run_options go to
     backends.run_specs (backend, address, threads, robot, log_dir). A progress bar on stderr, when
-    `progress` and stderr is a terminal, counts all of `specs`, the finished ones included.
+    `progress` and stderr is a terminal (or `force_progress`), counts all of `specs`, the finished ones
+    included.
     identity (experiment_identity): its RECORD_IDENTITY part is written into every record
     (check_record_identity reads it back on --resume).
     """
-    stamp = {k: identity[k] for k in RECORD_IDENTITY} if identity else {}
+    marks = stamp(identity)
     done = {(r["method"], r["seed"]) for r in read_records(jsonl)} if resume else set()
     todo = [s for s in specs if (s.method.label, s.seed) not in done]
-    bar = progress_bar(progress, total=len(specs), initial=len(specs) - len(todo), desc=desc, unit="trial")
+    bar = progress_bar(progress, force=force_progress, total=len(specs), initial=len(specs) - len(todo),
+                       desc=desc, unit="trial")
     try:
         with open(jsonl, "a", encoding="utf-8") as fh:
 
             def on_record(record: dict) -> None:
-                record = {**relative_log(record, jsonl.parent), **stamp}
+                record = {**relative_log(record, jsonl.parent), **marks}
                 fh.write(record_line(annotate(record) if annotate else record))
                 fh.flush()  # a crash keeps every finished trial
 

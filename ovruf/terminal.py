@@ -8,10 +8,11 @@ import sys
 from tqdm import tqdm
 
 
-def progress_bar(enabled: bool = True, **kwargs) -> tqdm:
-    """A tqdm bar (kwargs as tqdm's) on stderr, disabled unless enabled and stderr is a terminal."""
-    return tqdm(file=sys.stderr, dynamic_ncols=True, disable=not (enabled and sys.stderr.isatty()),
-                **kwargs)
+def progress_bar(enabled: bool = True, force: bool = False, **kwargs) -> tqdm:
+    """A tqdm bar (kwargs as tqdm's) on stderr, disabled unless enabled and stderr is a terminal;
+    with `force`, whenever enabled (a notebook's stderr is no terminal, but shows a bar)."""
+    return tqdm(file=sys.stderr, dynamic_ncols=True,
+                disable=not (enabled and (force or sys.stderr.isatty())), **kwargs)
 
 
 def add_progress_flag(parser) -> None:

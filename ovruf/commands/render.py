@@ -78,7 +78,7 @@ def _check_numbers(args) -> tuple[int, int]:
 
 
 def _methods(args):
-    from .trials import parse_methods, split_methods
+    from ..api import parse_methods, split_methods
 
     words = args.methods if args.methods else [DEFAULT_METHODS]
     methods = parse_methods(split_methods(words))

@@ -215,10 +215,10 @@ def _against_committed(result: dict, path: Path) -> None:
 
 def _fixed(out: Path, sweep, resume: bool) -> dict:
     """The manifest keys a resumed sweep must keep beside the method's, scene's and robot's: the
-    opponent motion and behaviour (trials.later_keys), and the [holdout] table once its records
+    opponent motion and behaviour (api.later_keys), and the [holdout] table once its records
     exist or a run.json names one (adding a [holdout] to a finished search is a way to run it)."""
+    from ..api import later_keys
     from ..files import read_json
-    from .trials import later_keys
 
     fixed = later_keys(out, resume, opponent_motion=sweep.opponent_motion,
                        opponent_behavior=sweep.opponent_behavior)

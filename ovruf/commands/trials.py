@@ -23,34 +23,22 @@ Flags given on the command line win over the file.
 
 from __future__ import annotations
 
-import sys
-from dataclasses import dataclass
 from pathlib import Path
 
+from ..api import DEFAULT_OPPONENTS, Plan, check_labels, parse_methods, plan, split_methods
+from ..api import execute as execute_plan
 from ..assets import is_robot_name
 from ..backends import add_retries_flag
-from ..behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ..behaviors import check_behavior
 from ..errors import UserError
 from ..files import read_toml
-from ..provenance import provenance
-from ..runfiles import (
-    MAX_SEED,
-    MAX_TRIALS,
-    check_manifest,
-    check_record_value,
-    experiment_identity,
-    owned_out,
-    read_records,
-    run_missing,
-)
+from ..runfiles import MAX_SEED, MAX_TRIALS
 from ..terminal import add_progress_flag
 
 CONFIG_KEYS = ("trials", "seed", "opponents", "opponent_motion", "opponent_behavior", "scenario", "robot",
                "left_wheel", "right_wheel", "body", "methods")
 METHOD_KEYS = ("method", "params")
 DEFAULT_TRIALS = 100
-DEFAULT_OPPONENTS = 3
 
 
 def register(subparsers) -> None:
@@ -120,71 +108,7 @@ def add_run_arguments(p, default_out: str = "results/trials") -> None:
 
 
 # ---------------------------------------------------------------------------------------------------
-# The plan of a run
-
-
-@dataclass
-class Plan:
-    methods: list  # ovruf.navigation.Method, labels unique
-    seeds: range
-    opponents: int
-    scenario: object  # Scenario | None: None = the seeded protocol
-    robot: dict | None  # build_world's keywords, or None for the bundled robot
-    opponent_motion: str | None = "aimed"  # protocol scenes' (scenarios.MOTIONS); None: a fixed scene
-    opponent_behavior: str = "scripted"  # what the opponents do (ovruf.behaviors)
-
-    def manifest(self, command: str) -> dict:
-        """What fixes the records' meaning; a resumed run must agree with it."""
-        return {
-            "command": command,
-            "methods": {m.label: {"name": m.name, "params": m.params_dict()} for m in self.methods},
-            "opponents": None if self.scenario is not None else self.opponents,
-            "opponent_motion": self.opponent_motion,
-            "opponent_behavior": self.opponent_behavior,
-            "scenario": None if self.scenario is None else self.scenario.to_json(),
-            "robot": self.robot,
-        }
-
-
-def split_methods(items: list[str]) -> list[str]:
-    """Method specs from the flag's words. A comma separates methods, except before a `key=value`
-    with no `name:` of its own, which continues the previous method's parameters."""
-    out: list[str] = []
-    for item in items:
-        for token in item.split(","):
-            token = token.strip()
-            if not token:
-                continue
-            if out and "=" in token and ":" not in token:
-                out[-1] += "," + token
-            else:
-                out.append(token)
-    return out
-
-
-def parse_methods(specs: list[str], where: str = "--methods") -> list:
-    from ..navigation import parse_method
-
-    methods = []
-    for text in specs:
-        try:
-            methods.append(parse_method(text))
-        except (ValueError, TypeError) as exc:
-            raise UserError(f"{where}: {text}: {exc}") from None
-    return methods
-
-
-def _check_unique(methods: list, where: str) -> None:
-    """Labels name records, logs and table rows: unique, and free of characters that would break a
-    line of trials.jsonl's readers or of summary.md (a newline, a tab, any control character)."""
-    seen = set()
-    for m in methods:
-        if any(ord(ch) < 32 or ord(ch) == 127 for ch in m.label):
-            raise UserError(f"{where}: the label {m.label!r} holds a control character (a newline, a tab); "
-                            "labels are one line of printable text")
-        if m.label in seen:
-            raise UserError(f"{where}: the label {m.label!r} is given twice")
-        seen.add(m.label)
+# The plan of a run: ovruf.api's, from the flags and the file
 
 
 def read_config(path: str) -> tuple[dict, list | None]:
@@ -255,9 +179,9 @@ def read_config(path: str) -> tuple[dict, list | None]:
 
 
 def make_plan(args, methods: list | None = None) -> Plan:
-    """Flags over the config file over the defaults; every bad value is a UserError naming its flag."""
+    """Flags over the config file over the defaults, through ovruf.api.plan; every bad value is a
+    UserError naming its flag or the file's key."""
     from ..backends import check_options
-    from ..scenarios import check_opponents, load_scenario
 
     settings, config_methods = ({}, None)
     if getattr(args, "config", None):
@@ -269,6 +193,8 @@ def make_plan(args, methods: list | None = None) -> Plan:
 
     def src(name):
         """Where a setting came from, for messages: its flag, or the config file's key."""
+        if name == "seeds":
+            name = "trials" if getattr(args, "seed", None) is None and "seed" not in settings else "seed"
         if getattr(args, name, None) is None and name in settings:
             return f"{args.config}: {name}"
         return "--" + name.replace("_", "-")
@@ -288,7 +214,7 @@ def make_plan(args, methods: list | None = None) -> Plan:
 
             raise UserError(f"--methods: give at least one method (known: {', '.join(METHODS)}), "
                             "or a --config file with a [methods] table")
-        _check_unique(methods, where)
+        check_labels(methods, where)
     scenario_ref = pick("scenario")
     trials = pick("trials")
     if trials is None:
@@ -304,139 +230,44 @@ def make_plan(args, methods: list | None = None) -> Plan:
     if seed < 0 or seed + trials > MAX_SEED:
         raise UserError(f"{src('seed')}: seeds must lie in 0 .. 2^63 - 1, got {seed} .. {seed + trials - 1}")
     check_options(args.backend, args.threads, args.address, args.retries)
-
-    opponents = pick("opponents")
-    scenario = None
-    if scenario_ref is not None:
-        if opponents is not None:
-            raise UserError(f"{src('opponents')}: a fixed scenario ({src('scenario')}) sets its own "
-                            "opponents; give one or the other")
-        scenario = load_scenario(scenario_ref)
-        opponents = scenario.n_opponents
-    else:
-        opponents = DEFAULT_OPPONENTS if opponents is None else opponents
-        if opponents < 0:
-            raise UserError(f"{src('opponents')}: must be >= 0, got {opponents}")
-
-    check_opponents(opponents, f"{scenario_ref}: opponents" if scenario is not None else src("opponents"))
-    motion = pick("opponent_motion")
-    if scenario is not None:
-        if motion is not None:
-            raise UserError(f"{src('opponent_motion')}: a fixed scenario ({src('scenario')}) moves its "
-                            "opponents along its own paths; give one or the other")
-    elif motion is None:
-        motion = "aimed"
-    behavior = pick("opponent_behavior")
-    if behavior is not None:
-        behavior = check_behavior(behavior, src("opponent_behavior"))
-    elif scenario is not None and scenario.opponent_behavior is not None:
-        behavior = check_behavior(scenario.opponent_behavior, f"{scenario_ref}: opponent_behavior")
-    else:
-        behavior = DEFAULT_BEHAVIOR
-
-    robot = None
-    robot_kw = {k: pick(k) for k in ("robot", "left_wheel", "right_wheel", "body")}
-    if any(v is not None for v in robot_kw.values()):
-        from ..robot import load_robot, robot_ref
-
-        if robot_kw["robot"] is not None:  # a bundled name stays a name: a Ray worker resolves it too
-            robot_kw["robot"] = robot_ref(robot_kw["robot"], src("robot"))
-        # Check the robot now, before any output is written; the engine builds it again per world.
-        load_robot(robot_kw["robot"], left_wheel=robot_kw["left_wheel"],
-                   right_wheel=robot_kw["right_wheel"], body=robot_kw["body"])
-        robot = {k: v for k, v in robot_kw.items() if v is not None}
-    return Plan(methods, range(seed, seed + trials), int(opponents), scenario, robot, motion, behavior)
+    if scenario_ref is not None and pick("opponents") is not None:
+        # the file's or the flag's count is refused even when it equals the scene's
+        raise UserError(f"{src('opponents')}: a fixed scenario ({src('scenario')}) sets its own "
+                        "opponents; give one or the other")
+    return plan(methods, range(seed, seed + trials), robot=pick("robot"), scenario=scenario_ref,
+                opponents=pick("opponents"), opponent_behavior=pick("opponent_behavior"),
+                opponent_motion=pick("opponent_motion"), left_wheel=pick("left_wheel"),
+                right_wheel=pick("right_wheel"), body=pick("body"), names=src)
 
 
-# ---------------------------------------------------------------------------------------------------
-# Records on disk
-
-
-# Manifest keys added after runs were written without them: (key, its words in a message, the value
-# every run of before had).
-_LATER_KEYS = (("opponent_motion", "opponent motion", "aimed"),
-               ("opponent_behavior", "opponent behaviour", DEFAULT_BEHAVIOR))
-
-
-def later_keys(out: Path, resume: bool, **values) -> dict:
-    """The opponent motion and behaviour as manifest keys a resumed run must keep (values: this run's,
-    by key), except a key that the run being resumed was written without (an older run.json) while
-    this run asks for what that run had: aimed, scripted."""
-    from ..files import read_json
-
-    old = None
-    if resume and (out / "run.json").exists():
-        try:
-            old = read_json(out / "run.json", "run manifest")
-        except UserError:
-            pass  # check_manifest names the problem
-    return {key: words for key, words, before in _LATER_KEYS
-            if not (isinstance(old, dict) and key not in old and values[key] == before)}
-
-
-def execute(plan: Plan, args, command: str, reproduce: bool = False, out: str | Path | None = None,
+def execute(the_plan: Plan, args, command: str, reproduce: bool = False, out: str | Path | None = None,
             report=None) -> int:
-    """Run the plan's missing trials into DIR (`out`, else --out, else the command's default), then
-    write the report of all of DIR's records: report(records, out, order) -> (paths, rows), by default
-    report.write_report's."""
-    from ..engine import TrialSpec
+    """Run the plan's missing trials into DIR (`out`, else --out, else the command's default) through
+    ovruf.api.execute, then print each method's success and the files written. report(records, out,
+    order) -> (paths, rows), by default report.write_report's."""
     from ..report import write_report
-    from ..scenarios import protocol_scenario
-
-    # Seed-major order: an interrupted run still holds every method on its first seeds (paired).
-    # The scenes are drawn before anything is written, so that one that cannot be drawn writes nothing.
-    specs = []
-    for seed in plan.seeds:
-        scene = plan.scenario
-        if scene is None:
-            try:
-                scene = protocol_scenario(seed, plan.opponents, plan.opponent_motion)
-            except ValueError as exc:
-                raise UserError(f"--opponents: {exc}") from None
-        specs.extend(TrialSpec(m, seed, scene, plan.opponent_behavior) for m in plan.methods)
 
     out_arg = out if out is not None else args.default_out if args.out is None else args.out
-    with owned_out(out_arg, "trials.jsonl", args.resume) as (out, jsonl):
-        # The same methods under the same labels, the same scenes and robot.
-        identity = experiment_identity(plan.robot, plan.opponents)
-        # before run.json is written: records of other opponents must not get this run's manifest
-        check_record_value(jsonl, "opponent_behavior", plan.opponent_behavior, DEFAULT_BEHAVIOR,
-                           "opponent behaviour", args.resume)
-        check_manifest(out / "run.json", plan.manifest(command), args.resume,
-                       fixed={"opponents": "opponent count", "scenario": "scenario", "robot": "robot",
-                              **later_keys(out, args.resume, opponent_motion=plan.opponent_motion,
-                                           opponent_behavior=plan.opponent_behavior)},
-                       table="methods",
-                       provenance=provenance(getattr(args, "argv", None), plan.seeds, len(specs)),
-                       identity=identity, records=jsonl)
-        if plan.scenario is not None and len(plan.seeds) > 1:
-            print(f"ovruf {command}: note: the fixed scene {plan.scenario.name!r} is the same for every "
-                  "seed, and the physics is deterministic, so its trials repeat each other", file=sys.stderr)
-        run_missing(jsonl, specs, args.resume, command, progress=not args.no_progress, identity=identity,
-                    annotate=lambda record: {**record, "opponent_motion": plan.opponent_motion},
-                    backend=args.backend, address=args.address,
-                    threads=args.threads, robot=plan.robot, log_dir=None if args.no_logs else out / "logs",
-                    retries=args.retries)
-        records = read_records(jsonl)
-        order = [m.label for m in plan.methods]
-        if report is None:
-            paths, rows = write_report(records, out, reproduce=reproduce, title=f"Trials ({command})",
-                                       order=order)
-        else:
-            paths, rows = report(records, out, order)
-        for row in rows:  # in `order`, then labels only the records know; none without records
-            k, n = row["successes"], row["trials"]
-            if row.get("repeats_of"):
-                what = f"{n} identical repeats of" if n > 1 else "one trial of"
-                print(f"{row['method']}: {k}/{n} succeeded ({100 * k / n:.0f} %; {what} the fixed scene "
-                      f"{row['repeats_of']!r}, so no interval)")
-                continue
-            print(f"{row['method']}: {k}/{n} succeeded ({100 * k / n:.0f} %, "
-                  f"95 % interval {100 * row['success_ci_low']:.0f}-{100 * row['success_ci_high']:.0f} %)")
-        print(jsonl)
-        for key in ("csv", "md", "success", "trajectories"):
-            if paths[key].exists():
-                print(paths[key])
+    if report is None:
+        def report(records, o, order):
+            return write_report(records, o, reproduce=reproduce, title=f"Trials ({command})", order=order)
+    results, paths, rows = execute_plan(
+        the_plan, out=out_arg, resume=args.resume, logs=not args.no_logs, backend=args.backend,
+        address=args.address, threads=args.threads, retries=args.retries, progress=not args.no_progress,
+        command=command, command_line=getattr(args, "argv", None), report=report, flag="--")
+    for row in rows:  # in the plan's order, then labels only the records know; none without records
+        k, n = row["successes"], row["trials"]
+        if row.get("repeats_of"):
+            what = f"{n} identical repeats of" if n > 1 else "one trial of"
+            print(f"{row['method']}: {k}/{n} succeeded ({100 * k / n:.0f} %; {what} the fixed scene "
+                  f"{row['repeats_of']!r}, so no interval)")
+            continue
+        print(f"{row['method']}: {k}/{n} succeeded ({100 * k / n:.0f} %, "
+              f"95 % interval {100 * row['success_ci_low']:.0f}-{100 * row['success_ci_high']:.0f} %)")
+    print(results.out / "trials.jsonl")
+    for key in ("csv", "md", "success", "trajectories"):
+        if paths[key].exists():
+            print(paths[key])
     return 0
 
 
