@@ -47,3 +47,18 @@ def test_the_readme_plugin_example_runs_as_written(tmp_path):
     assert sorted(r["method"] for r in records) == ["straight", "straight", "straight:gain=2",
                                                      "straight:gain=2"]
     assert {r["params"]["gain"] for r in records} == {1.0, 2.0}
+
+
+def test_the_readme_python_api_example_runs_as_written(capsys):
+    """The README's `ovruf.run` example, run as written: its lines are the results' figures."""
+    import re
+
+    readme = (EXAMPLES.parent / "README.md").read_text()
+    section = readme[readme.index("## From Python: `ovruf.run`"):]
+    code = re.findall(r"```python\n(.*?)```", section, re.S)[0]
+    exec(compile(code, "README.md", "exec"), {})
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines[:3]] == ["printed", "tuned", "ruf"]
+    assert all(re.fullmatch(r"\S+ +\d+/30 \[\d+, \d+\] %", line) for line in lines[:3])
+    assert len(lines) == 3 + 3 + 1 and lines[3].startswith("printed vs tuned: ")
+    assert lines[-1].split()[0] in {"success", "collision", "wall", "timeout", "diverged"}
