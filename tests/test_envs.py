@@ -1,23 +1,29 @@
 """ovruf.envs, one env: Gymnasium's checker, the registration, the observation, actions, reward,
-episode ends, seeding, rendering and the refusals (docs/envs.md). The vector env and the reference
-methods are in test_envs_vector.py."""
+episode ends, seeding, rendering, opponent behaviours (a user's) and the refusals (docs/envs.md).
+The vector env and the reference methods are in test_envs_vector.py."""
 
 import math
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+import ovruf
+from ovruf import plugins
+from ovruf.engine import TrialSpec, run_trials
 from ovruf.envs import ENV_ID, MethodPolicy, NavigateEnv, RewardParams
 from ovruf.errors import UserError
-from ovruf.render import ComparisonRenderer
+from ovruf.navigation import parse_method
+from ovruf.render import ComparisonRenderer, TrialLog
 from ovruf.scenarios import OpponentPath, Scenario, Segment, protocol_scenario
 
 MAKE_ID = f"ovruf.envs:{ENV_ID}"
+KEEPER = Path(__file__).resolve().parent.parent / "examples" / "plugins" / "keeper.py"
 # the one warning check_env gives, by design: the heading action is in radians, not [-1, 1]
 HEADING_WARNING = "we recommend using a symmetric and normalized space"
 
@@ -43,6 +49,116 @@ def test_gymnasium_check_env_passes(action_type, observation_type):
     assert [m for m in messages if not any(e in m for e in expected)] == []
     assert env.observation_space == env.unwrapped.observation_space
     env.close()
+
+
+@pytest.mark.parametrize("behavior", ["pursue", "orca"])
+def test_gymnasium_check_env_passes_with_reacting_opponents(behavior):
+    env = NavigateEnv(opponent_behavior=behavior)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)  # its determinism checks: a seed gives one episode
+    assert [str(w.message) for w in caught if HEADING_WARNING not in str(w.message)] == []
+    assert env.config.opponent_behavior == behavior
+
+
+def _episode(env, policy, seed):
+    """The record and log of the policy's episode on seed."""
+    obs, _ = env.reset(seed=seed)
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        if terminated or truncated:
+            return info["record"], env.unwrapped.core.ended[0].log
+
+
+def _without_log(record: dict) -> dict:
+    return {k: v for k, v in record.items() if k != "log"}
+
+
+class Still:
+    """A user's opponents: each stands at its scene's start, whatever its path says."""
+
+    name = "still"
+
+    def __init__(self, setup):
+        self.start = np.zeros((setup.nsim, setup.k, 2))
+
+    def initialize_episode(self, slots, scenes, seeds):
+        self.start[slots] = [[p.start for p in sc.scenario.opponents] for sc in scenes]
+        return self.start[slots]
+
+    def command(self, state):
+        pos = self.start[state.sel]
+        return pos, np.zeros_like(pos)
+
+
+def test_a_users_behaviour_registered_here_moves_the_envs_opponents_as_the_engines():
+    ovruf.register_opponents("still", Still, "opponents that stand at their starts")
+    env = NavigateEnv(opponent_behavior="still")
+    policy = MethodPolicy("ruf", env)
+    theirs = run_trials([TrialSpec(parse_method("ruf"), seed, None, "still") for seed in (0, 1)])
+    for seed, engine in enumerate(theirs):
+        record, log = _episode(env, policy, seed)
+        assert record["opponent_behavior"] == "still" and _without_log(record) == _without_log(engine)
+        # the opponents never left their starts, where the scene's paths would have moved them
+        starts = np.array([p.start for p in protocol_scenario(seed).opponents])
+        assert np.abs(log["opp_pos"] - starts).max() < 2e-3
+    # and the plugin of examples/: its keepers slide along their own x, toward the robot's y
+    plugin = plugins.load_plugin(str(KEEPER))
+    try:
+        env = NavigateEnv(opponent_behavior="keeper")
+        record, log = _episode(env, MethodPolicy("ovruf", env), 3)
+        engine = run_trials([TrialSpec(parse_method("ovruf"), 3, None, "keeper")])[0]
+    finally:
+        plugins.unload(plugin)
+    assert _without_log(record) == _without_log(engine) and record["opponent_behavior"] == "keeper"
+    travel = np.ptp(log["opp_pos"], axis=0)  # (K, 2): how far each opponent went along x and y
+    assert travel[:, 0].max() < 2e-3 < travel[:, 1].min()
+
+
+class Broken(Still):
+    name = "broken"
+
+    def command(self, state):
+        raise KeyError("no such opponent")
+
+
+def test_a_broken_users_behaviour_is_a_one_line_error_naming_it():
+    ovruf.register_opponents("broken", Broken)
+    env = NavigateEnv(opponent_behavior="broken")
+    env.reset(seed=0)
+    with pytest.raises(UserError, match="opponent behaviour broken: command: ") as caught:
+        env.step(np.zeros(2, np.float32))
+    assert "\n" not in str(caught.value) and "KeyError: 'no such opponent'" in str(caught.value)
+
+
+def test_a_bad_behaviour_name_is_a_one_line_error_listing_the_known_ones():
+    ovruf.register_opponents("still", Still)
+    for bad, match in (("chase", "opponent_behavior: unknown opponent behaviour 'chase'; known: scripted, "
+                                 "pursue, orca, still"),
+                       (3, "opponent_behavior: expected an opponent behaviour's name \\(scripted, pursue, "
+                           "orca, still\\), got 3")):
+        with pytest.raises(ValueError, match=f"^{match}$") as caught:
+            gym.make(MAKE_ID, opponent_behavior=bad)
+        assert "\n" not in str(caught.value)
+
+
+def test_a_fixed_scenes_own_behaviour_is_the_default_and_a_keyword_wins():
+    # the opponent's path leads away from the robot, to the right; a pursuer turns back for it
+    away = OpponentPath((0.0, 1.0), (Segment(3.0, (0.3, 0.0)), Segment(17.0, (0.0, 0.0))))
+    scene = Scenario((-2.0, 0.0), (2.0, 0.0), (away,), "asks", opponent_behavior="pursue")
+    gap = {}
+    for kw in ({}, {"opponent_behavior": "scripted"}):
+        env = NavigateEnv(scenario=scene, **kw)
+        obs, _ = env.reset(seed=0)
+        for _ in range(300):  # the robot stands still for 3 s
+            obs, _, _, _, info = env.step(np.zeros(2, np.float32))
+        gap[env.config.opponent_behavior] = math.hypot(obs[4], obs[5])
+        # a frame of the running episode names reacting opponents on its clock line, as ovruf render's
+        assert TrialLog.load(env.core.episode_log(0)).behavior == env.config.opponent_behavior
+    start = math.dist((-2.0, 0.0), (0.0, 1.0))
+    assert gap["pursue"] < start - 0.2 and gap["scripted"] > start + 0.2, gap
+    with pytest.raises(ValueError, match="scenario 'odd': opponent_behavior: unknown opponent behaviour"):
+        NavigateEnv(scenario=Scenario((-2.0, 0.0), (2.0, 0.0), name="odd", opponent_behavior="chase"))
 
 
 def test_import_ovruf_alone_does_not_import_gymnasium_and_make_needs_no_import_of_ours():
@@ -204,7 +320,7 @@ def test_rgb_array_draws_the_panel_ovruf_render_draws(tmp_path):
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [
-    ({"opponent_behavior": "pursue"}, "opponent_behavior: unknown behaviour 'pursue'"),
+    ({"opponent_behavior": "chase"}, "opponent_behavior: unknown opponent behaviour 'chase'"),
     ({"action_type": "velocity"}, "action_type"),
     ({"observation_type": "image"}, "observation_type"),
     ({"label": "ovruf"}, "label: 'ovruf' names the registered method"),

@@ -1,7 +1,7 @@
 """ovruf.envs on mujoco.batch: the vector env is N single envs bit for bit (autoresets included), and
 MethodPolicy makes an episode the trial `ovruf trials` runs, bit for bit: the six built-in methods on
-seeds 0-19 against the golden records and logs (tests/golden, the engine's), plugins against
-run_trials."""
+seeds 0-19 against the golden records and logs (tests/golden, the engine's), under the reacting
+opponents (pursue, orca) against run_trials' records and logs, plugins against run_trials."""
 
 import gzip
 import hashlib
@@ -47,6 +47,12 @@ def _make_vec(n, **kw):
     return gym.make_vec(MAKE_ID, num_envs=n, vectorization_mode="vector_entry_point", **kw)
 
 
+def _engine(methods, seeds, behavior, log_dir=None):
+    """ovruf trials' records of these methods on these seeds under `behavior`: the engine's own."""
+    specs = [TrialSpec(parse_method(m), s, None, behavior) for m, s in zip(methods, seeds, strict=True)]
+    return run_trials(specs, log_dir=log_dir)
+
+
 def _first_episodes(env, policy, n):
     """Step until each of n sub-envs (autoreset disabled) has ended: {sub-env: (record, log)}."""
     obs, ended = None, {}
@@ -77,6 +83,42 @@ def test_every_built_in_method_on_seeds_0_to_19_is_its_golden_trial_bit_for_bit(
             assert _digest(log[key]) == value, f"{where}: log {key}"
         outcomes.add(record["outcome"])
     assert {"success", "collision"} <= outcomes
+
+
+@pytest.mark.parametrize("behavior", ["pursue", "orca"])
+def test_every_built_in_method_under_reacting_opponents_is_the_engines_trial_bit_for_bit(behavior, tmp_path):
+    # one vector env (autoreset disabled: sub-envs end at their own steps and stand still, the reacting
+    # part then seeing only the running ones, as the engine's batch thins out) against run_trials
+    seeds = [0, 1, 2, 3]
+    methods = [m for m in BUILT_IN for _ in seeds]
+    seeds = seeds * len(BUILT_IN)
+    env = _make_vec(len(methods), autoreset_mode="disabled", opponent_behavior=behavior)
+    policy = MethodPolicy(methods, env)
+    env.reset(seed=seeds)
+    ended = _first_episodes(env, policy, len(methods))
+    theirs = _engine(methods, seeds, behavior, log_dir=tmp_path)
+    outcomes = set()
+    for i, record in enumerate(theirs):
+        where = f"{methods[i]} seed {seeds[i]} under {behavior}"
+        ours, log = ended[i]
+        assert ours["opponent_behavior"] == behavior, where
+        assert record["method"] == methods[i] and record["seed"] == seeds[i], where
+        for key in ("outcome", "time_to_goal", "path_length"):
+            assert _line(ours[key]) == _line(record[key]), f"{where}: {key}"
+        assert _line(_without_log(ours)) == _line(_without_log(record)), where
+        with np.load(record["log"]) as engine_log:  # every array: the opponents' paths too
+            for key in engine_log.files:
+                if key != "meta":
+                    assert _digest(log[key]) == _digest(engine_log[key]), f"{where}: log {key}"
+            assert json.loads(str(log["meta"])) == json.loads(str(engine_log["meta"])), where
+        outcomes.add(record["outcome"])
+    # pursuers catch some robots; ORCA's opponents, avoiding the robot, let nearly every one through
+    assert {"success", "collision"} <= outcomes if behavior == "pursue" else "success" in outcomes, outcomes
+    # the behaviour reacted: the opponents' paths are not the scripted ones of the same trials
+    scripted = _engine(methods[:1], seeds[:1], "scripted", log_dir=tmp_path / "scripted")
+    with np.load(scripted[0]["log"]) as a:
+        n = min(len(a["opp_pos"]), len(ended[0][1]["opp_pos"]))
+        assert not np.allclose(a["opp_pos"][:n], ended[0][1]["opp_pos"][:n], atol=0.05)
 
 
 @dataclass(frozen=True)
@@ -182,6 +224,38 @@ def test_the_vector_env_is_n_single_envs_bit_for_bit_autoresets_included():
     assert len({r["seed"] for r in records[0]}) == len(records[0])
     # the reference's episodes, the first and those after autoresets, are ORCA's trials
     theirs = run_trials([TrialSpec(parse_method("orca"), r["seed"]) for r in records[0]])
+    assert [_without_log(r) for r in records[0]] == [_without_log(r) for r in theirs]
+
+
+@pytest.mark.parametrize("behavior", ["pursue", "orca"])
+def test_the_vector_env_under_reacting_opponents_is_n_single_envs_autoresets_included(behavior):
+    # sub-env 0 follows OV-RUF from one episode to the next, 1 stands still (pursuers run it down), 2
+    # drives a seeded random policy: every episode under the behaviour, started on the seed the
+    # sub-env's generator draws, as each single env's reset() draws it
+    kw = dict(opponent_behavior=behavior)
+    vec = _make_vec(3, **kw)
+    singles = [NavigateEnv(**kw) for _ in range(3)]
+    vec_policy, single_policy = MethodPolicy(["ovruf", None, None], vec), MethodPolicy("ovruf", singles[0])
+    vo, _ = vec.reset(seed=[5, 6, 7])
+    for i, env in enumerate(singles):
+        o, _ = env.reset(seed=5 + i)
+        assert np.array_equal(o, vo[i])
+    rng = np.random.default_rng(0)
+
+    def actions_of(k):
+        a = np.zeros((3, 2), np.float32)
+        a[0] = vec_policy(None)[0]
+        assert np.array_equal(a[0], single_policy(None))
+        a[2] = rng.uniform([-np.pi, 0.0], [np.pi, 1.0])
+        return a
+
+    records = _compare_with_single_envs(vec, singles, actions_of, 1500)
+    assert all(r["opponent_behavior"] == behavior for rs in records for r in rs)
+    assert len(records[0]) >= 2  # autoresets, on new seeds
+    if behavior == "pursue":
+        assert len(records[1]) >= 2 and {r["outcome"] for r in records[1]} == {"collision"}
+    # the reference's episodes, the first and those after autoresets, are OV-RUF's trials
+    theirs = _engine(["ovruf"] * len(records[0]), [r["seed"] for r in records[0]], behavior)
     assert [_without_log(r) for r in records[0]] == [_without_log(r) for r in theirs]
 
 

@@ -12,6 +12,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..behaviors import BEHAVIORS, behavior_info
+from ..behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ..control import ControllerParams
 from ..errors import UserError
 from ..navigation import METHODS, OVRUFParams
@@ -21,8 +23,6 @@ from ..scenarios import Scenario, load_scenario
 
 ACTION_TYPES = ("heading", "torque")
 OBSERVATION_TYPES = ("box", "dict")
-# the opponents parts that exist (ovruf.part_opponents); there is no registry of behaviours yet
-OPPONENT_BEHAVIORS = ("scripted",)
 
 
 def _finite(name: str, value) -> float:
@@ -56,6 +56,19 @@ class RewardParams:
     def terminal(self) -> dict[str, float]:
         """The reward added on the step that ends an episode, by outcome."""
         return {"success": self.success, "collision": -self.collision, "wall": -self.wall}
+
+
+def _behavior(value, where: str = "opponent_behavior") -> str:
+    """A registered opponent behaviour's name (ovruf.behaviors, as ovruf trials --opponent-behavior
+    takes it: the built-ins and any registered with ovruf.register_opponents, installed plugins'
+    included)."""
+    if not isinstance(value, str) or not value.strip():
+        raise ValueError(f"{where}: expected an opponent behaviour's name ({', '.join(BEHAVIORS)}), "
+                         f"got {value!r}")
+    try:
+        return behavior_info(value.strip()).name
+    except ValueError as exc:  # "unknown opponent behaviour 'x'; known: scripted, pursue, orca, ..."
+        raise ValueError(f"{where}: {exc}") from None
 
 
 def _reward(value) -> RewardParams:
@@ -93,9 +106,11 @@ class EnvConfig:
     """An env's settings, as gymnasium.make("ovruf.envs:ovruf/Navigate-v0", **kwargs) takes them.
 
     robot: a bundled name or an MJCF file (None: the default robot). n_opponents: opponents of a
-    protocol scene (default 3; with a fixed scenario, its own count). opponent_behavior: how the
-    opponents move ("scripted": along their scene's paths). scenario: a Scenario, a named scene or a
-    scene file, run by every episode (None: protocol scenes from seeds). action_type: "heading" or
+    protocol scene (default 3; with a fixed scenario, its own count). opponent_behavior: what the
+    opponents do, a name of ovruf.behaviors as `ovruf trials --opponent-behavior` takes it: "scripted"
+    (along their scene's paths), "pursue", "orca", or one registered with ovruf.register_opponents
+    (None: a fixed scenario's own opponent_behavior, else "scripted"). scenario: a Scenario, a named
+    scene or a scene file, run by every episode (None: protocol scenes from seeds). action_type: "heading" or
     "torque"; observation_type: "box" or "dict". observed_opponents: the K nearest opponents the
     observation holds (default n_opponents). reward: RewardParams or a mapping of its fields.
     controller: ControllerParams of the heading and speed loops. label: the method label of the
@@ -104,7 +119,7 @@ class EnvConfig:
 
     robot: str | Path | None = None
     n_opponents: int | None = None
-    opponent_behavior: str = "scripted"
+    opponent_behavior: str | None = None
     scenario: Scenario | str | Path | None = None
     action_type: str = "heading"
     observation_type: str = "box"
@@ -116,10 +131,6 @@ class EnvConfig:
     def __post_init__(self) -> None:
         if self.robot is not None and not isinstance(self.robot, str | Path):
             raise ValueError(f"robot: expected a bundled robot's name or an MJCF file, got {self.robot!r}")
-        if self.opponent_behavior not in OPPONENT_BEHAVIORS:
-            raise ValueError(f"opponent_behavior: unknown behaviour {self.opponent_behavior!r}; ovruf's "
-                             f"opponents are {' or '.join(repr(b) for b in OPPONENT_BEHAVIORS)} (they follow "
-                             "their scene's paths)")
         for name, allowed in (("action_type", ACTION_TYPES), ("observation_type", OBSERVATION_TYPES)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name}: expected {' or '.join(repr(a) for a in allowed)}, "
@@ -128,6 +139,14 @@ class EnvConfig:
         if scenario is not None:
             scenario = resolve_scenario(scenario, "scenario")
             object.__setattr__(self, "scenario", scenario)
+        if self.opponent_behavior is not None:
+            behavior = _behavior(self.opponent_behavior)
+        elif scenario is not None and scenario.opponent_behavior is not None:
+            # as ovruf trials --scenario FILE runs the file's behaviour unless a flag says another
+            behavior = _behavior(scenario.opponent_behavior, f"scenario {scenario.name!r}: opponent_behavior")
+        else:
+            behavior = DEFAULT_BEHAVIOR
+        object.__setattr__(self, "opponent_behavior", behavior)
         k = self.n_opponents
         if k is not None:
             k = integer("n_opponents", k, minimum=0)

@@ -23,11 +23,11 @@ from ..angles import wrap
 from ..engine import TrialSpec
 from ..protocol import V_MAX
 from ..scenarios import protocol_scenario
-from ..task import SlotContext, TrialState
+from ..task import SlotContext
 from ..world import build_world
 from .config import EnvConfig, PolicyDriver
 from .observation import Observer
-from .task import EnvTask
+from .task import EnvTask, rows_of
 
 
 @dataclasses.dataclass
@@ -49,7 +49,8 @@ class EnvCore:
                                         nthread=0 if threads is None else int(threads))
         self.view = self.world.view(self.batch)
         self.driver = PolicyDriver(config.label)
-        self.task = EnvTask(self.world, self.view, nsim, TrialSpec(self.driver, 0, None),
+        self.behavior = config.opponent_behavior
+        self.task = EnvTask(self.world, self.view, nsim, TrialSpec(self.driver, 0, None, self.behavior),
                             controller_params=config.controller, action_type=config.action_type)
         self.navigation, self.drive = self.task.navigation, self.task.drive
         self.dt, self.substeps, self.max_steps = self.task.dt, self.task.substeps, self.task.max_steps
@@ -104,7 +105,8 @@ class EnvCore:
         """Begin new episodes in slots (sorted) on these seeds and scenes; running ones stop unrecorded."""
         for s in slots[self.running[slots]].tolist():
             self.task.abandon(s)
-        specs = [TrialSpec(self.driver, int(seed), scene) for seed, scene in zip(seeds, scenes, strict=True)]
+        specs = [TrialSpec(self.driver, int(seed), scene, self.behavior)
+                 for seed, scene in zip(seeds, scenes, strict=True)]
         self.task.start(slots, specs)
         ctx = self.ctx
         ctx.step[slots] = 0
@@ -287,7 +289,8 @@ class EnvCore:
             rows[name][-1] = rows[name][-2] if n > 1 else (-1 if name == "obstacle" else 0)
         log = self.task.trial_log(s, s, rows, n)
         method = self.policy.method_of(s) if self.exact[s] and self.policy is not None else self.driver
-        log["meta"] = {"label": method.label, "cases": {str(c): name for c, name in method.info.cases}}
+        log["meta"] = {"label": method.label, "cases": {str(c): name for c, name in method.info.cases},
+                       "opponent_behavior": self.behavior}  # a frame names reacting opponents, as a video
         return log
 
     # -- a reference method --------------------------------------------------------------------------
@@ -325,10 +328,7 @@ class EnvCore:
         sel = slice(None)
         if rows is not None:
             sel = rows
-            state = TrialState(state.H[rows], state.theta[rows], state.omega[rows], state.v[rows],
-                               state.Vr[rows], state.T[rows], state.O[rows], state.Vo[rows], state.k[rows],
-                               state.dt, state.max_steps, rows, rows, state.touched_opponent[rows],
-                               state.touched_wall[rows], state.warnings[rows])
+            state = rows_of(state, rows)
         F, v_des, case, obstacle = self.policy.navigate(state)
         if self.config.action_type == "heading":
             has = (F[:, 0] != 0.0) | (F[:, 1] != 0.0)

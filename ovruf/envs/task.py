@@ -5,6 +5,10 @@ rules, logs and records as `ovruf trials`. Only where the command comes from dif
 parts: CommandNavigation hands the task the heading (or nothing) the env was given for each slot, and
 CommandDrive turns it into wheel torques, through the Controller as TorqueDrive does, or passes
 torques through. Each episode of a slot is a trial of that slot (trial index = slot).
+
+The opponents part is the engine's own, of the env's opponent behaviour (ovruf.behaviors: scripted,
+pursue, orca or a user's), built by behaviors.make_opponents as ProtocolTask builds it; RunningOpponents
+only keeps from it the slots whose episode has ended, which the engine would no longer command.
 """
 
 from __future__ import annotations
@@ -13,7 +17,16 @@ import numpy as np
 
 from ..part_drive import TorqueDrive
 from ..protocol import CONTROL_SUBSTEPS
-from ..task import ProtocolTask
+from ..task import ProtocolTask, TrialState
+
+
+def rows_of(state: TrialState, rows: np.ndarray) -> TrialState:
+    """The TrialState of some of state's rows (slot ids, sorted), as the engine hands a part the
+    active slots once some have ended: ids and sel both these rows."""
+    return TrialState(state.H[rows], state.theta[rows], state.omega[rows], state.v[rows], state.Vr[rows],
+                      state.T[rows], state.O[rows], state.Vo[rows], state.k[rows], state.dt, state.max_steps,
+                      rows, rows, state.touched_opponent[rows], state.touched_wall[rows],
+                      state.warnings[rows])
 
 
 class CommandNavigation:
@@ -88,11 +101,52 @@ class CommandDrive(TorqueDrive):
             c.integral[:] = saved
 
 
+class RunningOpponents:
+    """The behaviour's opponents part, shown only the slots whose episode runs.
+
+    The env's task acts on every slot at every step (a Gymnasium step commands all sub-envs), an ended
+    one's too: it stands still (autoreset disabled) or starts again after this step's physics. The
+    engine commands only its running trials, and a reactive part may hold nothing for an ended one
+    (orca frees its simulator at end_episode), so the part sees the running rows alone, as the
+    engine's rows, and an ended slot's servos keep their last setpoints (no physics steps it).
+    """
+
+    def __init__(self, part, nsim: int, k: int):
+        self.part = part
+        self.name = getattr(part, "name", "custom")
+        self.running = np.zeros(nsim, dtype=bool)
+        self.pos = np.zeros((nsim, k, 2))
+        self.vel = np.zeros((nsim, k, 2))
+
+    def initialize_episode(self, slots, scenes, seeds) -> np.ndarray:
+        start = self.part.initialize_episode(slots, scenes, seeds)
+        self.running[slots] = True
+        return start
+
+    def command(self, state):
+        ids = state.ids
+        running = self.running[ids]
+        if running.all():
+            pos, vel = self.part.command(state)
+        else:
+            pos, vel = self.pos[ids].copy(), self.vel[ids].copy()
+            if running.any():
+                pos[running], vel[running] = self.part.command(rows_of(state, ids[running]))
+        self.pos[ids], self.vel[ids] = pos, vel
+        return pos, vel
+
+    def end_episode(self, slot: int) -> None:
+        self.running[slot] = False
+        self.part.end_episode(slot)
+
+
 class EnvTask(ProtocolTask):
     """ProtocolTask over the env's slots, each running one episode (a trial) at a time.
 
     start(slots, specs) begins the slots' episodes: spec i is the TrialSpec of slots[i] (its driver
-    as the method, its seed, its scene). Every episode draws its own scene.
+    as the method, its seed, its scene, the env's opponent behaviour). Every episode draws its own
+    scene, and its behaviour part is told its seed (orca's draws, PCG64([seed, 1])).
+    placeholder: a TrialSpec with the env's behaviour, which builds the part.
     """
 
     def __init__(self, world, view, nsim: int, placeholder, controller_params=None, action_type="heading"):
@@ -100,6 +154,7 @@ class EnvTask(ProtocolTask):
         super().__init__(world, view, [placeholder] * nsim, nsim, controller_params=controller_params,
                          navigation=CommandNavigation(nsim),
                          drive=CommandDrive(world, view, nsim, dt, controller_params, action_type))
+        self.opponents = self.parts["opponents"] = RunningOpponents(self.opponents, nsim, self.k)
         self.specs = list(self.specs)
         self.scene_key = list(self.scene_key)
         self._episodes = 0
@@ -108,6 +163,9 @@ class EnvTask(ProtocolTask):
         for s, spec in zip(slots.tolist(), specs, strict=True):
             self._episodes += 1
             self.specs[s] = spec
+            # ProtocolTask tells the behaviour spec_seed[trial], read once from the specs it was made
+            # with: here a slot's trial changes seed with every episode
+            self.spec_seed[s] = int(spec.seed)
             # a key of its own: a setpoint table is shared only by the slots of one episode (one)
             self.scene_key[s] = ("episode", self._episodes)
         self.initialize_episode(slots, slots)
