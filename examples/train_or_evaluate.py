@@ -2,6 +2,7 @@
 
     python examples/train_or_evaluate.py --out results/env_eval             # 100 seeds
     python examples/train_or_evaluate.py --seeds 5 --out results/env_quick  # a quick look
+    python examples/train_or_evaluate.py --opponent-behavior pursue        # opponents that chase
 
 Each policy runs once on every protocol seed 0 .. N-1, in one vector env (ovruf/Navigate-v0, every
 sub-env in one mujoco.batch.Batch): a random policy, and OV-RUF through MethodPolicy, labelled
@@ -9,7 +10,8 @@ sub-env in one mujoco.batch.Batch): a random policy, and OV-RUF through MethodPo
 record goes to OUT/trials.jsonl, one line per episode, the format of `ovruf trials`; then ovruf's
 report reads it like any other run: OUT/summary.md and summary.csv, with Wilson intervals and exact
 McNemar tests between every pair on the shared seeds. "ovruf-env" and "ovruf" are the same trials
-(McNemar p = 1, no discordant seed): the env is the benchmark.
+(McNemar p = 1, no discordant seed): the env is the benchmark. --opponent-behavior NAME runs every
+episode and every baseline under that behaviour (scripted, pursue, orca, as ovruf trials takes it).
 
 To evaluate a trained policy, add it to POLICIES: a function of the vector env returning a function
 from the batched observation to the batched action (a Stable-Baselines3 model: lambda env: lambda obs:
@@ -45,10 +47,10 @@ def ovruf_policy(env):
 POLICIES = {"random": random_policy, "ovruf-env": ovruf_policy}
 
 
-def evaluate(label: str, make_policy, seeds: list[int]) -> list[dict]:
-    """One episode per seed, all at once: the records, in the order of the seeds."""
+def evaluate(label: str, make_policy, seeds: list[int], behavior: str = "scripted") -> list[dict]:
+    """One episode per seed, all at once, under the opponent behaviour: the records, in seed order."""
     env = gym.make_vec(f"ovruf.envs:{ENV_ID}", num_envs=len(seeds), vectorization_mode="vector_entry_point",
-                       autoreset_mode="disabled", label=label)
+                       autoreset_mode="disabled", label=label, opponent_behavior=behavior)
     policy = make_policy(env)
     obs, _ = env.reset(seed=seeds)
     records: dict[int, dict] = {}
@@ -68,6 +70,8 @@ def main(argv=None) -> int:
     p.add_argument("--baselines", default="ruf,fruf,ovruf,apf,uvf,orca", metavar="METHODS",
                    help="built-in methods run through the engine on the same seeds, comma-separated "
                    "('' for none)")
+    p.add_argument("--opponent-behavior", default="scripted", metavar="NAME",
+                   help="what the opponents do: scripted (default), pursue, orca")
     a = p.parse_args(argv)
     if a.seeds < 1:
         p.error("--seeds: must be >= 1")
@@ -76,15 +80,17 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     records = []
     for label, make in POLICIES.items():
-        mine = evaluate(label, make, seeds)
+        mine = evaluate(label, make, seeds, a.opponent_behavior)
         print(f"{label}: {sum(r['outcome'] == 'success' for r in mine)}/{len(seeds)} successes")
         records += mine
     baselines = [parse_method(m) for m in a.baselines.split(",") if m.strip()]
-    records += run_trials([TrialSpec(m, s) for m in baselines for s in seeds])
+    records += run_trials([TrialSpec(m, s, None, a.opponent_behavior) for m in baselines for s in seeds])
     jsonl = out / "trials.jsonl"
     jsonl.write_text("".join(record_line(r) for r in records))
     # read back as any run is read (each record checked field by field), then reported
-    paths, rows = write_report(read_records(jsonl, repair=False), out, title="Policies in ovruf/Navigate-v0")
+    title = "Policies in ovruf/Navigate-v0" + ("" if a.opponent_behavior == "scripted"
+                                               else f", {a.opponent_behavior} opponents")
+    paths, rows = write_report(read_records(jsonl, repair=False), out, title=title)
     for row in rows:
         print(f"  {row['method']:<12} success {row['success_rate']:.0%}")
     print(f"wrote {jsonl} and {paths['md']}")

@@ -4,6 +4,8 @@ record reader take like any other, beside the built-ins on the same seeds."""
 import importlib.util
 from pathlib import Path
 
+import pytest
+
 from ovruf.metrics import paired_tests
 from ovruf.runfiles import read_records
 
@@ -18,10 +20,13 @@ def _example():
     return mod
 
 
-def test_the_example_writes_a_run_the_reports_read_and_its_ovruf_is_ovruf_trials(tmp_path):
+@pytest.mark.parametrize("behavior", ["scripted", "pursue"])
+def test_the_example_writes_a_run_the_reports_read_and_its_ovruf_is_ovruf_trials(tmp_path, behavior):
     out = tmp_path / "eval"
-    assert _example().main(["--seeds", "3", "--baselines", "ovruf", "--out", str(out)]) == 0
+    argv = ["--seeds", "3", "--baselines", "ovruf", "--out", str(out), "--opponent-behavior", behavior]
+    assert _example().main(argv) == 0
     records = read_records(out / "trials.jsonl", repair=False)  # checked field by field
+    assert {r["opponent_behavior"] for r in records} == {behavior}
     by = {(r["method"], r["seed"]): r for r in records}
     assert sorted(by) == sorted((m, s) for m in ("random", "ovruf-env", "ovruf") for s in range(3))
     for seed in range(3):

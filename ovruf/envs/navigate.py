@@ -1,6 +1,7 @@
 """NavigateEnv: ovruf/Navigate-v0, one robot crossing the field among opponents (docs/envs.md).
 
-One episode is one trial of `ovruf trials`: the same world (MuJoCo at 2 ms), scene, opponents,
+One episode is one trial of `ovruf trials`: the same world (MuJoCo at 2 ms), scene, opponents (any
+behaviour of ovruf.behaviors, as --opponent-behavior: scripted, pursue, orca or a registered one),
 controller, outcome rules and record; one step is one control step (10 ms, 5 physics steps).
 """
 
@@ -75,7 +76,9 @@ class NavigateEnv(gym.Env):
     """ovruf/Navigate-v0. Keyword arguments: those of EnvConfig (robot, n_opponents,
     opponent_behavior, scenario, action_type, observation_type, observed_opponents, reward,
     controller, label), render_mode ("rgb_array" or None) and render_size (width, height in pixels,
-    multiples of 16)."""
+    multiples of 16). opponent_behavior: "scripted", "pursue", "orca" or any name registered with
+    ovruf.register_opponents (None: a fixed scenario's own, else "scripted"); reset(seed=s) is then
+    trial s of `ovruf trials --opponent-behavior NAME`."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
 

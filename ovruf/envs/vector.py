@@ -6,7 +6,8 @@
 Gymnasium's next-step autoreset (its default): the step after a sub-env's episode ends starts its next
 episode instead (reward 0, not terminated, the action ignored), on a scene seed drawn from that
 sub-env's generator, as NavigateEnv.reset() draws one. So sub-env i, reset with seed s + i and given
-the same actions, is a NavigateEnv reset with seed s + i and reset() after each episode, bit for bit.
+the same actions, is a NavigateEnv reset with seed s + i and reset() after each episode, bit for bit,
+under any opponent behaviour (every sub-env runs the env's: its part told each episode's seed).
 """
 
 from __future__ import annotations
