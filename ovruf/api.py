@@ -28,6 +28,7 @@ from .metrics import aggregate, paired_tests
 from .navigation import Method, parse_method
 from .navigation.registry import MethodInfo
 from .plugins import load_entry_points, load_plugin
+from .protocol import DEFAULT_TIMESTEP, control_substeps
 from .provenance import provenance
 from .report import write_report
 from .robot import load_robot, robot_ref
@@ -60,6 +61,11 @@ class Plan:
     robot: dict | None = None  # build_world's keywords, or None for the bundled default robot
     opponent_motion: str | None = DEFAULT_MOTION  # protocol scenes' (scenarios.MOTIONS); None: a fixed scene
     opponent_behavior: str = "scripted"  # what the opponents do (ovruf.behaviors)
+    timestep: float = DEFAULT_TIMESTEP  # s, the physics step; control stays at 100 Hz
+
+    def world(self) -> dict:
+        """The engine's world keywords (build_world's): the robot's and the timestep."""
+        return {**(self.robot or {}), "timestep": self.timestep}
 
     def manifest(self, command: str) -> dict:
         """What fixes the records' meaning; a resumed run must agree with it."""
@@ -71,6 +77,7 @@ class Plan:
             "opponent_behavior": self.opponent_behavior,
             "scenario": None if self.scenario is None else self.scenario.to_json(),
             "robot": self.robot,
+            "timestep": self.timestep,
         }
 
     def specs(self, where: str = "opponents") -> list:
@@ -200,15 +207,26 @@ def _seeds(seeds, where: str) -> Sequence[int]:
     return seeds
 
 
+def check_timestep(timestep, where: str) -> float:
+    """A physics timestep in seconds that divides the 10 ms control period, or a UserError."""
+    if isinstance(timestep, bool) or not isinstance(timestep, int | float):
+        raise UserError(f"{where}: expected a number of seconds, got {timestep!r}")
+    try:
+        control_substeps(timestep)
+    except ValueError as exc:
+        raise UserError(f"{where}: {exc}") from None
+    return float(timestep)
+
+
 def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, opponent_behavior=None,
-         opponent_motion=None, left_wheel=None, right_wheel=None, body=None,
+         opponent_motion=None, left_wheel=None, right_wheel=None, body=None, timestep=None,
          names: Callable[[str], str] | None = None) -> Plan:
     """A checked Plan; every bad value is a UserError naming it (`names(key)`: its flag or file key,
     by default the keyword itself).
 
     opponents None: 3 on protocol scenes, and a fixed scenario's own (another count is refused).
     opponent_motion None: "aimed" on protocol scenes. opponent_behavior None: the scenario's, if it
-    names one, else "scripted".
+    names one, else "scripted". timestep None: 2 ms; it must divide the 10 ms control period.
     """
 
     name = names or (lambda key: key)
@@ -247,6 +265,8 @@ def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, o
     else:
         behavior = DEFAULT_BEHAVIOR
 
+    timestep = DEFAULT_TIMESTEP if timestep is None else check_timestep(timestep, name("timestep"))
+
     robot_kw = {"robot": robot, "left_wheel": left_wheel, "right_wheel": right_wheel, "body": body}
     robot_kw = {k: (str(v) if isinstance(v, Path) else v) for k, v in robot_kw.items() if v is not None}
     if robot_kw:
@@ -256,7 +276,8 @@ def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, o
         # Check the robot now, before any output is written; the engine builds it again per world.
         load_robot(robot_kw.get("robot"), left_wheel=robot_kw.get("left_wheel"),
                    right_wheel=robot_kw.get("right_wheel"), body=robot_kw.get("body"))
-    return Plan(tuple(methods), seeds, int(opponents), scenario, robot_kw or None, opponent_motion, behavior)
+    return Plan(tuple(methods), seeds, int(opponents), scenario, robot_kw or None, opponent_motion, behavior,
+                timestep)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -299,13 +320,14 @@ class Results:
 # Manifest keys added after runs were written without them: (key, its words in a message, the value
 # every run of before had).
 _LATER_KEYS = (("opponent_motion", "opponent motion", "aimed"),
-               ("opponent_behavior", "opponent behaviour", DEFAULT_BEHAVIOR))
+               ("opponent_behavior", "opponent behaviour", DEFAULT_BEHAVIOR),
+               ("timestep", "physics timestep", DEFAULT_TIMESTEP))
 
 
 def later_keys(out: Path, resume: bool, **values) -> dict:
-    """The opponent motion and behaviour as manifest keys a resumed run must keep (values: this run's,
-    by key), except a key that the run being resumed was written without (an older run.json) while
-    this run asks for what that run had: aimed, scripted."""
+    """The opponent motion and behaviour and the timestep as manifest keys a resumed run must keep
+    (values: this run's, by key), except a key that the run being resumed was written without (an
+    older run.json) while this run asks for what that run had: aimed, scripted, 2 ms."""
     old = None
     if resume and (out / "run.json").exists():
         try:
@@ -335,7 +357,7 @@ def execute(the_plan: Plan, out=None, resume: bool = False, logs: bool = True, b
     def annotate(record: dict) -> dict:
         return {**record, "opponent_motion": motion}
 
-    options = dict(backend=backend, address=address, threads=threads, robot=the_plan.robot, retries=retries)
+    options = dict(backend=backend, address=address, threads=threads, robot=the_plan.world(), retries=retries)
     if out is None:
         if resume:
             raise UserError("resume: only meaningful with out=DIR")
@@ -352,10 +374,12 @@ def execute(the_plan: Plan, out=None, resume: bool = False, logs: bool = True, b
         # before run.json is written: records of other opponents must not get this run's manifest
         check_record_value(jsonl, "opponent_behavior", the_plan.opponent_behavior, DEFAULT_BEHAVIOR,
                            "opponent behaviour", resume)
+        check_record_value(jsonl, "timestep", the_plan.timestep, DEFAULT_TIMESTEP, "physics timestep", resume)
         check_manifest(out / "run.json", the_plan.manifest(command), resume,
                        fixed={"opponents": "opponent count", "scenario": "scenario", "robot": "robot",
                               **later_keys(out, resume, opponent_motion=motion,
-                                           opponent_behavior=the_plan.opponent_behavior)},
+                                           opponent_behavior=the_plan.opponent_behavior,
+                                           timestep=the_plan.timestep)},
                        table="methods",
                        provenance=provenance(command_line, the_plan.seeds, len(specs)),
                        identity=identity, records=jsonl)
@@ -374,9 +398,9 @@ def execute(the_plan: Plan, out=None, resume: bool = False, logs: bool = True, b
 
 
 def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, opponent_behavior="scripted", *,
-        opponent_motion=None, out=None, resume: bool = False, logs: bool = True, backend: str = "local",
-        address: str | None = None, threads: int | None = None, retries: int | None = None,
-        progress: bool = False, plugins: Sequence[str] = ()) -> Results:
+        opponent_motion=None, timestep=None, out=None, resume: bool = False, logs: bool = True,
+        backend: str = "local", address: str | None = None, threads: int | None = None,
+        retries: int | None = None, progress: bool = False, plugins: Sequence[str] = ()) -> Results:
     """Run trials of navigation methods, as `ovruf trials` does, and return their Results.
 
     methods: a name ("ovruf"), a spec ("ovruf:weights=0.5/0.5/1/1", several comma-separated), a Method,
@@ -387,6 +411,7 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
         its own opponents (an `opponents` other than 3 or its count is refused).
     opponents: opponents in each protocol scene. opponent_behavior: what they do (scripted, pursue,
         orca, or a registered behaviour). opponent_motion: "aimed" (default) or "random".
+    timestep: the physics step in seconds (default 0.002); it must divide the 10 ms control period.
     out: a directory for trials.jsonl, run.json, logs (unless logs=False) and the report; None (the
         default) writes nothing. resume: keep out's records and run only the missing trials.
     backend: "local" (this process, `threads` threads) or "ray" (`address`: join a cluster; None: a
@@ -405,7 +430,7 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
                     opponents=None if fixed and opponents == DEFAULT_OPPONENTS else opponents,
                     opponent_behavior=None if fixed and opponent_behavior == DEFAULT_BEHAVIOR
                     else opponent_behavior,
-                    opponent_motion=opponent_motion)
+                    opponent_motion=opponent_motion, timestep=timestep)
     results, _, _ = execute(the_plan, out=out, resume=resume, logs=logs, backend=backend, address=address,
                             threads=threads, retries=retries, progress=progress, force_progress=progress,
                             command="run", command_line="ovruf.run(...) from Python")

@@ -91,7 +91,7 @@ def run_trials(
     """Run every trial; return their records in the order of specs.
 
     robot: None (models/robot.xml), a path, a mapping of build_world's keywords (robot or path,
-    left_wheel, right_wheel, body), or a built World (used as is for its opponent count).
+    left_wheel, right_wheel, body, timestep), or a built World (used as is for its opponent count).
     threads: the batch's threads (None: one per CPU). batch_size:
     simulations per Batch (None: DEFAULT_BATCH_SIZE, or fewer if there are fewer trials). log_dir:
     where each trial's `<label>_<seed>.npz` goes (None: logs are not saved). on_record(record) is

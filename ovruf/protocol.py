@@ -13,7 +13,9 @@ TIME_LIMIT = 20.0  # s of simulated time per trial
 GOAL_TOLERANCE = 0.1  # m, |H - T| at which a trial succeeds
 DANGER_RADIUS = 0.25  # m between centres: the danger zone of the time-in-danger metric
 V_MAX = 0.7  # m/s, the paper's robot top speed
-CONTROL_SUBSTEPS = 5  # physics steps per control step: 100 Hz on a 2 ms timestep
+CONTROL_PERIOD = 0.01  # s: navigation and control run at 100 Hz whatever the physics timestep
+DEFAULT_TIMESTEP = 0.002  # s, the physics timestep of models/field.xml (--timestep changes it)
+CONTROL_SUBSTEPS = 5  # physics steps per control step at the default timestep
 PROTOCOL_OPPONENTS = 3  # opponents of a protocol scene
 
 # Opponent home positions (m): a grid on the field away from the centre, where the opponents sit in
@@ -21,3 +23,19 @@ PROTOCOL_OPPONENTS = 3  # opponents of a protocol scene
 _HOME_X = (-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5)
 _HOME_Y = (1.5, -1.5, 0.9, -0.9)
 HOMES = tuple((x, y) for y in _HOME_Y for x in _HOME_X)
+
+
+def control_substeps(timestep: float) -> int:
+    """Physics steps per control step on `timestep` seconds; ValueError unless it divides the
+    control period (10 ms) into a whole number of steps."""
+    try:
+        timestep = float(timestep)
+    except (TypeError, ValueError):
+        raise ValueError(f"expected a number of seconds, got {timestep!r}") from None
+    if not 0 < timestep <= CONTROL_PERIOD:  # NaN fails here too
+        raise ValueError(f"must be in (0, {CONTROL_PERIOD}] s, got {timestep!r}")
+    n = round(CONTROL_PERIOD / timestep)
+    if abs(n * timestep - CONTROL_PERIOD) > 1e-12:
+        raise ValueError(f"must divide the 10 ms control period into whole steps (0.001, 0.002, 0.0025, "
+                         f"0.005, 0.01, ...), got {timestep!r}")
+    return n

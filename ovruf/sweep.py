@@ -50,12 +50,13 @@ from .errors import UserError
 from .files import read_toml
 from .metrics import aggregate, holm, paired_tests
 from .navigation import METHODS, Method, parse_method
+from .protocol import DEFAULT_TIMESTEP, control_substeps
 from .report import cell
 from .runfiles import MAX_SEED, MAX_TRIALS, jsonable
 from .scenarios import MOTIONS, NAMED_SCENARIOS, check_opponents, load_scenario, protocol_scenario
 
-TOP_KEYS = ("method", "seeds", "opponents", "opponent_motion", "opponent_behavior", "scenario", "params",
-            "grid", "random", "holdout")
+TOP_KEYS = ("method", "seeds", "opponents", "opponent_motion", "opponent_behavior", "timestep", "scenario",
+            "params", "grid", "random", "holdout")
 HOLDOUT_KEYS = ("seeds", "compare", "top")
 RANDOM_KEYS = ("n_samples", "seed")
 DISTRIBUTION_KEYS = ("low", "high", "log")
@@ -118,6 +119,7 @@ class Sweep:
     holdout: Holdout | None = None
     document: dict = field(default_factory=dict)  # the file as parsed: the study, to run again
     opponent_behavior: str = DEFAULT_BEHAVIOR  # what the opponents do (ovruf.behaviors)
+    timestep: float = DEFAULT_TIMESTEP  # s, the physics step (control stays at 100 Hz)
 
     @property
     def seeds(self) -> range:
@@ -132,6 +134,7 @@ class Sweep:
             "opponent_behavior": self.opponent_behavior,
             "scenario": None if self.scenario is None else self.scenario.to_json(),
             "robot": robot,
+            "timestep": self.timestep,
             "configurations": {c.label: c.method.params_dict() for c in self.configurations},
         }
         if self.holdout is not None:
@@ -219,6 +222,14 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
     else:
         behavior = DEFAULT_BEHAVIOR
 
+    timestep = doc.get("timestep", DEFAULT_TIMESTEP)
+    if isinstance(timestep, bool) or not isinstance(timestep, int | float):
+        fail("timestep", f"expected a number of seconds, got {timestep!r}")
+    try:
+        control_substeps(timestep)
+    except ValueError as exc:
+        fail("timestep", str(exc))
+
     fixed = doc.get("params", {})
     if not isinstance(fixed, dict):
         fail("params", "expected a table of parameter = value")
@@ -288,7 +299,7 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
                  "hold out")
         holdout = _holdout(doc["holdout"], range(start, start + count), configurations, fail)
     return Sweep(where, name, int(start), int(count), int(opponents), scenario, mode, keys, grid,
-                 tuple(configurations), motion, holdout, jsonable(doc), behavior)
+                 tuple(configurations), motion, holdout, jsonable(doc), behavior, float(timestep))
 
 
 def _holdout(table, training: range, configurations, fail) -> Holdout:

@@ -36,7 +36,7 @@ from .behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from .behaviors import OpponentSetup, make_opponents
 from .part_drive import TorqueDrive
 from .part_navigation import MethodNavigation
-from .protocol import CONTROL_SUBSTEPS, TIME_LIMIT
+from .protocol import TIME_LIMIT
 from .records import trial_meta, trial_record
 from .world import forward_speed
 
@@ -166,8 +166,8 @@ class ProtocolTask(Task):
                  opponents=None, drive=None):
         self.world, self.view, self.specs, self.nsim = world, view, specs, nsim
         self.k = int(world.n_opponents)
-        self.substeps = CONTROL_SUBSTEPS
-        self.dt = CONTROL_SUBSTEPS * float(world.model.opt.timestep)
+        self.substeps = world.substeps
+        self.dt = self.substeps * world.timestep
         self.max_steps = int(round(TIME_LIMIT / self.dt))
         rows = self.max_steps + 1  # state at t = 0, dt, ..., TIME_LIMIT
         self.t_grid = np.arange(rows) * self.dt
@@ -339,4 +339,5 @@ class ProtocolTask(Task):
         log = {**log, "meta": np.array(json.dumps(meta))}
         record = trial_record(spec, scenario, log, outcome, warning, time_to_goal, self.world.robot,
                               self.dt, n, self.behavior)
+        record["timestep"] = self.world.timestep  # the physics' (s); control is 100 Hz at any
         return log, record

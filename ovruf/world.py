@@ -35,7 +35,7 @@ from mujoco import batch as mjbatch
 
 from .assets import model_path
 from .errors import UserError
-from .protocol import HOMES
+from .protocol import HOMES, control_substeps
 from .robot import RobotInfo, load_robot
 
 FIELD_XML = model_path("field.xml")
@@ -56,19 +56,34 @@ def build_world(
     left_wheel: str | None = None,
     right_wheel: str | None = None,
     body: str | None = None,
+    timestep: float | None = None,
 ) -> World:
-    """Assemble and compile field + robot + n_opponents opponents. UserError on a bad robot file."""
+    """Assemble and compile field + robot + n_opponents opponents. UserError on a bad robot file.
+
+    timestep: the physics timestep in seconds (None: the field's 2 ms); it must divide the 10 ms
+    control period (ValueError otherwise), so that control stays at 100 Hz."""
     if not isinstance(n_opponents, (int, np.integer)) or n_opponents < 0:
         raise ValueError(f"n_opponents: must be a non-negative integer, got {n_opponents!r}")
     if n_opponents > len(HOMES):
         raise ValueError(f"n_opponents: at most {len(HOMES)} opponents fit the home grid, got {n_opponents}")
     spec = mujoco.MjSpec.from_file(str(FIELD_XML))
+    if timestep is not None:
+        try:
+            control_substeps(timestep)
+        except ValueError as exc:
+            raise ValueError(f"timestep: {exc}") from None
+        # the field's <option> is the parent's, which wins over any robot file's at attach
+        spec.option.timestep = float(timestep)
     child, info = load_robot(robot, left_wheel=left_wheel, right_wheel=right_wheel, body=body)
+    # The parent's <option> wins at attach anyway; a child that agrees with it compiles without an
+    # attach-conflict warning on every world of another timestep
+    child.option.timestep = spec.option.timestep
     spec.attach(child, frame=spec.worldbody.add_frame(name="robot_mount"), prefix=ROBOT_PREFIX)
 
     for i in range(int(n_opponents)):
         home = HOMES[i]
         opp = mujoco.MjSpec.from_file(str(OPPONENT_XML))
+        opp.option.timestep = spec.option.timestep
         opp.joint("x").ref = home[0]
         opp.joint("y").ref = home[1]
         mount = spec.worldbody.add_frame(name=f"opp{i}_mount", pos=[home[0], home[1], 0.0])
@@ -106,6 +121,15 @@ class World:
 
     def view(self, data_or_batch) -> WorldView:
         return WorldView(self, data_or_batch)
+
+    @property
+    def timestep(self) -> float:
+        return float(self.model.opt.timestep)
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per 10 ms control step."""
+        return control_substeps(self.model.opt.timestep)
 
 
 class _Columns:

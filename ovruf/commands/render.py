@@ -17,6 +17,7 @@ from pathlib import Path  # noqa: E402
 
 from ..errors import UserError  # noqa: E402
 from ..terminal import add_progress_flag  # noqa: E402
+from .trials import add_timestep_flag  # noqa: E402
 
 DEFAULT_METHODS = "ruf,fruf,ovruf"
 
@@ -58,6 +59,7 @@ def register(subparsers) -> None:
                    "stored trials' own")
     p.add_argument("--left-wheel", default=None, help="the robot's left wheel joint name")
     p.add_argument("--right-wheel", default=None, help="the robot's right wheel joint name")
+    add_timestep_flag(p, "; with --results, the stored trials' own")
     add_progress_flag(p)
     p.set_defaults(func=run)
 
@@ -143,9 +145,10 @@ def run(args) -> int:
     robot = _robot_kw(args)
     with tempfile.TemporaryDirectory(prefix="ovruf-render-") as tmp:
         if args.results is not None:
-            if args.scenario is not None or args.protocol or args.opponent_behavior is not None:
-                raise UserError("--results replays stored trials: --scenario/--protocol/--opponent-behavior "
-                                "do not apply")
+            if (args.scenario is not None or args.protocol or args.opponent_behavior is not None
+                    or args.timestep is not None):
+                raise UserError("--results replays stored trials: --scenario/--protocol/--opponent-behavior/"
+                                "--timestep do not apply")
             labels = [m.label for m in _methods(args)] if args.methods else None
             logs = stored_logs(args.results, args.seed, labels)
         else:
@@ -161,6 +164,7 @@ def run(args) -> int:
 
 
 def _simulate(args, robot, tmp: str, progress: bool) -> list[str]:
+    from ..api import check_timestep
     from ..behaviors import DEFAULT, check_behavior
     from ..engine import TrialSpec, run_trials
     from ..scenarios import load_scenario
@@ -180,6 +184,8 @@ def _simulate(args, robot, tmp: str, progress: bool) -> list[str]:
     else:
         behavior = DEFAULT
     specs = [TrialSpec(m, args.seed, scenario, behavior) for m in methods]
+    if args.timestep is not None:
+        robot = {**(robot or {}), "timestep": check_timestep(args.timestep, "--timestep")}
     with progress_bar(progress, total=len(specs), desc="trials", unit="trial", leave=False) as bar:
         try:
             records = run_trials(specs, robot=robot, log_dir=Path(tmp) / "logs", progress=bar.update)

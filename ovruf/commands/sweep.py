@@ -10,6 +10,7 @@ from ..backends import add_retries_flag
 from ..errors import UserError
 from ..provenance import provenance
 from ..terminal import add_progress_flag
+from .trials import add_timestep_flag
 
 
 def register(subparsers) -> None:
@@ -45,6 +46,7 @@ def register(subparsers) -> None:
     p.add_argument("--opponent-behavior", default=None, metavar="NAME",
                    help="what the opponents do: scripted (their paths; default), pursue, orca, or a plugin's "
                    "(see docs/protocol.md); wins over the file's opponent_behavior")
+    add_timestep_flag(p, " (wins over the file's timestep)")
     p.add_argument("--logs", action="store_true",
                    help="also keep each trial's log under DIR/logs/ (large for big sweeps)")
     add_progress_flag(p)
@@ -58,6 +60,7 @@ def run(args) -> int:
     check_options(args.backend, args.threads, args.address, args.retries)
     sweep = with_motion(load_sweep(args.config), args.opponent_motion, args.config)
     sweep = with_behavior(sweep, getattr(args, "opponent_behavior", None))
+    sweep = with_timestep(sweep, getattr(args, "timestep", None))
     run_sweep(sweep, args, args.config)
     return 0
 
@@ -85,6 +88,17 @@ def with_behavior(sweep, behavior):
     return dataclasses.replace(sweep, opponent_behavior=check_behavior(behavior, "--opponent-behavior"))
 
 
+def with_timestep(sweep, timestep):
+    """The sweep with --timestep's physics step, if given."""
+    import dataclasses
+
+    from ..api import check_timestep
+
+    if timestep is None:
+        return sweep
+    return dataclasses.replace(sweep, timestep=check_timestep(timestep, "--timestep"))
+
+
 def run_sweep(sweep, args, config=None):
     """Run a sweep into args.out (its search, then its held-out stage) and write its summaries; the
     held-out result (DIR/tuned_METHOD.json), or None. args: the sweep command's options; config: the
@@ -101,6 +115,7 @@ def run_sweep(sweep, args, config=None):
         tuned_result,
         write_tuned,
     )
+    from ..protocol import DEFAULT_TIMESTEP
     from ..provenance import code_commit
     from ..runfiles import (
         check_manifest,
@@ -136,6 +151,8 @@ def run_sweep(sweep, args, config=None):
         for records_file in (jsonl, held):
             check_record_value(records_file, "opponent_behavior", sweep.opponent_behavior, DEFAULT_BEHAVIOR,
                                "opponent behaviour", args.resume)
+            check_record_value(records_file, "timestep", sweep.timestep, DEFAULT_TIMESTEP, "physics timestep",
+                               args.resume)
         check_manifest(out / "run.json", sweep.manifest(robot), args.resume,
                        fixed={"method": "method", "opponents": "opponent count", "scenario": "scenario",
                               "robot": "robot", **_fixed(out, sweep, args.resume)},
@@ -148,8 +165,9 @@ def run_sweep(sweep, args, config=None):
             shutil.copyfile(config, out / "sweep.toml")  # the study travels with its results
 
         values = {c.label: jsonable(c.values) for c in sweep.configurations}
+        world = {**({} if robot is None else {"robot": robot}), "timestep": sweep.timestep}
         options = dict(progress=not args.no_progress, backend=args.backend, address=args.address,
-                       threads=args.threads, robot=robot, log_dir=out / "logs" if args.logs else None,
+                       threads=args.threads, robot=world, log_dir=out / "logs" if args.logs else None,
                        retries=args.retries, identity=identity)
         appendix, held_summary, plan = "", None, None
         try:
@@ -215,13 +233,13 @@ def _against_committed(result: dict, path: Path) -> None:
 
 def _fixed(out: Path, sweep, resume: bool) -> dict:
     """The manifest keys a resumed sweep must keep beside the method's, scene's and robot's: the
-    opponent motion and behaviour (api.later_keys), and the [holdout] table once its records
+    opponent motion and behaviour and the timestep (api.later_keys), and the [holdout] table once its records
     exist or a run.json names one (adding a [holdout] to a finished search is a way to run it)."""
     from ..api import later_keys
     from ..files import read_json
 
     fixed = later_keys(out, resume, opponent_motion=sweep.opponent_motion,
-                       opponent_behavior=sweep.opponent_behavior)
+                       opponent_behavior=sweep.opponent_behavior, timestep=sweep.timestep)
     named = False
     if resume and (out / "run.json").exists():
         try:

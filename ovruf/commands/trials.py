@@ -13,6 +13,7 @@ An experiment file (`--config FILE.toml`) holds what the flags hold, with a labe
     # opponent_behavior = "pursue" # what the opponents do: scripted (their paths), pursue, orca
     # scenario = "crossing" # one fixed scene: a name or a .json file (relative to this file)
     # robot = "vss"         # a bundled name (ovruf robots), or a file: "my_robot.xml" (relative to this file)
+    # timestep = 0.002      # the physics step (s); it must divide the 10 ms control period
     # left_wheel = "..."   right_wheel = "..."   body = "..."
     [methods]
     baseline = "ruf"                           # label = a method spec, as --methods takes it
@@ -36,7 +37,7 @@ from ..runfiles import MAX_SEED, MAX_TRIALS
 from ..terminal import add_progress_flag
 
 CONFIG_KEYS = ("trials", "seed", "opponents", "opponent_motion", "opponent_behavior", "scenario", "robot",
-               "left_wheel", "right_wheel", "body", "methods")
+               "left_wheel", "right_wheel", "body", "timestep", "methods")
 METHOD_KEYS = ("method", "params")
 DEFAULT_TRIALS = 100
 
@@ -78,6 +79,13 @@ def add_behavior_flag(p, default=None, extra: str = "") -> None:
                    f"or a plugin's (ovruf.register_opponents); see docs/protocol.md{extra}")
 
 
+def add_timestep_flag(p, extra: str = "") -> None:
+    """--timestep: the physics step; navigation and control stay at 100 Hz."""
+    p.add_argument("--timestep", type=float, default=None, metavar="SECONDS",
+                   help="the physics timestep (default 0.002); it must divide the 10 ms control period "
+                   f"(0.001, 0.002, 0.0025, 0.005, 0.01), so that control stays at 100 Hz{extra}")
+
+
 def add_run_arguments(p, default_out: str = "results/trials") -> None:
     """The flags `trials` and `reproduce` share; `default_out` is where --out defaults to."""
     # --trials defaults to None, not DEFAULT_TRIALS, so that a --config file's `trials` can apply
@@ -91,6 +99,7 @@ def add_run_arguments(p, default_out: str = "results/trials") -> None:
     p.add_argument("--right-wheel", default=None, metavar="NAME", help="the robot's right wheel joint")
     p.add_argument("--body", default=None, metavar="NAME", help="the robot's body (default: the first "
                    "free-jointed body)")
+    add_timestep_flag(p)
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="threads of the batch (local) or CPUs of a private Ray instance (default: all)")
     p.add_argument("--backend", default="local", choices=("local", "ray"),
@@ -121,6 +130,11 @@ def read_config(path: str) -> tuple[dict, list | None]:
         if key not in CONFIG_KEYS:
             raise UserError(f"{path}: {key}: unknown key (known: {', '.join(CONFIG_KEYS)})")
     settings = {}
+    if "timestep" in data:
+        v = data["timestep"]
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise UserError(f"{path}: timestep: expected a number of seconds, got {v!r}")
+        settings["timestep"] = v
     for key in ("trials", "seed", "opponents"):
         if key in data:
             v = data[key]
@@ -237,7 +251,7 @@ def make_plan(args, methods: list | None = None) -> Plan:
     return plan(methods, range(seed, seed + trials), robot=pick("robot"), scenario=scenario_ref,
                 opponents=pick("opponents"), opponent_behavior=pick("opponent_behavior"),
                 opponent_motion=pick("opponent_motion"), left_wheel=pick("left_wheel"),
-                right_wheel=pick("right_wheel"), body=pick("body"), names=src)
+                right_wheel=pick("right_wheel"), body=pick("body"), timestep=pick("timestep"), names=src)
 
 
 def execute(the_plan: Plan, args, command: str, reproduce: bool = False, out: str | Path | None = None,
