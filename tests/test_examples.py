@@ -62,3 +62,34 @@ def test_the_readme_python_api_example_runs_as_written(capsys):
     assert all(re.fullmatch(r"\S+ +\d+/30 \[\d+, \d+\] %", line) for line in lines[:3])
     assert len(lines) == 3 + 3 + 1 and lines[3].startswith("printed vs tuned: ")
     assert lines[-1].split()[0] in {"success", "collision", "wall", "timeout", "diverged"}
+
+
+def test_the_internals_task_example_runs_as_written(capsys, tmp_path):
+    """docs/internals.md's complete Task seam example: a ProtocolTask subclass adds a record field;
+    the records are otherwise the protocol's, and the figure is the logs' own."""
+    import re
+
+    import numpy as np
+
+    import ovruf
+
+    doc = (EXAMPLES.parent / "docs" / "internals.md").read_text()
+    section = doc[doc.index("## The Task seam"):]
+    code = re.findall(r"```python\n(.*?)```", section, re.S)[0]
+    scope = {}
+    exec(compile(code, "internals.md", "exec"), scope)
+    printed = json.loads(capsys.readouterr().out.strip())
+    records = scope["records"]
+    assert printed == [round(r["top_speed"], 3) for r in records] and len(records) == 5
+    plain = ovruf.run(["ruf"], seeds=range(5)).records
+    for mine, theirs in zip(records, plain, strict=True):
+        assert {k: v for k, v in mine.items() if k not in ("top_speed", "log")} == {
+            k: v for k, v in theirs.items() if k in mine and k != "log"}
+        assert 0.3 < mine["top_speed"] < 1.0  # the default robot tops out near 0.7 m/s
+    # the figure against the log of the same trial, written by the engine
+    again = scope["run_trials"]([scope["TrialSpec"](scope["Method"]("ruf"), 0)], task=scope["TopSpeed"],
+                                log_dir=tmp_path)[0]
+    with np.load(again["log"]) as log:
+        xy = log["robot_pose"][:, :2]
+    expected = np.max(np.linalg.norm(np.diff(xy, axis=0), axis=1)) / 0.01
+    assert abs(again["top_speed"] - expected) <= 1e-12 * expected
