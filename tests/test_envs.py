@@ -161,6 +161,21 @@ def test_a_fixed_scenes_own_behaviour_is_the_default_and_a_keyword_wins():
         NavigateEnv(scenario=Scenario((-2.0, 0.0), (2.0, 0.0), name="odd", opponent_behavior="chase"))
 
 
+def test_a_timestep_of_its_own_gives_ovruf_runs_trials_at_that_step():
+    env = NavigateEnv(timestep=0.001, opponent_behavior="pursue")
+    assert env.core.substeps == 10 and env.core.dt == 0.01  # a step is still one 10 ms control step
+    policy = MethodPolicy("ovruf", env)
+    ours = [_episode(env, policy, seed)[0] for seed in (0, 1)]
+    theirs = ovruf.run(["ovruf"], seeds=[0, 1], timestep=0.001, opponent_behavior="pursue").records
+    assert [r["timestep"] for r in ours] == [0.001, 0.001]
+    for mine, run in zip(ours, theirs, strict=True):  # ovruf.run's also carry the run's identity
+        assert {k: run[k] for k in mine if k != "log"} == _without_log(mine)
+    # and the physics did change: the same trial at 2 ms drives another path
+    two_ms = NavigateEnv(opponent_behavior="pursue")
+    record = _episode(two_ms, MethodPolicy("ovruf", two_ms), 0)[0]
+    assert record["timestep"] == 0.002 and record["path_length"] != ours[0]["path_length"]
+
+
 def test_import_ovruf_alone_does_not_import_gymnasium_and_make_needs_no_import_of_ours():
     code = ("import sys, ovruf, ovruf.engine, ovruf.navigation, ovruf.cli\n"
             "assert 'gymnasium' not in sys.modules and 'ovruf.envs' not in sys.modules\n"
@@ -331,6 +346,8 @@ def test_rgb_array_draws_the_panel_ovruf_render_draws(tmp_path):
     ({"reward": {"time": math.inf}}, "reward: time: must be finite"),
     ({"observed_opponents": -1}, "observed_opponents"),
     ({"frame_skip": 5}, "frame_skip: not a parameter of ovruf/Navigate-v0"),
+    ({"timestep": 0.003}, "timestep: must divide the 10 ms control period"),
+    ({"timestep": "2 ms"}, "timestep: expected a number"),
     ({"render_mode": "human"}, "render_mode"),
     ({"render_mode": "rgb_array", "render_size": (100, 64)}, "render_size: width 100 must be a multiple"),
 ])

@@ -18,7 +18,7 @@ from ..control import ControllerParams
 from ..errors import UserError
 from ..navigation import METHODS, OVRUFParams
 from ..navigation.params import integer
-from ..protocol import HOMES, PROTOCOL_OPPONENTS
+from ..protocol import HOMES, PROTOCOL_OPPONENTS, control_substeps
 from ..scenarios import Scenario, load_scenario
 
 ACTION_TYPES = ("heading", "torque")
@@ -114,7 +114,8 @@ class EnvConfig:
     "torque"; observation_type: "box" or "dict". observed_opponents: the K nearest opponents the
     observation holds (default n_opponents). reward: RewardParams or a mapping of its fields.
     controller: ControllerParams of the heading and speed loops. label: the method label of the
-    records of episodes a policy drove.
+    records of episodes a policy drove. timestep: the physics step in seconds (None: the field's
+    2 ms), one that divides the 10 ms control step (0.001, 0.0025, 0.005, ...): a step stays 10 ms.
     """
 
     robot: str | Path | None = None
@@ -127,6 +128,7 @@ class EnvConfig:
     reward: RewardParams | Mapping | None = None
     controller: ControllerParams | None = None
     label: str = "policy"
+    timestep: float | None = None
 
     def __post_init__(self) -> None:
         if self.robot is not None and not isinstance(self.robot, str | Path):
@@ -165,6 +167,13 @@ class EnvConfig:
         if self.controller is not None and not isinstance(self.controller, ControllerParams):
             raise ValueError(f"controller: expected a ControllerParams, got {self.controller!r}")
         object.__setattr__(self, "label", _label(self.label))
+        if self.timestep is not None:
+            step = _finite("timestep", self.timestep)
+            try:
+                control_substeps(step)
+            except ValueError as exc:
+                raise ValueError(f"timestep: {exc}") from None
+            object.__setattr__(self, "timestep", step)
 
     @classmethod
     def from_kwargs(cls, kwargs: dict) -> EnvConfig:

@@ -44,7 +44,7 @@ class EnvCore:
         self.config = config
         self.nsim = nsim
         self.single = single  # a NavigateEnv's: actions and observations without the slot axis
-        self.world = build_world(config.robot, n_opponents=config.n_opponents)
+        self.world = build_world(config.robot, n_opponents=config.n_opponents, timestep=config.timestep)
         self.batch = mujoco.batch.Batch(self.world.model, nsim,
                                         nthread=0 if threads is None else int(threads))
         self.view = self.world.view(self.batch)

@@ -1,8 +1,9 @@
 """NavigateEnv: ovruf/Navigate-v0, one robot crossing the field among opponents (docs/envs.md).
 
-One episode is one trial of `ovruf trials`: the same world (MuJoCo at 2 ms), scene, opponents (any
-behaviour of ovruf.behaviors, as --opponent-behavior: scripted, pursue, orca or a registered one),
-controller, outcome rules and record; one step is one control step (10 ms, 5 physics steps).
+One episode is one trial of `ovruf trials`: the same world (MuJoCo at 2 ms, or --timestep's), scene,
+opponents (any behaviour of ovruf.behaviors, as --opponent-behavior: scripted, pursue, orca or a
+registered one), controller, outcome rules and record; one step is one control step (10 ms: 5 physics
+steps at 2 ms).
 """
 
 from __future__ import annotations
@@ -75,7 +76,7 @@ def step_info(core: EnvCore, s: int) -> dict:
 class NavigateEnv(gym.Env):
     """ovruf/Navigate-v0. Keyword arguments: those of EnvConfig (robot, n_opponents,
     opponent_behavior, scenario, action_type, observation_type, observed_opponents, reward,
-    controller, label), render_mode ("rgb_array" or None) and render_size (width, height in pixels,
+    controller, label, timestep), render_mode ("rgb_array" or None) and render_size (width, height in pixels,
     multiples of 16). opponent_behavior: "scripted", "pursue", "orca" or any name registered with
     ovruf.register_opponents (None: a fixed scenario's own, else "scripted"); reset(seed=s) is then
     trial s of `ovruf trials --opponent-behavior NAME`."""

@@ -16,7 +16,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..part_drive import TorqueDrive
-from ..protocol import CONTROL_SUBSTEPS
 from ..task import ProtocolTask, TrialState
 
 
@@ -150,7 +149,7 @@ class EnvTask(ProtocolTask):
     """
 
     def __init__(self, world, view, nsim: int, placeholder, controller_params=None, action_type="heading"):
-        dt = CONTROL_SUBSTEPS * float(world.model.opt.timestep)
+        dt = world.substeps * world.timestep  # ProtocolTask's: 10 ms at any physics step
         super().__init__(world, view, [placeholder] * nsim, nsim, controller_params=controller_params,
                          navigation=CommandNavigation(nsim),
                          drive=CommandDrive(world, view, nsim, dt, controller_params, action_type))
