@@ -20,6 +20,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from . import compiled
+
 # docs/methods.md's wrap, into (-pi, pi]: a target straight behind (e = pi) turns the robot the same
 # way in the speed law and here
 from .angles import wrap
@@ -176,6 +178,12 @@ class Controller:
         self.gains = resolve_gains(robot_info, self.params)
         self.n = int(n)
         self.integral = np.zeros(self.n)
+        # the compiled law (ovruf.compiled.control_law, the same bits), unless OVRUF_NUMBA=0
+        self.compiled = compiled.ENABLED
+        g = self.gains
+        self._gains = np.array([g.K_theta, g.K_omega, g.K_v, g.K_i, g.wheel_radius, g.track_width,
+                                g.wheel_damping, g.torque_limit, g.integral_limit])
+        self._all = np.zeros(0, dtype=np.int64)
 
     def reset(self, ids=None) -> None:
         """Trials ids start again: their speed integral is cleared (None: all of them)."""
@@ -193,6 +201,12 @@ class Controller:
         """
         F = np.asarray(F, dtype=float)
         theta = np.asarray(theta, dtype=float)
+        if self.compiled and F.ndim == 2 and F.shape[1] == 2 and theta.shape == (len(F),):
+            args = self._kernel_args(len(F), v_des, omega, v, dt, ids)
+            if args is not None:
+                # numpy's arctan2 (the kernel cannot give its bits), the rest in the kernel
+                angle = np.arctan2(F[:, 1], F[:, 0])
+                return compiled.control_law(angle, theta, F, True, *args)
         has_heading = (F[..., 0] != 0.0) | (F[..., 1] != 0.0)
         e = np.where(has_heading, wrap(np.arctan2(F[..., 1], F[..., 0]) - theta), 0.0)
         v_des = np.where(has_heading, np.asarray(v_des, dtype=float), 0.0)
@@ -201,6 +215,11 @@ class Controller:
     def torques_from_error(self, e, v_des, omega, v, dt, ids=None) -> tuple[np.ndarray, np.ndarray]:
         """torques() given the heading error e (m,) in (-pi, pi] rather than a heading: for a caller
         that commands a heading relative to the robot (ovruf.envs), whose error is then exact."""
+        if self.compiled and np.ndim(e) == 1:
+            e = np.asarray(e, dtype=float)
+            args = self._kernel_args(len(e), v_des, omega, v, dt, ids)
+            if args is not None:
+                return compiled.control_law(e, e, _NO_F, False, *args)
         g = self.gains
         omega = np.asarray(omega, dtype=float)
         v = np.asarray(v, dtype=float)
@@ -225,3 +244,27 @@ class Controller:
         else:
             self.integral[ids] = integral
         return tau_s - tau_d, tau_s + tau_d
+
+    def _kernel_args(self, m, v_des, omega, v, dt, ids):
+        """control_law's arguments after the heading (float64 rows, the integral, the ids), or None
+        where the kernel does not apply: scalars to broadcast, ids that are not m indices (the numpy
+        law then answers, or raises as it always has)."""
+        rows = []
+        for a in (v_des, omega, v):
+            a = np.asarray(a, dtype=float)
+            if a.shape != (m,):
+                return None
+            rows.append(a)
+        if ids is None:
+            if m != self.n:
+                return None
+            ids = self._all
+        else:
+            ids = np.asarray(ids)
+            if ids.shape != (m,) or ids.dtype.kind not in "iu":
+                return None
+            ids = ids.astype(np.int64, copy=False)
+        return (*rows, float(dt), self.integral, ids, self._gains)
+
+
+_NO_F = np.zeros((0, 2))

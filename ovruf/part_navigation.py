@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .navigation import Navigator
+from .navigation.fast import RingKernel, supports
 
 
 class MethodNavigation:
@@ -26,6 +27,8 @@ class MethodNavigation:
         self.slot_method = np.full(nsim, -1, dtype=np.int64)
         self._active = None
         self._groups: list = []
+        # every method a compiled ring method: all rows in one kernel call, each with its own method
+        self.kernel = RingKernel(methods) if methods and all(supports(m) for m in methods) else None
 
     def initialize_episode(self, slots, methods) -> None:
         self.slot_method[slots] = methods
@@ -48,6 +51,9 @@ class MethodNavigation:
         return self._groups
 
     def step(self, s):
+        if self.kernel is not None and s.O.shape[1] > 0:
+            v_max = self.navigators[0].v_max
+            return self.kernel.step(self.slot_method[s.ids], s.H, s.T, s.O, s.Vo, s.theta, v_max)
         # check=False: the arrays are float64 of the right shapes by construction
         groups = self._groups_of(s.ids)
         if len(groups) == 1:

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..errors import UserError
 from ..plugins import located
+from .fast import RingKernel, supports
 from .obs import Obs
 from .registry import Method, parse_method
 from .speed import V_MAX, speed_law
@@ -63,6 +64,10 @@ class Navigator:
         # function behind an Obs); a clock is built for the methods that may read it
         self._field = self.info.field if self._trusted else None
         self.needs_clock = not self._trusted
+        # RUF, FRUF and OV-RUF on the compiled path (ovruf.compiled), the same bits as the field
+        # functions; None with OVRUF_NUMBA=0 or another method
+        self.kernel = RingKernel([self.method]) if supports(self.method) else None
+        self._rows0 = np.zeros(0, dtype=np.int64)
 
     def reset(self, ids=None) -> None:
         """Trials `ids` (all if None) start again (ORCA: new agents)."""
@@ -84,6 +89,11 @@ class Navigator:
         """
         if check:
             H, theta, Vr, T, O, Vo, ids = self._checked(H, theta, Vr, T, O, Vo, ids)
+        if self.kernel is not None and O.shape[1] > 0:
+            m = len(H)
+            if len(self._rows0) != m:
+                self._rows0 = np.zeros(m, dtype=np.int64)  # every row is method 0
+            return NavOutput(*self.kernel.step(self._rows0, H, T, O, Vo, theta, self.v_max))
         if self._field is not None:
             # a built-in field function: straight to it, without an Obs (a few us a call)
             HTn = np.hypot(T[:, 0] - H[:, 0], T[:, 1] - H[:, 1])

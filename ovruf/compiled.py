@@ -1,0 +1,447 @@
+"""The compiled hot path: numba kernels for the per-step math of navigation, control and the checks.
+
+The numpy functions (ovruf.navigation, ovruf.control, ovruf.outcomes) stay the reference; each kernel
+here repeats their floating-point operations in the same order, so that it gives their bits
+(tests/test_compiled.py holds it to them on random batches and on real trials, and the golden test
+runs on it). Two of numpy's functions are not libm's on every machine: its arctan2 and exp are SIMD
+implementations (AVX-512 here) whose last bit differs from libm's now and then. The kernels never
+call atan2 or exp: the callers compute those with numpy between two kernels.
+
+OVRUF_NUMBA=0 in the environment, or numba missing, turns the compiled path off (ENABLED False):
+every caller then runs the numpy functions.
+
+Compiled code is cached on disk (numba's cache=True). numba caches beside the source by default,
+which a wheel's site-packages may not allow: NUMBA_CACHE_DIR is set to the user's cache
+($XDG_CACHE_HOME/ovruf/numba, else ~/.cache/ovruf/numba) when it is unset, before numba loads.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _cache_dir() -> str:
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return str(Path(base) / "ovruf" / "numba")
+
+
+# numba reads NUMBA_CACHE_DIR when it is first imported
+os.environ.setdefault("NUMBA_CACHE_DIR", _cache_dir())
+
+try:
+    import numba
+except ImportError:  # the numpy path then serves every call
+    numba = None
+
+ENABLED = numba is not None and os.environ.get("OVRUF_NUMBA", "1").strip() not in ("0", "false", "no", "off")
+
+
+def _jit(fn):
+    return numba.njit(cache=True, nogil=True)(fn) if numba is not None else fn
+
+
+EPS = 1e-9  # ovruf.navigation.terms
+TIE = 1e-9
+DEGEN = 1e-6
+TWO_PI = 2.0 * np.pi
+PI = np.pi
+
+# method kinds of the navigation kernel
+RUF, FRUF, OVRUF = 1, 2, 3
+# a ring method's parameter row: r, R, gamma_threshold, w1, w2, w3, w4, interference_min_speed
+N_RING_PARAMS = 8
+
+# OV-RUF's coefficient tables by case (ovruf.navigation.ovruf)
+_SIGN_RV = np.array([0.0, 1.0, -1.0, 1.0, -1.0, 0.0])
+_SIGN_OV = np.array([0.0, 1.0, -1.0, 0.0, 0.0, 0.0])
+
+
+# numpy's elementwise semantics, NaN included: np.maximum / np.minimum propagate a NaN in either
+# argument and, of two equal values (0.0 and -0.0), give the second; np.sign gives NaN for NaN
+
+@_jit
+def _max(a, b):
+    if a > b or a != a:
+        return a
+    return b
+
+
+@_jit
+def _min(a, b):
+    if a < b or a != a:
+        return a
+    return b
+
+
+@_jit
+def _sign(x):
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    if x == 0.0:
+        return 0.0
+    return x
+
+
+@_jit
+def _wrap(a):
+    """ovruf.angles.wrap: pi - mod(pi - a, 2 pi), with np.mod's float rule (npy_divmod)."""
+    x = PI - a
+    m = np.fmod(x, TWO_PI)
+    if m != 0.0:  # a NaN too, which stays NaN
+        if m < 0.0:
+            m += TWO_PI
+    else:
+        m = 0.0
+    return PI - m
+
+
+@_jit
+def _pairwise_sum(a, n):
+    """numpy's pairwise sum of a[:n] (a contiguous row of n <= 128 values, the blocks it sums
+    with 8 accumulators; FRUF's universe has 101). Not recursive: numba's cache loads recursive
+    functions badly."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[i]
+        return res
+    if n > 128:
+        raise ValueError("_pairwise_sum: more than 128 values")
+    r0 = a[0]
+    r1 = a[1]
+    r2 = a[2]
+    r3 = a[3]
+    r4 = a[4]
+    r5 = a[5]
+    r6 = a[6]
+    r7 = a[7]
+    i = 8
+    end = n - (n % 8)
+    while i < end:
+        r0 += a[i]
+        r1 += a[i + 1]
+        r2 += a[i + 2]
+        r3 += a[i + 3]
+        r4 += a[i + 4]
+        r5 += a[i + 5]
+        r6 += a[i + 6]
+        r7 += a[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[i]
+        i += 1
+    return res
+
+
+# -- navigation ------------------------------------------------------------------------------------
+
+@_jit
+def ring_nearest(H, T, O):
+    """The nearest obstacle of every row (ovruf.navigation.nearest: hypot distances, the first
+    minimum, a NaN winning as np.argmin has it) and gamma's atan2 arguments (terms.gamma_xy):
+    index (m,), gy, gx (m,). O has K >= 1 obstacles."""
+    m = H.shape[0]
+    K = O.shape[1]
+    index = np.empty(m, dtype=np.int64)
+    gy = np.empty(m)
+    gx = np.empty(m)
+    for i in range(m):
+        Hx = H[i, 0]
+        Hy = H[i, 1]
+        best = 0
+        bd = math.hypot(O[i, 0, 0] - Hx, O[i, 0, 1] - Hy)
+        if bd == bd:
+            for k in range(1, K):
+                dk = math.hypot(O[i, k, 0] - Hx, O[i, k, 1] - Hy)
+                if dk != dk:
+                    best = k
+                    break
+                if dk < bd:
+                    best = k
+                    bd = dk
+        index[i] = best
+        HTx = T[i, 0] - Hx
+        HTy = T[i, 1] - Hy
+        HTn = math.hypot(HTx, HTy)
+        if HTn > EPS:
+            Ax = HTx / HTn
+            Ay = HTy / HTn
+        else:
+            Ax = 0.0
+            Ay = 0.0
+        HOx = O[i, best, 0] - Hx
+        HOy = O[i, best, 1] - Hy
+        gy[i] = Ax * HOy - Ay * HOx
+        gx[i] = Ax * HOx + Ay * HOy
+    return index, gy, gx
+
+
+@_jit
+def _fuzzy_gain(d, g, fa, fba, fdd, fdc, low_t, mid_t, high_t, w_universe, agg, wagg):
+    """ovruf.navigation.fruf.fuzzy_gain for one (d, |gamma|): the six memberships, the nine rules,
+    the aggregate over the discrete universe and its centroid with numpy's pairwise sums. Rows 0
+    and 3 of the term table are left shoulders (edge 0), rows 2 and 5 right shoulders (edges inf,
+    pi)."""
+    M0 = 0.0
+    M1 = 0.0
+    M2 = 0.0
+    M3 = 0.0
+    M4 = 0.0
+    M5 = 0.0
+    for row in range(6):
+        X = d if row < 3 else g
+        if row == 0 or row == 3:
+            left = 1.0 if X >= fa[row] else 0.0
+        else:
+            left = (X - fa[row]) / fba[row]
+        if row == 2:
+            right = 1.0 if X <= math.inf else 0.0
+        elif row == 5:
+            right = 1.0 if X <= PI else 0.0
+        else:
+            right = (fdd[row] - X) / fdc[row]
+        mem = _max(0.0, _min(_min(left, 1.0), right))
+        if row == 0:
+            M0 = mem
+        elif row == 1:
+            M1 = mem
+        elif row == 2:
+            M2 = mem
+        elif row == 3:
+            M3 = mem
+        elif row == 4:
+            M4 = mem
+        else:
+            M5 = mem
+    # the rule table of fruf (_RULE_D, _RULE_G): high, mid, low, three rules each, folded with max
+    high = _max(_max(_min(M0, M3), _min(M0, M4)), _min(M1, M3))
+    mid = _max(_max(_min(M0, M5), _min(M1, M4)), _min(M2, M3))
+    low = _max(_max(_min(M1, M5), _min(M2, M4)), _min(M2, M5))
+    n = w_universe.shape[0]
+    for j in range(n):
+        a = _max(_min(low, low_t[j]), _min(mid, mid_t[j]))
+        a = _max(a, _min(high, high_t[j]))
+        agg[j] = a
+        wagg[j] = a * w_universe[j]
+    den = _pairwise_sum(agg, n)
+    num = _pairwise_sum(wagg, n)
+    if den > 0.0:
+        return num / den
+    return 0.0
+
+
+@_jit
+def ring_finish(method, kinds, P, FZ, fuzzy_tables, H, T, O, Vo, theta, index, gamma, v_max):
+    """RUF, FRUF and OV-RUF on each row's nearest obstacle (index, from ring_nearest; gamma =
+    np.arctan2(gy, gx)), and the speed law: F (m, 2), v_des (m,), case (m,) int8, obstacle (m,)
+    int64 (-1 where the case is 5), as answer_nearest and Navigator.step give them.
+
+    method (m,): each row's method index into kinds (J,) (RUF, FRUF, OVRUF), P (J, 8) the ring
+    parameters and FZ (J, 4, 6) FRUF's term table (a, b - a, d, d - c of fruf._term_table);
+    fuzzy_tables (4, 101): the output terms low, mid, high and the universe."""
+    m = H.shape[0]
+    F = np.empty((m, 2))
+    v_des = np.empty(m)
+    case = np.empty(m, dtype=np.int8)
+    obstacle = np.empty(m, dtype=np.int64)
+    nw = fuzzy_tables.shape[1]
+    agg = np.empty(nw)
+    wagg = np.empty(nw)
+    for i in range(m):
+        j = method[i]
+        kind = kinds[j]
+        r = P[j, 0]
+        R = P[j, 1]
+        Hx = H[i, 0]
+        Hy = H[i, 1]
+        k = index[i]
+        Ox = O[i, k, 0]
+        Oy = O[i, k, 1]
+        Vox = Vo[i, k, 0]
+        Voy = Vo[i, k, 1]
+        HTx = T[i, 0] - Hx
+        HTy = T[i, 1] - Hy
+        HTn = math.hypot(HTx, HTy)
+        if HTn > EPS:
+            Ax = HTx / HTn
+            Ay = HTy / HTn
+        else:
+            Ax = 0.0
+            Ay = 0.0
+        at_target = HTn <= EPS
+        HOx = Ox - Hx
+        HOy = Oy - Hy
+        d = math.hypot(HOx, HOy)
+        if d > EPS:
+            nx = -HOx / d
+            ny = -HOy / d
+        else:
+            nx = -Ax
+            ny = -Ay
+        tA = nx * Ay - ny * Ax
+        if kind == OVRUF:
+            tV = nx * Voy - ny * Vox
+            fallback = -_sign(tV) if abs(tV) > TIE else -1.0
+        else:
+            fallback = -1.0
+        s = _sign(tA) if abs(tA) > TIE else fallback
+        RVx = -s * ny
+        RVy = s * nx
+        if kind == OVRUF:
+            interfering = (RVx * Vox + RVy * Voy >= 0.0) and (math.hypot(Vox, Voy) >= P[j, 7])
+            on_path = abs(gamma[i]) < P[j, 2]
+            if d <= r:
+                c = 4 if interfering else 3
+            elif d <= R:
+                c = 2 if (on_path and interfering) else 1
+            else:
+                c = 5
+            if at_target:
+                c = 5
+            if c == 5:
+                Fx = Ax
+                Fy = Ay
+            else:
+                OTx = T[i, 0] - Ox
+                OTy = T[i, 1] - Oy
+                Vx = OTx - HOx
+                Vy = OTy - HOy
+                Vn = math.hypot(Vx, Vy)
+                if Vn > EPS:
+                    OVx = Vx / Vn
+                    OVy = Vy / Vn
+                else:
+                    OVx = 0.0
+                    OVy = 0.0
+                mu = math.hypot(OTx, OTy) / _max(HTn, EPS)
+                wA = P[j, 2 + c]
+                sRV = _SIGN_RV[c]
+                sOV = _SIGN_OV[c] * mu
+                vx = wA * Ax + sRV * RVx + sOV * OVx
+                vy = wA * Ay + sRV * RVy + sOV * OVy
+                n = math.hypot(vx, vy)
+                if n > DEGEN:
+                    Fx = vx / n
+                    Fy = vy / n
+                else:
+                    Fx = nx
+                    Fy = ny
+        else:
+            inside = d <= R and not at_target
+            c = 1 if inside else 5
+            if inside:
+                if kind == RUF:
+                    w = _min(_max((R - d) / (R - r), 0.0), 1.0)
+                else:
+                    w = _fuzzy_gain(d, abs(gamma[i]), FZ[j, 0], FZ[j, 1], FZ[j, 2], FZ[j, 3], fuzzy_tables[0],
+                                    fuzzy_tables[1], fuzzy_tables[2], fuzzy_tables[3], agg, wagg)
+                vx = (1.0 - w) * Ax + w * RVx
+                vy = (1.0 - w) * Ay + w * RVy
+                n = math.hypot(vx, vy)
+                if n > DEGEN:
+                    Fx = vx / n
+                    Fy = vy / n
+                else:
+                    Fx = nx
+                    Fy = ny
+            else:
+                Fx = Ax
+                Fy = Ay
+        F[i, 0] = Fx
+        F[i, 1] = Fy
+        case[i] = c
+        obstacle[i] = -1 if c == 5 else k
+        # the speed law (ovruf.navigation.speed)
+        th = theta[i]
+        cos_e = Fx * math.cos(th) + Fy * math.sin(th)
+        slow = _min(_max(HTn / 0.5, 0.3), 1.0)
+        v_des[i] = v_max * slow * _max(cos_e, 0.0)
+    return F, v_des, case, obstacle
+
+
+# -- control ---------------------------------------------------------------------------------------
+
+@_jit
+def control_law(angle, theta, F, from_heading, v_des, omega, v, dt, integral, ids, gains):
+    """ovruf.control.Controller.torques (from_heading: angle = np.arctan2(F_y, F_x), the heading
+    error wrap(angle - theta) computed here, a zero F holding the heading and stopping) or
+    torques_from_error (angle is the error e; F and theta unused). integral (n,) is read and
+    written at ids (m,), or at every row when ids is empty (an id out of range is an IndexError).
+    gains: K_theta, K_omega, K_v, K_i, wheel_radius, track_width, wheel_damping, torque_limit,
+    integral_limit. Returns (left, right) (m,)."""
+    m = angle.shape[0]
+    K_theta = gains[0]
+    K_omega = gains[1]
+    K_v = gains[2]
+    K_i = gains[3]
+    rho = gains[4]
+    b = gains[5]
+    c_w = gains[6]
+    tau_max = gains[7]
+    lim = gains[8]
+    two_rho = 2.0 * rho
+    left = np.empty(m)
+    right = np.empty(m)
+    n = integral.shape[0]
+    all_rows = ids.shape[0] == 0
+    for i in range(m):
+        slot = i if all_rows else ids[i]
+        if slot < 0:  # numpy's negative indices
+            slot += n
+        if slot < 0 or slot >= n:
+            raise IndexError("ids: a trial index out of range")
+        if from_heading:
+            if F[i, 0] != 0.0 or F[i, 1] != 0.0:
+                e = _wrap(angle[i] - theta[i])
+                vd = v_des[i]
+            else:
+                e = 0.0
+                vd = 0.0
+        else:
+            e = angle[i]
+            vd = v_des[i]
+        w = omega[i]
+        tau_d = K_theta * e - K_omega * w + c_w * w * b / two_rho
+        tau_d = _min(_max(tau_d, -tau_max), tau_max)
+        room = tau_max - abs(tau_d)
+        integ = integral[slot]
+        error = vd - v[i]
+        proposed = _min(_max(integ + error * dt, -lim), lim)
+        tau_s_raw = K_v * error + K_i * proposed + c_w * vd / rho
+        tau_s = _min(_max(tau_s_raw, -room), room)
+        winding = (tau_s_raw != tau_s) and (_sign(error) == _sign(tau_s_raw))
+        integral[slot] = _min(_max(integ, -lim), lim) if winding else proposed
+        left[i] = tau_s - tau_d
+        right[i] = tau_s + tau_d
+    return left, right
+
+
+# -- the compile cost ------------------------------------------------------------------------------
+
+def warm_up() -> float:
+    """Call every kernel once on a tiny batch (compiling it, or loading it from the cache); the
+    seconds it took. 0 when the compiled path is off."""
+    if not ENABLED:
+        return 0.0
+    t0 = time.perf_counter()
+    H = np.zeros((2, 2))
+    T = np.ones((2, 2))
+    O = np.full((2, 1, 2), 0.5)
+    Vo = np.zeros((2, 1, 2))
+    theta = np.zeros(2)
+    index, gy, gx = ring_nearest(H, T, O)
+    kinds = np.array([RUF, FRUF, OVRUF], dtype=np.int64)
+    P = np.tile(np.array([0.25, 0.8, np.pi / 4, 3.0, 2.0, 3.0, 1.0, 0.05]), (3, 1))
+    FZ = np.ones((3, 4, 6))
+    ring_finish(np.array([1, 2]), kinds, P, FZ, np.ones((4, 101)), H, T, O, Vo, theta, index, gy, 0.7)
+    ids = np.zeros(0, dtype=np.int64)
+    control_law(theta, theta, H, True, theta, theta, theta, 0.01, np.zeros(2), ids, np.ones(9))
+    return time.perf_counter() - t0

@@ -1,0 +1,190 @@
+"""The compiled hot path (ovruf.compiled) against its numpy reference, to the bit.
+
+Random batches (hypothesis) for the ring methods' kernel and the controller's law, degenerate rows
+included (a robot on its target, on an obstacle, two obstacles at one distance, standing obstacles),
+and real trials: run_trials with the compiled path on and off gives the same records and the same
+log arrays. OVRUF_NUMBA=0 turns it off.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ovruf import compiled
+from ovruf.control import Controller, ControllerParams
+from ovruf.engine import TrialSpec, run_trials
+from ovruf.navigation import Navigator, answer_nearest, fruf, ov_ruf, parse_method, ruf, speed_law
+from ovruf.navigation.fast import RingKernel, supports
+from ovruf.world import build_world
+
+pytestmark = pytest.mark.skipif(not compiled.ENABLED, reason="the compiled path is off (OVRUF_NUMBA=0)")
+
+FIELDS = {"ruf": ruf, "fruf": fruf, "ovruf": ov_ruf}
+METHODS = [parse_method(m) for m in ("ruf", "fruf", "ovruf", "ovruf:weights=1/1/1/0.5",
+                                     "fruf:r=0.2,R=1.0", "ovruf:interference_min_speed=0")]
+
+
+def _scene(seed: int, m: int, k: int):
+    rng = np.random.default_rng(seed)
+    H = rng.uniform(-2.5, 2.5, (m, 2))
+    T = rng.uniform(-2.5, 2.5, (m, 2))
+    spread = rng.choice([0.02, 0.3, 1.0], size=(m, 1, 1))
+    O = H[:, None] + rng.normal(size=(m, k, 2)) * spread
+    Vo = rng.normal(size=(m, k, 2)) * 0.4
+    theta = rng.uniform(-4.0, 4.0, m)
+    q = max(m // 8, 1)
+    T[:q] = H[:q]  # on the target
+    O[q:2 * q, 0] = H[q:2 * q]  # on an obstacle
+    Vo[2 * q:3 * q] = 0.0  # standing opponents
+    if k > 1:
+        O[3 * q:4 * q, 1] = O[3 * q:4 * q, 0]  # a tie for the nearest
+    O[4 * q:5 * q, 0] = H[4 * q:5 * q] + (T[4 * q:5 * q] - H[4 * q:5 * q]) * 0.3  # dead ahead
+    return H, T, O, Vo, theta
+
+
+def _reference(method, H, T, O, Vo, theta, v_max=0.7):
+    F, case, obstacle = answer_nearest(FIELDS[method.name], H, T, O, Vo, method.params)
+    HTn = np.hypot(T[:, 0] - H[:, 0], T[:, 1] - H[:, 1])
+    return F, speed_law(F, theta, HTn, v_max), case, obstacle
+
+
+def _same(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.shape == b.shape and a.dtype == b.dtype
+    assert a.tobytes() == b.tobytes()
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 300), k=st.integers(1, 5))
+def test_the_ring_kernel_gives_the_numpy_methods_bits(seed, m, k):
+    H, T, O, Vo, theta = _scene(seed, m, k)
+    method = np.random.default_rng(seed).integers(0, len(METHODS), m)
+    F, v_des, case, obstacle = RingKernel(METHODS).step(method, H, T, O, Vo, theta, 0.7)
+    for j, me in enumerate(METHODS):
+        rows = method == j
+        ref = _reference(me, H[rows], T[rows], O[rows], Vo[rows], theta[rows])
+        for mine, theirs in zip((F[rows], v_des[rows], case[rows], obstacle[rows]), ref, strict=True):
+            _same(mine, theirs)
+
+
+def test_the_navigator_takes_the_compiled_path_and_keeps_its_answers(monkeypatch):
+    H, T, O, Vo, theta = _scene(7, 400, 3)
+    Vr = np.zeros_like(H)
+    for me in METHODS:
+        fast = Navigator(me, 400)
+        assert fast.kernel is not None and supports(me)
+        monkeypatch.setattr(compiled, "ENABLED", False)
+        plain = Navigator(me, 400)
+        monkeypatch.setattr(compiled, "ENABLED", True)
+        assert plain.kernel is None
+        a = fast.step(H, theta, Vr, T, O, Vo, 0.01)
+        b = plain.step(H, theta, Vr, T, O, Vo, 0.01)
+        for x, y in zip((a.F, a.v_des, a.case, a.obstacle), (b.F, b.v_des, b.case, b.obstacle), strict=True):
+            _same(x, y)
+    # no obstacles, other methods, a user's parameters type: the numpy path
+    assert Navigator("apf", 2).kernel is None and Navigator("orca", 2).kernel is None
+    out = Navigator("ruf", 2).step(H[:2], theta[:2], Vr[:2], T[:2], O[:2, :0], Vo[:2, :0], 0.01)
+    assert (out.case == 5).all() and (out.obstacle == -1).all()
+
+
+_ROBOT = []
+
+
+def _robot():
+    if not _ROBOT:
+        _ROBOT.append(build_world(None, n_opponents=1).robot)
+    return _ROBOT[0]
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 200), steps=st.integers(1, 8),
+       limit=st.sampled_from([None, 0.02, 0.5]))
+def test_the_compiled_controller_gives_the_numpy_law_bits(seed, n, steps, limit):
+    rng = np.random.default_rng(seed)
+    robot = _robot()
+    params = ControllerParams(torque_limit=limit)
+    fast = Controller(robot, params, n)
+    plain = Controller(robot, params, n)
+    plain.compiled = False  # as OVRUF_NUMBA=0 builds it
+    assert fast.compiled
+    for _ in range(steps):
+        m = int(rng.integers(1, n + 1))
+        ids = None if m == n and rng.random() < 0.5 else np.sort(rng.choice(n, m, replace=False))
+        m = n if ids is None else m
+        F = rng.normal(size=(m, 2)) * rng.choice([1e-3, 1.0], size=(m, 1))
+        F[rng.random(m) < 0.2] = 0.0  # no heading: hold and stop
+        v_des = rng.uniform(0.0, 0.7, m)
+        theta = rng.uniform(-4.0, 4.0, m)
+        omega = rng.normal(size=m) * 6.0
+        v = rng.normal(size=m) * 0.6
+        e = rng.uniform(-np.pi, np.pi, m)
+        dt = 0.01
+        for call in ("torques", "torques_from_error"):
+            first = F if call == "torques" else e
+            rest = (v_des, theta, omega, v, dt, ids) if call == "torques" else (v_des, omega, v, dt, ids)
+            a = getattr(fast, call)(first, *rest)
+            b = getattr(plain, call)(first, *rest)
+            _same(a[0], b[0])
+            _same(a[1], b[1])
+            _same(fast.integral, plain.integral)
+
+
+def test_the_compiled_controller_refuses_what_numpy_refuses():
+    robot = _robot()
+    c = Controller(robot, None, 3)
+    with pytest.raises(IndexError):
+        c.torques(np.ones((2, 2)), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), 0.01, ids=[0, 3])
+    # scalars broadcast on the numpy path, as before
+    left, right = c.torques(np.ones((3, 2)), 0.5, np.zeros(3), 0.0, 0.0, 0.01)
+    assert left.shape == right.shape == (3,)
+
+
+def _trials(specs, log_dir):
+    out = []
+    for r in run_trials(specs, log_dir=log_dir, batch_size=7):
+        log = np.load(r["log"])
+        arrays = {k: log[k] for k in log.files if k != "meta"}
+        meta = json.loads(str(log["meta"]))
+        out.append(({k: v for k, v in r.items() if k != "log"}, arrays, meta))
+    return out
+
+
+def test_real_trials_are_the_same_on_both_paths(tmp_path, monkeypatch):
+    specs = [TrialSpec(parse_method(m), seed) for seed in (0, 5, 11) for m in
+             ("ruf", "fruf", "ovruf", "apf", "ovruf:weights=1/1/1/0.5")]
+    fast = _trials(specs, tmp_path / "fast")
+    monkeypatch.setattr(compiled, "ENABLED", False)
+    plain = _trials(specs, tmp_path / "plain")
+    for (ra, aa, ma), (rb, ab, mb) in zip(fast, plain, strict=True):
+        assert json.dumps(ra, sort_keys=True) == json.dumps(rb, sort_keys=True)
+        assert ma == mb
+        assert aa.keys() == ab.keys()
+        for k in aa:
+            _same(aa[k], ab[k])
+    assert {r["outcome"] for r, _, _ in fast} >= {"success"}
+
+
+def _probe(env: dict) -> dict:
+    code = ("import json, os; from ovruf import compiled; "
+            "print(json.dumps({'enabled': compiled.ENABLED, 'cache': os.environ.get('NUMBA_CACHE_DIR')}))")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout)
+
+
+def test_ovruf_numba_0_turns_it_off_and_the_cache_goes_to_the_user_cache(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("OVRUF_NUMBA", "NUMBA_CACHE_DIR")}
+    env["XDG_CACHE_HOME"] = str(tmp_path)
+    on = _probe(env)
+    assert on == {"enabled": True, "cache": str(tmp_path / "ovruf" / "numba")}
+    off = _probe({**env, "OVRUF_NUMBA": "0"})
+    assert off["enabled"] is False
+    mine = _probe({**env, "NUMBA_CACHE_DIR": str(tmp_path / "elsewhere")})
+    assert mine["cache"] == str(tmp_path / "elsewhere")  # a cache the user set stays
