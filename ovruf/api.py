@@ -398,7 +398,8 @@ def execute(the_plan: Plan, out=None, resume: bool = False, logs: bool = True, b
 
 
 def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, opponent_behavior="scripted", *,
-        opponent_motion=None, timestep=None, out=None, resume: bool = False, logs: bool = True,
+        opponent_motion=None, timestep=None, left_wheel=None, right_wheel=None, body=None, out=None,
+        resume: bool = False, logs: bool = True,
         backend: str = "local", address: str | None = None, threads: int | None = None,
         retries: int | None = None, progress: bool = False, plugins: Sequence[str] = ()) -> Results:
     """Run trials of navigation methods, as `ovruf trials` does, and return their Results.
@@ -407,6 +408,7 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
         a registered method (register_method's return), a list of these, or {label: any of these}.
     seeds: the protocol seeds (each gives one scene, the same for every method).
     robot: a bundled robot's name (`ovruf robots`) or an MJCF file; None: the default robot.
+        left_wheel, right_wheel, body: its joints' and body's names, where they are not found alone.
     scenario: one fixed scene instead of the protocol: a name, a .json file or a Scenario; it brings
         its own opponents (an `opponents` other than 3 or its count is refused).
     opponents: opponents in each protocol scene. opponent_behavior: what they do (scripted, pursue,
@@ -430,7 +432,8 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
                     opponents=None if fixed and opponents == DEFAULT_OPPONENTS else opponents,
                     opponent_behavior=None if fixed and opponent_behavior == DEFAULT_BEHAVIOR
                     else opponent_behavior,
-                    opponent_motion=opponent_motion, timestep=timestep)
+                    opponent_motion=opponent_motion, timestep=timestep, left_wheel=left_wheel,
+                    right_wheel=right_wheel, body=body)
     results, _, _ = execute(the_plan, out=out, resume=resume, logs=logs, backend=backend, address=address,
                             threads=threads, retries=retries, progress=progress, force_progress=progress,
                             command="run", command_line="ovruf.run(...) from Python")

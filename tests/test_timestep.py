@@ -184,3 +184,44 @@ def test_the_study_compares_each_step_with_the_finest_on_real_trials():
     assert coarse["methods"]["ruf"]["successes"] == sum(o == "success" for o in mine.values())
     assert coarse["cpu_ms_per_trial"] > 0
     assert "| default | 5 ms |" in study.markdown(rows, ["ruf"], range(3))
+
+
+def _springy_robot(tmp_path):
+    """The bundled vss robot with a springy antenna: a hinge of 0.49 N m/rad on 1e-6 kg m^2, 700 rad/s,
+    which an explicit spring cannot integrate at 5 ms (700 x 0.005 > 2) but can at 2 ms (1.4 < 2)."""
+    from ovruf.assets import model_path
+
+    src = model_path("vss.xml").read_text()
+    antenna = ('<body name="antenna" pos="0 0 0.05"><joint name="antenna" type="hinge" axis="0 0 1" '
+               'stiffness="0.49" armature="1e-6" damping="0"/><geom type="capsule" fromto="0 0 0 0.02 0 0" '
+               'size="0.002" mass="0.0001" contype="0" conaffinity="0"/></body>\n      <site name="imu"')
+    path = tmp_path / "springy.xml"
+    path.write_text(src.replace('<site name="imu"', antenna, 1))
+    return path
+
+
+def test_check_robot_checks_the_step_and_names_a_finer_one(tmp_path, capsys):
+    assert main(["check-robot", "default", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["step_check"] == {"timestep": 0.002, "reference": 0.001, "seeds": 20, "diverged": 0,
+                                     "disagree": summary["step_check"]["disagree"], "ok": True}
+    assert summary["step_check"]["disagree"] <= 1
+    springy = _springy_robot(tmp_path)
+    assert main(["check-robot", str(springy), "--timestep", "0.005"]) == 1
+    line = capsys.readouterr().out.splitlines()[-1]
+    assert line.startswith("step check: 20 protocol trials of uvf at 5 ms and at 1 ms: 20 diverged at 5 ms")
+    assert line.endswith("this robot needs a finer step: try --timestep 0.0025")
+    assert main(["check-robot", str(springy)]) == 0  # at 2 ms it is fine
+    assert capsys.readouterr().out.splitlines()[-1].endswith(": fine")
+    assert main(["check-robot", "vss", "--no-step-check"]) == 0
+    assert "step check" not in capsys.readouterr().out
+
+
+def test_trials_that_diverge_say_what_may_cure_them(tmp_path, capsys):
+    springy = _springy_robot(tmp_path)
+    assert main(["trials", "--methods", "uvf", "--trials", "2", "--robot", str(springy),
+                 "--timestep", "0.005",
+                 "--out", str(tmp_path / "run"), "--no-logs"]) == 0
+    err = capsys.readouterr().err
+    assert "note: 2 trials diverged (MuJoCo: mjWARN_BADQACC" in err
+    assert "a finer --timestep (0.002, say) may cure it" in err

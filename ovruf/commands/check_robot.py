@@ -35,7 +35,13 @@ def register(subparsers) -> None:
                    help="the robot body (default: the first body under worldbody with a free joint)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object: wheel_radius, track_width, mass, yaw_inertia, body_radius, "
-                   "wheel_damping, torque_limit, left_wheel, right_wheel")
+                   "wheel_damping, torque_limit, left_wheel, right_wheel, and step_check")
+    p.add_argument("--timestep", type=float, default=None, metavar="SECONDS",
+                   help="the physics step to check the robot at (default the protocol's, 0.002): "
+                   "20 protocol trials at it and at 1 ms must not diverge and must end alike; exit "
+                   "code 1 if they do not")
+    p.add_argument("--no-step-check", action="store_true",
+                   help="only load the robot and print its figures (the step check takes a few seconds)")
     p.set_defaults(func=run)
 
 
@@ -48,10 +54,25 @@ def run(args) -> int:
     world = build_world(args.robot, n_opponents=1, left_wheel=args.left_wheel, right_wheel=args.right_wheel,
                         body=args.body)
     info = world.robot
+    check = None
+    if not args.no_step_check:
+        from ..api import check_timestep
+        from ..protocol import DEFAULT_TIMESTEP
+        from ..stepcheck import step_check
+
+        timestep = DEFAULT_TIMESTEP if args.timestep is None else check_timestep(args.timestep, "--timestep")
+        check = step_check(args.robot, timestep, left_wheel=args.left_wheel, right_wheel=args.right_wheel,
+                           body=args.body)
+    status = 0 if check is None or check.ok else 1
 
     if args.json:
-        print(json.dumps(info.summary()))
-        return 0
+        summary = info.summary()
+        if check is not None:
+            summary["step_check"] = {"timestep": check.timestep, "reference": check.reference,
+                                     "seeds": check.seeds, "diverged": check.diverged,
+                                     "disagree": check.disagree, "ok": check.ok}
+        print(json.dumps(summary))
+        return status
     # Where the torque limit meets the wheels' viscous loss: 2 tau / rho = 2 c_w v / rho^2.
     top_speed = info.torque_limit * info.wheel_radius / info.wheel_damping if info.wheel_damping > 0 else None
     label = info.path if name is None else f"{name} ({file})"
@@ -63,4 +84,6 @@ def run(args) -> int:
         note = "" if top_speed >= V_MAX else f"  (below the protocol's {V_MAX} m/s)"
         print(f"  {'top_speed':14s} {top_speed:.6g} m/s at the torque limit, "
               f"against the wheels' damping{note}")
-    return 0
+    if check is not None:
+        print(check.line())
+    return status

@@ -24,6 +24,7 @@ Flags given on the command line win over the file.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from ..api import DEFAULT_OPPONENTS, Plan, check_labels, parse_methods, plan, split_methods
@@ -278,6 +279,13 @@ def execute(the_plan: Plan, args, command: str, reproduce: bool = False, out: st
             continue
         print(f"{row['method']}: {k}/{n} succeeded ({100 * k / n:.0f} %, "
               f"95 % interval {100 * row['success_ci_low']:.0f}-{100 * row['success_ci_high']:.0f} %)")
+    diverged = [r for r in results.records if r["outcome"] == "diverged"]
+    if diverged:
+        # a robot the physics step is too coarse for: say what would cure it, not just the count
+        finer = [t for t in (0.002, 0.001, 0.0005) if t < the_plan.timestep]
+        cure = f"a finer --timestep ({finer[0]:g}, say) may cure it; " if finer else ""
+        print(f"ovruf {command}: note: {len(diverged)} trials diverged (MuJoCo: {diverged[0]['warning']}); "
+              f"{cure}`ovruf check-robot ROBOT --timestep S` checks a robot at a step", file=sys.stderr)
     print(results.out / "trials.jsonl")
     for key in ("csv", "md", "success", "trajectories"):
         if paths[key].exists():
