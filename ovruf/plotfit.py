@@ -55,7 +55,9 @@ def fit(fig, titles=(), legends=()) -> list:
     columns once, when it is made, so fewer columns means a new legend. Returns the legends made.
     The figure must use a layout engine (constrained), so that a redraw makes room for the changes.
     """
-    fig.canvas.draw()
+    # Layout without rasterising: the measurements need the layout's positions and the renderer's
+    # text extents, not pixels; savefig draws the pixels once (the PNG is the same to the byte)
+    fig.draw_without_rendering()
     renderer = fig.canvas.get_renderer()
     for text in titles:
         ax = getattr(text, "axes", None)
@@ -67,5 +69,5 @@ def fit(fig, titles=(), legends=()) -> list:
     need = max([_width(a, renderer) + 2 * MARGIN for a in wide], default=0.0)
     if need > fig.bbox.width:
         fig.set_figwidth(need / fig.dpi)
-    fig.canvas.draw()
+    fig.draw_without_rendering()
     return made
