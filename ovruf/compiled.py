@@ -424,6 +424,145 @@ def control_law(angle, theta, F, from_heading, v_des, omega, v, dt, integral, id
     return left, right
 
 
+# -- the task's observation and checks --------------------------------------------------------------
+
+@_jit
+def quat_yaw_args(qpos, fq):
+    """The atan2 arguments of world._quat_yaw for every slot: 2 (w z + x y), 1 - 2 (y^2 + z^2), from
+    the free joint's quaternion qpos[:, fq[3:7]]."""
+    n = qpos.shape[0]
+    a = np.empty(n)
+    b = np.empty(n)
+    for s in range(n):
+        w = qpos[s, fq[3]]
+        x = qpos[s, fq[4]]
+        y = qpos[s, fq[5]]
+        z = qpos[s, fq[6]]
+        a[s] = 2 * (w * z + x * y)
+        b[s] = 1 - 2 * (y * y + z * z)
+    return a, b
+
+
+@_jit
+def observe(qpos, qvel, fq, fv, oq, ov, theta_all, r, pose_log, opp_pos_log, opp_vel_log, omega_log, active,
+            all_rows, target, step, touched_opponent, touched_wall):
+    """ProtocolTask.observe after the yaw: every slot's row r of the logs (robot_pose, opp_pos, opp_vel,
+    omega: world's getters, _rotated_z's operations), and the active rows' state (all slots when
+    all_rows): H, theta, omega, v (world.forward_speed), Vr, T, O, Vo, k, touched_opponent,
+    touched_wall."""
+    n = qpos.shape[0]
+    K = oq.shape[0]
+    m = n if all_rows else active.shape[0]
+    H = np.empty((m, 2))
+    theta = np.empty(m)
+    omega = np.empty(m)
+    v = np.empty(m)
+    Vr = np.empty((m, 2))
+    T = np.empty((m, 2))
+    O = np.empty((m, K, 2))
+    Vo = np.empty((m, K, 2))
+    k = np.empty(m, dtype=step.dtype)
+    t_opp = np.empty(m, dtype=np.bool_)
+    t_wall = np.empty(m, dtype=np.bool_)
+    for s in range(n):
+        w = qpos[s, fq[3]]
+        ux = qpos[s, fq[4]]
+        uy = qpos[s, fq[5]]
+        uz = qpos[s, fq[6]]
+        vx = qvel[s, fv[3]]
+        vy = qvel[s, fv[4]]
+        vz = qvel[s, fv[5]]
+        tx = 2 * (uy * vz - uz * vy)
+        ty = 2 * (uz * vx - ux * vz)
+        tz = 2 * (ux * vy - uy * vx)
+        omega_log[r, s] = vz + w * tz + (ux * ty - uy * tx)
+        pose_log[r, s, 0] = qpos[s, fq[0]]
+        pose_log[r, s, 1] = qpos[s, fq[1]]
+        pose_log[r, s, 2] = theta_all[s]
+        for j in range(K):
+            opp_pos_log[r, s, j, 0] = qpos[s, oq[j, 0]]
+            opp_pos_log[r, s, j, 1] = qpos[s, oq[j, 1]]
+            opp_vel_log[r, s, j, 0] = qvel[s, ov[j, 0]]
+            opp_vel_log[r, s, j, 1] = qvel[s, ov[j, 1]]
+    for i in range(m):
+        s = i if all_rows else active[i]
+        H[i, 0] = pose_log[r, s, 0]
+        H[i, 1] = pose_log[r, s, 1]
+        th = theta_all[s]
+        theta[i] = th
+        omega[i] = omega_log[r, s]
+        Vx = qvel[s, fv[0]]
+        Vy = qvel[s, fv[1]]
+        Vr[i, 0] = Vx
+        Vr[i, 1] = Vy
+        v[i] = Vx * math.cos(th) + Vy * math.sin(th)
+        T[i, 0] = target[s, 0]
+        T[i, 1] = target[s, 1]
+        for j in range(K):
+            O[i, j, 0] = opp_pos_log[r, s, j, 0]
+            O[i, j, 1] = opp_pos_log[r, s, j, 1]
+            Vo[i, j, 0] = opp_vel_log[r, s, j, 0]
+            Vo[i, j, 1] = opp_vel_log[r, s, j, 1]
+        k[i] = step[s]
+        t_opp[i] = touched_opponent[s]
+        t_wall[i] = touched_wall[s]
+    return H, theta, omega, v, Vr, T, O, Vo, k, t_opp, t_wall
+
+
+@_jit
+def wheel_power(angle, wheel_angle, tau_left, tau_right, dt, power_log, row):
+    """TorqueDrive.log_power: the mean power of the hold that ended, into power_log[row]; the wheel
+    angles kept for the next."""
+    for s in range(angle.shape[0]):
+        t0 = abs(angle[s, 0] - wheel_angle[s, 0])
+        t1 = abs(angle[s, 1] - wheel_angle[s, 1])
+        power_log[row, s] = (abs(tau_left[s]) * t0 + abs(tau_right[s]) * t1) / dt
+        wheel_angle[s, 0] = angle[s, 0]
+        wheel_angle[s, 1] = angle[s, 1]
+
+
+@_jit
+def judge_builtin(H, T, theta, omega, v, O, Vo, k, max_steps, touched_opponent, touched_wall, warnings,
+                  goal_tolerance, order):
+    """The built-in outcomes' rules (ovruf.outcomes: success, collision, wall, timeout, diverged, in
+    that registration order) and task._judge's choice: codes (m,) (index + 1 of the highest
+    priority rule that holds, 0 running) and whether any trial ends. order: the outcomes' indices by
+    ascending priority (a stable sort), the later winning."""
+    m = H.shape[0]
+    K = O.shape[1]
+    codes = np.zeros(m, dtype=np.int64)
+    nw = warnings.shape[1]
+    any_done = False
+    holds = np.empty(5, dtype=np.bool_)
+    for i in range(m):
+        holds[0] = math.hypot(H[i, 0] - T[i, 0], H[i, 1] - T[i, 1]) <= goal_tolerance
+        holds[1] = touched_opponent[i]
+        holds[2] = touched_wall[i]
+        holds[3] = k[i] >= max_steps
+        so = 0.0
+        sv = 0.0
+        for j in range(K):
+            so += O[i, j, 0]
+            so += O[i, j, 1]
+        for j in range(K):
+            sv += Vo[i, j, 0]
+            sv += Vo[i, j, 1]
+        total = H[i, 0] + H[i, 1] + theta[i] + omega[i] + v[i] + so + sv
+        warned = False
+        for c in range(nw):
+            if warnings[i, c] != 0:
+                warned = True
+        holds[4] = not math.isfinite(total) or warned
+        code = 0
+        for idx in order:
+            if holds[idx]:
+                code = idx + 1
+        codes[i] = code
+        if code:
+            any_done = True
+    return codes, any_done
+
+
 # -- the compile cost ------------------------------------------------------------------------------
 
 def warm_up() -> float:

@@ -28,6 +28,8 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import struct
+import zlib
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
@@ -292,14 +294,49 @@ class _BatchRunner:
         if self.log_dir is not None:
             spec = self.specs[trial]
             log_path = self.log_dir / log_name(_label(spec.method), spec.seed, spec.opponent_behavior)
-            # built in memory, written in one go: np.savez on a path seeks back over the file for
-            # every array's header (12 of them), which costs more than the arrays; under a
-            # temporary name, so that a full disk or a kill never leaves half a log
-            buffer = io.BytesIO()
-            np.savez(buffer, **log)
-            _write_whole(log_path, buffer.getbuffer())
+            # built in memory, written in one go, under a temporary name, so that a full disk or a
+            # kill never leaves half a log
+            _write_whole(log_path, npz_bytes(log))
             record["log"] = str(log_path)
         return record
+
+
+_LOCAL = struct.Struct("<IHHHHHIIIHH")
+_CENTRAL = struct.Struct("<IHHHHHHIIIHHHHHII")
+_END = struct.Struct("<IHHHHIIH")
+_DOS_DATE = 0x21  # 1980-01-01, 00:00: the same bytes for the same arrays
+
+
+def npz_bytes(arrays: dict) -> bytes:
+    """The .npz archive np.savez would write of arrays (a stored zip of one .npy per key, written by
+    numpy.lib.format.write_array), built directly: zipfile's per-member Python cost a trial as much
+    as the rest of its end. np.load reads it as it reads np.savez's; members of 4 GiB or more, or
+    more than 65535 of them, go through np.savez (ZIP64)."""
+    parts, central, offset = [], [], 0
+    for key, value in arrays.items():
+        buf = io.BytesIO()
+        np.lib.format.write_array(buf, np.asanyarray(value), allow_pickle=True)
+        data = buf.getbuffer()
+        name = f"{key}.npy".encode()
+        size = len(data)
+        flags = 0 if name.isascii() else 0x800  # UTF-8 names
+        crc = zlib.crc32(data)
+        if size >= 0xFFFFFFFF or offset + size >= 0xFFFFFFFF or len(central) >= 0xFFFF:
+            return _savez(arrays)
+        header = _LOCAL.pack(0x04034B50, 20, flags, 0, 0, _DOS_DATE, crc, size, size, len(name), 0)
+        central.append(_CENTRAL.pack(0x02014B50, 0x0314, 20, flags, 0, 0, _DOS_DATE, crc, size, size,
+                                     len(name), 0, 0, 0, 0, 0o100600 << 16, offset) + name)
+        parts += (header, name, data)
+        offset += len(header) + len(name) + size
+    directory = b"".join(central)
+    end = _END.pack(0x06054B50, 0, 0, len(central), len(central), len(directory), offset, 0)
+    return b"".join((*parts, directory, end))
+
+
+def _savez(arrays: dict) -> bytes:
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return buffer.getvalue()
 
 
 def _write_whole(path: Path, data) -> None:

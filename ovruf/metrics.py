@@ -67,14 +67,23 @@ def _radii(log: dict) -> float:
     return robot + opponent
 
 
+def _norm2(x: np.ndarray) -> np.ndarray:
+    """np.linalg.norm(x, axis=-1) for real (..., 2) x, to the bit: its sqrt(add.reduce(x * x, -1)),
+    where a reduction of two values is their sum, without the reduction's strided inner loop (a
+    fifth of a trial's end)."""
+    s = x * x
+    return np.sqrt(s[..., 0] + s[..., 1])
+
+
 def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_control: float = 0.01,
-                  r: float = 0.25, n_cases: int | None = N_CASES) -> dict:
+                  r: float = 0.25, n_cases: int | None = N_CASES, radii: float | None = None) -> dict:
     """The per-trial metrics of docs/protocol.md from a trial log (see docs/internals.md for its arrays).
 
     - path_length: sum of |dH| over the logged control steps;
     - path_ratio: path_length / (|T - S| - 0.1), the straight line to the goal circle;
     - min_clearance: min over steps and opponents of centre distance minus both radii (None if K = 0;
-      the radii are the meta's robot_radius and opponent_radius when the log has them, else 0.1 each);
+      the radii are the meta's robot_radius and opponent_radius when the log has them, else 0.1 each;
+      radii, when given, is their sum, the meta then unread);
     - danger_share: share of steps whose nearest opponent centre is within r;
     - case_shares: share of steps in each case 1..n_cases (the method's highest case number; None
       for a method without cases, n_cases None: its log's cases are all 0);
@@ -88,14 +97,14 @@ def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_contro
     if n == 0:
         raise ValueError("robot_pose: the log has no steps")
     h = pose[:, :2]
-    path_length = float(np.sum(np.linalg.norm(np.diff(h, axis=0), axis=-1)))
+    path_length = float(np.sum(_norm2(np.diff(h, axis=0))))
     straight = float(np.linalg.norm(np.subtract(log["target"], log["start"]))) - GOAL_TOLERANCE
     path_ratio = path_length / straight if straight > 0 else float("nan")
 
-    radii = _radii(log)
+    radii = _radii(log) if radii is None else float(radii)
     opp = np.asarray(log["opp_pos"], dtype=float).reshape(n, -1, 2)
     if opp.shape[1]:
-        d = np.linalg.norm(opp - h[:, None, :], axis=-1)  # (N, K) centre distances
+        d = _norm2(opp - h[:, None, :])  # (N, K) centre distances
         nearest = d.min(axis=1)
         min_clearance = float(nearest.min()) - radii
         danger_share = float(np.mean(nearest <= r))

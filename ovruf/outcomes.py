@@ -163,6 +163,8 @@ for _name, _rule, _rgb, _summary in (
 ):
     register_outcome(_name, _rule, _rgb, summary=_summary)
 BUILT_IN = tuple(_REGISTRY)
+# their rules, in that order: the task checks these in one compiled call (ovruf.compiled.judge_builtin)
+BUILT_IN_RULES = (_reached, _collision, _wall, _timeout, _diverged)
 
 
 __all__ = ["OUTCOMES", "Outcome", "register_outcome", "registered", "colour", "get", "BUILT_IN",

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import compiled
 from .control import Controller
 
 
@@ -43,6 +44,11 @@ class TorqueDrive:
         # running trial (one that ended was copied out, one that started begins at the next row),
         # and a fresh slot's angle has not moved
         angle = self.view.wheel_angles()
+        if self.controller.compiled and angle.dtype == np.float64:
+            power = ctx.log["power"]
+            compiled.wheel_power(angle, self.wheel_angle, self.tau_left, self.tau_right, self.dt, power,
+                                 ctx.prev_row % len(power))
+            return
         turned = np.abs(angle - self.wheel_angle)
         ctx.log["power"][ctx.prev_row] = (
             np.abs(self.tau_left) * turned[:, 0] + np.abs(self.tau_right) * turned[:, 1]) / self.dt

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 import math
 import re
 from collections.abc import Mapping
@@ -60,6 +61,31 @@ def jsonable(x):
     return x
 
 
+def meta_radii(meta: dict) -> float:
+    """The sum of the meta's robot_radius and opponent_radius, as metrics reads them from its JSON
+    (a float's JSON repr gives it back exactly)."""
+    return float(meta["robot_radius"]) + float(meta["opponent_radius"])
+
+
+def meta_array(meta: dict, scenario_text: str | None = None) -> np.ndarray:
+    """np.array(json.dumps(meta)), the log's meta, to the bit. scenario_text: json.dumps of
+    meta["scenario"], kept by a caller whose trials share a scene (the scene is most of the text);
+    the ASCII of json.dumps is built into the 0-d unicode array without np.array's scan of it."""
+    if scenario_text is None:
+        text = json.dumps(meta)
+    else:
+        text = json.dumps({**meta, "scenario": _SCENE_MARK})
+        parts = text.split(_SCENE_TOKEN)
+        text = scenario_text.join(parts) if len(parts) == 2 else json.dumps(meta)
+    if not text.isascii():
+        return np.array(text)
+    return np.frombuffer(text.encode("utf-32-le"), dtype=f"<U{len(text)}").reshape(()).copy()
+
+
+_SCENE_MARK = "\x00ovruf scene\x00"
+_SCENE_TOKEN = json.dumps(_SCENE_MARK)
+
+
 def trial_meta(spec, scenario, outcome, warning, time_to_goal, robot, dt, behavior="scripted") -> dict:
     """The log's meta: what a replay needs without the record (docs/internals.md, "Trial log");
     behavior: the opponents' (ovruf.behaviors), which videos name."""
@@ -87,13 +113,14 @@ def trial_meta(spec, scenario, outcome, warning, time_to_goal, robot, dt, behavi
 
 
 def trial_record(spec, scenario, log: dict, outcome, warning, time_to_goal, robot, dt, n,
-                 behavior="scripted") -> dict:
-    """The record of a trial whose log (meta included) is `log`; "log" (its path) is left None."""
+                 behavior="scripted", radii: float | None = None) -> dict:
+    """The record of a trial whose log (meta included) is `log`; "log" (its path) is left None.
+    radii: the robot's and the opponents' radii summed, as the meta has them (None: read from it)."""
     method = spec.method
     # the metric's danger zone is the protocol's, whatever the method's own r: sweeps over r
     # stay comparable
     metrics = trial_metrics(log, outcome, time_to_goal, dt_control=dt, r=DANGER_RADIUS,
-                            n_cases=method.info.n_cases)
+                            n_cases=method.info.n_cases, radii=radii)
     record = {
         "method": label(method),
         "name": getattr(method, "name", str(method)),

@@ -31,13 +31,14 @@ import math
 
 import numpy as np
 
+from . import compiled
 from . import outcomes as outcome_registry
 from .behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from .behaviors import OpponentSetup, make_opponents
 from .part_drive import TorqueDrive
 from .part_navigation import MethodNavigation
-from .protocol import TIME_LIMIT
-from .records import trial_meta, trial_record
+from .protocol import GOAL_TOLERANCE, TIME_LIMIT
+from .records import meta_array, meta_radii, trial_meta, trial_record
 from .world import forward_speed
 
 
@@ -152,6 +153,19 @@ def _judge(outcomes, state) -> np.ndarray | None:
     return codes
 
 
+def _batch_columns(view):
+    """What the compiled observe reads, where the view is a Batch's: its live qpos and qvel and the
+    world's columns of the robot's free joint and the opponents' slides; None otherwise."""
+    if not getattr(view, "batched", False):
+        return None
+    c = view.world._names
+    qpos, qvel = view._qpos, view._qvel
+    if qpos.dtype != np.float64 or qvel.dtype != np.float64:
+        return None
+    return (qpos, qvel, c.free_qpos.astype(np.int64), c.free_qvel.astype(np.int64),
+            c.opp_qpos.astype(np.int64).reshape(-1, 2), c.opp_qvel.astype(np.int64).reshape(-1, 2))
+
+
 class ProtocolTask(Task):
     """The protocol's trial (docs/protocol.md), built from a navigation, an opponents and a drive part.
 
@@ -221,6 +235,15 @@ class ProtocolTask(Task):
             self.scene_uses[key] = self.scene_uses.get(key, 0) + 1
         self._scenes: dict = {}  # key -> [Scene, trials that took it]
 
+        # the compiled path (ovruf.compiled) of observe and of the built-in outcomes' checks: the
+        # same bits, in a few calls instead of dozens of numpy ones
+        self._columns = _batch_columns(view) if compiled.ENABLED else None
+        rules = tuple(o.rule for o in self.outcomes)
+        self._judge_order = None
+        if compiled.ENABLED and rules == outcome_registry.BUILT_IN_RULES:
+            self._judge_order = np.array(sorted(range(len(rules)), key=lambda i: self.outcomes[i].priority),
+                                         dtype=np.int64)
+
     # -- the start of a trial ------------------------------------------------------------------
 
     def _scene(self, i: int) -> Scene:
@@ -271,6 +294,8 @@ class ProtocolTask(Task):
         """Read every slot and log its state row; the active slots' TrialState."""
         view, log, r = self.view, ctx.log, ctx.row
         active, sel = ctx.active, ctx.sel
+        if self._columns is not None and (isinstance(sel, np.ndarray) or sel == slice(None)):
+            return self._observe_compiled(ctx)
         # state of every slot, through the world's named bindings; logged as read
         H_all = view.robot_position()
         theta_all, omega_all = view.robot_yaw_and_rate()
@@ -290,6 +315,23 @@ class ProtocolTask(Task):
                           O_all[sel], Vo_all[sel], ctx.step[sel], self.dt, self.max_steps, active, sel,
                           ctx.touched_opponent[sel], ctx.touched_wall[sel], ctx.warnings[sel])
 
+    def _observe_compiled(self, ctx: SlotContext) -> TrialState:
+        """observe() on the compiled path: the same logs and state."""
+        qpos, qvel, fq, fv, oq, ov = self._columns
+        log, sel = ctx.log, ctx.sel
+        # numpy's arctan2 between two kernels: the kernels cannot give its bits
+        theta_all = np.arctan2(*compiled.quat_yaw_args(qpos, fq))
+        all_rows = not isinstance(sel, np.ndarray)
+        H, theta, omega, v, Vr, T, O, Vo, k, t_opp, t_wall = compiled.observe(
+            qpos, qvel, fq, fv, oq, ov, theta_all, ctx.row % len(log["omega"]), log["robot_pose"],
+            log["opp_pos"], log["opp_vel"], log["omega"], self._no_rows if all_rows else sel, all_rows,
+            self.target, ctx.step, ctx.touched_opponent, ctx.touched_wall)
+        self.drive.log_power(ctx)
+        return TrialState(H, theta, omega, v, Vr, T, O, Vo, k, self.dt, self.max_steps, ctx.active, sel,
+                          t_opp, t_wall, ctx.warnings[sel])
+
+    _no_rows = np.zeros(0, dtype=np.int64)
+
     def act(self, ctx: SlotContext, s: TrialState) -> None:
         """Navigate, control and command the active slots from the state observe read; log the command."""
         view, log, r, sel = self.view, ctx.log, ctx.row, ctx.sel
@@ -303,6 +345,12 @@ class ProtocolTask(Task):
         view.set_opponent_targets(self.cmd_pos, self.cmd_vel)
 
     def get_termination(self, state: TrialState) -> np.ndarray | None:
+        if self._judge_order is not None:
+            codes, done = compiled.judge_builtin(
+                state.H, state.T, state.theta, state.omega, state.v, state.O, state.Vo, state.k,
+                state.max_steps, state.touched_opponent, state.touched_wall, state.warnings, GOAL_TOLERANCE,
+                self._judge_order)
+            return codes if done else None
         return _judge(self.outcomes, state)
 
     def end_episode(self, slot: int) -> None:
@@ -332,12 +380,17 @@ class ProtocolTask(Task):
 
     def record(self, trial: int, log: dict, outcome: str, warning: str | None, n: int) -> tuple[dict, dict]:
         spec = self.specs[trial]
-        scenario = self.trial_scene.pop(trial).scenario  # done with it
+        scene = self.trial_scene.pop(trial)  # done with it
+        scenario = scene.scenario
         time_to_goal = (n - 1) * self.dt if outcome == "success" else None
         meta = trial_meta(spec, scenario, outcome, warning, time_to_goal, self.world.robot, self.dt,
                           self.behavior)
-        log = {**log, "meta": np.array(json.dumps(meta))}
+        # the scene's JSON once for the trials that share it (the methods compared on a seed)
+        text = scene.parts.get("meta_json")
+        if text is None:
+            text = scene.parts["meta_json"] = json.dumps(meta["scenario"])
+        log = {**log, "meta": meta_array(meta, text)}
         record = trial_record(spec, scenario, log, outcome, warning, time_to_goal, self.world.robot,
-                              self.dt, n, self.behavior)
+                              self.dt, n, self.behavior, radii=meta_radii(meta))
         record["timestep"] = self.world.timestep  # the physics' (s); control is 100 Hz at any
         return log, record

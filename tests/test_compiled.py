@@ -188,3 +188,82 @@ def test_ovruf_numba_0_turns_it_off_and_the_cache_goes_to_the_user_cache(tmp_pat
     assert off["enabled"] is False
     mine = _probe({**env, "NUMBA_CACHE_DIR": str(tmp_path / "elsewhere")})
     assert mine["cache"] == str(tmp_path / "elsewhere")  # a cache the user set stays
+
+
+class _State:
+    """A TrialState's fields for the outcome rules, over m random rows."""
+
+    def __init__(self, rng, m, k):
+        self.m = m
+        self.H = rng.uniform(-2, 2, (m, 2))
+        self.T = self.H + rng.normal(size=(m, 2)) * rng.choice([0.05, 1.0], size=(m, 1))
+        self.theta = rng.uniform(-np.pi, np.pi, m)
+        self.omega = rng.normal(size=m)
+        self.v = rng.normal(size=m)
+        self.O = rng.normal(size=(m, k, 2))
+        self.Vo = rng.normal(size=(m, k, 2))
+        bad = rng.random(m) < 0.1
+        if k:
+            self.O[bad, 0, 0] = rng.choice([np.nan, np.inf, -np.inf])
+        self.omega[rng.random(m) < 0.05] = np.nan
+        self.k = rng.integers(1990, 2001, m)
+        self.max_steps = 2000
+        self.ids = np.arange(m)
+        self.touched_opponent = rng.random(m) < 0.1
+        self.touched_wall = rng.random(m) < 0.1
+        self.warnings = (rng.random((m, 8)) < 0.02).astype(np.int32)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 200), k=st.integers(0, 5))
+def test_the_compiled_checks_give_the_outcome_rules_codes(seed, m, k):
+    from ovruf import outcomes
+    from ovruf.protocol import GOAL_TOLERANCE
+    from ovruf.task import _judge
+
+    s = _State(np.random.default_rng(seed), m, k)
+    registered = outcomes.registered()
+    assert tuple(o.rule for o in registered) == outcomes.BUILT_IN_RULES
+    order = np.array(sorted(range(5), key=lambda i: registered[i].priority), dtype=np.int64)
+    codes, done = compiled.judge_builtin(s.H, s.T, s.theta, s.omega, s.v, s.O, s.Vo, s.k, s.max_steps,
+                                         s.touched_opponent, s.touched_wall, s.warnings, GOAL_TOLERANCE,
+                                         order)
+    ref = _judge(registered, s)
+    if ref is None:
+        assert not done and not codes.any()
+    else:
+        assert done
+        _same(codes, ref)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 700), k=st.integers(0, 4))
+def test_the_metrics_norm_is_numpys(seed, n, k):
+    from ovruf.metrics import _norm2
+
+    x = np.random.default_rng(seed).normal(size=(n, k, 2)) * 3.0
+    _same(_norm2(x), np.linalg.norm(x, axis=-1))
+
+
+def test_npz_bytes_load_as_np_savez_writes_them():
+    import io
+    import zipfile
+
+    from ovruf.engine import _savez, npz_bytes
+    from ovruf.records import meta_array
+
+    rng = np.random.default_rng(3)
+    meta = {"label": "a\u00e9b", "scenario": {"x": [1.5, 2.0]}, "r": 0.25}
+    arrays = {"t": np.arange(50) * 0.01, "robot_pose": rng.normal(size=(50, 3)),
+              "opp_pos": rng.normal(size=(50, 3, 2)), "case": rng.integers(1, 6, 50).astype(np.int8),
+              "empty": np.zeros((0, 3, 2)), "target": np.zeros(2),
+              "fortran": np.asfortranarray(rng.random((3, 4))),
+              "meta": meta_array(meta, json.dumps(meta["scenario"]))}
+    data = npz_bytes(arrays)
+    assert zipfile.ZipFile(io.BytesIO(data)).testzip() is None
+    mine, theirs = np.load(io.BytesIO(data)), np.load(io.BytesIO(_savez(arrays)))
+    assert mine.files == theirs.files == list(arrays)
+    for key in arrays:
+        _same(mine[key], theirs[key])
+    assert str(mine["meta"]) == json.dumps(meta)
+    assert npz_bytes(arrays) == data  # no clock in the archive
