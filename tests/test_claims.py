@@ -162,6 +162,44 @@ def test_reproduce_writes_the_claims_for_both_motions_from_its_own_records(short
     assert "the tuned column is held out" in md
 
 
+@pytest.mark.parametrize("where, flags", [
+    ("", []),
+    ("random", ["--opponent-motion", "random"]),
+    ("pursue", ["--opponent-behavior", "pursue"]),
+    ("orca", ["--opponent-behavior", "orca"]),
+])
+def test_each_of_reproduces_runs_is_the_run_ovruf_trials_gives(short_run, tmp_path, where, flags):
+    # reproduce's orchestration (which runs go where, in what order, with which report) must not
+    # change a record or a summary: each directory holds what `ovruf trials` writes for the same
+    # methods (run.json's table, in its order), seeds and opponents
+    mine = short_run / where
+    manifest = json.loads((mine / "run.json").read_text(encoding="utf-8"))
+    labels = list(manifest["methods"])
+    seeds = manifest["provenance"][0]["seeds"]
+    theirs = tmp_path / "trials"
+    assert main(["trials", "--methods", ",".join(labels), "--seed", str(seeds["start"]), "--trials",
+                 str(seeds["count"]), *flags, "--no-logs", "--out", str(theirs), "--no-progress"]) == 0
+    ours_records = {(r["method"], r["seed"]): r for r in read_records(mine / "trials.jsonl")}
+    their_records = {(r["method"], r["seed"]): r for r in read_records(theirs / "trials.jsonl")}
+    assert len(ours_records) == len(labels) * seeds["count"]
+    assert ours_records == their_records  # every field, the measured ones to the bit
+    # the summaries: the table to the last digit (means depend on the records' order), the plots
+    assert (mine / "summary.csv").read_bytes() == (theirs / "summary.csv").read_bytes()
+    for name in ("success.png", "trajectories.png"):
+        assert (mine / name).exists() == (where in ("", "random"))
+        if (mine / name).exists():
+            assert (mine / name).read_bytes() == (theirs / name).read_bytes(), name
+    if where in ("pursue", "orca"):  # their summary.md is trials' own, but for its title and plots
+        ours_md = (mine / "summary.md").read_text(encoding="utf-8").split("\n", 1)[1]
+        their_md = (theirs / "summary.md").read_text(encoding="utf-8").split("\n", 1)[1]
+        assert ours_md == their_md[:their_md.index("\n## Plots\n")]
+    # the same experiment in run.json but for the command that ran it
+    their_manifest = json.loads((theirs / "run.json").read_text(encoding="utf-8"))
+    for m in (manifest, their_manifest):
+        m.pop("command"), m.pop("provenance")
+    assert manifest == their_manifest
+
+
 def test_one_motion_only_runs_into_dir_alone(tmp_path):
     out = tmp_path / "out"
     assert main(["reproduce", "--trials", "2", "--no-logs", "--out", str(out), "--opponent-motion", "random",
