@@ -21,7 +21,16 @@ Everything runs on the same compiled 3-opponent world (one `build_world` call) a
 - vector_env_steps_per_s: physics steps per wall second of the Gymnasium vector env (ovruf.envs,
   256 sub-envs in one Batch, driven by MethodPolicy with the same methods, next-step autoreset:
   `bench_envs.vector_env`), and vector_env_ratio: it over closed_loop_steps_per_s (NaN without the
-  gym extra).
+  gym extra);
+- cpu_ms_per_trial: the process's CPU time (time.process_time: every thread, the physics' too) over
+  the protocol trials of the closed loop, per trial;
+- navground_cpu_ms_per_trial: the same for navground's ORCA in its own kinematic simulator on the
+  same protocol scenes (runners/navground_kinematic.trial, 10 ms steps), run beside the closed loop
+  in every repeat; cpu_ratio_vs_navground: the first over the second (below 1: ovruf is cheaper per
+  trial). NaN without navground;
+- numba_compile_s / numba_cached_s: what ovruf's compiled kernels (ovruf.compiled) cost a fresh
+  process on its first call, compiling them into an empty cache, then loading them from it (each in a
+  subprocess; NaN with OVRUF_NUMBA=0).
 
 Beside the table (not in --json): where the closed loop's wall time goes, per control step: the
 Python between the physics calls, the navigation calls' share of it, the ratio the loop would reach
@@ -39,12 +48,15 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco loads: the render bench draws offscreen
 
 import argparse  # noqa: E402
+import importlib.util  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import platform  # noqa: E402
 import statistics  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
+import time  # noqa: E402
 
 if __package__ in (None, ""):
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the sibling bench modules
@@ -56,11 +68,13 @@ import bench_navigation  # noqa: E402
 
 from ovruf.engine import CONTROL_SUBSTEPS, DEFAULT_BATCH_SIZE, TrialSpec  # noqa: E402
 from ovruf.navigation import parse_method  # noqa: E402
+from ovruf.part_navigation import MethodNavigation  # noqa: E402
 from ovruf.world import build_world  # noqa: E402
 
 KEYS = ("physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
         "protocol_trials", "render_fps", "renderer_limit_fps", "render_ratio", "navigation_us_per_robot",
-        "vector_env_steps_per_s", "vector_env_ratio")
+        "vector_env_steps_per_s", "vector_env_ratio", "cpu_ms_per_trial", "navground_cpu_ms_per_trial",
+        "cpu_ratio_vs_navground", "numba_compile_s", "numba_cached_s")
 METHODS = ("ruf", "fruf", "ovruf")
 TARGET_RATIO = 0.9  # issue 6's closed_loop_ratio target
 TARGET_ENV_RATIO = 0.7  # issue 16's vector_env_ratio target, with 256 sub-envs
@@ -71,31 +85,106 @@ def _median(xs):
     return float(statistics.median(xs))
 
 
+def closed_loop(specs, **kw) -> dict:
+    """bench_engine.closed_loop, with the process CPU time over the trials (cpu_s) and the navigation
+    clock on the task's navigation part (MethodNavigation.step: its one compiled call for the ring
+    methods, or its Navigator calls), which bench_engine's Navigator.step clock no longer sees."""
+    clock = [0.0, 0]
+    step = MethodNavigation.step
+
+    def timed(self, state):
+        t = time.perf_counter()
+        try:
+            return step(self, state)
+        finally:
+            clock[0] += time.perf_counter() - t
+            clock[1] += 1
+
+    MethodNavigation.step = timed
+    try:
+        cpu0 = time.process_time()
+        out = bench_engine.closed_loop(specs, **kw)
+        out["cpu_s"] = time.process_time() - cpu0
+    finally:
+        MethodNavigation.step = step
+    out["navigation_s"], out["navigation_calls"] = clock
+    return out
+
+
+def navground_available() -> bool:
+    return importlib.util.find_spec("navground") is not None
+
+
+def navground_orca(seeds: int, dt: float = 0.01) -> dict:
+    """navground's ORCA in its kinematic simulator on protocol seeds 0..seeds-1: process CPU ms per
+    trial and the outcomes (runners/navground_kinematic.trial)."""
+    import navground_kinematic
+
+    cpu0 = time.process_time()
+    outcomes = [navground_kinematic.trial("ORCA", seed, dt) for seed in range(seeds)]
+    cpu = time.process_time() - cpu0
+    return {"cpu_ms_per_trial": 1e3 * cpu / seeds,
+            "outcomes": {o: outcomes.count(o) for o in sorted(set(outcomes))}}
+
+
+_COMPILE_PROBE = ("import json, time; t = time.perf_counter(); from ovruf import compiled; "
+                  "w = compiled.warm_up(); print(json.dumps({'enabled': compiled.ENABLED, "
+                  "'seconds': time.perf_counter() - t, 'kernels': w}))")
+
+
+def compile_cost() -> dict:
+    """The compiled kernels' first-call cost in a fresh process (ovruf.compiled's import and
+    warm_up), compiling into an empty numba cache, then loading from it: seconds each, NaN when the
+    compiled path is off."""
+    out = {"numba_compile_s": math.nan, "numba_cached_s": math.nan}
+    root = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache,
+               "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
+        for key in ("numba_compile_s", "numba_cached_s"):
+            res = subprocess.run([sys.executable, "-c", _COMPILE_PROBE], env=env, capture_output=True,
+                                 text=True, timeout=600)
+            if res.returncode != 0:
+                return out  # no ovruf.compiled (an older checkout): NaN
+            probe = json.loads(res.stdout.strip().splitlines()[-1])
+            if not probe["enabled"]:
+                return out
+            out[key] = probe["kernels"]
+    return out
+
+
 def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 3, threads=None,
                             batch_size=None, control_steps: int = 200, log_dir=None,
-                            vector_envs: int = VECTOR_ENVS, vector_steps: int = 600) -> dict:
+                            vector_envs: int = VECTOR_ENVS, vector_steps: int = 600,
+                            navground: bool = True) -> dict:
     """The engine figures: medians of `repeats` alternating bare and closed-loop runs, after a warm-up,
-    and of the vector env's runs beside them (vector_envs 0: none).
+    and of the vector env's runs and navground's ORCA beside them (vector_envs 0, navground False or
+    not installed: none).
 
     log_dir: where the last repeat's trial logs stay (the render bench replays them); the others
     write theirs to a temporary directory, as the protocol would.
     """
     envs = vector_envs > 0 and bench_envs.available()
+    ng = navground and navground_available()
     specs = [TrialSpec(parse_method(m), seed) for m in methods for seed in range(trials)]
     nsim = min(batch_size or DEFAULT_BATCH_SIZE, len(specs))  # what the engine uses
     limit_kw = dict(threads=threads, control_steps=control_steps, world=world)
     # warm-up: first calls (imports, allocators, the threads of a Batch) outside every clock
     bench_engine.physics_limit(nsim, control_steps=max(1, control_steps // 10), threads=threads, world=world)
-    bench_engine.closed_loop(specs[: min(len(specs), 2)], threads=threads, batch_size=batch_size, robot=world)
+    closed_loop(specs[: min(len(specs), 2)], threads=threads, batch_size=batch_size, robot=world)
     if envs:
         bench_envs.vector_env(min(vector_envs, 8), methods, control_steps=2, threads=threads)
-    limits, straights, loops, vectors = [], [], [], []
+    if ng:
+        navground_orca(1)
+    limits, straights, loops, vectors, ngs = [], [], [], [], []
     for rep in range(repeats):
         limits.append(bench_engine.physics_limit(nsim, **limit_kw))  # the steady gentle turn
         with tempfile.TemporaryDirectory() as tmp:
             last = rep == repeats - 1 and log_dir is not None
-            loops.append(bench_engine.closed_loop(specs, threads=threads, batch_size=batch_size, robot=world,
-                                                  log_dir=log_dir if last else tmp))
+            loops.append(closed_loop(specs, threads=threads, batch_size=batch_size, robot=world,
+                                     log_dir=log_dir if last else tmp))
+        if ng:
+            ngs.append(navground_orca(trials))
         straights.append(bench_engine.physics_limit(nsim, turn=0.0, **limit_kw))
         if envs:
             vectors.append(bench_envs.vector_env(vector_envs, methods, vector_steps, threads=threads))
@@ -106,7 +195,13 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
     budgets = [python_budget(lo, li["physics_limit_steps_per_s"])
                for lo, li in zip(loops, limits, strict=True)]
     vector = _median([x["vector_env_steps_per_s"] for x in vectors]) if vectors else math.nan
+    cpu_ms = _median([1e3 * x["cpu_s"] / x["trials"] for x in loops])
+    ng_ms = _median([x["cpu_ms_per_trial"] for x in ngs]) if ngs else math.nan
     return {
+        "cpu_ms_per_trial": cpu_ms,
+        "navground_cpu_ms_per_trial": ng_ms,
+        "cpu_ratio_vs_navground": cpu_ms / ng_ms,
+        "navground_outcomes": ngs[-1]["outcomes"] if ngs else None,
         "physics_limit_steps_per_s": limit,
         "closed_loop_steps_per_s": loop,
         "closed_loop_ratio": loop / limit,
@@ -199,20 +294,24 @@ def render_figures(world, log_paths, panel=(480, 384), frames: int = 60, repeats
 def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, batch_size=None, robot=None,
           control_steps: int = 200, render: bool = True, panel=(480, 384), render_frames: int = 60,
           nav_robots: int = 1000, nav_obstacles: int = 3, nav_repeats: int = 300,
-          vector_envs: int = VECTOR_ENVS, vector_steps: int = 600) -> dict:
-    """Every figure of the module docstring: {"figures": the JSON keys, "details": the rest}."""
+          vector_envs: int = VECTOR_ENVS, vector_steps: int = 600, navground: bool = True,
+          compile: bool = True) -> dict:
+    """Every figure of the module docstring: {"figures": the JSON keys, "details": the rest}.
+    navground False: no navground runs; compile False: no compile-cost subprocesses (NaN figures)."""
+    # first, in fresh processes, before this one's kernels are loaded
+    numba_cost = compile_cost() if compile else {"numba_compile_s": math.nan, "numba_cached_s": math.nan}
     world = build_world(robot, n_opponents=3)
     with tempfile.TemporaryDirectory() as logs:
         engine = physics_and_closed_loop(world, trials, methods, repeats, threads, batch_size,
                                          control_steps, log_dir=logs, vector_envs=vector_envs,
-                                         vector_steps=vector_steps)
+                                         vector_steps=vector_steps, navground=navground)
         if render:
             rend = render_figures(world, _longest_seed(logs, methods), panel, render_frames, repeats)
         else:
             rend = {"render_fps": math.nan, "renderer_limit_fps": math.nan, "render_ratio": math.nan}
     nav = bench_navigation.bench_navigation(nav_robots, nav_obstacles, nav_repeats)
     figures = {**{k: engine[k] for k in KEYS if k in engine}, **{k: rend[k] for k in KEYS if k in rend},
-               "navigation_us_per_robot": nav["median_us_per_robot"]}
+               "navigation_us_per_robot": nav["median_us_per_robot"], **numba_cost}
     figures = {k: figures[k] for k in KEYS}
     details = {
         "methods": list(methods), "trials_per_method": trials, "repeats": repeats, "nsim": engine["nsim"],
@@ -223,12 +322,22 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
         "closed_loop_ratio_vs_straight": (engine["closed_loop_steps_per_s"]
                                           / engine["straight_limit_steps_per_s"]),
         "in_step_share": engine["in_step_share"], "python_budget": engine["budget"],
-        "outcomes": engine["outcomes"],
+        "outcomes": engine["outcomes"], "navground_outcomes": engine["navground_outcomes"],
+        "compiled": compiled_path(),
         "render": {k: v for k, v in rend.items() if k not in KEYS},
         "navigation": {"robots": nav_robots, "obstacles": nav_obstacles, "repeats": nav_repeats},
         "machine": machine(),
     }
     return {"figures": figures, "details": details}
+
+
+def compiled_path() -> str:
+    """Which per-step path this process runs (ovruf.compiled, OVRUF_NUMBA)."""
+    try:
+        from ovruf import compiled
+    except ImportError:
+        return "numpy (no ovruf.compiled)"
+    return "numba" if compiled.ENABLED else "numpy (OVRUF_NUMBA=0 or no numba)"
 
 
 def machine() -> dict:
@@ -268,6 +377,16 @@ def table(result: dict) -> str:
          if d["vector_envs"] else "not measured (pip install \"ovruf[gym]\")"),
         ("vector_env_ratio", f"{f['vector_env_ratio']:.3f}",
          f"over closed_loop_steps_per_s; target >= {TARGET_ENV_RATIO} with 256 sub-envs"),
+        ("cpu_ms_per_trial", f"{f['cpu_ms_per_trial']:.2f}",
+         f"process CPU over the protocol trials, per trial (every thread; {d['compiled']} path)"),
+        ("navground_cpu_ms_per_trial", f"{f['navground_cpu_ms_per_trial']:.2f}",
+         f"navground ORCA, kinematic, 10 ms steps, seeds 0-{d['trials_per_method'] - 1}, per trial"
+         if d["navground_outcomes"] else "not measured (pip install \"ovruf[navground]\")"),
+        ("cpu_ratio_vs_navground", f"{f['cpu_ratio_vs_navground']:.3f}",
+         "cpu_ms_per_trial over navground's; target < 1"),
+        ("numba_compile_s", f"{f['numba_compile_s']:.2f}",
+         "compiled kernels' first call in a fresh process, empty numba cache"),
+        ("numba_cached_s", f"{f['numba_cached_s']:.2f}", "the same, loaded from the cache"),
     ]
     w0 = max(len(r[0]) for r in rows)
     w1 = max(len(r[1]) for r in rows)

@@ -23,15 +23,25 @@ def test_bench_reports_every_key_positive_and_finite():
     mod = _load()
     out = mod.bench(trials=2, methods=("ruf", "fruf", "ovruf"), repeats=1, control_steps=2,
                     panel=(64, 64), render_frames=3, nav_robots=10, nav_obstacles=3, nav_repeats=3,
-                    vector_envs=4, vector_steps=3)
+                    vector_envs=4, vector_steps=3, compile=False)
     figures = out["figures"]
     assert tuple(figures) == mod.KEYS
     assert set(mod.KEYS) == {
         "physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
         "protocol_trials", "render_fps", "renderer_limit_fps", "render_ratio", "navigation_us_per_robot",
-        "vector_env_steps_per_s", "vector_env_ratio"}
+        "vector_env_steps_per_s", "vector_env_ratio", "cpu_ms_per_trial", "navground_cpu_ms_per_trial",
+        "cpu_ratio_vs_navground", "numba_compile_s", "numba_cached_s"}
+    compile_keys = ("numba_compile_s", "numba_cached_s")
+    ng_keys = () if mod.navground_available() else ("navground_cpu_ms_per_trial", "cpu_ratio_vs_navground")
     for key, value in figures.items():
-        assert math.isfinite(value) and value > 0, key
+        if key in compile_keys + ng_keys:
+            assert math.isnan(value), key
+        else:
+            assert math.isfinite(value) and value > 0, key
+    if not ng_keys:
+        assert math.isclose(figures["cpu_ratio_vs_navground"],
+                            figures["cpu_ms_per_trial"] / figures["navground_cpu_ms_per_trial"])
+        assert sum(out["details"]["navground_outcomes"].values()) == 2  # ORCA on the same two seeds
     assert figures["protocol_trials"] == 6
     # the ratios are the quotients of the figures they name
     assert math.isclose(figures["closed_loop_ratio"],
@@ -47,7 +57,8 @@ def test_bench_reports_every_key_positive_and_finite():
     assert b["ceiling_ratio"] >= figures["closed_loop_ratio"]
     assert 0 < b["navigation_us"] and 0 < b["per_trial_us"]
     assert b["navigation_us"] + b["per_trial_us"] <= b["python_us"]
-    assert 1 <= b["navigation_calls"] <= 3  # one call per method with running trials, per control step
+    # one call of the task's navigation part per control step (and at the last, which ends them all)
+    assert 1 <= b["navigation_calls"] < 2
     assert b["control_steps"] >= 1
     text = mod.table(out)
     for key in mod.KEYS:
@@ -88,7 +99,8 @@ def test_bench_json_file_has_exactly_the_keys(tmp_path, monkeypatch):
 
     def tiny(**kw):  # main's sizes shrunk: the CLI path, not the timings, is under test
         return real(trials=1, methods=("ovruf",), repeats=1, threads=kw["threads"], render=kw["render"],
-                    control_steps=2, nav_robots=5, nav_repeats=2, vector_envs=2, vector_steps=2)
+                    control_steps=2, nav_robots=5, nav_repeats=2, vector_envs=2, vector_steps=2,
+                    navground=False, compile=False)
 
     monkeypatch.setattr(mod, "bench", tiny)
     out = tmp_path / "bench.json"
@@ -110,3 +122,16 @@ def test_the_vector_env_bench_counts_the_physics_steps_of_the_sub_envs_that_step
     assert out["physics_steps"] == 3 * 4 * 5 and out["env_steps"] == 12
     assert out["vector_env_steps_per_s"] == out["physics_steps"] / out["wall_s"]
 
+
+
+def test_the_compile_cost_is_measured_in_fresh_processes_cold_then_cached():
+    mod = _load()
+    from ovruf import compiled
+
+    out = mod.compile_cost()
+    if not compiled.ENABLED:
+        assert all(math.isnan(v) for v in out.values())
+        return
+    assert out["numba_compile_s"] > 0 and out["numba_cached_s"] > 0
+    # loading compiled code is cheaper than compiling it (a generous margin: the machine is shared)
+    assert out["numba_cached_s"] < out["numba_compile_s"]
