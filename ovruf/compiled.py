@@ -33,12 +33,16 @@ def _cache_dir() -> str:
 # numba reads NUMBA_CACHE_DIR when it is first imported
 os.environ.setdefault("NUMBA_CACHE_DIR", _cache_dir())
 
-try:
-    import numba
-except ImportError:  # the numpy path then serves every call
-    numba = None
+# OVRUF_NUMBA=0 does not even import numba (a tenth of a second of every command's start)
+_OFF = os.environ.get("OVRUF_NUMBA", "1").strip().lower() in ("0", "false", "no", "off")
+numba = None
+if not _OFF:
+    try:
+        import numba
+    except ImportError:  # the numpy path then serves every call
+        numba = None
 
-ENABLED = numba is not None and os.environ.get("OVRUF_NUMBA", "1").strip() not in ("0", "false", "no", "off")
+ENABLED = numba is not None
 
 
 def _jit(fn):
