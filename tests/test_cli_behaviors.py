@@ -136,3 +136,20 @@ def test_a_sweep_file_names_its_behaviour(tmp_path):
     assert "pursue opponents" in (tmp_path / "s" / "summary.md").read_text()
     assert main(["sweep", "--config", str(config), "--out", str(tmp_path / "s"), "--resume", "--no-progress",
                  "--opponent-behavior", "orca"]) == 2
+
+
+def test_methods_lists_the_opponent_behaviours_a_plugins_among_them(capsys):
+    try:
+        assert main(["methods", "--plugin", str(KEEPER)]) == 0
+        out = capsys.readouterr().out
+        listed = out[out.index("opponent behaviours (--opponent-behavior NAME"):].splitlines()[1:]
+        names = [line.split(":")[0].strip() for line in listed]
+        assert names == list(BEHAVIORS) and names[:3] == ["scripted", "pursue", "orca"] and "keeper" in names
+        assert any(line.strip().startswith("keeper:") and "keeper.py" in line for line in listed)
+        assert main(["methods", "--json"]) == 0
+        assert "scripted" not in json.loads(capsys.readouterr().out)  # --json stays the methods
+    finally:
+        unregister_opponents("keeper")
+        for p in plugins.loaded():
+            if p.path and Path(p.path).name == "keeper.py":
+                plugins.unload(p)

@@ -64,7 +64,19 @@ def _text(methods: dict) -> str:
     return "\n".join(lines)
 
 
+def _behaviors_text() -> str:
+    """The opponent behaviours, which --opponent-behavior takes (their own registry, not methods)."""
+    from ..behaviors import BEHAVIORS
+
+    lines = ["", "opponent behaviours (--opponent-behavior NAME; not navigation methods):"]
+    for name, info in BEHAVIORS.items():
+        where = "" if info.built_in else f"  [{info.source}]"
+        lines.append(f"  {name}: {info.summary or '(no summary)'}{where}")
+    return "\n".join(lines)
+
+
 def run(args) -> int:
     methods = describe()
-    print(json.dumps(methods, indent=1) if args.json else _text(methods))
+    # --json stays the methods alone: its keys are method names, which scripts iterate
+    print(json.dumps(methods, indent=1) if args.json else _text(methods) + _behaviors_text())
     return 0
