@@ -107,42 +107,77 @@ def _wrap(a):
 
 
 @_jit
-def _pairwise_sum(a, n):
-    """numpy's pairwise sum of a[:n] (a contiguous row of n <= 128 values, the blocks it sums
-    with 8 accumulators; FRUF's universe has 101). Not recursive: numba's cache loads recursive
-    functions badly."""
+def _pairwise_block(a, lo, n):
+    """numpy's pairwise sum of a[lo:lo + n] for n <= 128 (its block: 8 accumulators)."""
     if n < 8:
         res = 0.0
         for i in range(n):
-            res += a[i]
+            res += a[lo + i]
         return res
-    if n > 128:
-        raise ValueError("_pairwise_sum: more than 128 values")
-    r0 = a[0]
-    r1 = a[1]
-    r2 = a[2]
-    r3 = a[3]
-    r4 = a[4]
-    r5 = a[5]
-    r6 = a[6]
-    r7 = a[7]
+    r0 = a[lo]
+    r1 = a[lo + 1]
+    r2 = a[lo + 2]
+    r3 = a[lo + 3]
+    r4 = a[lo + 4]
+    r5 = a[lo + 5]
+    r6 = a[lo + 6]
+    r7 = a[lo + 7]
     i = 8
     end = n - (n % 8)
     while i < end:
-        r0 += a[i]
-        r1 += a[i + 1]
-        r2 += a[i + 2]
-        r3 += a[i + 3]
-        r4 += a[i + 4]
-        r5 += a[i + 5]
-        r6 += a[i + 6]
-        r7 += a[i + 7]
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
         i += 8
     res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
     while i < n:
-        res += a[i]
+        res += a[lo + i]
         i += 1
     return res
+
+
+@_jit
+def _pairwise_sum(a, n):
+    """np.sum of a contiguous a[:n]: numpy's pairwise sum, its halving (to a multiple of 8) above
+    128 values done with an explicit stack, not by recursion (numba's cache loads recursive
+    functions badly)."""
+    if n <= 128:
+        return _pairwise_block(a, 0, n)
+    tasks = np.empty((3 * 64, 3), dtype=np.int64)  # (combine?, lo, n); depth <= log2(n / 128) + 1
+    vals = np.empty(64)
+    t = 1
+    v = 0
+    tasks[0, 0] = 0
+    tasks[0, 1] = 0
+    tasks[0, 2] = n
+    while t > 0:
+        t -= 1
+        kind = tasks[t, 0]
+        lo = tasks[t, 1]
+        m = tasks[t, 2]
+        if kind == 1:
+            vals[v - 2] = vals[v - 2] + vals[v - 1]
+            v -= 1
+        elif m <= 128:
+            vals[v] = _pairwise_block(a, lo, m)
+            v += 1
+        else:
+            m2 = m // 2
+            m2 -= m2 % 8
+            tasks[t, 0] = 1  # the sum of the two halves, after both
+            tasks[t + 1, 0] = 0  # the second half, evaluated after the first
+            tasks[t + 1, 1] = lo + m2
+            tasks[t + 1, 2] = m - m2
+            tasks[t + 2, 0] = 0
+            tasks[t + 2, 1] = lo
+            tasks[t + 2, 2] = m2
+            t += 3
+    return 0.0 + vals[0]
 
 
 # -- navigation ------------------------------------------------------------------------------------
@@ -565,6 +600,47 @@ def judge_builtin(H, T, theta, omega, v, O, Vo, k, max_steps, touched_opponent, 
         if code:
             any_done = True
     return codes, any_done
+
+
+# -- a trial's metrics ----------------------------------------------------------------------------
+
+@_jit
+def trial_sums(pose, opp, omega, power, r):
+    """metrics.trial_metrics' reductions, numpy's to the bit: path_length (np.sum of the steps'
+    norms), the smallest nearest-opponent distance (NaN propagated as np.min does), the steps within
+    r of it, np.sum of |omega| and of power. pose (N, 3), opp (N, K, 2) with K >= 1."""
+    n = pose.shape[0]
+    steps = np.empty(max(n - 1, 0))
+    for i in range(n - 1):
+        dx = pose[i + 1, 0] - pose[i, 0]
+        dy = pose[i + 1, 1] - pose[i, 1]
+        steps[i] = math.sqrt(dx * dx + dy * dy)
+    path_length = _pairwise_sum(steps, n - 1)
+    K = opp.shape[1]
+    smallest = math.inf
+    danger = 0
+    for i in range(n):
+        hx = pose[i, 0]
+        hy = pose[i, 1]
+        near = math.inf
+        for j in range(K):
+            dx = opp[i, j, 0] - hx
+            dy = opp[i, j, 1] - hy
+            d = math.sqrt(dx * dx + dy * dy)
+            if d < near or d != d:
+                near = d
+            if near != near:
+                break
+        if near <= r:
+            danger += 1
+        if near < smallest or near != near:
+            smallest = near
+        if smallest != smallest:
+            smallest = math.nan
+    absw = np.empty(n)
+    for i in range(n):
+        absw[i] = abs(omega[i])
+    return path_length, smallest, danger, _pairwise_sum(absw, n), _pairwise_sum(power, n)
 
 
 # -- the compile cost ------------------------------------------------------------------------------

@@ -14,6 +14,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from . import compiled
 from . import outcomes as outcome_registry
 from .outcomes import OUTCOMES
 from .protocol import GOAL_TOLERANCE, OPPONENT_RADIUS, ROBOT_RADIUS
@@ -96,20 +97,32 @@ def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_contro
     n = pose.shape[0]
     if n == 0:
         raise ValueError("robot_pose: the log has no steps")
-    h = pose[:, :2]
-    path_length = float(np.sum(_norm2(np.diff(h, axis=0))))
     straight = float(np.linalg.norm(np.subtract(log["target"], log["start"]))) - GOAL_TOLERANCE
-    path_ratio = path_length / straight if straight > 0 else float("nan")
-
     radii = _radii(log) if radii is None else float(radii)
     opp = np.asarray(log["opp_pos"], dtype=float).reshape(n, -1, 2)
-    if opp.shape[1]:
-        d = _norm2(opp - h[:, None, :])  # (N, K) centre distances
-        nearest = d.min(axis=1)
-        min_clearance = float(nearest.min()) - radii
-        danger_share = float(np.mean(nearest <= r))
+    omega = np.asarray(log["omega"], dtype=float).reshape(-1)
+    power = np.asarray(log["power"], dtype=float).reshape(-1)
+    if compiled.ENABLED and opp.shape[1] and omega.shape == power.shape == (n,) and pose.ndim == 2:
+        # the reductions in one compiled call (ovruf.compiled.trial_sums), numpy's bits
+        path_length, nearest_min, danger, abs_omega, energy_sum = compiled.trial_sums(
+            np.ascontiguousarray(pose), np.ascontiguousarray(opp), np.ascontiguousarray(omega),
+            np.ascontiguousarray(power), float(r))
+        min_clearance = nearest_min - radii
+        danger_share = danger / n
+        turning_effort = abs_omega / n
     else:
-        min_clearance, danger_share = float("nan"), 0.0
+        h = pose[:, :2]
+        path_length = float(np.sum(_norm2(np.diff(h, axis=0))))
+        if opp.shape[1]:
+            d = _norm2(opp - h[:, None, :])  # (N, K) centre distances
+            nearest = d.min(axis=1)
+            min_clearance = float(nearest.min()) - radii
+            danger_share = float(np.mean(nearest <= r))
+        else:
+            min_clearance, danger_share = float("nan"), 0.0
+        turning_effort = float(np.mean(np.abs(omega))) if omega.size else 0.0
+        energy_sum = np.sum(power)
+    path_ratio = path_length / straight if straight > 0 else float("nan")
 
     case = np.asarray(log["case"]).astype(np.int64).reshape(-1)
     if case.size != n:
@@ -124,8 +137,6 @@ def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_contro
             raise ValueError(f"case: values must be 1..{n_cases}, got {sorted(set(case.tolist()))}")
         case_shares = (np.bincount(case, minlength=n_cases + 1)[1:] / n).tolist()
 
-    omega = np.asarray(log["omega"], dtype=float).reshape(-1)
-    power = np.asarray(log["power"], dtype=float).reshape(-1)
     return {
         "outcome": outcome,
         "time_to_goal": float(time_to_goal) if outcome == "success" and time_to_goal is not None else None,
@@ -134,8 +145,8 @@ def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_contro
         "min_clearance": _finite_or_none(min_clearance),
         "danger_share": danger_share,
         "case_shares": case_shares,
-        "turning_effort": float(np.mean(np.abs(omega))) if omega.size else 0.0,
-        "energy": float(np.sum(power) * dt_control),
+        "turning_effort": float(turning_effort),
+        "energy": float(energy_sum * dt_control),
         "steps": int(n),
     }
 

@@ -267,3 +267,32 @@ def test_npz_bytes_load_as_np_savez_writes_them():
         _same(mine[key], theirs[key])
     assert str(mine["meta"]) == json.dumps(meta)
     assert npz_bytes(arrays) == data  # no clock in the archive
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 2500), k=st.integers(0, 4),
+       nan=st.booleans())
+def test_the_compiled_metrics_are_numpys(seed, n, k, nan):
+    from ovruf.metrics import trial_metrics
+
+    rng = np.random.default_rng(seed)
+    log = {"robot_pose": np.cumsum(rng.normal(size=(n, 3)) * 0.01, axis=0),
+           "opp_pos": rng.normal(size=(n, k, 2)), "case": rng.integers(1, 6, n).astype(np.int8),
+           "omega": rng.normal(size=n) * 3,
+           "power": rng.random(n) * 5, "target": np.array([2.0, 0.5]), "start": np.array([-2.0, 0.1])}
+    if nan and k:
+        log["opp_pos"][rng.integers(0, n), rng.integers(0, k), 0] = np.nan
+    fast = trial_metrics(log, "success", 1.0, radii=0.2)
+    compiled.ENABLED = False
+    try:
+        plain = trial_metrics(log, "success", 1.0, radii=0.2)
+    finally:
+        compiled.ENABLED = True
+    assert json.dumps(fast, sort_keys=True) == json.dumps(plain, sort_keys=True)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(0, 20000))
+def test_the_pairwise_sum_is_np_sum(seed, n):
+    a = np.random.default_rng(seed).normal(size=n) * 10.0 ** np.random.default_rng(seed).integers(-8, 8, n)
+    assert compiled._pairwise_sum(a, n) == np.sum(a)
