@@ -602,6 +602,23 @@ def judge_builtin(H, T, theta, omega, v, O, Vo, k, max_steps, touched_opponent, 
     return codes, any_done
 
 
+@_jit
+def scripted_command(table_pos, table_vel, slot_table, active, all_rows, k, pos, vel):
+    """ScriptedOpponents.command into the task's (nsim, K, 2) setpoints: each active slot's table row
+    at its step k (the active rows' steps, in the order of active)."""
+    m = pos.shape[0] if all_rows else active.shape[0]
+    K = pos.shape[1]
+    for i in range(m):
+        s = i if all_rows else active[i]
+        t = slot_table[s]
+        step = k[i]
+        for j in range(K):
+            pos[s, j, 0] = table_pos[t, step, j, 0]
+            pos[s, j, 1] = table_pos[t, step, j, 1]
+            vel[s, j, 0] = table_vel[t, step, j, 0]
+            vel[s, j, 1] = table_vel[t, step, j, 1]
+
+
 # -- a trial's metrics ----------------------------------------------------------------------------
 
 @_jit

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import compiled
+
 
 class ScriptedOpponents:
     """Pre-tabulated setpoints: the path's position at each control step and its mean velocity over
@@ -75,6 +77,16 @@ class ScriptedOpponents:
         tables = self.slot_table[state.sel]
         return self.table_pos[tables, state.k], self.table_vel[tables, state.k]
 
+    def command_into(self, state, pos, vel) -> bool:
+        """command(state) written straight into the task's (nsim, K, 2) setpoints at the active
+        slots, in one compiled call; False (nothing written) where the compiled path is off."""
+        if not compiled.ENABLED:
+            return False
+        all_rows = not isinstance(state.sel, np.ndarray)
+        compiled.scripted_command(self.table_pos, self.table_vel, self.slot_table,
+                                  _NO_ROWS if all_rows else state.sel, all_rows, state.k, pos, vel)
+        return True
+
     def end_episode(self, s: int) -> None:
         held = self.scene_table[self.slot_key[s]]
         held[1] -= 1
@@ -82,3 +94,6 @@ class ScriptedOpponents:
             del self.scene_table[self.slot_key[s]]
             self.free_tables.append(held[0])
         self.slot_key[s] = None
+
+
+_NO_ROWS = np.zeros(0, dtype=np.int64)

@@ -340,8 +340,12 @@ class ProtocolTask(Task):
         log["F"][r, sel] = F
         log["case"][r, sel] = case
         log["obstacle"][r, sel] = obstacle
-        # every active slot's targets: one that ends now never steps with them (see TorqueDrive)
-        self.cmd_pos[sel], self.cmd_vel[sel] = self.opponents.command(s)
+        # every active slot's targets: one that ends now never steps with them (see TorqueDrive). A
+        # part may write them in place (ScriptedOpponents.command_into, compiled)
+        into = getattr(self.opponents, "command_into", None)
+        if into is None or not (isinstance(sel, np.ndarray) or sel == slice(None)) \
+                or not into(s, self.cmd_pos, self.cmd_vel):
+            self.cmd_pos[sel], self.cmd_vel[sel] = self.opponents.command(s)
         view.set_opponent_targets(self.cmd_pos, self.cmd_vel)
 
     def get_termination(self, state: TrialState) -> np.ndarray | None:
