@@ -96,6 +96,10 @@ def run(args) -> int:
 
     # The other motions first: the main summary's claims read their records. They run only the
     # methods the claims compare, which keeps a default run of both motions within a minute here.
+    # Each directory is its own engine run, as `ovruf trials` would run it: the order its records end
+    # in (its batch's) is then trials' too, and summary.csv's means, which depend on that order in
+    # their last digits, are trials' to the byte (tests/test_claims.py). One batch for the scripted
+    # runs measured no faster: the same CPU, and a second or less of wall time.
     claimed = [m for m in methods if m.label in {*vars(printed).values(), *vars(retuned).values()}]
     for motion in motions[1:]:
         print(f"{motion} opponents, in {out / motion}:")
