@@ -270,3 +270,18 @@ def test_retune_runs_the_study_inside_the_result_again_to_the_same_bytes(tmp_pat
     label = json.loads(result.read_text())["label"]
     assert label in {r["method"] for r in read_records(out / "trials.jsonl")}
     assert "derived again" in (out / "summary.md").read_text(encoding="utf-8")
+
+
+def test_retune_runs_the_study_at_the_runs_own_timestep(tmp_path, monkeypatch):
+    study = tmp_path / "study.toml"
+    study.write_text('method = "ovruf"\nseeds = {start = 500, count = 2}\n[grid]\nweights.1 = [0.5, 3]\n'
+                     '[holdout]\nseeds = {start = 0, count = 2}\ncompare = ["ruf"]\n', encoding="utf-8")
+    assert main(["sweep", "--config", str(study), "--out", str(tmp_path / "sweep"), "--no-progress"]) == 0
+    monkeypatch.setattr("ovruf.tuned.committed_path", lambda: tmp_path / "sweep" / "tuned_ovruf.json")
+    out = tmp_path / "out"
+    assert main(["reproduce", "--retune", "--timestep", "0.005", "--trials", "2", "--no-logs",
+                 "--opponent-motion", "aimed", "--reactive-trials", "0", "--out", str(out),
+                 "--no-progress"]) == 0
+    for name in ("sweep.jsonl", "holdout.jsonl"):
+        assert {r["timestep"] for r in read_records(out / "retune" / name)} == {0.005}, name
+    assert {r["timestep"] for r in read_records(out / "trials.jsonl")} == {0.005}

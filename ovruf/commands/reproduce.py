@@ -153,13 +153,14 @@ def _retune(args, out: Path):
     the result it writes."""
     from ..sweep import parse_sweep
     from ..tuned import load_tuned
-    from .sweep import run_sweep
+    from .sweep import run_sweep, with_timestep
 
     if any(getattr(args, k, None) for k in ("left_wheel", "right_wheel", "body")):
         raise UserError("--retune: a sweep takes the robot by --robot alone; leave out --left-wheel, "
                         "--right-wheel and --body, or name the wheels in the robot's file")
     committed = load_tuned()
     sweep = parse_sweep(committed.document["study"], f"{committed.path}: study")
+    sweep = with_timestep(sweep, getattr(args, "timestep", None))  # the study at the run's own step
     options = argparse.Namespace(out=str(out / "retune"), resume=args.resume, backend=args.backend,
                                  address=args.address, retries=getattr(args, "retries", None),
                                  threads=args.threads, robot=args.robot, logs=False,
