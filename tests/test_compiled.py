@@ -296,3 +296,28 @@ def test_the_compiled_metrics_are_numpys(seed, n, k, nan):
 def test_the_pairwise_sum_is_np_sum(seed, n):
     a = np.random.default_rng(seed).normal(size=n) * 10.0 ** np.random.default_rng(seed).integers(-8, 8, n)
     assert compiled._pairwise_sum(a, n) == np.sum(a)
+
+
+def test_the_compiled_opponent_tables_are_the_scenarios_own():
+    from ovruf.part_opponents import ScriptedOpponents
+    from ovruf.scenarios import NAMED_SCENARIOS, protocol_scenario
+    from ovruf.task import Scene
+
+    dt = 0.01
+    t_grid = np.arange(2001) * dt
+    part = ScriptedOpponents(1, 3, 2001, dt, t_grid)
+    scenes = [protocol_scenario(seed) for seed in range(40)]
+    scenes += [protocol_scenario(seed, motion="random") for seed in range(40)]
+    scenes += [protocol_scenario(seed, n_opponents=k) for seed in range(5) for k in (1, 5)]
+    scenes += [make() for make in NAMED_SCENARIOS.values()]
+    for sc in scenes:
+        if not sc.n_opponents:
+            continue
+        fast = part.tabulate(Scene(0, sc, None, None, 0.0))
+        compiled.ENABLED = False
+        try:
+            plain = part.tabulate(Scene(0, sc, None, None, 0.0))
+        finally:
+            compiled.ENABLED = True
+        _same(fast[0], plain[0])
+        _same(fast[1], plain[1])
