@@ -129,13 +129,15 @@ def test_check_robot_json_for_the_car(car_xml, capsys):
     assert main(["check-robot", str(car_xml), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out) == {"wheel_radius", "track_width", "mass", "yaw_inertia", "body_radius",
-                        "wheel_damping", "torque_limit", "left_wheel", "right_wheel"}
+                        "wheel_damping", "torque_limit", "left_wheel", "right_wheel", "step_check"}
+    # MuJoCo's car at the default 2 ms: no divergence, ends as at 1 ms (the timestep study: 98.3 %)
+    assert out["step_check"]["ok"] and out["step_check"]["diverged"] == 0
     assert out["left_wheel"] == "left" and out["right_wheel"] == "right"
     assert out["track_width"] == pytest.approx(0.12)
 
 
 def test_check_robot_prints_units(capsys):
-    assert main(["check-robot", str(DEFAULT_ROBOT)]) == 0
+    assert main(["check-robot", str(DEFAULT_ROBOT), "--no-step-check"]) == 0
     out = capsys.readouterr().out
     assert "wheel_radius" in out and "0.03 m" in out and "kg m^2" in out and "top_speed" in out
 
