@@ -46,7 +46,7 @@ class ScriptedOpponents:
         tables = scene.parts.get(self.name)
         if tables is None and compiled.ENABLED and _plain(scene.scenario) and scene.scenario.n_opponents:
             # the same tables from one compiled pass over the grid (ovruf.compiled.opponent_table)
-            tables = compiled.opponent_table(*_breakpoints(scene.scenario), self.t_grid, float(self.dt))
+            tables = compiled.opponent_table(*scene.scenario.breakpoint_tables, self.t_grid, float(self.dt))
             scene.parts[self.name] = tables
         if tables is None:
             pos, vel = scene.scenario.opponent_states(self.t_grid)
@@ -109,18 +109,3 @@ def _plain(scenario) -> bool:
     return type(scenario).opponent_states is Scenario.opponent_states
 
 
-def _breakpoints(scenario):
-    """The opponents' breakpoint tables as Scenario.opponent_states pads them: times (K, M), +inf
-    past each one's last; positions and velocities (K, M, 2) (OpponentPath.breakpoints)."""
-    parts = [o.breakpoints() for o in scenario.opponents]
-    m = max(len(p[0]) for p in parts)
-    k = len(parts)
-    times = np.full((k, m), np.inf)
-    pos = np.zeros((k, m, 2))
-    vel = np.zeros((k, m, 2))
-    for i, (t, p, v) in enumerate(parts):
-        times[i, : len(t)] = t
-        pos[i, : len(t)] = p
-        pos[i, len(t):] = p[-1]
-        vel[i, : len(t)] = v
-    return times, pos, vel

@@ -119,9 +119,9 @@ class Scenario:
         return len(self.opponents)
 
     @cached_property
-    def _tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        # Padded per-opponent breakpoint tables (K, M+1): times past an opponent's last breakpoint are
-        # +inf, so the lookup below never lands on padding.
+    def breakpoint_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The opponents' breakpoints padded to one table: times (K, M), +inf past each one's last (so
+        a lookup never lands on padding); positions (the last one repeated) and velocities (K, M, 2)."""
         k = self.n_opponents
         parts = [o.breakpoints() for o in self.opponents]
         m = max((len(p[0]) for p in parts), default=1)
@@ -147,7 +147,7 @@ class Scenario:
         if k == 0:
             empty = np.zeros((tt.shape[0], 0, 2))
             return (empty[0], empty[0].copy()) if scalar else (empty, empty.copy())
-        times, pos, vel = self._tables
+        times, pos, vel = self.breakpoint_tables
         # Index of the segment in force: the last breakpoint at or before t, i.e. the number of
         # breakpoints <= t, minus one. Each opponent's times are sorted (padding +inf last), so a
         # binary search per opponent counts them; a NaN t, which counts none, takes the comparison.
