@@ -183,6 +183,17 @@ def _pairwise_sum(a, n):
 # -- navigation ------------------------------------------------------------------------------------
 
 @_jit
+def _toward(Hx, Hy, Tx, Ty):
+    """The unit vector A from H to T and |HT| (terms.ring_geometry: the zero vector at |HT| <= EPS)."""
+    HTx = Tx - Hx
+    HTy = Ty - Hy
+    HTn = math.hypot(HTx, HTy)
+    if HTn > EPS:
+        return HTx / HTn, HTy / HTn, HTn
+    return 0.0, 0.0, HTn
+
+
+@_jit
 def ring_nearest(H, T, O):
     """The nearest obstacle of every row (ovruf.navigation.nearest: hypot distances, the first
     minimum, a NaN winning as np.argmin has it) and gamma's atan2 arguments (terms.gamma_xy):
@@ -207,15 +218,7 @@ def ring_nearest(H, T, O):
                     best = k
                     bd = dk
         index[i] = best
-        HTx = T[i, 0] - Hx
-        HTy = T[i, 1] - Hy
-        HTn = math.hypot(HTx, HTy)
-        if HTn > EPS:
-            Ax = HTx / HTn
-            Ay = HTy / HTn
-        else:
-            Ax = 0.0
-            Ay = 0.0
+        Ax, Ay, HTn = _toward(Hx, Hy, T[i, 0], T[i, 1])
         HOx = O[i, best, 0] - Hx
         HOy = O[i, best, 1] - Hy
         gy[i] = Ax * HOy - Ay * HOx
@@ -306,15 +309,7 @@ def ring_finish(method, kinds, P, FZ, fuzzy_tables, H, T, O, Vo, theta, index, g
         Oy = O[i, k, 1]
         Vox = Vo[i, k, 0]
         Voy = Vo[i, k, 1]
-        HTx = T[i, 0] - Hx
-        HTy = T[i, 1] - Hy
-        HTn = math.hypot(HTx, HTy)
-        if HTn > EPS:
-            Ax = HTx / HTn
-            Ay = HTy / HTn
-        else:
-            Ax = 0.0
-            Ay = 0.0
+        Ax, Ay, HTn = _toward(Hx, Hy, T[i, 0], T[i, 1])
         at_target = HTn <= EPS
         HOx = Ox - Hx
         HOy = Oy - Hy
