@@ -39,7 +39,7 @@ class StepCheck:
     @property
     def finer(self) -> float:
         """The next step to try: the coarsest usual one below this one."""
-        return next((t for t in FINER if t < self.timestep), self.reference)
+        return finer_step(self.timestep) or self.reference
 
     def line(self) -> str:
         ms = f"{self.timestep * 1000:g} ms"
@@ -50,6 +50,12 @@ class StepCheck:
         verdict = "fine" if self.ok else f"too coarse for this robot; try --timestep {self.finer:g}"
         return (f"step check: {what}: no divergence, {self.seeds - self.disagree}/{self.seeds} outcomes "
                 f"the same: {verdict}")
+
+
+def finer_step(timestep: float) -> float | None:
+    """The step to suggest to a robot that `timestep` is too coarse for: the coarsest of FINER below
+    it (None below them all)."""
+    return next((t for t in FINER if t < timestep), None)
 
 
 def step_check(robot=None, timestep: float = DEFAULT_TIMESTEP, reference: float = REFERENCE,

@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from . import outcomes as outcome_registry
+from .api import check_timestep
 from .atomic import atomic_path, write_text
 from .behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from .behaviors import check_behavior
@@ -50,7 +51,7 @@ from .errors import UserError
 from .files import read_toml
 from .metrics import aggregate, holm, paired_tests
 from .navigation import METHODS, Method, parse_method
-from .protocol import DEFAULT_TIMESTEP, control_substeps
+from .protocol import DEFAULT_TIMESTEP
 from .report import cell
 from .runfiles import MAX_SEED, MAX_TRIALS, jsonable
 from .scenarios import MOTIONS, NAMED_SCENARIOS, check_opponents, load_scenario, protocol_scenario
@@ -222,13 +223,7 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
     else:
         behavior = DEFAULT_BEHAVIOR
 
-    timestep = doc.get("timestep", DEFAULT_TIMESTEP)
-    if isinstance(timestep, bool) or not isinstance(timestep, int | float):
-        fail("timestep", f"expected a number of seconds, got {timestep!r}")
-    try:
-        control_substeps(timestep)
-    except ValueError as exc:
-        fail("timestep", str(exc))
+    timestep = check_timestep(doc.get("timestep", DEFAULT_TIMESTEP), f"{where}: timestep")
 
     fixed = doc.get("params", {})
     if not isinstance(fixed, dict):
@@ -299,7 +294,7 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
                  "hold out")
         holdout = _holdout(doc["holdout"], range(start, start + count), configurations, fail)
     return Sweep(where, name, int(start), int(count), int(opponents), scenario, mode, keys, grid,
-                 tuple(configurations), motion, holdout, jsonable(doc), behavior, float(timestep))
+                 tuple(configurations), motion, holdout, jsonable(doc), behavior, timestep)
 
 
 def _holdout(table, training: range, configurations, fail) -> Holdout:

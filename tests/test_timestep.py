@@ -224,4 +224,4 @@ def test_trials_that_diverge_say_what_may_cure_them(tmp_path, capsys):
                  "--out", str(tmp_path / "run"), "--no-logs"]) == 0
     err = capsys.readouterr().err
     assert "note: 2 trials diverged (MuJoCo: mjWARN_BADQACC" in err
-    assert "a finer --timestep (0.002, say) may cure it" in err
+    assert "a finer --timestep (0.0025, say) may cure it" in err

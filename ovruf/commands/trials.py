@@ -35,6 +35,7 @@ from ..behaviors import check_behavior
 from ..errors import UserError
 from ..files import read_toml
 from ..runfiles import MAX_SEED, MAX_TRIALS
+from ..stepcheck import finer_step
 from ..terminal import add_progress_flag
 
 CONFIG_KEYS = ("trials", "seed", "opponents", "opponent_motion", "opponent_behavior", "scenario", "robot",
@@ -132,10 +133,7 @@ def read_config(path: str) -> tuple[dict, list | None]:
             raise UserError(f"{path}: {key}: unknown key (known: {', '.join(CONFIG_KEYS)})")
     settings = {}
     if "timestep" in data:
-        v = data["timestep"]
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise UserError(f"{path}: timestep: expected a number of seconds, got {v!r}")
-        settings["timestep"] = v
+        settings["timestep"] = data["timestep"]  # api.plan checks it, naming this file's key
     for key in ("trials", "seed", "opponents"):
         if key in data:
             v = data[key]
@@ -282,8 +280,8 @@ def execute(the_plan: Plan, args, command: str, reproduce: bool = False, out: st
     diverged = [r for r in results.records if r["outcome"] == "diverged"]
     if diverged:
         # a robot the physics step is too coarse for: say what would cure it, not just the count
-        finer = [t for t in (0.002, 0.001, 0.0005) if t < the_plan.timestep]
-        cure = f"a finer --timestep ({finer[0]:g}, say) may cure it; " if finer else ""
+        finer = finer_step(the_plan.timestep)
+        cure = f"a finer --timestep ({finer:g}, say) may cure it; " if finer is not None else ""
         print(f"ovruf {command}: note: {len(diverged)} trials diverged (MuJoCo: {diverged[0]['warning']}); "
               f"{cure}`ovruf check-robot ROBOT --timestep S` checks a robot at a step", file=sys.stderr)
     print(results.out / "trials.jsonl")
