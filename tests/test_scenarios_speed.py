@@ -67,7 +67,7 @@ def _draw_vectors(seed, k):
 def _states_by_counting(scene, t):
     """opponent_states' segment lookup as it was: count the breakpoints <= t (the oracle)."""
     tt = np.atleast_1d(np.asarray(t, dtype=float))
-    times, pos, vel = scene._tables
+    times, pos, vel = scene.breakpoint_tables
     idx = np.maximum((times[None, :, :] <= tt[:, None, None]).sum(axis=-1) - 1, 0)
     rows = np.arange(scene.n_opponents)[None, :]
     elapsed = np.maximum(tt[:, None] - times[rows, idx], 0.0)
