@@ -15,6 +15,7 @@ import pytest
 from ovruf.cli import main
 from ovruf.metrics import SUMMARY_COLUMNS
 from ovruf.navigation import METHODS
+from ovruf.scenarios import load_scenario
 
 RECORD_KEYS = {"method", "seed", "outcome", "time_to_goal", "path_length", "path_ratio", "min_clearance",
                "danger_share", "case_shares", "turning_effort", "energy"}
@@ -82,6 +83,30 @@ def test_config_labels_and_fixed_scenario(tmp_path, capsys):
     light = next(r for r in records if r["method"] == "light ovruf")
     assert light["name"] == "ovruf" and light["params"]["weights"] == [1, 1, 1, 0.5]
     check_records(records)
+
+
+def test_opponents_beside_a_fixed_scenario_as_ovruf_run_takes_them(tmp_path, capsys):
+    # the scene's own count is accepted, as ovruf.run accepts it, and changes nothing; another count is
+    # refused, by the flag and by the file's key, before anything is written
+    crossing = load_scenario("crossing").n_opponents
+    plain, given = tmp_path / "plain", tmp_path / "given"
+    assert main(["trials", "--methods", "ruf", "--scenario", "crossing", "--out", str(plain)]) == 0
+    assert main(["trials", "--methods", "ruf", "--scenario", "crossing", "--opponents", str(crossing),
+                 "--out", str(given)]) == 0, capsys.readouterr().err
+    strip = [{k: v for k, v in r.items() if k != "log"} for r in (lines(plain / "trials.jsonl")
+                                                                  + lines(given / "trials.jsonl"))]
+    assert strip[0] == strip[1] and strip[0]["n_opponents"] == crossing
+    capsys.readouterr()
+    refused = tmp_path / "refused"
+    assert main(["trials", "--methods", "ruf", "--scenario", "crossing", "--opponents", str(crossing + 1),
+                 "--out", str(refused)]) == 2
+    err = capsys.readouterr().err
+    assert f"--opponents: a fixed scenario (--scenario) sets its own opponents ({crossing})" in err
+    cfg = tmp_path / "exp.toml"
+    cfg.write_text(f'scenario = "crossing"\nopponents = {crossing + 1}\n[methods]\nbase = "ruf"\n')
+    assert main(["trials", "--config", str(cfg), "--out", str(refused)]) == 2
+    assert f"{cfg}: opponents: a fixed scenario" in capsys.readouterr().err
+    assert not refused.exists()
 
 
 def _strict_json(text):

@@ -60,7 +60,8 @@ def register(subparsers) -> None:
                    help="an experiment file: settings and a label per method (flags win over it)")
     add_run_arguments(p)
     p.add_argument("--opponents", type=int, default=None, metavar="K",
-                   help=f"opponents in each protocol scene (default {DEFAULT_OPPONENTS})")
+                   help=f"opponents in each protocol scene (default {DEFAULT_OPPONENTS}); with --scenario, "
+                        "only the scene's own count")
     p.add_argument("--scenario", default=None, metavar="NAME|FILE.json",
                    help="run one fixed scene instead of the seeded protocol: crossing, head_on, "
                    "overtake, static, crowd, or a scenario JSON file")
@@ -243,10 +244,6 @@ def make_plan(args, methods: list | None = None) -> Plan:
     if seed < 0 or seed + trials > MAX_SEED:
         raise UserError(f"{src('seed')}: seeds must lie in 0 .. 2^63 - 1, got {seed} .. {seed + trials - 1}")
     check_options(args.backend, args.threads, args.address, args.retries)
-    if scenario_ref is not None and pick("opponents") is not None:
-        # the file's or the flag's count is refused even when it equals the scene's
-        raise UserError(f"{src('opponents')}: a fixed scenario ({src('scenario')}) sets its own "
-                        "opponents; give one or the other")
     return plan(methods, range(seed, seed + trials), robot=pick("robot"), scenario=scenario_ref,
                 opponents=pick("opponents"), opponent_behavior=pick("opponent_behavior"),
                 opponent_motion=pick("opponent_motion"), left_wheel=pick("left_wheel"),
