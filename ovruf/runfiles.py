@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import fcntl
-import hashlib
 import json
 import math
 import os
@@ -26,6 +25,7 @@ from .errors import UserError
 from .files import relative_log
 from .outcomes import OUTCOMES
 from .robot import resolve_robot
+from .robot_files import robot_digest
 from .terminal import progress_bar
 
 # One run plans every trial up front (its scenes are drawn before anything is written): a million is
@@ -246,14 +246,11 @@ RECORD_IDENTITY = ("n_opponents", "robot_sha256", "ovruf_version")
 
 def experiment_identity(robot: dict | None, n_opponents: int, controller=None) -> dict:
     """The identity of an experiment on `robot` (build_world's keywords, None for the default robot)
-    with `n_opponents`: the robot file's SHA-256 (a file edited between a run and its --resume is
-    another robot, whatever its path), the controller's parameters and the ovruf version."""
+    with `n_opponents`: the SHA-256 of the robot's files (ovruf.robot_files: a file edited between a
+    run and its --resume, or one it includes or loads, is another robot, whatever its path), the
+    controller's parameters and the ovruf version."""
     path, _ = resolve_robot(None if robot is None else robot.get("robot"))
-    try:
-        digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read the robot file: {exc.strerror or exc}") from None
-    return {"n_opponents": int(n_opponents), "robot_sha256": digest,
+    return {"n_opponents": int(n_opponents), "robot_sha256": robot_digest(path),
             "controller": jsonable(dataclasses.asdict(controller or ControllerParams())),
             "ovruf_version": __version__}
 

@@ -362,6 +362,69 @@ def test_resume_refuses_an_edited_robot_file_with_or_without_run_json(tmp_path, 
     assert (out / "trials.jsonl").read_bytes() == before and not (out / "run.json").exists()
 
 
+_TETRA = "v 0 0 0\nv 0.02 0 0\nv 0 0.02 0\nv 0 0 0.02\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
+
+
+def _robot_with_parts(home: Path) -> Path:
+    """The default robot, reading two more files: an included MJCF file that declares a mesh, and
+    the mesh (an OBJ tetrahedron on the lid, seen but never touched)."""
+    from ovruf.assets import model_path
+
+    (home / "parts").mkdir(parents=True)
+    lid = '<mujoco><asset><mesh name="lid" file="lid.obj"/></asset></mujoco>'
+    (home / "parts" / "lid.xml").write_text(lid)
+    (home / "lid.obj").write_text(_TETRA)
+    text = model_path("robot.xml").read_text()
+    text = text.replace('<compiler angle="radian" autolimits="true"/>',
+                        '<compiler angle="radian" autolimits="true"/>\n  <include file="parts/lid.xml"/>', 1)
+    text = text.replace('<site name="imu"', '<geom type="mesh" mesh="lid" pos="0 0 0.136" contype="0" '
+                        'conaffinity="0" mass="0"/>\n      <site name="imu"', 1)
+    robot = home / "mine.xml"
+    robot.write_text(text)
+    return robot
+
+
+def test_the_robot_digest_covers_the_files_it_includes_and_loads(tmp_path):
+    import hashlib
+    import shutil
+
+    from ovruf.assets import ROBOTS
+    from ovruf.robot_files import robot_digest, robot_files
+
+    # a file that reads no other: its own SHA-256, as ovruf recorded it before (hashlib as the oracle)
+    for info in ROBOTS.values():
+        assert robot_digest(info.path) == hashlib.sha256(info.path.read_bytes()).hexdigest()
+    robot = _robot_with_parts(tmp_path / "a")
+    assert robot_files(robot) == [robot, tmp_path / "a" / "parts" / "lid.xml", tmp_path / "a" / "lid.obj"]
+    first = robot_digest(robot)
+    whole = hashlib.sha256(robot.read_bytes())
+    for part in ("parts/lid.xml", "lid.obj"):
+        whole.update(hashlib.sha256((tmp_path / "a" / part).read_bytes()).digest())
+    assert first == whole.hexdigest() != hashlib.sha256(robot.read_bytes()).hexdigest()
+    shutil.copytree(tmp_path / "a", tmp_path / "b")  # elsewhere, the same robot
+    assert robot_digest(tmp_path / "b" / "mine.xml") == first
+    (tmp_path / "b" / "lid.obj").write_text(_TETRA.replace("0.02 0 0", "0.03 0 0"))  # the mesh alone
+    assert robot_digest(tmp_path / "b" / "mine.xml") != first
+    (tmp_path / "a" / "parts" / "lid.xml").write_text(  # the included file alone
+        '<mujoco><asset><mesh name="lid" file="lid.obj" scale="2 2 2"/></asset></mujoco>')
+    assert robot_digest(robot) not in (first, robot_digest(tmp_path / "b" / "mine.xml"))
+
+
+def test_resume_refuses_a_robot_whose_mesh_changed(tmp_path, capsys):
+    robot = _robot_with_parts(tmp_path / "robot")
+    out = tmp_path / "run"
+    argv = ["trials", "--methods", "ruf", "--robot", str(robot), "--out", str(out), "--no-logs"]
+    assert main([*argv, "--trials", "1"]) == 0, capsys.readouterr().err
+    before = (out / "trials.jsonl").read_bytes()
+    (tmp_path / "robot" / "lid.obj").write_text(_TETRA.replace("0.02 0 0", "0.03 0 0"))
+    assert main([*argv, "--trials", "2", "--resume"]) == 2
+    assert "the robot file's content differs" in capsys.readouterr().err
+    (out / "run.json").unlink()
+    assert main([*argv, "--trials", "2", "--resume"]) == 2
+    assert "line 1 is a record of another experiment (robot file's content" in capsys.readouterr().err
+    assert (out / "trials.jsonl").read_bytes() == before
+
+
 def test_resume_refuses_another_opponent_count_even_without_run_json(tmp_path, capsys):
     out = tmp_path / "run"
     argv = ["trials", "--methods", "ruf", "--trials", "2", "--out", str(out), "--no-logs"]
