@@ -158,12 +158,10 @@ def _batch_columns(view):
     world's columns of the robot's free joint and the opponents' slides; None otherwise."""
     if not getattr(view, "batched", False):
         return None
-    c = view.world._names
-    qpos, qvel = view._qpos, view._qvel
-    if qpos.dtype != np.float64 or qvel.dtype != np.float64:
+    columns = view.state_columns()
+    if columns[0].dtype != np.float64 or columns[1].dtype != np.float64:
         return None
-    return (qpos, qvel, c.free_qpos.astype(np.int64), c.free_qvel.astype(np.int64),
-            c.opp_qpos.astype(np.int64).reshape(-1, 2), c.opp_qvel.astype(np.int64).reshape(-1, 2))
+    return columns
 
 
 class ProtocolTask(Task):
@@ -218,7 +216,6 @@ class ProtocolTask(Task):
         else:
             self.behavior = str(getattr(opponents, "name", "custom"))
         self.opponents = opponents
-        self.spec_seed = np.array([int(sp.seed) for sp in specs], dtype=np.int64)
         self.drive = drive or TorqueDrive(world, view, nsim, self.dt, controller_params)
         self.parts = {"navigation": self.navigation, "opponents": self.opponents, "drive": self.drive}
 
@@ -271,7 +268,9 @@ class ProtocolTask(Task):
         start = np.array([sc.S for sc in scenes]).reshape(len(slots), 2)
         yaw = np.array([sc.yaw for sc in scenes])
         self.target[slots] = np.array([sc.T for sc in scenes]).reshape(len(slots), 2)
-        opp0 = self.opponents.initialize_episode(slots, scenes, self.spec_seed[trials])
+        # the seeds as the specs hold them now (the Gymnasium env puts a new spec in a slot each episode)
+        seeds = np.array([int(self.specs[i].seed) for i in trials.tolist()], dtype=np.int64)
+        opp0 = self.opponents.initialize_episode(slots, scenes, seeds)
         # a reused slot must not remember anything of its last trial: set_initial_state resets the
         # simulation (state, warnings, warm-start), writes the start and runs the forward dynamics
         self.view.set_initial_state(slots, start, yaw, opp0)

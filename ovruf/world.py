@@ -236,6 +236,15 @@ class WorldView:
                 a[None] for a in (target.qpos, target.qvel, target.ctrl, target.act))
         self._c = world._names
 
+    def state_columns(self) -> tuple[np.ndarray, ...]:
+        """For a compiled reader of the whole state at once: the live (n, nq) qpos and (n, nv) qvel
+        (a Batch's bound arrays, or an MjData's as (1, size) views), the robot free joint's 7 qpos
+        and 6 qvel columns, and the opponents' slide columns, (K, 2) for x and y in qpos and in
+        qvel; the columns as int64."""
+        c = self._c
+        return (self._qpos, self._qvel, c.free_qpos.astype(np.int64), c.free_qvel.astype(np.int64),
+                c.opp_qpos.astype(np.int64).reshape(-1, 2), c.opp_qvel.astype(np.int64).reshape(-1, 2))
+
     def _sensordata(self) -> np.ndarray:
         # Batch: bound once and refreshed in place after every call.
         return self.target.bind("sensordata") if self.batched else self.target.sensordata[None]

@@ -54,6 +54,38 @@ def test_names_are_prefixed(world3):
         assert m.sensor(name).name == name
 
 
+def test_state_columns_are_the_named_joints_columns(world3):
+    # MuJoCo's named access is the oracle: each column pair reads the joint it says, on an MjData and
+    # on a Batch alike
+    model = world3.model
+    data = mujoco.MjData(model)
+    batch = mjbatch.Batch(model, nsim=2, nthread=1)
+    for target in (data, batch):
+        view = _start(world3, data, start=(-1.2, 0.4), yaw=0.7) if target is data else world3.view(batch)
+        if target is batch:
+            view.set_initial_state(None, np.array([[-1.2, 0.4], [0.5, -1.0]]), np.array([0.7, -2.0]),
+                                   np.array([HOMES[:3]] * 2, dtype=float))
+        # moving, so that the velocity columns are read too
+        view.set_wheel_torques(0.5 * world3.robot.torque_limit, 0.8 * world3.robot.torque_limit)
+        view.set_opponent_targets(np.array([HOMES[:3]] * view.n, dtype=float), np.full((view.n, 3, 2), 0.3))
+        batch.step(nstep=50) if target is batch else mujoco.mj_step(model, data, 50)
+        qpos, qvel, fq, fv, oq, ov = view.state_columns()
+        assert qpos.shape == (view.n, model.nq) and qvel.shape == (view.n, model.nv)
+        assert {a.dtype for a in (fq, fv, oq, ov)} == {np.dtype(np.int64)}
+        assert oq.shape == ov.shape == (3, 2)
+        for s in range(view.n):
+            d = data if target is data else batch.get_data(s)
+            np.testing.assert_array_equal(qpos[s, fq], d.joint("robot/root").qpos)
+            np.testing.assert_array_equal(qvel[s, fv], d.joint("robot/root").qvel)
+            for i in range(3):
+                for axis, col in (("x", 0), ("y", 1)):
+                    assert qpos[s, oq[i, col]] == d.joint(f"opp{i}/{axis}").qpos[0]
+                    assert qvel[s, ov[i, col]] == d.joint(f"opp{i}/{axis}").qvel[0]
+        # away from the origin and moving: not vacuous
+        assert not np.allclose(qpos[:, fq[:2]], 0.0) and (qvel[:, fv[0]] != 0).all()
+        assert (qvel[:, ov] != 0).all()
+
+
 def test_initial_state_sets_pose_at_rest_and_holds_opponents(world3):
     data = mujoco.MjData(world3.model)
     opp = [(0.5, 1.0), (-0.3, -1.2), (1.4, 0.2)]

@@ -161,10 +161,7 @@ class EnvTask(ProtocolTask):
     def start(self, slots: np.ndarray, specs) -> None:
         for s, spec in zip(slots.tolist(), specs, strict=True):
             self._episodes += 1
-            self.specs[s] = spec
-            # ProtocolTask tells the behaviour spec_seed[trial], read once from the specs it was made
-            # with: here a slot's trial changes seed with every episode
-            self.spec_seed[s] = int(spec.seed)
+            self.specs[s] = spec  # ProtocolTask tells the behaviour this spec's seed
             # a key of its own: a setpoint table is shared only by the slots of one episode (one)
             self.scene_key[s] = ("episode", self._episodes)
         self.initialize_episode(slots, slots)
