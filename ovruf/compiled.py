@@ -649,6 +649,27 @@ def opponent_table(times, pos, vel, t_grid, dt):
     return P, V
 
 
+# -- contacts ------------------------------------------------------------------------------------
+
+@_jit
+def touches(sd, opp_cols, wall_col, opponent, wall):
+    """world.WorldView.step_watching_contacts' reduction of the rollout's sensordata (m, nstep, ns):
+    opponent[i] whether any contact_opp column of any substep of row i is > 0, wall[i] the same for
+    the walls' column (the numpy `(sd[...] > 0).any(...)`, NaN counting as no touch)."""
+    m, nstep = sd.shape[0], sd.shape[1]
+    for i in range(m):
+        o = False
+        w = False
+        for t in range(nstep):
+            for c in opp_cols:
+                if sd[i, t, c] > 0:
+                    o = True
+            if sd[i, t, wall_col] > 0:
+                w = True
+        opponent[i] = o
+        wall[i] = w
+
+
 # -- a trial's metrics ----------------------------------------------------------------------------
 
 @_jit
@@ -710,4 +731,6 @@ def warm_up() -> float:
     ring_finish(np.array([1, 2]), kinds, P, FZ, np.ones((4, 101)), H, T, O, Vo, theta, index, gy, 0.7)
     ids = np.zeros(0, dtype=np.int64)
     control_law(theta, theta, H, True, theta, theta, theta, 0.01, np.zeros(2), ids, np.ones(9))
+    flags = np.zeros(2, dtype=np.bool_)
+    touches(np.zeros((2, 1, 3)), np.array([0, 1], dtype=np.int64), 2, flags, flags.copy())
     return time.perf_counter() - t0

@@ -33,6 +33,7 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from . import compiled
 from .assets import model_path
 from .errors import UserError
 from .protocol import HOMES, control_substeps
@@ -235,6 +236,7 @@ class WorldView:
             self._qpos, self._qvel, self._ctrl, self._act = (
                 a[None] for a in (target.qpos, target.qvel, target.ctrl, target.act))
         self._c = world._names
+        self._rollout_sd = None  # step_watching_contacts' record buffer
 
     def state_columns(self) -> tuple[np.ndarray, ...]:
         """For a compiled reader of the whole state at once: the live (n, nq) qpos and (n, nv) qvel
@@ -326,14 +328,26 @@ class WorldView:
         if not self.batched:
             raise TypeError("step_watching_contacts needs a mujoco.batch.Batch")
         m = self.n if ids is None else len(ids)
-        sd = np.zeros((m, int(nstep), self.world.model.nsensordata))
+        nstep = int(nstep)
+        # one buffer for every call, its first m rows used: rollout writes all of them (a simulation
+        # that stops repeats its last record), and a simulation that raised ends its trial whatever
+        # its rows hold
+        buf = self._rollout_sd
+        if buf is None or buf.shape[1] != nstep:
+            buf = self._rollout_sd = np.empty((self.n, nstep, self.world.model.nsensordata))
+        sd = buf[:m]
         failed = {}
         try:
-            self.target.rollout(int(nstep), record=("sensordata",), ids=ids, out={"sensordata": sd})
+            self.target.rollout(nstep, record=("sensordata",), ids=ids, out={"sensordata": sd})
         except mjbatch.SimulationError as e:  # the others stepped, and their records are in sd
             failed = {int(i): self.target.error(int(i)) for i in e.ids}
-        opponent = (sd[:, :, self._c.contact_opp] > 0).any(axis=(1, 2))
-        wall = (sd[:, :, self._c.contact_walls] > 0).any(axis=1)
+        if compiled.ENABLED:
+            opponent = np.empty(m, dtype=bool)
+            wall = np.empty(m, dtype=bool)
+            compiled.touches(sd, self._c.contact_opp, self._c.contact_walls, opponent, wall)
+        else:
+            opponent = (sd[:, :, self._c.contact_opp] > 0).any(axis=(1, 2))
+            wall = (sd[:, :, self._c.contact_walls] > 0).any(axis=1)
         return opponent, wall, failed
 
     # -- setters ---------------------------------------------------------------------------------

@@ -236,6 +236,23 @@ def test_the_compiled_checks_give_the_outcome_rules_codes(seed, m, k):
         _same(codes, ref)
 
 
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 300), nstep=st.integers(1, 10), k=st.integers(0, 5))
+def test_the_compiled_touches_are_the_numpy_reduction(seed, m, nstep, k):
+    # contact sensors' "found" counts: mostly 0, some touches, and junk (negative, NaN) in the columns
+    # that are not contacts and in some that are
+    rng = np.random.default_rng(seed)
+    ns = k + 1 + int(rng.integers(0, 6))
+    sd = rng.choice([0.0, 0.0, 0.0, 0.0, 1.0, 2.0, -1.0, np.nan], size=(m, nstep, ns))
+    cols = rng.permutation(ns)
+    opp_cols, wall_col = cols[:k].astype(np.int64), int(cols[k])
+    opponent, wall = np.empty(m, dtype=bool), np.empty(m, dtype=bool)
+    compiled.touches(sd, opp_cols, wall_col, opponent, wall)
+    # world.WorldView.step_watching_contacts' numpy path
+    np.testing.assert_array_equal(opponent, (sd[:, :, opp_cols] > 0).any(axis=(1, 2)))
+    np.testing.assert_array_equal(wall, (sd[:, :, wall_col] > 0).any(axis=1))
+
+
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 700), k=st.integers(0, 4))
 def test_the_metrics_norm_is_numpys(seed, n, k):
