@@ -36,11 +36,13 @@ def robot_files(path: str | Path) -> list[Path]:
     files = [main]
     seen = {main.resolve()}
 
-    def add(p: Path) -> None:
+    def add(p: Path) -> bool:
         key = p.resolve()
-        if key not in seen:
-            seen.add(key)
-            files.append(p)
+        if key in seen:
+            return False
+        seen.add(key)
+        files.append(p)
+        return True
 
     def includes(xml: Path) -> None:
         try:
@@ -51,8 +53,8 @@ def robot_files(path: str | Path) -> list[Path]:
             name = element.get("file")
             if name:
                 child = home / name
-                add(child)
-                includes(child)
+                if add(child):  # a file included twice (MuJoCo refuses it) is read once here
+                    includes(child)
 
     includes(main)
     try:

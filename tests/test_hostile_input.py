@@ -389,6 +389,7 @@ def test_the_robot_digest_covers_the_files_it_includes_and_loads(tmp_path):
     import shutil
 
     from ovruf.assets import ROBOTS
+    from ovruf.errors import UserError
     from ovruf.robot_files import robot_digest, robot_files
 
     # a file that reads no other: its own SHA-256, as ovruf recorded it before (hashlib as the oracle)
@@ -408,6 +409,12 @@ def test_the_robot_digest_covers_the_files_it_includes_and_loads(tmp_path):
     (tmp_path / "a" / "parts" / "lid.xml").write_text(  # the included file alone
         '<mujoco><asset><mesh name="lid" file="lid.obj" scale="2 2 2"/></asset></mujoco>')
     assert robot_digest(robot) not in (first, robot_digest(tmp_path / "b" / "mine.xml"))
+    # a file that includes itself is MuJoCo's error, named, not an endless walk
+    loop = tmp_path / "loop.xml"
+    selfish = robot.read_text().replace('<include file="parts/lid.xml"/>', '<include file="loop.xml"/>')
+    loop.write_text(selfish)
+    with pytest.raises(UserError, match=r"loop\.xml: .*already included"):
+        robot_digest(loop)
 
 
 def test_resume_refuses_a_robot_whose_mesh_changed(tmp_path, capsys):
