@@ -40,6 +40,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from ovruf import mjlog
 from ovruf.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.control import ControllerParams
 from ovruf.errors import UserError
@@ -121,20 +122,22 @@ def run_trials(
     for i, spec in enumerate(specs):
         groups.setdefault((spec.n_opponents, spec.opponent_behavior), []).append(i)
     worlds: dict[int, World] = {}
-    for (k, _), indices in sorted(groups.items()):
-        if k not in worlds:
-            worlds[k] = _build_world(robot, k)
-        world = worlds[k]
-        mine = [specs[i] for i in indices]
-        nsim = min(batch_size or DEFAULT_BATCH_SIZE, len(mine))
-        runner = _BatchRunner(world, mine, threads=threads, nsim=nsim, log_dir=log_dir,
-                              controller_params=controller_params, task=task)
-        for j, record in runner.run():
-            records[indices[j]] = record
-            if on_record is not None:
-                on_record(record)
-            if tick is not None:
-                tick(1)
+    # MuJoCo's console and file log off: every warning is counted per trial and named in its record
+    with mjlog.quiet():
+        for (k, _), indices in sorted(groups.items()):
+            if k not in worlds:
+                worlds[k] = _build_world(robot, k)
+            world = worlds[k]
+            mine = [specs[i] for i in indices]
+            nsim = min(batch_size or DEFAULT_BATCH_SIZE, len(mine))
+            runner = _BatchRunner(world, mine, threads=threads, nsim=nsim, log_dir=log_dir,
+                                  controller_params=controller_params, task=task)
+            for j, record in runner.run():
+                records[indices[j]] = record
+                if on_record is not None:
+                    on_record(record)
+                if tick is not None:
+                    tick(1)
     return records  # type: ignore[return-value]
 
 

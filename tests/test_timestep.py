@@ -225,3 +225,37 @@ def test_trials_that_diverge_say_what_may_cure_them(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "note: 2 trials diverged (MuJoCo: mjWARN_BADQACC" in err
     assert "a finer --timestep (0.0025, say) may cure it" in err
+
+
+_QUIET_PROBE = """
+import json, sys
+import mujoco, numpy as np
+from ovruf.engine import TrialSpec, run_trials
+from ovruf.navigation import parse_method
+specs = [TrialSpec(parse_method("uvf"), seed) for seed in range(2)]
+records = run_trials(specs, robot={"robot": sys.argv[1], "timestep": 0.005}, threads=2)
+# after the run MuJoCo's log is as it was: a NaN state warns on stderr and into MUJOCO_LOG.TXT
+model = mujoco.MjModel.from_xml_string("<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body>"
+                                       "</worldbody></mujoco>")
+data = mujoco.MjData(model)
+data.qpos[0] = np.nan
+mujoco.mj_step(model, data)
+print(json.dumps([r["warning"] for r in records]))
+"""
+
+
+def test_diverging_trials_leave_mujocos_console_and_log_file_alone(tmp_path):
+    # MuJoCo's default handler would print each trial's QACC warning and append it to MUJOCO_LOG.TXT in
+    # the current directory; ovruf names them in the records instead, and restores MuJoCo's log after
+    import subprocess
+    import sys
+
+    springy = _springy_robot(tmp_path)
+    work = tmp_path / "work"
+    work.mkdir()
+    done = subprocess.run([sys.executable, "-c", _QUIET_PROBE, str(springy)], cwd=work,
+                          capture_output=True, text=True, check=True)
+    assert json.loads(done.stdout) == ["mjWARN_BADQACC", "mjWARN_BADQACC"]
+    assert "QACC" not in done.stderr and done.stderr.count("WARNING: Nan, Inf or huge value in QPOS") == 1
+    log = (work / "MUJOCO_LOG.TXT").read_text()
+    assert "QPOS" in log and "QACC" not in log

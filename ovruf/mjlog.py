@@ -1,0 +1,45 @@
+"""MuJoCo's own log while ovruf runs trials.
+
+MuJoCo's default log handler prints every warning to the console and appends it to MUJOCO_LOG.TXT in
+the current directory. A robot that diverges warns in every trial it runs: thousands of lines on
+stderr, from several threads at once, across the progress bar, and a log file left in whatever
+directory the user ran from. ovruf counts every warning of every simulation itself (the Batch's
+warning counters), names them in the trial's record (`warning`) and sums them up in the run's note,
+so while trials run, `quiet()` turns both outputs of the default handler off (MjLogConfig), and
+puts the configuration back as it was after. A warning callback of the user's own
+(mujoco.set_mju_user_warning) is not the default handler and still hears every warning.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import mujoco
+
+_lock = threading.Lock()
+_depth = 0  # quiet() blocks open, in every thread: the first saves the configuration, the last restores it
+_saved = None
+
+
+@contextmanager
+def quiet() -> Iterator[None]:
+    """Inside the block MuJoCo's default log handler neither prints nor writes its log file."""
+    global _depth, _saved
+    with _lock:
+        if _depth == 0:
+            _saved = mujoco.MjLogConfig.get()
+            config = mujoco.MjLogConfig.get()
+            config.logto_console = False
+            config.logto_file = False
+            config.set()
+        _depth += 1
+    try:
+        yield
+    finally:
+        with _lock:
+            _depth -= 1
+            if _depth == 0:
+                _saved.set()
+                _saved = None
