@@ -1,12 +1,14 @@
 """The one benchmark: the engine and the renderer against bare MuJoCo, in one run, on one machine.
 
     python runners/bench.py [--quick] [--json FILE] [--repeats N] [--threads N] [--no-render]
+                            [--timestep SECONDS]
 
 Everything runs on the same compiled 3-opponent world (one `build_world` call) and prints a table:
 
-- physics_limit_steps_per_s: bare `mujoco.batch.Batch.step` (5 substeps a call, as the engine calls
-  it) with constant controls, with as many simulations and threads as the engine uses. The constant
-  controls are printed with the table: see `bench_engine.CONSTANT_CONTROLS`;
+- physics_limit_steps_per_s: bare `mujoco.batch.Batch.step` (a control step's substeps a call, as the
+  engine calls it: 5 at the default 2 ms, 2 at `--timestep 0.005`) with constant controls, with as
+  many simulations and threads as the engine uses. The constant controls are printed with the table:
+  see `bench_engine.CONSTANT_CONTROLS`;
 - closed_loop_steps_per_s: physics steps per wall second of `run_trials` running the protocol trials
   (scene draws, navigation, control, contact checks, metrics, logs written as .npz, records);
 - closed_loop_ratio: the second over the first;
@@ -66,9 +68,10 @@ import bench_engine  # noqa: E402
 import bench_envs  # noqa: E402
 import bench_navigation  # noqa: E402
 
-from ovruf.engine import CONTROL_SUBSTEPS, DEFAULT_BATCH_SIZE, TrialSpec  # noqa: E402
+from ovruf.engine import DEFAULT_BATCH_SIZE, TrialSpec  # noqa: E402
 from ovruf.navigation import parse_method  # noqa: E402
 from ovruf.part_navigation import MethodNavigation  # noqa: E402
+from ovruf.protocol import control_substeps  # noqa: E402
 from ovruf.world import build_world  # noqa: E402
 
 KEYS = ("physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
@@ -173,7 +176,8 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
     bench_engine.physics_limit(nsim, control_steps=max(1, control_steps // 10), threads=threads, world=world)
     closed_loop(specs[: min(len(specs), 2)], threads=threads, batch_size=batch_size, robot=world)
     if envs:
-        bench_envs.vector_env(min(vector_envs, 8), methods, control_steps=2, threads=threads)
+        bench_envs.vector_env(min(vector_envs, 8), methods, control_steps=2, threads=threads,
+                              timestep=world.timestep)
     if ng:
         navground_orca(1)
     limits, straights, loops, vectors, ngs = [], [], [], [], []
@@ -187,7 +191,8 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
             ngs.append(navground_orca(trials))
         straights.append(bench_engine.physics_limit(nsim, turn=0.0, **limit_kw))
         if envs:
-            vectors.append(bench_envs.vector_env(vector_envs, methods, vector_steps, threads=threads))
+            vectors.append(bench_envs.vector_env(vector_envs, methods, vector_steps, threads=threads,
+                                                 timestep=world.timestep))
     limit = _median([x["physics_limit_steps_per_s"] for x in limits])
     loop = _median([x["closed_loop_steps_per_s"] for x in loops])
     straight = _median([x["physics_limit_steps_per_s"] for x in straights])
@@ -295,12 +300,14 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
           control_steps: int = 200, render: bool = True, panel=(480, 384), render_frames: int = 60,
           nav_robots: int = 1000, nav_obstacles: int = 3, nav_repeats: int = 300,
           vector_envs: int = VECTOR_ENVS, vector_steps: int = 600, navground: bool = True,
-          compile: bool = True) -> dict:
+          compile: bool = True, timestep: float | None = None) -> dict:
     """Every figure of the module docstring: {"figures": the JSON keys, "details": the rest}.
-    navground False: no navground runs; compile False: no compile-cost subprocesses (NaN figures)."""
+    navground False: no navground runs; compile False: no compile-cost subprocesses (NaN figures).
+    timestep: the physics step of the world (None: the default 2 ms), the bare run's and the engine's
+    alike; navground keeps its own 10 ms."""
     # first, in fresh processes, before this one's kernels are loaded
     numba_cost = compile_cost() if compile else {"numba_compile_s": math.nan, "numba_cached_s": math.nan}
-    world = build_world(robot, n_opponents=3)
+    world = build_world(robot, n_opponents=3, timestep=timestep)
     with tempfile.TemporaryDirectory() as logs:
         engine = physics_and_closed_loop(world, trials, methods, repeats, threads, batch_size,
                                          control_steps, log_dir=logs, vector_envs=vector_envs,
@@ -316,7 +323,8 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
     details = {
         "methods": list(methods), "trials_per_method": trials, "repeats": repeats, "nsim": engine["nsim"],
         "vector_envs": engine["vector_envs"], "vector_steps": vector_steps,
-        "threads": threads or os.cpu_count(), "substeps_per_call": CONTROL_SUBSTEPS,
+        "threads": threads or os.cpu_count(), "substeps_per_call": world.substeps,
+        "timestep": world.timestep,
         "constant_controls": bench_engine.CONSTANT_CONTROLS,
         "straight_limit_steps_per_s": engine["straight_limit_steps_per_s"],
         "closed_loop_ratio_vs_straight": (engine["closed_loop_steps_per_s"]
@@ -396,6 +404,7 @@ def table(result: dict) -> str:
         "",
         f"medians of {d['repeats']} repeats after a warm-up; {m['cpus']} CPUs, {m['cpu']}, "
         f"load average {m['load_average']}",
+        f"physics step {1e3 * d['timestep']:g} ms, {d['substeps_per_call']} a control step",
         f"constant controls of the bare run: {d['constant_controls']}",
         f"straight driving instead (equal torques, the cheapest physics): "
         f"{d['straight_limit_steps_per_s']:,.0f} steps/s, ratio {d['closed_loop_ratio_vs_straight']:.3f}",
@@ -431,13 +440,21 @@ def main(argv=None) -> int:
                    help="threads of the Batch, for the bare run and the engine alike (default: one per CPU)")
     p.add_argument("--no-render", action="store_true",
                    help="skip the render figures (they are then NaN)")
+    p.add_argument("--timestep", type=float, default=None, metavar="SECONDS",
+                   help="the physics step of the bare run and the engine (default 0.002); it must "
+                   "divide the 10 ms control period, as ovruf trials --timestep")
     a = p.parse_args(argv)
     if a.repeats < 1:
         p.error("--repeats: must be >= 1")
     if a.threads is not None and a.threads < 1:
         p.error("--threads: must be >= 1")
+    if a.timestep is not None:
+        try:
+            control_substeps(a.timestep)
+        except ValueError as exc:
+            p.error(f"--timestep: {exc}")
     result = bench(trials=20 if a.quick else 100, repeats=a.repeats, threads=a.threads,
-                   render=not a.no_render, vector_steps=200 if a.quick else 600)
+                   render=not a.no_render, vector_steps=200 if a.quick else 600, timestep=a.timestep)
     print(table(result))
     if a.json:
         with open(a.json, "w") as fh:

@@ -18,8 +18,9 @@ import time
 import mujoco.batch
 import numpy as np
 
-from ovruf.engine import CONTROL_SUBSTEPS, _BatchRunner, run_trials
+from ovruf.engine import _BatchRunner, run_trials
 from ovruf.navigation.navigator import Navigator
+from ovruf.protocol import control_substeps
 from ovruf.scenarios import protocol_scenario
 from ovruf.world import build_world
 
@@ -68,12 +69,13 @@ def physics_limit(nsim: int, threads: int | None = None, control_steps: int = 20
     diff = turn * info.torque_limit
     view.set_wheel_torques(np.full(nsim, cruise - diff), np.full(nsim, cruise + diff))
     view.set_opponent_targets(opp, np.zeros_like(opp))
-    b.step(nstep=CONTROL_SUBSTEPS)  # warm up outside the clock
+    substeps = world.substeps  # a control step's physics steps: 5 at the default 2 ms
+    b.step(nstep=substeps)  # warm up outside the clock
     cpu0, t0 = _cpu(), time.perf_counter()
     for _ in range(control_steps):
-        b.step(nstep=CONTROL_SUBSTEPS)
+        b.step(nstep=substeps)
     wall, cpu = time.perf_counter() - t0, _cpu() - cpu0
-    steps = nsim * control_steps * CONTROL_SUBSTEPS
+    steps = nsim * control_steps * substeps
     return {"physics_limit_steps_per_s": steps / wall, "physics_limit_cpu_us_per_step": 1e6 * cpu / steps}
 
 
@@ -110,7 +112,8 @@ def closed_loop(specs, threads=None, batch_size=None, robot=None, log_dir=None) 
     finally:
         for owner, name, call in originals:
             setattr(owner, name, call)
-    steps = sum(r["steps"] - 1 for r in records) * CONTROL_SUBSTEPS  # a log row per control step, + 1
+    # a log row per control step, + 1; each control step the physics steps of the record's timestep
+    steps = sum((r["steps"] - 1) * control_substeps(r["timestep"]) for r in records)
     outcomes: dict[str, int] = {}
     for r in records:
         outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1

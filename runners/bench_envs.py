@@ -5,7 +5,7 @@ methods in turn (sub-env i runs methods[i % len(methods)], protocol seeds from 0
 autoreset), for a fixed number of vector steps after a warm-up: the navigation, control, contact
 checks, records and logs of run_trials, plus the observations, rewards, infos and autoresets of a
 Gymnasium step. Physics steps per wall second, counted as the engine's are (the sub-envs that
-stepped, times 5 substeps), so that bench.py sets it beside the closed loop.
+stepped, times the substeps of a control step), so that bench.py sets it beside the closed loop.
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ def available() -> bool:
 
 
 def vector_env(num_envs: int = 256, methods=("ruf", "fruf", "ovruf"), control_steps: int = 600,
-               threads=None, warmup: int = 5) -> dict:
-    env = NavigateVectorEnv(num_envs, threads=threads)
+               threads=None, warmup: int = 5, timestep=None) -> dict:
+    env = NavigateVectorEnv(num_envs, threads=threads, **({} if timestep is None else {"timestep": timestep}))
     policy = MethodPolicy([methods[i % len(methods)] for i in range(num_envs)], env)
     core = env.unwrapped.core
     obs, _ = env.reset(seed=0)

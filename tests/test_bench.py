@@ -135,3 +135,43 @@ def test_the_compile_cost_is_measured_in_fresh_processes_cold_then_cached():
     assert out["numba_compile_s"] > 0 and out["numba_cached_s"] > 0
     # loading compiled code is cheaper than compiling it (a generous margin: the machine is shared)
     assert out["numba_cached_s"] < out["numba_compile_s"]
+
+
+def test_the_bench_counts_the_physics_steps_taken_at_any_timestep(monkeypatch):
+    # the oracle: the steps MuJoCo was asked for, counted at the Batch itself
+    import mujoco.batch
+
+    mod = _load()
+    import bench_engine
+
+    from ovruf.engine import TrialSpec
+    from ovruf.navigation import parse_method
+    from ovruf.world import build_world
+
+    taken = [0]
+    step, rollout = mujoco.batch.Batch.step, mujoco.batch.Batch.rollout
+
+    def counted_step(self, nstep=1, **kw):
+        taken[0] += int(nstep) * self.nsim
+        return step(self, nstep=nstep, **kw)
+
+    def counted_rollout(self, nstep, *args, ids=None, **kw):
+        taken[0] += int(nstep) * (self.nsim if ids is None else len(ids))
+        return rollout(self, nstep, *args, ids=ids, **kw)
+
+    monkeypatch.setattr(mujoco.batch.Batch, "step", counted_step)
+    monkeypatch.setattr(mujoco.batch.Batch, "rollout", counted_rollout)
+    specs = [TrialSpec(parse_method(m), seed) for m in ("ruf", "uvf") for seed in (0, 1)]
+    for timestep, substeps in ((0.002, 5), (0.005, 2)):
+        world = build_world(timestep=timestep)
+        taken[0] = 0
+        limit = bench_engine.physics_limit(3, control_steps=4, world=world)
+        assert taken[0] == 3 * (4 + 1) * substeps  # a warm-up call, then the timed ones
+        taken[0] = 0
+        loop = bench_engine.closed_loop(specs, robot=world)
+        assert loop["physics_steps"] == taken[0] > 0
+        assert limit["physics_limit_steps_per_s"] > 0
+    out = mod.bench(trials=1, methods=("ruf",), repeats=1, control_steps=2, render=False, nav_robots=10,
+                    nav_repeats=3, vector_envs=0, navground=False, compile=False, timestep=0.005)
+    assert out["details"]["timestep"] == 0.005 and out["details"]["substeps_per_call"] == 2
+    assert "physics step 5 ms, 2 a control step" in mod.table(out)
