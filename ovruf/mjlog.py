@@ -4,10 +4,11 @@ MuJoCo's default log handler prints every warning to the console and appends it 
 the current directory. A robot that diverges warns in every trial it runs: thousands of lines on
 stderr, from several threads at once, across the progress bar, and a log file left in whatever
 directory the user ran from. ovruf counts every warning of every simulation itself (the Batch's
-warning counters), names them in the trial's record (`warning`) and sums them up in the run's note,
-so while trials run, `quiet()` turns both outputs of the default handler off (MjLogConfig), and
-puts the configuration back as it was after. A warning callback of the user's own
-(mujoco.set_mju_user_warning) is not the default handler and still hears every warning.
+warning counters), names them in the trial's record (`warning`) and sums them up in the run's note, so
+while trials run (run_trials) and while the Gymnasium env steps, `quiet()` turns both outputs of the
+default handler off (MjLogConfig), and puts the configuration back as it was after. A warning callback
+of the user's own (mujoco.set_mju_user_warning) is not the default handler and still hears every
+warning.
 """
 
 from __future__ import annotations

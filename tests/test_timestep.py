@@ -240,13 +240,29 @@ model = mujoco.MjModel.from_xml_string("<mujoco><worldbody><body><freejoint/><ge
 data = mujoco.MjData(model)
 data.qpos[0] = np.nan
 mujoco.mj_step(model, data)
-print(json.dumps([r["warning"] for r in records]))
+warnings = [r["warning"] for r in records]
+# the Gymnasium env too, when gymnasium is installed
+try:
+    import gymnasium
+    import ovruf.envs  # noqa: F401 - registers ovruf/Navigate-v0
+except ImportError:
+    gymnasium = None
+if gymnasium is not None:
+    env = gymnasium.make("ovruf/Navigate-v0", robot=sys.argv[1], timestep=0.005)
+    env.reset(seed=0)
+    for _ in range(2000):
+        _, _, terminated, truncated, info = env.step(env.action_space.sample() * 0)
+        if terminated or truncated:
+            break
+    warnings.append(info["record"]["warning"])
+print(json.dumps(warnings))
 """
 
 
 def test_diverging_trials_leave_mujocos_console_and_log_file_alone(tmp_path):
-    # MuJoCo's default handler would print each trial's QACC warning and append it to MUJOCO_LOG.TXT in
-    # the current directory; ovruf names them in the records instead, and restores MuJoCo's log after
+    # MuJoCo's default handler would print each trial's (and each env episode's) QACC warning and
+    # append it to MUJOCO_LOG.TXT in the current directory; ovruf names them in the records instead,
+    # and restores MuJoCo's log after
     import subprocess
     import sys
 
@@ -255,7 +271,10 @@ def test_diverging_trials_leave_mujocos_console_and_log_file_alone(tmp_path):
     work.mkdir()
     done = subprocess.run([sys.executable, "-c", _QUIET_PROBE, str(springy)], cwd=work,
                           capture_output=True, text=True, check=True)
-    assert json.loads(done.stdout) == ["mjWARN_BADQACC", "mjWARN_BADQACC"]
+    import importlib.util
+
+    said = json.loads(done.stdout)  # two trials, and the env's episode where gymnasium is installed
+    assert said == ["mjWARN_BADQACC"] * (3 if importlib.util.find_spec("gymnasium") else 2)
     assert "QACC" not in done.stderr and done.stderr.count("WARNING: Nan, Inf or huge value in QPOS") == 1
     log = (work / "MUJOCO_LOG.TXT").read_text()
     assert "QPOS" in log and "QACC" not in log

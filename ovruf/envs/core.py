@@ -19,6 +19,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from .. import mjlog
 from ..angles import wrap
 from ..engine import TrialSpec
 from ..protocol import V_MAX
@@ -176,7 +177,10 @@ class EnvCore:
         return self.obs, reward, ended
 
     def _physics(self, ids):
-        opponent, wall, failed = self.view.step_watching_contacts(self.substeps, ids)
+        # MuJoCo's console and file log off while stepping, as in run_trials (ovruf.mjlog): the
+        # episode's record names every warning
+        with mjlog.quiet():
+            opponent, wall, failed = self.view.step_watching_contacts(self.substeps, ids)
         rows = slice(None) if ids is None else ids
         self.ctx.touched_opponent[rows] = opponent
         self.ctx.touched_wall[rows] = wall
