@@ -194,14 +194,16 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
     if not _is_int(count) or count < 1:
         fail("seeds.count", f"expected an integer >= 1, got {count!r}")
 
-    scenario = None
-    if "scenario" in doc:
-        if "opponents" in doc:
-            fail("opponents", "a fixed scenario brings its own opponents; give one or the other")
-        scenario = _scenario(doc["scenario"], base_dir, fail)
     opponents = doc.get("opponents", 3)
     if not _is_int(opponents) or opponents < 0:
         fail("opponents", f"expected an integer >= 0, got {opponents!r}")
+    scenario = None
+    if "scenario" in doc:
+        scenario = _scenario(doc["scenario"], base_dir, fail)
+        # the scene's own count may be given too, as `ovruf trials` and ovruf.run take it
+        if "opponents" in doc and opponents != scenario.n_opponents:
+            fail("opponents", f"a fixed scenario sets its own opponents ({scenario.n_opponents}); give "
+                 "one or the other")
     # here, so that a sweep that cannot run fails before run.json and sweep.jsonl exist
     if scenario is None:
         check_opponents(opponents, f"{where}: opponents")

@@ -162,6 +162,17 @@ def test_the_most_opponents_that_fit_are_accepted():
     assert sweep.opponents == 28 and sweep.specs()[0].scenario.n_opponents == 28
 
 
+def test_opponents_beside_a_fixed_scenario_must_be_the_scenes_own(tmp_path):
+    from ovruf.scenarios import load_scenario
+
+    n = load_scenario("crossing").n_opponents
+    base = {"method": "ruf", "seeds": {"count": 1}, "scenario": "crossing", "grid": {"R": [0.8]}}
+    plain, given = parse_sweep(base), parse_sweep({**base, "opponents": n})  # as ovruf trials takes it
+    assert given.specs() == plain.specs() and given.specs()[0].scenario.n_opponents == n
+    with pytest.raises(UserError, match=rf"opponents: a fixed scenario sets its own opponents \({n}\)"):
+        parse_sweep({**base, "opponents": n + 1})
+
+
 def test_a_missing_sweep_file_exits_2(tmp_path, capsys):
     assert main(["sweep", "--config", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o")]) == 2
     assert "no such sweep file" in capsys.readouterr().err
