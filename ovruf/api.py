@@ -212,9 +212,9 @@ def check_timestep(timestep, where: str) -> float:
     if isinstance(timestep, bool) or not isinstance(timestep, int | float):
         raise UserError(f"{where}: expected a number of seconds, got {timestep!r}")
     try:
-        control_substeps(timestep)
+        control_substeps(timestep, where)
     except ValueError as exc:
-        raise UserError(f"{where}: {exc}") from None
+        raise UserError(str(exc)) from None
     return float(timestep)
 
 

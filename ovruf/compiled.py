@@ -194,6 +194,16 @@ def _toward(Hx, Hy, Tx, Ty):
 
 
 @_jit
+def _unit_or(vx, vy, fx, fy):
+    """(vx, vy) over its length, or (fx, fy) where that length is DEGEN or less (the ring fields'
+    blend, as terms.finish_v gives it)."""
+    n = math.hypot(vx, vy)
+    if n > DEGEN:
+        return vx / n, vy / n
+    return fx, fy
+
+
+@_jit
 def ring_nearest(H, T, O):
     """The nearest obstacle of every row (ovruf.navigation.nearest: hypot distances, the first
     minimum, a NaN winning as np.argmin has it) and gamma's atan2 arguments (terms.gamma_xy):
@@ -361,13 +371,7 @@ def ring_finish(method, kinds, P, FZ, fuzzy_tables, H, T, O, Vo, theta, index, g
                 sOV = _SIGN_OV[c] * mu
                 vx = wA * Ax + sRV * RVx + sOV * OVx
                 vy = wA * Ay + sRV * RVy + sOV * OVy
-                n = math.hypot(vx, vy)
-                if n > DEGEN:
-                    Fx = vx / n
-                    Fy = vy / n
-                else:
-                    Fx = nx
-                    Fy = ny
+                Fx, Fy = _unit_or(vx, vy, nx, ny)
         else:
             inside = d <= R and not at_target
             c = 1 if inside else 5
@@ -379,13 +383,7 @@ def ring_finish(method, kinds, P, FZ, fuzzy_tables, H, T, O, Vo, theta, index, g
                                     fuzzy_tables[1], fuzzy_tables[2], fuzzy_tables[3], agg, wagg)
                 vx = (1.0 - w) * Ax + w * RVx
                 vy = (1.0 - w) * Ay + w * RVy
-                n = math.hypot(vx, vy)
-                if n > DEGEN:
-                    Fx = vx / n
-                    Fy = vy / n
-                else:
-                    Fx = nx
-                    Fy = ny
+                Fx, Fy = _unit_or(vx, vy, nx, ny)
             else:
                 Fx = Ax
                 Fy = Ay

@@ -107,5 +107,3 @@ _NO_ROWS = np.zeros(0, dtype=np.int64)
 def _plain(scenario) -> bool:
     """A Scenario whose opponent_states is Scenario's own, which the kernel repeats."""
     return type(scenario).opponent_states is Scenario.opponent_states
-
-

@@ -25,17 +25,19 @@ _HOME_Y = (1.5, -1.5, 0.9, -0.9)
 HOMES = tuple((x, y) for y in _HOME_Y for x in _HOME_X)
 
 
-def control_substeps(timestep: float) -> int:
+def control_substeps(timestep: float, where: str | None = None) -> int:
     """Physics steps per control step on `timestep` seconds; ValueError unless it divides the
-    control period (10 ms) into a whole number of steps."""
+    control period (10 ms) into a whole number of steps, its message led by `where` (the name of
+    the value) when given."""
+    lead = "" if where is None else f"{where}: "
     try:
-        timestep = float(timestep)
+        step = float(timestep)
     except (TypeError, ValueError):
-        raise ValueError(f"expected a number of seconds, got {timestep!r}") from None
-    if not 0 < timestep <= CONTROL_PERIOD:  # NaN fails here too
-        raise ValueError(f"must be in (0, {CONTROL_PERIOD}] s, got {timestep!r}")
-    n = round(CONTROL_PERIOD / timestep)
-    if abs(n * timestep - CONTROL_PERIOD) > 1e-12:
-        raise ValueError(f"must divide the 10 ms control period into whole steps (0.001, 0.002, 0.0025, "
-                         f"0.005, 0.01, ...), got {timestep!r}")
+        raise ValueError(f"{lead}expected a number of seconds, got {timestep!r}") from None
+    if not 0 < step <= CONTROL_PERIOD:  # NaN fails here too
+        raise ValueError(f"{lead}must be in (0, {CONTROL_PERIOD}] s, got {timestep!r}")
+    n = round(CONTROL_PERIOD / step)
+    if abs(n * step - CONTROL_PERIOD) > 1e-12:
+        raise ValueError(f"{lead}must divide the 10 ms control period into whole steps (0.001, 0.002, "
+                         f"0.0025, 0.005, 0.01, ...), got {timestep!r}")
     return n

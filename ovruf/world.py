@@ -69,10 +69,7 @@ def build_world(
         raise ValueError(f"n_opponents: at most {len(HOMES)} opponents fit the home grid, got {n_opponents}")
     spec = mujoco.MjSpec.from_file(str(FIELD_XML))
     if timestep is not None:
-        try:
-            control_substeps(timestep)
-        except ValueError as exc:
-            raise ValueError(f"timestep: {exc}") from None
+        control_substeps(timestep, "timestep")
         # the field's <option> is the parent's, which wins over any robot file's at attach
         spec.option.timestep = float(timestep)
     child, info = load_robot(robot, left_wheel=left_wheel, right_wheel=right_wheel, body=body)

@@ -450,9 +450,9 @@ def main(argv=None) -> int:
         p.error("--threads: must be >= 1")
     if a.timestep is not None:
         try:
-            control_substeps(a.timestep)
+            control_substeps(a.timestep, "--timestep")
         except ValueError as exc:
-            p.error(f"--timestep: {exc}")
+            p.error(str(exc))
     result = bench(trials=20 if a.quick else 100, repeats=a.repeats, threads=a.threads,
                    render=not a.no_render, vector_steps=200 if a.quick else 600, timestep=a.timestep)
     print(table(result))

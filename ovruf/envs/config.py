@@ -169,10 +169,7 @@ class EnvConfig:
         object.__setattr__(self, "label", _label(self.label))
         if self.timestep is not None:
             step = _finite("timestep", self.timestep)
-            try:
-                control_substeps(step)
-            except ValueError as exc:
-                raise ValueError(f"timestep: {exc}") from None
+            control_substeps(step, "timestep")
             object.__setattr__(self, "timestep", step)
 
     @classmethod
