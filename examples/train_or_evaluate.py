@@ -27,11 +27,11 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from ovruf.engine import TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
+from ovruf.engine.rundir import read_records, record_line
 from ovruf.envs import ENV_ID, MethodPolicy
 from ovruf.navigation import Method, parse_method
-from ovruf.report import write_report
-from ovruf.runfiles import read_records, record_line
+from ovruf.report.summary import write_report
 
 
 def random_policy(env):

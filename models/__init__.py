@@ -1,1 +1,1 @@
-"""The bundled MJCF models, installed as the package data of `ovruf.models` (see `ovruf.assets`)."""
+"""The bundled MJCF models, installed as the package data of `ovruf.models` (see `ovruf.sim.assets`)."""

@@ -23,12 +23,12 @@ __version__ = "0.1.0"
 if sys.platform.startswith("linux"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-from .errors import UserError  # noqa: E402
-from .outcomes import register_outcome  # noqa: E402
+from ovruf.errors import UserError  # noqa: E402
 
 # Attributes loaded on first use (PEP 562): importing ovruf, as every submodule does, must not pull
 # in the navigation package and pyrvo, which scenes, robots and the controller do without.
-_LAZY = {"register_method": "ovruf.navigation.registry", "register_opponents": "ovruf.behaviors",
+_LAZY = {"register_method": "ovruf.navigation.registry", "register_opponents": "ovruf.opponents.behaviors",
+         "register_outcome": "ovruf.trial.outcomes",
          "run": "ovruf.api", "Results": "ovruf.api", "Method": "ovruf.navigation.registry"}
 
 

@@ -19,21 +19,10 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .backends import check_options, run_specs
-from .behaviors import DEFAULT as DEFAULT_BEHAVIOR
-from .behaviors import check_behavior
-from .engine import TrialSpec
-from .errors import UserError, clip, quote
-from .files import read_json
-from .metrics import aggregate, paired_tests
-from .navigation import Method, parse_method
-from .navigation.registry import MethodInfo
-from .plugins import load_entry_points, load_plugin
-from .protocol import DEFAULT_TIMESTEP, control_substeps
-from .provenance import provenance
-from .report import write_report
-from .robot import load_robot, robot_ref
-from .runfiles import (
+from ovruf.engine.backends import check_options, run_specs
+from ovruf.engine.batch import TrialSpec
+from ovruf.engine.provenance import provenance
+from ovruf.engine.rundir import (
     MAX_SEED,
     MAX_TRIALS,
     check_manifest,
@@ -44,8 +33,19 @@ from .runfiles import (
     run_missing,
     stamp,
 )
-from .scenarios import Scenario, check_motion, check_opponents, load_scenario, protocol_scenario
-from .terminal import progress_bar
+from ovruf.errors import UserError, clip, quote
+from ovruf.navigation import Method, parse_method
+from ovruf.navigation.registry import MethodInfo
+from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
+from ovruf.opponents.behaviors import check_behavior
+from ovruf.protocol import DEFAULT_TIMESTEP, check_timestep
+from ovruf.report.summary import write_report
+from ovruf.scenes.scenarios import Scenario, check_motion, check_opponents, load_scenario, protocol_scenario
+from ovruf.sim.robot import load_robot, robot_ref
+from ovruf.trial.metrics import aggregate, paired_tests
+from ovruf.util.files import read_json
+from ovruf.util.plugins import load_entry_points, load_plugin
+from ovruf.util.terminal import progress_bar
 
 DEFAULT_OPPONENTS = 3
 DEFAULT_MOTION = "aimed"
@@ -61,7 +61,7 @@ class Plan:
     scenario: object = None  # Scenario | None: None = the seeded protocol
     robot: dict | None = None  # build_world's keywords, or None for the bundled default robot
     opponent_motion: str | None = DEFAULT_MOTION  # protocol scenes' (scenarios.MOTIONS); None: a fixed scene
-    opponent_behavior: str = "scripted"  # what the opponents do (ovruf.behaviors)
+    opponent_behavior: str = "scripted"  # what the opponents do (ovruf.opponents.behaviors)
     timestep: float = DEFAULT_TIMESTEP  # s, the physics step; control stays at 100 Hz
 
     def world(self) -> dict:
@@ -221,17 +221,6 @@ def check_type(value, types: tuple, where: str, what: str) -> None:
     words): a wrong type must not reach a file system call or C as a TypeError from deep inside."""
     if value is not None and (isinstance(value, bool) and bool not in types or not isinstance(value, types)):
         raise UserError(f"{where}: expected {what}, got {quote(value)}")
-
-
-def check_timestep(timestep, where: str) -> float:
-    """A physics timestep in seconds that divides the 10 ms control period, or a UserError."""
-    if isinstance(timestep, bool) or not isinstance(timestep, int | float):
-        raise UserError(f"{where}: expected a number of seconds, got {quote(timestep)}")
-    try:
-        control_substeps(timestep, where)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
-    return float(timestep)
 
 
 def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, opponent_behavior=None,

@@ -1,11 +1,11 @@
 """The protocol's constants, each defined once (docs/protocol.md): the field, the bodies, the clock,
-the top speed and the opponents' home grid. The outcomes of a trial are ovruf.outcomes' registry.
+the top speed and the opponents' home grid. The outcomes of a trial are ovruf.trial.outcomes' registry.
 
 A leaf: it imports only ovruf.errors (a leaf too), so that every module (navigation, scenarios,
 metrics, the engine, the run files) can read these without importing the others.
 """
 
-from .errors import quote
+from ovruf.errors import UserError, quote
 
 # The field, centred on the origin (m).
 FIELD = ((-2.5, 2.5), (-2.0, 2.0))
@@ -51,3 +51,14 @@ def control_substeps(timestep: float, where: str | None = None) -> int:
         raise ValueError(f"{lead}must divide the 10 ms control period into whole steps (0.001, 0.002, "
                          f"0.0025, 0.005, 0.01, ...), got {quote(timestep)}")
     return n
+
+
+def check_timestep(timestep, where: str) -> float:
+    """A physics timestep in seconds that divides the 10 ms control period, or a UserError."""
+    if isinstance(timestep, bool) or not isinstance(timestep, int | float):
+        raise UserError(f"{where}: expected a number of seconds, got {quote(timestep)}")
+    try:
+        control_substeps(timestep, where)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    return float(timestep)

@@ -30,7 +30,7 @@ Everything runs on the same compiled 3-opponent world (one `build_world` call) a
   same protocol scenes (runners/navground_kinematic.trial, 10 ms steps), run beside the closed loop
   in every repeat; cpu_ratio_vs_navground: the first over the second (below 1: ovruf is cheaper per
   trial). NaN without navground;
-- numba_compile_s / numba_cached_s: what ovruf's compiled kernels (ovruf.compiled) cost a fresh
+- numba_compile_s / numba_cached_s: what ovruf's compiled kernels (ovruf.util.compiled) cost a fresh
   process on its first call, compiling them into an empty cache, then loading them from it (each in a
   subprocess; NaN with OVRUF_NUMBA=0).
 
@@ -68,11 +68,11 @@ import bench_engine  # noqa: E402
 import bench_envs  # noqa: E402
 import bench_navigation  # noqa: E402
 
-from ovruf.engine import DEFAULT_BATCH_SIZE, TrialSpec  # noqa: E402
+from ovruf.engine.batch import DEFAULT_BATCH_SIZE, TrialSpec  # noqa: E402
 from ovruf.navigation import parse_method  # noqa: E402
-from ovruf.part_navigation import MethodNavigation  # noqa: E402
 from ovruf.protocol import control_substeps  # noqa: E402
-from ovruf.world import build_world  # noqa: E402
+from ovruf.sim.world import build_world  # noqa: E402
+from ovruf.trial.navigation import MethodNavigation  # noqa: E402
 
 KEYS = ("physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
         "protocol_trials", "render_fps", "renderer_limit_fps", "render_ratio", "navigation_us_per_robot",
@@ -136,7 +136,7 @@ _COMPILE_PROBE = ("import json, time; t = time.perf_counter(); from ovruf import
 
 
 def compile_cost() -> dict:
-    """The compiled kernels' first-call cost in a fresh process (ovruf.compiled's import and
+    """The compiled kernels' first-call cost in a fresh process (ovruf.util.compiled's import and
     warm_up), compiling into an empty numba cache, then loading from it: seconds each, NaN when the
     compiled path is off."""
     out = {"numba_compile_s": math.nan, "numba_cached_s": math.nan}
@@ -148,7 +148,7 @@ def compile_cost() -> dict:
             res = subprocess.run([sys.executable, "-c", _COMPILE_PROBE], env=env, capture_output=True,
                                  text=True, timeout=600)
             if res.returncode != 0:
-                return out  # no ovruf.compiled (an older checkout): NaN
+                return out  # no ovruf.util.compiled (an older checkout): NaN
             probe = json.loads(res.stdout.strip().splitlines()[-1])
             if not probe["enabled"]:
                 return out
@@ -252,7 +252,7 @@ def _longest_seed(log_dir, methods) -> list[str]:
     """The logs of the seed all of whose methods' trials last longest: no panel is held early."""
     import numpy as np
 
-    from ovruf.records import label, log_name
+    from ovruf.trial.records import label, log_name
 
     labels = [label(parse_method(m)) for m in methods]
     seeds = sorted({int(name[:-4].rpartition("_")[2]) for name in os.listdir(log_dir)
@@ -277,7 +277,7 @@ def render_figures(world, log_paths, panel=(480, 384), frames: int = 60, repeats
     import bench_render
     import numpy as np
 
-    from ovruf.render import TrialLog
+    from ovruf.video.render import TrialLog
 
     logs = [TrialLog.load(p) for p in log_paths]
     frames = int(min(frames, np.floor(min(lg.t_end for lg in logs) * fps) - 1))
@@ -340,11 +340,11 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
 
 
 def compiled_path() -> str:
-    """Which per-step path this process runs (ovruf.compiled, OVRUF_NUMBA)."""
+    """Which per-step path this process runs (ovruf.util.compiled, OVRUF_NUMBA)."""
     try:
-        from ovruf import compiled
+        from ovruf.util import compiled
     except ImportError:
-        return "numpy (no ovruf.compiled)"
+        return "numpy (no ovruf.util.compiled)"
     return "numba" if compiled.ENABLED else "numpy (OVRUF_NUMBA=0 or no numba)"
 
 

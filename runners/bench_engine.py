@@ -18,11 +18,11 @@ import time
 import mujoco.batch
 import numpy as np
 
-from ovruf.engine import _BatchRunner, run_trials
+from ovruf.engine.batch import _BatchRunner, run_trials
 from ovruf.navigation.navigator import Navigator
 from ovruf.protocol import control_substeps
-from ovruf.scenarios import protocol_scenario
-from ovruf.world import build_world
+from ovruf.scenes.scenarios import protocol_scenario
+from ovruf.sim.world import build_world
 
 # The bare run's constant controls: every simulation starts at a protocol start facing its target;
 # both wheels get the cruising torque (the damping feed-forward of 0.35 m/s, plus 2 % of the torque

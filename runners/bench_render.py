@@ -34,10 +34,10 @@ from pathlib import Path  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ovruf.engine import TrialSpec, run_trials  # noqa: E402
+from ovruf.engine.batch import TrialSpec, run_trials  # noqa: E402
 from ovruf.navigation import parse_method  # noqa: E402
-from ovruf.render import ComparisonRenderer, TrialLog, open_writer, parse_panel, world_for_logs  # noqa: E402
-from ovruf.scenarios import load_scenario  # noqa: E402
+from ovruf.scenes.scenarios import load_scenario  # noqa: E402
+from ovruf.video.render import ComparisonRenderer, TrialLog, open_writer, parse_panel, world_for_logs  # noqa: E402
 
 
 def _cpu() -> float:
@@ -50,7 +50,7 @@ def _cpu() -> float:
 
 def bare_fps(world, panel: tuple[int, int], frames: int) -> tuple[float, float]:
     """One panel's rate of a bare Renderer, update_scene + render and nothing else: (wall, CPU) fps."""
-    from ovruf.render import _top_camera
+    from ovruf.video.render import _top_camera
 
     model = world.model
     w, h = panel

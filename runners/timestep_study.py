@@ -33,8 +33,8 @@ if __package__ in (None, ""):
     sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 import ovruf  # noqa: E402
-from ovruf.metrics import mcnemar_exact  # noqa: E402
 from ovruf.protocol import DEFAULT_TIMESTEP  # noqa: E402
+from ovruf.trial.metrics import mcnemar_exact  # noqa: E402
 
 METHODS = ("ruf", "fruf", "ovruf", "apf", "uvf", "orca")
 TIMESTEPS = (0.001, 0.002, 0.0025, 0.005)

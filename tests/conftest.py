@@ -27,8 +27,10 @@ def _registries_as_they_were():
     """A test that registers a method, an outcome or an opponent behaviour, or loads a plugin
     (main(["--plugin", ...]) does), leaves the registries as it found them: a later test must not see,
     say, a `brake` method among the built-in six."""
-    from ovruf import behaviors, outcomes, plugins
     from ovruf.navigation import registry
+    from ovruf.opponents import behaviors
+    from ovruf.trial import outcomes
+    from ovruf.util import plugins
 
     saved = (dict(registry.METHODS), dict(outcomes._REGISTRY), dict(plugins._LOADED),
              dict(behaviors.BEHAVIORS), plugins._ENTRY_POINTS_LOADED)

@@ -19,9 +19,9 @@ import pytest
 from conftest import REPO
 
 import ovruf
-from ovruf import plugins
 from ovruf.navigation import Method, unregister_method
 from ovruf.navigation.params import OVRUFParams
+from ovruf.util import plugins
 
 BRAKE = REPO / "examples" / "plugins" / "brake.py"
 MEASURED = ("outcome", "time_to_goal", "path_length", "path_ratio", "min_clearance", "danger_share",

@@ -1,4 +1,4 @@
-"""`ovruf.backends`: Ray gives the records and the log files of the local backend, streamed back.
+"""`ovruf.engine.backends`: Ray gives the records and the log files of the local backend, streamed back.
 
 Ray's start-up is slow, so the module starts ONE local instance of 2 CPUs (after a first test that
 checks run_specs' own start-and-stop path, and that it listens on loopback only) and every Ray test
@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 
 import ovruf
-from ovruf import backends
-from ovruf.backends import run_specs
 from ovruf.cli import main
-from ovruf.engine import TrialSpec
+from ovruf.engine import backends
+from ovruf.engine.backends import run_specs
+from ovruf.engine.batch import TrialSpec
 from ovruf.errors import UserError
 from ovruf.navigation import parse_method
 

@@ -16,13 +16,13 @@ import pyrvo
 import pytest
 
 import ovruf
-from ovruf.behaviors import OpponentSetup
-from ovruf.engine import TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.navigation import Method, parse_method, unregister_method
-from ovruf.part_orca import OrcaOpponents
-from ovruf.part_pursue import PursueOpponents
-from ovruf.scenarios import OpponentPath, Scenario, Segment, protocol_scenario
-from ovruf.task import ProtocolTask
+from ovruf.opponents.behaviors import OpponentSetup
+from ovruf.opponents.orca import OrcaOpponents
+from ovruf.opponents.pursue import PursueOpponents
+from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment, protocol_scenario
+from ovruf.trial.task import ProtocolTask
 
 DT = 0.01
 TURN = 2.0  # rad/s

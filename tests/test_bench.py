@@ -128,7 +128,7 @@ def test_the_vector_env_bench_counts_the_physics_steps_of_the_sub_envs_that_step
 @pytest.mark.slow  # numba compiles every kernel cold in a fresh process: 16 s of CPU
 def test_the_compile_cost_is_measured_in_fresh_processes_cold_then_cached():
     mod = _load()
-    from ovruf import compiled
+    from ovruf.util import compiled
 
     out = mod.compile_cost()
     if not compiled.ENABLED:
@@ -146,9 +146,9 @@ def test_the_bench_counts_the_physics_steps_taken_at_any_timestep(monkeypatch):
     mod = _load()
     import bench_engine
 
-    from ovruf.engine import TrialSpec
+    from ovruf.engine.batch import TrialSpec
     from ovruf.navigation import parse_method
-    from ovruf.world import build_world
+    from ovruf.sim.world import build_world
 
     taken = [0]
     step, rollout = mujoco.batch.Batch.step, mujoco.batch.Batch.rollout

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from ovruf.claims import CLAIMS, CONTRADICTED, NOT_SUPPORTED, SUPPORTED, Labels, adjusted, evaluate
 from ovruf.cli import main
+from ovruf.engine.rundir import read_records
 from ovruf.errors import UserError
-from ovruf.runfiles import read_records
-from ovruf.tuned import committed_path, load_tuned
+from ovruf.paper.claims import CLAIMS, CONTRADICTED, NOT_SUPPORTED, SUPPORTED, Labels, adjusted, evaluate
+from ovruf.study.tuned import committed_path, load_tuned
 
 REPO = Path(__file__).resolve().parents[1]
 LABELS = Labels("ov", "blind")
@@ -231,10 +231,10 @@ def test_seeds_that_trained_the_weights_are_flagged(one_motion_run):
 
 def test_the_committed_study_is_package_data_and_the_runners_copy_is_the_same_file():
     path = committed_path()
-    assert path.parent == Path(__import__("ovruf").__file__).parent  # found through the package
+    assert path.parent == Path(__import__("ovruf.study").study.__file__).parent  # found through the package
     assert path.read_bytes() == (REPO / "runners" / "tuned_ovruf.json").read_bytes()
     data = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
-    assert path.name in data["ovruf"]
+    assert path.name in data["ovruf.study"]
     tuned = load_tuned()
     study = tomllib.loads((REPO / "runners" / "tune_ovruf.toml").read_text())
     assert tuned.document["study"] == study  # the file holds the study that writes it
@@ -276,7 +276,7 @@ def small_study(tmp_path_factory):
 def test_retune_runs_the_study_inside_the_result_again_to_the_same_bytes(small_study, tmp_path, monkeypatch):
     # `reproduce --retune` must derive the very same file from the copy of the study inside it
     result = small_study
-    monkeypatch.setattr("ovruf.tuned.committed_path", lambda: result)
+    monkeypatch.setattr("ovruf.study.tuned.committed_path", lambda: result)
     out = tmp_path / "out"
     assert main(["reproduce", "--retune", "--trials", "2", "--no-logs", "--opponent-motion", "aimed",
                  "--reactive-trials", "0", "--out", str(out), "--no-progress"]) == 0
@@ -288,7 +288,7 @@ def test_retune_runs_the_study_inside_the_result_again_to_the_same_bytes(small_s
 
 @pytest.mark.slow  # the study and a reproduce again, at 5 ms: 11 s of CPU
 def test_retune_runs_the_study_at_the_runs_own_timestep(small_study, tmp_path, monkeypatch):
-    monkeypatch.setattr("ovruf.tuned.committed_path", lambda: small_study)
+    monkeypatch.setattr("ovruf.study.tuned.committed_path", lambda: small_study)
     out = tmp_path / "out"
     assert main(["reproduce", "--retune", "--timestep", "0.005", "--trials", "2", "--no-logs",
                  "--opponent-motion", "aimed", "--reactive-trials", "0", "--out", str(out),

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 from conftest import REPO
 
-from ovruf import plugins
-from ovruf.behaviors import BEHAVIORS, unregister_opponents
 from ovruf.cli import main
-from ovruf.scenarios import protocol_scenario
+from ovruf.opponents.behaviors import BEHAVIORS, unregister_opponents
+from ovruf.scenes.scenarios import protocol_scenario
+from ovruf.util import plugins
 
 KEEPER = REPO / "examples" / "plugins" / "keeper.py"
 

@@ -4,10 +4,10 @@ flag that cannot apply refused with one line (exit 2), never silently ignored.""
 import pytest
 
 from ovruf.cli import build_parser, main
-from ovruf.commands.scene_flags import plan_scene, scene_plan
-from ovruf.commands.trials import make_plan
+from ovruf.cli.commands.scene_flags import plan_scene, scene_plan
+from ovruf.cli.commands.trials import make_plan
 from ovruf.navigation import parse_method
-from ovruf.scenarios import load_scenario, protocol_scenario, scene_caption
+from ovruf.scenes.scenarios import load_scenario, protocol_scenario, scene_caption
 
 SCENE_FLAGS = {"--protocol", "--scenario", "--seed", "--opponents", "--opponent-motion"}
 COMMANDS = ("trials", "render", "field")

@@ -13,9 +13,9 @@ from pathlib import Path
 import pytest
 
 from ovruf.cli import main
-from ovruf.metrics import SUMMARY_COLUMNS
 from ovruf.navigation import METHODS
-from ovruf.scenarios import load_scenario
+from ovruf.scenes.scenarios import load_scenario
+from ovruf.trial.metrics import SUMMARY_COLUMNS
 
 RECORD_KEYS = {"method", "seed", "outcome", "time_to_goal", "path_length", "path_ratio", "min_clearance",
                "danger_share", "case_shares", "turning_effort", "energy"}
@@ -145,8 +145,8 @@ def test_reproduce_tiny(tmp_path, capsys):
     assert err.strip().splitlines()[-1] == f"logs: {size / 1e6:.1f} MB in {out} (--no-logs to skip)"
     records = lines(out / "trials.jsonl")
     # the paper's rows and the peers, then OV-RUF blind to interference and with the committed tuned
-    # weights (ovruf.tuned), blind and not
-    from ovruf.tuned import load_tuned
+    # weights (ovruf.study.tuned), blind and not
+    from ovruf.study.tuned import load_tuned
 
     tuned = load_tuned().label
     assert sorted(r["method"] for r in records) == sorted(
@@ -317,7 +317,7 @@ def test_bad_input_in_a_subprocess_has_no_traceback(tmp_path):
 
 def test_trials_and_reproduce_default_out_and_trials():
     from ovruf.cli import build_parser
-    from ovruf.commands.trials import DEFAULT_TRIALS
+    from ovruf.cli.commands.trials import DEFAULT_TRIALS
 
     parser = build_parser()
     for command, out in (("trials", "results/trials"), ("reproduce", "results/reproduce")):

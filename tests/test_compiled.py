@@ -1,4 +1,4 @@
-"""The compiled hot path (ovruf.compiled) against its numpy reference, to the bit.
+"""The compiled hot path (ovruf.util.compiled) against its numpy reference, to the bit.
 
 Random batches (hypothesis) for the ring methods' kernel and the controller's law, degenerate rows
 included (a robot on its target, on an obstacle, two obstacles at one distance, standing obstacles),
@@ -18,12 +18,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ovruf import compiled
-from ovruf.control import Controller, ControllerParams
-from ovruf.engine import TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.navigation import Navigator, answer_nearest, fruf, ov_ruf, parse_method, ruf, speed_law
 from ovruf.navigation.fast import RingKernel, supports
-from ovruf.world import build_world
+from ovruf.sim.control import Controller, ControllerParams
+from ovruf.sim.world import build_world
+from ovruf.util import compiled
 
 pytestmark = pytest.mark.skipif(not compiled.ENABLED, reason="the compiled path is off (OVRUF_NUMBA=0)")
 
@@ -173,7 +173,7 @@ def test_real_trials_are_the_same_on_both_paths(tmp_path, monkeypatch):
 
 
 def _probe(env: dict) -> dict:
-    code = ("import json, os; from ovruf import compiled; "
+    code = ("import json, os; from ovruf.util import compiled; "
             "print(json.dumps({'enabled': compiled.ENABLED, 'cache': os.environ.get('NUMBA_CACHE_DIR')}))")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout)
@@ -217,9 +217,9 @@ class _State:
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 200), k=st.integers(0, 5))
 def test_the_compiled_checks_give_the_outcome_rules_codes(seed, m, k):
-    from ovruf import outcomes
     from ovruf.protocol import GOAL_TOLERANCE
-    from ovruf.task import _judge
+    from ovruf.trial import outcomes
+    from ovruf.trial.task import _judge
 
     s = _State(np.random.default_rng(seed), m, k)
     registered = outcomes.registered()
@@ -256,7 +256,7 @@ def test_the_compiled_touches_are_the_numpy_reduction(seed, m, nstep, k):
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 700), k=st.integers(0, 4))
 def test_the_metrics_norm_is_numpys(seed, n, k):
-    from ovruf.metrics import _norm2
+    from ovruf.trial.metrics import _norm2
 
     x = np.random.default_rng(seed).normal(size=(n, k, 2)) * 3.0
     _same(_norm2(x), np.linalg.norm(x, axis=-1))
@@ -266,8 +266,8 @@ def test_npz_bytes_load_as_np_savez_writes_them():
     import io
     import zipfile
 
-    from ovruf.engine import _savez, npz_bytes
-    from ovruf.records import meta_array
+    from ovruf.engine.batch import _savez, npz_bytes
+    from ovruf.trial.records import meta_array
 
     rng = np.random.default_rng(3)
     meta = {"label": "a\u00e9b", "scenario": {"x": [1.5, 2.0]}, "r": 0.25}
@@ -290,7 +290,7 @@ def test_npz_bytes_load_as_np_savez_writes_them():
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 2500), k=st.integers(0, 4),
        nan=st.booleans())
 def test_the_compiled_metrics_are_numpys(seed, n, k, nan):
-    from ovruf.metrics import trial_metrics
+    from ovruf.trial.metrics import trial_metrics
 
     rng = np.random.default_rng(seed)
     log = {"robot_pose": np.cumsum(rng.normal(size=(n, 3)) * 0.01, axis=0),
@@ -316,9 +316,9 @@ def test_the_pairwise_sum_is_np_sum(seed, n):
 
 
 def test_the_compiled_opponent_tables_are_the_scenarios_own():
-    from ovruf.part_opponents import ScriptedOpponents
-    from ovruf.scenarios import NAMED_SCENARIOS, protocol_scenario
-    from ovruf.task import Scene
+    from ovruf.opponents.scripted import ScriptedOpponents
+    from ovruf.scenes.scenarios import NAMED_SCENARIOS, protocol_scenario
+    from ovruf.trial.task import Scene
 
     dt = 0.01
     t_grid = np.arange(2001) * dt

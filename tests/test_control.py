@@ -10,8 +10,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from ovruf.control import TOP_SPEED, Controller, ControllerParams, default_torque_limit, resolve_gains
-from ovruf.world import build_world
+from ovruf.sim.control import TOP_SPEED, Controller, ControllerParams, default_torque_limit, resolve_gains
+from ovruf.sim.world import build_world
 
 # A hand-sized robot: rho 0.05 m, b 0.2 m, m 2 kg, I_z 0.01 kg m^2, c_w 0.01 N m s/rad, 1 N m.
 ROBOT = SimpleNamespace(wheel_radius=0.05, track_width=0.2, mass=2.0, yaw_inertia=0.01,
@@ -53,7 +53,7 @@ def test_top_speed_is_the_navigation_v_max():
 
 def test_controller_and_robot_load_without_the_navigation_package():
     # ovruf.navigation's import loads every method and pyrvo; the controller needs only wrap
-    code = ("import sys, ovruf.robot, ovruf.control; "
+    code = ("import sys, ovruf.sim.robot, ovruf.sim.control; "
             "sys.exit(sorted({'ovruf.navigation', 'pyrvo'} & set(sys.modules)) or None)")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
@@ -266,9 +266,9 @@ def test_ninety_degree_heading_step_settles_fast_without_overshoot(which, reques
 def test_damping_feedforward_keeps_a_high_damping_robot_at_speed(car_xml):
     # car.xml's wheels have 0.03 N m s/rad of damping, 0.5 N m of torque: without the c_w terms the
     # speed loop alone (plus its clamped integral) leaves the car far slower
-    from ovruf.engine import TrialSpec, run_trials
+    from ovruf.engine.batch import TrialSpec, run_trials
     from ovruf.navigation import parse_method
-    from ovruf.scenarios import Scenario
+    from ovruf.scenes.scenarios import Scenario
 
     scene = Scenario((-2.0, 0.0), (2.0, 0.0), (), "free")
     spec = [TrialSpec(parse_method("ovruf"), 0, scene)]

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from ovruf.engine import OUTCOMES, TrialSpec, run_trials
+from ovruf.engine.batch import OUTCOMES, TrialSpec, run_trials
 from ovruf.navigation import parse_method
-from ovruf.scenarios import OpponentPath, Scenario, Segment
+from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment
 
 RECORD_KEYS = {"method", "name", "params", "seed", "scenario", "robot", "outcome", "warning", "time_to_goal",
                "path_length", "path_ratio", "min_clearance", "danger_share", "case_shares", "turning_effort",

@@ -2,10 +2,10 @@
 
 import numpy as np
 
-from ovruf.engine import TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.navigation import parse_method
-from ovruf.scenarios import load_scenario
-from ovruf.world import build_world
+from ovruf.scenes.scenarios import load_scenario
+from ovruf.sim.world import build_world
 
 
 def _strip(records):
@@ -27,7 +27,7 @@ def test_a_built_world_runs_the_same_trials_as_building_one():
 
 
 def test_the_yaw_rate_without_crosses_is_the_rotation_bit_for_bit():
-    from ovruf.world import _rotate, _rotated_z
+    from ovruf.sim.world import _rotate, _rotated_z
 
     rng = np.random.default_rng(1)
     q = rng.normal(size=(5000, 4))

@@ -14,13 +14,13 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import ovruf
-from ovruf import plugins
-from ovruf.engine import TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.envs import ENV_ID, MethodPolicy, NavigateEnv, RewardParams
 from ovruf.errors import UserError
 from ovruf.navigation import parse_method
-from ovruf.render import ComparisonRenderer, TrialLog
-from ovruf.scenarios import OpponentPath, Scenario, Segment, protocol_scenario
+from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment, protocol_scenario
+from ovruf.util import plugins
+from ovruf.video.render import ComparisonRenderer, TrialLog
 
 MAKE_ID = f"ovruf.envs:{ENV_ID}"
 KEEPER = Path(__file__).resolve().parent.parent / "examples" / "plugins" / "keeper.py"
@@ -177,7 +177,7 @@ def test_a_timestep_of_its_own_gives_ovruf_runs_trials_at_that_step():
 
 
 def test_import_ovruf_alone_does_not_import_gymnasium_and_make_needs_no_import_of_ours():
-    code = ("import sys, ovruf, ovruf.engine, ovruf.navigation, ovruf.cli\n"
+    code = ("import sys, ovruf, ovruf.engine.batch, ovruf.navigation, ovruf.cli\n"
             "assert 'gymnasium' not in sys.modules and 'ovruf.envs' not in sys.modules\n"
             "import gymnasium\n"
             f"env = gymnasium.make({MAKE_ID!r})\n"

@@ -14,11 +14,11 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import ovruf
-from ovruf import plugins
-from ovruf.engine import TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.envs import ENV_ID, MethodPolicy, NavigateEnv, NavigateVectorEnv
 from ovruf.navigation import parse_method, unregister_method
-from ovruf.scenarios import protocol_scenario
+from ovruf.scenes.scenarios import protocol_scenario
+from ovruf.util import plugins
 
 HERE = Path(__file__).resolve().parent
 BRAKE = HERE.parent / "examples" / "plugins" / "brake.py"

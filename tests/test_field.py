@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from ovruf.cli import main
-from ovruf.fieldplot import field_grid, field_plot, grid_points
 from ovruf.navigation import fruf, ov_ruf, parse_method, ruf
-from ovruf.scenarios import load_scenario
+from ovruf.report.fieldplot import field_grid, field_plot, grid_points
+from ovruf.scenes.scenarios import load_scenario
 
 SINGLE = {"ruf": ruf, "fruf": fruf, "ovruf": ov_ruf}
 
@@ -101,7 +101,7 @@ def test_a_field_plot_of_apf_R_1_2_draws_R_1_2(tmp_path):
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle
 
-    from ovruf.fieldplot import draw_field
+    from ovruf.report.fieldplot import draw_field
 
     scenario = load_scenario("crossing")
     (g,), _ = field_plot(["apf:R=1.2"], scenario, 0.0, tmp_path / "apf.png", grid=0.5)
@@ -114,7 +114,7 @@ def test_a_field_plot_of_apf_R_1_2_draws_R_1_2(tmp_path):
 
 
 def test_the_legend_names_each_panels_radius_when_they_differ():
-    from ovruf.fieldplot import legend_handles
+    from ovruf.report.fieldplot import legend_handles
 
     scenario = load_scenario("crossing")
     grids = [field_grid(m, scenario, 0.0, spacing=0.5) for m in ("ruf", "apf:R=1.2", "ovruf:r=0.3")]
@@ -179,8 +179,8 @@ def test_orca_has_no_rings_but_its_own_cases(tmp_path, monkeypatch):
 def test_each_methods_legend_entries_are_its_own_cases():
     """RUF's case 1 is "inside R", OV-RUF's "reactive": one key entry each, naming its panels, in the
     method's colour; the case both call "free", in the same grey, is one entry."""
-    from ovruf.fieldplot import legend_handles
-    from ovruf.palette import CASE_RGB
+    from ovruf.navigation.palette import CASE_RGB
+    from ovruf.report.fieldplot import legend_handles
 
     scenario = load_scenario("crossing")
     grids = [field_grid(m, scenario, 1.5, spacing=0.25) for m in ("ruf", "fruf", "ovruf")]

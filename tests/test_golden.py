@@ -111,7 +111,7 @@ def _digest_json(x) -> str:
 
 
 def run_golden(log_dir: Path) -> list[dict]:
-    from ovruf.engine import TrialSpec, run_trials
+    from ovruf.engine.batch import TrialSpec, run_trials
     from ovruf.navigation import parse_method
 
     specs = [TrialSpec(parse_method(m), seed) for seed in SEEDS for m in METHODS]

@@ -16,10 +16,10 @@ from pathlib import Path
 import pytest
 
 from ovruf.cli import main
+from ovruf.engine.rundir import read_records
 from ovruf.errors import UserError
-from ovruf.metrics import holm, sign_test
-from ovruf.runfiles import read_records
-from ovruf.sweep import parse_sweep
+from ovruf.study.sweep import parse_sweep
+from ovruf.trial.metrics import holm, sign_test
 
 REPO = Path(__file__).resolve().parents[1]
 BRAKE = REPO / "examples" / "plugins" / "brake.py"
@@ -287,7 +287,7 @@ def test_the_sweep_says_whether_the_committed_study_came_back_byte_for_byte(stud
     config, first = study
     committed = tmp_path / "committed.json"
     committed.write_bytes((first / "tuned_ovruf.json").read_bytes())
-    monkeypatch.setattr("ovruf.tuned.committed_path", lambda: committed)
+    monkeypatch.setattr("ovruf.study.tuned.committed_path", lambda: committed)
 
     def again(name):
         out = tmp_path / name

@@ -223,7 +223,7 @@ def test_labels_that_would_break_a_table_or_a_line(tmp_path, capsys):
 # Robots that cannot drive: a NaN in the geometry, a body under or above the floor
 
 def _robot_variant(tmp_path, name, old, new):
-    from ovruf.assets import model_path
+    from ovruf.sim.assets import model_path
 
     text = model_path("robot.xml").read_text()
     assert text.count(old) == 1
@@ -251,7 +251,7 @@ def test_a_robot_that_cannot_drive_is_refused_everywhere(tmp_path, capsys, name,
 
 
 def test_a_robot_resting_on_the_floor_within_a_few_millimetres_is_taken(tmp_path):
-    from ovruf.robot import load_robot
+    from ovruf.sim.robot import load_robot
 
     robot = _robot_variant(tmp_path, "settled", '<body name="robot" pos="0 0 0.03"',
                            '<body name="robot" pos="0 0 0.027"')
@@ -285,7 +285,7 @@ def test_log_paths_are_relative_to_the_run_and_a_moved_copy_reads_its_own(logged
     copy = tmp_path / "elsewhere" / "copy"
     shutil.copytree(logged_run, copy)
     monkeypatch.chdir(tmp_path)  # neither the run's directory nor its parent
-    from ovruf.commands.render import stored_logs
+    from ovruf.cli.commands.render import stored_logs
 
     assert [Path(p) for p in stored_logs(copy, 1, ["ovruf", "ruf"])] == [
         copy / "logs" / "ovruf_1.npz", copy / "logs" / "ruf_1.npz"]
@@ -342,7 +342,7 @@ def test_labels_that_map_to_one_file_name_get_a_log_each(tmp_path):
 # --resume of another experiment
 
 def test_resume_refuses_an_edited_robot_file_with_or_without_run_json(tmp_path, capsys):
-    from ovruf.assets import model_path
+    from ovruf.sim.assets import model_path
 
     robot = tmp_path / "mine.xml"
     robot.write_text(model_path("robot.xml").read_text())
@@ -369,7 +369,7 @@ _TETRA = "v 0 0 0\nv 0.02 0 0\nv 0 0.02 0\nv 0 0 0.02\nf 1 3 2\nf 1 2 4\nf 1 4 3
 def _robot_with_parts(home: Path) -> Path:
     """The default robot, reading two more files: an included MJCF file that declares a mesh, and
     the mesh (an OBJ tetrahedron on the lid, seen but never touched)."""
-    from ovruf.assets import model_path
+    from ovruf.sim.assets import model_path
 
     (home / "parts").mkdir(parents=True)
     lid = '<mujoco><asset><mesh name="lid" file="lid.obj"/></asset></mujoco>'
@@ -389,9 +389,9 @@ def test_the_robot_digest_covers_the_files_it_includes_and_loads(tmp_path):
     import hashlib
     import shutil
 
-    from ovruf.assets import ROBOTS
     from ovruf.errors import UserError
-    from ovruf.robot_files import robot_digest, robot_files
+    from ovruf.sim.assets import ROBOTS
+    from ovruf.sim.robot_files import robot_digest, robot_files
 
     # a file that reads no other: its own SHA-256, as ovruf recorded it before (hashlib as the oracle)
     for info in ROBOTS.values():

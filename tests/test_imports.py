@@ -1,13 +1,35 @@
-"""Leaves stay leaves: the package's modules import one another without a cycle, and none imports
-another inside a function to hide one (the subcommands excepted: they import lazily so that
-`ovruf --help` stays quick)."""
+"""The package's plan, held: each module imports only its own layer and the layers below it, the
+modules import one another without a cycle, and none imports another inside a function to hide an
+edge (the subcommands excepted: they import lazily so that `ovruf --help` stays quick)."""
 
 import ast
 from pathlib import Path
 
 import networkx as nx
+import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / "ovruf"
+
+# Lowest first. A module may import its own layer and any layer before it, never one after it.
+# `ovruf` itself (the package's __init__) is the public surface: it loads the rest lazily, so it
+# stands low, and any module may import its __version__.
+LAYERS = (
+    ("ovruf", "ovruf.errors", "ovruf.protocol"),
+    ("ovruf.util",),
+    ("ovruf.navigation",),
+    ("ovruf.scenes",),
+    ("ovruf.sim",),
+    ("ovruf.opponents",),
+    ("ovruf.trial",),
+    ("ovruf.engine",),
+    ("ovruf.study",),
+    ("ovruf.report",),
+    ("ovruf.video",),
+    ("ovruf.paper",),
+    ("ovruf.envs",),
+    ("ovruf.api",),
+    ("ovruf.cli",),
+)
 
 
 def _module_name(path: Path) -> str:
@@ -29,7 +51,7 @@ def _imported(node: ast.AST, module: str, is_package: bool) -> list[str]:
         target = node.module or ""
     if target.split(".")[0] != "ovruf":
         return []
-    # "from . import engine" names a module; "from .protocol import V_MAX" names a value of one
+    # "from ovruf.util import compiled" names a module; "from ovruf.protocol import V_MAX" a value of one
     names = [f"{target}.{a.name}" for a in node.names]
     return [n for n in names if n in _MODULES] or [target]
 
@@ -57,6 +79,46 @@ def _graph():
     return g, function_level
 
 
+def layer(module: str) -> int:
+    """The index in LAYERS of the layer a module belongs to: its longest listed prefix."""
+    best = None
+    for i, names in enumerate(LAYERS):
+        for name in names:
+            inside = module == name or (name != "ovruf" and module.startswith(name + "."))
+            if inside and (best is None or len(name) > best[1]):
+                best = (i, len(name))
+    if best is None:
+        raise LookupError(f"{module} belongs to no layer of tests/test_imports.py's LAYERS")
+    return best[0]
+
+
+def upward(g) -> list[str]:
+    return sorted(f"{a} -> {b}" for a, b in g.edges if layer(b) > layer(a))
+
+
+def test_every_module_belongs_to_a_layer():
+    for module in _MODULES:
+        layer(module)
+
+
+# the one upward edge the move left: the step check runs trials through ovruf.api.run (to go)
+TO_FIX = ["ovruf.study.stepcheck -> ovruf.api"]
+
+
+def test_no_module_imports_a_layer_above_its_own():
+    g, _ = _graph()
+    assert upward(g) == TO_FIX
+
+
+def test_the_contract_fails_on_an_upward_import():
+    g, _ = _graph()
+    assert g.has_edge("ovruf.engine.rundir", "ovruf.engine.backends")  # the graph sees the edges it must
+    g.add_edge("ovruf.sim.world", "ovruf.report.summary")
+    assert upward(g) == sorted(TO_FIX + ["ovruf.sim.world -> ovruf.report.summary"])
+    with pytest.raises(LookupError, match="ovruf.elsewhere"):
+        layer("ovruf.elsewhere")
+
+
 def test_the_module_graph_has_no_cycle():
     g, _ = _graph()
     # a package imports its submodules; that is not a cycle between modules
@@ -66,19 +128,14 @@ def test_the_module_graph_has_no_cycle():
     cycles = [c for c in nx.simple_cycles(g)
               if not all(nested(a, b) for a, b in zip(c, c[1:] + c[:1], strict=True))]
     assert not cycles, f"import cycles: {cycles[:3]}"
-    assert g.has_edge("ovruf.runfiles", "ovruf.backends")  # the graph sees the edges it must
 
 
 def test_no_module_but_the_subcommands_imports_inside_a_function():
     _, function_level = _graph()
-    assert [f for f in function_level if not f.startswith("ovruf.commands.")] == []
+    assert [f for f in function_level if not f.startswith("ovruf.cli.commands.")] == []
 
 
 def test_the_leaves_import_nothing_of_ovruf():
     g, _ = _graph()
-    for leaf in ("ovruf.errors", "ovruf.assets"):
+    for leaf in ("ovruf.errors", "ovruf.sim.assets"):
         assert list(g.successors(leaf)) == [], leaf
-    # the protocol's checks quote a user's value as every message does (errors.quote), and errors is
-    # a leaf itself
-    assert set(g.successors("ovruf.protocol")) <= {"ovruf.errors"}
-    assert set(g.successors("ovruf.files")) == {"ovruf.errors"}

@@ -15,9 +15,9 @@ import pytest
 
 import ovruf
 from ovruf.cli import main
-from ovruf.engine import TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.navigation import Method, speed_law, unregister_method
-from ovruf.palette import CASE_RGB, PLUGIN_CASE_RGB
+from ovruf.navigation.palette import CASE_RGB, PLUGIN_CASE_RGB
 
 FREE = (0x33 / 255, 0xA0 / 255, 0x2C / 255)  # "#33a02c"
 NEAR = 0.6  # m
@@ -88,8 +88,8 @@ def test_a_bad_case_declaration_names_the_field_and_the_case(cases, words, tmp_p
 
 
 def test_the_summary_names_the_methods_own_cases(record, tmp_path):
-    from ovruf.metrics import aggregate
-    from ovruf.report import summary_markdown, write_csv
+    from ovruf.report.summary import summary_markdown, write_csv
+    from ovruf.trial.metrics import aggregate
 
     case = np.load(record["log"])["case"]
     assert set(case.tolist()) == {1, 2}  # both cases occur on this seed
@@ -107,7 +107,7 @@ def test_the_summary_names_the_methods_own_cases(record, tmp_path):
 
 
 def test_a_video_panel_draws_the_methods_own_case_box_and_trail(record, monkeypatch):
-    from ovruf.render import ComparisonRenderer, TrialLog, world_for_logs
+    from ovruf.video.render import ComparisonRenderer, TrialLog, world_for_logs
 
     lg = TrialLog.load(record["log"])
     assert lg.case_names == {1: "1 slow", 2: "2 free"}
@@ -144,8 +144,8 @@ def test_the_field_plot_colours_and_keys_the_methods_own_cases(method, tmp_path,
     from matplotlib.colors import to_rgb
     from matplotlib.quiver import Quiver
 
-    from ovruf.fieldplot import field_plot
-    from ovruf.scenarios import load_scenario
+    from ovruf.report.fieldplot import field_plot
+    from ovruf.scenes.scenarios import load_scenario
 
     saved = catch_saves(monkeypatch)
     (g,), _ = field_plot([method], load_scenario("crossing"), 1.0, tmp_path / "f.png", grid=0.5)
@@ -171,7 +171,7 @@ def test_a_log_without_case_colours_takes_the_registrys_else_the_user_palette():
     """Logs written before the meta carried colours: the registry's entry when its cases are the
     log's, the user palette for a method this process does not know; no cases at all: OV-RUF's."""
     from ovruf.errors import UserError
-    from ovruf.render import TrialLog
+    from ovruf.video.render import TrialLog
 
     def log(meta):
         n = 3

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ovruf.metrics import (
+from ovruf.trial.metrics import (
     ALL_COLUMNS,
     SUMMARY_COLUMNS,
     aggregate,

@@ -9,8 +9,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from ovruf.assets import MODELS, ROBOTS
-from ovruf.world import HOMES, build_world
+from ovruf.sim.assets import MODELS, ROBOTS
+from ovruf.sim.world import HOMES, build_world
 
 MODEL_FILES = sorted(MODELS.glob("*.xml"))
 DURATION = 2.0  # s

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from ovruf.cli import main
+from ovruf.engine.rundir import read_records
 from ovruf.errors import UserError
-from ovruf.runfiles import read_records
-from ovruf.scenarios import check_motion, protocol_scenario
+from ovruf.scenes.scenarios import check_motion, protocol_scenario
 
 LO, HI = np.array([-2.35, -1.85]), np.array([2.35, 1.85])
 
@@ -138,7 +138,7 @@ def test_trials_with_random_motion_record_it_and_resume_only_with_it(tmp_path, c
 
 
 def test_aimed_records_say_so_and_match_the_python_api(tmp_path):
-    from ovruf.engine import TrialSpec, run_trials
+    from ovruf.engine.batch import TrialSpec, run_trials
     from ovruf.navigation import parse_method
 
     out = tmp_path / "run"

@@ -18,7 +18,7 @@ pytestmark = pytest.mark.skipif(importlib.util.find_spec("navground") is None,
 def test_navgrounds_planners_run_as_methods(tmp_path):
     from navground import core
 
-    from ovruf.navground_methods import NavgroundOrcaParams, NavgroundParams, make_behavior
+    from ovruf.navigation.navground import NavgroundOrcaParams, NavgroundParams, make_behavior
 
     out = tmp_path / "ng"
     assert main(["trials", "--methods", "ng-hl,ng-hrvo,ng-orca,ovruf", "--trials", "2", "--no-progress",

@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from ovruf.cli import main
-from ovruf.commands.demo import ROBOT, SCENES, TARGET
+from ovruf.cli.commands.demo import ROBOT, SCENES, TARGET
 from ovruf.navigation import METHODS, ov_ruf
 
 

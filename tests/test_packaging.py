@@ -4,7 +4,7 @@ import tomllib
 from pathlib import Path
 
 import ovruf
-from ovruf.assets import MODELS, model_path
+from ovruf.sim.assets import MODELS, model_path
 
 REPO = Path(__file__).resolve().parent.parent
 

@@ -22,11 +22,11 @@ import pytest
 from conftest import REPO
 
 import ovruf
-from ovruf import plugins
 from ovruf.cli import main
-from ovruf.engine import TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.errors import UserError
 from ovruf.navigation import METHODS, Method, parse_method, unregister_method
+from ovruf.util import plugins
 
 BRAKE = REPO / "examples" / "plugins" / "brake.py"
 VO_PACKAGE = REPO / "examples" / "plugins" / "ovruf_vo"
@@ -240,7 +240,7 @@ def test_a_plain_function_is_a_stateless_method_with_the_speed_law(tmp_path):
 
     ovruf.register_method("straight", straight, summary="straight at the target")
     try:
-        from ovruf.scenarios import Scenario
+        from ovruf.scenes.scenarios import Scenario
 
         free = Scenario((-2.0, 0.0), (2.0, 1.0), (), "free")
         mine, apf = run_trials([TrialSpec(Method("straight"), 0, free), TrialSpec(Method("apf"), 0, free)])
@@ -363,7 +363,7 @@ def test_ray_workers_run_a_plugin_file_that_only_the_driver_has(tmp_path):
     plugin = plugins.load_plugin(str(copy))
     try:
         copy.unlink()  # the workers cannot read it: its source travels with the chunks
-        from ovruf.backends import run_specs
+        from ovruf.engine.backends import run_specs
 
         specs = [TrialSpec(parse_method(m), seed) for seed in (0, 1) for m in ("brake", "brake:distance=0.3")]
         local = run_specs(specs)
@@ -379,7 +379,7 @@ def test_ray_workers_run_a_plugin_file_that_only_the_driver_has(tmp_path):
 
 
 def test_videos_and_field_plots_cope_with_a_method_without_cases(wait_method, tmp_path, monkeypatch):
-    from ovruf.render import ComparisonRenderer, TrialLog, world_for_logs
+    from ovruf.video.render import ComparisonRenderer, TrialLog, world_for_logs
 
     recs = run_trials([TrialSpec(Method("wait"), 4), TrialSpec(Method("ovruf"), 4)], log_dir=tmp_path)
     logs = [TrialLog.load(r["log"]) for r in recs]

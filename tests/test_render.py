@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from ovruf.cli import main
-from ovruf.engine import TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.errors import UserError
 from ovruf.navigation import parse_method
-from ovruf.render import ComparisonRenderer, TrialLog, parse_panel, render_comparison, world_for_logs
-from ovruf.scenarios import load_scenario
+from ovruf.scenes.scenarios import load_scenario
+from ovruf.video.render import ComparisonRenderer, TrialLog, parse_panel, render_comparison, world_for_logs
 
 PANEL = (160, 128)
 
@@ -199,12 +199,12 @@ def test_render_cli_simulates_then_replays(tmp_path):
 
 
 def test_render_cli_replays_stored_results_without_simulating(tmp_path, trials, monkeypatch):
-    import ovruf.engine
+    import ovruf.engine.batch
 
     def no_simulation(*a, **k):
         raise AssertionError("--results must not run trials")
 
-    monkeypatch.setattr(ovruf.engine, "run_trials", no_simulation)
+    monkeypatch.setattr(ovruf.engine.batch, "run_trials", no_simulation)
     (tmp_path / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in trials))
     out = tmp_path / "r.mp4"
     assert main(["render", "--results", str(tmp_path), "--seed", "0", "--methods", "ovruf", "--out", str(out),
@@ -222,7 +222,7 @@ def rec(method, seed, log="logs/x.npz", **extra):
 
 
 def test_stored_logs_skip_a_cut_last_line_and_leave_the_file_as_it_is(tmp_path):
-    from ovruf.commands.render import stored_logs
+    from ovruf.cli.commands.render import stored_logs
 
     # a run still writing (or killed) has a last line without its newline: read past it, never cut it
     jsonl = stored(tmp_path, rec("ruf", 0, "/a.npz"), rec("ovruf", 0, "/b.npz"),
@@ -241,7 +241,7 @@ def test_stored_logs_skip_a_cut_last_line_and_leave_the_file_as_it_is(tmp_path):
     ("not json", "line 1 is not a trial record"),
 ])
 def test_stored_logs_name_the_line_and_field_of_a_bad_record(tmp_path, line, words):
-    from ovruf.commands.render import stored_logs
+    from ovruf.cli.commands.render import stored_logs
 
     # "seed": "x" was a ValueError traceback from int() here
     jsonl = stored(tmp_path, rec("ovruf", 0))
@@ -252,7 +252,7 @@ def test_stored_logs_name_the_line_and_field_of_a_bad_record(tmp_path, line, wor
 
 
 def test_stored_logs_want_a_log_and_the_seed(tmp_path):
-    from ovruf.commands.render import stored_logs
+    from ovruf.cli.commands.render import stored_logs
 
     stored(tmp_path, rec("ruf", 1), rec("ovruf", 0, log=None))
     with pytest.raises(UserError, match="no trials with seed 2"):
@@ -399,7 +399,7 @@ def test_rings_are_the_logs_r_and_R_else_ov_rufs_defaults(trials):
 def test_the_poster_is_the_first_frame_in_which_every_trial_has_ended(tmp_path):
     """t_end = 0.07 s at 100 fps: 0.07 * 100 rounds to 7.000000000000001, yet frame 7 (0.07 s) is the
     first to show the outcome. render_comparison's --poster and poster() make that same picture."""
-    from ovruf.render import poster
+    from ovruf.video.render import poster
 
     log = _hand_log(0, "short")
     log.update(t=np.array([0.0, 0.035, 0.07]),
@@ -426,12 +426,12 @@ def test_the_poster_is_the_first_frame_in_which_every_trial_has_ended(tmp_path):
 @pytest.mark.parametrize("kw, words", [({"fps": 0}, "--fps"), ({"duration": -1.0}, "--duration"),
                                        ({"panel": (100, 64)}, "multiple of 16")])
 def test_render_comparison_checks_its_numbers_before_building_a_world(tmp_path, monkeypatch, kw, words):
-    import ovruf.render
+    import ovruf.video.render
 
     def no_world(*a, **k):
         raise AssertionError("the world was built before the numbers were checked")
 
-    monkeypatch.setattr(ovruf.render, "build_world", no_world)
+    monkeypatch.setattr(ovruf.video.render, "build_world", no_world)
     with pytest.raises(UserError, match=words):
         render_comparison([_hand_log(0, "x")], tmp_path / "x.mp4", progress=False, **kw)
     assert not (tmp_path / "x.mp4").exists()

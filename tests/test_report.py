@@ -8,8 +8,8 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from ovruf.metrics import SUMMARY_COLUMNS, aggregate, mcnemar_exact, wilson
-from ovruf.report import PAPER_TABLE1, reproduce_markdown, write_report
+from ovruf.report.summary import PAPER_TABLE1, reproduce_markdown, write_report
+from ovruf.trial.metrics import SUMMARY_COLUMNS, aggregate, mcnemar_exact, wilson
 
 
 def make_log(path, seed, bend):
@@ -72,7 +72,7 @@ def test_write_report_files(run):
 
 
 def test_trajectories_skip_missing_logs(run):
-    from ovruf.report import plot_trajectories
+    from ovruf.report.summary import plot_trajectories
 
     out, records = run
     assert plot_trajectories(records, out, out / "t.png", per_method=3) == 6
@@ -120,7 +120,7 @@ def test_reproduce_note_follows_the_numbers():
     assert "distances; ours are 3.00 to 4.00 m (mean 4.00 m)" in md
     # Turn the numbers around: the note must say the opposite.
     records = paper_like({"ruf": 0.95, "fruf": 0.60, "ovruf": 0.50})
-    from ovruf.metrics import paired_tests
+    from ovruf.trial.metrics import paired_tests
 
     md = reproduce_markdown(aggregate(records), paired_tests(records), records)
     assert "ovruf: success 50 % against the paper's 94 % (-44 points); the paper's figure is outside" in md
@@ -165,7 +165,7 @@ def test_plots_keep_their_titles_and_legends_inside(tmp_path, monkeypatch, metho
 
     saved = catch_saves(monkeypatch)
     write_report(_records(tmp_path, methods), tmp_path)
-    # each plot is saved under a temporary name beside its own and renamed (ovruf.atomic)
+    # each plot is saved under a temporary name beside its own and renamed (ovruf.util.atomic)
     assert [s["path"].rsplit("/", 1)[1].split(".")[1] for s in saved] == ["success", "trajectories"]
     assert (tmp_path / "success.png").exists() and (tmp_path / "trajectories.png").exists()
     for s in saved:

@@ -15,8 +15,8 @@ import pytest
 
 from ovruf.cli import main
 from ovruf.errors import UserError
-from ovruf.robot import DEFAULT_ROBOT, load_robot
-from ovruf.world import build_world
+from ovruf.sim.robot import DEFAULT_ROBOT, load_robot
+from ovruf.sim.world import build_world
 
 
 def _kinetic_yaw_inertia(model: mujoco.MjModel, free_joint: str | int) -> float:
@@ -174,7 +174,7 @@ def _drives_within_kinematic_bounds(drive):
 
 
 def test_the_default_robot_drives_within_kinematic_bounds():
-    from ovruf.drivecheck import drive_check
+    from ovruf.study.drivecheck import drive_check
 
     check = drive_check()
     assert check.draggers == ()  # its casters are frictionless: condim 1 with priority 1
@@ -207,7 +207,7 @@ def test_a_robot_whose_casters_drag_fails_the_drive_check_and_is_told_why(tmp_pa
 
 
 def test_a_robot_without_the_torque_to_drive_is_told_to_give_its_wheels_more(tmp_path):
-    from ovruf.drivecheck import drive_check
+    from ovruf.study.drivecheck import drive_check
 
     text = DEFAULT_ROBOT.read_text()
     assert text.count('actuatorfrcrange="-0.15 0.15"') == 1
@@ -231,7 +231,7 @@ def test_trials_warn_when_most_trials_time_out_having_barely_moved(tmp_path, cap
 
 
 def test_the_stalled_warning_needs_most_trials_stalled():
-    from ovruf.commands.trials import STALLED_SHARE, stalled_warnings
+    from ovruf.cli.commands.trials import STALLED_SHARE, stalled_warnings
 
     def rec(method, outcome, ratio):
         return {"method": method, "outcome": outcome, "path_ratio": ratio, "path_length": 4 * ratio}

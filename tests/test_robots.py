@@ -12,13 +12,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from ovruf.assets import MODELS, ROBOTS, is_robot_name
 from ovruf.cli import main
-from ovruf.engine import TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.errors import UserError
 from ovruf.navigation import parse_method
-from ovruf.robot import load_robot, resolve_robot, robot_ref
-from ovruf.world import build_world
+from ovruf.sim.assets import MODELS, ROBOTS, is_robot_name
+from ovruf.sim.robot import load_robot, resolve_robot, robot_ref
+from ovruf.sim.world import build_world
 
 BUNDLED = ("vss", "burger")  # the default robot has its own hand-worked test in tests/test_robot.py
 V_CAP = 0.7 * 1.05  # m/s: the protocol's top speed plus 5 %
@@ -273,7 +273,7 @@ def test_sweep_takes_a_name(tmp_path, capsys):
 
 
 def test_render_takes_a_name_and_replays_it_from_the_logs(tmp_path, capsys):
-    from ovruf.render import TrialLog, world_for_logs
+    from ovruf.video.render import TrialLog, world_for_logs
 
     out = tmp_path / "v.mp4"
     argv = ["render", "--robot", "burger", "--methods", "ruf", "--panel", "64x64", "--fps", "5",

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ovruf.errors import UserError
-from ovruf.scenarios import (
+from ovruf.scenes.scenarios import (
     NAMED_SCENARIOS,
     OpponentPath,
     Scenario,
@@ -166,11 +166,11 @@ def test_json_round_trip_is_exact():
 
 
 def test_scenes_load_without_the_navigation_package():
-    # crossing() imports V_MAX when it runs; importing ovruf.scenarios must not load every method
+    # crossing() imports V_MAX when it runs; importing ovruf.scenes.scenarios must not load every method
     import subprocess
     import sys
 
-    code = ("import sys, ovruf.scenarios; "
+    code = ("import sys, ovruf.scenes.scenarios; "
             "sys.exit(sorted({'ovruf.navigation', 'pyrvo', 'mujoco'} & set(sys.modules)) or None)")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from ovruf import scenarios as sc
-from ovruf.scenarios import OpponentPath, Scenario, Segment, load_scenario, protocol_scenario
+from ovruf.scenes import scenarios as sc
+from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment, load_scenario, protocol_scenario
 
 
 def _reflect_vectors(pos, velocity, duration, lo, hi):

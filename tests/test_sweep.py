@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 from ovruf.cli import main
+from ovruf.engine.rundir import jsonable, read_records
 from ovruf.errors import UserError
 from ovruf.navigation import OVRUFParams
-from ovruf.runfiles import jsonable, read_records
-from ovruf.sweep import load_sweep, parse_sweep, summarize
+from ovruf.study.sweep import load_sweep, parse_sweep, summarize
 
 RUNNERS = Path(__file__).resolve().parents[1] / "runners"
 
@@ -164,7 +164,7 @@ def test_the_most_opponents_that_fit_are_accepted():
 
 
 def test_opponents_beside_a_fixed_scenario_must_be_the_scenes_own(tmp_path):
-    from ovruf.scenarios import load_scenario
+    from ovruf.scenes.scenarios import load_scenario
 
     n = load_scenario("crossing").n_opponents
     base = {"method": "ruf", "seeds": {"count": 1}, "scenario": "crossing", "grid": {"R": [0.8]}}
@@ -215,7 +215,7 @@ def test_a_line_cut_short_by_a_crash_is_dropped_and_truncated(tmp_path):
 
 def test_records_hold_undefined_metrics_as_null_and_infinite_parameters_as_inf():
     # one encoder for trials.jsonl and sweep.jsonl: JSON has no NaN; a parameter of inf must stay inf
-    from ovruf.runfiles import record_line
+    from ovruf.engine.rundir import record_line
 
     sweep = load_sweep(RUNNERS / "sweep_velocity_ablation.toml")
     never = sweep.configurations[1]
@@ -322,7 +322,7 @@ def test_resume_after_a_crash_loses_nothing_and_duplicates_nothing(small_sweep, 
 
 
 def test_summary_md_gives_the_paired_test_against_the_best(tmp_path):
-    from ovruf.sweep import write_summary
+    from ovruf.study.sweep import write_summary
 
     sweep = parse_sweep({"method": "ovruf", "seeds": {"count": 4}, "grid": {"R": [0.6, 0.8]}})
     a, b = (cfg.label for cfg in sweep.configurations)
@@ -343,7 +343,7 @@ def test_the_ablation_never_interferes_end_to_end():
     # specified uses them on the same seeds
     import tomllib
 
-    from ovruf.backends import run_specs
+    from ovruf.engine.backends import run_specs
 
     doc = tomllib.loads((RUNNERS / "sweep_velocity_ablation.toml").read_text(encoding="utf-8"))
     doc["seeds"] = {"start": 0, "count": 6}
@@ -360,7 +360,7 @@ def test_the_heatmap_cells_and_its_colour_bar_are_both_percent(tmp_path, monkeyp
     from figcheck import catch_saves
     from matplotlib.image import AxesImage
 
-    from ovruf.sweep import write_summary
+    from ovruf.study.sweep import write_summary
 
     saved = catch_saves(monkeypatch)
     sweep = parse_sweep({"method": "ovruf", "seeds": {"count": 4},

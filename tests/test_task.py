@@ -14,15 +14,14 @@ import numpy as np
 import pytest
 
 import ovruf
-from ovruf import metrics, outcomes
-from ovruf.engine import OUTCOMES, TrialSpec, run_trials
+from ovruf.engine.batch import OUTCOMES, TrialSpec, run_trials
+from ovruf.engine.rundir import read_records, record_line
 from ovruf.navigation import Method, unregister_method
-from ovruf.palette import outcome_rgb
-from ovruf.report import summary_markdown, write_csv
-from ovruf.runfiles import read_records, record_line
-from ovruf.scenarios import OpponentPath, Scenario, Segment
-from ovruf.sweep import summary_columns
-from ovruf.task import ProtocolTask
+from ovruf.report.summary import summary_markdown, write_csv
+from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment
+from ovruf.study.sweep import summary_columns
+from ovruf.trial import metrics, outcomes
+from ovruf.trial.task import ProtocolTask
 
 
 @pytest.fixture
@@ -84,7 +83,7 @@ def test_a_registered_outcome_ends_trials_and_gets_summary_columns(standing_meth
     (tmp_path / "trials.jsonl").write_text(record_line(still) + record_line(moving))
     assert [r["outcome"] for r in read_records(tmp_path / "trials.jsonl")] == ["stalled", "success"]
     assert "stalled_rate" in summary_columns()
-    assert outcomes.colour("stalled") == outcome_rgb("stalled") == (0.6, 0.4, 0.8)
+    assert outcomes.colour("stalled") == (0.6, 0.4, 0.8)
 
 
 def test_ties_go_to_the_higher_priority():

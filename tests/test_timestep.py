@@ -15,7 +15,7 @@ import pytest
 import ovruf
 from ovruf.cli import main
 from ovruf.protocol import control_substeps
-from ovruf.world import build_world
+from ovruf.sim.world import build_world
 
 SIX = ["ruf", "fruf", "ovruf", "apf", "uvf", "orca"]
 
@@ -190,7 +190,7 @@ def test_the_study_compares_each_step_with_the_finest_on_real_trials():
 def _springy_robot(tmp_path):
     """The bundled vss robot with a springy antenna: a hinge of 0.49 N m/rad on 1e-6 kg m^2, 700 rad/s,
     which an explicit spring cannot integrate at 5 ms (700 x 0.005 > 2) but can at 2 ms (1.4 < 2)."""
-    from ovruf.assets import model_path
+    from ovruf.sim.assets import model_path
 
     src = model_path("vss.xml").read_text()
     antenna = ('<body name="antenna" pos="0 0 0.05"><joint name="antenna" type="hinge" axis="0 0 1" '
@@ -235,7 +235,7 @@ def test_trials_that_diverge_say_what_may_cure_them(tmp_path, capsys):
 _QUIET_PROBE = """
 import json, sys
 import mujoco, numpy as np
-from ovruf.engine import TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.navigation import parse_method
 specs = [TrialSpec(parse_method("uvf"), seed) for seed in range(2)]
 records = run_trials(specs, robot={"robot": sys.argv[1], "timestep": 0.005}, threads=2)

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 import ovruf
-from ovruf import plugins
 from ovruf.cli import main
-from ovruf.engine import TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.errors import UserError
 from ovruf.navigation import METHODS, Method, Navigator, parse_method, unregister_method
-from ovruf.outcomes import register_outcome, unregister_outcome
-from ovruf.scenarios import Scenario
+from ovruf.scenes.scenarios import Scenario
+from ovruf.trial.outcomes import register_outcome, unregister_outcome
+from ovruf.util import plugins
 
 NEAR = Scenario((-0.5, 0.0), (0.5, 0.0), (), "near")  # no opponent, the target 1 m ahead
 FAR = Scenario((-2.0, 0.0), (2.0, 0.0), (), "far")
@@ -223,7 +223,7 @@ def test_an_unknown_method_names_the_way_out(tmp_path, capsys):
 
 
 def test_an_experiment_file_loads_its_plugins_relative_to_itself(tmp_path, capsys, monkeypatch):
-    from ovruf.commands.trials import read_config
+    from ovruf.cli.commands.trials import read_config
 
     folder = tmp_path / "exp"
     folder.mkdir()

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from mujoco import batch as mjbatch
 
-from ovruf.scenarios import protocol_scenario
-from ovruf.world import HOMES, build_world
+from ovruf.scenes.scenarios import protocol_scenario
+from ovruf.sim.world import HOMES, build_world
 
 DT_CONTROL = 0.01  # s, 5 physics steps
 SUBSTEPS = 5
@@ -516,9 +516,9 @@ def test_set_pose_writes_the_pose_of_set_initial_state_and_nothing_else(world3):
 
 def test_a_contact_sensor_of_the_field_file_keeps_its_own_settings(tmp_path, monkeypatch):
     """build_world configures the contact sensors it adds, and only those."""
-    import ovruf.world
+    import ovruf.sim.world
 
-    text = ovruf.world.FIELD_XML.read_text().replace(
+    text = ovruf.sim.world.FIELD_XML.read_text().replace(
         "</mujoco>", '<sensor><contact name="mine" body1="walls" data="force" reduce="maxforce" num="2"/>'
         "</sensor></mujoco>")
     xml = tmp_path / "field_with_contact.xml"
@@ -526,7 +526,7 @@ def test_a_contact_sensor_of_the_field_file_keeps_its_own_settings(tmp_path, mon
     own = mujoco.MjModel.from_xml_path(str(xml))
     mine = own.sensor_intprm[own.sensor("mine").id]
     assert list(mine) != [1, 0, 1]
-    monkeypatch.setattr(ovruf.world, "FIELD_XML", xml)
+    monkeypatch.setattr(ovruf.sim.world, "FIELD_XML", xml)
     m = build_world(n_opponents=2).model
     np.testing.assert_array_equal(m.sensor_intprm[m.sensor("mine").id], mine)
     for name in ("robot/contact_opp0", "robot/contact_opp1", "robot/contact_walls"):

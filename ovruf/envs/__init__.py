@@ -17,10 +17,10 @@ try:
 except ImportError:  # pragma: no cover - the extra is installed in every test environment
     raise ImportError('ovruf.envs needs gymnasium: pip install "ovruf[gym]"') from None
 
-from .config import EnvConfig, PolicyDriver, RewardParams  # noqa: E402
-from .navigate import NavigateEnv  # noqa: E402
-from .policy import MethodPolicy  # noqa: E402
-from .vector import NavigateVectorEnv  # noqa: E402
+from ovruf.envs.config import EnvConfig, PolicyDriver, RewardParams  # noqa: E402
+from ovruf.envs.navigate import NavigateEnv  # noqa: E402
+from ovruf.envs.policy import MethodPolicy  # noqa: E402
+from ovruf.envs.vector import NavigateVectorEnv  # noqa: E402
 
 ENV_ID = "ovruf/Navigate-v0"
 

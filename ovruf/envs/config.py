@@ -12,14 +12,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..behaviors import BEHAVIORS, behavior_info
-from ..behaviors import DEFAULT as DEFAULT_BEHAVIOR
-from ..control import ControllerParams
-from ..errors import UserError, quote
-from ..navigation import METHODS, OVRUFParams
-from ..navigation.params import integer
-from ..protocol import HOMES, PROTOCOL_OPPONENTS, control_substeps
-from ..scenarios import Scenario, load_scenario
+from ovruf.errors import UserError, quote
+from ovruf.navigation import METHODS, OVRUFParams
+from ovruf.navigation.params import integer
+from ovruf.opponents.behaviors import BEHAVIORS, behavior_info
+from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
+from ovruf.protocol import HOMES, PROTOCOL_OPPONENTS, control_substeps
+from ovruf.scenes.scenarios import Scenario, load_scenario
+from ovruf.sim.control import ControllerParams
 
 ACTION_TYPES = ("heading", "torque")
 OBSERVATION_TYPES = ("box", "dict")
@@ -59,7 +59,7 @@ class RewardParams:
 
 
 def _behavior(value, where: str = "opponent_behavior") -> str:
-    """A registered opponent behaviour's name (ovruf.behaviors, as ovruf trials --opponent-behavior
+    """A registered opponent behaviour's name (ovruf.opponents.behaviors, as ovruf trials --opponent-behavior
     takes it: the built-ins and any registered with ovruf.register_opponents, installed plugins'
     included)."""
     if not isinstance(value, str) or not value.strip():
@@ -107,7 +107,8 @@ class EnvConfig:
 
     robot: a bundled name or an MJCF file (None: the default robot). n_opponents: opponents of a
     protocol scene (default 3; with a fixed scenario, its own count). opponent_behavior: what the
-    opponents do, a name of ovruf.behaviors as `ovruf trials --opponent-behavior` takes it: "scripted"
+    opponents do, a name of ovruf.opponents.behaviors as `ovruf trials
+    --opponent-behavior` takes it: "scripted"
     (along their scene's paths), "pursue", "orca", or one registered with ovruf.register_opponents
     (None: a fixed scenario's own opponent_behavior, else "scripted"). scenario: a Scenario, a named
     scene or a scene file, run by every episode (None: protocol scenes from seeds). action_type: "heading" or

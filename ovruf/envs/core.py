@@ -1,7 +1,7 @@
 """The env's engine: N episodes lock-stepped on one `mujoco.batch.Batch`, one per slot.
 
 Both envs run on it: NavigateEnv with one slot, NavigateVectorEnv with one per sub-env. It keeps
-what ovruf.engine keeps (the Batch, the log ring, the slots' steps) and steps ovruf's own task
+what ovruf.engine.batch keeps (the Batch, the log ring, the slots' steps) and steps ovruf's own task
 (EnvTask, a ProtocolTask) in the engine's order, split where a Gymnasium step returns:
 
     reset:  initialize_episode, observe (read and log state 0), judge it
@@ -19,17 +19,17 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from .. import mjlog
-from ..angles import wrap
-from ..engine import TrialSpec
-from ..protocol import V_MAX
-from ..records import case_meta
-from ..scenarios import protocol_scenario
-from ..task import SlotContext
-from ..world import build_world
-from .config import EnvConfig, PolicyDriver
-from .observation import Observer
-from .task import EnvTask, rows_of
+from ovruf.engine.batch import TrialSpec
+from ovruf.envs.config import EnvConfig, PolicyDriver
+from ovruf.envs.observation import Observer
+from ovruf.envs.task import EnvTask, rows_of
+from ovruf.protocol import V_MAX
+from ovruf.scenes.scenarios import protocol_scenario
+from ovruf.sim import mjlog
+from ovruf.sim.world import build_world
+from ovruf.trial.records import case_meta
+from ovruf.trial.task import SlotContext
+from ovruf.util.angles import wrap
 
 
 @dataclasses.dataclass
@@ -178,7 +178,7 @@ class EnvCore:
         return self.obs, reward, ended
 
     def _physics(self, ids):
-        # MuJoCo's console and file log off while stepping, as in run_trials (ovruf.mjlog): the
+        # MuJoCo's console and file log off while stepping, as in run_trials (ovruf.sim.mjlog): the
         # episode's record names every warning
         with mjlog.quiet():
             opponent, wall, failed = self.view.step_watching_contacts(self.substeps, ids)

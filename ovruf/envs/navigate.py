@@ -1,7 +1,7 @@
 """NavigateEnv: ovruf/Navigate-v0, one robot crossing the field among opponents (docs/envs.md).
 
 One episode is one trial of `ovruf trials`: the same world (MuJoCo at 2 ms, or --timestep's), scene,
-opponents (any behaviour of ovruf.behaviors, as --opponent-behavior: scripted, pursue, orca or a
+opponents (any behaviour of ovruf.opponents.behaviors, as --opponent-behavior: scripted, pursue, orca or a
 registered one), controller, outcome rules and record; one step is one control step (10 ms: 5 physics
 steps at 2 ms).
 """
@@ -17,12 +17,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..errors import UserError, quote
-from ..render import parse_panel
-from .config import EnvConfig, resolve_scenario
-from .core import EnvCore
-from .observation import as_dict, space
-from .rendering import EpisodeRenderer
+from ovruf.envs.config import EnvConfig, resolve_scenario
+from ovruf.envs.core import EnvCore
+from ovruf.envs.observation import as_dict, space
+from ovruf.envs.rendering import EpisodeRenderer
+from ovruf.errors import UserError, quote
+from ovruf.video.render import parse_panel
 
 MAX_SEED = 2**63  # records keep a seed as a signed 64-bit integer, as ovruf trials does
 OPTION_KEYS = ("scenario",)

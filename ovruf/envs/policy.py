@@ -10,7 +10,7 @@
 
 The policy reads the env's state itself (a method needs the world's positions, which the
 observation has only relative and rounded to float32) and navigates with the task's own part
-(ovruf.part_navigation.MethodNavigation), as `ovruf trials` does. Its action stands for the method's
+(ovruf.trial.navigation.MethodNavigation), as `ovruf trials` does. Its action stands for the method's
 command; given back to step() unchanged it applies that command itself, unrounded, so the episode is
 the method's trial. Any other action is applied as the action it is, and the episode is then the
 policy's (its record carries the env's label).
@@ -22,9 +22,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..errors import quote
-from ..navigation import Method, parse_method
-from ..part_navigation import MethodNavigation
+from ovruf.errors import quote
+from ovruf.navigation import Method, parse_method
+from ovruf.trial.navigation import MethodNavigation
 
 
 def _method(value, where: str) -> Method:

@@ -1,7 +1,7 @@
 """render_mode="rgb_array": the episode so far drawn as one panel of `ovruf render`.
 
 The same top camera, trail coloured by case, heading arrow, target, rings and text as
-ovruf.render.ComparisonRenderer, which draws it: one renderer for the env's life, shown the
+ovruf.video.render.ComparisonRenderer, which draws it: one renderer for the env's life, shown the
 episode's log as it grows (the renderer replays logs and never steps physics).
 """
 
@@ -11,8 +11,15 @@ import json
 
 import numpy as np
 
-from ..protocol import TIME_LIMIT
-from ..render import OPP_TRAIL_STEP, TRAIL_STEP, ComparisonRenderer, TrialLog, _trail_vertices, trail_rgba
+from ovruf.protocol import TIME_LIMIT
+from ovruf.video.render import (
+    OPP_TRAIL_STEP,
+    TRAIL_STEP,
+    ComparisonRenderer,
+    TrialLog,
+    _trail_vertices,
+    trail_rgba,
+)
 
 # The trails' vertices are counted when the renderer is made, and a scene holds a fixed number of
 # geoms: room for a robot driving 1.5 m/s and opponents 1 m/s for the whole time limit

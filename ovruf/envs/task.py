@@ -1,12 +1,12 @@
 """The protocol's task with its commands from outside: the env's two parts and its ProtocolTask.
 
-The env steps ovruf's own ProtocolTask (ovruf.task): the same scenes, opponents, controller, outcome
+The env steps ovruf's own ProtocolTask (ovruf.trial.task): the same scenes, opponents, controller, outcome
 rules, logs and records as `ovruf trials`. Only where the command comes from differs, through two
 parts: CommandNavigation hands the task the heading (or nothing) the env was given for each slot, and
 CommandDrive turns it into wheel torques, through the Controller as TorqueDrive does, or passes
 torques through. Each episode of a slot is a trial of that slot (trial index = slot).
 
-The opponents part is the engine's own, of the env's opponent behaviour (ovruf.behaviors: scripted,
+The opponents part is the engine's own, of the env's opponent behaviour (ovruf.opponents.behaviors: scripted,
 pursue, orca or a user's), built by behaviors.make_opponents as ProtocolTask builds it; RunningOpponents
 only keeps from it the slots whose episode has ended, which the engine would no longer command.
 """
@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..part_drive import TorqueDrive
-from ..task import ProtocolTask, TrialState
+from ovruf.trial.drive import TorqueDrive
+from ovruf.trial.task import ProtocolTask, TrialState
 
 
 def rows_of(state: TrialState, rows: np.ndarray) -> TrialState:

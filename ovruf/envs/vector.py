@@ -19,12 +19,19 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..errors import quote
-from .config import EnvConfig, resolve_scenario
-from .core import EnvCore
-from .navigate import MAX_SEED, action_space, check_finite, check_options, check_render, check_seed
-from .observation import as_dict, space
-from .rendering import EpisodeRenderer
+from ovruf.envs.config import EnvConfig, resolve_scenario
+from ovruf.envs.core import EnvCore
+from ovruf.envs.navigate import (
+    MAX_SEED,
+    action_space,
+    check_finite,
+    check_options,
+    check_render,
+    check_seed,
+)
+from ovruf.envs.observation import as_dict, space
+from ovruf.envs.rendering import EpisodeRenderer
+from ovruf.errors import quote
 
 AUTORESET_MODES = {"next_step": AutoresetMode.NEXT_STEP, "disabled": AutoresetMode.DISABLED}
 

@@ -3,16 +3,16 @@
 The math follows docs/methods.md to the letter; docs/internals.md fixes the names.
 """
 
-from . import builtin  # noqa: F401  (registers the six built-in methods)
-from .apf import APFParams, apf
-from .fruf import fruf, fuzzy_gain, trap
-from .navigator import Navigator, NavOutput
-from .nearest import answer_nearest, nearest_obstacle
-from .obs import Obs
-from .orca import OrcaAgent, OrcaParams
-from .ovruf import ov_ruf
-from .params import OVRUFParams
-from .registry import (
+from ovruf.navigation import builtin  # noqa: F401  (registers the six built-in methods)
+from ovruf.navigation.apf import APFParams, apf
+from ovruf.navigation.fruf import fruf, fuzzy_gain, trap
+from ovruf.navigation.navigator import Navigator, NavOutput
+from ovruf.navigation.nearest import answer_nearest, nearest_obstacle
+from ovruf.navigation.obs import Obs
+from ovruf.navigation.orca import OrcaAgent, OrcaParams
+from ovruf.navigation.ovruf import ov_ruf
+from ovruf.navigation.params import OVRUFParams
+from ovruf.navigation.registry import (
     METHODS,
     Method,
     MethodInfo,
@@ -21,10 +21,10 @@ from .registry import (
     register_method,
     unregister_method,
 )
-from .ruf import ruf
-from .speed import V_MAX, speed_law
-from .terms import DEGEN, EPS, TIE, cross, finish, rot90, unit, wrap
-from .uvf import UVFParams, uvf
+from ovruf.navigation.ruf import ruf
+from ovruf.navigation.speed import V_MAX, speed_law
+from ovruf.navigation.terms import DEGEN, EPS, TIE, cross, finish, rot90, unit, wrap
+from ovruf.navigation.uvf import UVFParams, uvf
 
 __all__ = [
     "APFParams", "DEGEN", "EPS", "METHODS", "Method", "MethodInfo", "NavOutput", "Navigator", "OVRUFParams",

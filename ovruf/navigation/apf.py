@@ -6,9 +6,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .nearest import _obstacles
-from .params import check_params, nonnegative, positive, set_field, unit
-from .terms import EPS, as_vectors, stack, unit_xy
+from ovruf.navigation.nearest import _obstacles
+from ovruf.navigation.params import check_params, nonnegative, positive, set_field, unit
+from ovruf.navigation.terms import EPS, as_vectors, stack, unit_xy
 
 
 @dataclass(frozen=True)

@@ -8,18 +8,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..palette import builtin_case_colours
-from .apf import APFParams, apf_with_nearest
-from .fruf import fruf
-from .nearest import answer_nearest
-from .orca import OrcaAgent, OrcaParams
-from .ovruf import ov_ruf
-from .params import OVRUFParams
-from .registry import register_method
-from .ruf import ruf
-from .speed import speed_law
-from .terms import EPS, unit_xy
-from .uvf import UVFParams, uvf
+from ovruf.navigation.apf import APFParams, apf_with_nearest
+from ovruf.navigation.fruf import fruf
+from ovruf.navigation.nearest import answer_nearest
+from ovruf.navigation.orca import OrcaAgent, OrcaParams
+from ovruf.navigation.ovruf import ov_ruf
+from ovruf.navigation.palette import builtin_case_colours
+from ovruf.navigation.params import OVRUFParams
+from ovruf.navigation.registry import register_method
+from ovruf.navigation.ruf import ruf
+from ovruf.navigation.speed import speed_law
+from ovruf.navigation.terms import EPS, unit_xy
+from ovruf.navigation.uvf import UVFParams, uvf
 
 # OV-RUF's own cases (docs/methods.md, paper eq. 5); the others label a step inside R case 1
 OVRUF_CASES = {1: "reactive", 2: "reactive, interfering", 3: "danger", 4: "danger, interfering",

@@ -1,4 +1,4 @@
-"""The compiled path of the ring methods (RUF, FRUF, OV-RUF): ovruf.compiled's kernels behind the
+"""The compiled path of the ring methods (RUF, FRUF, OV-RUF): ovruf.util.compiled's kernels behind the
 numpy functions' interface, for the Navigator and the task's navigation part.
 
 RingKernel(methods) holds the methods' parameters as tables; step(method, H, T, O, Vo, theta, v_max)
@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import compiled
-from .fruf import _HIGH, _LOW, _MID, W_UNIVERSE, _term_table
-from .params import OVRUFParams
+from ovruf.navigation.fruf import _HIGH, _LOW, _MID, W_UNIVERSE, _term_table
+from ovruf.navigation.params import OVRUFParams
+from ovruf.util import compiled
 
 KINDS = {"ruf": compiled.RUF, "fruf": compiled.FRUF, "ovruf": compiled.OVRUF}
 _FUZZY_TABLES = np.ascontiguousarray(np.stack((_LOW, _MID, _HIGH, W_UNIVERSE)))
@@ -32,7 +32,7 @@ def _fuzzy_row(r: float, R: float) -> np.ndarray:
     a, ba, dd, dc, lo, hi = _term_table(float(r), float(R))
     if [i for i, _ in lo] != [0, 3] or [i for i, _ in hi] != [2, 5] or [e for _, e in lo] != [0.0, 0.0] \
             or hi[0][1] != np.inf or hi[1][1] != np.pi:
-        raise AssertionError("fruf's term table changed shape: update ovruf.compiled._fuzzy_gain")
+        raise AssertionError("fruf's term table changed shape: update ovruf.util.compiled._fuzzy_gain")
     return np.stack((a[:, 0], ba[:, 0], dd[:, 0], dc[:, 0]))
 
 

@@ -10,9 +10,9 @@ import math
 
 import numpy as np
 
-from .params import OVRUFParams, check_params
-from .ruf import blend
-from .terms import as_vectors, gamma_xy, ring_geometry
+from ovruf.navigation.params import OVRUFParams, check_params
+from ovruf.navigation.ruf import blend
+from ovruf.navigation.terms import as_vectors, gamma_xy, ring_geometry
 
 W_UNIVERSE = np.linspace(0.0, 1.0, 101)
 

@@ -6,12 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import UserError, quote
-from ..plugins import located
-from .fast import RingKernel, supports
-from .obs import Obs
-from .registry import Method, parse_method
-from .speed import V_MAX, speed_law
+from ovruf.errors import UserError, quote
+from ovruf.navigation.fast import RingKernel, supports
+from ovruf.navigation.obs import Obs
+from ovruf.navigation.registry import Method, parse_method
+from ovruf.navigation.speed import V_MAX, speed_law
+from ovruf.util.plugins import located
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,7 @@ class Navigator:
         # function behind an Obs); a clock is built for the methods that may read it
         self._field = self.info.field if self._trusted else None
         self.needs_clock = not self._trusted
-        # RUF, FRUF and OV-RUF on the compiled path (ovruf.compiled), the same bits as the field
+        # RUF, FRUF and OV-RUF on the compiled path (ovruf.util.compiled), the same bits as the field
         # functions; None with OVRUF_NUMBA=0 or another method
         self.kernel = RingKernel([self.method]) if supports(self.method) else None
         self._rows0 = np.zeros(0, dtype=np.int64)

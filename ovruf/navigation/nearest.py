@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .terms import as_vectors, stack, unit_xy
+from ovruf.navigation.terms import as_vectors, stack, unit_xy
 
 
 def _obstacles(H, O, Vo):

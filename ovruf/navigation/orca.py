@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pyrvo
 
-from .params import check_params, integer, positive, set_field, unit
+from ovruf.navigation.params import check_params, integer, positive, set_field, unit
 
 MAX_NEIGHBORS = 1000
 

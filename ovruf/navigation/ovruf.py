@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import OVRUFParams, check_params
-from .terms import EPS, as_vectors, finish_v, gamma_xy, ring_geometry, ring_tangent
+from ovruf.navigation.params import OVRUFParams, check_params
+from ovruf.navigation.terms import EPS, as_vectors, finish_v, gamma_xy, ring_geometry, ring_tangent
 
 # Coefficients of A, RV and mu*OV in F, indexed by case (index 0 unused). Case 5 is F = A; it is
 # patched in afterwards so that finish() never renormalises A.

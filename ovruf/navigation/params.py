@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ..errors import clip, quote
+from ovruf.errors import clip, quote
 
 
 def real(name: str, value) -> float:

@@ -18,10 +18,10 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from importlib.metadata import entry_points
 
-from ..errors import UserError, quote
-from ..palette import default_case_colours, parse_colour
-from ..plugins import ENTRY_POINT_GROUP, load_entry_points
-from .params import OVRUFParams, integer
+from ovruf.errors import UserError, quote
+from ovruf.navigation.palette import default_case_colours, parse_colour
+from ovruf.navigation.params import OVRUFParams, integer
+from ovruf.util.plugins import ENTRY_POINT_GROUP, load_entry_points
 
 MAX_CASE = 127  # case labels are int8 in the logs; 0 is "no case"
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import OVRUFParams, check_params
-from .terms import as_vectors, finish_v, ring_geometry, ring_tangent
+from ovruf.navigation.params import OVRUFParams, check_params
+from ovruf.navigation.terms import as_vectors, finish_v, ring_geometry, ring_tangent
 
 
 def blend(g, w, R):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..protocol import V_MAX
+from ovruf.protocol import V_MAX
 
 SLOW_RADIUS = 0.5  # m: inside it the robot slows down toward the target
 MIN_FRACTION = 0.3  # the slow-down never goes below 30 % of v_max

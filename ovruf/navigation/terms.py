@@ -11,8 +11,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-# wrap lives in ovruf.angles (the controller needs it without this package); re-exported here
-from ..angles import wrap as wrap
+# wrap lives in ovruf.util.angles (the controller needs it without this package); re-exported here
+from ovruf.util.angles import wrap as wrap
 
 EPS = 1e-9  # below this a length is zero (unit() returns the zero vector)
 TIE = 1e-9  # below this |t . A| (or |t . Vo|) is a tie in the choice of side

@@ -6,8 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .params import check_params, nonnegative, positive, set_field, unit
-from .terms import EPS, as_vectors, ring_geometry, stack, unit_xy
+from ovruf.navigation.params import check_params, nonnegative, positive, set_field, unit
+from ovruf.navigation.terms import EPS, as_vectors, ring_geometry, stack, unit_xy
 
 
 @dataclass(frozen=True)

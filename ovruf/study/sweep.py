@@ -1,0 +1,672 @@
+"""Parameter studies: a TOML file of method parameters, crossed with seeds, summarised best first.
+
+A sweep file (see `runners/sweep_*.toml`):
+
+    method = "ovruf"                 # a name from the registry
+    seeds = {start = 0, count = 50}  # the seeds of every configuration: paired trials
+    opponents = 3                    # protocol scenes with this many opponents (default 3), or
+    # scenario = "crossing"          # one fixed scene (a name or a .json file) for every seed
+    [params]                         # optional: fixed for every configuration
+    r = 0.25
+    [grid]                           # every combination of these values ...
+    R = [0.6, 0.8, 1.0]
+    weights.1 = [1.0, 3.0]           # ... a component of a vector parameter: the weight of case 1
+    # or
+    [random]                         # ... or n_samples draws from its own Generator(PCG64(seed))
+    n_samples = 16
+    seed = 1
+    R = {low = 0.5, high = 1.2}
+    interference_min_speed = {low = 0.01, high = 0.3, log = true}
+    [holdout]                        # optional: the best `top` configurations again, on other seeds,
+    seeds = {start = 0, count = 300} # beside these methods (ovruf.study.holdout)
+    compare = ["ruf", "fruf"]
+    top = 1
+
+`opponent_motion = "random"` (default "aimed") draws the protocol opponents' headings at random
+(docs/protocol.md). `opponent_behavior = "pursue"` (default "scripted", or a fixed scenario's own)
+says what the opponents do (ovruf.opponents.behaviors).
+
+Each configuration becomes one `Method` whose label lists the swept parameters in full, for example
+`ovruf:weights=1/2/3/1`, which `ovruf trials --methods` accepts as it is. Every configuration runs on
+the same seeds, so the configurations can be compared trial by trial (exact McNemar test).
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ovruf.engine.batch import TrialSpec
+from ovruf.engine.rundir import MAX_SEED, MAX_TRIALS, jsonable
+from ovruf.errors import UserError, clip, quote
+from ovruf.navigation import METHODS, Method, parse_method
+from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
+from ovruf.opponents.behaviors import check_behavior
+from ovruf.protocol import DEFAULT_TIMESTEP, check_timestep
+from ovruf.scenes.scenarios import (
+    MOTIONS,
+    NAMED_SCENARIOS,
+    check_opponents,
+    load_scenario,
+    protocol_scenario,
+)
+from ovruf.trial import outcomes as outcome_registry
+from ovruf.trial.metrics import aggregate, holm, paired_tests
+from ovruf.util.atomic import atomic_path, write_text
+from ovruf.util.files import read_toml
+from ovruf.util.markdown import cell
+
+# Configurations are built and checked, and run.json lists them, before the first trial starts: 10,000
+# take about 4 s here (2 cores), 100,000 took 40 s and 1,000,000 minutes of silence. Split a larger
+# study into sweeps.
+MAX_CONFIGURATIONS = 10_000
+
+TOP_KEYS = ("method", "seeds", "opponents", "opponent_motion", "opponent_behavior", "timestep", "scenario",
+            "params", "grid", "random", "holdout")
+HOLDOUT_KEYS = ("seeds", "compare", "top")
+RANDOM_KEYS = ("n_samples", "seed")
+DISTRIBUTION_KEYS = ("low", "high", "log")
+SIGNIFICANT = 4  # random draws are rounded so that a label gives the parameters exactly
+
+# Summary columns after the label and the swept parameters; rates are over all trials of a
+# configuration, means over its successful trials (metrics.aggregate).
+SUMMARY_COLUMNS = (
+    "trials", "successes", "success_rate", "success_ci_low", "success_ci_high", "mean_time_to_goal",
+    "collision_rate", "wall_rate", "timeout_rate", "diverged_rate", "mean_path_length",
+    "mean_path_ratio", "mean_min_clearance",
+)
+
+
+def summary_columns() -> tuple[str, ...]:
+    """SUMMARY_COLUMNS, then the rate of each outcome registered beyond the built-in ones."""
+    return SUMMARY_COLUMNS + tuple(f"{o.name}_rate" for o in outcome_registry.registered()
+                                   if o.name not in outcome_registry.BUILT_IN)
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """One point of the sweep: its Method, and the swept keys' values as the file gave them."""
+
+    method: object  # ovruf.navigation.Method
+    values: dict  # swept key -> value (a component key like "weights.1" keeps its own value)
+
+    @property
+    def label(self) -> str:
+        return self.method.label
+
+
+@dataclass(frozen=True)
+class Holdout:
+    """The [holdout] table: seeds the search never saw, and the methods to set the best beside."""
+
+    seed_start: int
+    seed_count: int
+    compare: tuple = ()  # ovruf.navigation.Method, labels unique
+    top: int = 1
+
+    @property
+    def seeds(self) -> range:
+        return range(self.seed_start, self.seed_start + self.seed_count)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    path: str
+    method: str
+    seed_start: int
+    seed_count: int
+    opponents: int
+    scenario: object  # ovruf.scenes.scenarios.Scenario | None
+    mode: str  # "grid" or "random"
+    keys: tuple[str, ...]  # the swept keys, in file order
+    grid: dict = field(default_factory=dict)  # grid mode: key -> list of values, in file order
+    configurations: tuple[Configuration, ...] = ()
+    opponent_motion: str = "aimed"  # protocol scenes only (None with a fixed scenario)
+    holdout: Holdout | None = None
+    document: dict = field(default_factory=dict)  # the file as parsed: the study, to run again
+    opponent_behavior: str = DEFAULT_BEHAVIOR  # what the opponents do (ovruf.opponents.behaviors)
+    timestep: float = DEFAULT_TIMESTEP  # s, the physics step (control stays at 100 Hz)
+
+    @property
+    def seeds(self) -> range:
+        return range(self.seed_start, self.seed_start + self.seed_count)
+
+    def manifest(self, robot=None) -> dict:
+        """What fixes the records' meaning; a resumed sweep must agree with it where both have it."""
+        manifest = {
+            "method": self.method,
+            "opponents": None if self.scenario is not None else self.opponents,
+            "opponent_motion": self.opponent_motion,
+            "opponent_behavior": self.opponent_behavior,
+            "scenario": None if self.scenario is None else self.scenario.to_json(),
+            "robot": robot,
+            "timestep": self.timestep,
+            "configurations": {c.label: c.method.params_dict() for c in self.configurations},
+        }
+        if self.holdout is not None:
+            h = self.holdout
+            manifest["holdout"] = {"seeds": {"start": h.seed_start, "count": h.seed_count}, "top": h.top,
+                                   "compare": {m.label: m.params_dict() for m in h.compare}}
+        return jsonable(manifest)
+
+    def specs(self):
+        """Every (configuration, seed) trial, configuration-major."""
+        # every seed's scene drawn here, as `ovruf trials` does: one that cannot be drawn fails before
+        # anything runs, and the configurations on a seed share its Scenario object
+        return self.specs_for([c.method for c in self.configurations], self.seeds)
+
+    def specs_for(self, methods, seeds) -> list:
+        """Every (method, seed) trial of these methods on these seeds' scenes, method-major."""
+        scenes = {seed: self.scenario if self.scenario is not None
+                  else protocol_scenario(seed, n_opponents=self.opponents, motion=self.opponent_motion)
+                  for seed in seeds}
+        return [TrialSpec(m, seed, scenes[seed], self.opponent_behavior) for m in methods for seed in seeds]
+
+
+# ------------------------------------------------------------------------------------------ parsing
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and check a sweep file; every problem is a UserError naming the file and the key."""
+    path = Path(path)
+    return parse_sweep(read_toml(path, "sweep"), str(path), base_dir=path.parent)
+
+
+def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None) -> Sweep:
+    def fail(key, why):
+        raise UserError(f"{where}: {key}: {why}")
+
+    unknown = [k for k in doc if k not in TOP_KEYS]
+    if unknown:
+        fail(unknown[0], f"unknown key; expected some of {', '.join(TOP_KEYS)}")
+
+    name = doc.get("method")
+    if not isinstance(name, str) or not name:
+        fail("method", "required: the name of a method, e.g. method = \"ovruf\"")
+    methods = _registry()
+    if name not in methods:
+        fail("method", f"unknown method {quote(name)}; known: {', '.join(methods)}")
+
+    seeds = doc.get("seeds")
+    if not isinstance(seeds, dict):
+        fail("seeds", "required: a table, e.g. seeds = {start = 0, count = 50}")
+    extra = [k for k in seeds if k not in ("start", "count")]
+    if extra:
+        fail(f"seeds.{extra[0]}", "unknown key; expected start and count")
+    start, count = seeds.get("start", 0), seeds.get("count")
+    if not _is_int(start) or start < 0:
+        fail("seeds.start", f"expected an integer >= 0, got {quote(start)}")
+    if not _is_int(count) or count < 1:
+        fail("seeds.count", f"expected an integer >= 1, got {quote(count)}")
+
+    opponents = doc.get("opponents", 3)
+    if not _is_int(opponents) or opponents < 0:
+        fail("opponents", f"expected an integer >= 0, got {quote(opponents)}")
+    scenario = None
+    if "scenario" in doc:
+        scenario = _scenario(doc["scenario"], base_dir, fail)
+        # the scene's own count may be given too, as `ovruf trials` and ovruf.run take it
+        if "opponents" in doc and opponents != scenario.n_opponents:
+            fail("opponents", f"a fixed scenario sets its own opponents ({scenario.n_opponents}); give "
+                 "one or the other")
+    # here, so that a sweep that cannot run fails before run.json and sweep.jsonl exist
+    if scenario is None:
+        check_opponents(opponents, f"{where}: opponents")
+    else:
+        check_opponents(scenario.n_opponents, f"{where}: scenario")
+
+    motion = doc.get("opponent_motion", "aimed")
+    if motion not in MOTIONS:
+        fail("opponent_motion", f"expected {' or '.join(repr(m) for m in MOTIONS)}, got {quote(motion)}")
+    if scenario is not None:
+        if "opponent_motion" in doc:
+            fail("opponent_motion", "a fixed scenario's opponents follow its own paths; give one or "
+                 "the other")
+        motion = None
+    if "opponent_behavior" in doc:
+        behavior = check_behavior(doc["opponent_behavior"], f"{where}: opponent_behavior")
+    elif scenario is not None and scenario.opponent_behavior is not None:
+        behavior = check_behavior(scenario.opponent_behavior, f"{where}: scenario: opponent_behavior")
+    else:
+        behavior = DEFAULT_BEHAVIOR
+
+    timestep = check_timestep(doc.get("timestep", DEFAULT_TIMESTEP), f"{where}: timestep")
+
+    fixed = doc.get("params", {})
+    if not isinstance(fixed, dict):
+        fail("params", "expected a table of parameter = value")
+    base = _method(name, fixed, None, lambda why: fail("params", why))
+
+    has_grid, has_random = "grid" in doc, "random" in doc
+    if has_grid == has_random:
+        fail("grid", "give exactly one of [grid] and [random]")
+    if has_grid:
+        grid = doc["grid"]
+        if not isinstance(grid, dict):
+            fail("grid", "expected a table of parameter = [values...]")
+        grid = _flatten(grid)
+        if not grid:
+            fail("grid", "empty: give at least one parameter = [values...]")
+        for key, values in grid.items():
+            if not isinstance(values, list):
+                fail(f"grid.{key}", f"expected a list of values, got {quote(values)}")
+            if not values:
+                fail(f"grid.{key}", "empty list of values")
+            if len({_fmt(v) for v in values}) != len(values):
+                fail(f"grid.{key}", "repeated value")
+        keys = tuple(grid)
+        size = math.prod(len(v) for v in grid.values())
+        if size > MAX_CONFIGURATIONS:
+            fail("grid", f"{size:,} configurations, more than {MAX_CONFIGURATIONS:,} in one sweep; split "
+                 "the grid into several sweeps")
+        points = [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*grid.values())]
+        section, mode = "grid", "grid"
+    else:
+        rnd = doc["random"]
+        if not isinstance(rnd, dict):
+            fail("random", "expected a table")
+        n_samples, sample_seed = rnd.get("n_samples"), rnd.get("seed", 0)
+        if not _is_int(n_samples) or n_samples < 1:
+            fail("random.n_samples", f"required: an integer >= 1, got {quote(n_samples)}")
+        if n_samples > MAX_CONFIGURATIONS:
+            fail("random.n_samples", f"at most {MAX_CONFIGURATIONS:,} configurations in one sweep, got "
+                 f"{quote(n_samples)}")
+        if not _is_int(sample_seed) or sample_seed < 0:
+            fail("random.seed", f"expected an integer >= 0, got {quote(sample_seed)}")
+        dists = _flatten({k: v for k, v in rnd.items() if k not in RANDOM_KEYS}, leaf=_is_distribution)
+        if not dists:
+            fail("random", "empty: give at least one parameter = {low = ..., high = ...}")
+        for key, dist in dists.items():
+            _check_distribution(dist, lambda why, key=key: fail(f"random.{key}", why))
+        keys = tuple(dists)
+        points = _sample(dists, n_samples, sample_seed)
+        grid, section, mode = {}, "random", "random"
+
+    configurations, labels = [], set()
+    for point in points:
+        params = dict(fixed)
+        for key, value in point.items():
+            _apply(params, key, value, base, lambda why, key=key: fail(f"{section}.{key}", why))
+        label = f"{name}:" + ",".join(f"{k}={_fmt(params[k])}" for k in _swept_fields(keys))
+        method = _method(name, params, label, lambda why, label=label: fail(section, f"{clip(label)}: {why}"))
+        if label in labels:
+            continue  # random draws that round to the same point run once
+        labels.add(label)
+        configurations.append(Configuration(method, point))
+    if count * len(configurations) > MAX_TRIALS or start + count > MAX_SEED:
+        fail("seeds", f"{len(configurations)} configurations x {count} seeds from {start}: more than "
+             f"{MAX_TRIALS:,} trials, or seeds past 2^63 - 1; split the study into several sweeps")
+    holdout = None
+    if "holdout" in doc:
+        if scenario is not None:
+            fail("holdout", "a fixed scenario is the same for every seed: there are no other seeds to "
+                 "hold out")
+        holdout = _holdout(doc["holdout"], range(start, start + count), configurations, fail)
+    return Sweep(where, name, int(start), int(count), int(opponents), scenario, mode, keys, grid,
+                 tuple(configurations), motion, holdout, jsonable(doc), behavior, timestep)
+
+
+def _holdout(table, training: range, configurations, fail) -> Holdout:
+    if not isinstance(table, dict):
+        fail("holdout", "expected a table, e.g. [holdout] seeds = {start = 0, count = 300}")
+    unknown = [k for k in table if k not in HOLDOUT_KEYS]
+    if unknown:
+        fail(f"holdout.{unknown[0]}", f"unknown key; expected some of {', '.join(HOLDOUT_KEYS)}")
+    seeds = table.get("seeds")
+    if not isinstance(seeds, dict):
+        fail("holdout.seeds", "required: a table, e.g. seeds = {start = 0, count = 300}")
+    extra = [k for k in seeds if k not in ("start", "count")]
+    if extra:
+        fail(f"holdout.seeds.{extra[0]}", "unknown key; expected start and count")
+    start, count = seeds.get("start", 0), seeds.get("count")
+    if not _is_int(start) or start < 0:
+        fail("holdout.seeds.start", f"expected an integer >= 0, got {quote(start)}")
+    if not _is_int(count) or count < 1:
+        fail("holdout.seeds.count", f"expected an integer >= 1, got {quote(count)}")
+    if start < training.stop and training.start < start + count:
+        fail("holdout.seeds", f"seeds {start}..{start + count - 1} overlap the training seeds "
+             f"{training.start}..{training.stop - 1}; held-out seeds must be ones the search never ran")
+    compare = table.get("compare", [])
+    if not isinstance(compare, list) or not all(isinstance(c, str) for c in compare):
+        fail("holdout.compare", f"expected a list of method specs, e.g. [\"ruf\", \"fruf\"], got "
+                                f"{quote(compare)}")
+    methods, labels = [], {c.label for c in configurations}
+    for i, text in enumerate(compare):
+        try:
+            method = parse_method(text)  # the registry's own parser: a plugin's method works too
+        except (ValueError, TypeError) as exc:
+            fail(f"holdout.compare[{i}]", str(exc))
+        if method.label in labels:
+            fail(f"holdout.compare[{i}]", f"{quote(method.label)} is already a configuration or given twice")
+        labels.add(method.label)
+        methods.append(method)
+    top = table.get("top", 1)
+    if not _is_int(top) or not 1 <= top <= len(configurations):
+        fail("holdout.top", f"expected an integer from 1 to the {len(configurations)} configurations, "
+             f"got {quote(top)}")
+    # the chosen, the ablation and the compared methods, each on every held-out seed
+    if count * (top + 1 + len(methods)) > MAX_TRIALS or start + count > MAX_SEED:
+        fail("holdout.seeds", f"{count} held-out seeds from {start}: more than {MAX_TRIALS:,} trials, or "
+             "seeds past 2^63 - 1")
+    return Holdout(int(start), int(count), tuple(methods), int(top))
+
+
+def ablation(sweep: Sweep, config: Configuration) -> Method | None:
+    """OV-RUF's velocity ablation of a configuration: the same with interference_min_speed = inf, under
+    which no obstacle ever interferes (cases 2 and 4 never fire); None for another method, or for a
+    configuration that is blind already."""
+    if sweep.method != "ovruf" or math.isinf(config.method.params.interference_min_speed):
+        return None
+    params = {**config.method.params_dict(), "interference_min_speed": math.inf}
+    shown = [*_swept_fields(sweep.keys), "interference_min_speed"]
+    label = f"{sweep.method}:" + ",".join(f"{k}={_fmt(params[k])}" for k in dict.fromkeys(shown))
+    return Method.from_mapping(sweep.method, params, label=label)
+
+
+def _registry():
+    return METHODS
+
+
+def _method(name, params, label, fail):
+    """A Method from plain values; the parameters' own ValueError becomes the caller's UserError."""
+    try:
+        return Method.from_mapping(name, params, label=label)
+    except (ValueError, TypeError) as exc:
+        fail(str(exc))
+
+
+def _is_int(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _is_distribution(x) -> bool:
+    return isinstance(x, dict) and any(k in x for k in DISTRIBUTION_KEYS)
+
+
+def _flatten(table: dict, leaf=lambda v: not isinstance(v, dict)) -> dict:
+    """`weights.1 = ...` parses as {"weights": {"1": ...}}; give it back as {"weights.1": ...}."""
+    out = {}
+    for key, value in table.items():
+        if leaf(value) or not isinstance(value, dict):
+            out[key] = value
+        else:
+            for sub, v in _flatten(value, leaf).items():
+                out[f"{key}.{sub}"] = v
+    return out
+
+
+def _check_distribution(dist, fail):
+    if not isinstance(dist, dict):
+        fail(f"expected {{low = ..., high = ...}}, got {quote(dist)}")
+    extra = [k for k in dist if k not in DISTRIBUTION_KEYS]
+    if extra:
+        fail(f"unknown key {quote(extra[0])}; expected low, high and optionally log")
+    low, high, log = dist.get("low"), dist.get("high"), dist.get("log", False)
+    for what, x in (("low", low), ("high", high)):
+        if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(_float(x)):
+            fail(f"{what}: expected a finite number, got {quote(x)}")
+    if not low < high:
+        fail(f"low must be below high, got low = {low}, high = {high}")
+    if not isinstance(log, bool):
+        fail(f"log: expected true or false, got {quote(log)}")
+    if log and not low > 0:
+        fail(f"log = true needs low > 0, got {low}")
+
+
+def _float(x: int | float) -> float:
+    """x as a float, an int past float's range (309 digits or more) as inf, never an OverflowError."""
+    try:
+        return float(x)
+    except OverflowError:
+        return math.inf
+
+
+def _sample(dists: dict, n: int, seed: int) -> list[dict]:
+    """n points, drawn sample-major, keys in file order, from Generator(PCG64(seed))."""
+    rng = np.random.Generator(np.random.PCG64(seed))
+    points = []
+    for _ in range(n):
+        point = {}
+        for key, d in dists.items():
+            lo, hi = float(d["low"]), float(d["high"])
+            if d.get("log", False):
+                x = math.exp(rng.uniform(math.log(lo), math.log(hi)))
+            else:
+                x = rng.uniform(lo, hi)
+            point[key] = float(f"{x:.{SIGNIFICANT}g}")
+        points.append(point)
+    return points
+
+
+def _apply(params: dict, key: str, value, base, fail):
+    """Set `key` (or one component, `weights.2`: 1-based, the case number) in params."""
+    if "." not in key:
+        params[key] = value
+        return
+    name, _, index = key.partition(".")
+    current = params.get(name, getattr(base.params, name, None))
+    if not isinstance(current, list | tuple) or not index.isdigit():
+        fail(f"{name} has no components; set {name} itself")
+    i = int(index)
+    if not 1 <= i <= len(current):
+        fail(f"component {i} out of range: {name} has components 1 to {len(current)}")
+    vector = list(current)
+    vector[i - 1] = value
+    params[name] = vector
+
+
+def _swept_fields(keys) -> list[str]:
+    """The parameter names a label shows: a component key shows its whole vector."""
+    out = []
+    for key in keys:
+        name = key.partition(".")[0]
+        if name not in out:
+            out.append(name)
+    return out
+
+
+def _fmt(value) -> str:
+    """A value as it appears in a label: the shortest exact float, vectors joined by '/'."""
+    if isinstance(value, list | tuple):
+        return "/".join(_fmt(v) for v in value)
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, float):
+        if value.is_integer():
+            return str(int(value))
+        return repr(value)
+    return str(value)
+
+
+def _scenario(value, base_dir, fail):
+    if not isinstance(value, str) or not value:
+        fail("scenario", f"expected a scenario name or a .json file, got {quote(value)}")
+    if value not in NAMED_SCENARIOS and base_dir is not None and not Path(value).is_absolute():
+        local = Path(base_dir) / value
+        if local.exists():
+            value = str(local)
+    try:
+        return load_scenario(value)
+    except UserError as exc:
+        fail("scenario", str(exc))
+
+
+# ------------------------------------------------------------------------------------------ summary
+
+
+def summarize(sweep: Sweep, records) -> list[dict]:
+    """One row per configuration that has records, best first.
+
+    Best: the higher success rate, then the higher Wilson lower bound (more trials), then the shorter
+    mean time to goal, then the file's order.
+    """
+    order = {c.label: i for i, c in enumerate(sweep.configurations)}
+    configs = {c.label: c for c in sweep.configurations}
+    # by configuration and seed: the sums, and so the last bits of the means, never depend on the
+    # order the trials arrived in (Ray chunks, --resume)
+    mine = sorted((r for r in records if r.get("method") in configs),
+                  key=lambda r: (order[r["method"]], int(r["seed"])))
+    rows = []
+    for agg in aggregate(mine):
+        config = configs[agg["method"]]
+        row = {"method": agg["method"]}
+        row.update({key: config.values[key] for key in sweep.keys})
+        row.update({c: agg[c] for c in summary_columns()})
+        rows.append(row)
+
+    def best(row):
+        time = row["mean_time_to_goal"]
+        return (-row["success_rate"], -row["success_ci_low"], math.inf if time is None else time,
+                order[row["method"]])
+
+    rows.sort(key=best)
+    for rank, row in enumerate(rows, 1):
+        row["rank"] = rank
+    return rows
+
+
+def paired_against_best(rows: list[dict], records) -> dict[str, dict]:
+    """Exact McNemar test of each configuration against the best one, on their shared seeds, with its
+    Holm-adjusted p ("p_holm") over all of them: the best was picked from many, and some of the others
+    would look worse than it by chance alone."""
+    if len(rows) < 2:
+        return {}
+    best = rows[0]["method"]
+    labels = {row["method"] for row in rows}
+    chosen = [r for r in records if r.get("method") in labels]
+    out = {}
+    for test in paired_tests(chosen):
+        if best in (test["a"], test["b"]):
+            other = test["b"] if test["a"] == best else test["a"]
+            out[other] = dict(test)
+    for test, adjusted in zip(out.values(), holm([t["p"] for t in out.values()]), strict=True):
+        test["p_holm"] = adjusted
+    return out
+
+
+def write_summary(sweep: Sweep, records, out_dir: str | Path, appendix: str = "") -> list[dict]:
+    """summary.csv, summary.md (then `appendix`, Markdown: the held-out section) and, for a
+    2-parameter grid, heatmap.png; returns the rows."""
+    out_dir = Path(out_dir)
+    rows = summarize(sweep, records)
+    columns = ["rank", "method", *sweep.keys, *summary_columns()]
+    with (atomic_path(out_dir / "summary.csv", "summary") as tmp,
+          open(tmp, "w", newline="", encoding="utf-8") as fh):
+        writer = csv.DictWriter(fh, fieldnames=columns)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({c: _csv(row[c]) for c in columns})
+    tests = paired_against_best(rows, records)
+    heatmap = None
+    if sweep.mode == "grid" and len(sweep.keys) == 2 and rows:
+        heatmap = out_dir / "heatmap.png"
+        plot_heatmap(sweep, rows, heatmap)
+    write_text(out_dir / "summary.md", _markdown(sweep, rows, tests, heatmap) + appendix, "summary")
+    return rows
+
+
+def _csv(x):
+    if isinstance(x, list | tuple):
+        return _fmt(x)
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    return "" if x is None else x
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.1f} %"
+
+
+def _num(x, digits=2) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
+    where = f"scenario `{sweep.scenario.name}`" if sweep.scenario is not None else (
+        f"protocol scenes with {sweep.opponents} opponents ({sweep.opponent_motion} motion)")
+    where += f", {sweep.opponent_behavior} opponents"
+    seeds = f"{sweep.seed_start}..{sweep.seed_start + sweep.seed_count - 1}"
+    lines = [
+        f"# Sweep: `{sweep.method}` ({sweep.mode}, {len(sweep.configurations)} configurations)",
+        "",
+        f"From `{sweep.path}`: seeds {seeds} ({sweep.seed_count} per configuration, the same for all), "
+        f"{where}. Best first: success rate, then its Wilson 95 % lower bound, then mean time to goal.",
+        "Times and path lengths are means over successful trials. The p-value is the exact McNemar test "
+        "of success against the best configuration, on the shared seeds; in brackets, the seeds only "
+        "the best succeeded on / only this one succeeded on. The best was picked from all of them, so "
+        "its lead over any one is also tested with Holm's adjustment over all the tests of the column "
+        "(Holm).",
+        "",
+    ]
+    head = ["#", "configuration", *sweep.keys, "trials", "success", "95 % CI", "time (s)", "path (m)",
+            "collision", "wall", "timeout", "p vs best", "Holm"]
+    lines.append("| " + " | ".join(head) + " |")
+    lines.append("|" + "|".join("---" for _ in head) + "|")
+    for row in rows:
+        test = tests.get(row["method"])
+        p = adjusted = "-"
+        if test is not None:
+            mine, best = ((test["a_only"], test["b_only"]) if test["a"] == row["method"]
+                          else (test["b_only"], test["a_only"]))
+            p = f"{test['p']:.3g} ({best} / {mine})"
+            adjusted = f"{test['p_holm']:.3g}"
+        cells = [str(row["rank"]), f"`{cell(row['method'])}`", *(_fmt(row[k]) for k in sweep.keys),
+                 str(row["trials"]), _pct(row["success_rate"]),
+                 f"{_pct(row['success_ci_low'])} to {_pct(row['success_ci_high'])}",
+                 _num(row["mean_time_to_goal"]), _num(row["mean_path_length"]),
+                 _pct(row["collision_rate"]), _pct(row["wall_rate"]), _pct(row["timeout_rate"]), p, adjusted]
+        lines.append("| " + " | ".join(cells) + " |")
+    missing = [c.label for c in sweep.configurations if c.label not in {r["method"] for r in rows}]
+    if missing:
+        lines += ["", f"Not run yet: {', '.join(f'`{m}`' for m in missing)}."]
+    if heatmap is not None:
+        lines += ["", f"![success rate over {sweep.keys[0]} and {sweep.keys[1]}]({heatmap.name})"]
+    return "\n".join(lines) + "\n"
+
+
+def _axis(key: str) -> str:
+    name, _, index = key.partition(".")
+    return f"{key} (weight of A in case {index})" if name == "weights" and index else key
+
+
+def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
+    """Success rate over a 2-parameter grid, one cell per configuration, annotated; cells, their
+    labels and the colour bar all in percent."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    kx, ky = sweep.keys
+    xs, ys = sweep.grid[kx], sweep.grid[ky]
+    rate = np.full((len(ys), len(xs)), np.nan)
+    for row in rows:
+        i = [_fmt(v) for v in ys].index(_fmt(row[ky]))
+        j = [_fmt(v) for v in xs].index(_fmt(row[kx]))
+        rate[i, j] = 100 * row["success_rate"]
+    fig, ax = plt.subplots(figsize=(1.2 * len(xs) + 2.5, 0.8 * len(ys) + 2), dpi=120)
+    image = ax.imshow(np.ma.masked_invalid(rate), origin="lower", cmap="viridis", vmin=0, vmax=100,
+                      aspect="auto")
+    ax.set_xticks(range(len(xs)), [_fmt(v) for v in xs])
+    ax.set_yticks(range(len(ys)), [_fmt(v) for v in ys])
+    ax.set_xlabel(_axis(kx))
+    ax.set_ylabel(_axis(ky))
+    n = max((row["trials"] for row in rows), default=0)
+    ax.set_title(f"{sweep.method}: success rate ({n} seeds per cell)")
+    for i in range(len(ys)):
+        for j in range(len(xs)):
+            if np.isfinite(rate[i, j]):
+                ax.text(j, i, f"{rate[i, j]:.0f} %", ha="center", va="center",
+                        color="black" if rate[i, j] > 60 else "white", fontsize=9)
+    fig.colorbar(image, ax=ax, label="success rate (%)")
+    fig.tight_layout()
+    try:
+        with atomic_path(out, "heatmap") as tmp:
+            fig.savefig(tmp)
+    finally:
+        plt.close(fig)

@@ -1,0 +1,453 @@
+"""The Task seam: what a trial means, batched over the engine's active slots.
+
+The engine (ovruf.engine.batch) owns the simulation slots, the `mujoco.batch.Batch`, the log buffers and
+the files; a Task owns the trials: how one starts, what the robot is told at each control step, how
+it ends and what is recorded. Every hook works on all active slots at once (numpy over rows, no
+loop over trials), in the spirit of dm_control's Task (initialize_episode, before_step,
+get_termination):
+
+    initialize_episode(slots, trials)     # set up the trials given these (sorted) slots
+    before_step(ctx) -> state             # read the state, command every active slot, log its row
+    get_termination(state) -> codes|None  # (m,) outcome codes, 0 still running; None: none ends
+    end_episode(slot)                     # the slot's trial ended (free what it held)
+    trial_log(trial, slot, rows, n)       # the trial's log arrays, from its rows of the buffers
+    record(trial, log, outcome, warning, n) -> (log, record)   # the meta, and the record's fields
+
+`ctx` is the engine's per-step view of the slots (SlotContext); `state` is the task's TrialState
+over the active rows. Outcome codes index `outcomes` + 1, the task's snapshot of the ordered
+outcome registry (ovruf.trial.outcomes).
+
+ProtocolTask, the default, is the trial of docs/protocol.md built from three named parts: the
+navigation (`MethodNavigation`: each trial's registered method), the opponents (the trials' opponent
+behaviour from ovruf.opponents.behaviors: `ScriptedOpponents`, their pre-drawn paths, by default)
+and the drive
+(`TorqueDrive`: the Controller's wheel torques). A task with other parts (another drive) is the same
+class given other parts.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from ovruf.errors import UserError
+from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
+from ovruf.opponents.behaviors import OpponentSetup, make_opponents
+from ovruf.protocol import GOAL_TOLERANCE, TIME_LIMIT
+from ovruf.sim.world import forward_speed
+from ovruf.trial import outcomes as outcome_registry
+from ovruf.trial.drive import TorqueDrive
+from ovruf.trial.navigation import MethodNavigation
+from ovruf.trial.records import meta_array, meta_radii, trial_meta, trial_record
+from ovruf.util import compiled
+from ovruf.util.plugins import located
+
+
+class SlotContext:
+    """What the engine tells a task at each control step (attributes, updated in place).
+
+    nsim: slots in the batch; active: the running slots, sorted (a new array whenever they change);
+    sel: active, or slice(None) while every slot runs (no copies); step (nsim,): control steps each
+    slot's trial has run; row / prev_row: the log buffers' rows of this step and the last;
+    log: name -> buffer (rows, nsim, ...) of each of the task's log_channels; touched_opponent,
+    touched_wall (nsim,): a contact at any physics step since the last control step; warnings
+    (nsim, mjNWARNING): MuJoCo's warning counters, live.
+    """
+
+    def __init__(self, nsim, log, warnings):
+        self.nsim = nsim
+        self.active = np.zeros(0, dtype=np.int64)
+        self.sel = self.active
+        self.step = np.zeros(nsim, dtype=np.int64)
+        self.row = 0
+        self.prev_row = -1
+        self.log = log
+        self.touched_opponent = np.zeros(nsim, dtype=bool)
+        self.touched_wall = np.zeros(nsim, dtype=bool)
+        self.warnings = warnings
+
+
+class TrialState:
+    """The state a task read at one control step, over its m active slots (rows).
+
+    H (m, 2) robot centre (m), theta (m,) yaw (rad), omega (m,) yaw rate (rad/s), v (m,) forward
+    speed (m/s), Vr (m, 2) robot velocity; T (m, 2) target; O, Vo (m, K, 2) the opponents' centres
+    and velocities; k (m,) control steps run, t (m,) = k dt the trials' times (s, computed on first
+    use); dt the control period, max_steps the steps of the time limit; ids (m,) the slots (stable
+    over a trial's run); touched_opponent, touched_wall (m,) bool: a contact since the last control
+    step; warnings (m, mjNWARNING) MuJoCo's warning counters. sel: the rows in the engine's slot
+    arrays (ids, or slice(None) while every slot runs); m: the number of rows.
+    """
+
+    __slots__ = ("H", "theta", "omega", "v", "Vr", "T", "O", "Vo", "k", "_t", "dt", "max_steps", "ids",
+                 "sel", "m", "touched_opponent", "touched_wall", "warnings")
+
+    def __init__(self, H, theta, omega, v, Vr, T, O, Vo, k, dt, max_steps, ids, sel, touched_opponent,
+                 touched_wall, warnings):
+        self.H, self.theta, self.omega, self.v, self.Vr = H, theta, omega, v, Vr
+        self.T, self.O, self.Vo = T, O, Vo
+        self.k, self.dt, self.max_steps, self.ids, self.sel, self.m = k, dt, max_steps, ids, sel, len(ids)
+        self.touched_opponent, self.touched_wall, self.warnings = touched_opponent, touched_wall, warnings
+        self._t = None
+
+    @property
+    def t(self) -> np.ndarray:
+        if self._t is None:
+            self._t = self.k * self.dt
+        return self._t
+
+
+class Scene:
+    """A trial's scene, shared by the trials that run it (the methods compared on one seed): the
+    Scenario, start S, target T, start yaw, and what the parts prepared from it (parts[name])."""
+
+    __slots__ = ("key", "scenario", "S", "T", "yaw", "parts")
+
+    def __init__(self, key, scenario, S, T, yaw):
+        self.key, self.scenario, self.S, self.T, self.yaw = key, scenario, S, T, yaw
+        self.parts: dict = {}
+
+
+class Task:
+    """The hooks the engine calls; see the module's docstring. Subclass it, or write any class with
+    these attributes and methods, and pass its factory to run_trials(task=...)."""
+
+    dt: float  # the control period (s)
+    substeps: int  # physics steps per control step
+    max_steps: int  # control steps of the longest trial (the log buffers hold max_steps + 1 rows)
+    log_channels: dict  # name -> (shape of one row, dtype): the engine's log buffers
+    outcomes: tuple  # the Outcomes its codes index (code = index + 1)
+
+    def initialize_episode(self, slots: np.ndarray, trials: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def before_step(self, ctx: SlotContext):
+        raise NotImplementedError
+
+    def get_termination(self, state) -> np.ndarray | None:
+        raise NotImplementedError
+
+    def end_episode(self, slot: int) -> None:
+        pass
+
+    def trial_log(self, trial: int, slot: int, rows: dict, n: int) -> dict:
+        raise NotImplementedError
+
+    def record(self, trial: int, log: dict, outcome: str, warning: str | None, n: int) -> tuple[dict, dict]:
+        raise NotImplementedError
+
+
+def _judge(outcomes, state) -> np.ndarray | None:
+    """Outcome codes (index + 1) of the state's rows, 0 for those still running; None if none ends.
+
+    Most steps end no trial: the codes are only sorted out when one does, the highest priority
+    winning (ties to the later registered)."""
+    masks = [o.rule(state) if o.rule in outcome_registry.BUILT_IN_RULES else _user_mask(o, state)
+             for o in outcomes]
+    done = masks[0]
+    for mask in masks[1:]:
+        done = done | mask
+    if not done.any():
+        return None
+    codes = np.zeros(state.m, dtype=np.int64)
+    for i in sorted(range(len(outcomes)), key=lambda i: outcomes[i].priority):
+        codes = np.where(masks[i], i + 1, codes)
+    return codes
+
+
+def _user_mask(outcome, state) -> np.ndarray:
+    """A registered rule's answer as an (m,) bool array; anything else is a UserError naming the
+    outcome, its file and line (as a method's mistakes are)."""
+    try:
+        mask = np.asarray(outcome.rule(state))
+    except UserError:
+        raise
+    except Exception as exc:
+        raise UserError(f"outcome {outcome.name}: rule: {located(exc)}") from exc
+    if mask.shape == (state.m,) and mask.dtype == np.bool_:
+        return mask
+    code = getattr(outcome.rule, "__code__", None)
+    where = f"{code.co_filename}: line {code.co_firstlineno}: " if code is not None else ""
+    if mask.shape != (state.m,) or mask.dtype.kind not in "biuf":
+        raise UserError(f"outcome {outcome.name}: {where}rule returned {mask.dtype} of shape {mask.shape} "
+                        f"for {state.m} trials; expected ({state.m},) bool")
+    if mask.dtype.kind == "f" and np.isnan(mask).any():
+        raise UserError(f"outcome {outcome.name}: {where}rule returned NaN; expected ({state.m},) bool")
+    return mask.astype(bool)
+
+
+def _batch_columns(view):
+    """What the compiled observe reads, where the view is a Batch's: its live qpos and qvel and the
+    world's columns of the robot's free joint and the opponents' slides; None otherwise."""
+    if not getattr(view, "batched", False):
+        return None
+    columns = view.state_columns()
+    if columns[0].dtype != np.float64 or columns[1].dtype != np.float64:
+        return None
+    return columns
+
+
+class ProtocolTask(Task):
+    """The protocol's trial (docs/protocol.md), built from a navigation, an opponents and a drive part.
+
+    specs: the TrialSpecs the batch runs (their method and scene, and one opponent behaviour for all
+    of them: the engine gives each behaviour its own Batch); nsim: its slots. opponents: a part to use
+    instead of the specs' behaviour (records name its `name`).
+    """
+
+    log_channels: dict
+
+    def __init__(self, world, view, specs, nsim: int, controller_params=None, navigation=None,
+                 opponents=None, drive=None):
+        self.world, self.view, self.specs, self.nsim = world, view, specs, nsim
+        self.k = int(world.n_opponents)
+        self.substeps = world.substeps
+        self.dt = self.substeps * world.timestep
+        self.max_steps = int(round(TIME_LIMIT / self.dt))
+        rows = self.max_steps + 1  # state at t = 0, dt, ..., TIME_LIMIT
+        self.t_grid = np.arange(rows) * self.dt
+        self.outcomes = outcome_registry.registered()
+        self.log_channels = {
+            "robot_pose": ((3,), np.float64),
+            "opp_pos": ((self.k, 2), np.float64),
+            "opp_vel": ((self.k, 2), np.float64),
+            "case": ((), np.int8),
+            "F": ((2,), np.float64),
+            "obstacle": ((), np.int8),
+            "omega": ((), np.float64),
+            "power": ((), np.float64),
+        }
+
+        # the methods of the batch, each once; a trial's index into them
+        methods: list = []
+        self.spec_method = np.empty(len(specs), dtype=np.int64)
+        for i, spec in enumerate(specs):
+            for j, m in enumerate(methods):
+                if m == spec.method:
+                    self.spec_method[i] = j
+                    break
+            else:
+                methods.append(spec.method)
+                self.spec_method[i] = len(methods) - 1
+        self.navigation = navigation or MethodNavigation(methods, nsim)
+        behaviors = {getattr(sp, "opponent_behavior", DEFAULT_BEHAVIOR) for sp in specs} or {DEFAULT_BEHAVIOR}
+        if len(behaviors) > 1:
+            raise ValueError(f"specs: one opponent behaviour per task, got {sorted(behaviors)}")
+        if opponents is None:
+            self.behavior = behaviors.pop()
+            opponents = make_opponents(self.behavior, OpponentSetup(nsim, self.k, self.dt, self.t_grid))
+        else:
+            self.behavior = str(getattr(opponents, "name", "custom"))
+        self.opponents = opponents
+        self.drive = drive or TorqueDrive(world, view, nsim, self.dt, controller_params)
+        self.parts = {"navigation": self.navigation, "opponents": self.opponents, "drive": self.drive}
+
+        self.target = np.zeros((nsim, 2))
+        self.cmd_pos = np.zeros((nsim, self.k, 2))
+        self.cmd_vel = np.zeros((nsim, self.k, 2))
+        self.trial_scene: dict[int, Scene] = {}  # running trials' scenes, until their record
+        self.slot_trial = np.full(nsim, -1, dtype=np.int64)  # to name a trial's seed in an error
+        # the registered methods' outputs are user code (or fed by a user's parameters): checked each
+        # step; a part of another kind (the Gymnasium env's actions) checks its own input
+        self._check_output = isinstance(self.navigation, MethodNavigation)
+        # a scene is a function of the seed (protocol) or the spec's own Scenario object; it is
+        # drawn once and kept until the last trial using it starts
+        self.scene_key = [("seed", int(sp.seed)) if sp.scenario is None else ("scene", id(sp.scenario))
+                          for sp in specs]
+        self.scene_uses: dict = {}
+        for key in self.scene_key:
+            self.scene_uses[key] = self.scene_uses.get(key, 0) + 1
+        self._scenes: dict = {}  # key -> [Scene, trials that took it]
+
+        # the compiled path (ovruf.util.compiled) of observe and of the built-in outcomes' checks: the
+        # same bits, in a few calls instead of dozens of numpy ones
+        self._columns = _batch_columns(view) if compiled.ENABLED else None
+        rules = tuple(o.rule for o in self.outcomes)
+        self._judge_order = None
+        if compiled.ENABLED and rules == outcome_registry.BUILT_IN_RULES:
+            self._judge_order = np.array(sorted(range(len(rules)), key=lambda i: self.outcomes[i].priority),
+                                         dtype=np.int64)
+
+    # -- the start of a trial ------------------------------------------------------------------
+
+    def _scene(self, i: int) -> Scene:
+        key = self.scene_key[i]
+        entry = self._scenes.get(key)
+        if entry is None:
+            entry = self._scenes[key] = [self._draw(key, i), 0]
+        entry[1] += 1
+        if entry[1] == self.scene_uses[key]:
+            del self._scenes[key]
+        return entry[0]
+
+    def _draw(self, key, i: int) -> Scene:
+        sc = self.specs[i].resolved_scenario()
+        if sc.n_opponents != self.k:
+            raise ValueError(f"scenario {sc.name!r}: {sc.n_opponents} opponents, the world has {self.k}")
+        S = np.asarray(sc.start, dtype=float)
+        T = np.asarray(sc.target, dtype=float)
+        return Scene(key, sc, S, T, math.atan2(T[1] - S[1], T[0] - S[0]))
+
+    def initialize_episode(self, slots: np.ndarray, trials: np.ndarray) -> None:
+        scenes = [self._scene(int(i)) for i in trials]
+        for i, scene in zip(trials.tolist(), scenes, strict=True):
+            self.trial_scene[i] = scene
+        self.slot_trial[slots] = trials
+        start = np.array([sc.S for sc in scenes]).reshape(len(slots), 2)
+        yaw = np.array([sc.yaw for sc in scenes])
+        self.target[slots] = np.array([sc.T for sc in scenes]).reshape(len(slots), 2)
+        # the seeds as the specs hold them now (the Gymnasium env puts a new spec in a slot each episode)
+        seeds = np.array([int(self.specs[i].seed) for i in trials.tolist()], dtype=np.int64)
+        opp0 = self.opponents.initialize_episode(slots, scenes, seeds)
+        # a reused slot must not remember anything of its last trial: set_initial_state resets the
+        # simulation (state, warnings, warm-start), writes the start and runs the forward dynamics
+        self.view.set_initial_state(slots, start, yaw, opp0)
+        self.drive.initialize_episode(slots)
+        self.navigation.initialize_episode(slots, self.spec_method[trials])
+
+    # -- a control step ------------------------------------------------------------------------
+
+    def before_step(self, ctx: SlotContext) -> TrialState:
+        """Read every slot, log the state row; navigate, control and command the active slots."""
+        state = self.observe(ctx)
+        self.act(ctx, state)
+        return state
+
+    # observe and act are before_step's two halves, for a caller that returns the state before it
+    # is told the command (ovruf.envs: a Gymnasium step ends on an observation). Call observe once
+    # per control step: it also closes the last hold's power row.
+
+    def observe(self, ctx: SlotContext) -> TrialState:
+        """Read every slot and log its state row; the active slots' TrialState."""
+        view, log, r = self.view, ctx.log, ctx.row
+        active, sel = ctx.active, ctx.sel
+        if self._columns is not None and (isinstance(sel, np.ndarray) or sel == slice(None)):
+            return self._observe_compiled(ctx)
+        # state of every slot, through the world's named bindings; logged as read
+        H_all = view.robot_position()
+        theta_all, omega_all = view.robot_yaw_and_rate()
+        Vr_all = view.robot_velocity()
+        O_all = view.opponent_positions()
+        Vo_all = view.opponent_velocities()
+        pose = log["robot_pose"]
+        pose[r, :, :2] = H_all
+        pose[r, :, 2] = theta_all
+        log["opp_pos"][r] = O_all
+        log["opp_vel"][r] = Vo_all
+        log["omega"][r] = omega_all
+        self.drive.log_power(ctx)
+        theta, Vr = theta_all[sel], Vr_all[sel]
+        # v: WorldView.robot_forward_speed, without reading the yaw again
+        return TrialState(H_all[sel], theta, omega_all[sel], forward_speed(Vr, theta), Vr, self.target[sel],
+                          O_all[sel], Vo_all[sel], ctx.step[sel], self.dt, self.max_steps, active, sel,
+                          ctx.touched_opponent[sel], ctx.touched_wall[sel], ctx.warnings[sel])
+
+    def _observe_compiled(self, ctx: SlotContext) -> TrialState:
+        """observe() on the compiled path: the same logs and state."""
+        qpos, qvel, fq, fv, oq, ov = self._columns
+        log, sel = ctx.log, ctx.sel
+        # numpy's arctan2 between two kernels: the kernels cannot give its bits
+        theta_all = np.arctan2(*compiled.quat_yaw_args(qpos, fq))
+        all_rows = not isinstance(sel, np.ndarray)
+        H, theta, omega, v, Vr, T, O, Vo, k, t_opp, t_wall = compiled.observe(
+            qpos, qvel, fq, fv, oq, ov, theta_all, ctx.row % len(log["omega"]), log["robot_pose"],
+            log["opp_pos"], log["opp_vel"], log["omega"], self._no_rows if all_rows else sel, all_rows,
+            self.target, ctx.step, ctx.touched_opponent, ctx.touched_wall)
+        self.drive.log_power(ctx)
+        return TrialState(H, theta, omega, v, Vr, T, O, Vo, k, self.dt, self.max_steps, ctx.active, sel,
+                          t_opp, t_wall, ctx.warnings[sel])
+
+    _no_rows = np.zeros(0, dtype=np.int64)
+
+    def act(self, ctx: SlotContext, s: TrialState) -> None:
+        """Navigate, control and command the active slots from the state observe read; log the command."""
+        view, log, r, sel = self.view, ctx.log, ctx.row, ctx.sel
+        F, v_des, case, obstacle = self.navigation.step(s)
+        # one sum over the batch: finite unless some value is NaN or inf (or the sum overflows,
+        # which _non_finite sorts out)
+        if self._check_output and not math.isfinite(F.sum() + v_des.sum()):
+            self._non_finite(s, F, v_des)
+        self.drive.command(s, F, v_des)
+        log["F"][r, sel] = F
+        log["case"][r, sel] = case
+        log["obstacle"][r, sel] = obstacle
+        # every active slot's targets: one that ends now never steps with them (see TorqueDrive). A
+        # part may write them in place (ScriptedOpponents.command_into, compiled)
+        into = getattr(self.opponents, "command_into", None)
+        if into is None or not (isinstance(sel, np.ndarray) or sel == slice(None)) \
+                or not into(s, self.cmd_pos, self.cmd_vel):
+            self.cmd_pos[sel], self.cmd_vel[sel] = self.opponents.command(s)
+        view.set_opponent_targets(self.cmd_pos, self.cmd_vel)
+
+    def _non_finite(self, s: TrialState, F, v_des) -> None:
+        """A UserError naming the method, seed and time of the first row whose F or v_des is not
+        finite although the state it was given is (a diverged simulation's NaN state is the diverged
+        outcome's, judged next)."""
+        bad_F = ~np.isfinite(F).all(axis=1)
+        bad = bad_F | ~np.isfinite(v_des)
+        m = s.m
+        state = (s.H.sum(axis=1) + s.theta + s.omega + s.Vr.sum(axis=1) + s.T.sum(axis=1)
+                 + s.O.reshape(m, -1).sum(axis=1) + s.Vo.reshape(m, -1).sum(axis=1))
+        rows = np.flatnonzero(bad & np.isfinite(state))
+        if not len(rows):
+            return
+        row = int(rows[0])
+        slot = int(s.ids[row])
+        spec = self.specs[int(self.slot_trial[slot])]
+        method = self.navigation.methods[int(self.navigation.slot_method[slot])]
+        what = "F" if bad_F[row] else "v_des"
+        raise UserError(f"method {method.label}: returned a non-finite {what} at seed {spec.seed}, "
+                        f"t = {float(s.k[row]) * self.dt:.3f} s")
+
+    def get_termination(self, state: TrialState) -> np.ndarray | None:
+        if self._judge_order is not None:
+            codes, done = compiled.judge_builtin(
+                state.H, state.T, state.theta, state.omega, state.v, state.O, state.Vo, state.k,
+                state.max_steps, state.touched_opponent, state.touched_wall, state.warnings, GOAL_TOLERANCE,
+                self._judge_order)
+            return codes if done else None
+        return _judge(self.outcomes, state)
+
+    def end_episode(self, slot: int) -> None:
+        self.opponents.end_episode(slot)
+        self.navigation.end_episode(slot)
+
+    # -- the end of a trial --------------------------------------------------------------------
+
+    def trial_log(self, trial: int, slot: int, rows: dict, n: int) -> dict:
+        """The log of docs/internals.md ("Trial log") from the trial's rows of the buffers."""
+        scene = self.trial_scene[trial]
+        log = {
+            "t": self.t_grid[:n].copy(),
+            "robot_pose": rows["robot_pose"],
+            "opp_pos": rows["opp_pos"],
+            "opp_vel": rows["opp_vel"],
+            "case": rows["case"],
+            "F": rows["F"],
+            "obstacle": rows["obstacle"],
+            "target": self.target[slot].copy(),
+            "start": np.asarray(scene.scenario.start, dtype=float),
+            "omega": rows["omega"],
+            "power": rows["power"],
+        }
+        self.drive.finish_log(log)
+        return log
+
+    def record(self, trial: int, log: dict, outcome: str, warning: str | None, n: int) -> tuple[dict, dict]:
+        spec = self.specs[trial]
+        scene = self.trial_scene.pop(trial)  # done with it
+        scenario = scene.scenario
+        time_to_goal = (n - 1) * self.dt if outcome == "success" else None
+        meta = trial_meta(spec, scenario, outcome, warning, time_to_goal, self.world.robot, self.dt,
+                          self.behavior)
+        # the scene's JSON once for the trials that share it (the methods compared on a seed)
+        text = scene.parts.get("meta_json")
+        if text is None:
+            text = scene.parts["meta_json"] = json.dumps(meta["scenario"])
+        log = {**log, "meta": meta_array(meta, text)}
+        record = trial_record(spec, scenario, log, outcome, warning, time_to_goal, self.world.robot,
+                              self.dt, n, self.behavior, radii=meta_radii(meta))
+        record["timestep"] = self.world.timestep  # the physics' (s); control is 100 Hz at any
+        return log, record

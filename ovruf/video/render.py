@@ -1,0 +1,652 @@
+"""Side-by-side comparison videos replayed from trial logs (the paper's Fig. 7, moving).
+
+The renderer never steps physics. For each video frame it looks up every trial's logged state at that
+instant, writes it into the world's qpos (`WorldView.set_pose`, as the engine placed it), calls mj_forward
+and draws the scene from the field's `top` camera with one offscreen `mujoco.Renderer` shared by all
+panels. Overlays are MuJoCo geoms appended to the renderer's scene (trail, target, R and r rings) and
+text from a cached glyph atlas, so no per-frame matplotlib. Frames stream into imageio's ffmpeg writer
+(H.264) as they are made.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import json  # noqa: E402
+import re  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+from functools import cached_property  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ovruf.errors import UserError  # noqa: E402
+from ovruf.navigation import METHODS, OVRUFParams  # noqa: E402
+from ovruf.navigation.palette import (
+    CASE_NAMES,
+    CASE_RGB,
+    case_rgb,
+    default_case_colours,
+)  # noqa: E402
+from ovruf.protocol import TIME_LIMIT  # noqa: E402
+from ovruf.scenes.scenarios import scene_caption  # noqa: E402
+from ovruf.sim.world import WorldView, build_world  # noqa: E402
+from ovruf.trial.outcomes import colour as outcome_colour  # noqa: E402
+from ovruf.util.atomic import atomic_path  # noqa: E402
+from ovruf.util.terminal import progress_bar  # noqa: E402
+from ovruf.video.glyphs import GlyphAtlas, blit  # noqa: E402
+
+MACRO_BLOCK = 16  # H.264 macroblock: imageio-ffmpeg would silently rescale other sizes
+# 10 minutes at 60 fps: far past any trial (a panel holds its last frame once its trial ends), and a
+# bound on what a mistyped --duration can make the renderer do
+MAX_FRAMES = 36_000
+RING_SEGMENTS = 32
+TRAIL_STEP = 0.04  # m of path between trail vertices: bounds the geom count whatever the duration
+OPP_TRAIL_STEP = 0.1  # m; opponents move straight between turns, a coarser trail is as faithful
+OPP_TRAIL_RGBA = (0.85, 0.2, 0.15, 1.0)
+HEADING_LENGTH = 0.4  # m, the arrow of F from the robot's centre (its first 0.1 m under the robot)
+HEADING_RGBA = (1.0, 1.0, 1.0, 1.0)
+OVERLAY_Z = 0.004  # m above the floor, under the bodies
+
+
+def parse_panel(text) -> tuple[int, int]:
+    """'480x384' -> (480, 384); both multiples of 16 and at least 64 px, else UserError."""
+    if isinstance(text, tuple | list) and len(text) == 2:
+        text = f"{text[0]}x{text[1]}"
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", str(text))
+    if not m:
+        raise UserError(f"--panel {text!r}: expected WIDTHxHEIGHT in pixels, e.g. 480x384")
+    w, h = int(m.group(1)), int(m.group(2))
+    for name, v in (("width", w), ("height", h)):
+        if v < 64 or v > 4096 or v % MACRO_BLOCK:
+            raise UserError(
+                f"--panel {text}: {name} {v} must be a multiple of {MACRO_BLOCK} within 64..4096 "
+                "(H.264 macroblocks; ffmpeg would otherwise rescale the frame)"
+            )
+    return w, h
+
+
+@dataclass(frozen=True)
+class TrialLog:
+    """One trial's log (docs/internals.md, 'Trial log'), with its meta parsed."""
+
+    t: np.ndarray
+    robot_pose: np.ndarray
+    opp_pos: np.ndarray
+    case: np.ndarray
+    obstacle: np.ndarray
+    target: np.ndarray
+    meta: dict
+    source: str
+    F: np.ndarray | None = None  # (N, 2) the method's heading, when the log has it
+
+    @property
+    def label(self) -> str:
+        return str(self.meta.get("label") or self.meta.get("method") or Path(self.source).stem)
+
+    @property
+    def outcome(self) -> str:
+        return str(self.meta.get("outcome") or "")
+
+    @property
+    def behavior(self) -> str:
+        """What the opponents did (ovruf.opponents.behaviors); a log of an older ovruf: scripted."""
+        return str(self.meta.get("opponent_behavior") or "scripted")
+
+    @property
+    def scene(self) -> str:
+        """The panel's scene and seed in words (scenarios.scene_caption), from the meta."""
+        scene = self.meta.get("scenario")
+        name = scene.get("name") if isinstance(scene, dict) else None
+        seed = self.meta.get("seed")
+        return scene_caption(name if isinstance(name, str) else None, seed if isinstance(seed, int) else None,
+                             seeded=self.behavior != "scripted")
+
+    @property
+    def rings(self) -> tuple[float, float]:
+        """(r, R) drawn around the obstacle answered to: the meta's (the engine writes Method.rings
+        there), else OV-RUF's defaults, as Method.rings falls back for a method without radii."""
+        default = OVRUFParams()
+        return float(self.meta.get("r", default.r)), float(self.meta.get("R", default.R))
+
+    @property
+    def case_names(self) -> dict[int, str]:
+        """The method's own cases, {number: "number name"}, from the meta (the engine writes them);
+        an older log without them has OV-RUF's. {} for a method without cases."""
+        cases = self.meta.get("cases")
+        if not isinstance(cases, dict):
+            return dict(CASE_NAMES)
+        return {int(c): f"{c} {name}" for c, name in cases.items()}
+
+    @cached_property  # read every frame: worked out once
+    def case_colours(self) -> dict[int, tuple[float, float, float]]:
+        """The method's own colour of each case, {number: rgb}: the meta's (the engine writes them),
+        else its registry entry's, else the user palette's over the meta's cases; an older log
+        without cases in its meta has OV-RUF's."""
+        cases = self.meta.get("cases")
+        if not isinstance(cases, dict):
+            return {c: tuple(CASE_RGB[c]) for c in CASE_NAMES}
+        colours = self.meta.get("case_colours")
+        if isinstance(colours, dict):
+            try:
+                return {int(c): _rgb(v) for c, v in colours.items()}
+            except (TypeError, ValueError):
+                raise UserError(f"{self.source}: meta case_colours holds a colour that is not 3 "
+                                "numbers in [0, 1]") from None
+
+        info = METHODS.get(str(self.meta.get("method")))
+        if info is not None and {str(c): name for c, name in info.cases} == cases:
+            return info.case_rgb
+        return default_case_colours(int(c) for c in cases)
+
+    @property
+    def t_end(self) -> float:
+        return float(self.t[-1]) if len(self.t) else 0.0
+
+    @classmethod
+    def load(cls, log) -> TrialLog:
+        if isinstance(log, TrialLog):
+            return log
+        source = "<dict>"
+        if not isinstance(log, dict):
+            source = str(log)
+            try:
+                with np.load(source, allow_pickle=False) as z:
+                    log = {k: z[k] for k in z.files}
+            except FileNotFoundError:
+                raise UserError(f"{source}: trial log not found") from None
+            except Exception as exc:  # a cut or corrupt zip fails in zipfile, in zlib or in numpy
+                raise UserError(f"{source}: not a readable .npz trial log ({type(exc).__name__}: "
+                                f"{' '.join(str(exc).split())[:120]})") from None
+        missing = [k for k in ("t", "robot_pose", "opp_pos", "case", "target") if k not in log]
+        if missing:
+            raise UserError(f"{source}: trial log lacks field(s) {', '.join(missing)}")
+        meta = log.get("meta", {})
+        if isinstance(meta, np.ndarray):
+            meta = meta.item() if meta.shape == () else str(meta)
+        if isinstance(meta, bytes):
+            meta = meta.decode()
+        if isinstance(meta, str):
+            try:
+                meta = json.loads(meta) if meta else {}
+            except json.JSONDecodeError:
+                raise UserError(f"{source}: field meta is not JSON") from None
+        if not isinstance(meta, dict):
+            raise UserError(f"{source}: field meta is not a JSON object")
+
+        def field(key, shape, dtype=float, default=None):
+            """log[key] as `shape` (-1: any length), finite; a UserError naming the field otherwise."""
+            value = log.get(key, default)
+            try:
+                array = np.asarray(value, dtype=dtype)
+                if array.size == 0:  # reshape cannot infer the -1 of an empty array
+                    shape = tuple(0 if s == -1 else s for s in shape)
+                array = array.reshape(shape)
+            except (ValueError, TypeError):
+                got = getattr(np.asarray(value), "shape", "?")
+                raise UserError(f"{source}: field {key} has shape {got}, expected "
+                                f"{tuple('K' if s == -1 else s for s in shape)}") from None
+            if array.dtype.kind == "f" and not np.all(np.isfinite(array)):
+                raise UserError(f"{source}: field {key} holds NaN or infinite values")
+            return array
+
+        t = field("t", (-1,))
+        n = len(t)
+        if n == 0:
+            raise UserError(f"{source}: trial log has no steps")
+        if np.any(np.diff(t) <= 0):
+            raise UserError(f"{source}: field t must increase step by step")
+        return cls(
+            t=t,
+            robot_pose=field("robot_pose", (n, 3)),
+            opp_pos=field("opp_pos", (n, -1, 2)),  # a scene may have no opponents
+            case=field("case", (n,), np.int64),
+            obstacle=field("obstacle", (n,), np.int64, np.full(n, -1)),
+            target=field("target", (2,)),
+            meta=dict(meta),
+            source=source,
+            F=field("F", (n, 2)) if "F" in log else None,
+        )
+
+
+def _rgb(value) -> tuple[float, float, float]:
+    rgb = tuple(float(v) for v in value)
+    if len(rgb) != 3 or not all(0.0 <= v <= 1.0 for v in rgb):
+        raise ValueError(value)
+    return rgb  # type: ignore[return-value]
+
+
+def _top_camera(model) -> mujoco.MjvCamera:
+    cam = mujoco.MjvCamera()
+    cid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "top")
+    if cid < 0:
+        names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) or "" for i in range(model.ncam)]
+        tops = [i for i, n in enumerate(names) if n.endswith("top")]
+        cid = tops[0] if tops else -1
+    if cid >= 0:
+        cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        cam.fixedcamid = cid
+    else:
+        # No top camera in a user's world: look straight down on the 5 x 4 m field.
+        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        cam.lookat[:] = (0.0, 0.0, 0.0)
+        cam.distance = 6.5
+        cam.azimuth = 90.0
+        cam.elevation = -90.0
+    return cam
+
+
+class _Overlay:
+    """Appends overlay geoms to an MjvScene after update_scene (which resets scene.ngeom)."""
+
+    _EYE = np.eye(3).ravel()
+
+    def __init__(self, scene: mujoco.MjvScene, line_px: float, line_gain: float = 1.0):
+        self.scene = scene
+        self.line_px = float(line_px)
+        # Lines are lit like surfaces facing the lights, so MuJoCo brightens them by a fixed factor
+        # (2x under the default lights); dividing it out makes a line show its case's true colour.
+        self.line_gain = max(float(line_gain), 1e-3)
+        self._rgba = np.ones(4)
+        ang = np.linspace(0.0, 2.0 * np.pi, RING_SEGMENTS + 1)
+        self.circle = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+        self._a = np.zeros(3)
+        self._b = np.zeros(3)
+        self._size = np.zeros(3)
+        self._pos = np.zeros(3)
+
+    @staticmethod
+    def _flat(g) -> None:
+        # Overlays are annotations, not objects: unlit colour, no highlight, no reflection.
+        g.emission = 0.25
+        g.specular = 0.0
+        g.shininess = 0.0
+        g.reflectance = 0.0
+        g.castshadow = 0
+
+    def _next(self):
+        s = self.scene
+        if s.ngeom >= s.maxgeom:
+            return None
+        g = s.geoms[s.ngeom]
+        s.ngeom += 1
+        return g
+
+    def line(self, p, q, rgba, width=None, z=OVERLAY_Z):
+        g = self._next()
+        if g is None:
+            return
+        c = self._rgba
+        c[:3] = rgba[:3]
+        c[:3] /= self.line_gain
+        np.minimum(c, 1.0, out=c)
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, self._size, self._pos, self._EYE, c)
+        self._flat(g)
+        self._a[0], self._a[1], self._a[2] = p[0], p[1], z
+        self._b[0], self._b[1], self._b[2] = q[0], q[1], z
+        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, self.line_px if width is None else width,
+                             self._a, self._b)
+
+    def polyline(self, pts, rgba, width=None, z=OVERLAY_Z):
+        """Segments between consecutive points; `rgba` one colour, or one row per segment."""
+        rows = np.ndim(rgba) == 2
+        for i in range(len(pts) - 1):
+            self.line(pts[i], pts[i + 1], rgba[i] if rows else rgba, width, z)
+
+    def arrow(self, start, direction, length, rgba, width=None):
+        """A flat arrow: shaft and two head strokes, all lines."""
+        tip = start + length * direction
+        self.line(start, tip, rgba, width)
+        c, s = np.cos(2.6), np.sin(2.6)  # head strokes 149 degrees off the shaft
+        for sign in (1.0, -1.0):
+            back = (c * direction[0] - sign * s * direction[1], sign * s * direction[0] + c * direction[1])
+            self.line(tip, (tip[0] + 0.25 * length * back[0], tip[1] + 0.25 * length * back[1]), rgba, width)
+
+    def ring(self, center, radius, rgba, width=None):
+        pts = center + radius * self.circle
+        for i in range(RING_SEGMENTS):
+            self.line(pts[i], pts[i + 1], rgba, width)
+
+    def disc(self, center, radius, rgba, z=OVERLAY_Z):
+        g = self._next()
+        if g is None:
+            return
+        self._size[:] = (radius, radius, 0.001)
+        self._pos[:] = (center[0], center[1], z)
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CYLINDER, self._size, self._pos, self._EYE, rgba)
+        self._flat(g)
+        self._size[:] = 0.0
+        self._pos[:] = 0.0
+
+
+@dataclass
+class _Panel:
+    log: TrialLog
+    data: mujoco.MjData
+    view: WorldView  # the world's named access to `data`: set_pose writes a log row into its qpos
+    x0: int
+    trail_rows: np.ndarray  # log rows where the robot's trail has a vertex
+    trail_rgba: np.ndarray  # (len(trail_rows), 4) the case colour at each of them
+    opp_samples: list  # per opponent: log rows where its trail has a vertex
+    done: bool = False  # its final frame is in the composite and stays there
+
+    def case_rgb(self, case: int) -> np.ndarray:
+        """The colour of `case` in this panel's method (its log's own table)."""
+        return case_rgb(case, self.log.case_colours)
+
+
+def trail_rgba(lg: TrialLog, rows: np.ndarray) -> np.ndarray:
+    """(len(rows), 4): the colour of the method's case at each trail vertex, in its own colours."""
+    rgb = case_rgb(lg.case[rows], lg.case_colours).reshape(-1, 3)
+    return np.concatenate([rgb, np.ones((len(rgb), 1))], axis=1)
+
+
+class ComparisonRenderer:
+    """Makes composite frames of several trial logs, one panel each, from one shared Renderer.
+
+    `world` is a `build_world` World (`world_for_logs`) with as many opponents as every log has.
+    """
+
+    def __init__(self, world, logs, panel=(480, 384), fps: float = 30.0):
+        self.logs = [TrialLog.load(x) for x in logs]
+        if not self.logs:
+            raise UserError("render: no trial logs to replay")
+        self.width, self.height = parse_panel(panel)
+        self.fps = float(fps)
+        model = world.model
+        k = _opponent_count(self.logs)
+        if k != world.n_opponents:
+            # The world's other opponents would stand at their homes in every frame, as if in the scene.
+            raise UserError(f"render: the world has {world.n_opponents} opponent(s), the logs {k} "
+                            f"({self.logs[0].source}); build it with world_for_logs")
+        # The offscreen framebuffer must hold one panel; enlarging it on our own model is harmless.
+        model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), self.width)
+        model.vis.global_.offheight = max(int(model.vis.global_.offheight), self.height)
+        self.model = model
+        self.camera = _top_camera(model)
+        # Trails are fixed by the log, not by the frames drawn: the same at any fps and frame order.
+        trails = [_trail_vertices(lg.robot_pose[:, :2], TRAIL_STEP) for lg in self.logs]
+        cap = max(len(rows) for rows in trails) + 1  # the vertices, and the line on to the robot
+        samples = [[_trail_vertices(lg.opp_pos[:, j], OPP_TRAIL_STEP) for j in range(lg.opp_pos.shape[1])]
+                   for lg in self.logs]
+        opp_geoms = max(sum(len(v) + 1 for v in s) for s in samples)
+        max_geom = model.ngeom + 64 + 2 * RING_SEGMENTS + cap + opp_geoms + 16  # 16: target, arrow
+        try:
+            self.renderer = mujoco.Renderer(model, height=self.height, width=self.width, max_geom=max_geom)
+        except mujoco.FatalError as exc:
+            # The GL backend is fixed when mujoco is first imported: too late to set MUJOCO_GL here.
+            raise RuntimeError(
+                f"no offscreen OpenGL context ({exc}); set MUJOCO_GL=egl (or osmesa) in the environment, "
+                "or import ovruf.video.render before mujoco"
+            ) from None
+        line_px = max(2.0, self.height / 128.0)
+        self.overlay = _Overlay(self.renderer.scene, line_px=line_px,
+                                line_gain=_line_gain(self.renderer, model, self.camera, line_px))
+        self.frame = np.zeros((self.height, self.width * len(self.logs), 3), np.uint8)
+        self._panel_buf = np.empty((self.height, self.width, 3), np.uint8)
+        self.panels = []
+        for i, lg in enumerate(self.logs):
+            d = mujoco.MjData(model)
+            self.panels.append(_Panel(lg, d, world.view(d), i * self.width, trails[i],
+                                      trail_rgba(lg, trails[i]), samples[i]))
+        px = max(9, int(round(self.height / 26)))
+        self.font = GlyphAtlas(px)
+        self.big = GlyphAtlas(max(12, int(round(self.height / 14))), bold=True)
+
+    @property
+    def t_end(self) -> float:
+        return max(lg.t_end for lg in self.logs)
+
+    def n_frames(self, duration: float | None = None, hold: float = 1.0) -> int:
+        """Frames for `duration` seconds, or until the last trial ends plus `hold` seconds."""
+        if duration is None:
+            duration = self.t_end + hold
+        return max(1, int(round(float(duration) * self.fps)))
+
+    def first_frame_at(self, time: float) -> int:
+        """The first frame whose time k / fps is at or after `time`. At t_end: the first frame in
+        which every panel shows its outcome (render_frame's own test, k / fps >= t_end)."""
+        k = max(int(np.ceil(float(time) * self.fps)), 0)
+        # The product time * fps can round across an integer that the quotient k / fps does not.
+        while k > 0 and (k - 1) / self.fps >= time:
+            k -= 1
+        while k / self.fps < time:
+            k += 1
+        return k
+
+    def pose_panel(self, p: _Panel, i: int) -> None:
+        """Log row i into the panel's MjData, as the trial placed it: qpos, then body poses."""
+        lg = p.log
+        p.view.set_pose(None, lg.robot_pose[i, :2], lg.robot_pose[i, 2], lg.opp_pos[i])
+        mujoco.mj_forward(self.model, p.data)
+
+    def render_frame(self, k: int) -> np.ndarray:
+        """The composite at frame k (time k / fps). Returns the reused frame buffer: copy to keep it."""
+        tau = k / self.fps
+        for p in self.panels:
+            if p.done:
+                continue
+            lg = p.log
+            i = int(np.searchsorted(lg.t, tau, side="right")) - 1
+            i = min(max(i, 0), len(lg.t) - 1)
+            ended = tau >= lg.t_end
+            self._draw_panel(p, i, tau if not ended else lg.t_end, ended)
+            p.done = ended
+        return self.frame
+
+    def _draw_panel(self, p: _Panel, i: int, tau: float, ended: bool) -> None:
+        lg = p.log
+        self.pose_panel(p, i)
+        xy = lg.robot_pose[i, :2]
+        case = int(lg.case[i])
+        rgb = p.case_rgb(case)
+
+        r = self.renderer
+        r.update_scene(p.data, camera=self.camera)
+        ov = self.overlay
+        ov.disc(lg.target, 0.05, (1.0, 0.84, 0.0, 1.0))
+        ov.ring(lg.target, 0.12, (1.0, 0.84, 0.0, 1.0))
+        for j, rows in enumerate(p.opp_samples):
+            m = int(np.searchsorted(rows, i, side="right"))
+            if m:
+                pts = lg.opp_pos[rows[:m], j]
+                ov.polyline(pts, OPP_TRAIL_RGBA, width=0.6 * ov.line_px)
+                ov.line(pts[-1], lg.opp_pos[i, j], OPP_TRAIL_RGBA, width=0.6 * ov.line_px)
+        n = int(np.searchsorted(p.trail_rows, i, side="right"))  # row 0 is a vertex: n >= 1
+        pts = lg.robot_pose[p.trail_rows[:n], :2]
+        ov.polyline(pts, p.trail_rgba[1:n])  # each segment in the case at its end
+        ov.line(pts[-1], xy, p.trail_rgba[n - 1])
+        if lg.F is not None:
+            F = lg.F[i]
+            if F[0] * F[0] + F[1] * F[1] > 1e-12:
+                ov.arrow(xy, F / np.hypot(F[0], F[1]), HEADING_LENGTH, HEADING_RGBA, width=1.2 * ov.line_px)
+        j = int(lg.obstacle[i])
+        if 0 <= j < lg.opp_pos.shape[1]:
+            small, big = lg.rings
+            ring_rgba = (*rgb, 1.0)
+            ov.ring(lg.opp_pos[i, j], big, ring_rgba)
+            ov.ring(lg.opp_pos[i, j], small, ring_rgba, width=1.5 * ov.line_px)
+        r.render(out=self._panel_buf)
+        view = self.frame[:, p.x0:p.x0 + self.width]
+        view[...] = self._panel_buf
+        self._draw_text(view, lg, tau, case, rgb, ended)
+
+    def _draw_text(self, view: np.ndarray, lg: TrialLog, tau: float, case: int, rgb, ended: bool) -> None:
+        f = self.font
+        pad = max(2, f.px // 3)
+        y = pad
+        label = f.mask(lg.label, cache=True)
+        blit(view, label, pad, y, (1.0, 1.0, 1.0))
+        # Which scene and seed (panels of different runs look alike): top right on the label's line,
+        # or, where the two do not fit side by side, on a line under the case's, so that the case
+        # box never moves further over the field.
+        scene = f.mask(lg.scene, cache=True) if lg.scene else None
+        if scene is not None and label.shape[1] + scene.shape[1] + 3 * pad <= self.width:
+            blit(view, scene, self.width - scene.shape[1] - pad, y, (1.0, 1.0, 1.0))
+        elif scene is not None:
+            blit(view, scene, pad, y + 3 * f.cell_h, (1.0, 1.0, 1.0))
+        y += f.cell_h
+        # opponents that react are named on the clock's line (scripted ones, the default, are not)
+        clock = f"t = {tau:.2f} s" + ("" if lg.behavior == "scripted" else f", {lg.behavior} opponents")
+        blit(view, f.mask(clock), pad, y, (1.0, 1.0, 1.0))
+        y += f.cell_h
+        # White on a box of the case's colour: the colour itself may be too dark to read as text.
+        # A method without cases logs 0 and gets no box.
+        if case:
+            blit(view, f.mask(f" case {lg.case_names.get(case, case)} ", cache=True), pad, y,
+                 (1.0, 1.0, 1.0), backdrop=0.9, backdrop_rgb=rgb)
+        if ended and lg.outcome:
+            text = lg.outcome.upper()
+            if lg.outcome == "success":
+                text += f" {lg.t_end:.2f} s"
+            m = self.big.mask(text, cache=True)
+            x = max((self.width - m.shape[1]) // 2, 0)
+            blit(view, m, x, self.height - m.shape[0] - 2 * pad, outcome_colour(lg.outcome))
+
+    def close(self) -> None:
+        self.renderer.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _line_gain(renderer: mujoco.Renderer, model, camera, line_px: float) -> float:
+    """How much the scene's lights brighten an overlay line: one calibration render at start-up.
+
+    A mid-grey line is drawn across the field centre; the ratio of its rendered colour to its rgba is
+    the gain (1 if the line cannot be found, e.g. a camera that does not see the centre).
+    """
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    renderer.update_scene(data, camera=camera)
+    base = renderer.render().astype(np.float32)
+    ov = _Overlay(renderer.scene, line_px=max(line_px, 4.0))
+    grey = 0.2
+    for dy in (-0.3, 0.0, 0.3):
+        ov.line((-1.5, dy), (1.5, dy), (grey, grey, grey, 1.0))
+    img = renderer.render().astype(np.float32)
+    changed = np.abs(img - base).sum(-1) > 6.0
+    if changed.sum() < 10:
+        return 1.0
+    values = img[changed]
+    # Pixels fully covered by the line (not anti-aliased edges): the brightest half.
+    v = np.median(np.sort(values.mean(-1))[len(values) // 2:])
+    return float(np.clip(v / (255.0 * grey), 0.25, 4.0))
+
+
+def _trail_vertices(xy: np.ndarray, step: float) -> np.ndarray:
+    """Rows of a path (N, 2) where its arc length first passes each multiple of `step` (row 0 first)."""
+    d = np.hypot(*np.diff(xy, axis=0).T) if len(xy) > 1 else np.zeros(0)
+    s = np.concatenate([[0.0], np.cumsum(d)])
+    marks = np.floor(s / step)
+    return np.flatnonzero(np.concatenate([[True], marks[1:] > marks[:-1]]))
+
+
+def open_writer(out, fps: float, crf: int = 23):
+    """imageio's ffmpeg writer: H.264, yuv420p (plays everywhere), frames never rescaled."""
+    import imageio.v2 as imageio
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return imageio.get_writer(
+        str(out), format="FFMPEG", mode="I", fps=fps, codec="libx264", quality=None,
+        pixelformat="yuv420p", macro_block_size=MACRO_BLOCK,
+        # veryfast: a tenth of a frame's render time on two cores, and the clips stay small.
+        ffmpeg_params=["-crf", str(int(crf)), "-preset", "veryfast", "-movflags", "+faststart"],
+        ffmpeg_log_level="error",
+    )
+
+
+def _opponent_count(logs) -> int:
+    """The logs' common number of opponents; UserError naming the logs if they differ (one world,
+    one opponent count, serves every panel)."""
+    counts = [lg.opp_pos.shape[1] for lg in logs]
+    if len(set(counts)) > 1:
+        each = ", ".join(f"{lg.source if lg.source != '<dict>' else lg.label}: {k}"
+                         for lg, k in zip(logs, counts, strict=True))
+        raise UserError(f"render: the trials have different numbers of opponents ({each}); "
+                        "replay them separately")
+    return counts[0]
+
+
+def world_for_logs(logs, robot=None, left_wheel=None, right_wheel=None, body=None):
+    """The replay world: the robot of the logs (or `robot`) with as many opponents as the logs have."""
+    k = _opponent_count(logs)
+    if robot is None:
+        paths = {lg.meta.get("robot") for lg in logs} - {None, ""}
+        if len(paths) > 1:
+            names = ", ".join(sorted(paths))
+            raise UserError(f"{logs[0].source}: the trials ran different robots ({names}); "
+                            "replay them separately, or pass --robot")
+        robot = paths.pop() if paths else None
+    return build_world(robot=robot, n_opponents=k, left_wheel=left_wheel, right_wheel=right_wheel, body=body)
+
+
+def render_comparison(logs, out, fps=30, panel=(480, 384), robot=None, duration=None, crf=23,
+                      progress=True, left_wheel=None, right_wheel=None, world=None, poster=None) -> dict:
+    """Write an MP4 with one panel per trial log, side by side.
+
+    `poster`: also save, as a PNG, the frame at which the last trial has ended (or the last frame).
+    Returns {'frames', 'size', 'out', 'poster_frame'}.
+    """
+    # The cheap checks first: building the world compiles a model.
+    if not fps > 0:
+        raise UserError(f"--fps: must be > 0, got {fps}")
+    if duration is not None and not duration > 0:
+        raise UserError(f"--duration: must be > 0 s, got {duration}")
+    if duration is not None and duration * fps > MAX_FRAMES:
+        raise UserError(f"--duration {duration:g} at --fps {fps:g}: {duration * fps:.3g} frames, more than "
+                        f"{MAX_FRAMES:,} (a trial lasts at most {TIME_LIMIT:g} s; after it ends a panel "
+                        "only holds its last frame)")
+    if Path(out).suffix.lower() != ".mp4":
+        raise UserError(f"--out {out}: the video is an MP4; give a name ending in .mp4")
+    if poster is not None and Path(poster).suffix.lower() != ".png":
+        raise UserError(f"--poster {poster}: the poster is a PNG; give a name ending in .png")
+    parse_panel(panel)
+    logs = [TrialLog.load(x) for x in logs]
+    if world is None:
+        world = world_for_logs(logs, robot, left_wheel, right_wheel)
+    with ComparisonRenderer(world, logs, panel=panel, fps=fps) as cr:
+        n = cr.n_frames(duration)
+        k_poster = min(cr.first_frame_at(cr.t_end), n - 1)
+        with atomic_path(out, "video") as tmp:
+            writer = open_writer(tmp, fps, crf=crf)
+            try:
+                with progress_bar(progress, total=n, desc="render", unit="frame", leave=False) as bar:
+                    for k in range(n):
+                        frame = cr.render_frame(k)
+                        writer.append_data(frame)
+                        if poster is not None and k == k_poster:
+                            _write_png(poster, frame)
+                        bar.update(1)
+            finally:
+                # ffmpeg that could not open its output says so on stderr and raises nothing here:
+                # atomic_path then finds no file and says so
+                writer.close()
+        size = cr.frame.shape[1], cr.frame.shape[0]
+    return {"frames": n, "size": size, "out": str(out), "poster_frame": k_poster}
+
+
+def _write_png(path, frame: np.ndarray) -> None:
+    import imageio.v3 as iio
+
+    with atomic_path(path, "picture") as tmp:
+        iio.imwrite(tmp, frame)
+
+
+def poster(logs, out, time=None, panel=(480, 384), robot=None, world=None, fps=30) -> np.ndarray:
+    """A PNG of the composite at `time` (default: when the last trial ends), trails included."""
+    logs = [TrialLog.load(x) for x in logs]
+    if world is None:
+        world = world_for_logs(logs, robot)
+    with ComparisonRenderer(world, logs, panel=panel, fps=fps) as cr:
+        # A frame depends on its time only (trails come from the log): no need to draw those before.
+        frame = cr.render_frame(cr.first_frame_at(cr.t_end if time is None else float(time))).copy()
+    _write_png(out, frame)
+    return frame
