@@ -42,7 +42,7 @@ from ovruf.protocol import DEFAULT_TIMESTEP, check_timestep
 from ovruf.report.summary import write_report
 from ovruf.scenes.scenarios import Scenario, check_motion, check_opponents, load_scenario, protocol_scenario
 from ovruf.sim.robot import load_robot, robot_ref
-from ovruf.trial.metrics import aggregate, paired_tests
+from ovruf.study.aggregates import aggregate, paired_tests
 from ovruf.util.files import read_json
 from ovruf.util.plugins import load_entry_points, load_plugin
 from ovruf.util.terminal import progress_bar

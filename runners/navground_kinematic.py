@@ -38,7 +38,7 @@ import numpy as np  # noqa: E402
 from ovruf.navigation.navground import BEHAVIORS, NavgroundOrcaParams, NavgroundParams, make_behavior  # noqa: E402
 from ovruf.protocol import FIELD, GOAL_TOLERANCE, OPPONENT_RADIUS, ROBOT_RADIUS, TIME_LIMIT  # noqa: E402
 from ovruf.scenes.scenarios import protocol_scenario  # noqa: E402
-from ovruf.trial.metrics import wilson  # noqa: E402
+from ovruf.study.stats import wilson  # noqa: E402
 
 
 def trial(kind: str, seed: int, dt: float, rotation_tau: float | None = None) -> str:

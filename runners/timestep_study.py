@@ -34,7 +34,7 @@ if __package__ in (None, ""):
 
 import ovruf  # noqa: E402
 from ovruf.protocol import DEFAULT_TIMESTEP  # noqa: E402
-from ovruf.trial.metrics import mcnemar_exact  # noqa: E402
+from ovruf.study.stats import mcnemar_exact  # noqa: E402
 
 METHODS = ("ruf", "fruf", "ovruf", "apf", "uvf", "orca")
 TIMESTEPS = (0.001, 0.002, 0.0025, 0.005)

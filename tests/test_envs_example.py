@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from ovruf.engine.rundir import read_records
-from ovruf.trial.metrics import paired_tests
+from ovruf.study.aggregates import paired_tests
 
 REPO = Path(__file__).resolve().parent.parent
 EXAMPLE = REPO / "examples" / "train_or_evaluate.py"

@@ -18,8 +18,8 @@ import pytest
 from ovruf.cli import main
 from ovruf.engine.rundir import read_records
 from ovruf.errors import UserError
+from ovruf.study.stats import holm, sign_test
 from ovruf.study.sweep import parse_sweep
-from ovruf.trial.metrics import holm, sign_test
 
 REPO = Path(__file__).resolve().parents[1]
 BRAKE = REPO / "examples" / "plugins" / "brake.py"

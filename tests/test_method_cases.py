@@ -89,7 +89,7 @@ def test_a_bad_case_declaration_names_the_field_and_the_case(cases, words, tmp_p
 
 def test_the_summary_names_the_methods_own_cases(record, tmp_path):
     from ovruf.report.summary import summary_markdown, write_csv
-    from ovruf.trial.metrics import aggregate
+    from ovruf.study.aggregates import aggregate
 
     case = np.load(record["log"])["case"]
     assert set(case.tolist()) == {1, 2}  # both cases occur on this seed

@@ -9,15 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ovruf.trial.metrics import (
-    ALL_COLUMNS,
-    SUMMARY_COLUMNS,
-    aggregate,
-    mcnemar_exact,
-    paired_tests,
-    trial_metrics,
-    wilson,
-)
+from ovruf.study.aggregates import ALL_COLUMNS, SUMMARY_COLUMNS, aggregate, paired_tests
+from ovruf.study.stats import mcnemar_exact, wilson
+from ovruf.trial.metrics import trial_metrics
 
 
 def hand_log():

@@ -60,7 +60,7 @@ def test_a_wrongly_typed_field_names_the_line_and_the_field(tmp_path, good, fiel
 
 
 def test_a_missing_case_shares_counts_as_none_and_a_success_needs_its_time(tmp_path, good):
-    from ovruf.trial.metrics import aggregate
+    from ovruf.study.aggregates import aggregate
 
     records = [dict(r) for r in good]
     del records[1]["case_shares"]  # a tool that writes no cases; it reads and aggregates without them

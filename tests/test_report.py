@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from ovruf.report.summary import PAPER_TABLE1, reproduce_markdown, write_report
-from ovruf.trial.metrics import SUMMARY_COLUMNS, aggregate, mcnemar_exact, wilson
+from ovruf.study.aggregates import SUMMARY_COLUMNS, aggregate
+from ovruf.study.stats import mcnemar_exact, wilson
 
 
 def make_log(path, seed, bend):
@@ -120,7 +121,7 @@ def test_reproduce_note_follows_the_numbers():
     assert "distances; ours are 3.00 to 4.00 m (mean 4.00 m)" in md
     # Turn the numbers around: the note must say the opposite.
     records = paper_like({"ruf": 0.95, "fruf": 0.60, "ovruf": 0.50})
-    from ovruf.trial.metrics import paired_tests
+    from ovruf.study.aggregates import paired_tests
 
     md = reproduce_markdown(aggregate(records), paired_tests(records), records)
     assert "ovruf: success 50 % against the paper's 94 % (-44 points); the paper's figure is outside" in md

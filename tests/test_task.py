@@ -19,8 +19,9 @@ from ovruf.engine.rundir import read_records, record_line
 from ovruf.navigation import Method, unregister_method
 from ovruf.report.summary import summary_markdown, write_csv
 from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment
+from ovruf.study import aggregates, stats
 from ovruf.study.sweep import summary_columns
-from ovruf.trial import metrics, outcomes
+from ovruf.trial import outcomes
 from ovruf.trial.task import ProtocolTask
 
 
@@ -65,10 +66,10 @@ def test_a_registered_outcome_ends_trials_and_gets_summary_columns(standing_meth
     assert np.all(log["case"] == 0) and np.all(log["obstacle"] == -1)
     assert moving["outcome"] == "success"  # OV-RUF drives off at once: never stalled
     # the summary's columns: a rate and a Wilson interval of the new outcome, after the built-in ones
-    assert metrics.all_columns()[-3:] == ("stalled_rate", "stalled_ci_low", "stalled_ci_high")
-    rows = {r["method"]: r for r in metrics.aggregate([still, moving])}
+    assert aggregates.all_columns()[-3:] == ("stalled_rate", "stalled_ci_low", "stalled_ci_high")
+    rows = {r["method"]: r for r in aggregates.aggregate([still, moving])}
     assert rows["standstill"]["stalled_rate"] == 1.0 and rows["ovruf"]["stalled_rate"] == 0.0
-    assert rows["standstill"]["stalled_ci_low"] == pytest.approx(metrics.wilson(1, 1)[0])
+    assert rows["standstill"]["stalled_ci_low"] == pytest.approx(stats.wilson(1, 1)[0])
     assert all(rows["standstill"][f"case{i}"] is None for i in range(1, 6))
     # the files a run writes: summary.csv and summary.md have its column, trials.jsonl reads back
     write_csv(list(rows.values()), tmp_path / "summary.csv")

@@ -27,7 +27,7 @@ import mujoco
 
 from ovruf import __version__
 from ovruf.report.summary import PAPER_CASES, PAPER_TABLE1
-from ovruf.trial.metrics import holm, sign_test, wilson
+from ovruf.study.stats import holm, sign_test, wilson
 
 ALPHA = 0.05
 INTERFERING_CASES = (2, 4)  # the cases that use the obstacle's velocity

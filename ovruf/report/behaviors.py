@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from ovruf.trial.metrics import wilson
+from ovruf.study.stats import wilson
 
 SUMMARIES = {
     "scripted": "each opponent follows its pre-drawn path, whatever the robot does",

@@ -16,8 +16,9 @@ import numpy as np
 from ovruf.protocol import FIELD, GOAL_TOLERANCE, V_MAX
 from ovruf.report.behaviors import behaviors_of, opponents_line
 from ovruf.report.plotfit import fit
+from ovruf.study.aggregates import aggregate, all_columns, paired_tests, parse_case_names
 from ovruf.trial import outcomes as outcome_registry
-from ovruf.trial.metrics import N_CASES, aggregate, all_columns, paired_tests, parse_case_names
+from ovruf.trial.metrics import N_CASES
 from ovruf.util.atomic import atomic_path, write_text
 from ovruf.util.files import log_file
 from ovruf.util.markdown import cell
@@ -93,7 +94,7 @@ def fixed_scenes(records: Sequence[dict]) -> dict[str, str]:
 
 
 def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "Trials") -> str:
-    """rows: metrics.aggregate's; a row with `repeats_of` (a fixed scene's name) has no intervals."""
+    """rows: aggregates.aggregate's; a row with `repeats_of` (a fixed scene's name) has no intervals."""
     lines = [f"# {title}", ""]
     repeats = {r["method"]: r["repeats_of"] for r in rows if r.get("repeats_of")}
     # outcomes registered beyond the built-in ones (a plugin's) get a column each, after diverged
@@ -463,7 +464,7 @@ def write_report(records: Sequence[dict], out_dir: str | Path, reproduce: bool =
     With reproduce=True, summary.md starts with the paper comparison (Table 2 with a column for the
     label `tuned`, if given), then `appendix` (Markdown: the claims). Methods come in `order` (labels;
     others after them, as they first appear), else as they first appear. Returns the written paths
-    and the rows of summary.csv (metrics.aggregate's), so that a caller need not count again.
+    and the rows of summary.csv (aggregates.aggregate's), so that a caller need not count again.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -55,8 +55,9 @@ from ovruf.scenes.scenarios import (
     load_scenario,
     protocol_scenario,
 )
+from ovruf.study.aggregates import aggregate, paired_tests
+from ovruf.study.stats import holm
 from ovruf.trial import outcomes as outcome_registry
-from ovruf.trial.metrics import aggregate, holm, paired_tests
 from ovruf.util.atomic import atomic_path, write_text
 from ovruf.util.files import read_toml
 from ovruf.util.markdown import cell
