@@ -209,3 +209,13 @@ def test_trajectories_have_units_and_a_key_for_every_marker(tmp_path, monkeypatc
     lines = {h.get_label(): h.get_linestyle() for h in key.legend_handles}
     assert lines[next(k for k in lines if k.startswith("robot path"))] == "-"
     assert lines[next(k for k in lines if k.startswith("opponent path"))] == "--"
+
+
+def test_the_markdown_helpers_write_an_undefined_value_as_the_reports_dash():
+    from ovruf.util.markdown import DASH, interval, number, p_value, percent
+
+    assert DASH == "–" and percent(None) == number(None) == DASH
+    assert percent(0.4213) == "42 %" and percent(0.4213, 1) == "42.1 %"
+    assert number(1 / 3) == "0.33" and number(2 / 3, 3) == "0.667"
+    assert interval(0.1234, 0.5678) == "[12, 57]"
+    assert p_value(0.012345) == "0.0123" and p_value(1e-4) == "0.0001" and p_value(3.2e-5) == "3.2e-05"

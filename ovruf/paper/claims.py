@@ -28,6 +28,7 @@ import mujoco
 from ovruf import __version__
 from ovruf.report.summary import PAPER_CASES, PAPER_TABLE1
 from ovruf.study.stats import holm, sign_test, wilson
+from ovruf.util.markdown import DASH, number, p_value
 
 ALPHA = 0.05
 INTERFERING_CASES = (2, 4)  # the cases that use the obstacle's velocity
@@ -150,7 +151,7 @@ def _pooled_share(recs: dict) -> float | None:
 
 
 def _trio(values, unit: str, digits: int) -> str:
-    return " / ".join("–" if v is None else f"{v:.{digits}f}" for v in values) + f" {unit}"
+    return " / ".join(number(v, digits) for v in values) + f" {unit}"
 
 
 def _paper() -> dict[str, str]:
@@ -218,7 +219,7 @@ def evaluate(records, labels: Labels) -> list[Row]:
             above = sum(1 for s in shares if s > PAPER_SHARE)
             below = sum(1 for s in shares if s < PAPER_SHARE)
             pooled = _pooled_share(ov)
-            ours = (f"{100 * pooled:.1f} %" if pooled is not None else "–") + \
+            ours = (f"{100 * pooled:.1f} %" if pooled is not None else DASH) + \
                 f" (median trial {100 * statistics.median(shares):.1f} %)"
             figure = f"{100 * PAPER_SHARE:.0f} %"
             comps = (Comparison(f"OV-RUF's trials against {figure}", above, below, sign_test(above, below),
@@ -237,10 +238,6 @@ def adjusted(rows: list[Row]) -> list[tuple[float, str]]:
     return [(p, verdict(r, p)) for r, p in zip(rows, ps, strict=True)]
 
 
-def _p(p: float) -> str:
-    return f"{p:.3g}" if p >= 1e-4 else f"{p:.1e}"
-
-
 def claims_table(columns: list[tuple[str, list[Row]]]) -> list[str]:
     """One Markdown table: the claim, the paper's figure, and per column our figures, the row's p
     (Holm-adjusted) and the verdict."""
@@ -253,7 +250,7 @@ def claims_table(columns: list[tuple[str, list[Row]]]) -> list[str]:
         cells = [claim, judged[0][1][i].paper]
         for _, rows, verdicts in judged:
             row, (p, word) = rows[i], verdicts[i]
-            cells += [row.ours, "–" if row.missing else f"{_p(row.p)} ({_p(p)})", f"**{word}**"]
+            cells += [row.ours, DASH if row.missing else f"{p_value(row.p)} ({p_value(p)})", f"**{word}**"]
         lines.append("| " + " | ".join(cells) + " |")
     return lines
 
@@ -265,7 +262,7 @@ def comparisons_table(columns: list[tuple[str, list[Row]]]) -> list[str]:
         for row in rows:
             for c in row.comparisons:
                 lines.append(f"| {title} | {row.claim} | {c.what} | {c.pairs} | {c.favour} {c.counts[0]}, "
-                             f"{c.against} {c.counts[1]} | {_p(c.p)} |")
+                             f"{c.against} {c.counts[1]} | {p_value(c.p)} |")
     return lines
 
 
@@ -333,7 +330,7 @@ def _study(tuned, seeds: range, robot, source: str) -> list[str]:
     if chosen:
         lo, hi = wilson(chosen["successes"], chosen["trials"])
         tests = [t for t in held.get("tests", []) if t["a"] == tuned.label]
-        parts = [f"{t['b']} {100 * rows[t['b']]['success_rate']:.0f} % (p = {_p(t['p'])})"
+        parts = [f"{t['b']} {100 * rows[t['b']]['success_rate']:.0f} % (p = {p_value(t['p'])})"
                  for t in tests if t["b"] in rows]
         lines += ["", f"On the study's own held-out seeds {tuned.holdout_seeds.start}.."
                   f"{tuned.holdout_seeds.stop - 1} it succeeded on {100 * chosen['success_rate']:.1f} % "

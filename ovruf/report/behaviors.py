@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 from ovruf.study.stats import wilson
+from ovruf.util.markdown import DASH
 
 SUMMARIES = {
     "scripted": "each opponent follows its pre-drawn path, whatever the robot does",
@@ -36,7 +37,7 @@ def _cell(records: Sequence[dict]) -> str:
     """Success with its Wilson interval, then the collision, wall and timeout rates."""
     n = len(records)
     if not n:
-        return "–"
+        return DASH
     k = sum(r["outcome"] == "success" for r in records)
     lo, hi = wilson(k, n)
     ends = "/".join(f"{100 * sum(r['outcome'] == o for r in records) / n:.0f}"

@@ -21,7 +21,7 @@ from ovruf.trial import outcomes as outcome_registry
 from ovruf.trial.metrics import N_CASES
 from ovruf.util.atomic import atomic_path, write_text
 from ovruf.util.files import log_file
-from ovruf.util.markdown import cell
+from ovruf.util.markdown import DASH, cell, interval, number, p_value, percent
 
 # The paper's Table 1 (success, path length m, time s, collision) and Table 2 (OV-RUF's case shares),
 # as the paper prints them.
@@ -35,26 +35,10 @@ PAPER_CASES = (0.42, 0.28, 0.08, 0.05, 0.17)
 REPRODUCE_METHODS = ("ruf", "fruf", "ovruf", "apf", "uvf", "orca")
 
 
-def _fmt(x: float | None, digits: int = 2) -> str:
-    return "–" if x is None else f"{x:.{digits}f}"
-
-
-def _pct(x: float | None, digits: int = 0) -> str:
-    return "–" if x is None else f"{100 * x:.{digits}f} %"
-
-
-def _ci(lo: float, hi: float) -> str:
-    return f"[{100 * lo:.0f}, {100 * hi:.0f}]"
-
-
 def _pm(mean: float | None, std: float | None, digits: int = 2) -> str:
     if mean is None:
-        return "–"
+        return DASH
     return f"{mean:.{digits}f}" + ("" if std is None else f" ± {std:.{digits}f}")
-
-
-def _p(p: float) -> str:
-    return f"{p:.3g}" if p >= 1e-4 else f"{p:.1e}"
 
 
 def _save(fig, path: Path) -> None:
@@ -114,13 +98,15 @@ def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "
     ]
     for r in rows:
         rep = r.get("repeats_of")
-        others = "".join(f"| {_pct(r[f'{o}_rate'])} " for o in extra)
+        others = "".join(f"| {percent(r[f'{o}_rate'])} " for o in extra)
         lines.append(
             f"| {cell(r['method'])} | {r['trials']}{' identical' if rep and r['trials'] > 1 else ''} "
-            f"| {_pct(r['success_rate'])} "
-            f"{'' if rep else _ci(r['success_ci_low'], r['success_ci_high'])} | {_pct(r['collision_rate'])} "
-            f"{'' if rep else _ci(r['collision_ci_low'], r['collision_ci_high'])} | {_pct(r['wall_rate'])} "
-            f"| {_pct(r['timeout_rate'])} | {_pct(r['diverged_rate'])} {others}"
+            f"| {percent(r['success_rate'])} "
+            f"{'' if rep else interval(r['success_ci_low'], r['success_ci_high'])} "
+            f"| {percent(r['collision_rate'])} "
+            f"{'' if rep else interval(r['collision_ci_low'], r['collision_ci_high'])} "
+            f"| {percent(r['wall_rate'])} "
+            f"| {percent(r['timeout_rate'])} | {percent(r['diverged_rate'])} {others}"
             f"| {_pm(r['mean_time_to_goal'], r['std_time_to_goal'])} "
             f"| {_pm(r['mean_path_length'], r['std_path_length'])} "
             f"| {_pm(r['mean_path_ratio'], r['std_path_ratio'], 3)} |")
@@ -136,7 +122,7 @@ def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "
                   "|---|---|---|---|---|---|"]
         for t in tests:
             lines.append(f"| {cell(t['a'])} | {cell(t['b'])} | {t['pairs']} | {t['a_only']} | {t['b_only']} "
-                         f"| {_p(t['p'])} |")
+                         f"| {p_value(t['p'])} |")
     elif len(rows) > 1 and repeats:
         lines.append("A fixed scene gives each method one trial, repeated: there is nothing to test.")
     else:
@@ -161,9 +147,9 @@ def _case_tables(rows: Sequence[dict]) -> list[str]:
         lines += ["", "| method | " + "".join(f"{cell(h)} | " for _, h in shown)
                   + "min clearance (m) | time in danger |", "|---|" + "---|" * (len(shown) + 2)]
         for r in members:
-            shares = "".join(f"{_pct(r[f'case{c}'], 1)} | " for c, _ in shown)
-            lines.append(f"| {cell(r['method'])} | {shares}{_fmt(r['mean_min_clearance'], 3)} "
-                         f"| {_pct(r['mean_danger_share'], 1)} |")
+            shares = "".join(f"{percent(r[f'case{c}'], 1)} | " for c, _ in shown)
+            lines.append(f"| {cell(r['method'])} | {shares}{number(r['mean_min_clearance'], 3)} "
+                         f"| {percent(r['mean_danger_share'], 1)} |")
         beyond = [f"{c} {name}" for c, name in cases or () if c > N_CASES]
         if cases == ():
             lines += ["", f"{', '.join(cell(r['method']) for r in members)}: no cases."]
@@ -205,25 +191,25 @@ def reproduce_markdown(rows: Sequence[dict], tests: Sequence[dict], records: Seq
     for name in list(PAPER_TABLE1) + [m for m in ours if m not in PAPER_TABLE1]:
         r = ours.get(name)
         paper = PAPER_TABLE1.get(name)
-        ps = ("–",) * 4 if paper is None else (
-            _pct(paper[0]), f"{paper[1]:.2f}", f"{paper[2]:.2f}", _pct(paper[3]))
+        ps = (DASH,) * 4 if paper is None else (
+            percent(paper[0]), f"{paper[1]:.2f}", f"{paper[2]:.2f}", percent(paper[3]))
         if r is None:
             lines.append(f"| {name} | not run | {ps[0]} | – | {ps[1]} | – | {ps[2]} | – | {ps[3]} |")
             continue
         lines.append(
-            f"| {name} | {_pct(r['success_rate'])} {_ci(r['success_ci_low'], r['success_ci_high'])} "
-            f"| {ps[0]} | {_fmt(r['mean_path_length'])} | {ps[1]} | {_fmt(r['mean_time_to_goal'])} "
-            f"| {ps[2]} | {_pct(r['collision_rate'])} {_ci(r['collision_ci_low'], r['collision_ci_high'])} "
-            f"| {ps[3]} |")
+            f"| {name} | {percent(r['success_rate'])} {interval(r['success_ci_low'], r['success_ci_high'])} "
+            f"| {ps[0]} | {number(r['mean_path_length'])} | {ps[1]} | {number(r['mean_time_to_goal'])} "
+            f"| {ps[2]} | {percent(r['collision_rate'])} "
+            f"{interval(r['collision_ci_low'], r['collision_ci_high'])} | {ps[3]} |")
     tuned_row = ours.get(tuned) if tuned else None
     lines += ["", "## Table 2: OV-RUF's case shares", "",
               "| case | ours | paper |" + (" ours, tuned weights |" if tuned_row else ""),
               "|---|---|---|" + ("---|" if tuned_row else "")]
     ov = ours.get("ovruf")
     for i in range(5):
-        mine = _pct(ov[f"case{i + 1}"], 1) if ov else "not run"
-        extra = f" {_pct(tuned_row[f'case{i + 1}'], 1)} |" if tuned_row else ""
-        lines.append(f"| {i + 1} | {mine} | {_pct(PAPER_CASES[i])} |{extra}")
+        mine = percent(ov[f"case{i + 1}"], 1) if ov else "not run"
+        extra = f" {percent(tuned_row[f'case{i + 1}'], 1)} |" if tuned_row else ""
+        lines.append(f"| {i + 1} | {mine} | {percent(PAPER_CASES[i])} |{extra}")
     lines += ["", "## Where and why they differ", ""]
     lines += [f"- {s}" for s in _notes(ours, tests, records)]
     return "\n".join(lines) + "\n"
@@ -255,7 +241,7 @@ def _notes(ours: dict[str, dict], tests: Sequence[dict], records: Sequence[dict]
         where = "inside" if inside else "outside"
         notes.append(f"{m}: success {100 * r['success_rate']:.0f} % against the paper's {100 * p_succ:.0f} % "
                      f"({diff:+.0f} points); the paper's figure is {where} our 95 % interval "
-                     f"{_ci(r['success_ci_low'], r['success_ci_high'])}.")
+                     f"{interval(r['success_ci_low'], r['success_ci_high'])}.")
     # 3. Ranking and significance.
     ran = [m for m in PAPER_TABLE1 if m in ours]
     if len(ran) >= 2:
@@ -267,7 +253,7 @@ def _notes(ours: dict[str, dict], tests: Sequence[dict], records: Sequence[dict]
         pvals = [t for t in tests if {t["a"], t["b"]} <= set(ran) and "ovruf" in (t["a"], t["b"])]
         if pvals:
             text += " Paired exact McNemar tests against ovruf: " + "; ".join(
-                f"{t['b'] if t['a'] == 'ovruf' else t['a']} p = {_p(t['p'])}"
+                f"{t['b'] if t['a'] == 'ovruf' else t['a']} p = {p_value(t['p'])}"
                 f" ({'significant' if t['p'] < 0.05 else 'not significant'} at 5 %)" for t in pvals) + "."
         notes.append(text)
     # 4. The paper's failures are all collisions; are ours?
@@ -297,7 +283,7 @@ def _notes(ours: dict[str, dict], tests: Sequence[dict], records: Sequence[dict]
     straight = [r["path_length"] / r["path_ratio"] + GOAL_TOLERANCE for r in records
                 if r.get("path_ratio") and r.get("path_length")]
     if straight:
-        ratios = ", ".join(f"{m} {_fmt(ours[m]['mean_path_ratio'], 3)}" for m in ran)
+        ratios = ", ".join(f"{m} {number(ours[m]['mean_path_ratio'], 3)}" for m in ran)
         notes.append(f"The paper does not give its start-to-target distances; ours are "
                      f"{min(straight):.2f} to {max(straight):.2f} m (mean {np.mean(straight):.2f} m), so "
                      f"path lengths compare better as the ratio to the straight line: {ratios}.")

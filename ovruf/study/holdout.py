@@ -24,7 +24,7 @@ from ovruf.study.stats import holm
 from ovruf.study.sweep import Sweep, ablation
 from ovruf.study.tuned import FORMAT
 from ovruf.util.atomic import write_text
-from ovruf.util.markdown import cell
+from ovruf.util.markdown import cell, number, p_value, percent
 
 CHOSEN, ABLATION, COMPARED = "chosen", "ablation", "compared"
 
@@ -118,14 +118,6 @@ def summarize_holdout(sweep: Sweep, plan: HoldoutPlan, records) -> dict:
 # ------------------------------------------------------------------------------------------ Markdown
 
 
-def _pct(x) -> str:
-    return "-" if x is None else f"{100 * x:.1f} %"
-
-
-def _p(p: float) -> str:
-    return f"{p:.3g}" if p >= 1e-4 else f"{p:.1e}"
-
-
 def holdout_markdown(sweep: Sweep, plan: HoldoutPlan, summary: dict) -> str:
     h = sweep.holdout
     train = f"{sweep.seed_start}..{sweep.seed_start + sweep.seed_count - 1}"
@@ -145,25 +137,25 @@ def holdout_markdown(sweep: Sweep, plan: HoldoutPlan, summary: dict) -> str:
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in summary["rows"]:
-        time = "-" if r["mean_time_to_goal"] is None else f"{r['mean_time_to_goal']:.2f}"
-        path = "-" if r["mean_path_length"] is None else f"{r['mean_path_length']:.2f}"
-        lines.append(f"| `{cell(r['method'])}` | {r['role']} | {r['trials']} | {_pct(r['success_rate'])} "
-                     f"| {_pct(r['success_ci_low'])} to {_pct(r['success_ci_high'])} "
-                     f"| {_pct(r['collision_rate'])} | {time} | {path} |")
+        lines.append(f"| `{cell(r['method'])}` | {r['role']} | {r['trials']} "
+                     f"| {percent(r['success_rate'], 1)} "
+                     f"| {percent(r['success_ci_low'], 1)} to {percent(r['success_ci_high'], 1)} "
+                     f"| {percent(r['collision_rate'], 1)} | {number(r['mean_time_to_goal'])} "
+                     f"| {number(r['mean_path_length'])} |")
     if summary["tests"]:
         lines += ["", "| A | B | shared seeds | only A succeeded | only B succeeded | p | Holm |",
                   "|---|---|---|---|---|---|---|"]
         for t in summary["tests"]:
             lines.append(f"| `{cell(t['a'])}` | `{cell(t['b'])}` | {t['pairs']} | {t['a_only']} "
-                         f"| {t['b_only']} | {_p(t['p'])} | {_p(t['p_holm'])} |")
+                         f"| {t['b_only']} | {p_value(t['p'])} | {p_value(t['p_holm'])} |")
     if plan.ablation is not None:
         rates = {r["method"]: r["success_rate"] for r in summary["rows"]}
         test = next((t for t in summary["tests"] if t["b"] == plan.ablation.label), None)
         if test is not None:
             lines += ["", f"Velocity ablation: `{cell(plan.chosen[0].label)}` succeeds on "
-                      f"{_pct(rates[test['a']])} of the held-out seeds, blind to interference on "
-                      f"{_pct(rates[test['b']])} ({test['a_only']} seeds only with, {test['b_only']} only "
-                      f"without; p = {_p(test['p'])})."]
+                      f"{percent(rates[test['a']], 1)} of the held-out seeds, blind to interference on "
+                      f"{percent(rates[test['b']], 1)} ({test['a_only']} seeds only with, "
+                      f"{test['b_only']} only without; p = {p_value(test['p'])})."]
     if not summary["complete"]:
         lines += ["", "Not every held-out trial has run yet: `--resume` completes them."]
     return "\n".join(lines) + "\n"

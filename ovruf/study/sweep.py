@@ -60,7 +60,7 @@ from ovruf.study.stats import holm
 from ovruf.trial import outcomes as outcome_registry
 from ovruf.util.atomic import atomic_path, write_text
 from ovruf.util.files import read_toml
-from ovruf.util.markdown import cell
+from ovruf.util.markdown import DASH, cell, number, percent
 
 # Configurations are built and checked, and run.json lists them, before the first trial starts: 10,000
 # take about 4 s here (2 cores), 100,000 took 40 s and 1,000,000 minutes of silence. Split a larger
@@ -579,14 +579,6 @@ def _csv(x):
     return "" if x is None else x
 
 
-def _pct(x) -> str:
-    return "-" if x is None else f"{100 * x:.1f} %"
-
-
-def _num(x, digits=2) -> str:
-    return "-" if x is None else f"{x:.{digits}f}"
-
-
 def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
     where = f"scenario `{sweep.scenario.name}`" if sweep.scenario is not None else (
         f"protocol scenes with {sweep.opponents} opponents ({sweep.opponent_motion} motion)")
@@ -610,17 +602,18 @@ def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
     lines.append("|" + "|".join("---" for _ in head) + "|")
     for row in rows:
         test = tests.get(row["method"])
-        p = adjusted = "-"
+        p = adjusted = DASH
         if test is not None:
             mine, best = ((test["a_only"], test["b_only"]) if test["a"] == row["method"]
                           else (test["b_only"], test["a_only"]))
             p = f"{test['p']:.3g} ({best} / {mine})"
             adjusted = f"{test['p_holm']:.3g}"
         cells = [str(row["rank"]), f"`{cell(row['method'])}`", *(_fmt(row[k]) for k in sweep.keys),
-                 str(row["trials"]), _pct(row["success_rate"]),
-                 f"{_pct(row['success_ci_low'])} to {_pct(row['success_ci_high'])}",
-                 _num(row["mean_time_to_goal"]), _num(row["mean_path_length"]),
-                 _pct(row["collision_rate"]), _pct(row["wall_rate"]), _pct(row["timeout_rate"]), p, adjusted]
+                 str(row["trials"]), percent(row["success_rate"], 1),
+                 f"{percent(row['success_ci_low'], 1)} to {percent(row['success_ci_high'], 1)}",
+                 number(row["mean_time_to_goal"]), number(row["mean_path_length"]),
+                 percent(row["collision_rate"], 1), percent(row["wall_rate"], 1),
+                 percent(row["timeout_rate"], 1), p, adjusted]
         lines.append("| " + " | ".join(cells) + " |")
     missing = [c.label for c in sweep.configurations if c.label not in {r["method"] for r in rows}]
     if missing:
