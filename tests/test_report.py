@@ -8,7 +8,8 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from ovruf.report.summary import PAPER_TABLE1, reproduce_markdown, write_report
+from ovruf.paper.tables import PAPER_TABLE1, reproduce_markdown, reproduce_report
+from ovruf.report.summary import write_report
 from ovruf.study.aggregates import SUMMARY_COLUMNS, aggregate
 from ovruf.study.stats import mcnemar_exact, wilson
 
@@ -134,7 +135,7 @@ def test_reproduce_note_follows_the_numbers():
 def test_reproduce_summary_md(run):
     out, _ = run
     records = paper_like({"ruf": 0.7, "fruf": 0.8, "ovruf": 0.9}, n=20)
-    paths, _ = write_report(records, out, reproduce=True)
+    paths, _ = reproduce_report(records, out)
     md = paths["md"].read_text()
     assert md.startswith("# Reproduction of the paper's Table 1 and Table 2")
     assert "## Table 2: OV-RUF's case shares" in md and "| 1 | 40.0 % | 42 % |" in md

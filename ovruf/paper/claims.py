@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import mujoco
 
 from ovruf import __version__
-from ovruf.report.summary import PAPER_CASES, PAPER_TABLE1
+from ovruf.paper.tables import PAPER_CASES, PAPER_TABLE1
 from ovruf.study.stats import holm, sign_test, wilson
 from ovruf.util.markdown import DASH, number, p_value
 

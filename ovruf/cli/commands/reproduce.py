@@ -66,8 +66,9 @@ def run(args) -> int:
     from ovruf.engine.rundir import read_records
     from ovruf.navigation import Method, parse_method
     from ovruf.paper.claims import Labels, claims_markdown
+    from ovruf.paper.tables import REPRODUCE_METHODS, reproduce_report
     from ovruf.report.behaviors import behaviors_markdown
-    from ovruf.report.summary import REPRODUCE_METHODS, write_report
+    from ovruf.report.summary import write_report
     from ovruf.study.tuned import NAME, load_tuned
 
     out = Path(args.default_out if args.out is None else args.out)
@@ -92,8 +93,7 @@ def run(args) -> int:
     order = [m.label for m in methods]
     runs = {}
     def plain(records, o, order_):
-        return write_report(records, o, reproduce=True, title="Trials (reproduce)", order=order_,
-                            tuned=tuned_ov.label)
+        return reproduce_report(records, o, order=order_, tuned=tuned_ov.label)
 
     # The other motions first: the main summary's claims read their records. They run only the
     # methods the claims compare, which keeps a default run of both motions within a minute here.
@@ -128,8 +128,7 @@ def run(args) -> int:
         claims = claims_markdown(both, printed, retuned, tuned, base.seeds, robot, order, source)
         if reacted:
             claims += behaviors_markdown({behavior: records, **reacted}, [m.label for m in six], motions[0])
-        return write_report(records, o, reproduce=True, title="Trials (reproduce)", order=order_,
-                            appendix=claims, tuned=tuned_ov.label)
+        return reproduce_report(records, o, order=order_, appendix=claims, tuned=tuned_ov.label)
 
     if len(motions) > 1:
         print(f"{motions[0]} opponents, in {out}:")

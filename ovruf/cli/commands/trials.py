@@ -270,8 +270,7 @@ def make_plan(args, methods: list | None = None) -> Plan:
     return the_plan
 
 
-def execute(the_plan: Plan, args, command: str, reproduce: bool = False, out: str | Path | None = None,
-            report=None) -> int:
+def execute(the_plan: Plan, args, command: str, out: str | Path | None = None, report=None) -> int:
     """Run the plan's missing trials into DIR (`out`, else --out, else the command's default) through
     ovruf.api.execute, then print each method's success and the files written. report(records, out,
     order) -> (paths, rows), by default report.write_report's."""
@@ -280,7 +279,7 @@ def execute(the_plan: Plan, args, command: str, reproduce: bool = False, out: st
     out_arg = out if out is not None else args.default_out if args.out is None else args.out
     if report is None:
         def report(records, o, order):
-            return write_report(records, o, reproduce=reproduce, title=f"Trials ({command})", order=order)
+            return write_report(records, o, title=f"Trials ({command})", order=order)
     results, paths, rows = execute_plan(
         the_plan, out=out_arg, resume=args.resume, logs=not args.no_logs, backend=args.backend,
         address=args.address, threads=args.threads, retries=args.retries, progress=not args.no_progress,
