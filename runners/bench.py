@@ -252,7 +252,8 @@ def _longest_seed(log_dir, methods) -> list[str]:
     """The logs of the seed all of whose methods' trials last longest: no panel is held early."""
     import numpy as np
 
-    from ovruf.trial.records import label, log_name
+    from ovruf.trial.logfiles import log_name
+    from ovruf.trial.records import label
 
     labels = [label(parse_method(m)) for m in methods]
     seeds = sorted({int(name[:-4].rpartition("_")[2]) for name in os.listdir(log_dir)

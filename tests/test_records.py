@@ -153,3 +153,15 @@ def test_a_complete_last_line_that_is_not_json_is_refused_and_a_torn_one_dropped
     assert path.read_text() == text
     err = _resume_refused(run_dir, tmp_path, capsys, text=text + torn + "\n")  # complete: a hand edit
     assert err.startswith("line 7 is not a trial record")
+
+
+def test_a_records_log_path_is_stored_relative_and_read_back_within_its_run(tmp_path):
+    from ovruf.trial.logfiles import log_file, relative_log
+
+    run, outside = tmp_path / "run", tmp_path / "elsewhere" / "a_0.npz"
+    stored = relative_log({"log": str(run / "logs" / "a_0.npz")}, run)
+    assert stored["log"] == "logs/a_0.npz"
+    assert log_file(stored, tmp_path / "moved") == tmp_path / "moved" / "logs" / "a_0.npz"
+    kept = relative_log({"log": str(outside)}, run)  # a log outside the run keeps its absolute path
+    assert log_file(kept, run) == outside.resolve()
+    assert log_file({"log": None}, run) is None and relative_log({"log": None}, run) == {"log": None}

@@ -47,9 +47,9 @@ from ovruf.scenes.scenarios import protocol_scenario
 from ovruf.sim import mjlog
 from ovruf.sim.control import ControllerParams
 from ovruf.sim.world import World, build_world
+from ovruf.trial.logfiles import log_name
 from ovruf.trial.outcomes import OUTCOMES
 from ovruf.trial.records import label as _label
-from ovruf.trial.records import log_name
 from ovruf.trial.task import ProtocolTask, SlotContext
 
 # Simulations per Batch: the Python of a control step is paid once for all of them, so more is faster

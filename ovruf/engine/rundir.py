@@ -24,9 +24,9 @@ from ovruf.navigation.registry import method_info
 from ovruf.sim.control import ControllerParams
 from ovruf.sim.robot import resolve_robot
 from ovruf.sim.robot_files import robot_digest
+from ovruf.trial.logfiles import relative_log
 from ovruf.trial.outcomes import OUTCOMES
 from ovruf.util.atomic import write_text
-from ovruf.util.files import relative_log
 from ovruf.util.terminal import progress_bar
 
 # One run plans every trial up front (its scenes are drawn before anything is written): a million is

@@ -19,9 +19,9 @@ from ovruf.report.behaviors import behaviors_of, opponents_line
 from ovruf.report.plotfit import fit
 from ovruf.study.aggregates import aggregate, all_columns, paired_tests, parse_case_names
 from ovruf.trial import outcomes as outcome_registry
+from ovruf.trial.logfiles import log_file
 from ovruf.trial.metrics import N_CASES
 from ovruf.util.atomic import atomic_path, write_text
-from ovruf.util.files import log_file
 from ovruf.util.markdown import DASH, cell, interval, number, p_value, percent
 
 # Markdown that goes before the general tables: head(rows, tests, records)

@@ -7,10 +7,8 @@ The record's fields are docs/internals.md's ("A record"); the metrics come from 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import math
-import re
 from collections.abc import Mapping
 
 import numpy as np
@@ -21,23 +19,6 @@ from ovruf.trial.metrics import trial_metrics
 
 def label(method) -> str:
     return str(getattr(method, "label", None) or getattr(method, "name", method))
-
-
-def safe(text: str) -> str:
-    """A label as a file name: path separators and the like become '_'."""
-    return re.sub(r"[^A-Za-z0-9._=+-]", "_", text)
-
-
-def log_name(label: str, seed: int, behavior: str = "scripted") -> str:
-    """A trial's log file name, one per (label, seed, opponent behaviour): the label as a file name
-    and, where that had to change a character, a short hash of the label itself, so that labels such
-    as "a/b" and "a b" (both "a_b") never share a file; a behaviour other than scripted follows the
-    seed ("ovruf_3.pursue.npz"), so that one directory can hold a seed under several behaviours."""
-    name = safe(label)
-    if name != label:
-        name += "-" + hashlib.sha256(label.encode("utf-8")).hexdigest()[:8]
-    tail = "" if behavior == "scripted" else f".{safe(behavior)}"
-    return f"{name}_{int(seed)}{tail}.npz"
 
 
 def scenario_json(scenario):

@@ -32,28 +32,6 @@ def read_toml(path: str | Path, what: str) -> dict:
         raise UserError(f"{path}: invalid TOML: nested too deeply") from None
 
 
-def log_file(record: dict, run_dir: str | Path) -> Path | None:
-    """The `.npz` log a record names, or None. A run stores its logs' paths relative to the run
-    directory, so a moved or copied run finds its own logs whatever the working directory; an
-    absolute path (older runs, or logs kept outside the run) is taken as it is."""
-    raw = record.get("log")
-    if not raw:
-        return None
-    path = Path(raw)
-    return path if path.is_absolute() else Path(run_dir) / path
-
-
-def relative_log(record: dict, run_dir: str | Path) -> dict:
-    """The record as a run directory stores it: its log's path relative to run_dir when inside it."""
-    raw = record.get("log")
-    if not raw:
-        return record
-    try:
-        return {**record, "log": Path(raw).resolve().relative_to(Path(run_dir).resolve()).as_posix()}
-    except ValueError:  # a log outside the run directory keeps its absolute path
-        return {**record, "log": str(Path(raw).resolve())}
-
-
 def read_json(path: str | Path, what: str):
     """A user's JSON file, parsed; bad JSON (or JSON nested past Python's recursion limit) is a UserError."""
     try:

@@ -107,7 +107,7 @@ def stored_logs(results: str | Path, seed: int, labels: list[str] | None) -> lis
     Read-only: a record cut short at the end of the file is skipped, never repaired here.
     """
     from ovruf.engine.rundir import read_records
-    from ovruf.util.files import log_file
+    from ovruf.trial.logfiles import log_file
 
     results = Path(results)
     jsonl = results / "trials.jsonl"
