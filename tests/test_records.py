@@ -165,3 +165,23 @@ def test_a_records_log_path_is_stored_relative_and_read_back_within_its_run(tmp_
     kept = relative_log({"log": str(outside)}, run)  # a log outside the run keeps its absolute path
     assert log_file(kept, run) == outside.resolve()
     assert log_file({"log": None}, run) is None and relative_log({"log": None}, run) == {"log": None}
+
+
+def test_jsonable_writes_parameters_as_strict_json_with_infinities_as_strings():
+    import math
+    from dataclasses import dataclass
+
+    import numpy as np
+
+    from ovruf.util.jsonutil import jsonable
+
+    @dataclass(frozen=True)
+    class P:
+        weights: tuple = (3.0, 2.0)
+        speed: float = math.inf
+
+    value = {"p": P(), 1: np.array([np.float64(-math.inf), np.int64(2)]), "n": np.float64(math.nan)}
+    out = jsonable(value)
+    assert out == {"p": {"weights": [3.0, 2.0], "speed": "inf"}, "1": ["-inf", 2], "n": "nan"}
+    assert json.loads(json.dumps(out, allow_nan=False)) == out
+    assert type(out["1"][1]) is int

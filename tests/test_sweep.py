@@ -16,10 +16,11 @@ import numpy as np
 import pytest
 
 from ovruf.cli import main
-from ovruf.engine.rundir import jsonable, read_records
+from ovruf.engine.rundir import read_records
 from ovruf.errors import UserError
 from ovruf.navigation import OVRUFParams
 from ovruf.study.sweep import load_sweep, parse_sweep, summarize
+from ovruf.util.jsonutil import jsonable
 
 RUNNERS = Path(__file__).resolve().parents[1] / "runners"
 

@@ -27,6 +27,7 @@ from ovruf.sim.robot_files import robot_digest
 from ovruf.trial.logfiles import relative_log
 from ovruf.trial.outcomes import OUTCOMES
 from ovruf.util.atomic import write_text
+from ovruf.util.jsonutil import jsonable
 from ovruf.util.terminal import progress_bar
 
 # One run plans every trial up front (its scenes are drawn before anything is written): a million is
@@ -104,7 +105,7 @@ def json_safe(x):
 
     For trial records (trials.jsonl, sweep.jsonl): a metric that is undefined reads back as None, as
     metrics.aggregate expects. Parameter values are not this: the engine writes an infinite parameter
-    as the string "inf" already (jsonable below does the same for parameters elsewhere), so it
+    as the string "inf" already (util.jsonutil.jsonable does the same for parameters elsewhere), so it
     stays readable as the parameter it was.
     """
     if isinstance(x, float) and not math.isfinite(x):
@@ -113,20 +114,6 @@ def json_safe(x):
         return {str(k): json_safe(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
         return [json_safe(v) for v in x]
-    return x
-
-
-def jsonable(x):
-    """Parameter values as strict JSON: non-finite floats as the strings "inf", "-inf", "nan", as the
-    engine writes a record's params, so that `interference_min_speed = inf` stays inf in run.json and
-    sweep.jsonl (records' own metrics go through record_line instead, NaN and infinities as null);
-    dicts, lists and tuples recursively."""
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [jsonable(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return str(x)
     return x
 
 

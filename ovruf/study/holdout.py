@@ -17,13 +17,13 @@ from pathlib import Path
 import mujoco
 
 from ovruf import __version__
-from ovruf.engine.rundir import jsonable
 from ovruf.errors import UserError
 from ovruf.study.aggregates import aggregate, paired_tests
 from ovruf.study.stats import holm
 from ovruf.study.sweep import Sweep, ablation
 from ovruf.study.tuned import FORMAT
 from ovruf.util.atomic import write_text
+from ovruf.util.jsonutil import jsonable
 from ovruf.util.markdown import cell, number, p_value, percent
 
 CHOSEN, ABLATION, COMPARED = "chosen", "ablation", "compared"

@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from ovruf.engine.batch import TrialSpec
-from ovruf.engine.rundir import MAX_SEED, MAX_TRIALS, jsonable
+from ovruf.engine.rundir import MAX_SEED, MAX_TRIALS
 from ovruf.errors import UserError, clip, quote
 from ovruf.navigation import METHODS, Method, parse_method
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
@@ -60,6 +60,7 @@ from ovruf.study.stats import holm
 from ovruf.trial import outcomes as outcome_registry
 from ovruf.util.atomic import atomic_path, write_text
 from ovruf.util.files import read_toml
+from ovruf.util.jsonutil import jsonable
 from ovruf.util.markdown import DASH, cell, number, percent
 
 # Configurations are built and checked, and run.json lists them, before the first trial starts: 10,000

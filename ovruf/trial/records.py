@@ -6,15 +6,13 @@ The record's fields are docs/internals.md's ("A record"); the metrics come from 
 
 from __future__ import annotations
 
-import dataclasses
 import json
-import math
-from collections.abc import Mapping
 
 import numpy as np
 
 from ovruf.protocol import DANGER_RADIUS, OPPONENT_RADIUS
 from ovruf.trial.metrics import trial_metrics
+from ovruf.util.jsonutil import jsonable
 
 
 def label(method) -> str:
@@ -25,21 +23,6 @@ def scenario_json(scenario):
     # Scenario.to_json already gives plain JSON values
     to_json = getattr(scenario, "to_json", None)
     return to_json() if callable(to_json) else None
-
-
-def jsonable(x):
-    """Parameters as JSON values: dataclasses to dicts, tuples and arrays to lists."""
-    if dataclasses.is_dataclass(x) and not isinstance(x, type):
-        return {f.name: jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)}
-    if isinstance(x, Mapping):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple, np.ndarray)):
-        return [jsonable(v) for v in x]
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return str(x)
-    return x
 
 
 def meta_radii(meta: dict) -> float:

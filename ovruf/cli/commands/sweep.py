@@ -110,7 +110,6 @@ def run_sweep(sweep, args, config=None):
         check_record_methods,
         check_record_value,
         experiment_identity,
-        jsonable,
         owned_out,
         read_records,
         run_missing,
@@ -129,8 +128,8 @@ def run_sweep(sweep, args, config=None):
     )
     from ovruf.study.sweep import paired_against_best, summarize, write_summary
     from ovruf.study.tuned import COMMITTED
-    from ovruf.trial.records import jsonable as params_json
     from ovruf.util.atomic import write_text
+    from ovruf.util.jsonutil import jsonable
 
     try:
         specs = sweep.specs()  # the scenes too, before anything is written
@@ -171,7 +170,7 @@ def run_sweep(sweep, args, config=None):
             if training_complete(sweep, done):
                 # the search's records fix the held-out plan, and so what held-out records hold
                 planned = plan_holdout(sweep, summarize(sweep, done)).methods
-                check_record_methods(held, {m.label: (m.name, params_json(m.params)) for m in planned},
+                check_record_methods(held, {m.label: (m.name, jsonable(m.params)) for m in planned},
                                      lambda entry: entry, "the held-out plan")
         values = {c.label: jsonable(c.values) for c in sweep.configurations}
         world = {**({} if robot is None else {"robot": robot}), "timestep": sweep.timestep}
