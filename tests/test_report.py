@@ -26,7 +26,7 @@ def make_log(path, seed, bend):
 
 
 def rec(method, seed, outcome, logdir=None, t=7.0, length=4.5):
-    r = {"method": method, "seed": seed, "outcome": outcome,
+    r = {"method": method, "seed": seed, "outcome": outcome, "opponent_behavior": "scripted",
          "time_to_goal": t if outcome == "success" else None, "path_length": length,
          "path_ratio": length / 3.9, "case_shares": [0.4, 0.3, 0.1, 0.05, 0.15], "steps": 700,
          "min_clearance": 0.3, "danger_share": 0.01, "turning_effort": 0.2, "energy": 3.0}
@@ -220,3 +220,13 @@ def test_the_markdown_helpers_write_an_undefined_value_as_the_reports_dash():
     assert number(1 / 3) == "0.33" and number(2 / 3, 3) == "0.667"
     assert interval(0.1234, 0.5678) == "[12, 57]"
     assert p_value(0.012345) == "0.0123" and p_value(1e-4) == "0.0001" and p_value(3.2e-5) == "3.2e-05"
+
+
+def test_the_opponents_sentence_names_the_behaviours_the_records_name():
+    from ovruf.report.behaviors import behaviors_of, opponents_line
+
+    records = [rec("a", 0, "success"), {**rec("a", 1, "success"), "opponent_behavior": "pursue"}]
+    assert behaviors_of(records) == ["pursue", "scripted"]
+    assert "`pursue`: each opponent heads for the robot" in opponents_line(records)
+    bare = [{k: v for k, v in r.items() if k != "opponent_behavior"} for r in records]
+    assert behaviors_of(bare) == [] and opponents_line(bare) == ""

@@ -20,8 +20,8 @@ SUMMARIES = {
 
 
 def behaviors_of(records: Sequence[dict]) -> list[str]:
-    """The opponent behaviours the records ran (a record without one, an older ovruf's: scripted)."""
-    return sorted({str(r.get("opponent_behavior") or "scripted") for r in records})
+    """The opponent behaviours the records name (every record ovruf writes names its own)."""
+    return sorted({str(r["opponent_behavior"]) for r in records if r.get("opponent_behavior")})
 
 
 def opponents_line(records: Sequence[dict]) -> str:

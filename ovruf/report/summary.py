@@ -274,8 +274,8 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
     for ax in list(axes.flat)[len(methods):]:
         ax.axis("off")
     behaviors = behaviors_of(records)
-    title = fig.suptitle(f"Trajectories of seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}, "
-                         f"{' and '.join(behaviors)} opponents")
+    title = fig.suptitle(f"Trajectories of seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}"
+                         + (f", {' and '.join(behaviors)} opponents" if behaviors else ""))
     key = _trajectory_key([o for o in (*_MARKERS, "other") if o in ended])
     fit(fig, titles=[title, *(ax.title for ax in axes.flat[:len(methods)])], legends=[
         lambda ncols: fig.legend(handles=key, loc="outside lower center", ncols=ncols, fontsize=8,
