@@ -24,19 +24,22 @@ def read_text(path: str | Path, what: str) -> str:
 
 
 def read_toml(path: str | Path, what: str) -> dict:
-    try:
-        return tomllib.loads(read_text(path, what))
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{path}: invalid TOML: {exc}") from None
-    except RecursionError:
-        raise UserError(f"{path}: invalid TOML: nested too deeply") from None
+    """A user's TOML file, parsed; bad TOML is a UserError."""
+    return _parsed(path, what, "TOML", tomllib.loads, tomllib.TOMLDecodeError, lambda exc: f": {exc}")
 
 
 def read_json(path: str | Path, what: str):
     """A user's JSON file, parsed; bad JSON (or JSON nested past Python's recursion limit) is a UserError."""
+    return _parsed(path, what, "JSON", json.loads, json.JSONDecodeError,
+                   lambda exc: f" at line {exc.lineno}, column {exc.colno}: {exc.msg}")
+
+
+def _parsed(path, what: str, kind: str, loads, error: type[Exception], where):
+    """loads of the file's text; its error (where(exc): the message's tail) and nesting past Python's
+    recursion limit become UserErrors that name the file."""
     try:
-        return json.loads(read_text(path, what))
-    except json.JSONDecodeError as exc:
-        raise UserError(f"{path}: invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
+        return loads(read_text(path, what))
+    except error as exc:
+        raise UserError(f"{path}: invalid {kind}{where(exc)}") from None
     except RecursionError:
-        raise UserError(f"{path}: invalid JSON: nested too deeply") from None
+        raise UserError(f"{path}: invalid {kind}: nested too deeply") from None
