@@ -180,8 +180,10 @@ def test_jsonable_writes_parameters_as_strict_json_with_infinities_as_strings():
         weights: tuple = (3.0, 2.0)
         speed: float = math.inf
 
-    value = {"p": P(), 1: np.array([np.float64(-math.inf), np.int64(2)]), "n": np.float64(math.nan)}
+    value = {"p": P(), 1: (np.float64(-math.inf), np.int64(2)), "n": np.float64(math.nan),
+             "a": np.array([0.5, math.inf])}
     out = jsonable(value)
-    assert out == {"p": {"weights": [3.0, 2.0], "speed": "inf"}, "1": ["-inf", 2], "n": "nan"}
+    assert out == {"p": {"weights": [3.0, 2.0], "speed": "inf"}, "1": ["-inf", 2], "n": "nan",
+                   "a": [0.5, "inf"]}
     assert json.loads(json.dumps(out, allow_nan=False)) == out
     assert type(out["1"][1]) is int
