@@ -104,7 +104,7 @@ def json_safe(x):
     """x with NaN and infinities, which JSON cannot hold, as None (null); dicts and lists recursively.
 
     For trial records (trials.jsonl, sweep.jsonl): a metric that is undefined reads back as None, as
-    metrics.aggregate expects. Parameter values are not this: the engine writes an infinite parameter
+    aggregates.aggregate expects. Parameter values are not this: the engine writes an infinite parameter
     as the string "inf" already (util.jsonutil.jsonable does the same for parameters elsewhere), so it
     stays readable as the parameter it was.
     """

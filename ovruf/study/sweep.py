@@ -76,7 +76,7 @@ DISTRIBUTION_KEYS = ("low", "high", "log")
 SIGNIFICANT = 4  # random draws are rounded so that a label gives the parameters exactly
 
 # Summary columns after the label and the swept parameters; rates are over all trials of a
-# configuration, means over its successful trials (metrics.aggregate).
+# configuration, means over its successful trials (aggregates.aggregate).
 SUMMARY_COLUMNS = (
     "trials", "successes", "success_rate", "success_ci_low", "success_ci_high", "mean_time_to_goal",
     "collision_rate", "wall_rate", "timeout_rate", "diverged_rate", "mean_path_length",
