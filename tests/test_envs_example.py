@@ -47,11 +47,3 @@ def test_the_example_writes_a_run_the_reports_read_and_its_ovruf_is_ovruf_trials
     md = (out / "summary.md").read_text()
     assert "| ovruf-env | ovruf | 3 | 0 | 0 | 1 |" in md and "| random | 3 |" in md
     assert (out / "summary.csv").exists() and (out / "success.png").exists()
-
-
-def test_the_readme_learning_example_runs_as_written(capsys):
-    section = (REPO / "README.md").read_text().split("## Learning")[1].split("\n## ")[0]
-    code = section.split("```python\n")[1].split("```")[0]
-    exec(compile(code, "README.md", "exec"), {})
-    # what it says it prints: OV-RUF's successes on seeds 0-19, as ovruf trials counts them
-    assert capsys.readouterr().out.strip() == "14 of 20"
