@@ -296,8 +296,14 @@ def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, o
 
 @dataclass
 class Results:
-    """The records of a run and what the reports compute from them. records: those of trials.jsonl
-    (docs/files.md); with `out`, all of the directory's, a resumed run's earlier ones included."""
+    """The records of a run and what the reports compute from them (what `ovruf.run` returns).
+
+    Attributes:
+        records: The trials' records, the lines of trials.jsonl (docs/files.md); with `out`, all of
+            the directory's, a resumed run's earlier ones included.
+        order: The method labels, in the order the run gave them.
+        out: The directory the run wrote to, or None.
+    """
 
     records: list[dict]
     order: list[str] = field(default_factory=list)  # method labels, as the run gave them
@@ -308,13 +314,24 @@ class Results:
         return sorted(self.records, key=lambda r: rank.get(r["method"], len(rank)))
 
     def summary(self) -> list[dict]:
-        """One row per method, in the run's order: the columns of summary.csv (docs/files.md)."""
+        """The run's summary, one row per method.
+
+        Returns:
+            One dict per method, in the run's order, whose keys are the columns of summary.csv
+            (docs/files.md): trials, successes, the success rate with its Wilson 95 % interval
+            (`success_ci_low`, `success_ci_high`), each outcome's rate, path and time means, ...
+        """
 
         return aggregate(self._ordered())
 
     def paired_tests(self) -> list[dict]:
-        """For every two methods: the seeds both ran (pairs), those only a or only b succeeded on,
-        and the exact McNemar p-value."""
+        """Exact McNemar tests on the shared seeds, for every two methods of the run.
+
+        Returns:
+            One dict per pair of methods: `a` and `b` (their labels), `pairs` (the seeds both ran),
+            `a_only` and `b_only` (the seeds only a, or only b, succeeded on) and `p` (the exact
+            McNemar p-value).
+        """
 
         return paired_tests(self._ordered())  # the module's function, not this method
 
@@ -418,24 +435,44 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
         retries: int | None = None, progress: bool = False, plugins: Sequence[str] = ()) -> Results:
     """Run trials of navigation methods, as `ovruf trials` does, and return their Results.
 
-    methods: a name ("ovruf"), a spec ("ovruf:weights=0.5/0.5/1/1", several comma-separated), a Method,
-        a registered method (register_method's return), a list of these, or {label: any of these}.
-    seeds: the protocol seeds (each gives one scene, the same for every method).
-    robot: a bundled robot's name (`ovruf robots`) or an MJCF file; None: the default robot.
-        left_wheel, right_wheel, body: its joints' and body's names, where they are not found alone.
-    scenario: one fixed scene instead of the protocol: a name, a .json file or a Scenario; it brings
-        its own opponents (an `opponents` other than 3 or its count is refused).
-    opponents: opponents in each protocol scene. opponent_behavior: what they do (scripted, pursue,
-        orca, or a registered behaviour). opponent_motion: "aimed" (default) or "random".
-    timestep: the physics step in seconds (default 0.002); it must divide the 10 ms control period.
-    out: a directory for trials.jsonl, run.json, logs (unless logs=False) and the report; None (the
-        default) writes nothing. resume: keep out's records and run only the missing trials.
-    backend: "local" (this process, `threads` threads) or "ray" (`address`: join a cluster; None: a
-        private instance of `threads` CPUs; `retries`: reruns of a chunk whose worker died).
-    progress: draw a progress bar on stderr. plugins: plugin files or modules to load first
-        (as --plugin; under Ray their content travels to the workers).
+    The command parses its flags into the same plan and runs it through the same code, so the two
+    give the same records. Nothing is written unless `out` is given.
 
-    Bad input raises ovruf.UserError, whose one-line message names the argument (and the file).
+    Args:
+        methods: A name (`"ovruf"`), a spec (`"ovruf:weights=0.5/0.5/1/1"`, several comma-separated),
+            a `Method`, a registered method (what `register_method` returned), a list of these, or
+            `{label: any of these}`, whose labels then name the results.
+        seeds: The protocol seeds; each gives one scene, the same for every method.
+        robot: A bundled robot's name (`ovruf robots`) or an MJCF file; None: the default robot.
+        scenario: One fixed scene instead of the protocol: a name, a .json file or a Scenario. It
+            brings its own opponents (an `opponents` other than 3 or its count is refused).
+        opponents: The number of opponents in each protocol scene.
+        opponent_behavior: What the opponents do: `"scripted"`, `"pursue"`, `"orca"` or a registered
+            behaviour.
+        opponent_motion: How protocol opponents choose their headings: `"aimed"` (None, the
+            default) or `"random"`.
+        timestep: The physics step in seconds (None: 0.002); it must divide the 10 ms control period.
+        left_wheel: The robot's left wheel joint, where the wheels are not found alone.
+        right_wheel: The robot's right wheel joint, likewise.
+        body: The robot's body, where it is not the file's first free-jointed body.
+        out: A directory for trials.jsonl, run.json, the logs (unless `logs=False`) and the report;
+            None writes nothing.
+        resume: Keep the records already in `out` and run only the missing trials.
+        logs: Write one .npz log per trial into `out`.
+        backend: `"local"` (this process, on `threads` threads) or `"ray"`.
+        address: The Ray cluster to join (`"auto"`, `"HOST:PORT"`); None: a private instance of
+            `threads` CPUs on this machine.
+        threads: The threads (local) or CPUs (a private Ray instance) to use; None: every core.
+        retries: How often Ray reruns a chunk whose worker died; only with `backend="ray"`.
+        progress: Draw a progress bar on stderr (in a notebook too).
+        plugins: Plugin files or modules to load first, as `--plugin` (under Ray their content
+            travels to the workers).
+
+    Returns:
+        The run's `Results`: its records, and the summary and paired tests computed from them.
+
+    Raises:
+        ovruf.UserError: On bad input; its one-line message names the argument (and the file).
     """
 
     check_type(out, (str, Path), "out", "a directory (str or Path) or None")

@@ -41,6 +41,13 @@ class RewardParams:
     centre's to the target (m) and dt the step (0.01 s); on the step that ends the episode, plus
     success, or minus collision or wall. Other endings (timeout, diverged, a registered outcome)
     add nothing.
+
+    Attributes:
+        progress: Per metre of progress toward the target (1/m).
+        success: Added on the step that ends in success.
+        collision: Subtracted on the step that ends in a collision.
+        wall: Subtracted on the step that ends at a wall.
+        time: Subtracted per second of the episode (1/s).
     """
 
     progress: float = field(default=1.0, metadata={"unit": "1/m"})
@@ -103,20 +110,24 @@ def _label(value) -> str:
 
 @dataclass(frozen=True)
 class EnvConfig:
-    """An env's settings, as gymnasium.make("ovruf.envs:ovruf/Navigate-v0", **kwargs) takes them.
+    """An env's settings, as `gymnasium.make("ovruf.envs:ovruf/Navigate-v0", **kwargs)` takes them.
 
-    robot: a bundled name or an MJCF file (None: the default robot). n_opponents: opponents of a
-    protocol scene (default 3; with a fixed scenario, its own count). opponent_behavior: what the
-    opponents do, a name of ovruf.opponents.behaviors as `ovruf trials
-    --opponent-behavior` takes it: "scripted"
-    (along their scene's paths), "pursue", "orca", or one registered with ovruf.register_opponents
-    (None: a fixed scenario's own opponent_behavior, else "scripted"). scenario: a Scenario, a named
-    scene or a scene file, run by every episode (None: protocol scenes from seeds). action_type: "heading" or
-    "torque"; observation_type: "box" or "dict". observed_opponents: the K nearest opponents the
-    observation holds (default n_opponents). reward: RewardParams or a mapping of its fields.
-    controller: ControllerParams of the heading and speed loops. label: the method label of the
-    records of episodes a policy drove. timestep: the physics step in seconds (None: the field's
-    2 ms), one that divides the 10 ms control step (0.001, 0.0025, 0.005, ...): a step stays 10 ms.
+    Attributes:
+        robot: A bundled name or an MJCF file (None: the default robot).
+        n_opponents: Opponents of a protocol scene (default 3; with a fixed scenario, its own count).
+        opponent_behavior: What the opponents do, a name as `ovruf trials --opponent-behavior` takes
+            it: "scripted" (along their scene's paths), "pursue", "orca", or a registered one (None:
+            a fixed scenario's own opponent_behavior, else "scripted").
+        scenario: A Scenario, a named scene or a scene file, run by every episode (None: protocol
+            scenes from seeds).
+        action_type: "heading" or "torque".
+        observation_type: "box" or "dict".
+        observed_opponents: The K nearest opponents the observation holds (default n_opponents).
+        reward: RewardParams or a mapping of its fields.
+        controller: ControllerParams of the heading and speed loops.
+        label: The method label of the records of episodes a policy drove.
+        timestep: The physics step in seconds (None: the field's 2 ms), one that divides the 10 ms
+            control step (0.001, 0.0025, 0.005, ...): a step stays 10 ms.
     """
 
     robot: str | Path | None = None
@@ -206,8 +217,16 @@ class _NoCases:
 
 @dataclass(frozen=True)
 class PolicyDriver:
-    """The method of a record whose episode a policy drove (no reference method): a label, no
-    parameters and no cases (its log's case column is 0 and its record's case_shares null)."""
+    """The method of a record whose episode a policy drove (no reference method).
+
+    It has a label, no parameters and no cases: its log's case column is 0 and its record's
+    case_shares null.
+
+    Attributes:
+        label: The records' method label (EnvConfig's `label`).
+        name: Always "policy".
+        params: Always None.
+    """
 
     label: str
     name: str = "policy"

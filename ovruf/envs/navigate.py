@@ -95,12 +95,23 @@ def step_info(core: EnvCore, s: int) -> dict:
 
 
 class NavigateEnv(gym.Env):
-    """ovruf/Navigate-v0. Keyword arguments: those of EnvConfig (robot, n_opponents,
-    opponent_behavior, scenario, action_type, observation_type, observed_opponents, reward,
-    controller, label, timestep), render_mode ("rgb_array" or None) and render_size (width, height in pixels,
-    multiples of 16). opponent_behavior: "scripted", "pursue", "orca" or any name registered with
-    ovruf.register_opponents (None: a fixed scenario's own, else "scripted"); reset(seed=s) is then
-    trial s of `ovruf trials --opponent-behavior NAME`."""
+    """ovruf/Navigate-v0: one episode is one trial of `ovruf trials`, one step a 10 ms control step.
+
+    Made by `gymnasium.make("ovruf.envs:ovruf/Navigate-v0", **kwargs)`; docs/envs.md gives the
+    observation, the actions and the reward element by element. `reset(seed=s)` is trial s of
+    `ovruf trials --opponent-behavior NAME`.
+
+    Args:
+        render_mode: "rgb_array" (frames from `render()`, drawn offscreen) or None.
+        render_size: (width, height) of a frame in pixels, multiples of 16.
+        **kwargs: The fields of `EnvConfig`: robot, n_opponents, opponent_behavior ("scripted",
+            "pursue", "orca" or any registered behaviour; None: a fixed scenario's own, else
+            "scripted"), scenario, action_type, observation_type, observed_opponents, reward,
+            controller, label, timestep.
+
+    Raises:
+        ValueError: A bad keyword argument; the message names it.
+    """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
 
@@ -120,6 +131,20 @@ class NavigateEnv(gym.Env):
         return flat[0].copy()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode: the protocol scene of `seed`, or a fixed scene.
+
+        Args:
+            seed: The scene seed (the protocol seed of `ovruf trials`); None: one drawn from the
+                env's generator.
+            options: `{"scenario": ...}`, a fixed scene for this episode (a Scenario, a named scene or
+                a scene file), or None.
+
+        Returns:
+            The first observation and the info dict (docs/envs.md, "Episode end and info").
+
+        Raises:
+            ValueError: A bad seed or option.
+        """
         if seed is not None:
             seed = check_seed(seed)  # a numpy integer too: Gymnasium's seeding takes an int
         super().reset(seed=seed)
@@ -132,6 +157,21 @@ class NavigateEnv(gym.Env):
         return self._obs(obs), step_info(self.core, 0)
 
     def step(self, action):
+        """One 10 ms control step.
+
+        Args:
+            action: Shape (2,): a heading relative to the robot's and a speed, or, with
+                action_type="torque", the two wheel torques as shares of the torque limit
+                (docs/envs.md, "Actions").
+
+        Returns:
+            (observation, reward, terminated, truncated, info): terminated on success, collision,
+            wall, diverged or a registered outcome; truncated on timeout, at 20 s.
+
+        Raises:
+            RuntimeError: Before `reset`, or after the episode has ended.
+            ValueError: An action of another shape, or not finite.
+        """
         core = self.core
         if core.state is None:
             raise RuntimeError("step: call reset() first")

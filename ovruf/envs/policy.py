@@ -47,17 +47,23 @@ def _core(env):
 
 
 class MethodPolicy:
-    """A registered method (built-in or a plugin's) driving an ovruf env.
+    """A registered method (built-in or a plugin's) driving an ovruf env, as `ovruf trials` drives it.
 
-    name_or_method: a method string ("ovruf", "ovruf:weights=1/1/1/0.5"), a Method, or for a vector
-    env a sequence of them, one per sub-env, None for a sub-env it does not drive (its action rows
-    are then 0, for the caller to fill). Attaching it to the env replaces any policy attached
-    before; episodes already under way when it attaches are not the method's.
-
-    policy(obs) -> action for the env's current state (the obs argument is taken for the usual
+    `policy(obs)` is the action for the env's current state (the obs argument is taken for the usual
     signature; the env's state is what counts). The env navigates every state it reads while the
     policy is attached (as `ovruf trials` navigates every state, the last included), so a call costs
-    nothing and any number of calls return the same action.
+    nothing and any number of calls return the same action. Attaching it to the env replaces any
+    policy attached before; episodes already under way when it attaches are not the method's.
+
+    Args:
+        name_or_method: A method string ("ovruf", "ovruf:weights=1/1/1/0.5"), a Method, or for a
+            vector env a sequence of them, one per sub-env, None for a sub-env it does not drive
+            (its action rows are then 0, for the caller to fill).
+        env: The env (NavigateEnv or NavigateVectorEnv, wrapped or not) it drives.
+
+    Raises:
+        ValueError: An unknown method, or a sequence whose length is not the env's sub-env count.
+        RuntimeError: When called before the env's reset, or after another policy was attached.
     """
 
     def __init__(self, name_or_method, env):

@@ -46,12 +46,24 @@ def _autoreset_mode(value) -> AutoresetMode:
 
 
 class NavigateVectorEnv(VectorEnv):
-    """num_envs sub-envs of NavigateEnv's keyword arguments; threads: the Batch's (None: every CPU).
+    """ovruf/Navigate-v0 vectorised: every sub-env in one `mujoco.batch.Batch`.
 
-    autoreset_mode: "next_step" (Gymnasium's default), or "disabled": a sub-env whose episode has
-    ended stands still (no physics, reward 0, not terminated or truncated again, its last
-    observation) until reset(options={"reset_mask": mask}) starts it again, which is how an
-    evaluation runs each seed once. render_mode="rgb_array" renders a tuple of one frame per sub-env.
+    Made by `gymnasium.make_vec("ovruf.envs:ovruf/Navigate-v0", num_envs=n,
+    vectorization_mode="vector_entry_point", ...)`.
+
+    Args:
+        num_envs: The number of sub-envs.
+        threads: The Batch's threads (None: every CPU).
+        autoreset_mode: "next_step" (Gymnasium's default), or "disabled": a sub-env whose episode
+            has ended stands still (no physics, reward 0, not terminated or truncated again, its
+            last observation) until `reset(options={"reset_mask": mask})` starts it again, which is
+            how an evaluation runs each seed once.
+        render_mode: "rgb_array" renders a tuple of one frame per sub-env; or None.
+        render_size: (width, height) of a frame in pixels, multiples of 16.
+        **kwargs: `NavigateEnv`'s keyword arguments, for every sub-env.
+
+    Raises:
+        ValueError: A bad num_envs, threads or keyword argument; the message names it.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"], "render_fps": 100}
@@ -88,10 +100,20 @@ class NavigateVectorEnv(VectorEnv):
         return flat.copy()
 
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
-        """Every sub-env starts a new episode; with options={"reset_mask": mask} (bool (num_envs,))
-        only those, the others going on. seed: an int (sub-env i gets seed + i), a list of one seed
-        or None per sub-env, or None (each draws its scene seed from its generator);
-        options={"scenario": ...} a fixed scene for these episodes."""
+        """Start new episodes: in every sub-env, or in those of a mask, the others going on.
+
+        Args:
+            seed: An int (sub-env i gets seed + i), a list of one seed or None per sub-env, or None
+                (each draws its scene seed from its generator).
+            options: `{"reset_mask": mask}` (a numpy bool array (num_envs,)): only those sub-envs;
+                `{"scenario": ...}`: a fixed scene for these episodes.
+
+        Returns:
+            The observations (num_envs, ...) and the info dict.
+
+        Raises:
+            ValueError: A bad seed, mask or option.
+        """
         n = self.num_envs
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
@@ -132,6 +154,20 @@ class NavigateVectorEnv(VectorEnv):
         return self._obs(obs), infos
 
     def step(self, actions):
+        """One 10 ms control step of every running sub-env.
+
+        Args:
+            actions: Shape (num_envs, 2), one action per sub-env (docs/envs.md, "Actions").
+
+        Returns:
+            (observations, rewards, terminations, truncations, infos), each with num_envs rows; the
+            record of a sub-env whose episode ended is `infos["record"][i]`, where
+            `infos["_record"][i]` is True.
+
+        Raises:
+            RuntimeError: Before `reset`.
+            ValueError: Actions of another shape, or not finite.
+        """
         core = self.core
         if core.state is None:
             raise RuntimeError("step: call reset() first")

@@ -182,26 +182,42 @@ def register_method(name: str, factory: Callable, params: type | None = None, su
                     cases=None, keys: tuple[str, ...] | None = None, rings: bool | None = None,
                     replace: bool = False, field: Callable | None = None, kind: str | None = None,
                     _built_in: bool = False) -> MethodInfo:
-    """Add a navigation method under `name` (lower-case letters, digits, _ and -).
+    """Add a navigation method under `name`, as `ovruf.register_method`.
 
-    kind="function": `factory` is a stateless fn(obs, params) -> F (or fn(obs), taking one
-    argument). kind="factory": factory(params, n) returns an object with step(obs) and optionally
-    reset(ids), driving n lock-stepped trials. kind=None: a class is a factory, any other callable a
-    function (parameter names are never read: a factory function needs kind="factory"). step returns
-    F (m, 2), or a tuple (F, v_des) or (F, v_des, case): v_des (m,) m/s or None for the speed law,
-    case (m,) the case of each row (see `cases`).
-    params: a frozen dataclass type whose fields, all with defaults, are the method's parameters
-    (`name:key=value` on the command line, a table in TOML); None: no parameters. A field's
-    metadata {"unit": "m"} is listed by `ovruf methods`.
-    cases: the method's own cases, {number: name} (numbers 1..127) or a list of names (1, 2, ...);
-    a name may come with its colour in videos and field plots, {2: ("free", "#33a02c")} (or 3
-    numbers in [0, 1]); the cases without one take the user palette's colours in their order.
-    None: the method has no cases (records say none, not "case 5").
-    keys: the fields a user may set (default: all). rings: plots and videos draw the rings r and
-    R of its parameters (default: when the parameters have an R). replace: take the place of a
-    method of that name (a plugin loaded again); otherwise a name in use is a ValueError.
-    field: the method as a pure function (H, T, O, Vo, Vr, params) -> (F, case, obstacle) over any
-    batch, which the built-ins give (Navigator calls theirs directly; field plots draw its rings).
+    A stateless method is a plain function of the observation; a stateful one is a factory of objects
+    that each drive n lock-stepped trials. Either gives, per step, the heading F (m, 2), or a tuple
+    (F, v_des) or (F, v_des, case): v_des (m,) in m/s or None for the speed law, case (m,) the case
+    of each row (see `cases`).
+
+    Args:
+        name: Lower-case letters, digits, `_` and `-`, starting with a letter.
+        factory: With kind="function", a stateless `fn(obs, params) -> F` (or `fn(obs)`, taking one
+            argument). With kind="factory", `factory(params, n)` returning an object with `step(obs)`
+            and optionally `reset(ids)`, for n lock-stepped trials.
+        params: A frozen dataclass type whose fields, all with defaults, are the method's parameters
+            (`name:key=value` on the command line, a table in TOML); None: no parameters. A field's
+            metadata `{"unit": "m"}` is listed by `ovruf methods`.
+        summary: One line for `ovruf methods`.
+        cases: The method's own cases, `{number: name}` (numbers 1..127) or a list of names (1, 2,
+            ...); a name may come with its colour in videos and field plots, `{2: ("free",
+            "#33a02c")}` (or 3 numbers in [0, 1]); the cases without one take the user palette's
+            colours in their order. None: the method has no cases (records say none, not "case 5").
+        keys: The fields a user may set (default: all).
+        rings: Plots and videos draw the rings r and R of its parameters (default: when the
+            parameters have an R).
+        replace: Take the place of a method of that name (a plugin loaded again).
+        field: The method as a pure function `(H, T, O, Vo, Vr, params) -> (F, case, obstacle)` over
+            any batch, which the built-ins give (Navigator calls theirs directly; field plots draw
+            its rings).
+        kind: "function", "factory", or None: a class is a factory, any other callable a function
+            (parameter names are never read, so a factory function needs kind="factory").
+
+    Returns:
+        The registry entry (a `MethodInfo`), which `ovruf.run` also takes as a method.
+
+    Raises:
+        ValueError: A bad name, a name in use without `replace`, a factory that is not callable,
+            `params` that are not a frozen dataclass with defaults, unknown `keys`, or bad `cases`.
     """
     if not isinstance(name, str) or not _NAME.match(name):
         raise ValueError(f"name: a method name is lower-case letters, digits, _ and -, starting with a "

@@ -85,12 +85,29 @@ def _colour(name: str, colour) -> tuple[float, float, float]:
 
 def register_outcome(name: str, rule: Callable, colour, priority: int | None = None, summary: str = "",
                      replace: bool = False) -> Outcome:
-    """Add an outcome (after those registered before it, in the reports' columns).
+    """Add a way for a trial to end, as `ovruf.register_outcome`.
 
-    name: lower-case letters, digits and "_" (it becomes summary columns such as `<name>_rate`).
-    rule(state) -> (m,) bool. priority: DEFAULT_PRIORITY if None (wins over success and timeout,
-    loses to wall, collision and diverged). replace=True swaps the rule of an outcome of that name
-    in place (a plugin loaded twice); otherwise a name already taken is a ValueError.
+    The outcome comes after those registered before it in the reports' columns: summary.csv gets
+    `<name>_rate` and its interval, summary.md a column, a sweep's summary a rate, videos its colour.
+
+    Args:
+        name: Lower-case letters, digits and `_` (it becomes summary columns such as `<name>_rate`).
+        rule: `rule(state) -> (m,) bool` over the running trials' state (docs/internals.md, "The Task
+            seam"), checked on every control step; a rule that raises, returns another shape or NaN
+            is a UserError naming the outcome, file and line.
+        colour: Its colour in videos and plots, 3 numbers (RGB) in [0, 1].
+        priority: Which outcome wins when several hold on one step, the highest: diverged 50,
+            collision 40, wall 30, success 10, timeout 0; None: DEFAULT_PRIORITY (20), which wins
+            over success and timeout and loses to wall, collision and diverged.
+        summary: One line describing it.
+        replace: Swap the rule of an outcome of that name in place (a plugin loaded twice).
+
+    Returns:
+        The registered `Outcome`.
+
+    Raises:
+        ValueError: A bad name, a name already taken without `replace`, a rule that is not callable,
+            a priority that is not an integer, or a colour that is not 3 numbers in [0, 1].
     """
     if not isinstance(name, str) or not name or not set(name) <= _NAME_CHARS or name[0].isdigit():
         raise ValueError(f"name: an outcome name is lower-case letters, digits and _, got {quote(name)}")
