@@ -6,6 +6,7 @@ the README and the docs parses with the real command-line parser, and the files 
 """
 
 import json
+import os
 import re
 import shlex
 import subprocess
@@ -216,15 +217,17 @@ def test_every_command_line_parses_and_names_files_that_exist(words):
 # --- the site -----------------------------------------------------------------------------------
 
 
+# 10-16 s on a quiet machine, 35 s on a loaded one: in the slow part, beside .ci/run's own build
+@pytest.mark.slow
 def test_the_site_builds_offline_in_strict_mode_with_the_api_reference(tmp_path):
     site = tmp_path / "site"
     done = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--quiet", "-f",
                            str(REPO / "mkdocs.yml"), "-d", str(site)], capture_output=True, text=True,
-                          cwd=REPO, env={**__import__("os").environ, "NO_MKDOCS_2_WARNING": "1"})
+                          cwd=REPO, env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
     assert done.returncode == 0, done.stderr
     api = (site / "api" / "index.html").read_text(encoding="utf-8")
-    heading = re.search(r'<h3 id="ovruf\.api\.run"[^>]*>(.*?)</h3>', api, re.S)
-    assert heading and "ovruf.run" in re.sub(r"<[^>]+>", "", heading.group(1))
+    headings = [re.sub(r"<[^>]+>|&para;|\s", "", h) for h in re.findall(r"<h3[^>]*>(.*?)</h3>", api, re.S)]
+    assert "ovruf.run" in headings and any(h.startswith("ovruf.Results") for h in headings), headings
     assert "Raises" in api and "Returns" in api  # the docstrings' sections, rendered
     for page in ("tutorial", "methods", "protocol", "robots", "plugins", "api", "envs", "cluster",
                  "performance", "files", "internals"):
