@@ -183,6 +183,92 @@ def test_every_python_example_runs(page, tmp_path, capsys):
         pytest.skip(f"{_rel(page)}: the others ran; not yet in ovruf: {'; '.join(waiting)}")
 
 
+# --- the `$ python -c "..."` examples, with the output they print -------------------------------
+
+SESSION = re.compile(r'^\$ python -c "\n(.*?)\n"\n(.*)\Z', re.S)
+NUMBER = re.compile(r"[-+]?\d+\.\d*(?:e[-+]?\d+)?|[-+]?\d+")
+
+
+def _sessions():
+    for page in [README, *PAGES]:
+        for code in _fenced(page, {""}):
+            match = SESSION.match(code)
+            if match:
+                yield pytest.param(*match.groups(), id=f"{page.name}: {match.group(1).splitlines()[-1][:50]}")
+
+
+# files.md's examples read the run its first lines make; a session runs where that run was written
+EXAMPLE_RUN = ["trials", "--methods", "ruf,ovruf:weights=1/1/1/0.5", "--trials", "2",
+               "--out", "results/example"]
+
+
+def _machine_free(text: str) -> str:
+    """Without what differs from one checkout to another: where the models are (and so the length of
+    the log's meta string)."""
+    return re.sub(r"<U\d+", "<U", re.sub(r"'[^']*models/robot\.xml'", "'ROBOT'", text))
+
+
+@pytest.mark.parametrize("code, printed", list(_sessions()))
+def test_every_python_session_prints_what_the_page_shows(code, printed, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    if "results/example" in code:
+        assert f"`ovruf {' '.join(EXAMPLE_RUN)}` writes:" in (DOCS / "files.md").read_text(encoding="utf-8")
+        assert main(EXAMPLE_RUN) == 0
+        capsys.readouterr()
+    exec(compile(code, "python -c", "exec"), {"__name__": "__main__"})
+    got, printed = _machine_free(capsys.readouterr().out), _machine_free(printed)
+    # the same words, and the same numbers to the digits the page shows
+    assert NUMBER.sub("#", got).split() == NUMBER.sub("#", printed).split(), got
+    for ours, theirs in zip(NUMBER.findall(got), NUMBER.findall(printed), strict=True):
+        assert float(ours) == pytest.approx(float(theirs), rel=1e-7, abs=1e-12), (ours, theirs)
+
+
+def test_the_pages_show_python_sessions():
+    assert len(list(_sessions())) >= 3  # methods.md's worked example, protocol.md's seed 0, files.md's log
+
+
+# --- the file examples -------------------------------------------------------------------------
+
+
+def test_every_json_and_toml_example_parses():
+    import tomllib
+
+    seen = 0
+    for page in [README, *PAGES]:
+        for code in _fenced(page, {"json"}):
+            # a fragment of run.json ("provenance": [...]) is a member of an object
+            json.loads(code if code.lstrip().startswith(("{", "[")) else "{" + code + "}")
+            seen += 1
+        for code in _fenced(page, {"toml"}):
+            tomllib.loads(code)
+            seen += 1
+    assert seen >= 9
+
+
+def _file_runs():
+    for page in PAGES:
+        for code in _fenced(page, {"toml"}):
+            first = code.splitlines()[0]
+            if first.startswith("# ovruf "):
+                yield pytest.param(shlex.split(first[2:]), code, id=f"{page.name}: {first[2:]}")
+
+
+@pytest.mark.parametrize("words, code", list(_file_runs()))
+def test_every_file_example_runs_as_its_first_line_says(words, code, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    argv = words[1:]
+    Path(argv[argv.index("--config") + 1]).write_text(code, encoding="utf-8")
+    out = Path(argv[argv.index("--out") + 1])
+    assert main([*argv, *(["--no-logs"] if argv[0] == "trials" else [])]) == 0
+    lines = (out / ("trials.jsonl" if argv[0] == "trials" else "sweep.jsonl")).read_text().splitlines()
+    records = [json.loads(line) for line in lines]
+    if argv[0] == "trials":  # files.md: baseline and OV-RUF light on seeds 10 and 11
+        assert sorted((r["method"], r["seed"]) for r in records) == [
+            ("OV-RUF light", 10), ("OV-RUF light", 11), ("baseline", 10), ("baseline", 11)]
+    else:  # a 2 x 2 grid on 2 seeds
+        assert len(records) == 8 and len({json.dumps(r["params"], sort_keys=True) for r in records}) == 4
+
+
 # --- the command lines --------------------------------------------------------------------------
 
 
