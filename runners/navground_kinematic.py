@@ -19,6 +19,10 @@ judges them, and navground's own collision handling is off:
 velocity at error / rotation_tau), the one setting that separates these figures from MuJoCo's, where
 ovruf's heading loop does the turning (docs: README, "navground's planners in MuJoCo").
 
+Each behaviour's line is followed by what it cost, in CPU ms per simulated second: navground's own
+`world.update` alone, and the whole runner (its Python: the world's set-up, the opponents' replay from
+tables drawn once a trial, the outcome checks). The first is navground's cost; the second is ours.
+
 Needs the navground extra (pip install "ovruf[navground]"). A runner, not a test.
 """
 
@@ -29,6 +33,8 @@ import json
 import math
 import os
 import sys
+import time
+from dataclasses import dataclass
 
 if __package__ in (None, ""):
     sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
@@ -41,10 +47,44 @@ from ovruf.scenes.scenarios import protocol_scenario  # noqa: E402
 from ovruf.trial.metrics import wilson  # noqa: E402
 
 
-def trial(kind: str, seed: int, dt: float, rotation_tau: float | None = None) -> str:
-    """One protocol scene in navground.sim; the outcome, judged as ovruf judges it."""
+@dataclass(frozen=True)
+class KinematicTrial:
+    """One trial's outcome and what it cost this thread, in CPU seconds.
+
+    update_s: inside navground's own `world.update` calls (the timer's own cost taken out);
+    runner_s: the whole trial, this runner's Python included (the world's set-up, the opponents'
+    replay, the outcome checks). updates: the calls, each one step of dt.
+    """
+
+    outcome: str
+    updates: int
+    update_s: float
+    runner_s: float
+
+
+def _clock_cost(n: int = 2000) -> float:
+    """What an empty bracket of two thread_time_ns reads measures, in seconds: each update's
+    bracket measures that much more than the update, so it is taken out."""
+    clock = time.thread_time_ns
+    total = 0
+    for _ in range(n):
+        t = clock()
+        total += clock() - t
+    return 1e-9 * total / n
+
+
+def timed_trial(kind: str, seed: int, dt: float, rotation_tau: float | None = None,
+                clock_cost: float = 0.0) -> KinematicTrial:
+    """One protocol scene in navground.sim, judged as ovruf judges it, with its cost.
+
+    navground steps on the calling thread, so the thread's CPU clock times it (a process clock
+    would also count any other thread of the process, such as MuJoCo's). clock_cost: what an
+    empty bracket of clock reads measures (_clock_cost), taken out of each update's figure.
+    """
     from navground import core, sim
 
+    clock = time.thread_time_ns
+    begin = clock()
     scene = protocol_scenario(seed)
     params = NavgroundOrcaParams() if kind == "ORCA" else NavgroundParams()
     world = sim.World()
@@ -67,24 +107,59 @@ def trial(kind: str, seed: int, dt: float, rotation_tau: float | None = None) ->
         world.add_agent(agent)
         opponents.append(agent)
     (x0, x1), (y0, y1) = FIELD
+    tx, ty = scene.target
     steps = int(round(TIME_LIMIT / dt))
+    # The opponents' paths at every step, drawn once: the same numbers opponent_states(k * dt)
+    # gives one step at a time (the times are the same products), at a fraction of the cost.
+    pos, vel = scene.opponent_states(np.arange(steps + 1) * dt)
+    near = ROBOT_RADIUS + OPPONENT_RADIUS
+    rows = pos.tolist()
+    agents = list(enumerate(opponents))
+    update_ns = updates = 0
+    outcome = "timeout"
     for k in range(steps + 1):
-        pos, vel = scene.opponent_states(k * dt)
-        for agent, p, v in zip(opponents, pos, vel, strict=True):
-            agent.position = p
-            agent.velocity = v
-        H = np.asarray(robot.position, dtype=float)
-        if len(pos) and np.hypot(*(pos - H).T).min() <= ROBOT_RADIUS + OPPONENT_RADIUS:
-            return "collision"
-        inside = x0 + ROBOT_RADIUS < H[0] < x1 - ROBOT_RADIUS and y0 + ROBOT_RADIUS < H[1] < y1 - ROBOT_RADIUS
-        if not inside:
-            return "wall"
-        if math.dist(H, T) <= GOAL_TOLERANCE:
-            return "success"
+        for j, agent in agents:
+            agent.position = pos[k, j]
+            agent.velocity = vel[k, j]
+        hx, hy = robot.position.tolist()
+        if any(math.hypot(px - hx, py - hy) <= near for px, py in rows[k]):
+            outcome = "collision"
+            break
+        if not (x0 + ROBOT_RADIUS < hx < x1 - ROBOT_RADIUS and y0 + ROBOT_RADIUS < hy < y1 - ROBOT_RADIUS):
+            outcome = "wall"
+            break
+        if math.dist((hx, hy), (tx, ty)) <= GOAL_TOLERANCE:
+            outcome = "success"
+            break
         if k == steps:
-            return "timeout"
+            break
+        t = clock()
         world.update(dt)
-    return "timeout"
+        update_ns += clock() - t
+        updates += 1
+    runner_s = 1e-9 * (clock() - begin)
+    return KinematicTrial(outcome, updates, max(1e-9 * update_ns - updates * clock_cost, 0.0), runner_s)
+
+
+def trial(kind: str, seed: int, dt: float, rotation_tau: float | None = None) -> str:
+    """One protocol scene in navground.sim; the outcome, judged as ovruf judges it."""
+    return timed_trial(kind, seed, dt, rotation_tau).outcome
+
+
+def cost(kind: str, seeds: int, dt: float = 0.01, rotation_tau: float | None = None) -> dict:
+    """Seeds 0..seeds-1 of one behaviour: the outcomes, and CPU ms per trial and per simulated
+    second of navground's update alone and of the whole runner (KinematicTrial)."""
+    clock_cost = _clock_cost()
+    trials = [timed_trial(kind, seed, dt, rotation_tau, clock_cost) for seed in range(seeds)]
+    outcomes = [t.outcome for t in trials]
+    simulated = dt * sum(t.updates for t in trials)
+    update = sum(t.update_s for t in trials)
+    runner = sum(t.runner_s for t in trials)
+    return {"outcomes": outcomes, "updates": sum(t.updates for t in trials), "simulated_s": simulated,
+            "update_ms_per_trial": 1e3 * update / seeds, "runner_ms_per_trial": 1e3 * runner / seeds,
+            "update_ms_per_sim_s": 1e3 * update / simulated if simulated else math.nan,
+            "runner_ms_per_sim_s": 1e3 * runner / simulated if simulated else math.nan,
+            "update_us": 1e6 * update / max(sum(t.updates for t in trials), 1)}
 
 
 def main(argv=None) -> int:
@@ -93,17 +168,20 @@ def main(argv=None) -> int:
     ap.add_argument("--dt", type=float, default=0.01, help="the simulator's time step (default 0.01 s)")
     ap.add_argument("--rotation-tau", type=float, default=None,
                     help="navground's rotation_tau (s; default: navground's own, 0.5)")
-    ap.add_argument("--json", default=None, help="also write the outcomes as JSON")
+    ap.add_argument("--json", default=None, help="also write the outcomes and costs as JSON")
     args = ap.parse_args(argv)
     out = {}
     for name, kind in BEHAVIORS.items():
-        outcomes = [trial(kind, seed, args.dt, args.rotation_tau) for seed in range(args.seeds)]
+        c = cost(kind, args.seeds, args.dt, args.rotation_tau)
+        outcomes = c["outcomes"]
         k = outcomes.count("success")
         lo, hi = wilson(k, len(outcomes))
         counts = {o: outcomes.count(o) for o in ("success", "collision", "wall", "timeout")}
-        out[name] = {"outcomes": outcomes, **counts}
+        out[name] = {**c, **counts}
         print(f"{name} ({kind}): {k}/{len(outcomes)} succeeded ({100 * k / len(outcomes):.0f} %, "
               f"95 % interval {100 * lo:.0f}-{100 * hi:.0f} %); {counts}")
+        print(f"  CPU per simulated second: navground's world.update {c['update_ms_per_sim_s']:.2f} ms "
+              f"({c['update_us']:.1f} us a step), with this runner {c['runner_ms_per_sim_s']:.2f} ms")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(out, fh, indent=1)
