@@ -26,10 +26,13 @@ Everything runs on the same compiled 3-opponent world (one `build_world` call) a
   gym extra);
 - cpu_ms_per_trial: the process's CPU time (time.process_time: every thread, the physics' too) over
   the protocol trials of the closed loop, per trial;
-- navground_cpu_ms_per_trial: the same for navground's ORCA in its own kinematic simulator on the
-  same protocol scenes (runners/navground_kinematic.trial, 10 ms steps), run beside the closed loop
-  in every repeat; cpu_ratio_vs_navground: the first over the second (below 1: ovruf is cheaper per
-  trial). NaN without navground;
+- navground_cpu_ms_per_trial: navground's own cost on the same protocol scenes: the CPU time inside
+  its C++ `world.update`, ORCA in its kinematic simulator at 10 ms steps (runners/navground_kinematic),
+  per trial, run beside the closed loop in every repeat. Our runner around it (its set-up, the
+  opponents' replay, the outcome checks) is printed beside it, not counted in it;
+  cpu_ratio_vs_navground: cpu_ms_per_trial over it. Different work, not a race: MuJoCo's dynamics
+  at 2 ms against a kinematic step at 10 ms (both per simulated second are printed too). NaN
+  without navground;
 - numba_compile_s / numba_cached_s: what ovruf's compiled kernels (ovruf.util.compiled) cost a fresh
   process on its first call, compiling them into an empty cache, then loading them from it (each in a
   subprocess; NaN with OVRUF_NUMBA=0).
@@ -39,8 +42,11 @@ Python between the physics calls, the navigation calls' share of it, the ratio t
 if that Python took no time (the ceiling), and how much Python per control step a ratio of 0.9 allows.
 
 Each timing is the median of --repeats runs after a warm-up; the physics limit and the closed loop
-alternate, so that both see the same load on a shared machine. It is a runner, never a test: tests
-call `bench()` with tiny sizes and assert no timing.
+alternate, so that both see the same load on a shared machine. The load average is read before and
+after each measurement: a figure measured at a load above the core count, and a ratio above its
+ceiling, are flagged as not to be quoted (runners/bench_trust.py), in a line of the printout and
+under "not_to_quote" in the JSON. It is a runner, never a test: tests call `bench()` with tiny sizes
+and assert no timing.
 """
 
 from __future__ import annotations
@@ -67,6 +73,7 @@ if __package__ in (None, ""):
 import bench_engine  # noqa: E402
 import bench_envs  # noqa: E402
 import bench_navigation  # noqa: E402
+import bench_trust  # noqa: E402
 
 from ovruf.engine.batch import DEFAULT_BATCH_SIZE, TrialSpec  # noqa: E402
 from ovruf.navigation import parse_method  # noqa: E402
@@ -119,15 +126,15 @@ def navground_available() -> bool:
 
 
 def navground_orca(seeds: int, dt: float = 0.01) -> dict:
-    """navground's ORCA in its kinematic simulator on protocol seeds 0..seeds-1: process CPU ms per
-    trial and the outcomes (runners/navground_kinematic.trial)."""
+    """navground's ORCA in its kinematic simulator on protocol seeds 0..seeds-1: CPU ms per trial
+    and per simulated second inside navground's world.update (navground's own cost) and of the
+    whole runner, and the outcomes (runners/navground_kinematic.cost)."""
     import navground_kinematic
 
-    cpu0 = time.process_time()
-    outcomes = [navground_kinematic.trial("ORCA", seed, dt) for seed in range(seeds)]
-    cpu = time.process_time() - cpu0
-    return {"cpu_ms_per_trial": 1e3 * cpu / seeds,
-            "outcomes": {o: outcomes.count(o) for o in sorted(set(outcomes))}}
+    c = navground_kinematic.cost("ORCA", seeds, dt)
+    return {"cpu_ms_per_trial": c["update_ms_per_trial"], "cpu_ms_per_sim_s": c["update_ms_per_sim_s"],
+            "runner_ms_per_trial": c["runner_ms_per_trial"], "runner_ms_per_sim_s": c["runner_ms_per_sim_s"],
+            "outcomes": {o: c["outcomes"].count(o) for o in sorted(set(c["outcomes"]))}}
 
 
 _COMPILE_PROBE = ("import json, time; t = time.perf_counter(); from ovruf import compiled; "
@@ -159,14 +166,16 @@ def compile_cost() -> dict:
 def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 3, threads=None,
                             batch_size=None, control_steps: int = 200, log_dir=None,
                             vector_envs: int = VECTOR_ENVS, vector_steps: int = 600,
-                            navground: bool = True) -> dict:
+                            navground: bool = True, loads=None) -> dict:
     """The engine figures: medians of `repeats` alternating bare and closed-loop runs, after a warm-up,
     and of the vector env's runs and navground's ORCA beside them (vector_envs 0, navground False or
     not installed: none).
 
     log_dir: where the last repeat's trial logs stay (the render bench replays them); the others
-    write theirs to a temporary directory, as the protocol would.
+    write theirs to a temporary directory, as the protocol would. loads: the bench_trust.LoadLog
+    that reads the load around each timed run (None: a fresh one on /proc/loadavg).
     """
+    loads = loads or bench_trust.LoadLog()
     envs = vector_envs > 0 and bench_envs.available()
     ng = navground and navground_available()
     specs = [TrialSpec(parse_method(m), seed) for m in methods for seed in range(trials)]
@@ -182,17 +191,19 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
         navground_orca(1)
     limits, straights, loops, vectors, ngs = [], [], [], [], []
     for rep in range(repeats):
-        limits.append(bench_engine.physics_limit(nsim, **limit_kw))  # the steady gentle turn
+        # the steady gentle turn
+        limits.append(loads.around("physics_limit", bench_engine.physics_limit, nsim, **limit_kw))
         with tempfile.TemporaryDirectory() as tmp:
             last = rep == repeats - 1 and log_dir is not None
-            loops.append(closed_loop(specs, threads=threads, batch_size=batch_size, robot=world,
-                                     log_dir=log_dir if last else tmp))
+            loops.append(loads.around("closed_loop", closed_loop, specs, threads=threads,
+                                      batch_size=batch_size, robot=world, log_dir=log_dir if last else tmp))
         if ng:
-            ngs.append(navground_orca(trials))
-        straights.append(bench_engine.physics_limit(nsim, turn=0.0, **limit_kw))
+            ngs.append(loads.around("navground", navground_orca, trials))
+        straights.append(loads.around("straight_limit", bench_engine.physics_limit, nsim, turn=0.0,
+                                      **limit_kw))
         if envs:
-            vectors.append(bench_envs.vector_env(vector_envs, methods, vector_steps, threads=threads,
-                                                 timestep=world.timestep))
+            vectors.append(loads.around("vector_env", bench_envs.vector_env, vector_envs, methods,
+                                        vector_steps, threads=threads, timestep=world.timestep))
     limit = _median([x["physics_limit_steps_per_s"] for x in limits])
     loop = _median([x["closed_loop_steps_per_s"] for x in loops])
     straight = _median([x["physics_limit_steps_per_s"] for x in straights])
@@ -202,11 +213,21 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
     vector = _median([x["vector_env_steps_per_s"] for x in vectors]) if vectors else math.nan
     cpu_ms = _median([1e3 * x["cpu_s"] / x["trials"] for x in loops])
     ng_ms = _median([x["cpu_ms_per_trial"] for x in ngs]) if ngs else math.nan
+
+    def ng_median(key):
+        return _median([x[key] for x in ngs]) if ngs else math.nan
+
     return {
         "cpu_ms_per_trial": cpu_ms,
         "navground_cpu_ms_per_trial": ng_ms,
         "cpu_ratio_vs_navground": cpu_ms / ng_ms,
         "navground_outcomes": ngs[-1]["outcomes"] if ngs else None,
+        # per simulated second: the unit in which different trial lengths compare
+        "cpu_ms_per_sim_s": _median([1e3 * x["cpu_s"] / (x["physics_steps"] * world.timestep)
+                                     for x in loops]),
+        "navground": {"cpu_ms_per_sim_s": ng_median("cpu_ms_per_sim_s"),
+                      "runner_ms_per_trial": ng_median("runner_ms_per_trial"),
+                      "runner_ms_per_sim_s": ng_median("runner_ms_per_sim_s")},
         "physics_limit_steps_per_s": limit,
         "closed_loop_steps_per_s": loop,
         "closed_loop_ratio": loop / limit,
@@ -271,7 +292,7 @@ def _longest_seed(log_dir, methods) -> list[str]:
 
 
 def render_figures(world, log_paths, panel=(480, 384), frames: int = 60, repeats: int = 3,
-                   fps: float = 30.0) -> dict:
+                   fps: float = 30.0, loads=None) -> dict:
     """render_fps, renderer_limit_fps and render_ratio: medians of alternating runs after a warm-up,
     over frames where every trial still runs (a held panel costs nothing and would flatter us)."""
     import bench_render
@@ -284,12 +305,14 @@ def render_figures(world, log_paths, panel=(480, 384), frames: int = 60, repeats
     if frames < 2:
         raise SystemExit("bench: the trials end too soon for a render measurement")
     n = len(logs)
+    loads = loads or bench_trust.LoadLog()
     bench_render.bare_fps(world, panel, 2)  # warm-up: GL context, shaders
     bench_render.composite_fps(world, logs, panel, 2, fps, encode=True)
     bare, comp = [], []
     for _ in range(repeats):
-        bare.append(bench_render.bare_fps(world, panel, frames * n)[0])
-        comp.append(bench_render.composite_fps(world, logs, panel, frames, fps, encode=True)[0])
+        bare.append(loads.around("renderer_limit", bench_render.bare_fps, world, panel, frames * n)[0])
+        comp.append(loads.around("render", bench_render.composite_fps, world, logs, panel, frames, fps,
+                                 encode=True)[0])
     limit = _median(bare) / n
     composite = _median(comp)
     return {"render_fps": composite, "renderer_limit_fps": limit, "render_ratio": composite / limit,
@@ -300,26 +323,38 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
           control_steps: int = 200, render: bool = True, panel=(480, 384), render_frames: int = 60,
           nav_robots: int = 1000, nav_obstacles: int = 3, nav_repeats: int = 300,
           vector_envs: int = VECTOR_ENVS, vector_steps: int = 600, navground: bool = True,
-          compile: bool = True, timestep: float | None = None) -> dict:
-    """Every figure of the module docstring: {"figures": the JSON keys, "details": the rest}.
+          compile: bool = True, timestep: float | None = None, load_reader=None) -> dict:
+    """Every figure of the module docstring: {"figures": the JSON keys, "trust": what is not to be
+    quoted and the loads, "details": the rest}.
     navground False: no navground runs; compile False: no compile-cost subprocesses (NaN figures).
     timestep: the physics step of the world (None: the default 2 ms), the bare run's and the engine's
-    alike; navground keeps its own 10 ms."""
+    alike; navground keeps its own 10 ms. load_reader: a callable returning the load average (None:
+    /proc/loadavg's), read before and after each measurement."""
+    loads = bench_trust.LoadLog(load_reader)
     # first, in fresh processes, before this one's kernels are loaded
-    numba_cost = compile_cost() if compile else {"numba_compile_s": math.nan, "numba_cached_s": math.nan}
+    numba_cost = (loads.around("compile", compile_cost) if compile
+                  else {"numba_compile_s": math.nan, "numba_cached_s": math.nan})
     world = build_world(robot, n_opponents=3, timestep=timestep)
     with tempfile.TemporaryDirectory() as logs:
         engine = physics_and_closed_loop(world, trials, methods, repeats, threads, batch_size,
                                          control_steps, log_dir=logs, vector_envs=vector_envs,
-                                         vector_steps=vector_steps, navground=navground)
+                                         vector_steps=vector_steps, navground=navground, loads=loads)
         if render:
-            rend = render_figures(world, _longest_seed(logs, methods), panel, render_frames, repeats)
+            rend = render_figures(world, _longest_seed(logs, methods), panel, render_frames, repeats,
+                                  loads=loads)
         else:
             rend = {"render_fps": math.nan, "renderer_limit_fps": math.nan, "render_ratio": math.nan}
-    nav = bench_navigation.bench_navigation(nav_robots, nav_obstacles, nav_repeats)
+    nav = loads.around("navigation", bench_navigation.bench_navigation, nav_robots, nav_obstacles,
+                       nav_repeats)
     figures = {**{k: engine[k] for k in KEYS if k in engine}, **{k: rend[k] for k in KEYS if k in rend},
                "navigation_us_per_robot": nav["median_us_per_robot"], **numba_cost}
     figures = {k: figures[k] for k in KEYS}
+    cores = os.cpu_count() or 1
+    ceilings = {"closed_loop_ratio": (engine["budget"]["ceiling_ratio"], "the loop with no Python at all"),
+                "render_ratio": (1.0, "the bare renderer, doing only part of the render's work")}
+    trust = {"not_to_quote": bench_trust.not_to_quote(figures, loads, cores, ceilings),
+             "loads": {k: loads.span(*bench_trust.SOURCES[k]) for k in KEYS if k in bench_trust.SOURCES},
+             "ceilings": {k: c for k, (c, _) in ceilings.items()}, "cores": cores}
     details = {
         "methods": list(methods), "trials_per_method": trials, "repeats": repeats, "nsim": engine["nsim"],
         "vector_envs": engine["vector_envs"], "vector_steps": vector_steps,
@@ -331,12 +366,13 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
                                           / engine["straight_limit_steps_per_s"]),
         "in_step_share": engine["in_step_share"], "python_budget": engine["budget"],
         "outcomes": engine["outcomes"], "navground_outcomes": engine["navground_outcomes"],
+        "cpu_ms_per_sim_s": engine["cpu_ms_per_sim_s"], "navground": engine["navground"],
         "compiled": compiled_path(),
         "render": {k: v for k, v in rend.items() if k not in KEYS},
         "navigation": {"robots": nav_robots, "obstacles": nav_obstacles, "repeats": nav_repeats},
         "machine": machine(),
     }
-    return {"figures": figures, "details": details}
+    return {"figures": figures, "trust": trust, "details": details}
 
 
 def compiled_path() -> str:
@@ -388,14 +424,17 @@ def table(result: dict) -> str:
         ("cpu_ms_per_trial", f"{f['cpu_ms_per_trial']:.2f}",
          f"process CPU over the protocol trials, per trial (every thread; {d['compiled']} path)"),
         ("navground_cpu_ms_per_trial", f"{f['navground_cpu_ms_per_trial']:.2f}",
-         f"navground ORCA, kinematic, 10 ms steps, seeds 0-{d['trials_per_method'] - 1}, per trial"
-         if d["navground_outcomes"] else "not measured (pip install \"ovruf[navground]\")"),
+         f"navground's own world.update, ORCA, kinematic, 10 ms steps, seeds 0-{d['trials_per_method'] - 1},"
+         f" per trial" if d["navground_outcomes"] else "not measured (pip install \"ovruf[navground]\")"),
         ("cpu_ratio_vs_navground", f"{f['cpu_ratio_vs_navground']:.3f}",
-         "cpu_ms_per_trial over navground's; target < 1"),
+         "cpu_ms_per_trial over navground's: different work (dynamics at the physics step against "
+         "kinematics at 10 ms), not a race"),
         ("numba_compile_s", f"{f['numba_compile_s']:.2f}",
          "compiled kernels' first call in a fresh process, empty numba cache"),
         ("numba_cached_s", f"{f['numba_cached_s']:.2f}", "the same, loaded from the cache"),
     ]
+    flags = result["trust"]["not_to_quote"]
+    rows = [(k, v + (" !" if k in flags else "  "), note) for k, v, note in rows]
     w0 = max(len(r[0]) for r in rows)
     w1 = max(len(r[1]) for r in rows)
     lines = [f"{k:<{w0}}  {v:>{w1}}  {note}" for k, v, note in rows]
@@ -413,6 +452,12 @@ def table(result: dict) -> str:
         f"outcomes {d['outcomes']}",
         _budget_line(d["python_budget"]),
     ]
+    if d["navground_outcomes"]:
+        ng = d["navground"]
+        lines.append(f"CPU ms per simulated second: ovruf's trials {d['cpu_ms_per_sim_s']:.2f}; navground's "
+                     f"world.update {ng['cpu_ms_per_sim_s']:.2f}, with our runner around it "
+                     f"{ng['runner_ms_per_sim_s']:.2f} ({ng['runner_ms_per_trial']:.2f} ms a trial)")
+    lines += ["", *bench_trust.lines(flags)]
     return "\n".join(lines)
 
 
@@ -434,7 +479,9 @@ def main(argv=None) -> int:
                    help="3 methods x 20 protocol trials instead of the full 3 x 100, and 200 vector "
                    "env steps instead of 600")
     p.add_argument("--json", metavar="FILE", default=None,
-                   help="also write the figures to FILE as JSON, under the keys of the table")
+                   help="also write the figures to FILE as JSON, under the keys of the table, and "
+                   "under not_to_quote those measured at a load above the core count or above "
+                   "their ceiling, with why")
     p.add_argument("--repeats", type=int, default=3, help="timed runs of each measurement (default 3)")
     p.add_argument("--threads", type=int, default=None,
                    help="threads of the Batch, for the bare run and the engine alike (default: one per CPU)")
@@ -458,7 +505,7 @@ def main(argv=None) -> int:
     print(table(result))
     if a.json:
         with open(a.json, "w") as fh:
-            json.dump(result["figures"], fh, indent=2)
+            json.dump({**result["figures"], "not_to_quote": result["trust"]["not_to_quote"]}, fh, indent=2)
             fh.write("\n")
     return 0
 

@@ -107,7 +107,7 @@ def test_bench_json_file_has_exactly_the_keys(tmp_path, monkeypatch):
     out = tmp_path / "bench.json"
     assert mod.main(["--quick", "--no-render", "--json", str(out), "--threads", "1"]) == 0
     data = json.loads(out.read_text())
-    assert tuple(data) == mod.KEYS
+    assert tuple(data) == (*mod.KEYS, "not_to_quote")
     assert data["protocol_trials"] == 1
     assert all(math.isnan(data[k]) for k in ("render_fps", "renderer_limit_fps", "render_ratio"))
     assert data["physics_limit_steps_per_s"] > 0
