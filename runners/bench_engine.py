@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import os
 import time
 
 import mujoco.batch
@@ -40,8 +39,9 @@ CONSTANT_CONTROLS = (f"wheels: cruise torque (damping feed-forward of 0.35 m/s +
 
 
 def _cpu() -> float:
-    t = os.times()
-    return t.user + t.system
+    # the process's user + system time, every thread, as os.times() gives it but to the nanosecond
+    # rather than the 10 ms tick: short runs (bench_peers on a small budget) read 0 on the tick
+    return time.process_time()
 
 
 def physics_limit(nsim: int, threads: int | None = None, control_steps: int = 200, robot=None,

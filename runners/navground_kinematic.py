@@ -63,14 +63,15 @@ class KinematicTrial:
 
 
 def _clock_cost(n: int = 2000) -> float:
-    """What an empty bracket of two thread_time_ns reads measures, in seconds: each update's
-    bracket measures that much more than the update, so it is taken out."""
+    """What an empty bracket of two thread_time_ns reads measures, in seconds (the median, so that
+    an interrupt during the calibration does not count): each update's bracket measures that much
+    more than the update, so it is taken out."""
     clock = time.thread_time_ns
-    total = 0
+    spans = []
     for _ in range(n):
         t = clock()
-        total += clock() - t
-    return 1e-9 * total / n
+        spans.append(clock() - t)
+    return 1e-9 * float(np.median(spans))
 
 
 def timed_trial(kind: str, seed: int, dt: float, rotation_tau: float | None = None,
