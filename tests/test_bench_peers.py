@@ -1,7 +1,6 @@
 """runners/bench_peers.py: the contenders alternate, an absent peer is skipped with a message, and the
 installed peers run end to end on a tiny budget (no timing asserted)."""
 
-import importlib.util
 import json
 import math
 import sys
@@ -10,21 +9,14 @@ import mujoco
 import pytest
 from conftest import REPO
 
-PEERS = REPO / "runners" / "bench_peers.py"
+sys.path.insert(0, str(REPO / "runners"))  # the bench modules import their siblings
+import bench_peers  # noqa: E402
+
 ABSENT = "ovruf_no_such_peer_module"
 TINY = dict(seconds=0.01, seeds=1, nsim=2)
 
 
-def _load():
-    sys.path.insert(0, str(REPO / "runners"))  # bench_peers imports its sibling bench modules
-    spec = importlib.util.spec_from_file_location("bench_peers", PEERS)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["bench_peers"] = mod  # its dataclasses look their module up there
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def _falling_ball(mod, calls, name):
+def _falling_ball(calls, name):
     """A real MuJoCo contender: a free ball stepping at 2 ms; each call is logged with its budget."""
     model = mujoco.MjModel.from_xml_string(
         "<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>")
@@ -37,29 +29,28 @@ def _falling_ball(mod, calls, name):
             mujoco.mj_step(model, data)
             return 1, model.opt.timestep
 
-        return {f"{name} ball": mod._until_spent(step, budget.seconds)}
+        return {f"{name} ball": bench_peers._until_spent(step, budget.seconds)}
 
-    return mod.Contender(name, "mujoco", "", measure)
+    return bench_peers.Contender(name, "mujoco", "", measure)
 
 
 def test_an_absent_peer_is_skipped_with_a_message_and_never_measured():
-    mod = _load()
     calls = []
-    absent = mod.Contender("ghost", ABSENT, "pip install ghost", lambda b: calls.append("ghost") or {})
-    out = mod.peers([absent, _falling_ball(mod, calls, "ball")], mod.Budget(**TINY), repeats=1,
-                    load_reader=lambda: 0.0)
+    absent = bench_peers.Contender("ghost", ABSENT, "pip install ghost",
+                                   lambda b: calls.append("ghost") or {})
+    out = bench_peers.peers([absent, _falling_ball(calls, "ball")], bench_peers.Budget(**TINY), repeats=1,
+                            load_reader=lambda: 0.0)
     assert out["skipped"] == {"ghost": f"skipped: ghost is not installed ({ABSENT} cannot be imported; "
                                        "pip install ghost)"}
     assert "ghost" not in calls
     assert list(out["rows"]) == ["ball ball"]
-    assert out["skipped"]["ghost"] in mod.table(out)
+    assert out["skipped"]["ghost"] in bench_peers.table(out)
 
 
 def test_the_contenders_alternate_after_a_warm_up_and_each_row_has_both_units():
-    mod = _load()
     calls = []
-    contenders = [_falling_ball(mod, calls, "a"), _falling_ball(mod, calls, "b")]
-    out = mod.peers(contenders, mod.Budget(**TINY), repeats=3, load_reader=lambda: 0.0)
+    contenders = [_falling_ball(calls, "a"), _falling_ball(calls, "b")]
+    out = bench_peers.peers(contenders, bench_peers.Budget(**TINY), repeats=3, load_reader=lambda: 0.0)
     warm = min(TINY["seconds"], 0.05)
     # the warm-up round first, then rounds in turn, the order reversed every other round
     assert calls == [("a", warm), ("b", warm), ("a", 0.01), ("b", 0.01), ("b", 0.01), ("a", 0.01),
@@ -73,20 +64,19 @@ def test_the_contenders_alternate_after_a_warm_up_and_each_row_has_both_units():
 
 
 def test_a_row_measured_above_the_core_count_is_marked_not_to_be_quoted():
-    mod = _load()
-    out = mod.peers([_falling_ball(mod, [], "a")], mod.Budget(**TINY), repeats=1, load_reader=lambda: 99.0)
+    out = bench_peers.peers([_falling_ball([], "a")], bench_peers.Budget(**TINY), repeats=1,
+                            load_reader=lambda: 99.0)
     assert out["rows"]["a ball"]["not_to_quote"] == f"load average 99.00 above the {out['cores']} cores"
-    assert "not to be quoted: load average 99.00" in mod.table(out)
+    assert "not to be quoted: load average 99.00" in bench_peers.table(out)
 
 
 def test_every_installed_peer_runs_on_a_tiny_budget(tmp_path, capsys):
-    mod = _load()
     out_file = tmp_path / "peers.json"
-    assert mod.main(["--seconds", "0.01", "--seeds", "1", "--nsim", "2", "--methods", "ruf",
+    assert bench_peers.main(["--seconds", "0.01", "--seeds", "1", "--nsim", "2", "--methods", "ruf",
                      "--repeats", "1", "--json", str(out_file)]) == 0
     data = json.loads(out_file.read_text())
     printed = capsys.readouterr().out
-    peers = {c.peer for c in mod.CONTENDERS}
+    peers = {c.peer for c in bench_peers.CONTENDERS}
     measured = {r["peer"] for r in data["rows"].values()}
     assert measured | set(data["skipped"]) == peers and not measured & set(data["skipped"])
     assert "ovruf" in measured and "ovruf trials, 1 methods x 1 seeds" in data["rows"]
@@ -105,8 +95,7 @@ def test_every_installed_peer_runs_on_a_tiny_budget(tmp_path, capsys):
     (["--methods", "ruf,nosuch"], "--methods: "),
 ])
 def test_bad_flags_exit_2_with_a_message(argv, message, capsys):
-    mod = _load()
     with pytest.raises(SystemExit) as exc:
-        mod.main(argv)
+        bench_peers.main(argv)
     assert exc.value.code == 2
     assert message in capsys.readouterr().err

@@ -1,7 +1,6 @@
 """runners/bench.py flags what is not to be quoted: a figure measured at a load above the core count
 (the load reader is injected: a fake /proc/loadavg), and a ratio above its ceiling."""
 
-import importlib.util
 import json
 import math
 import os
@@ -9,20 +8,15 @@ import sys
 
 from conftest import REPO
 
-BENCH = REPO / "runners" / "bench.py"
+sys.path.insert(0, str(REPO / "runners"))  # the bench modules import their siblings
+import bench  # noqa: E402
+import bench_trust  # noqa: E402
+
 TINY = dict(trials=1, methods=("ruf",), repeats=1, control_steps=2, render=False, nav_robots=5,
             nav_repeats=2, vector_envs=0, navground=False, compile=False)
 # the figures the tiny run measures (render, vector env, navground and compile are off: NaN)
 MEASURED = {"physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
             "navigation_us_per_robot", "cpu_ms_per_trial"}
-
-
-def _load():
-    sys.path.insert(0, str(REPO / "runners"))  # bench.py imports its sibling bench modules
-    spec = importlib.util.spec_from_file_location("bench", BENCH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def _fake_loadavg(tmp_path, one_minute: float):
@@ -32,8 +26,6 @@ def _fake_loadavg(tmp_path, one_minute: float):
 
 
 def test_the_load_is_read_from_the_first_field_and_without_the_file_from_the_os(tmp_path):
-    _load()
-    import bench_trust
 
     assert bench_trust.read_load(str(_fake_loadavg(tmp_path, 7.25))) == 7.25
     assert bench_trust.read_load(str(tmp_path / "absent")) == os.getloadavg()[0]
@@ -41,20 +33,18 @@ def test_the_load_is_read_from_the_first_field_and_without_the_file_from_the_os(
 
 def test_a_run_whose_load_exceeds_the_cores_is_flagged_in_the_json_and_the_printout(tmp_path, monkeypatch,
                                                                                    capsys):
-    mod = _load()
-    import bench_trust
 
     cores = os.cpu_count()
     loadavg = _fake_loadavg(tmp_path, cores + 0.5)
-    real = mod.bench
+    real = bench.bench
 
     def tiny(**kw):  # main's sizes shrunk, with the load read from the fake file
         return real(threads=kw["threads"], load_reader=lambda: bench_trust.read_load(str(loadavg)),
                     **TINY)
 
-    monkeypatch.setattr(mod, "bench", tiny)
+    monkeypatch.setattr(bench, "bench", tiny)
     out = tmp_path / "bench.json"
-    assert mod.main(["--quick", "--no-render", "--json", str(out)]) == 0
+    assert bench.main(["--quick", "--no-render", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     flagged = data["not_to_quote"]
     assert set(flagged) == MEASURED  # not the count (protocol_trials) nor the figures never measured
@@ -67,21 +57,18 @@ def test_a_run_whose_load_exceeds_the_cores_is_flagged_in_the_json_and_the_print
 
 
 def test_a_quiet_run_is_not_flagged_and_its_ceiling_is_the_loop_with_no_python():
-    mod = _load()
-    result = mod.bench(load_reader=lambda: 0.0, **TINY)
+    result = bench.bench(load_reader=lambda: 0.0, **TINY)
     trust = result["trust"]
     # one repeat: the ratio is the closed loop against the same run's physics calls, never above
     assert trust["not_to_quote"] == {}
     assert trust["ceilings"]["closed_loop_ratio"] == result["details"]["python_budget"]["ceiling_ratio"]
     assert trust["loads"]["closed_loop_ratio"] == [0.0, 0.0]
     assert trust["loads"]["render_fps"] == []  # not measured: no reading
-    assert "every figure may be quoted" in mod.table(result)
-    assert "NOT TO BE QUOTED" not in mod.table(result)
+    assert "every figure may be quoted" in bench.table(result)
+    assert "NOT TO BE QUOTED" not in bench.table(result)
 
 
 def test_a_ratio_above_its_ceiling_is_flagged_at_any_load():
-    _load()
-    import bench_trust
 
     loads = bench_trust.LoadLog(lambda: 0.5)
     for name in ("physics_limit", "closed_loop", "render", "renderer_limit"):
@@ -103,8 +90,6 @@ def test_a_ratio_above_its_ceiling_is_flagged_at_any_load():
 
 
 def test_the_load_is_read_on_both_sides_of_each_measurement_even_one_that_fails():
-    _load()
-    import bench_trust
 
     readings = iter([1.0, 4.0, 2.0, 3.0])
     loads = bench_trust.LoadLog(lambda: next(readings))
