@@ -212,11 +212,9 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
                for lo, li in zip(loops, limits, strict=True)]
     vector = _median([x["vector_env_steps_per_s"] for x in vectors]) if vectors else math.nan
     cpu_ms = _median([1e3 * x["cpu_s"] / x["trials"] for x in loops])
-    ng_ms = _median([x["cpu_ms_per_trial"] for x in ngs]) if ngs else math.nan
-
-    def ng_median(key):
-        return _median([x[key] for x in ngs]) if ngs else math.nan
-
+    ng = {k: _median([x[k] for x in ngs]) if ngs else math.nan
+          for k in ("cpu_ms_per_trial", "cpu_ms_per_sim_s", "runner_ms_per_trial", "runner_ms_per_sim_s")}
+    ng_ms = ng.pop("cpu_ms_per_trial")
     return {
         "cpu_ms_per_trial": cpu_ms,
         "navground_cpu_ms_per_trial": ng_ms,
@@ -225,9 +223,7 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
         # per simulated second: the unit in which different trial lengths compare
         "cpu_ms_per_sim_s": _median([1e3 * x["cpu_s"] / (x["physics_steps"] * world.timestep)
                                      for x in loops]),
-        "navground": {"cpu_ms_per_sim_s": ng_median("cpu_ms_per_sim_s"),
-                      "runner_ms_per_trial": ng_median("runner_ms_per_trial"),
-                      "runner_ms_per_sim_s": ng_median("runner_ms_per_sim_s")},
+        "navground": ng,
         "physics_limit_steps_per_s": limit,
         "closed_loop_steps_per_s": loop,
         "closed_loop_ratio": loop / limit,
