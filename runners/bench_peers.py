@@ -187,16 +187,10 @@ def _gymnasium(budget: Budget) -> dict:
 def _navground(budget: Budget) -> dict:
     import navground_kinematic
 
-    dt = 0.01
-    c = navground_kinematic.cost("ORCA", budget.seeds, dt)
+    c = navground_kinematic.cost("ORCA", budget.seeds, dt=0.01)
     n, simulated = c["updates"], c["simulated_s"]
-    per_trial = 1e-3 * budget.seeds
-    return {
-        f"navground ORCA, world.update alone, {budget.seeds} seeds": Sample(
-            c["update_ms_per_trial"] * per_trial, n, simulated),
-        f"navground ORCA, with our runner, {budget.seeds} seeds": Sample(
-            c["runner_ms_per_trial"] * per_trial, n, simulated),
-    }
+    return {f"navground ORCA, world.update alone, {budget.seeds} seeds": Sample(c["update_s"], n, simulated),
+            f"navground ORCA, with our runner, {budget.seeds} seeds": Sample(c["runner_s"], n, simulated)}
 
 
 # IR-SIM ------------------------------------------------------------------------------------------

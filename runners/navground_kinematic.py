@@ -157,6 +157,7 @@ def cost(kind: str, seeds: int, dt: float = 0.01, rotation_tau: float | None = N
     update = sum(t.update_s for t in trials)
     runner = sum(t.runner_s for t in trials)
     return {"outcomes": outcomes, "updates": sum(t.updates for t in trials), "simulated_s": simulated,
+            "update_s": update, "runner_s": runner,
             "update_ms_per_trial": 1e3 * update / seeds, "runner_ms_per_trial": 1e3 * runner / seeds,
             "update_ms_per_sim_s": 1e3 * update / simulated if simulated else math.nan,
             "runner_ms_per_sim_s": 1e3 * runner / simulated if simulated else math.nan,
