@@ -225,7 +225,7 @@ def test_labels_that_would_break_a_table_or_a_line(tmp_path, capsys):
 def _robot_variant(tmp_path, name, old, new):
     from ovruf.sim.assets import model_path
 
-    text = model_path("robot.xml").read_text()
+    text = model_path("robots/default/robot.xml").read_text()
     assert text.count(old) == 1
     path = tmp_path / f"{name}.xml"
     path.write_text(text.replace(old, new))
@@ -345,7 +345,7 @@ def test_resume_refuses_an_edited_robot_file_with_or_without_run_json(tmp_path, 
     from ovruf.sim.assets import model_path
 
     robot = tmp_path / "mine.xml"
-    robot.write_text(model_path("robot.xml").read_text())
+    robot.write_text(model_path("robots/default/robot.xml").read_text())
     out = tmp_path / "run"
     argv = ["trials", "--methods", "ruf", "--robot", str(robot), "--out", str(out), "--no-logs"]
     assert main([*argv, "--trials", "2"]) == 0
@@ -375,7 +375,7 @@ def _robot_with_parts(home: Path) -> Path:
     lid = '<mujoco><asset><mesh name="lid" file="lid.obj"/></asset></mujoco>'
     (home / "parts" / "lid.xml").write_text(lid)
     (home / "lid.obj").write_text(_TETRA)
-    text = model_path("robot.xml").read_text()
+    text = model_path("robots/default/robot.xml").read_text()
     text = text.replace('<compiler angle="radian" autolimits="true"/>',
                         '<compiler angle="radian" autolimits="true"/>\n  <include file="parts/lid.xml"/>', 1)
     text = text.replace('<site name="imu"', '<geom type="mesh" mesh="lid" pos="0 0 0.136" contype="0" '

@@ -12,7 +12,7 @@ import pytest
 from ovruf.sim.assets import MODELS, ROBOTS
 from ovruf.sim.world import HOMES, build_world
 
-MODEL_FILES = sorted(MODELS.glob("*.xml"))
+MODEL_FILES = sorted([*MODELS.glob("*.xml"), *MODELS.glob("robots/*/*.xml")])
 DURATION = 2.0  # s
 
 
@@ -35,8 +35,10 @@ def _assert_quiet(data: mujoco.MjData, what: str) -> None:
     assert np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all(), what
 
 
-def test_models_directory_holds_the_field_the_opponent_and_the_bundled_robots():
-    assert {p.name for p in MODEL_FILES} == {"field.xml", "opponent.xml"} | {r.file for r in ROBOTS.values()}
+def test_models_directory_holds_the_field_the_opponent_and_a_folder_per_bundled_robot():
+    files = {str(p.relative_to(MODELS)) for p in MODEL_FILES}
+    assert files == {"field.xml", "opponent.xml"} | {r.file for r in ROBOTS.values()}
+    assert {p.name for p in (MODELS / "robots").iterdir()} == set(ROBOTS)
 
 
 @pytest.mark.parametrize("path", MODEL_FILES, ids=lambda p: p.name)
@@ -45,7 +47,7 @@ def test_model_compiles_and_steps_without_warnings(path):
     assert model.opt.timestep == pytest.approx(0.002)
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
-    if path.name in {r.file for r in ROBOTS.values()}:
+    if path in {r.path for r in ROBOTS.values()}:
         # a robot file has no floor: stepped alone it would only fall. The tests below step each
         # robot in the world, on the field's floor, and check it stays on its wheels.
         assert model.nbody > 1 and model.njnt > 2

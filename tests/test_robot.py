@@ -36,7 +36,7 @@ def _kinetic_yaw_inertia(model: mujoco.MjModel, free_joint: str | int) -> float:
 
 
 # ------------------------------------------------------------------------------------------------
-# The default robot, worked out by hand from models/robot.xml
+# The default robot, worked out by hand from models/robots/default/robot.xml
 
 
 def test_default_robot_derived_values_by_hand():

@@ -1,4 +1,4 @@
-"""The bundled robots (models/vss.xml, models/burger.xml beside the default): their derived figures
+"""The bundled robots (models/robots/vss, models/robots/burger beside the default): their derived figures
 against hand-worked numbers from their MJCF, their physics against closed-form bounds, protocol
 trials within the top speed, and `--robot NAME` in every command that takes a robot."""
 
@@ -39,7 +39,7 @@ def _ball_iz(m, r):
 
 
 def _vss():
-    """models/vss.xml by hand: masses, the parallel-axis yaw inertia about the axle's midpoint."""
+    """models/robots/vss/vss.xml by hand: masses, the parallel-axis yaw inertia about the axle's midpoint."""
     chassis, lid, wheel, skid = 0.15, 0.012, 0.018, 0.001
     iz = (_box_iz(chassis, 0.075, 0.048) + _box_iz(lid, 0.075, 0.075)
           + 2 * (_wheel_iz(wheel, 0.025, 0.008) + wheel * 0.0325**2)
@@ -51,7 +51,7 @@ def _vss():
 
 
 def _burger():
-    """models/burger.xml by hand: the ROBOTIS URDF's masses, the parallel-axis yaw inertia."""
+    """models/robots/burger/burger.xml by hand: the ROBOTIS URDF's masses, the parallel-axis yaw inertia."""
     body, scanner, wheel, caster = 0.82573504, 0.114, 0.02849894, 0.005
     iz = (_box_iz(body, 0.14, 0.14) + body * 0.032**2  # 0.032 m behind the axle
           + scanner * 0.055**2 / 2 + scanner * 0.017**2  # a cylinder about its own (vertical) axis
@@ -71,11 +71,11 @@ BY_HAND = {"vss": _vss(), "burger": _burger()}
 
 
 def test_the_registry_names_bundled_files_with_one_line_summaries():
-    assert list(ROBOTS)[0] == "default" and ROBOTS["default"].file == "robot.xml"
+    assert list(ROBOTS)[0] == "default" and ROBOTS["default"].file == "robots/default/robot.xml"
     assert set(BUNDLED) <= set(ROBOTS)
     for name, robot in ROBOTS.items():
         assert robot.name == name and is_robot_name(name)
-        assert robot.path.parent == MODELS and robot.path.is_file()
+        assert robot.path.parent == MODELS / "robots" / name and robot.path.is_file()
         assert robot.summary and "\n" not in robot.summary and len(robot.summary) < 90
 
 

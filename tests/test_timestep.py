@@ -192,7 +192,7 @@ def _springy_robot(tmp_path):
     which an explicit spring cannot integrate at 5 ms (700 x 0.005 > 2) but can at 2 ms (1.4 < 2)."""
     from ovruf.sim.assets import model_path
 
-    src = model_path("vss.xml").read_text()
+    src = model_path("robots/vss/vss.xml").read_text()
     antenna = ('<body name="antenna" pos="0 0 0.05"><joint name="antenna" type="hinge" axis="0 0 1" '
                'stiffness="0.49" armature="1e-6" damping="0"/><geom type="capsule" fromto="0 0 0 0.02 0 0" '
                'size="0.002" mass="0.0001" contype="0" conaffinity="0"/></body>\n      <site name="imu"')

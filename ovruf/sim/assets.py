@@ -44,11 +44,11 @@ class BundledRobot:
 ROBOTS: dict[str, BundledRobot] = {
     r.name: r
     for r in (
-        BundledRobot("default", "robot.xml",
+        BundledRobot("default", "robots/default/robot.xml",
                      "the protocol's robot: a RoboCup F180-size disc on two wheels and two casters"),
-        BundledRobot("vss", "vss.xml",
+        BundledRobot("vss", "robots/vss/vss.xml",
                      "an IEEE Very Small Size Soccer robot: a 7.5 cm cube on two wheels and two skids"),
-        BundledRobot("burger", "burger.xml",
+        BundledRobot("burger", "robots/burger/burger.xml",
                      "TurtleBot3 Burger-sized: a square body behind the axle, one rear caster"),
     )
 }

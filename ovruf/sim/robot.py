@@ -14,7 +14,7 @@ What is kept and what is dropped:
 - Two `motor` actuators, `left` and `right`, drive the wheel joints. Their gear is +1 or -1, so that
   a positive control drives the robot forward (+x of its body) whichever way a wheel axis points;
   their control range is the torque limit. Sensors on a site `imu` at the body origin report the
-  pose, velocities and wheel speeds (names as in models/robot.xml).
+  pose, velocities and wheel speeds (names as in models/robots/default/robot.xml).
 
 The robot's frame is its body frame at the file's configuration: +x forward, +z up; the left wheel
 is the one at +y. Its centre, for position, yaw inertia and body radius, is the body origin.
@@ -607,7 +607,7 @@ def _add_drive(spec, robot, names, signs, torque_limit) -> None:
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.ctrlrange = [-torque_limit, torque_limit]
 
-    # Reuse the file's own "imu" site when it sits at the body origin (models/robot.xml's does).
+    # Reuse the file's own "imu" site when it sits at the body origin (the default robot's does).
     site_name = SITE
     existing = spec.site(site_name)
     while existing is not None and not (existing.parent.name == robot.name and not np.any(existing.pos)):
