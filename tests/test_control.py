@@ -68,12 +68,6 @@ def test_bad_parameters_name_their_field(field, value):
         ControllerParams(**{field: value})
 
 
-def test_from_dict_rejects_unknown_keys_by_name():
-    assert ControllerParams.from_dict({"omega_n": 15}).omega_n == 15
-    with pytest.raises(ValueError, match="^omega:"):
-        ControllerParams.from_dict({"omega": 15})
-
-
 def test_a_robot_without_mass_is_refused_by_name():
     with pytest.raises(ValueError, match="^mass:"):
         resolve_gains(SimpleNamespace(**{**vars(ROBOT), "mass": 0.0}))

@@ -180,7 +180,9 @@ def test_navigator_orca_matches_its_agents():
         H = H + V * 0.01
         O = O + Vo * 0.01
     nav.reset([1])
-    assert nav._agents[1]._sim is None and nav._agents[0]._sim is not None
+    # the reset reaches the ORCA method's agent of trial 1 only: its simulator is built again
+    orca = nav._impl.agents
+    assert orca[1]._sim is None and orca[0]._sim is not None
 
 
 def test_navigator_steps_a_subset_of_its_trials_by_ids():

@@ -337,7 +337,10 @@ def test_wheel_axes_pointing_along_minus_y_still_drive_forward(tmp_path):
         view.set_wheel_torques(0.1, 0.1)
         mujoco.mj_step(world.model, data, 5)
     assert view.robot_forward_speed()[0] > 0.2
-    assert (view.wheel_speeds() > 0).all()
+    # both wheels turn forward, each against its joint's own axis: read through the named joints
+    wheels = (world.robot.left_wheel, world.robot.right_wheel)
+    speeds = [data.joint(f"robot/{name}").qvel[0] for name in wheels]
+    assert (np.array(speeds) * world.robot.wheel_signs > 0).all() and all(q < 0 for q in speeds)
     assert view.robot_position()[0, 0] > -0.9
 
 

@@ -30,6 +30,13 @@ def _start(world, data, start=(-1.5, 0.0), yaw=0.0, opp=None):
     return view
 
 
+def _wheel_speeds(world, data) -> np.ndarray:
+    """[left, right] wheel speeds, rad/s, positive driving forward: read through the named joints."""
+    robot = world.robot
+    return np.array([data.joint(f"robot/{name}").qvel[0] for name in (robot.left_wheel, robot.right_wheel)]
+                    ) * robot.wheel_signs
+
+
 def _drive(world, data, view, left, right, seconds):
     out = []
     for _ in range(int(round(seconds / DT_CONTROL))):
@@ -157,7 +164,7 @@ def test_opposite_torques_turn_in_place():
     rates = np.array([r for *_, r in trace])
     assert rates[-1] > 1.0  # right wheel forward, left back: counter-clockwise, positive yaw rate
     assert np.abs([v for _, _, v, _ in trace]).max() < 0.01
-    wheels = view.wheel_speeds()[0]
+    wheels = _wheel_speeds(world, data)
     assert wheels[0] < 0 < wheels[1]
 
 
@@ -172,7 +179,7 @@ def test_default_robot_top_speed_and_acceleration():
     assert speeds[9] / 0.1 >= 2.0  # m/s^2 over the first 0.1 s
     # the wheel speeds agree with rolling: v = rho * omega
     rho = world.robot.wheel_radius
-    assert view.wheel_speeds()[0].mean() * rho == pytest.approx(speeds[-1], rel=0.05)
+    assert _wheel_speeds(world, data).mean() * rho == pytest.approx(speeds[-1], rel=0.05)
 
 
 def test_car_drives_straight_and_turns(car_xml):
@@ -314,7 +321,7 @@ def test_opponents_pass_through_each_other():
 
 
 GETTERS = ("robot_position", "robot_yaw", "robot_yaw_rate", "robot_forward_speed", "robot_velocity",
-           "wheel_speeds", "opponent_positions", "opponent_velocities", "robot_opponent_contact",
+           "wheel_angles", "opponent_positions", "opponent_velocities", "robot_opponent_contact",
            "robot_opponent_contacts", "robot_wall_contact")
 
 

@@ -58,7 +58,6 @@ class Navigator:
             raise UserError(f"method {self.info.name}: factory(params, n) returned {self._impl!r}, which "
                             "has no step(obs); a stateless function takes (obs, params)")
         self._reset = getattr(self._impl, "reset", None)
-        self._agents = getattr(self._impl, "agents", None)  # ORCA's, for tests
         self._allowed = np.array(list(self.info.case_names), dtype=np.int64)
         # the built-in field functions are called as they are (the factory's object is the same
         # function behind an Obs); a clock is built for the methods that may read it

@@ -16,7 +16,7 @@ state, one entry per trial.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -84,16 +84,6 @@ class ControllerParams:
         if not isinstance(self.damping_feedforward, bool):
             raise ValueError(f"damping_feedforward: must be true or false, got "
                              f"{quote(self.damping_feedforward)}")
-
-    @classmethod
-    def from_dict(cls, values: dict) -> ControllerParams:
-        """Parameters from a mapping (a TOML table, say); unknown keys are a ValueError naming them."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            known_list = ", ".join(sorted(known))
-            raise ValueError(f"{unknown[0]}: unknown controller parameter (known: {known_list})")
-        return cls(**values)
 
 
 @dataclass(frozen=True)

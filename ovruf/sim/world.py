@@ -141,7 +141,6 @@ class _Columns:
         self.free_qpos0 = model.qpos0[self.free_qpos].copy()
         wheels = [model.joint(p + n) for n in (info.left_wheel, info.right_wheel)]
         self.wheel_qpos = np.array([j.qposadr[0] for j in wheels])
-        self.wheel_qvel = np.array([j.dofadr[0] for j in wheels])
         self.wheel_sign = np.array(info.wheel_signs)
         self.wheel_ctrl = np.array(
             [model.actuator_ctrladr[model.actuator(p + side).id] for side in ("left", "right")])
@@ -282,10 +281,6 @@ class WorldView:
     def wheel_angles(self) -> np.ndarray:
         """(n, 2) [left, right] wheel angles, rad, growing as the robot drives forward."""
         return self._qpos[:, self._c.wheel_qpos] * self._c.wheel_sign
-
-    def wheel_speeds(self) -> np.ndarray:
-        """(n, 2) [left, right] wheel speeds, rad/s, positive driving forward."""
-        return self._qvel[:, self._c.wheel_qvel] * self._c.wheel_sign
 
     # -- opponents -------------------------------------------------------------------------------
 
