@@ -79,8 +79,8 @@ KEYS = ("physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_rat
         "vector_env_steps_per_s", "vector_env_ratio", "cpu_ms_per_trial", "navground_cpu_ms_per_trial",
         "cpu_ratio_vs_navground", "numba_compile_s", "numba_cached_s")
 METHODS = ("ruf", "fruf", "ovruf")
-TARGET_RATIO = 0.9  # issue 6's closed_loop_ratio target
-TARGET_ENV_RATIO = 0.7  # issue 16's vector_env_ratio target, with 256 sub-envs
+TARGET_RATIO = 0.9  # the closed_loop_ratio the engine is held to (docs/performance.md)
+TARGET_ENV_RATIO = 0.7  # the vector_env_ratio the vector env is held to, with 256 sub-envs
 VECTOR_ENVS = 256
 
 

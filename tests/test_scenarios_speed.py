@@ -1,5 +1,5 @@
 """protocol_scenario on plain floats and opponent_states by binary search give, bit for bit, what the
-numpy-vector versions they replaced gave (issue 6: same draws, same scenes, faster)."""
+numpy-vector versions they replaced gave: the same draws, the same scenes."""
 
 import math
 

@@ -1,4 +1,6 @@
-"""The engine's fast paths give the records of the plain ones (issue 6: same seed, same record)."""
+"""The engine's fast paths give what the plain ones give, bit for bit: a World built once runs the same
+trials as one built for the run (same seed, same record), the yaw rate without cross products is the
+rotation's, and yaw and rate from one read are the two getters'."""
 
 import numpy as np
 
