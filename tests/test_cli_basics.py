@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import mujoco
+import numpy as np
 import pytest
 
 import ovruf
@@ -67,12 +68,22 @@ def test_progress_bar_only_on_a_terminal_and_when_wanted(tmp_path, monkeypatch, 
     assert ("trial/s" in err.getvalue() or "1/1" in err.getvalue()) == drawn
 
 
-def test_sweep_and_render_take_no_progress():
-    from ovruf.cli import build_parser
-
-    for command in ("trials", "reproduce", "sweep", "render"):
-        sub = build_parser()._subparsers._group_actions[0].choices[command]
-        assert "--no-progress" in sub._option_string_actions, command
+@pytest.mark.parametrize("command", ["sweep", "render"])
+def test_sweep_and_render_draw_their_bar_on_a_terminal_and_none_with_no_progress(tmp_path, monkeypatch,
+                                                                                    command):
+    # each run with a terminal for stderr: tqdm's bar, its unit per second, is there without the flag
+    config = tmp_path / "sweep.toml"
+    config.write_text('method = "ruf"\nseeds = {count = 1}\n[grid]\nR = [0.8]\n')
+    argv = {"sweep": ["sweep", "--config", str(config)],
+            "render": ["render", "--methods", "ruf", "--fps", "2", "--duration", "1", "--panel", "64x64"]}
+    unit = {"sweep": "trial/s", "render": "frame/s"}[command]
+    for flag, drawn in (([], True), (["--no-progress"], False)):
+        err = _Terminal()
+        monkeypatch.setattr(sys, "stderr", err)
+        out = tmp_path / f"{command}{len(flag)}"
+        target = [str(out) + ".mp4"] if command == "render" else [str(out)]
+        assert main([*argv[command], "--out", *target, *flag]) == 0
+        assert (unit in err.getvalue()) == drawn, (flag, err.getvalue()[-300:])
 
 
 def test_a_fixed_scene_runs_once_and_reports_no_interval(tmp_path, capsys):
@@ -175,4 +186,10 @@ def test_render_works_without_mujoco_gl_set(tmp_path):
                         "--duration", "1", "--panel", "64x64", "--out", str(out), "--no-progress"],
                        capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr[-1500:]
-    assert out.stat().st_size > 0
+    # an H.264 video of 2 frames (1 s at 2 fps) of one 64 x 64 panel, which shows the field: not blank
+    import imageio.v2 as imageio
+
+    with imageio.get_reader(str(out), format="FFMPEG") as reader:
+        assert reader.get_meta_data()["codec"] == "h264"
+        frames = np.stack(list(reader.iter_data()))
+    assert frames.shape == (2, 64, 64, 3) and frames.std() > 5

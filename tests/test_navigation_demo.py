@@ -80,7 +80,21 @@ def test_demo_bad_method_exits_2_without_traceback():
     assert r.returncode == 2 and "unknown method 'nope'" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_demo_help():
-    r = subprocess.run([sys.executable, "-m", "ovruf.cli", "demo", "--help"], capture_output=True, text=True)
-    assert r.returncode == 0 and "one per case" in " ".join(r.stdout.split())
-    assert "--method" in r.stdout
+def _demo(*argv):
+    r = subprocess.run([sys.executable, "-m", "ovruf.cli", "demo", *argv], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return r.stdout
+
+
+def test_demo_does_what_its_help_says():
+    # the help promises one scene per case and OV-RUF by default: the command, run as a user runs it,
+    # prints a row per scene, every case among them, and the same table as --method ovruf
+    said = " ".join(_demo("--help").split())
+    assert "one per case" in said and "(default ovruf)" in said
+    out = _demo()
+    assert out == _demo("--method", "ovruf") != _demo("--method", "ruf")
+    assert out.startswith("method ovruf")
+    rows = _rows(out)
+    assert len(rows) == len(SCENES)
+    cases = {int(ov_ruf(ROBOT, TARGET, O, Vo)[1]) for _, O, Vo in SCENES}
+    assert cases == {1, 2, 3, 4, 5} and all(any(f"  {c}  " in row for row in rows) for c in cases)

@@ -103,13 +103,31 @@ def test_protocol_draw_matches_the_spec_step_by_step(seed):
     np.testing.assert_allclose(got_v[~near_wall], want_v[~near_wall], atol=1e-12)
 
 
-def test_some_protocol_paths_bounce():
-    # The reflection must actually be exercised: some early seed has more stored pieces than draws.
+def test_every_extra_piece_of_a_protocol_path_is_a_bounce_off_a_wall():
+    # A stored path has more pieces than draws only where an opponent bounces: each extra piece starts
+    # on a wall, with the velocity's component across that wall reversed and the other one kept, and
+    # no piece leaves the field. Some early seed must bounce, or the reflection goes unexercised.
     bounced = 0
     for seed in range(40):
         _, _, _, moves = reference_draw(seed, 3)
-        s = protocol_scenario(seed, 3)
-        bounced += sum(len(o.segments) > len(m) for o, m in zip(s.opponents, moves, strict=True))
+        for path, drawn in zip(protocol_scenario(seed, 3).opponents, moves, strict=True):
+            p = np.array(path.start)
+            reflections = 0
+            for piece, after in zip(path.segments, path.segments[1:] + (None,), strict=True):
+                p = p + np.array(piece.velocity) * piece.duration
+                assert np.all(p >= LO - 1e-9) and np.all(p <= HI + 1e-9), (seed, p)
+                if after is None:
+                    continue
+                v, w = np.array(piece.velocity), np.array(after.velocity)
+                flipped = (w == -v) & (v != 0)
+                if flipped.any() and np.all(flipped | (w == v)):
+                    reflections += 1
+                    at_wall = np.isclose(p, LO, atol=1e-9) | np.isclose(p, HI, atol=1e-9)
+                    assert np.all(at_wall[flipped]), (seed, p)
+                    # it turns back into the field
+                    assert np.all(np.where(p[flipped] > 0, w[flipped] < 0, w[flipped] > 0)), (seed, p, w)
+            assert reflections == len(path.segments) - len(drawn), seed
+            bounced += reflections
     assert bounced > 0
 
 
