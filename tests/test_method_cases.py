@@ -168,8 +168,9 @@ def test_the_field_plot_colours_and_keys_the_methods_own_cases(method, tmp_path,
 
 
 def test_a_log_without_case_colours_takes_the_registrys_else_the_user_palette():
-    """Logs written before the meta carried colours: the registry's entry when its cases are the
-    log's, the user palette for a method this process does not know; no cases at all: OV-RUF's."""
+    """A log whose meta carries no colours (one written by hand): the registry's entry when its cases
+    are the log's, the user palette for a method this process does not know; no cases at all: none,
+    so a case box shows its number on grey."""
     from ovruf.errors import UserError
     from ovruf.video.render import TrialLog
 
@@ -183,7 +184,9 @@ def test_a_log_without_case_colours_takes_the_registrys_else_the_user_palette():
         1: tuple(CASE_RGB[1]), 5: tuple(CASE_RGB[5])}
     assert log({"method": "gone", "cases": {"1": "a", "4": "b"}}).case_colours == {
         1: PLUGIN_CASE_RGB[0], 4: PLUGIN_CASE_RGB[1]}
-    old = log({})
-    assert old.case_colours[2] == tuple(CASE_RGB[2]) and old.case_names[2] == "2 reactive, interfering"
+    bare = log({})
+    assert bare.case_colours == {} and bare.case_names == {}
+    with pytest.raises(UserError, match="meta cases"):
+        _ = log({"cases": ["inside R"]}).case_names
     with pytest.raises(UserError, match="case_colours"):
         _ = log({"cases": {"1": "a"}, "case_colours": {"1": "red"}}).case_colours

@@ -26,8 +26,6 @@ import numpy as np  # noqa: E402
 from ovruf.errors import UserError  # noqa: E402
 from ovruf.navigation import METHODS, OVRUFParams  # noqa: E402
 from ovruf.navigation.palette import (
-    CASE_NAMES,
-    CASE_RGB,
     case_rgb,
     default_case_colours,
 )  # noqa: E402
@@ -93,7 +91,8 @@ class TrialLog:
 
     @property
     def behavior(self) -> str:
-        """What the opponents did (ovruf.opponents.behaviors); a log of an older ovruf: scripted."""
+        """What the opponents did (ovruf.opponents.behaviors), from the meta; a log written by hand that
+        names none ran the trials' default, scripted."""
         return str(self.meta.get("opponent_behavior") or "scripted")
 
     @property
@@ -115,20 +114,22 @@ class TrialLog:
     @property
     def case_names(self) -> dict[int, str]:
         """The method's own cases, {number: "number name"}, from the meta (the engine writes them);
-        an older log without them has OV-RUF's. {} for a method without cases."""
-        cases = self.meta.get("cases")
+        {} for a method without cases, or a log that names none: its case boxes show the number."""
+        return {int(c): f"{c} {name}" for c, name in self._cases.items()}
+
+    @property
+    def _cases(self) -> dict:
+        cases = self.meta.get("cases", {})
         if not isinstance(cases, dict):
-            return dict(CASE_NAMES)
-        return {int(c): f"{c} {name}" for c, name in cases.items()}
+            raise UserError(f"{self.source}: meta cases is not a JSON object {{number: name}}")
+        return cases
 
     @cached_property  # read every frame: worked out once
     def case_colours(self) -> dict[int, tuple[float, float, float]]:
         """The method's own colour of each case, {number: rgb}: the meta's (the engine writes them),
-        else its registry entry's, else the user palette's over the meta's cases; an older log
-        without cases in its meta has OV-RUF's."""
-        cases = self.meta.get("cases")
-        if not isinstance(cases, dict):
-            return {c: tuple(CASE_RGB[c]) for c in CASE_NAMES}
+        else its registry entry's, else the user palette's over the meta's cases ({} for none: a case
+        it does not name is grey)."""
+        cases = self._cases
         colours = self.meta.get("case_colours")
         if isinstance(colours, dict):
             try:
