@@ -50,7 +50,7 @@ def _cpu() -> float:
 
 def bare_fps(world, panel: tuple[int, int], frames: int) -> tuple[float, float]:
     """One panel's rate of a bare Renderer, update_scene + render and nothing else: (wall, CPU) fps."""
-    from ovruf.video.render import _top_camera
+    from ovruf.video.overlay import top_camera
 
     model = world.model
     w, h = panel
@@ -58,7 +58,7 @@ def bare_fps(world, panel: tuple[int, int], frames: int) -> tuple[float, float]:
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), h)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    camera = _top_camera(model)
+    camera = top_camera(model)
     buf = np.empty((h, w, 3), np.uint8)
     with mujoco.Renderer(model, height=h, width=w) as r:
         r.update_scene(data, camera=camera)

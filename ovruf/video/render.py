@@ -6,6 +6,9 @@ and draws the scene from the field's `top` camera with one offscreen `mujoco.Ren
 panels. Overlays are MuJoCo geoms appended to the renderer's scene (trail, target, R and r rings) and
 text from a cached glyph atlas, so no per-frame matplotlib. Frames stream into imageio's ffmpeg writer
 (H.264) as they are made.
+
+This module replays and writes; a log is read by ovruf.video.triallog, and the overlays are drawn by
+ovruf.video.overlay.
 """
 
 from __future__ import annotations
@@ -14,40 +17,33 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import json  # noqa: E402
 import re  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
-from functools import cached_property  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ovruf.errors import UserError  # noqa: E402
-from ovruf.navigation import METHODS, OVRUFParams  # noqa: E402
-from ovruf.navigation.palette import (
-    case_rgb,
-    default_case_colours,
-)  # noqa: E402
+from ovruf.navigation.palette import case_rgb  # noqa: E402
 from ovruf.protocol import TIME_LIMIT  # noqa: E402
-from ovruf.scenes.scenarios import scene_caption  # noqa: E402
 from ovruf.sim.world import WorldView, build_world  # noqa: E402
 from ovruf.trial.outcomes import colour as outcome_colour  # noqa: E402
 from ovruf.util.atomic import atomic_path  # noqa: E402
 from ovruf.util.terminal import progress_bar  # noqa: E402
 from ovruf.video.glyphs import GlyphAtlas, blit  # noqa: E402
+from ovruf.video.overlay import RING_SEGMENTS, Overlay, line_gain, top_camera  # noqa: E402
+from ovruf.video.triallog import TrialLog  # noqa: E402
 
 MACRO_BLOCK = 16  # H.264 macroblock: imageio-ffmpeg would silently rescale other sizes
 # 10 minutes at 60 fps: far past any trial (a panel holds its last frame once its trial ends), and a
 # bound on what a mistyped --duration can make the renderer do
 MAX_FRAMES = 36_000
-RING_SEGMENTS = 32
 TRAIL_STEP = 0.04  # m of path between trail vertices: bounds the geom count whatever the duration
 OPP_TRAIL_STEP = 0.1  # m; opponents move straight between turns, a coarser trail is as faithful
 OPP_TRAIL_RGBA = (0.85, 0.2, 0.15, 1.0)
 HEADING_LENGTH = 0.4  # m, the arrow of F from the robot's centre (its first 0.1 m under the robot)
 HEADING_RGBA = (1.0, 1.0, 1.0, 1.0)
-OVERLAY_Z = 0.004  # m above the floor, under the bodies
 
 
 def parse_panel(text) -> tuple[int, int]:
@@ -65,262 +61,6 @@ def parse_panel(text) -> tuple[int, int]:
                 "(H.264 macroblocks; ffmpeg would otherwise rescale the frame)"
             )
     return w, h
-
-
-@dataclass(frozen=True)
-class TrialLog:
-    """One trial's log (docs/internals.md, 'Trial log'), with its meta parsed."""
-
-    t: np.ndarray
-    robot_pose: np.ndarray
-    opp_pos: np.ndarray
-    case: np.ndarray
-    obstacle: np.ndarray
-    target: np.ndarray
-    meta: dict
-    source: str
-    F: np.ndarray | None = None  # (N, 2) the method's heading, when the log has it
-
-    @property
-    def label(self) -> str:
-        return str(self.meta.get("label") or self.meta.get("method") or Path(self.source).stem)
-
-    @property
-    def outcome(self) -> str:
-        return str(self.meta.get("outcome") or "")
-
-    @property
-    def behavior(self) -> str:
-        """What the opponents did (ovruf.opponents.behaviors), from the meta; a log written by hand that
-        names none ran the trials' default, scripted."""
-        return str(self.meta.get("opponent_behavior") or "scripted")
-
-    @property
-    def scene(self) -> str:
-        """The panel's scene and seed in words (scenarios.scene_caption), from the meta."""
-        scene = self.meta.get("scenario")
-        name = scene.get("name") if isinstance(scene, dict) else None
-        seed = self.meta.get("seed")
-        return scene_caption(name if isinstance(name, str) else None, seed if isinstance(seed, int) else None,
-                             seeded=self.behavior != "scripted")
-
-    @property
-    def rings(self) -> tuple[float, float]:
-        """(r, R) drawn around the obstacle answered to: the meta's (the engine writes Method.rings
-        there), else OV-RUF's defaults, as Method.rings falls back for a method without radii."""
-        default = OVRUFParams()
-        return float(self.meta.get("r", default.r)), float(self.meta.get("R", default.R))
-
-    @property
-    def case_names(self) -> dict[int, str]:
-        """The method's own cases, {number: "number name"}, from the meta (the engine writes them);
-        {} for a method without cases, or a log that names none: its case boxes show the number."""
-        return {int(c): f"{c} {name}" for c, name in self._cases.items()}
-
-    @property
-    def _cases(self) -> dict:
-        cases = self.meta.get("cases", {})
-        if not isinstance(cases, dict):
-            raise UserError(f"{self.source}: meta cases is not a JSON object {{number: name}}")
-        return cases
-
-    @cached_property  # read every frame: worked out once
-    def case_colours(self) -> dict[int, tuple[float, float, float]]:
-        """The method's own colour of each case, {number: rgb}: the meta's (the engine writes them),
-        else its registry entry's, else the user palette's over the meta's cases ({} for none: a case
-        it does not name is grey)."""
-        cases = self._cases
-        colours = self.meta.get("case_colours")
-        if isinstance(colours, dict):
-            try:
-                return {int(c): _rgb(v) for c, v in colours.items()}
-            except (TypeError, ValueError):
-                raise UserError(f"{self.source}: meta case_colours holds a colour that is not 3 "
-                                "numbers in [0, 1]") from None
-
-        info = METHODS.get(str(self.meta.get("method")))
-        if info is not None and {str(c): name for c, name in info.cases} == cases:
-            return info.case_rgb
-        return default_case_colours(int(c) for c in cases)
-
-    @property
-    def t_end(self) -> float:
-        return float(self.t[-1]) if len(self.t) else 0.0
-
-    @classmethod
-    def load(cls, log) -> TrialLog:
-        if isinstance(log, TrialLog):
-            return log
-        source = "<dict>"
-        if not isinstance(log, dict):
-            source = str(log)
-            try:
-                with np.load(source, allow_pickle=False) as z:
-                    log = {k: z[k] for k in z.files}
-            except FileNotFoundError:
-                raise UserError(f"{source}: trial log not found") from None
-            except Exception as exc:  # a cut or corrupt zip fails in zipfile, in zlib or in numpy
-                raise UserError(f"{source}: not a readable .npz trial log ({type(exc).__name__}: "
-                                f"{' '.join(str(exc).split())[:120]})") from None
-        missing = [k for k in ("t", "robot_pose", "opp_pos", "case", "target") if k not in log]
-        if missing:
-            raise UserError(f"{source}: trial log lacks field(s) {', '.join(missing)}")
-        meta = log.get("meta", {})
-        if isinstance(meta, np.ndarray):
-            meta = meta.item() if meta.shape == () else str(meta)
-        if isinstance(meta, bytes):
-            meta = meta.decode()
-        if isinstance(meta, str):
-            try:
-                meta = json.loads(meta) if meta else {}
-            except json.JSONDecodeError:
-                raise UserError(f"{source}: field meta is not JSON") from None
-        if not isinstance(meta, dict):
-            raise UserError(f"{source}: field meta is not a JSON object")
-
-        def field(key, shape, dtype=float, default=None):
-            """log[key] as `shape` (-1: any length), finite; a UserError naming the field otherwise."""
-            value = log.get(key, default)
-            try:
-                array = np.asarray(value, dtype=dtype)
-                if array.size == 0:  # reshape cannot infer the -1 of an empty array
-                    shape = tuple(0 if s == -1 else s for s in shape)
-                array = array.reshape(shape)
-            except (ValueError, TypeError):
-                got = getattr(np.asarray(value), "shape", "?")
-                raise UserError(f"{source}: field {key} has shape {got}, expected "
-                                f"{tuple('K' if s == -1 else s for s in shape)}") from None
-            if array.dtype.kind == "f" and not np.all(np.isfinite(array)):
-                raise UserError(f"{source}: field {key} holds NaN or infinite values")
-            return array
-
-        t = field("t", (-1,))
-        n = len(t)
-        if n == 0:
-            raise UserError(f"{source}: trial log has no steps")
-        if np.any(np.diff(t) <= 0):
-            raise UserError(f"{source}: field t must increase step by step")
-        return cls(
-            t=t,
-            robot_pose=field("robot_pose", (n, 3)),
-            opp_pos=field("opp_pos", (n, -1, 2)),  # a scene may have no opponents
-            case=field("case", (n,), np.int64),
-            obstacle=field("obstacle", (n,), np.int64, np.full(n, -1)),
-            target=field("target", (2,)),
-            meta=dict(meta),
-            source=source,
-            F=field("F", (n, 2)) if "F" in log else None,
-        )
-
-
-def _rgb(value) -> tuple[float, float, float]:
-    rgb = tuple(float(v) for v in value)
-    if len(rgb) != 3 or not all(0.0 <= v <= 1.0 for v in rgb):
-        raise ValueError(value)
-    return rgb  # type: ignore[return-value]
-
-
-def _top_camera(model) -> mujoco.MjvCamera:
-    cam = mujoco.MjvCamera()
-    cid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "top")
-    if cid < 0:
-        names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) or "" for i in range(model.ncam)]
-        tops = [i for i, n in enumerate(names) if n.endswith("top")]
-        cid = tops[0] if tops else -1
-    if cid >= 0:
-        cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
-        cam.fixedcamid = cid
-    else:
-        # No top camera in a user's world: look straight down on the 5 x 4 m field.
-        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-        cam.lookat[:] = (0.0, 0.0, 0.0)
-        cam.distance = 6.5
-        cam.azimuth = 90.0
-        cam.elevation = -90.0
-    return cam
-
-
-class _Overlay:
-    """Appends overlay geoms to an MjvScene after update_scene (which resets scene.ngeom)."""
-
-    _EYE = np.eye(3).ravel()
-
-    def __init__(self, scene: mujoco.MjvScene, line_px: float, line_gain: float = 1.0):
-        self.scene = scene
-        self.line_px = float(line_px)
-        # Lines are lit like surfaces facing the lights, so MuJoCo brightens them by a fixed factor
-        # (2x under the default lights); dividing it out makes a line show its case's true colour.
-        self.line_gain = max(float(line_gain), 1e-3)
-        self._rgba = np.ones(4)
-        ang = np.linspace(0.0, 2.0 * np.pi, RING_SEGMENTS + 1)
-        self.circle = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
-        self._a = np.zeros(3)
-        self._b = np.zeros(3)
-        self._size = np.zeros(3)
-        self._pos = np.zeros(3)
-
-    @staticmethod
-    def _flat(g) -> None:
-        # Overlays are annotations, not objects: unlit colour, no highlight, no reflection.
-        g.emission = 0.25
-        g.specular = 0.0
-        g.shininess = 0.0
-        g.reflectance = 0.0
-        g.castshadow = 0
-
-    def _next(self):
-        s = self.scene
-        if s.ngeom >= s.maxgeom:
-            return None
-        g = s.geoms[s.ngeom]
-        s.ngeom += 1
-        return g
-
-    def line(self, p, q, rgba, width=None, z=OVERLAY_Z):
-        g = self._next()
-        if g is None:
-            return
-        c = self._rgba
-        c[:3] = rgba[:3]
-        c[:3] /= self.line_gain
-        np.minimum(c, 1.0, out=c)
-        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, self._size, self._pos, self._EYE, c)
-        self._flat(g)
-        self._a[0], self._a[1], self._a[2] = p[0], p[1], z
-        self._b[0], self._b[1], self._b[2] = q[0], q[1], z
-        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, self.line_px if width is None else width,
-                             self._a, self._b)
-
-    def polyline(self, pts, rgba, width=None, z=OVERLAY_Z):
-        """Segments between consecutive points; `rgba` one colour, or one row per segment."""
-        rows = np.ndim(rgba) == 2
-        for i in range(len(pts) - 1):
-            self.line(pts[i], pts[i + 1], rgba[i] if rows else rgba, width, z)
-
-    def arrow(self, start, direction, length, rgba, width=None):
-        """A flat arrow: shaft and two head strokes, all lines."""
-        tip = start + length * direction
-        self.line(start, tip, rgba, width)
-        c, s = np.cos(2.6), np.sin(2.6)  # head strokes 149 degrees off the shaft
-        for sign in (1.0, -1.0):
-            back = (c * direction[0] - sign * s * direction[1], sign * s * direction[0] + c * direction[1])
-            self.line(tip, (tip[0] + 0.25 * length * back[0], tip[1] + 0.25 * length * back[1]), rgba, width)
-
-    def ring(self, center, radius, rgba, width=None):
-        pts = center + radius * self.circle
-        for i in range(RING_SEGMENTS):
-            self.line(pts[i], pts[i + 1], rgba, width)
-
-    def disc(self, center, radius, rgba, z=OVERLAY_Z):
-        g = self._next()
-        if g is None:
-            return
-        self._size[:] = (radius, radius, 0.001)
-        self._pos[:] = (center[0], center[1], z)
-        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CYLINDER, self._size, self._pos, self._EYE, rgba)
-        self._flat(g)
-        self._size[:] = 0.0
-        self._pos[:] = 0.0
 
 
 @dataclass
@@ -367,7 +107,7 @@ class ComparisonRenderer:
         model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), self.width)
         model.vis.global_.offheight = max(int(model.vis.global_.offheight), self.height)
         self.model = model
-        self.camera = _top_camera(model)
+        self.camera = top_camera(model)
         # Trails are fixed by the log, not by the frames drawn: the same at any fps and frame order.
         trails = [_trail_vertices(lg.robot_pose[:, :2], TRAIL_STEP) for lg in self.logs]
         cap = max(len(rows) for rows in trails) + 1  # the vertices, and the line on to the robot
@@ -384,8 +124,8 @@ class ComparisonRenderer:
                 "or import ovruf.video.render before mujoco"
             ) from None
         line_px = max(2.0, self.height / 128.0)
-        self.overlay = _Overlay(self.renderer.scene, line_px=line_px,
-                                line_gain=_line_gain(self.renderer, model, self.camera, line_px))
+        self.overlay = Overlay(self.renderer.scene, line_px=line_px,
+                               line_gain=line_gain(self.renderer, model, self.camera, line_px))
         self.frame = np.zeros((self.height, self.width * len(self.logs), 3), np.uint8)
         self._panel_buf = np.empty((self.height, self.width, 3), np.uint8)
         self.panels = []
@@ -515,30 +255,6 @@ class ComparisonRenderer:
 
     def __exit__(self, *exc):
         self.close()
-
-
-def _line_gain(renderer: mujoco.Renderer, model, camera, line_px: float) -> float:
-    """How much the scene's lights brighten an overlay line: one calibration render at start-up.
-
-    A mid-grey line is drawn across the field centre; the ratio of its rendered colour to its rgba is
-    the gain (1 if the line cannot be found, e.g. a camera that does not see the centre).
-    """
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    renderer.update_scene(data, camera=camera)
-    base = renderer.render().astype(np.float32)
-    ov = _Overlay(renderer.scene, line_px=max(line_px, 4.0))
-    grey = 0.2
-    for dy in (-0.3, 0.0, 0.3):
-        ov.line((-1.5, dy), (1.5, dy), (grey, grey, grey, 1.0))
-    img = renderer.render().astype(np.float32)
-    changed = np.abs(img - base).sum(-1) > 6.0
-    if changed.sum() < 10:
-        return 1.0
-    values = img[changed]
-    # Pixels fully covered by the line (not anti-aliased edges): the brightest half.
-    v = np.median(np.sort(values.mean(-1))[len(values) // 2:])
-    return float(np.clip(v / (255.0 * grey), 0.25, 4.0))
 
 
 def _trail_vertices(xy: np.ndarray, step: float) -> np.ndarray:
