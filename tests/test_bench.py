@@ -1,4 +1,6 @@
-"""runners/bench.py: the smallest configuration runs end to end and reports every key (no timing asserted)."""
+"""runners/bench.py: the smallest configuration runs end to end and reports every key, its figures
+holding together: each ratio the quotient of the figures it names, the closed loop below the bare
+physics' ceiling, counts equal to the trials run."""
 
 import importlib.util
 import json
@@ -44,6 +46,10 @@ def test_bench_reports_every_key_positive_and_finite():
                             figures["cpu_ms_per_trial"] / figures["navground_cpu_ms_per_trial"])
         assert sum(out["details"]["navground_outcomes"].values()) == 2  # ORCA on the same two seeds
     assert figures["protocol_trials"] == 6
+    # the closed loop does what the bare physics does and more: it cannot run faster (a margin for
+    # the noise of runs this short on a shared machine)
+    assert figures["closed_loop_steps_per_s"] <= 1.5 * figures["physics_limit_steps_per_s"]
+    assert figures["render_fps"] <= 1.5 * figures["renderer_limit_fps"]
     # the ratios are the quotients of the figures they name
     assert math.isclose(figures["closed_loop_ratio"],
                         figures["closed_loop_steps_per_s"] / figures["physics_limit_steps_per_s"])
@@ -110,7 +116,11 @@ def test_bench_json_file_has_exactly_the_keys(tmp_path, monkeypatch):
     assert tuple(data) == mod.KEYS
     assert data["protocol_trials"] == 1
     assert all(math.isnan(data[k]) for k in ("render_fps", "renderer_limit_fps", "render_ratio"))
-    assert data["physics_limit_steps_per_s"] > 0
+    assert math.isclose(data["closed_loop_ratio"],
+                        data["closed_loop_steps_per_s"] / data["physics_limit_steps_per_s"])
+    assert data["closed_loop_steps_per_s"] <= 1.5 * data["physics_limit_steps_per_s"]
+    assert math.isclose(data["vector_env_ratio"],
+                        data["vector_env_steps_per_s"] / data["closed_loop_steps_per_s"])
 
 
 def test_the_vector_env_bench_counts_the_physics_steps_of_the_sub_envs_that_stepped():
