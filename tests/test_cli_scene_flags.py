@@ -5,7 +5,7 @@ import pytest
 
 from ovruf.cli import build_parser, main
 from ovruf.cli.commands.scene_flags import plan_scene, scene_plan
-from ovruf.cli.commands.trials import make_plan
+from ovruf.cli.common import make_plan
 from ovruf.navigation import parse_method
 from ovruf.scenes.scenarios import load_scenario, protocol_scenario, scene_caption
 

@@ -123,8 +123,6 @@ def test_an_infinite_parameter_keeps_run_json_strict_and_resumable(tmp_path, cap
     manifest = _strict_json((out / "run.json").read_text())  # jq and JSON.parse read it too
     params = manifest["methods"]["ovruf:interference_min_speed=inf"]["params"]
     assert params["interference_min_speed"] == "inf"
-    # a run.json of an older ovruf held the bare Infinity: --resume still takes it as the same run
-    (out / "run.json").write_text((out / "run.json").read_text().replace('"inf"', "Infinity"))
     assert main([*argv, "--trials", "2", "--resume"]) == 0, capsys.readouterr().err
     assert len(lines(out / "trials.jsonl")) == 2
     resumed = _strict_json((out / "run.json").read_text())
@@ -317,7 +315,7 @@ def test_bad_input_in_a_subprocess_has_no_traceback(tmp_path):
 
 def test_trials_and_reproduce_default_out_and_trials():
     from ovruf.cli import build_parser
-    from ovruf.cli.commands.trials import DEFAULT_TRIALS
+    from ovruf.cli.common import DEFAULT_TRIALS
 
     parser = build_parser()
     for command, out in (("trials", "results/trials"), ("reproduce", "results/reproduce")):

@@ -446,7 +446,7 @@ def test_resume_refuses_another_opponent_count_even_without_run_json(tmp_path, c
     assert len((out / "trials.jsonl").read_text().splitlines()) == 3
 
 
-def test_resume_refuses_a_run_json_of_an_older_ovruf(tmp_path, capsys):
+def test_resume_refuses_a_run_json_without_the_robots_digest(tmp_path, capsys):
     out = tmp_path / "run"
     argv = ["trials", "--methods", "ruf", "--trials", "1", "--out", str(out), "--no-logs"]
     assert main(argv) == 0
@@ -454,7 +454,7 @@ def test_resume_refuses_a_run_json_of_an_older_ovruf(tmp_path, capsys):
     del manifest["robot_sha256"]
     (out / "run.json").write_text(json.dumps(manifest))
     assert main([*argv, "--resume"]) == 2
-    assert "records no robot file's content: an older ovruf wrote it" in capsys.readouterr().err
+    assert "the robot file's content differs from the run in" in capsys.readouterr().err
 
 
 def test_a_sweep_resume_refuses_another_robot_with_or_without_run_json(tmp_path, capsys):

@@ -101,8 +101,8 @@ def test_every_module_belongs_to_a_layer():
         layer(module)
 
 
-# the one upward edge the move left: the step check runs trials through ovruf.api.run (to go)
-TO_FIX = ["ovruf.study.stepcheck -> ovruf.api"]
+# upward edges still to remove; none now
+TO_FIX: list[str] = []
 
 
 def test_no_module_imports_a_layer_above_its_own():
@@ -112,7 +112,7 @@ def test_no_module_imports_a_layer_above_its_own():
 
 def test_the_contract_fails_on_an_upward_import():
     g, _ = _graph()
-    assert g.has_edge("ovruf.engine.rundir", "ovruf.engine.backends")  # the graph sees the edges it must
+    assert g.has_edge("ovruf.engine.session", "ovruf.engine.backends")  # the graph sees the edges it must
     g.add_edge("ovruf.sim.world", "ovruf.report.summary")
     assert upward(g) == sorted(TO_FIX + ["ovruf.sim.world -> ovruf.report.summary"])
     with pytest.raises(LookupError, match="ovruf.elsewhere"):

@@ -231,7 +231,7 @@ def test_trials_warn_when_most_trials_time_out_having_barely_moved(tmp_path, cap
 
 
 def test_the_stalled_warning_needs_most_trials_stalled():
-    from ovruf.cli.commands.trials import STALLED_SHARE, stalled_warnings
+    from ovruf.cli.common import STALLED_SHARE, stalled_warnings
 
     def rec(method, outcome, ratio):
         return {"method": method, "outcome": outcome, "path_ratio": ratio, "path_length": 4 * ratio}

@@ -19,7 +19,8 @@ from ovruf.cli import main
 from ovruf.engine.rundir import jsonable, read_records
 from ovruf.errors import UserError
 from ovruf.navigation import OVRUFParams
-from ovruf.study.sweep import load_sweep, parse_sweep, summarize
+from ovruf.study.sweep import load_sweep, parse_sweep
+from ovruf.study.sweep_summary import summarize
 
 RUNNERS = Path(__file__).resolve().parents[1] / "runners"
 
@@ -322,7 +323,7 @@ def test_resume_after_a_crash_loses_nothing_and_duplicates_nothing(small_sweep, 
 
 
 def test_summary_md_gives_the_paired_test_against_the_best(tmp_path):
-    from ovruf.study.sweep import write_summary
+    from ovruf.report.sweep import write_summary
 
     sweep = parse_sweep({"method": "ovruf", "seeds": {"count": 4}, "grid": {"R": [0.6, 0.8]}})
     a, b = (cfg.label for cfg in sweep.configurations)
@@ -360,7 +361,7 @@ def test_the_heatmap_cells_and_its_colour_bar_are_both_percent(tmp_path, monkeyp
     from figcheck import catch_saves
     from matplotlib.image import AxesImage
 
-    from ovruf.study.sweep import write_summary
+    from ovruf.report.sweep import write_summary
 
     saved = catch_saves(monkeypatch)
     sweep = parse_sweep({"method": "ovruf", "seeds": {"count": 4},

@@ -19,7 +19,7 @@ from ovruf.engine.rundir import read_records, record_line
 from ovruf.navigation import Method, unregister_method
 from ovruf.report.summary import summary_markdown, write_csv
 from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment
-from ovruf.study.sweep import summary_columns
+from ovruf.study.sweep_summary import summary_columns
 from ovruf.trial import metrics, outcomes
 from ovruf.trial.task import ProtocolTask
 

@@ -223,7 +223,7 @@ def test_an_unknown_method_names_the_way_out(tmp_path, capsys):
 
 
 def test_an_experiment_file_loads_its_plugins_relative_to_itself(tmp_path, capsys, monkeypatch):
-    from ovruf.cli.commands.trials import read_config
+    from ovruf.cli.common import read_config
 
     folder = tmp_path / "exp"
     folder.mkdir()

@@ -1,9 +1,10 @@
-"""The files a user hands us and the files of a run directory, shared by `trials`, `reproduce` and
-`sweep` (and scene files): every problem is a UserError that names the file.
+"""The files of a run directory, shared by `trials`, `reproduce` and `sweep`: every problem is a
+UserError that names the file.
 
 A run directory holds a JSON-lines file of records, appended and flushed as each trial ends, and a
 `run.json` manifest that says what the records mean, so that `--resume` can refuse to mix two
-different experiments in one file.
+different experiments in one file. This module claims the directory, checks and writes the manifest,
+and writes and reads back the records; ovruf.engine.session runs the trials a directory lacks.
 """
 
 from __future__ import annotations
@@ -13,26 +14,21 @@ import fcntl
 import json
 import math
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 from ovruf import __version__
-from ovruf.engine.backends import run_specs
 from ovruf.errors import UserError
 from ovruf.navigation.registry import method_info
+from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
+from ovruf.protocol import DEFAULT_TIMESTEP
 from ovruf.sim.control import ControllerParams
 from ovruf.sim.robot import resolve_robot
 from ovruf.sim.robot_files import robot_digest
 from ovruf.trial.outcomes import OUTCOMES
 from ovruf.util.atomic import write_text
-from ovruf.util.files import relative_log
-from ovruf.util.terminal import progress_bar
-
-# One run plans every trial up front (its scenes are drawn before anything is written): a million is
-# days of CPU here and a few GB of plans, and a typo of many more would only eat memory.
-MAX_TRIALS = 1_000_000
-MAX_SEED = 2**63  # numpy's PCG64 takes any integer; records and logs keep a seed as a signed 64-bit one
+from ovruf.util.files import read_json
 
 LOCK_NAME = ".ovruf.lock"
 # The locks this process holds, by directory: an open file keeps its flock until the process ends,
@@ -268,16 +264,15 @@ def check_record_identity(jsonl: Path, identity: dict, resume: bool) -> None:
                                 f"({IDENTITY[key]}: {there} there, {now} now); use another --out")
 
 
-def check_record_value(jsonl: Path, key: str, value, default, what: str, resume: bool) -> None:
-    """On --resume, refuse records whose `key` differs from this run's `value` (a record without the
-    key, an older ovruf's, holds `default`): with run.json or without it, the records tell."""
+def check_record_value(jsonl: Path, key: str, value, what: str, resume: bool) -> None:
+    """On --resume, refuse records whose `key` differs from this run's `value`: with run.json or
+    without it, the records tell."""
     if not resume:
         return
     for number, rec in enumerate(read_records(jsonl, repair=False), 1):
-        there = rec.get(key, default)
-        if there != value:
+        if key in rec and rec[key] != value:
             raise UserError(f"--resume: {jsonl}: line {number} is a record of another experiment "
-                            f"({what}: {there} there, {value} now); use another --out")
+                            f"({what}: {rec[key]} there, {value} now); use another --out")
 
 
 def _n_cases(name) -> int | None | bool:
@@ -355,17 +350,13 @@ def check_manifest(path: str | Path, manifest: dict, resume: bool, fixed: dict[s
     labels, where = new[table], "this run's methods (there is no run.json)"  # the records' check
     if resume and path.exists():
         try:
-            # a manifest from an older ovruf may hold Infinity: it reads back as "inf"
-            old = jsonable(json.loads(path.read_text(encoding="utf-8")))
+            old = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError, RecursionError):
             raise UserError(f"{path}: unreadable; remove it to resume without the check") from None
         if not isinstance(old, dict):
             raise UserError(f"{path}: not a run manifest (expected a JSON object, got "
                             f"{type(old).__name__}); remove it to resume without the check")
         for key, what in fixed.items():
-            if key in IDENTITY and key not in old:
-                raise UserError(f"--resume: {path} records no {what}: an older ovruf wrote it, and its "
-                                "records cannot be told from this run's; use another --out")
             if old.get(key) != new.get(key):
                 raise UserError(f"--resume: the {what} differs from the run in {path.parent}; "
                                 "use another --out")
@@ -393,38 +384,22 @@ def stamp(identity: dict | None) -> dict:
     return {k: identity[k] for k in RECORD_IDENTITY} if identity else {}
 
 
-def run_missing(jsonl: Path, specs: Sequence, resume: bool, desc: str,
-                annotate: Callable[[dict], dict] | None = None, progress: bool = True,
-                identity: dict | None = None, force_progress: bool = False, **run_options) -> None:
-    """Run the specs whose (label, seed) the records in `jsonl` lack (all of them unless resuming),
-    appending each record to `jsonl`, flushed, as its trial ends, so Ctrl-C or a crash keeps every
-    finished trial.
+# Manifest keys added after runs were written without them: (key, its words in a message, the value
+# every run of before had).
+_LATER_KEYS = (("opponent_motion", "opponent motion", "aimed"),
+               ("opponent_behavior", "opponent behaviour", DEFAULT_BEHAVIOR),
+               ("timestep", "physics timestep", DEFAULT_TIMESTEP))
 
-    annotate(record) may add to a record before it is written; run_options go to
-    backends.run_specs (backend, address, threads, robot, log_dir). A progress bar on stderr, when
-    `progress` and stderr is a terminal (or `force_progress`), counts all of `specs`, the finished ones
-    included.
-    identity (experiment_identity): its RECORD_IDENTITY part is written into every record
-    (check_record_identity reads it back on --resume).
-    """
-    marks = stamp(identity)
-    done = {(r["method"], r["seed"]) for r in read_records(jsonl)} if resume else set()
-    todo = [s for s in specs if (s.method.label, s.seed) not in done]
-    bar = progress_bar(progress, force=force_progress, total=len(specs), initial=len(specs) - len(todo),
-                       desc=desc, unit="trial")
-    try:
-        with open(jsonl, "a", encoding="utf-8") as fh:
 
-            def on_record(record: dict) -> None:
-                record = {**relative_log(record, jsonl.parent), **marks}
-                fh.write(record_line(annotate(record) if annotate else record))
-                fh.flush()  # a crash keeps every finished trial
-
-            if todo:
-                run_specs(todo, on_record=on_record, progress=bar, **run_options)
-    except OSError as exc:  # a full disk or a directory gone read-only, for a record or a log
-        where = exc.filename or jsonl
-        raise UserError(f"{where}: cannot write: {exc.strerror or exc}; the finished records are kept "
-                        f"in {jsonl}, and --resume completes the run") from None
-    finally:
-        bar.close()
+def later_keys(out: Path, resume: bool, **values) -> dict:
+    """The opponent motion and behaviour and the timestep as manifest keys a resumed run must keep
+    (values: this run's, by key), except a key that the run being resumed was written without (an
+    older run.json) while this run asks for what that run had: aimed, scripted, 2 ms."""
+    old = None
+    if resume and (out / "run.json").exists():
+        try:
+            old = read_json(out / "run.json", "run manifest")
+        except UserError:
+            pass  # check_manifest names the problem
+    return {key: words for key, words, before in _LATER_KEYS
+            if not (isinstance(old, dict) and key not in old and values[key] == before)}

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ovruf.api import run
+from ovruf.engine.plan import as_methods, plan
+from ovruf.engine.session import execute
 from ovruf.protocol import DEFAULT_TIMESTEP
 
 REFERENCE = 0.001  # s
@@ -62,11 +63,17 @@ def step_check(robot=None, timestep: float = DEFAULT_TIMESTEP, reference: float 
                seeds: int = SEEDS, threads: int | None = None, **robot_kw) -> StepCheck:
     """Run the check on `robot` (a bundled name, an MJCF file, or None for the default robot);
     robot_kw: left_wheel, right_wheel, body, as ovruf.run takes them."""
-    at = {ts: {r["seed"]: r for r in run([METHOD], seeds=range(seeds), robot=robot, timestep=ts,
-                                          threads=threads, **robot_kw).records}
+    at = {ts: {r["seed"]: r for r in _records(robot, ts, seeds, threads, robot_kw)}
           for ts in dict.fromkeys((reference, timestep))}
     mine, ref = at[timestep], at[reference]
     diverged = [r for r in mine.values() if r["outcome"] == "diverged"]
     disagree = sum(mine[s]["outcome"] != ref[s]["outcome"] for s in mine)
     return StepCheck(float(timestep), float(reference), seeds, len(diverged),
                      diverged[0]["warning"] if diverged else None, disagree)
+
+
+def _records(robot, timestep: float, seeds: int, threads: int | None, robot_kw: dict) -> list[dict]:
+    """The records of METHOD's protocol trials on the first `seeds` seeds at `timestep`, written nowhere."""
+    the_plan = plan(as_methods([METHOD]), range(seeds), robot=robot, timestep=timestep, **robot_kw)
+    results, _, _ = execute(the_plan, None, threads=threads)
+    return results.records

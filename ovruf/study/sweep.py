@@ -33,7 +33,6 @@ the same seeds, so the configurations can be compared trial by trial (exact McNe
 
 from __future__ import annotations
 
-import csv
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -42,7 +41,8 @@ from pathlib import Path
 import numpy as np
 
 from ovruf.engine.batch import TrialSpec
-from ovruf.engine.rundir import MAX_SEED, MAX_TRIALS, jsonable
+from ovruf.engine.limits import MAX_SEED, MAX_TRIALS
+from ovruf.engine.rundir import jsonable
 from ovruf.errors import UserError, clip, quote
 from ovruf.navigation import METHODS, Method, parse_method
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
@@ -55,11 +55,7 @@ from ovruf.scenes.scenarios import (
     load_scenario,
     protocol_scenario,
 )
-from ovruf.trial import outcomes as outcome_registry
-from ovruf.trial.metrics import aggregate, holm, paired_tests
-from ovruf.util.atomic import atomic_path, write_text
 from ovruf.util.files import read_toml
-from ovruf.util.markdown import cell
 
 # Configurations are built and checked, and run.json lists them, before the first trial starts: 10,000
 # take about 4 s here (2 cores), 100,000 took 40 s and 1,000,000 minutes of silence. Split a larger
@@ -72,21 +68,6 @@ HOLDOUT_KEYS = ("seeds", "compare", "top")
 RANDOM_KEYS = ("n_samples", "seed")
 DISTRIBUTION_KEYS = ("low", "high", "log")
 SIGNIFICANT = 4  # random draws are rounded so that a label gives the parameters exactly
-
-# Summary columns after the label and the swept parameters; rates are over all trials of a
-# configuration, means over its successful trials (metrics.aggregate).
-SUMMARY_COLUMNS = (
-    "trials", "successes", "success_rate", "success_ci_low", "success_ci_high", "mean_time_to_goal",
-    "collision_rate", "wall_rate", "timeout_rate", "diverged_rate", "mean_path_length",
-    "mean_path_ratio", "mean_min_clearance",
-)
-
-
-def summary_columns() -> tuple[str, ...]:
-    """SUMMARY_COLUMNS, then the rate of each outcome registered beyond the built-in ones."""
-    return SUMMARY_COLUMNS + tuple(f"{o.name}_rate" for o in outcome_registry.registered()
-                                   if o.name not in outcome_registry.BUILT_IN)
-
 
 @dataclass(frozen=True)
 class Configuration:
@@ -192,17 +173,7 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
     if name not in methods:
         fail("method", f"unknown method {quote(name)}; known: {', '.join(methods)}")
 
-    seeds = doc.get("seeds")
-    if not isinstance(seeds, dict):
-        fail("seeds", "required: a table, e.g. seeds = {start = 0, count = 50}")
-    extra = [k for k in seeds if k not in ("start", "count")]
-    if extra:
-        fail(f"seeds.{extra[0]}", "unknown key; expected start and count")
-    start, count = seeds.get("start", 0), seeds.get("count")
-    if not _is_int(start) or start < 0:
-        fail("seeds.start", f"expected an integer >= 0, got {quote(start)}")
-    if not _is_int(count) or count < 1:
-        fail("seeds.count", f"expected an integer >= 1, got {quote(count)}")
+    start, count = _seed_table(doc.get("seeds"), "seeds", 50, fail)
 
     opponents = doc.get("opponents", 3)
     if not _is_int(opponents) or opponents < 0:
@@ -257,7 +228,7 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
                 fail(f"grid.{key}", f"expected a list of values, got {quote(values)}")
             if not values:
                 fail(f"grid.{key}", "empty list of values")
-            if len({_fmt(v) for v in values}) != len(values):
+            if len({label_value(v) for v in values}) != len(values):
                 fail(f"grid.{key}", "repeated value")
         keys = tuple(grid)
         size = math.prod(len(v) for v in grid.values())
@@ -292,7 +263,7 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
         params = dict(fixed)
         for key, value in point.items():
             _apply(params, key, value, base, lambda why, key=key: fail(f"{section}.{key}", why))
-        label = f"{name}:" + ",".join(f"{k}={_fmt(params[k])}" for k in _swept_fields(keys))
+        label = f"{name}:" + ",".join(f"{k}={label_value(params[k])}" for k in _swept_fields(keys))
         method = _method(name, params, label, lambda why, label=label: fail(section, f"{clip(label)}: {why}"))
         if label in labels:
             continue  # random draws that round to the same point run once
@@ -317,17 +288,7 @@ def _holdout(table, training: range, configurations, fail) -> Holdout:
     unknown = [k for k in table if k not in HOLDOUT_KEYS]
     if unknown:
         fail(f"holdout.{unknown[0]}", f"unknown key; expected some of {', '.join(HOLDOUT_KEYS)}")
-    seeds = table.get("seeds")
-    if not isinstance(seeds, dict):
-        fail("holdout.seeds", "required: a table, e.g. seeds = {start = 0, count = 300}")
-    extra = [k for k in seeds if k not in ("start", "count")]
-    if extra:
-        fail(f"holdout.seeds.{extra[0]}", "unknown key; expected start and count")
-    start, count = seeds.get("start", 0), seeds.get("count")
-    if not _is_int(start) or start < 0:
-        fail("holdout.seeds.start", f"expected an integer >= 0, got {quote(start)}")
-    if not _is_int(count) or count < 1:
-        fail("holdout.seeds.count", f"expected an integer >= 1, got {quote(count)}")
+    start, count = _seed_table(table.get("seeds"), "holdout.seeds", 300, fail)
     if start < training.stop and training.start < start + count:
         fail("holdout.seeds", f"seeds {start}..{start + count - 1} overlap the training seeds "
              f"{training.start}..{training.stop - 1}; held-out seeds must be ones the search never ran")
@@ -356,6 +317,21 @@ def _holdout(table, training: range, configurations, fail) -> Holdout:
     return Holdout(int(start), int(count), tuple(methods), int(top))
 
 
+def _seed_table(seeds, key: str, example: int, fail) -> tuple[int, int]:
+    """A `{start = S, count = N}` table (key: where it is in the file, for messages) as (S, N)."""
+    if not isinstance(seeds, dict):
+        fail(key, f"required: a table, e.g. {key.rpartition('.')[2]} = {{start = 0, count = {example}}}")
+    extra = [k for k in seeds if k not in ("start", "count")]
+    if extra:
+        fail(f"{key}.{extra[0]}", "unknown key; expected start and count")
+    start, count = seeds.get("start", 0), seeds.get("count")
+    if not _is_int(start) or start < 0:
+        fail(f"{key}.start", f"expected an integer >= 0, got {quote(start)}")
+    if not _is_int(count) or count < 1:
+        fail(f"{key}.count", f"expected an integer >= 1, got {quote(count)}")
+    return start, count
+
+
 def ablation(sweep: Sweep, config: Configuration) -> Method | None:
     """OV-RUF's velocity ablation of a configuration: the same with interference_min_speed = inf, under
     which no obstacle ever interferes (cases 2 and 4 never fire); None for another method, or for a
@@ -364,7 +340,7 @@ def ablation(sweep: Sweep, config: Configuration) -> Method | None:
         return None
     params = {**config.method.params_dict(), "interference_min_speed": math.inf}
     shown = [*_swept_fields(sweep.keys), "interference_min_speed"]
-    label = f"{sweep.method}:" + ",".join(f"{k}={_fmt(params[k])}" for k in dict.fromkeys(shown))
+    label = f"{sweep.method}:" + ",".join(f"{k}={label_value(params[k])}" for k in dict.fromkeys(shown))
     return Method.from_mapping(sweep.method, params, label=label)
 
 
@@ -470,10 +446,10 @@ def _swept_fields(keys) -> list[str]:
     return out
 
 
-def _fmt(value) -> str:
+def label_value(value) -> str:
     """A value as it appears in a label: the shortest exact float, vectors joined by '/'."""
     if isinstance(value, list | tuple):
-        return "/".join(_fmt(v) for v in value)
+        return "/".join(label_value(v) for v in value)
     if isinstance(value, bool):
         return str(value).lower()
     if isinstance(value, float):
@@ -494,179 +470,3 @@ def _scenario(value, base_dir, fail):
         return load_scenario(value)
     except UserError as exc:
         fail("scenario", str(exc))
-
-
-# ------------------------------------------------------------------------------------------ summary
-
-
-def summarize(sweep: Sweep, records) -> list[dict]:
-    """One row per configuration that has records, best first.
-
-    Best: the higher success rate, then the higher Wilson lower bound (more trials), then the shorter
-    mean time to goal, then the file's order.
-    """
-    order = {c.label: i for i, c in enumerate(sweep.configurations)}
-    configs = {c.label: c for c in sweep.configurations}
-    # by configuration and seed: the sums, and so the last bits of the means, never depend on the
-    # order the trials arrived in (Ray chunks, --resume)
-    mine = sorted((r for r in records if r.get("method") in configs),
-                  key=lambda r: (order[r["method"]], int(r["seed"])))
-    rows = []
-    for agg in aggregate(mine):
-        config = configs[agg["method"]]
-        row = {"method": agg["method"]}
-        row.update({key: config.values[key] for key in sweep.keys})
-        row.update({c: agg[c] for c in summary_columns()})
-        rows.append(row)
-
-    def best(row):
-        time = row["mean_time_to_goal"]
-        return (-row["success_rate"], -row["success_ci_low"], math.inf if time is None else time,
-                order[row["method"]])
-
-    rows.sort(key=best)
-    for rank, row in enumerate(rows, 1):
-        row["rank"] = rank
-    return rows
-
-
-def paired_against_best(rows: list[dict], records) -> dict[str, dict]:
-    """Exact McNemar test of each configuration against the best one, on their shared seeds, with its
-    Holm-adjusted p ("p_holm") over all of them: the best was picked from many, and some of the others
-    would look worse than it by chance alone."""
-    if len(rows) < 2:
-        return {}
-    best = rows[0]["method"]
-    labels = {row["method"] for row in rows}
-    chosen = [r for r in records if r.get("method") in labels]
-    out = {}
-    for test in paired_tests(chosen):
-        if best in (test["a"], test["b"]):
-            other = test["b"] if test["a"] == best else test["a"]
-            out[other] = dict(test)
-    for test, adjusted in zip(out.values(), holm([t["p"] for t in out.values()]), strict=True):
-        test["p_holm"] = adjusted
-    return out
-
-
-def write_summary(sweep: Sweep, records, out_dir: str | Path, appendix: str = "") -> list[dict]:
-    """summary.csv, summary.md (then `appendix`, Markdown: the held-out section) and, for a
-    2-parameter grid, heatmap.png; returns the rows."""
-    out_dir = Path(out_dir)
-    rows = summarize(sweep, records)
-    columns = ["rank", "method", *sweep.keys, *summary_columns()]
-    with (atomic_path(out_dir / "summary.csv", "summary") as tmp,
-          open(tmp, "w", newline="", encoding="utf-8") as fh):
-        writer = csv.DictWriter(fh, fieldnames=columns)
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({c: _csv(row[c]) for c in columns})
-    tests = paired_against_best(rows, records)
-    heatmap = None
-    if sweep.mode == "grid" and len(sweep.keys) == 2 and rows:
-        heatmap = out_dir / "heatmap.png"
-        plot_heatmap(sweep, rows, heatmap)
-    write_text(out_dir / "summary.md", _markdown(sweep, rows, tests, heatmap) + appendix, "summary")
-    return rows
-
-
-def _csv(x):
-    if isinstance(x, list | tuple):
-        return _fmt(x)
-    if isinstance(x, float) and not math.isfinite(x):
-        return str(x)
-    return "" if x is None else x
-
-
-def _pct(x) -> str:
-    return "-" if x is None else f"{100 * x:.1f} %"
-
-
-def _num(x, digits=2) -> str:
-    return "-" if x is None else f"{x:.{digits}f}"
-
-
-def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
-    where = f"scenario `{sweep.scenario.name}`" if sweep.scenario is not None else (
-        f"protocol scenes with {sweep.opponents} opponents ({sweep.opponent_motion} motion)")
-    where += f", {sweep.opponent_behavior} opponents"
-    seeds = f"{sweep.seed_start}..{sweep.seed_start + sweep.seed_count - 1}"
-    lines = [
-        f"# Sweep: `{sweep.method}` ({sweep.mode}, {len(sweep.configurations)} configurations)",
-        "",
-        f"From `{sweep.path}`: seeds {seeds} ({sweep.seed_count} per configuration, the same for all), "
-        f"{where}. Best first: success rate, then its Wilson 95 % lower bound, then mean time to goal.",
-        "Times and path lengths are means over successful trials. The p-value is the exact McNemar test "
-        "of success against the best configuration, on the shared seeds; in brackets, the seeds only "
-        "the best succeeded on / only this one succeeded on. The best was picked from all of them, so "
-        "its lead over any one is also tested with Holm's adjustment over all the tests of the column "
-        "(Holm).",
-        "",
-    ]
-    head = ["#", "configuration", *sweep.keys, "trials", "success", "95 % CI", "time (s)", "path (m)",
-            "collision", "wall", "timeout", "p vs best", "Holm"]
-    lines.append("| " + " | ".join(head) + " |")
-    lines.append("|" + "|".join("---" for _ in head) + "|")
-    for row in rows:
-        test = tests.get(row["method"])
-        p = adjusted = "-"
-        if test is not None:
-            mine, best = ((test["a_only"], test["b_only"]) if test["a"] == row["method"]
-                          else (test["b_only"], test["a_only"]))
-            p = f"{test['p']:.3g} ({best} / {mine})"
-            adjusted = f"{test['p_holm']:.3g}"
-        cells = [str(row["rank"]), f"`{cell(row['method'])}`", *(_fmt(row[k]) for k in sweep.keys),
-                 str(row["trials"]), _pct(row["success_rate"]),
-                 f"{_pct(row['success_ci_low'])} to {_pct(row['success_ci_high'])}",
-                 _num(row["mean_time_to_goal"]), _num(row["mean_path_length"]),
-                 _pct(row["collision_rate"]), _pct(row["wall_rate"]), _pct(row["timeout_rate"]), p, adjusted]
-        lines.append("| " + " | ".join(cells) + " |")
-    missing = [c.label for c in sweep.configurations if c.label not in {r["method"] for r in rows}]
-    if missing:
-        lines += ["", f"Not run yet: {', '.join(f'`{m}`' for m in missing)}."]
-    if heatmap is not None:
-        lines += ["", f"![success rate over {sweep.keys[0]} and {sweep.keys[1]}]({heatmap.name})"]
-    return "\n".join(lines) + "\n"
-
-
-def _axis(key: str) -> str:
-    name, _, index = key.partition(".")
-    return f"{key} (weight of A in case {index})" if name == "weights" and index else key
-
-
-def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
-    """Success rate over a 2-parameter grid, one cell per configuration, annotated; cells, their
-    labels and the colour bar all in percent."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    kx, ky = sweep.keys
-    xs, ys = sweep.grid[kx], sweep.grid[ky]
-    rate = np.full((len(ys), len(xs)), np.nan)
-    for row in rows:
-        i = [_fmt(v) for v in ys].index(_fmt(row[ky]))
-        j = [_fmt(v) for v in xs].index(_fmt(row[kx]))
-        rate[i, j] = 100 * row["success_rate"]
-    fig, ax = plt.subplots(figsize=(1.2 * len(xs) + 2.5, 0.8 * len(ys) + 2), dpi=120)
-    image = ax.imshow(np.ma.masked_invalid(rate), origin="lower", cmap="viridis", vmin=0, vmax=100,
-                      aspect="auto")
-    ax.set_xticks(range(len(xs)), [_fmt(v) for v in xs])
-    ax.set_yticks(range(len(ys)), [_fmt(v) for v in ys])
-    ax.set_xlabel(_axis(kx))
-    ax.set_ylabel(_axis(ky))
-    n = max((row["trials"] for row in rows), default=0)
-    ax.set_title(f"{sweep.method}: success rate ({n} seeds per cell)")
-    for i in range(len(ys)):
-        for j in range(len(xs)):
-            if np.isfinite(rate[i, j]):
-                ax.text(j, i, f"{rate[i, j]:.0f} %", ha="center", va="center",
-                        color="black" if rate[i, j] > 60 else "white", fontsize=9)
-    fig.colorbar(image, ax=ax, label="success rate (%)")
-    fig.tight_layout()
-    try:
-        with atomic_path(out, "heatmap") as tmp:
-            fig.savefig(tmp)
-    finally:
-        plt.close(fig)

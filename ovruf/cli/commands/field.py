@@ -37,7 +37,7 @@ def run(args) -> int:
         raise UserError(f"--time: must be a finite time >= 0 s, got {args.time}")
     if not (math.isfinite(args.grid) and 0.02 <= args.grid <= 1.0):
         raise UserError(f"--grid: spacing must be within 0.02..1 m, got {args.grid}")
-    from ovruf.api import parse_methods, split_methods
+    from ovruf.engine.plan import parse_methods, split_methods
 
     methods = parse_methods(split_methods([str(args.method)]), where="--method")
     if not methods:

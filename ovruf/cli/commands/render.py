@@ -16,7 +16,7 @@ import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from ovruf.cli.commands.scene_flags import add_scene_flags, scene_plan  # noqa: E402
-from ovruf.cli.commands.trials import add_timestep_flag  # noqa: E402
+from ovruf.cli.common import add_timestep_flag  # noqa: E402
 from ovruf.errors import UserError, quote  # noqa: E402
 from ovruf.util.terminal import add_progress_flag  # noqa: E402
 
@@ -70,7 +70,7 @@ def _check_numbers(args) -> tuple[int, int]:
         raise UserError(f"--duration: must be a positive number of seconds, got {args.duration}")
     if not 0 <= args.crf <= 51:
         raise UserError(f"--crf: must be within 0..51, got {args.crf}")
-    from ovruf.engine.rundir import MAX_SEED
+    from ovruf.engine.limits import MAX_SEED
 
     # as ovruf trials: records and logs keep a seed as an int64
     if args.seed is not None and not 0 <= args.seed < MAX_SEED:
@@ -79,7 +79,7 @@ def _check_numbers(args) -> tuple[int, int]:
 
 
 def _methods(args):
-    from ovruf.api import parse_methods, split_methods
+    from ovruf.engine.plan import parse_methods, split_methods
 
     words = args.methods if args.methods else [DEFAULT_METHODS]
     methods = parse_methods(split_methods(words))

@@ -14,7 +14,7 @@ scripted opponents nothing in it depends on a seed.
 
 from __future__ import annotations
 
-from ovruf.api import DEFAULT_MOTION, DEFAULT_OPPONENTS, Plan, plan
+from ovruf.engine.plan import DEFAULT_MOTION, DEFAULT_OPPONENTS, Plan, plan
 from ovruf.errors import UserError
 from ovruf.scenes.scenarios import MOTIONS, NAMED_SCENARIOS
 

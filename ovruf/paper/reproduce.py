@@ -1,0 +1,199 @@
+"""The paper's experiment: our Table 1 and Table 2 beside the paper's, and its claims.
+
+Runs the trial protocol (three opponents, seeded, paired) for the paper's three methods, ruf, fruf and
+ovruf, with apf, uvf and orca as further rows; OV-RUF also runs blind to interference (the velocity
+ablation), and with the tuned weights of the committed study (ovruf.study.tuned), blind and not. Then it
+writes DIR/summary.md with the comparison, the paper's claims with a verdict each and an honest note
+on where and why the numbers differ, plus everything `ovruf trials` writes. By default all of it runs
+twice, with the opponents aimed at the robot's line (DIR) and moving at random (DIR/random), and the
+six methods run again on the first seeds with opponents that react (DIR/pursue, DIR/orca), for a table
+of every method under each opponent behaviour.
+
+`ovruf reproduce` and `ovruf.reproduce` both run `reproduce` here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from ovruf.engine.limits import MAX_TRIALS
+from ovruf.engine.plan import Plan
+from ovruf.engine.results import Results
+from ovruf.engine.rundir import read_records
+from ovruf.engine.session import execute
+from ovruf.errors import UserError
+from ovruf.navigation import Method, parse_method
+from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
+from ovruf.opponents.behaviors import check_behavior
+from ovruf.paper.claims import Labels, claims_markdown
+from ovruf.report.behaviors import behaviors_markdown
+from ovruf.report.summary import REPRODUCE_METHODS, write_report
+from ovruf.report.sweep import write_summary
+from ovruf.study.sweep import parse_sweep
+from ovruf.study.sweep_run import SweepResults, run_sweep, with_overrides
+from ovruf.study.tuned import NAME, Tuned, load_tuned
+
+BLIND = "interference_min_speed=inf"  # OV-RUF never sees interference: cases 2 and 4 never fire
+REACTIVE = ("pursue", "orca")  # the behaviours of the reactive table, beside scripted
+MOTIONS = ("aimed", "random")  # "both" runs these, the first in DIR
+REACTIVE_TRIALS = 20  # seeds per method of the reactive table (docs/performance.md: its cost)
+
+
+@dataclass
+class ReproduceResults(Results):
+    """The main run's records (DIR/trials.jsonl: every method, the first motion, the paper's
+    behaviour) as Results, and the others'.
+
+    runs: the other directories' Results by name: the other motion ("random") and each reactive
+    behaviour ("pursue", "orca"). tuned: the study whose weights ran (ovruf.study.tuned.Tuned).
+    retune: the study run again (SweepResults), when asked for.
+    """
+
+    runs: dict = dataclasses.field(default_factory=dict)
+    tuned: Tuned | None = None
+    retune: SweepResults | None = None
+
+
+def reproduce_methods() -> list:
+    """The paper's rows and the further ones (REPRODUCE_METHODS), then OV-RUF blind to interference."""
+    return [Method(name) for name in REPRODUCE_METHODS] + [parse_method(f"ovruf:{BLIND}")]
+
+
+def tuned_methods(tuned: Tuned) -> tuple:
+    """OV-RUF with the tuned weights, and the same blind to interference."""
+    label = tuned.label
+    blind = label + ("," if ":" in label else ":") + BLIND
+    return tuned.as_method(label), tuned.as_method(blind, interference_min_speed=float("inf"))
+
+
+def behaviors(behavior: str, reactive_trials, flag: str = "") -> tuple[str, tuple[str, ...]]:
+    """The behaviour of the paper's runs and those of the reactive table: "all" is scripted and
+    REACTIVE; a name is that behaviour alone."""
+    if reactive_trials < 0:
+        raise UserError(f"{flag}{'reactive-trials' if flag else 'reactive_trials'}: must be >= 0, "
+                        f"got {reactive_trials}")
+    if behavior == "all":
+        return DEFAULT_BEHAVIOR, REACTIVE
+    where = f"{flag}opponent-behavior" if flag else "opponent_behavior"
+    return check_behavior(behavior, where), ()
+
+
+def reproduce(base: Plan, out, *, opponent_motion: str = "both", opponent_behavior: str = "all",
+              reactive_trials: int = REACTIVE_TRIALS, retune: bool = False,
+              on_run: Callable | None = None, on_sweep: Callable | None = None, flag: str = "",
+              **options) -> ReproduceResults:
+    """Run the paper's experiment into `out` on `base`'s seeds, robot and timestep (its methods,
+    motion and behaviour are set here).
+
+    opponent_motion: "aimed", "random" or "both" (aimed in DIR, random in DIR/random).
+    opponent_behavior: "all" (scripted for the tables and claims, and the reactive table of REACTIVE
+    on the first `reactive_trials` seeds) or one behaviour for everything. retune: run the committed
+    study again into DIR/retune and use its weights. on_run(heading, plan, results, paths, rows) after
+    each directory's run (heading: a line that names it, or None for the only one); on_sweep(heading,
+    results) after the retune. options: engine.session.execute's (resume, logs, backend, address,
+    threads, retries, progress, force_progress, command_line). `flag` prefixes option names in
+    messages ("--": a command's).
+    """
+    if opponent_motion not in (*MOTIONS, "both"):
+        raise UserError(f"{flag}opponent{'-' if flag else '_'}motion: expected aimed, random or both, "
+                        f"got {opponent_motion!r}")
+    behavior, reactive = behaviors(opponent_behavior, reactive_trials, flag)
+    out = Path(out)
+    retuned_study = None
+    if retune:
+        retuned_study = _retune(base, out, on_sweep, flag, options)
+        tuned, source = load_tuned(retuned_study.tuned_path), "the study derived again in DIR/retune"
+    else:
+        tuned, source = load_tuned(), f"`{NAME}`, the committed study shipped with ovruf"
+    tuned_ov, tuned_blind = tuned_methods(tuned)
+    methods = [*reproduce_methods(), tuned_ov, tuned_blind]
+    if len(base.seeds) * len(methods) > MAX_TRIALS:
+        raise UserError(f"{flag}trials: {len(base.seeds)} seeds x {len(methods)} methods is more than "
+                        f"{MAX_TRIALS:,} trials for one run; run it in parts")
+    blind = methods[len(REPRODUCE_METHODS)]
+    printed = Labels("ovruf", blind.label)
+    retuned = Labels(tuned_ov.label, tuned_blind.label)
+    base = dataclasses.replace(base, methods=tuple(methods), opponent_behavior=behavior)
+    robot = (base.robot or {}).get("robot", "default")
+    motions = MOTIONS if opponent_motion == "both" else (opponent_motion,)
+    order = [m.label for m in methods]
+    results = ReproduceResults([], order, out, tuned=tuned, retune=retuned_study)
+
+    def run(heading, the_plan, where, report):
+        done, paths, rows = execute(the_plan, report, out=where, command="reproduce", flag=flag, **options)
+        if on_run is not None:
+            on_run(heading, the_plan, done, paths, rows)
+        return done
+
+    def plain(records, o, order_):
+        return write_report(records, o, reproduce=True, title="Trials (reproduce)", order=order_,
+                            tuned=tuned_ov.label)
+
+    # The other motions first: the main summary's claims read their records. They run only the
+    # methods the claims compare (docs/performance.md). Each directory is its own engine run, as
+    # `ovruf trials` would run it: the order its records end in (its batch's) is then trials' too,
+    # and summary.csv's means, which depend on that order in their last digits, are trials' to the
+    # byte (tests/test_claims.py).
+    claimed = tuple(m for m in methods if m.label in {*vars(printed).values(), *vars(retuned).values()})
+    runs = {}
+    for motion in motions[1:]:
+        where = out / motion
+        run(f"{motion} opponents, in {where}:",
+            dataclasses.replace(base, opponent_motion=motion, methods=claimed), where, plain)
+        runs[motion] = read_records(where / "trials.jsonl", repair=False)
+        results.runs[motion] = Results(runs[motion], [m.label for m in claimed], where)
+
+    # The reactive behaviours' table: the six methods again on the first seeds, each behaviour in a
+    # directory of its own (its records and summary), the main motion's scenes, without plots
+    # (docs/performance.md).
+    reacted = {}
+    n_reactive = min(len(base.seeds), reactive_trials)
+    six = tuple(m for m in methods if m.name in REPRODUCE_METHODS and m.label == m.name)
+    for name in reactive if n_reactive else ():
+        where = out / name
+        seeds = range(base.seeds.start, base.seeds.start + n_reactive)
+        run(f"{name} opponents, {n_reactive} seeds, in {where}:",
+            dataclasses.replace(base, opponent_motion=motions[0], opponent_behavior=name, methods=six,
+                                seeds=seeds), where,
+            lambda records, o, order_, name=name: write_report(
+                records, o, title=f"Trials (reproduce, {name} opponents)", order=order_, plots=False))
+        reacted[name] = read_records(where / "trials.jsonl", repair=False)
+        results.runs[name] = Results(reacted[name], [m.label for m in six], where)
+
+    def report(records, o, order_):
+        both = {motions[0]: records, **runs}
+        claims = claims_markdown(both, printed, retuned, tuned, base.seeds, robot, order, source)
+        if reacted:
+            claims += behaviors_markdown({behavior: records, **reacted}, [m.label for m in six], motions[0])
+        return write_report(records, o, reproduce=True, title="Trials (reproduce)", order=order_,
+                            appendix=claims, tuned=tuned_ov.label)
+
+    heading = f"{motions[0]} opponents, in {out}:" if len(motions) > 1 else None
+    main = run(heading, dataclasses.replace(base, opponent_motion=motions[0]), out, report)
+    results.records, results.out = main.records, main.out
+    return results
+
+
+def _retune(base: Plan, out: Path, on_sweep, flag: str, options: dict) -> SweepResults:
+    """Run the committed study again into DIR/retune (its search, then its held-out seeds), at the
+    run's robot and physics step."""
+    if set(base.robot or {}) - {"robot"}:
+        wheels = ("--left-wheel, --right-wheel and --body" if flag else "left_wheel, right_wheel and body")
+        raise UserError(f"{flag}retune: a sweep takes the robot by {flag}robot alone; leave out {wheels}, "
+                        "or name the wheels in the robot's file")
+    committed = load_tuned()
+    sweep = parse_sweep(committed.document["study"], f"{committed.path}: study")
+    sweep = with_overrides(sweep, timestep=base.timestep)  # the study at the run's own step
+    where = out / "retune"
+    keep = ("resume", "backend", "address", "threads", "retries", "progress", "force_progress",
+            "command_line")
+    study = run_sweep(sweep, where, write_summary, robot=(base.robot or {}).get("robot"), logs=False,
+                      flag=flag, **{k: v for k, v in options.items() if k in keep})
+    if on_sweep is not None:
+        on_sweep(f"{flag}retune: the study, in {where}:", study)
+    if study.tuned is None:
+        raise UserError(f"{flag}retune: the study in {where} did not finish; {flag}resume completes it")
+    return study

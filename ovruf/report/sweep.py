@@ -1,0 +1,138 @@
+"""A sweep's report: summary.csv, summary.md and, for a 2-parameter grid, heatmap.png, from the rows of
+ovruf.study.sweep_summary."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ovruf.study.sweep import Sweep, label_value
+from ovruf.study.sweep_summary import paired_against_best, summarize, summary_columns
+from ovruf.util.atomic import atomic_path, write_text
+from ovruf.util.markdown import cell
+
+
+def write_summary(sweep: Sweep, records, out_dir: str | Path, appendix: str = "") -> list[dict]:
+    """summary.csv, summary.md (then `appendix`, Markdown: the held-out section) and, for a
+    2-parameter grid, heatmap.png; returns the rows."""
+    out_dir = Path(out_dir)
+    rows = summarize(sweep, records)
+    columns = ["rank", "method", *sweep.keys, *summary_columns()]
+    with (atomic_path(out_dir / "summary.csv", "summary") as tmp,
+          open(tmp, "w", newline="", encoding="utf-8") as fh):
+        writer = csv.DictWriter(fh, fieldnames=columns)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({c: _csv(row[c]) for c in columns})
+    tests = paired_against_best(rows, records)
+    heatmap = None
+    if sweep.mode == "grid" and len(sweep.keys) == 2 and rows:
+        heatmap = out_dir / "heatmap.png"
+        plot_heatmap(sweep, rows, heatmap)
+    write_text(out_dir / "summary.md", _markdown(sweep, rows, tests, heatmap) + appendix, "summary")
+    return rows
+
+
+def _csv(x):
+    if isinstance(x, list | tuple):
+        return label_value(x)
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    return "" if x is None else x
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.1f} %"
+
+
+def _num(x, digits=2) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
+    where = f"scenario `{sweep.scenario.name}`" if sweep.scenario is not None else (
+        f"protocol scenes with {sweep.opponents} opponents ({sweep.opponent_motion} motion)")
+    where += f", {sweep.opponent_behavior} opponents"
+    seeds = f"{sweep.seed_start}..{sweep.seed_start + sweep.seed_count - 1}"
+    lines = [
+        f"# Sweep: `{sweep.method}` ({sweep.mode}, {len(sweep.configurations)} configurations)",
+        "",
+        f"From `{sweep.path}`: seeds {seeds} ({sweep.seed_count} per configuration, the same for all), "
+        f"{where}. Best first: success rate, then its Wilson 95 % lower bound, then mean time to goal.",
+        "Times and path lengths are means over successful trials. The p-value is the exact McNemar test "
+        "of success against the best configuration, on the shared seeds; in brackets, the seeds only "
+        "the best succeeded on / only this one succeeded on. The best was picked from all of them, so "
+        "its lead over any one is also tested with Holm's adjustment over all the tests of the column "
+        "(Holm).",
+        "",
+    ]
+    head = ["#", "configuration", *sweep.keys, "trials", "success", "95 % CI", "time (s)", "path (m)",
+            "collision", "wall", "timeout", "p vs best", "Holm"]
+    lines.append("| " + " | ".join(head) + " |")
+    lines.append("|" + "|".join("---" for _ in head) + "|")
+    for row in rows:
+        test = tests.get(row["method"])
+        p = adjusted = "-"
+        if test is not None:
+            mine, best = ((test["a_only"], test["b_only"]) if test["a"] == row["method"]
+                          else (test["b_only"], test["a_only"]))
+            p = f"{test['p']:.3g} ({best} / {mine})"
+            adjusted = f"{test['p_holm']:.3g}"
+        cells = [str(row["rank"]), f"`{cell(row['method'])}`", *(label_value(row[k]) for k in sweep.keys),
+                 str(row["trials"]), _pct(row["success_rate"]),
+                 f"{_pct(row['success_ci_low'])} to {_pct(row['success_ci_high'])}",
+                 _num(row["mean_time_to_goal"]), _num(row["mean_path_length"]),
+                 _pct(row["collision_rate"]), _pct(row["wall_rate"]), _pct(row["timeout_rate"]), p, adjusted]
+        lines.append("| " + " | ".join(cells) + " |")
+    missing = [c.label for c in sweep.configurations if c.label not in {r["method"] for r in rows}]
+    if missing:
+        lines += ["", f"Not run yet: {', '.join(f'`{m}`' for m in missing)}."]
+    if heatmap is not None:
+        lines += ["", f"![success rate over {sweep.keys[0]} and {sweep.keys[1]}]({heatmap.name})"]
+    return "\n".join(lines) + "\n"
+
+
+def _axis(key: str) -> str:
+    name, _, index = key.partition(".")
+    return f"{key} (weight of A in case {index})" if name == "weights" and index else key
+
+
+def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
+    """Success rate over a 2-parameter grid, one cell per configuration, annotated; cells, their
+    labels and the colour bar all in percent."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    kx, ky = sweep.keys
+    xs, ys = sweep.grid[kx], sweep.grid[ky]
+    rate = np.full((len(ys), len(xs)), np.nan)
+    for row in rows:
+        i = [label_value(v) for v in ys].index(label_value(row[ky]))
+        j = [label_value(v) for v in xs].index(label_value(row[kx]))
+        rate[i, j] = 100 * row["success_rate"]
+    fig, ax = plt.subplots(figsize=(1.2 * len(xs) + 2.5, 0.8 * len(ys) + 2), dpi=120)
+    image = ax.imshow(np.ma.masked_invalid(rate), origin="lower", cmap="viridis", vmin=0, vmax=100,
+                      aspect="auto")
+    ax.set_xticks(range(len(xs)), [label_value(v) for v in xs])
+    ax.set_yticks(range(len(ys)), [label_value(v) for v in ys])
+    ax.set_xlabel(_axis(kx))
+    ax.set_ylabel(_axis(ky))
+    n = max((row["trials"] for row in rows), default=0)
+    ax.set_title(f"{sweep.method}: success rate ({n} seeds per cell)")
+    for i in range(len(ys)):
+        for j in range(len(xs)):
+            if np.isfinite(rate[i, j]):
+                ax.text(j, i, f"{rate[i, j]:.0f} %", ha="center", va="center",
+                        color="black" if rate[i, j] > 60 else "white", fontsize=9)
+    fig.colorbar(image, ax=ax, label="success rate (%)")
+    fig.tight_layout()
+    try:
+        with atomic_path(out, "heatmap") as tmp:
+            fig.savefig(tmp)
+    finally:
+        plt.close(fig)
