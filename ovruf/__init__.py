@@ -3,6 +3,8 @@
 Trials from Python, the code path of `ovruf trials` (README, "From Python"):
 
     results = ovruf.run(["ruf", "ovruf"], seeds=range(100))   # Results: .records, .summary(), .paired_tests()
+    study = ovruf.sweep("runners/sweep_weights.toml", out="results/sweep")   # `ovruf sweep`'s
+    paper = ovruf.reproduce(out="results/reproduce", trials=20)             # `ovruf reproduce`'s
 
 A user's method, outcome or opponent behaviour is a registration, not an edit (docs/internals.md):
 
@@ -29,7 +31,8 @@ from ovruf.errors import UserError  # noqa: E402
 # in the navigation package and pyrvo, which scenes, robots and the controller do without.
 _LAZY = {"register_method": "ovruf.navigation.registry", "register_opponents": "ovruf.opponents.behaviors",
          "register_outcome": "ovruf.trial.outcomes",
-         "run": "ovruf.api", "Results": "ovruf.api", "Method": "ovruf.navigation.registry"}
+         "run": "ovruf.api", "sweep": "ovruf.api", "reproduce": "ovruf.api", "Results": "ovruf.api",
+         "Method": "ovruf.navigation.registry"}
 
 
 def __getattr__(name):
@@ -38,5 +41,5 @@ def __getattr__(name):
     raise AttributeError(f"module 'ovruf' has no attribute {name!r}")
 
 
-__all__ = ["__version__", "run", "Results", "Method", "UserError", "register_method", "register_outcome",
-           "register_opponents"]
+__all__ = ["__version__", "run", "sweep", "reproduce", "Results", "Method", "UserError", "register_method",
+           "register_outcome", "register_opponents"]

@@ -16,18 +16,23 @@ command writes them, and `resume=True` runs only what the directory lacks.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from ovruf.engine.plan import DEFAULT_OPPONENTS, as_methods, check_type, plan
+from ovruf.engine.plan import DEFAULT_OPPONENTS, DEFAULT_TRIALS, as_methods, check_type, plan
 from ovruf.engine.results import Results
 from ovruf.engine.session import execute
 from ovruf.errors import UserError, quote
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
+from ovruf.paper.reproduce import REACTIVE_TRIALS, ReproduceResults, reproduce_methods
+from ovruf.paper.reproduce import reproduce as run_reproduce
 from ovruf.report.summary import write_report
+from ovruf.report.sweep import write_summary
+from ovruf.study.sweep import load_sweep, parse_sweep
+from ovruf.study.sweep_run import SweepResults, run_sweep, with_overrides
 from ovruf.util.plugins import load_entry_points, load_plugin
 
-__all__ = ["Results", "run"]
+__all__ = ["Results", "ReproduceResults", "SweepResults", "reproduce", "run", "sweep"]
 
 
 def _trials_report(records, out, order):
@@ -93,3 +98,90 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
                             force_progress=progress, command="run", command_line="ovruf.run(...) from Python")
     return results
 
+
+def sweep(study, out, *, robot=None, opponent_motion=None, opponent_behavior=None, timestep=None,
+          resume: bool = False, logs: bool = False, backend: str = "local", address: str | None = None,
+          threads: int | None = None, retries: int | None = None, progress: bool = False,
+          plugins: Sequence[str] = ()) -> SweepResults:
+    """Run a parameter study, as `ovruf sweep` does, and return its results.
+
+    Args:
+        study: a sweep file (TOML, str or Path; ovruf.study.sweep describes it) or the same as a dict.
+        out: the directory for sweep.jsonl, run.json, summary.md, summary.csv, heatmap.png and, with a
+            [holdout] table, holdout.jsonl and tuned_METHOD.json (required: a sweep always writes).
+        robot: a bundled robot's name or an MJCF file; None: the default robot.
+        opponent_motion, opponent_behavior, timestep: win over the study's keys, where given.
+        resume: keep out's records and run only the missing trials. logs: keep each trial's log.
+        backend, address, threads, retries, progress, plugins: as ovruf.run takes them.
+
+    Returns:
+        SweepResults: the search's records as Results (.summary(), .paired_tests()), with .rows (the
+        configurations best first), .held_out (the held-out stage's Results, or None) and .tuned
+        (the study's result, once its held-out stage is complete).
+
+    Raises:
+        ovruf.UserError: bad input or an unreadable study, in one line that names the argument, the
+            file and the key.
+    """
+    _check_common(out, resume, logs, progress, backend, address, plugins, out_required=True)
+    check_type(robot, (str, Path), "robot", "a bundled robot's name or an MJCF file")
+    if isinstance(study, Mapping):
+        the_sweep = parse_sweep(dict(study), "study")
+        config = None
+    else:
+        check_type(study, (str, Path), "study", "a sweep file (str or Path) or a dict")
+        if study is None:
+            raise UserError("study: required: a sweep file (str or Path) or a dict")
+        the_sweep, config = load_sweep(study), study
+    the_sweep = with_overrides(the_sweep, opponent_motion, opponent_behavior, timestep)
+    return run_sweep(the_sweep, out, write_summary, config=config,
+                     robot=None if robot is None else str(robot), resume=resume, logs=logs, backend=backend,
+                     address=address, threads=threads, retries=retries, progress=progress,
+                     force_progress=progress, command_line="ovruf.sweep(...) from Python")
+
+
+def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, left_wheel=None,
+              right_wheel=None, body=None, timestep=None, opponent_motion: str = "both",
+              opponent_behavior: str = "all", reactive_trials: int = REACTIVE_TRIALS, retune: bool = False,
+              resume: bool = False, logs: bool = True, backend: str = "local", address: str | None = None,
+              threads: int | None = None, retries: int | None = None, progress: bool = False,
+              plugins: Sequence[str] = ()) -> ReproduceResults:
+    """Run the paper's experiment, as `ovruf reproduce` does, and return its results.
+
+    Args:
+        out: the directory for the records, summary.md (our tables beside the paper's, and a verdict
+            on each of its claims), summary.csv, logs and plots (required).
+        trials, seed: each method runs on seeds seed .. seed + trials - 1.
+        robot, left_wheel, right_wheel, body, timestep: as ovruf.run takes them.
+        opponent_motion: "aimed", "random" or "both" (the default: aimed in out, random in
+            out/random).
+        opponent_behavior: "all" (the default: scripted for the tables and claims, and a table of
+            every method under pursue and orca on the first `reactive_trials` seeds, in out/pursue and
+            out/orca) or one behaviour for everything.
+        retune: run the committed study again (about 10,000 trials) into out/retune and use its
+            weights.
+        resume, logs, backend, address, threads, retries, progress, plugins: as ovruf.run takes them.
+
+    Returns:
+        ReproduceResults: the main run's records as Results (.summary(), .paired_tests()), with .runs
+        (the other directories' Results by name: "random", "pursue", "orca") and .tuned (the study
+        whose weights ran).
+
+    Raises:
+        ovruf.UserError: bad input, in one line that names the argument.
+    """
+    _check_common(out, resume, logs, progress, backend, address, plugins, out_required=True)
+    for key, value in (("trials", trials), ("seed", seed), ("reactive_trials", reactive_trials)):
+        check_type(value, (int,), key, "an integer")
+    check_type(retune, (bool,), "retune", "True or False")
+    if trials < 1:
+        raise UserError(f"trials: must be at least 1, got {quote(trials)}")
+    if seed < 0:
+        raise UserError(f"seed: must be >= 0, got {quote(seed)}")
+    base = plan(reproduce_methods(), range(seed, seed + trials), robot=robot, left_wheel=left_wheel,
+                right_wheel=right_wheel, body=body, timestep=timestep)
+    return run_reproduce(base, out, opponent_motion=opponent_motion, opponent_behavior=opponent_behavior,
+                         reactive_trials=reactive_trials, retune=retune, resume=resume, logs=logs,
+                         backend=backend, address=address, threads=threads, retries=retries,
+                         progress=progress, force_progress=progress,
+                         command_line="ovruf.reproduce(...) from Python")
