@@ -139,3 +139,20 @@ def test_the_leaves_import_nothing_of_ovruf():
     g, _ = _graph()
     for leaf in ("ovruf.errors", "ovruf.sim.assets"):
         assert list(g.successors(leaf)) == [], leaf
+
+
+def test_no_command_imports_another():
+    # what two commands share lives in ovruf.cli.common (or scene_flags, which is no command), so
+    # that a command can change without another's flags or output changing with it
+    from ovruf.cli import SUBCOMMANDS
+
+    commands = {f"ovruf.cli.commands.{name}" for name in SUBCOMMANDS}
+    found = []
+    for path in _FILES:
+        module = _module_name(path)
+        if module not in commands:
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):  # at the top and inside functions alike
+            found += [f"{module} -> {t}" for t in _imported(node, module, False)
+                      if t != module and any(t == c or t.startswith(c + ".") for c in commands)]
+    assert found == []
