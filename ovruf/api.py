@@ -65,24 +65,31 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
         retries: int | None = None, progress: bool = False, plugins: Sequence[str] = ()) -> Results:
     """Run trials of navigation methods, as `ovruf trials` does, and return their Results.
 
-    methods: a name ("ovruf"), a spec ("ovruf:weights=0.5/0.5/1/1", several comma-separated), a Method,
-        a registered method (register_method's return), a list of these, or {label: any of these}.
-    seeds: the protocol seeds (each gives one scene, the same for every method).
-    robot: a bundled robot's name (`ovruf robots`) or an MJCF file; None: the default robot.
-        left_wheel, right_wheel, body: its joints' and body's names, where they are not found alone.
-    scenario: one fixed scene instead of the protocol: a name, a .json file or a Scenario; it brings
-        its own opponents (an `opponents` other than 3 or its count is refused).
-    opponents: opponents in each protocol scene. opponent_behavior: what they do (scripted, pursue,
-        orca, or a registered behaviour). opponent_motion: "aimed" (default) or "random".
-    timestep: the physics step in seconds (default 0.002); it must divide the 10 ms control period.
-    out: a directory for trials.jsonl, run.json, logs (unless logs=False) and the report; None (the
-        default) writes nothing. resume: keep out's records and run only the missing trials.
-    backend: "local" (this process, `threads` threads) or "ray" (`address`: join a cluster; None: a
-        private instance of `threads` CPUs; `retries`: reruns of a chunk whose worker died).
-    progress: draw a progress bar on stderr. plugins: plugin files or modules to load first
-        (as --plugin; under Ray their content travels to the workers).
+    Args:
+        methods: a name ("ovruf"), a spec ("ovruf:weights=0.5/0.5/1/1", several comma-separated), a
+            Method, a registered method (register_method's return), a list of these, or
+            {label: any of these}.
+        seeds: the protocol seeds (each gives one scene, the same for every method).
+        robot: a bundled robot's name (`ovruf robots`) or an MJCF file; None: the default robot.
+            left_wheel, right_wheel, body: its joints' and body's names, where they are not found alone.
+        scenario: one fixed scene instead of the protocol: a name, a .json file or a Scenario; it
+            brings its own opponents (an `opponents` other than 3 or its count is refused).
+        opponents: opponents in each protocol scene. opponent_behavior: what they do (scripted,
+            pursue, orca, or a registered behaviour). opponent_motion: "aimed" (default) or "random".
+        timestep: the physics step in seconds (default 0.002); it must divide the 10 ms control period.
+        out: a directory for trials.jsonl, run.json, logs (unless logs=False) and the report; None
+            (the default) writes nothing. resume: keep out's records and run only the missing trials.
+        backend: "local" (this process, `threads` threads) or "ray" (`address`: join a cluster; None:
+            a private instance of `threads` CPUs; `retries`: reruns of a chunk whose worker died).
+        progress: draw a progress bar on stderr. plugins: plugin files or modules to load first
+            (as --plugin; under Ray their content travels to the workers).
 
-    Bad input raises ovruf.UserError, whose one-line message names the argument (and the file).
+    Returns:
+        Results: the records (with `out`, all of the directory's, a resumed run's earlier ones
+        included), .summary() and .paired_tests().
+
+    Raises:
+        ovruf.UserError: bad input, in one line that names the argument (and the file).
     """
 
     _check_common(out, resume, logs, progress, backend, address, plugins)
