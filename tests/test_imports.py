@@ -101,8 +101,8 @@ def test_every_module_belongs_to_a_layer():
         layer(module)
 
 
-# the one upward edge the move left: the step check runs trials through ovruf.api.run (to go)
-TO_FIX = ["ovruf.study.stepcheck -> ovruf.api"]
+# upward edges still to remove; none now
+TO_FIX: list[str] = []
 
 
 def test_no_module_imports_a_layer_above_its_own():
@@ -112,7 +112,7 @@ def test_no_module_imports_a_layer_above_its_own():
 
 def test_the_contract_fails_on_an_upward_import():
     g, _ = _graph()
-    assert g.has_edge("ovruf.engine.rundir", "ovruf.engine.backends")  # the graph sees the edges it must
+    assert g.has_edge("ovruf.engine.session", "ovruf.engine.backends")  # the graph sees the edges it must
     g.add_edge("ovruf.sim.world", "ovruf.report.summary")
     assert upward(g) == sorted(TO_FIX + ["ovruf.sim.world -> ovruf.report.summary"])
     with pytest.raises(LookupError, match="ovruf.elsewhere"):
@@ -139,3 +139,20 @@ def test_the_leaves_import_nothing_of_ovruf():
     g, _ = _graph()
     for leaf in ("ovruf.errors", "ovruf.sim.assets"):
         assert list(g.successors(leaf)) == [], leaf
+
+
+def test_no_command_imports_another():
+    # what two commands share lives in ovruf.cli.common (or scene_flags, which is no command), so
+    # that a command can change without another's flags or output changing with it
+    from ovruf.cli import SUBCOMMANDS
+
+    commands = {f"ovruf.cli.commands.{name}" for name in SUBCOMMANDS}
+    found = []
+    for path in _FILES:
+        module = _module_name(path)
+        if module not in commands:
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):  # at the top and inside functions alike
+            found += [f"{module} -> {t}" for t in _imported(node, module, False)
+                      if t != module and any(t == c or t.startswith(c + ".") for c in commands)]
+    assert found == []

@@ -20,7 +20,7 @@ from ovruf.navigation import Method, unregister_method
 from ovruf.report.summary import summary_markdown, write_csv
 from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment
 from ovruf.study import aggregates, stats
-from ovruf.study.sweep import summary_columns
+from ovruf.study.sweep_summary import summary_columns
 from ovruf.trial import outcomes
 from ovruf.trial.task import ProtocolTask
 
