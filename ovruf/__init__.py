@@ -4,11 +4,14 @@ Trials from Python, the code path of `ovruf trials` (README, "From Python"):
 
     results = ovruf.run(["ruf", "ovruf"], seeds=range(100))   # Results: .records, .summary(), .paired_tests()
 
-A user's method, outcome or opponent behaviour is a registration, not an edit (docs/internals.md):
+A user's method, outcome, opponent behavior, robot or scene is a registration, not an edit
+(docs/internals.md); every kind has one shape, register_x(name, factory, *, summary="", replace=False, ...):
 
-    ovruf.register_method(name, factory, params=None, summary="")   # a navigation method
-    ovruf.register_outcome(name, rule, colour)                      # a way a trial ends
-    ovruf.register_opponents(name, factory, summary="")             # what the opponents do
+    ovruf.register_method(name, factory, params=None)     # a navigation method
+    ovruf.register_outcome(name, rule, colour=(r, g, b))  # a way a trial ends
+    ovruf.register_behavior(name, factory)                # what the opponents do
+    ovruf.register_robot(name, file)                      # a robot's MJCF, as --robot NAME
+    ovruf.register_scene(name, factory)                   # a named scene, as --scenario NAME
 """
 
 import importlib
@@ -27,8 +30,9 @@ from ovruf.errors import UserError  # noqa: E402
 
 # Attributes loaded on first use (PEP 562): importing ovruf, as every submodule does, must not pull
 # in the navigation package and pyrvo, which scenes, robots and the controller do without.
-_LAZY = {"register_method": "ovruf.navigation.registry", "register_opponents": "ovruf.opponents.behaviors",
-         "register_outcome": "ovruf.trial.outcomes",
+_LAZY = {"register_method": "ovruf.navigation.registry", "register_behavior": "ovruf.opponents.behaviors",
+         "register_outcome": "ovruf.trial.outcomes", "register_robot": "ovruf.sim.robots",
+         "register_scene": "ovruf.scenes.named",
          "run": "ovruf.api", "Results": "ovruf.api", "Method": "ovruf.navigation.registry"}
 
 
@@ -39,4 +43,4 @@ def __getattr__(name):
 
 
 __all__ = ["__version__", "run", "Results", "Method", "UserError", "register_method", "register_outcome",
-           "register_opponents"]
+           "register_behavior", "register_robot", "register_scene"]

@@ -40,7 +40,9 @@ from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.opponents.behaviors import check_behavior
 from ovruf.protocol import DEFAULT_TIMESTEP, check_timestep
 from ovruf.report.summary import write_report
-from ovruf.scenes.scenarios import Scenario, check_motion, check_opponents, load_scenario, protocol_scenario
+from ovruf.scenes.draw import check_motion, check_opponents, protocol_scenario
+from ovruf.scenes.files import load_scenario
+from ovruf.scenes.model import Scenario
 from ovruf.sim.robot import load_robot, robot_ref
 from ovruf.trial.metrics import aggregate, paired_tests
 from ovruf.util.files import read_json

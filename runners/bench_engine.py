@@ -21,7 +21,7 @@ import numpy as np
 from ovruf.engine.batch import _BatchRunner, run_trials
 from ovruf.navigation.navigator import Navigator
 from ovruf.protocol import control_substeps
-from ovruf.scenes.scenarios import protocol_scenario
+from ovruf.scenes.draw import protocol_scenario
 from ovruf.sim.world import build_world
 
 # The bare run's constant controls: every simulation starts at a protocol start facing its target;

@@ -36,7 +36,7 @@ import numpy as np  # noqa: E402
 
 from ovruf.engine.batch import TrialSpec, run_trials  # noqa: E402
 from ovruf.navigation import parse_method  # noqa: E402
-from ovruf.scenes.scenarios import load_scenario  # noqa: E402
+from ovruf.scenes.files import load_scenario  # noqa: E402
 from ovruf.video.render import ComparisonRenderer, TrialLog, open_writer, parse_panel, world_for_logs  # noqa: E402
 
 

@@ -3,7 +3,7 @@
     python runners/navground_kinematic.py [--seeds 100] [--dt 0.01] [--rotation-tau S] [--json FILE]
 
 The baseline the README sets beside the same behaviours in MuJoCo (`ovruf trials --methods
-ng-hl,ng-hrvo,ng-orca`). Each protocol scene (ovruf.scenes.scenarios.protocol_scenario(seed)) becomes a
+ng-hl,ng-hrvo,ng-orca`). Each protocol scene (ovruf.scenes.draw.protocol_scenario(seed)) becomes a
 navground.sim World: the robot an agent with the behaviour ovruf.navigation.navground.make_behavior
 builds (2WDiff kinematics, 0.1 m safety margin, ORCA's 1.5 s time horizon), a waypoint task to the
 target, a 5 m bounded state estimation; each opponent an agent placed at its path's position and given
@@ -37,7 +37,7 @@ import numpy as np  # noqa: E402
 
 from ovruf.navigation.navground import BEHAVIORS, NavgroundOrcaParams, NavgroundParams, make_behavior  # noqa: E402
 from ovruf.protocol import FIELD, GOAL_TOLERANCE, OPPONENT_RADIUS, ROBOT_RADIUS, TIME_LIMIT  # noqa: E402
-from ovruf.scenes.scenarios import protocol_scenario  # noqa: E402
+from ovruf.scenes.draw import protocol_scenario  # noqa: E402
 from ovruf.trial.metrics import wilson  # noqa: E402
 
 

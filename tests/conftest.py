@@ -24,19 +24,20 @@ def car_xml() -> Path:
 
 @pytest.fixture(autouse=True)
 def _registries_as_they_were():
-    """A test that registers a method, an outcome or an opponent behaviour, or loads a plugin
-    (main(["--plugin", ...]) does), leaves the registries as it found them: a later test must not see,
-    say, a `brake` method among the built-in six."""
-    from ovruf.navigation import registry
-    from ovruf.opponents import behaviors
-    from ovruf.trial import outcomes
+    """A test that registers a method, an outcome, an opponent behavior, a robot or a scene, or loads a
+    plugin (main(["--plugin", ...]) does), leaves the registries as it found them: a later test must
+    not see, say, a `brake` method among the built-in six."""
+    from ovruf.navigation import registry  # noqa: F401  (each kind's module makes its registry)
+    from ovruf.opponents import behaviors  # noqa: F401
+    from ovruf.scenes import named  # noqa: F401
+    from ovruf.sim import robots  # noqa: F401
+    from ovruf.trial import outcomes  # noqa: F401
     from ovruf.util import plugins
+    from ovruf.util.registry import registries
 
-    saved = (dict(registry.METHODS), dict(outcomes._REGISTRY), dict(plugins._LOADED),
-             dict(behaviors.BEHAVIORS), plugins._ENTRY_POINTS_LOADED)
+    saved = [(r, r.snapshot()) for r in registries()]
+    loaded = plugins.snapshot()
     yield
-    for live, before in zip((registry.METHODS, outcomes._REGISTRY, plugins._LOADED, behaviors.BEHAVIORS),
-                            saved, strict=False):
-        live.clear()
-        live.update(before)
-    plugins._ENTRY_POINTS_LOADED = saved[4]
+    for r, state in saved:
+        r.restore(state)
+    plugins.restore(loaded)

@@ -21,7 +21,8 @@ from ovruf.navigation import Method, parse_method, unregister_method
 from ovruf.opponents.behaviors import OpponentSetup
 from ovruf.opponents.orca import OrcaOpponents
 from ovruf.opponents.pursue import PursueOpponents
-from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment, protocol_scenario
+from ovruf.scenes.draw import protocol_scenario
+from ovruf.scenes.model import OpponentPath, Scenario, Segment
 from ovruf.trial.task import ProtocolTask
 
 DT = 0.01

@@ -11,8 +11,8 @@ import numpy as np
 from conftest import REPO
 
 from ovruf.cli import main
-from ovruf.opponents.behaviors import BEHAVIORS, unregister_opponents
-from ovruf.scenes.scenarios import protocol_scenario
+from ovruf.opponents.behaviors import BEHAVIORS, unregister_behavior
+from ovruf.scenes.draw import protocol_scenario
 from ovruf.util import plugins
 
 KEEPER = REPO / "examples" / "plugins" / "keeper.py"
@@ -46,7 +46,7 @@ def test_a_users_behaviour_is_a_plugin_file(tmp_path):
         assert main(["trials", "--plugin", str(KEEPER), "--opponent-behavior", "keeper", "--methods", "ruf",
                      "--trials", "2", "--no-progress", "--out", str(out)]) == 0
     finally:
-        unregister_opponents("keeper")
+        unregister_behavior("keeper")
         for p in plugins.loaded():
             if p.path == str(KEEPER):
                 plugins.unload(p)
@@ -103,12 +103,12 @@ def test_bad_behaviours_and_a_resume_under_another_are_one_line_errors(tmp_path,
                       "        self.k = setup.k\n\n    def initialize_episode(self, slots, scenes, seeds):\n"
                       "        return np.zeros((len(slots), self.k, 2))\n\n    def command(self, state):\n"
                       "        return np.zeros((state.m, 2)), np.zeros((state.m, 2))\n\n\n"
-                      "ovruf.register_opponents('flat', Flat)\n")
+                      "ovruf.register_behavior('flat', Flat)\n")
     try:
         code = main(["trials", "--plugin", str(broken), "--opponent-behavior", "flat", "--methods", "ovruf",
                      "--trials", "1", "--no-progress", "--out", str(tmp_path / "flat")])
     finally:
-        unregister_opponents("flat")
+        unregister_behavior("flat")
     err = capsys.readouterr().err.strip()
     assert code == 2 and err.count("\n") == 0
     assert "opponent behaviour flat: command must give positions of shape (1, 3, 2), got (1, 2)" in err
@@ -149,7 +149,7 @@ def test_methods_lists_the_opponent_behaviours_a_plugins_among_them(capsys):
         assert main(["methods", "--json"]) == 0
         assert "scripted" not in json.loads(capsys.readouterr().out)  # --json stays the methods
     finally:
-        unregister_opponents("keeper")
+        unregister_behavior("keeper")
         for p in plugins.loaded():
             if p.path and Path(p.path).name == "keeper.py":
                 plugins.unload(p)

@@ -7,7 +7,8 @@ from ovruf.cli import build_parser, main
 from ovruf.cli.commands.scene_flags import plan_scene, scene_plan
 from ovruf.cli.commands.trials import make_plan
 from ovruf.navigation import parse_method
-from ovruf.scenes.scenarios import load_scenario, protocol_scenario, scene_caption
+from ovruf.scenes.draw import protocol_scenario, scene_caption
+from ovruf.scenes.files import load_scenario
 
 SCENE_FLAGS = {"--protocol", "--scenario", "--seed", "--opponents", "--opponent-motion"}
 COMMANDS = ("trials", "render", "field")

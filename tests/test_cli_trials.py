@@ -14,7 +14,7 @@ import pytest
 
 from ovruf.cli import main
 from ovruf.navigation import METHODS
-from ovruf.scenes.scenarios import load_scenario
+from ovruf.scenes.files import load_scenario
 from ovruf.trial.metrics import SUMMARY_COLUMNS
 
 RECORD_KEYS = {"method", "seed", "outcome", "time_to_goal", "path_length", "path_ratio", "min_clearance",

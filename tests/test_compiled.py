@@ -317,7 +317,8 @@ def test_the_pairwise_sum_is_np_sum(seed, n):
 
 def test_the_compiled_opponent_tables_are_the_scenarios_own():
     from ovruf.opponents.scripted import ScriptedOpponents
-    from ovruf.scenes.scenarios import NAMED_SCENARIOS, protocol_scenario
+    from ovruf.scenes.draw import protocol_scenario
+    from ovruf.scenes.named import NAMED_SCENARIOS, make_scene
     from ovruf.trial.task import Scene
 
     dt = 0.01
@@ -326,7 +327,7 @@ def test_the_compiled_opponent_tables_are_the_scenarios_own():
     scenes = [protocol_scenario(seed) for seed in range(40)]
     scenes += [protocol_scenario(seed, motion="random") for seed in range(40)]
     scenes += [protocol_scenario(seed, n_opponents=k) for seed in range(5) for k in (1, 5)]
-    scenes += [make() for make in NAMED_SCENARIOS.values()]
+    scenes += [make_scene(name) for name in NAMED_SCENARIOS]
     for sc in scenes:
         if not sc.n_opponents:
             continue

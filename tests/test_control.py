@@ -268,7 +268,7 @@ def test_damping_feedforward_keeps_a_high_damping_robot_at_speed(car_xml):
     # speed loop alone (plus its clamped integral) leaves the car far slower
     from ovruf.engine.batch import TrialSpec, run_trials
     from ovruf.navigation import parse_method
-    from ovruf.scenes.scenarios import Scenario
+    from ovruf.scenes.model import Scenario
 
     scene = Scenario((-2.0, 0.0), (2.0, 0.0), (), "free")
     spec = [TrialSpec(parse_method("ovruf"), 0, scene)]

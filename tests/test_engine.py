@@ -8,7 +8,8 @@ import pytest
 
 from ovruf.engine.batch import OUTCOMES, TrialSpec, run_trials
 from ovruf.navigation import parse_method
-from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment
+from ovruf.scenes.files import scene_from_json
+from ovruf.scenes.model import OpponentPath, Scenario, Segment
 
 RECORD_KEYS = {"method", "name", "params", "seed", "scenario", "robot", "outcome", "warning", "time_to_goal",
                "path_length", "path_ratio", "min_clearance", "danger_share", "case_shares", "turning_effort",
@@ -61,7 +62,7 @@ def test_records_and_logs_have_the_documented_fields(tmp_path):
         assert meta["seed"] == 7 and meta["outcome"] == r["outcome"] and meta["label"] == r["method"]
         assert meta["r"] == 0.25 and meta["R"] == 0.8
         # the log starts where the scene does, facing the target, and the record is its metrics
-        sc = Scenario.from_json(meta["scenario"])
+        sc = scene_from_json(meta["scenario"])
         assert np.allclose(log["robot_pose"][0, :2], sc.start, atol=1e-9)
         heading = math.atan2(sc.target[1] - sc.start[1], sc.target[0] - sc.start[0])
         assert log["robot_pose"][0, 2] == pytest.approx(heading)

@@ -4,7 +4,7 @@ import numpy as np
 
 from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.navigation import parse_method
-from ovruf.scenes.scenarios import load_scenario
+from ovruf.scenes.files import load_scenario
 from ovruf.sim.world import build_world
 
 

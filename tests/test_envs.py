@@ -18,7 +18,8 @@ from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.envs import ENV_ID, MethodPolicy, NavigateEnv, RewardParams
 from ovruf.errors import UserError
 from ovruf.navigation import parse_method
-from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment, protocol_scenario
+from ovruf.scenes.draw import protocol_scenario
+from ovruf.scenes.model import OpponentPath, Scenario, Segment
 from ovruf.util import plugins
 from ovruf.video.render import ComparisonRenderer, TrialLog
 
@@ -92,7 +93,7 @@ class Still:
 
 
 def test_a_users_behaviour_registered_here_moves_the_envs_opponents_as_the_engines():
-    ovruf.register_opponents("still", Still, "opponents that stand at their starts")
+    ovruf.register_behavior("still", Still, summary="opponents that stand at their starts")
     env = NavigateEnv(opponent_behavior="still")
     policy = MethodPolicy("ruf", env)
     theirs = run_trials([TrialSpec(parse_method("ruf"), seed, None, "still") for seed in (0, 1)])
@@ -123,7 +124,7 @@ class Broken(Still):
 
 
 def test_a_broken_users_behaviour_is_a_one_line_error_naming_it():
-    ovruf.register_opponents("broken", Broken)
+    ovruf.register_behavior("broken", Broken)
     env = NavigateEnv(opponent_behavior="broken")
     env.reset(seed=0)
     with pytest.raises(UserError, match="opponent behaviour broken: command: ") as caught:
@@ -132,9 +133,9 @@ def test_a_broken_users_behaviour_is_a_one_line_error_naming_it():
 
 
 def test_a_bad_behaviour_name_is_a_one_line_error_listing_the_known_ones():
-    ovruf.register_opponents("still", Still)
-    for bad, match in (("chase", "opponent_behavior: unknown opponent behaviour 'chase'; known: scripted, "
-                                 "pursue, orca, still"),
+    ovruf.register_behavior("still", Still)
+    for bad, match in (("chase", "opponent_behavior: behavior: unknown opponent behavior 'chase'; "
+                                 "known opponent behaviors: scripted, pursue, orca, still; a plugin may .*"),
                        (3, "opponent_behavior: expected an opponent behaviour's name \\(scripted, pursue, "
                            "orca, still\\), got 3")):
         with pytest.raises(ValueError, match=f"^{match}$") as caught:
@@ -157,7 +158,7 @@ def test_a_fixed_scenes_own_behaviour_is_the_default_and_a_keyword_wins():
         assert TrialLog.load(env.core.episode_log(0)).behavior == env.config.opponent_behavior
     start = math.dist((-2.0, 0.0), (0.0, 1.0))
     assert gap["pursue"] < start - 0.2 and gap["scripted"] > start + 0.2, gap
-    with pytest.raises(ValueError, match="scenario 'odd': opponent_behavior: unknown opponent behaviour"):
+    with pytest.raises(ValueError, match="scenario 'odd': opponent_behavior: behavior: unknown opponent"):
         NavigateEnv(scenario=Scenario((-2.0, 0.0), (2.0, 0.0), name="odd", opponent_behavior="chase"))
 
 
@@ -335,7 +336,7 @@ def test_rgb_array_draws_the_panel_ovruf_render_draws(tmp_path):
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [
-    ({"opponent_behavior": "chase"}, "opponent_behavior: unknown opponent behaviour 'chase'"),
+    ({"opponent_behavior": "chase"}, "opponent_behavior: behavior: unknown opponent behavior 'chase'"),
     ({"action_type": "velocity"}, "action_type"),
     ({"observation_type": "image"}, "observation_type"),
     ({"label": "ovruf"}, "label: 'ovruf' names the registered method"),

@@ -17,7 +17,7 @@ import ovruf
 from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.envs import ENV_ID, MethodPolicy, NavigateEnv, NavigateVectorEnv
 from ovruf.navigation import parse_method, unregister_method
-from ovruf.scenes.scenarios import protocol_scenario
+from ovruf.scenes.draw import protocol_scenario
 from ovruf.util import plugins
 
 HERE = Path(__file__).resolve().parent
@@ -155,7 +155,7 @@ class Count:
 @pytest.fixture
 def user_methods():
     plugin = plugins.load_plugin(str(BRAKE))
-    ovruf.register_method("count", Count, CountParams, "straight, slowly at first")
+    ovruf.register_method("count", Count, params=CountParams, summary="straight, slowly at first")
     yield
     unregister_method("count")
     unregister_method("brake")

@@ -4,7 +4,7 @@ import json
 from pathlib import Path
 
 from ovruf.cli import main
-from ovruf.scenes.scenarios import load_scenario
+from ovruf.scenes.files import load_scenario
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 

@@ -7,7 +7,7 @@ import pytest
 from ovruf.cli import main
 from ovruf.navigation import fruf, ov_ruf, parse_method, ruf
 from ovruf.report.fieldplot import field_grid, field_plot, grid_points
-from ovruf.scenes.scenarios import load_scenario
+from ovruf.scenes.files import load_scenario
 
 SINGLE = {"ruf": ruf, "fruf": fruf, "ovruf": ov_ruf}
 

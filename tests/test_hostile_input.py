@@ -390,8 +390,8 @@ def test_the_robot_digest_covers_the_files_it_includes_and_loads(tmp_path):
     import shutil
 
     from ovruf.errors import UserError
-    from ovruf.sim.assets import ROBOTS
     from ovruf.sim.robot_files import robot_digest, robot_files
+    from ovruf.sim.robots import ROBOTS
 
     # a file that reads no other: its own SHA-256, as ovruf recorded it before (hashlib as the oracle)
     for info in ROBOTS.values():
@@ -606,7 +606,7 @@ def test_a_plugin_methods_numbers_past_a_float_or_an_int64_are_refused():
         gain: float = 1.0
         horizon: int = 10
 
-    register_method("hostile-numbers", lambda obs, params: obs.T, Params)
+    register_method("hostile-numbers", lambda obs, params: obs.T, params=Params)
     try:
         with pytest.raises(ValueError, match=r"^gain: too large for a number, got an integer of about 401"):
             Method.from_mapping("hostile-numbers", {"gain": 10**400})

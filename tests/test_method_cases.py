@@ -145,7 +145,7 @@ def test_the_field_plot_colours_and_keys_the_methods_own_cases(method, tmp_path,
     from matplotlib.quiver import Quiver
 
     from ovruf.report.fieldplot import field_plot
-    from ovruf.scenes.scenarios import load_scenario
+    from ovruf.scenes.files import load_scenario
 
     saved = catch_saves(monkeypatch)
     (g,), _ = field_plot([method], load_scenario("crossing"), 1.0, tmp_path / "f.png", grid=0.5)

@@ -9,7 +9,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from ovruf.sim.assets import MODELS, ROBOTS
+from ovruf.sim.assets import MODELS
+from ovruf.sim.robots import ROBOTS
 from ovruf.sim.world import HOMES, build_world
 
 MODEL_FILES = sorted(MODELS.glob("*.xml"))

@@ -16,7 +16,7 @@ import pytest
 from ovruf.cli import main
 from ovruf.engine.rundir import read_records
 from ovruf.errors import UserError
-from ovruf.scenes.scenarios import check_motion, protocol_scenario
+from ovruf.scenes.draw import check_motion, protocol_scenario
 
 LO, HI = np.array([-2.35, -1.85]), np.array([2.35, 1.85])
 

@@ -207,7 +207,8 @@ def wait_method():
         made.append(Wait(params, n))
         return made[-1]
 
-    ovruf.register_method("wait", factory, WaitParams, "waits, then drives straight", kind="factory")
+    ovruf.register_method("wait", factory, params=WaitParams, summary="waits, then drives straight",
+                          kind="factory")
     yield made
     unregister_method("wait")
 
@@ -240,7 +241,7 @@ def test_a_plain_function_is_a_stateless_method_with_the_speed_law(tmp_path):
 
     ovruf.register_method("straight", straight, summary="straight at the target")
     try:
-        from ovruf.scenes.scenarios import Scenario
+        from ovruf.scenes.model import Scenario
 
         free = Scenario((-2.0, 0.0), (2.0, 1.0), (), "free")
         mine, apf = run_trials([TrialSpec(Method("straight"), 0, free), TrialSpec(Method("apf"), 0, free)])
@@ -279,7 +280,7 @@ def test_a_user_methods_mistakes_are_user_errors_naming_it(tmp_path):
         class NotFrozen:
             x: float = 1.0
 
-        ovruf.register_method("bad", short, NotFrozen)
+        ovruf.register_method("bad", short, params=NotFrozen)
     with pytest.raises(ValueError, match="^name: "):
         ovruf.register_method("Bad-Name", short)
     with pytest.raises(ValueError, match="^name: 'ovruf' is a built-in method"):

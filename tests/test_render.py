@@ -14,7 +14,7 @@ from ovruf.cli import main
 from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.errors import UserError
 from ovruf.navigation import parse_method
-from ovruf.scenes.scenarios import load_scenario
+from ovruf.scenes.files import load_scenario
 from ovruf.video.render import ComparisonRenderer, TrialLog, parse_panel, render_comparison, world_for_logs
 
 PANEL = (160, 128)

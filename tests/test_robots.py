@@ -16,8 +16,9 @@ from ovruf.cli import main
 from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.errors import UserError
 from ovruf.navigation import parse_method
-from ovruf.sim.assets import MODELS, ROBOTS, is_robot_name
+from ovruf.sim.assets import MODELS, is_robot_name
 from ovruf.sim.robot import load_robot, resolve_robot, robot_ref
+from ovruf.sim.robots import ROBOTS
 from ovruf.sim.world import build_world
 
 BUNDLED = ("vss", "burger")  # the default robot has its own hand-worked test in tests/test_robot.py

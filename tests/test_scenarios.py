@@ -11,14 +11,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ovruf.errors import UserError
-from ovruf.scenes.scenarios import (
-    NAMED_SCENARIOS,
-    OpponentPath,
-    Scenario,
-    Segment,
-    load_scenario,
-    protocol_scenario,
-)
+from ovruf.scenes.draw import protocol_scenario
+from ovruf.scenes.files import load_scenario, scene_from_json
+from ovruf.scenes.model import OpponentPath, Scenario, Segment
+from ovruf.scenes.named import NAMED_SCENARIOS, make_scene
 
 LO = np.array([-2.35, -1.85])  # field less the 0.15 m margin
 HI = np.array([2.35, 1.85])
@@ -159,18 +155,18 @@ def test_opponent_states_are_exact_and_shaped():
 
 def test_json_round_trip_is_exact():
     s = protocol_scenario(3)
-    back = Scenario.from_json(json.loads(json.dumps(s.to_json())))
+    back = scene_from_json(json.loads(json.dumps(s.to_json())))
     assert back == s
     t = np.linspace(0, 20, 401)
     assert np.array_equal(back.opponent_states(t)[0], s.opponent_states(t)[0])
 
 
 def test_scenes_load_without_the_navigation_package():
-    # crossing() imports V_MAX when it runs; importing ovruf.scenes.scenarios must not load every method
+    # crossing() imports V_MAX when it runs; importing the scenes must not load every method
     import subprocess
     import sys
 
-    code = ("import sys, ovruf.scenes.scenarios; "
+    code = ("import sys, ovruf.scenes.files, ovruf.scenes.draw; "
             "sys.exit(sorted({'ovruf.navigation', 'pyrvo', 'mujoco'} & set(sys.modules)) or None)")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
@@ -178,26 +174,26 @@ def test_scenes_load_without_the_navigation_package():
 
 def test_named_scenarios():
     assert set(NAMED_SCENARIOS) == {"crossing", "head_on", "overtake", "static", "crowd"}
-    for name, make in NAMED_SCENARIOS.items():
-        s = make()
+    for name in NAMED_SCENARIOS:
+        s = make_scene(name)
         assert s.name == name and load_scenario(name) == s
-        Scenario.from_json(s.to_json())  # valid as a file too
-    c = NAMED_SCENARIOS["crossing"]()
+        scene_from_json(s.to_json())  # valid as a file too
+    c = make_scene("crossing")
     meet = math.dist(c.start, (0.0, 0.0)) / 0.7  # the robot at 0.7 m/s reaches the midpoint then
     p, v = c.opponent_states(meet)
     np.testing.assert_allclose(p[0], [0.0, 0.0], atol=1e-9)
     assert abs(v[0] @ np.subtract(c.target, c.start)) < 1e-12  # moving across the path
-    h = NAMED_SCENARIOS["head_on"]()
+    h = make_scene("head_on")
     p, v = h.opponent_states(0.0)
     assert v[0] @ np.subtract(h.start, p[0]) > 0.99 * np.linalg.norm(v[0]) * math.dist(h.start, p[0])
-    o = NAMED_SCENARIOS["overtake"]()
+    o = make_scene("overtake")
     p, v = o.opponent_states(0.0)
     assert p[0][1] == o.start[1] and p[0][0] > o.start[0] and 0 < v[0][0] < 0.7 and v[0][1] == 0
-    st_ = NAMED_SCENARIOS["static"]()
+    st_ = make_scene("static")
     p, v = st_.opponent_states(np.linspace(0, 20, 11))
     assert np.all(v == 0) and np.all(p == p[0])
     assert any(abs(q[1]) < 0.2 for q in p[0])  # one stands on the straight line y = 0
-    assert NAMED_SCENARIOS["crowd"]().n_opponents == 8
+    assert make_scene("crowd").n_opponents == 8
 
 
 GOOD = {"start": [-2.0, 0.0], "target": [2.0, 0.0],
@@ -267,7 +263,7 @@ def test_good_scene_file_and_file_errors(tmp_path):
     with pytest.raises(UserError, match=r"unknown scenario 'crosing'.*crossing, head_on, overtake"):
         load_scenario("crosing")
     with pytest.raises(UserError, match=r"top level: expected an object"):
-        Scenario.from_json([1, 2], source="x.json")
+        scene_from_json([1, 2], source="x.json")
 
 
 def test_dataclasses_validate_themselves():

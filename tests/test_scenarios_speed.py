@@ -6,8 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from ovruf.scenes import scenarios as sc
-from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment, load_scenario, protocol_scenario
+from ovruf import protocol
+from ovruf.scenes import draw as sc
+from ovruf.scenes.draw import protocol_scenario
+from ovruf.scenes.files import load_scenario
+from ovruf.scenes.model import OpponentPath, Scenario, Segment
 
 
 def _reflect_vectors(pos, velocity, duration, lo, hi):
@@ -42,18 +45,18 @@ def _draw_vectors(seed, k):
         if (math.dist(p, s) >= sc.OPPONENT_MIN_FROM_START and math.dist(p, t) >= sc.OPPONENT_MIN_FROM_TARGET
                 and all(math.dist(p, q) >= sc.OPPONENT_MIN_SEPARATION for q in starts)):
             starts.append(p)
-    (x0, x1), (y0, y1) = sc.FIELD
+    (x0, x1), (y0, y1) = protocol.FIELD
     lo = np.array([x0 + sc.REFLECT_MARGIN, y0 + sc.REFLECT_MARGIN])
     hi = np.array([x1 - sc.REFLECT_MARGIN, y1 - sc.REFLECT_MARGIN])
     paths = []
     for start in starts:
         p, elapsed, segments = start.copy(), 0.0, []
-        while elapsed < sc.TIME_LIMIT:
+        while elapsed < protocol.TIME_LIMIT:
             duration = rng.uniform(*sc.SEGMENT_DURATION_RANGE)
             speed = rng.uniform(*sc.OPPONENT_SPEED_RANGE)
             u = rng.uniform()
             noise = rng.normal(0.0, sc.HEADING_NOISE)
-            duration = min(duration, sc.TIME_LIMIT - elapsed)
+            duration = min(duration, protocol.TIME_LIMIT - elapsed)
             aim = s + u * (t - s)
             heading = math.atan2(aim[1] - p[1], aim[0] - p[0]) + noise
             velocity = speed * np.array([math.cos(heading), math.sin(heading)])

@@ -164,7 +164,7 @@ def test_the_most_opponents_that_fit_are_accepted():
 
 
 def test_opponents_beside_a_fixed_scenario_must_be_the_scenes_own(tmp_path):
-    from ovruf.scenes.scenarios import load_scenario
+    from ovruf.scenes.files import load_scenario
 
     n = load_scenario("crossing").n_opponents
     base = {"method": "ruf", "seeds": {"count": 1}, "scenario": "crossing", "grid": {"R": [0.8]}}

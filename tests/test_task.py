@@ -18,7 +18,7 @@ from ovruf.engine.batch import OUTCOMES, TrialSpec, run_trials
 from ovruf.engine.rundir import read_records, record_line
 from ovruf.navigation import Method, unregister_method
 from ovruf.report.summary import summary_markdown, write_csv
-from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment
+from ovruf.scenes.model import OpponentPath, Scenario, Segment
 from ovruf.study.sweep import summary_columns
 from ovruf.trial import metrics, outcomes
 from ovruf.trial.task import ProtocolTask
@@ -89,11 +89,11 @@ def test_a_registered_outcome_ends_trials_and_gets_summary_columns(standing_meth
 def test_ties_go_to_the_higher_priority():
     # "arrived" holds exactly where success does, on the same step
     arrived = lambda s: np.hypot(*(s.H - s.T).T) <= 0.1  # noqa: E731
-    ovruf.register_outcome("arrived", arrived, (0.1, 0.1, 0.1))
+    ovruf.register_outcome("arrived", arrived, colour=(0.1, 0.1, 0.1))
     try:
         (rec,) = run_trials([TrialSpec(Method("ovruf"), 0, _far_scene())])
         assert rec["outcome"] == "arrived"  # the default priority beats success
-        ovruf.register_outcome("arrived", arrived, (0.1, 0.1, 0.1), priority=-1, replace=True)
+        ovruf.register_outcome("arrived", arrived, colour=(0.1, 0.1, 0.1), priority=-1, replace=True)
         (again,) = run_trials([TrialSpec(Method("ovruf"), 0, _far_scene())])
         assert again["outcome"] == "success" and again["steps"] == rec["steps"]
     finally:
@@ -102,13 +102,13 @@ def test_ties_go_to_the_higher_priority():
 
 def test_bad_outcome_registrations_name_the_field():
     with pytest.raises(ValueError, match="^name: the outcome 'success' is registered already"):
-        ovruf.register_outcome("success", lambda s: s.k > 0, (0, 0, 0))
+        ovruf.register_outcome("success", lambda s: s.k > 0, colour=(0, 0, 0))
     with pytest.raises(ValueError, match="^name: "):
-        ovruf.register_outcome("Stalled!", lambda s: s.k > 0, (0, 0, 0))
+        ovruf.register_outcome("Stalled!", lambda s: s.k > 0, colour=(0, 0, 0))
     with pytest.raises(ValueError, match="^colour: "):
-        ovruf.register_outcome("odd", lambda s: s.k > 0, (0, 0, 2))
+        ovruf.register_outcome("odd", lambda s: s.k > 0, colour=(0, 0, 2))
     with pytest.raises(ValueError, match="^rule: "):
-        ovruf.register_outcome("odd", None, (0, 0, 0))
+        ovruf.register_outcome("odd", None, colour=(0, 0, 0))
     with pytest.raises(ValueError, match="^name: 'success' is a built-in outcome"):
         outcomes.unregister_outcome("success")
     assert "odd" not in OUTCOMES

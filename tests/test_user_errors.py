@@ -13,7 +13,7 @@ from ovruf.cli import main
 from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.errors import UserError
 from ovruf.navigation import METHODS, Method, Navigator, parse_method, unregister_method
-from ovruf.scenes.scenarios import Scenario
+from ovruf.scenes.model import Scenario
 from ovruf.trial.outcomes import register_outcome, unregister_outcome
 from ovruf.util import plugins
 
@@ -161,7 +161,7 @@ class _Gain:
 
 
 def test_a_nan_parameter_of_a_users_method_is_refused_where_it_is_given(registered):
-    registered("gained", lambda obs, params: _toward(obs), _Gain)
+    registered("gained", lambda obs, params: _toward(obs), params=_Gain)
     for text, key in (("gained:gain=nan", "gain"), ("gained:weights=1/nan", "weights")):
         with pytest.raises(ValueError, match=rf"^{key}: must not be NaN$"):
             parse_method(text)
@@ -194,7 +194,7 @@ def test_an_outcome_rules_mistakes_name_the_outcome_its_file_and_line():
                             r"returned bool of shape \(1, 2\) for 1 trials; expected \(1,\) bool$"),
              (_nan, rf"^outcome bad: {here}: line {_nan.__code__.co_firstlineno}: rule returned NaN"))
     for rule, pattern in cases:
-        register_outcome("bad", rule, (0.5, 0.5, 0.5))
+        register_outcome("bad", rule, colour=(0.5, 0.5, 0.5))
         try:
             with pytest.raises(UserError, match=pattern):
                 run_trials([TrialSpec(Method("ruf"), 0, NEAR)], threads=1)

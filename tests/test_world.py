@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from mujoco import batch as mjbatch
 
-from ovruf.scenes.scenarios import protocol_scenario
+from ovruf.scenes.draw import protocol_scenario
 from ovruf.sim.world import HOMES, build_world
 
 DT_CONTROL = 0.01  # s, 5 physics steps

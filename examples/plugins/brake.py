@@ -49,6 +49,6 @@ def brake(obs, params):
     return F, v_des, np.where(braking, BRAKING, CRUISING)
 
 
-ovruf.register_method("brake", brake, BrakeParams,
-                      "OV-RUF's heading, braking when an opponent is close ahead (a plugin example)",
+ovruf.register_method("brake", brake, params=BrakeParams,
+                      summary="OV-RUF's heading, braking when an opponent is close ahead (a plugin example)",
                       cases={BRAKING: "braking", CRUISING: "cruising"}, replace=True)

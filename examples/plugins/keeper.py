@@ -39,4 +39,4 @@ class Keepers:
         return pos, vel
 
 
-ovruf.register_opponents("keeper", Keepers, "each opponent slides along its x toward the robot's y")
+ovruf.register_behavior("keeper", Keepers, summary="each opponent slides along its x toward the robot's y")

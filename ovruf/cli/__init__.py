@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
             "--plugin", action="append", default=[], metavar="FILE.py|MODULE",
             help="load a plugin first: a Python file or an importable module that registers methods, "
             "outcomes or opponent behaviours (ovruf.register_method, ovruf.register_outcome, "
-            "ovruf.register_opponents); repeatable. Under --backend ray a file's content goes to the "
+            "ovruf.register_behavior); repeatable. Under --backend ray a file's content goes to the "
             "workers with the trials")
     return parser
 

@@ -43,7 +43,7 @@ import numpy as np
 from ovruf.errors import UserError, quote
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.protocol import CONTROL_SUBSTEPS, PROTOCOL_OPPONENTS
-from ovruf.scenes.scenarios import protocol_scenario
+from ovruf.scenes.draw import protocol_scenario
 from ovruf.sim import mjlog
 from ovruf.sim.control import ControllerParams
 from ovruf.sim.world import World, build_world
@@ -65,7 +65,7 @@ class TrialSpec:
 
     method: Any  # ovruf.navigation.Method
     seed: int
-    scenario: Any = None  # ovruf.scenes.scenarios.Scenario
+    scenario: Any = None  # ovruf.scenes.model.Scenario
     opponent_behavior: str = DEFAULT_BEHAVIOR
 
     def __post_init__(self):

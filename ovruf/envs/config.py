@@ -18,7 +18,8 @@ from ovruf.navigation.params import integer
 from ovruf.opponents.behaviors import BEHAVIORS, behavior_info
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.protocol import HOMES, PROTOCOL_OPPONENTS, control_substeps
-from ovruf.scenes.scenarios import Scenario, load_scenario
+from ovruf.scenes.files import load_scenario
+from ovruf.scenes.model import Scenario
 from ovruf.sim.control import ControllerParams
 
 ACTION_TYPES = ("heading", "torque")
@@ -60,14 +61,14 @@ class RewardParams:
 
 def _behavior(value, where: str = "opponent_behavior") -> str:
     """A registered opponent behaviour's name (ovruf.opponents.behaviors, as ovruf trials --opponent-behavior
-    takes it: the built-ins and any registered with ovruf.register_opponents, installed plugins'
+    takes it: the built-ins and any registered with ovruf.register_behavior, installed plugins'
     included)."""
     if not isinstance(value, str) or not value.strip():
         raise ValueError(f"{where}: expected an opponent behaviour's name ({', '.join(BEHAVIORS)}), "
                          f"got {quote(value)}")
     try:
         return behavior_info(value.strip()).name
-    except ValueError as exc:  # "unknown opponent behaviour 'x'; known: scripted, pursue, orca, ..."
+    except ValueError as exc:  # "behavior: unknown opponent behavior 'x'; known opponent behaviors: ..."
         raise ValueError(f"{where}: {exc}") from None
 
 
@@ -109,7 +110,7 @@ class EnvConfig:
     protocol scene (default 3; with a fixed scenario, its own count). opponent_behavior: what the
     opponents do, a name of ovruf.opponents.behaviors as `ovruf trials
     --opponent-behavior` takes it: "scripted"
-    (along their scene's paths), "pursue", "orca", or one registered with ovruf.register_opponents
+    (along their scene's paths), "pursue", "orca", or one registered with ovruf.register_behavior
     (None: a fixed scenario's own opponent_behavior, else "scripted"). scenario: a Scenario, a named
     scene or a scene file, run by every episode (None: protocol scenes from seeds). action_type: "heading" or
     "torque"; observation_type: "box" or "dict". observed_opponents: the K nearest opponents the

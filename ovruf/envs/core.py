@@ -24,7 +24,7 @@ from ovruf.envs.config import EnvConfig, PolicyDriver
 from ovruf.envs.observation import Observer
 from ovruf.envs.task import EnvTask, rows_of
 from ovruf.protocol import V_MAX
-from ovruf.scenes.scenarios import protocol_scenario
+from ovruf.scenes.draw import protocol_scenario
 from ovruf.sim import mjlog
 from ovruf.sim.world import build_world
 from ovruf.trial.records import case_meta

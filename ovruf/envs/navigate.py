@@ -99,7 +99,7 @@ class NavigateEnv(gym.Env):
     opponent_behavior, scenario, action_type, observation_type, observed_opponents, reward,
     controller, label, timestep), render_mode ("rgb_array" or None) and render_size (width, height in pixels,
     multiples of 16). opponent_behavior: "scripted", "pursue", "orca" or any name registered with
-    ovruf.register_opponents (None: a fixed scenario's own, else "scripted"); reset(seed=s) is then
+    ovruf.register_behavior (None: a fixed scenario's own, else "scripted"); reset(seed=s) is then
     trial s of `ovruf trials --opponent-behavior NAME`."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}

@@ -15,7 +15,7 @@ from ovruf.navigation.orca import OrcaAgent, OrcaParams
 from ovruf.navigation.ovruf import ov_ruf
 from ovruf.navigation.palette import builtin_case_colours
 from ovruf.navigation.params import OVRUFParams
-from ovruf.navigation.registry import register_method
+from ovruf.navigation.registry import METHODS, register_method
 from ovruf.navigation.ruf import ruf
 from ovruf.navigation.speed import speed_law
 from ovruf.navigation.terms import EPS, unit_xy
@@ -126,7 +126,8 @@ for _name, _field, _params, _keys, _cases, _summary in (
     ("apf", _apf, APFParams, None, INSIDE_R_CASES, "artificial potential field (Khatib)"),
     ("uvf", _uvf, UVFParams, None, INSIDE_R_CASES, "univector field with a moving virtual obstacle"),
 ):
-    register_method(_name, _field_factory(_field), _params, _summary, cases=_coloured(_cases), keys=_keys,
-                    rings=True, field=_field, kind="factory", _built_in=True)
-register_method("orca", Orca, OrcaParams, "ORCA through pyrvo (assumes reciprocal avoidance)",
-                cases=_coloured(INSIDE_R_CASES), rings=False, _built_in=True)
+    register_method(_name, _field_factory(_field), summary=_summary, params=_params, cases=_coloured(_cases),
+                    keys=_keys, rings=True, field=_field, kind="factory")
+register_method("orca", Orca, summary="ORCA through pyrvo (assumes reciprocal avoidance)", params=OrcaParams,
+                cases=_coloured(INSIDE_R_CASES), rings=False)
+METHODS.seal()  # the six above are the built-ins: trusted, and never replaced

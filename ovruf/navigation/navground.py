@@ -142,6 +142,6 @@ def register() -> None:
         if name in METHODS:
             continue
         params = NavgroundOrcaParams if kind == "ORCA" else NavgroundParams
-        register_method(name, _factory(kind), params,
-                        f"navground's {kind} behaviour (2WDiff, 0.1 m safety margin): its desired velocity "
-                        "as the heading, its forward speed as v_des", kind="factory")
+        register_method(name, _factory(kind), params=params,
+                        summary=f"navground's {kind} behaviour (2WDiff, 0.1 m safety margin): its desired "
+                        "velocity as the heading, its forward speed as v_des", kind="factory")

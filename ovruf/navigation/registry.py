@@ -16,12 +16,11 @@ import math
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from importlib.metadata import entry_points
 
 from ovruf.errors import UserError, quote
 from ovruf.navigation.palette import default_case_colours, parse_colour
 from ovruf.navigation.params import OVRUFParams, integer
-from ovruf.util.plugins import ENTRY_POINT_GROUP, load_entry_points
+from ovruf.util.registry import Registry, defined_in
 
 MAX_CASE = 127  # case labels are int8 in the logs; 0 is "no case"
 
@@ -87,8 +86,7 @@ class NoParams:
     """The parameters of a method registered without any."""
 
 
-METHODS: dict[str, MethodInfo] = {}
-_NAME = re.compile(r"^[a-z][a-z0-9_-]*$")
+METHODS: Registry[MethodInfo] = Registry("method", "ovruf.methods")
 
 
 KINDS = ("function", "factory")
@@ -178,39 +176,44 @@ def _check_cases(name: str, cases) -> tuple[tuple[tuple[int, str], ...], tuple]:
             tuple(sorted((c, colours.get(c) or defaults[c]) for c in names)))
 
 
-def register_method(name: str, factory: Callable, params: type | None = None, summary: str = "", *,
-                    cases=None, keys: tuple[str, ...] | None = None, rings: bool | None = None,
-                    replace: bool = False, field: Callable | None = None, kind: str | None = None,
-                    _built_in: bool = False) -> MethodInfo:
-    """Add a navigation method under `name` (lower-case letters, digits, _ and -).
+def register_method(name: str, factory: Callable, *, summary: str = "", replace: bool = False,
+                    params: type | None = None, cases=None, keys: tuple[str, ...] | None = None,
+                    rings: bool | None = None, field: Callable | None = None,
+                    kind: str | None = None) -> MethodInfo:
+    """Add a navigation method under `name` (lower-case letters, digits, _ and -, starting with a letter).
 
-    kind="function": `factory` is a stateless fn(obs, params) -> F (or fn(obs), taking one
-    argument). kind="factory": factory(params, n) returns an object with step(obs) and optionally
-    reset(ids), driving n lock-stepped trials. kind=None: a class is a factory, any other callable a
-    function (parameter names are never read: a factory function needs kind="factory"). step returns
-    F (m, 2), or a tuple (F, v_des) or (F, v_des, case): v_des (m,) m/s or None for the speed law,
-    case (m,) the case of each row (see `cases`).
-    params: a frozen dataclass type whose fields, all with defaults, are the method's parameters
-    (`name:key=value` on the command line, a table in TOML); None: no parameters. A field's
-    metadata {"unit": "m"} is listed by `ovruf methods`.
-    cases: the method's own cases, {number: name} (numbers 1..127) or a list of names (1, 2, ...);
-    a name may come with its colour in videos and field plots, {2: ("free", "#33a02c")} (or 3
-    numbers in [0, 1]); the cases without one take the user palette's colours in their order.
-    None: the method has no cases (records say none, not "case 5").
-    keys: the fields a user may set (default: all). rings: plots and videos draw the rings r and
-    R of its parameters (default: when the parameters have an R). replace: take the place of a
-    method of that name (a plugin loaded again); otherwise a name in use is a ValueError.
-    field: the method as a pure function (H, T, O, Vo, Vr, params) -> (F, case, obstacle) over any
-    batch, which the built-ins give (Navigator calls theirs directly; field plots draw its rings).
+    Args:
+        name: the method's name on the command line and in records.
+        factory: kind="function": a stateless fn(obs, params) -> F (or fn(obs), taking one
+            argument); kind="factory": factory(params, n) returns an object with step(obs) and
+            optionally reset(ids), driving n lock-stepped trials; kind=None: a class is a factory,
+            any other callable a function (parameter names are never read: a factory function needs
+            kind="factory"). step returns F (m, 2), or a tuple (F, v_des) or (F, v_des, case): v_des
+            (m,) m/s or None for the speed law, case (m,) the case of each row (see `cases`).
+        summary: one line for `ovruf methods`.
+        replace: take the place of a user's method of that name (a plugin loaded again); otherwise a
+            name in use is a ValueError. A built-in method is never replaced.
+        params: a frozen dataclass type whose fields, all with defaults, are the method's parameters
+            (`name:key=value` on the command line, a table in TOML); None: no parameters. A field's
+            metadata {"unit": "m"} is listed by `ovruf methods`.
+        cases: the method's own cases, {number: name} (numbers 1..127) or a list of names (1, 2, ...);
+            a name may come with its colour in videos and field plots, {2: ("free", "#33a02c")} (or 3
+            numbers in [0, 1]); the cases without one take the user palette's colours in their order.
+            None: the method has no cases (records say none, not "case 5").
+        keys: the fields a user may set (default: all).
+        rings: plots and videos draw the rings r and R of its parameters (default: when the
+            parameters have an R).
+        field: the method as a pure function (H, T, O, Vo, Vr, params) -> (F, case, obstacle) over any
+            batch, which the built-ins give (Navigator calls theirs directly; field plots draw its rings).
+        kind: "function", "factory" or None (see factory).
+
+    Returns:
+        The MethodInfo registered.
+
+    Raises:
+        ValueError: a message naming the argument at fault.
     """
-    if not isinstance(name, str) or not _NAME.match(name):
-        raise ValueError(f"name: a method name is lower-case letters, digits, _ and -, starting with a "
-                         f"letter, got {quote(name)}")
-    if name in METHODS and not replace:
-        raise ValueError(f"name: the method {name!r} is registered already")
-    if not callable(factory):
-        raise ValueError(f"factory: {name}: expected factory(params, n) or fn(obs, params), got "
-                         f"{quote(factory)}")
+    METHODS.check_entry(name, replace, factory, "factory(params, n) or fn(obs, params)")
     params = NoParams if params is None else params
     if not (isinstance(params, type) and dataclasses.is_dataclass(params)):
         raise ValueError(f"params: {name}: expected a frozen dataclass type, got {quote(params)}")
@@ -233,43 +236,19 @@ def register_method(name: str, factory: Callable, params: type | None = None, su
         rings = "R" in all_keys
     case_names, case_colours = _check_cases(name, cases)
     info = MethodInfo(name, params, keys, str(summary), factory, case_names, bool(rings),
-                      field, function, _built_in, _where(function or factory), case_colours)
-    METHODS[name] = info
-    return info
+                      field, function, False, defined_in(function or factory), case_colours)
+    return METHODS.add(name, info, replace=replace)
 
 
 def unregister_method(name: str) -> None:
     """Remove a user's method (tests; the built-in ones stay)."""
-    info = METHODS.get(name)
-    if info is not None and info.built_in:
-        raise ValueError(f"name: {name!r} is a built-in method")
-    METHODS.pop(name, None)
-
-
-def _where(obj) -> str:
-    """The file a method was defined in, for messages."""
-    code = getattr(obj, "__code__", None)
-    if code is not None:
-        return code.co_filename
-    return str(getattr(inspect.getmodule(obj), "__file__", "") or "")
+    METHODS.remove(name)
 
 
 def method_info(name: str) -> MethodInfo:
     """The registry entry; an unknown name loads the installed plugins (the `ovruf.methods` entry
     points) once and looks again, so that an installed method is found on a Ray worker too."""
-    info = METHODS.get(name)
-    if info is None and load_entry_points():
-        info = METHODS.get(name)
-    if info is None:
-        raise ValueError(f"method: unknown method {quote(name)}; known methods: {_known()}; a plugin may "
-                         f"provide it: --plugin FILE.py or MODULE, or an installed package's "
-                         f"{ENTRY_POINT_GROUP!r} entry point (installed: {_installed()})")
-    return info
-
-
-def _installed() -> str:
-    names = sorted(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))
-    return ", ".join(names) if names else "none"
+    return METHODS.lookup(name)
 
 
 def _known() -> str:

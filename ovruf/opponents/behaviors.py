@@ -1,15 +1,15 @@
-"""Opponent behaviours: what the opponents do during a trial, a registry as the methods' is.
+"""Opponent behaviors: what the opponents do during a trial, a registry of the methods' shape.
 
     scripted   each opponent follows its scene's pre-drawn path (the protocol's; the default)
     pursue     each heads for the robot at its first segment's speed, turning at most 2 rad/s
     orca       each walks through goals of its own, avoiding the others and the robot (pyrvo)
 
-A behaviour is an opponents part of the task (ovruf.opponents.scripted has the hooks), built once per
-Batch by its factory from an OpponentSetup. A user's behaviour is a registration, through the same
-plugins as methods (a --plugin file, a module, the `ovruf.methods` entry points):
+A behavior is an opponents part of the task (ovruf.opponents.scripted has the hooks), built once per
+Batch by its factory from an OpponentSetup. A user's behavior is a registration, through the same
+plugins as methods (a --plugin file, a module, the `ovruf.behaviors` entry points):
 
     import ovruf
-    ovruf.register_opponents("still", lambda setup: Still(setup), "opponents that stand at their starts")
+    ovruf.register_behavior("still", Still, summary="opponents that stand at their starts")
 
 Every behaviour commands the same servos, every control step, so the physics stays MuJoCo's. Its
 random draws come from PCG64([seed, 1]), never from the scene's PCG64(seed), so that every behaviour
@@ -18,8 +18,6 @@ meets the scene of the seed (docs/protocol.md, "Opponent behaviour").
 
 from __future__ import annotations
 
-import inspect
-import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -29,10 +27,10 @@ from ovruf.errors import UserError, quote
 from ovruf.opponents.orca import OrcaOpponents
 from ovruf.opponents.pursue import PursueOpponents
 from ovruf.opponents.scripted import ScriptedOpponents
-from ovruf.util.plugins import load_entry_points, located
+from ovruf.util.plugins import located
+from ovruf.util.registry import Registry, defined_in
 
 DEFAULT = "scripted"
-_NAME = re.compile(r"^[a-z][a-z0-9_-]*$")
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,57 +63,42 @@ class BehaviorInfo:
     source: str = ""
 
 
-BEHAVIORS: dict[str, BehaviorInfo] = {}
+BEHAVIORS: Registry[BehaviorInfo] = Registry("behavior", "ovruf.behaviors", noun="opponent behavior")
 
 
-def register_opponents(name: str, factory: Callable, summary: str = "", *, replace: bool = False,
-                       _built_in: bool = False) -> BehaviorInfo:
-    """Add an opponent behaviour under `name` (lower-case letters, digits, _ and -).
+def register_behavior(name: str, factory: Callable, *, summary: str = "",
+                      replace: bool = False) -> BehaviorInfo:
+    """Add an opponent behavior under `name` (lower-case letters, digits, _ and -, starting with a letter).
 
-    factory(setup: OpponentSetup) returns a part with initialize_episode(slots, scenes, seeds) ->
-    (m, K, 2) start positions, command(state) -> (pos, vel) servo setpoints (m, K, 2) each, and
-    end_episode(slot) (optional). replace: take the place of a behaviour of that name (a plugin
-    loaded again); otherwise a name in use is a ValueError.
+    Args:
+        name: the behavior's name (`--opponent-behavior NAME`, a scene file's "opponent_behavior").
+        factory: factory(setup: OpponentSetup) returns a part with initialize_episode(slots, scenes,
+            seeds) -> (m, K, 2) start positions, command(state) -> (pos, vel) servo setpoints (m, K, 2)
+            each, and end_episode(slot) (optional).
+        summary: one line for `ovruf behaviors`.
+        replace: take the place of a user's behavior of that name (a plugin loaded again); otherwise
+            a name in use is a ValueError. A built-in behavior is never replaced.
+
+    Returns:
+        The BehaviorInfo registered.
+
+    Raises:
+        ValueError: a message naming the argument at fault.
     """
-    if not isinstance(name, str) or not _NAME.match(name):
-        raise ValueError(f"name: a behaviour name is lower-case letters, digits, _ and -, starting with a "
-                         f"letter, got {quote(name)}")
-    if name in BEHAVIORS and not replace:
-        raise ValueError(f"name: the opponent behaviour {name!r} is registered already")
-    if name in BEHAVIORS and BEHAVIORS[name].built_in and not _built_in:
-        raise ValueError(f"name: {name!r} is a built-in opponent behaviour")
-    if not callable(factory):
-        raise ValueError(f"factory: {name}: expected factory(setup) -> an opponents part, got "
-                         f"{quote(factory)}")
-    info = BehaviorInfo(name, factory, str(summary), _built_in, _where(factory))
-    BEHAVIORS[name] = info
-    return info
+    BEHAVIORS.check_entry(name, replace, factory, "factory(setup) -> an opponents part")
+    return BEHAVIORS.add(name, BehaviorInfo(name, factory, str(summary), False, defined_in(factory)),
+                         replace=replace)
 
 
-def unregister_opponents(name: str) -> None:
-    """Remove a user's behaviour (tests; the built-in ones stay)."""
-    info = BEHAVIORS.get(name)
-    if info is not None and info.built_in:
-        raise ValueError(f"name: {name!r} is a built-in opponent behaviour")
-    BEHAVIORS.pop(name, None)
-
-
-def _where(obj) -> str:
-    code = getattr(obj, "__code__", None)
-    if code is not None:
-        return code.co_filename
-    return str(getattr(inspect.getmodule(obj), "__file__", "") or "")
+def unregister_behavior(name: str) -> None:
+    """Remove a user's behavior (tests; the built-in ones stay)."""
+    BEHAVIORS.remove(name)
 
 
 def behavior_info(name: str) -> BehaviorInfo:
     """The registry entry; an unknown name loads the installed plugins once and looks again (a Ray
-    worker, a library user). ValueError naming the known ones."""
-    info = BEHAVIORS.get(name)
-    if info is None and load_entry_points():
-        info = BEHAVIORS.get(name)
-    if info is None:
-        raise ValueError(f"unknown opponent behaviour {quote(name)}; known: {', '.join(BEHAVIORS)}")
-    return info
+    worker, a library user). UnknownName (a ValueError) naming the known ones."""
+    return BEHAVIORS.lookup(name)
 
 
 def check_behavior(name, where: str) -> str:
@@ -192,17 +175,16 @@ class _Checked:
         self._call("end_episode", slot)
 
 
-register_opponents(
+register_behavior(
     "scripted", lambda s: ScriptedOpponents(s.nsim, s.k, s.rows, s.dt, s.t_grid),
-    "each opponent follows its scene's pre-drawn path (the protocol's)", _built_in=True)
-register_opponents(
+    summary="each opponent follows its scene's pre-drawn path (the protocol's)")
+register_behavior(
     "pursue", PursueOpponents,
-    "each opponent heads for the robot at its first segment's speed, turning at most 2 rad/s",
-    _built_in=True)
-register_opponents(
+    summary="each opponent heads for the robot at its first segment's speed, turning at most 2 rad/s")
+register_behavior(
     "orca", OrcaOpponents,
-    "each opponent walks through random goals, avoiding the others and the robot (ORCA, pyrvo)",
-    _built_in=True)
+    summary="each opponent walks through random goals, avoiding the others and the robot (ORCA, pyrvo)")
+BEHAVIORS.seal()  # the three above are the built-ins: trusted, and never replaced
 
-__all__ = ["BEHAVIORS", "BehaviorInfo", "OpponentSetup", "register_opponents", "unregister_opponents",
+__all__ = ["BEHAVIORS", "BehaviorInfo", "OpponentSetup", "register_behavior", "unregister_behavior",
            "behavior_info", "check_behavior", "make_opponents", "DEFAULT"]

@@ -24,7 +24,7 @@ import pyrvo
 
 from ovruf.opponents.pursue import keep_inside
 from ovruf.protocol import FIELD, V_MAX
-from ovruf.scenes.scenarios import OPPONENT_SPEED_RANGE, OPPONENT_X_RANGE, OPPONENT_Y_RANGE, REFLECT_MARGIN
+from ovruf.scenes.draw import OPPONENT_SPEED_RANGE, OPPONENT_X_RANGE, OPPONENT_Y_RANGE, REFLECT_MARGIN
 
 STREAM = 1  # PCG64([seed, STREAM]): the behaviours' Generator, apart from the scene's PCG64(seed)
 

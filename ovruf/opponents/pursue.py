@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ovruf.protocol import FIELD
-from ovruf.scenes.scenarios import REFLECT_MARGIN
+from ovruf.scenes.draw import REFLECT_MARGIN
 from ovruf.util.angles import wrap
 
 

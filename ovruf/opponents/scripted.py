@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ovruf.scenes.scenarios import Scenario
+from ovruf.scenes.model import Scenario
 from ovruf.util import compiled
 
 

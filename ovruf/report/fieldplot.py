@@ -18,7 +18,7 @@ from ovruf.navigation import Method, Navigator, parse_method
 from ovruf.navigation.palette import UNKNOWN_RGB
 from ovruf.protocol import FIELD
 from ovruf.report.plotfit import fit
-from ovruf.scenes.scenarios import scene_caption
+from ovruf.scenes.draw import scene_caption
 from ovruf.util.atomic import atomic_path
 
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")  # what matplotlib writes without extra packages

@@ -1,13 +1,13 @@
 """Where the bundled MJCF models are: the package data of `ovruf.models` (the repository's models/),
-and the bundled robots a user can name instead of giving a file (`--robot vss`).
+and how a --robot value that is a name is told from a file (`--robot vss`).
 
-A leaf module: it imports nothing of ovruf, so every module that needs a model file can use it.
+A leaf module: it imports nothing of ovruf, so every module that needs a model file can use it. The
+robots a name stands for are a registry of their own (ovruf.sim.robots).
 """
 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
 
@@ -26,32 +26,6 @@ def model_path(name: str) -> Path:
 
 MODELS = Path(str(files("ovruf.models")))
 
-
-@dataclass(frozen=True)
-class BundledRobot:
-    """A robot that ships with ovruf: its model file (in ovruf.models) and a one-line summary."""
-
-    name: str
-    file: str
-    summary: str
-
-    @property
-    def path(self) -> Path:
-        return model_path(self.file)
-
-
-# Name -> robot, in the order `ovruf robots` lists them; "default" is what runs without --robot.
-ROBOTS: dict[str, BundledRobot] = {
-    r.name: r
-    for r in (
-        BundledRobot("default", "robot.xml",
-                     "the protocol's robot: a RoboCup F180-size disc on two wheels and two casters"),
-        BundledRobot("vss", "vss.xml",
-                     "an IEEE Very Small Size Soccer robot: a 7.5 cm cube on two wheels and two skids"),
-        BundledRobot("burger", "burger.xml",
-                     "TurtleBot3 Burger-sized: a square body behind the axle, one rear caster"),
-    )
-}
 
 DEFAULT_ROBOT_NAME = "default"
 

@@ -38,7 +38,7 @@ Derived values (all from the robot compiled alone, at qpos0):
   m 3 rho / 2 + c_w 0.7 / rho (docs/protocol.md: 3 m/s^2 at top speed).
 
 Names and files (`resolve_robot`): a robot argument that is a bare word (letters, digits, `_`, `-`:
-no `/`, no `.`) names a bundled robot (`ovruf.sim.assets.ROBOTS`: default, vss, burger; `ovruf robots`
+no `/`, no `.`) names a bundled robot (`ovruf.sim.robots.ROBOTS`: default, vss, burger; `ovruf robots`
 lists them); anything else is a file path, so `./vss` or `vss.xml` is a file even where a bundled
 name is spelt the same. An unknown name is a UserError that lists the bundled names. A bundled
 robot's RobotInfo.path is its name, so records, logs and run.json say "vss" and a replay or a Ray
@@ -56,9 +56,10 @@ import numpy as np
 
 from ovruf.errors import UserError, quote
 from ovruf.protocol import FIELD
-from ovruf.scenes.scenarios import START_X, START_Y_RANGE
-from ovruf.sim.assets import DEFAULT_ROBOT_NAME, ROBOTS, is_robot_name
+from ovruf.scenes.draw import START_X, START_Y_RANGE
+from ovruf.sim.assets import DEFAULT_ROBOT_NAME, is_robot_name
 from ovruf.sim.control import default_torque_limit
+from ovruf.sim.robots import ROBOTS
 
 DEFAULT_ROBOT = ROBOTS[DEFAULT_ROBOT_NAME].path
 
@@ -124,7 +125,7 @@ def resolve_robot(robot: str | Path | None, where: str = "robot") -> tuple[Path,
     if robot is None:
         robot = DEFAULT_ROBOT_NAME
     if isinstance(robot, str) and is_robot_name(robot):
-        if robot not in ROBOTS:
+        if ROBOTS.find(robot) is None:  # an installed plugin's robot is found too
             raise UserError(f"{where} {quote(robot)}: no bundled robot of that name (bundled: "
                             f"{', '.join(ROBOTS)}; see `ovruf robots`); a robot file needs a path "
                             f"with '/' or a suffix, e.g. ./{robot} or {robot}.xml")

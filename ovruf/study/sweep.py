@@ -48,13 +48,9 @@ from ovruf.navigation import METHODS, Method, parse_method
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.opponents.behaviors import check_behavior
 from ovruf.protocol import DEFAULT_TIMESTEP, check_timestep
-from ovruf.scenes.scenarios import (
-    MOTIONS,
-    NAMED_SCENARIOS,
-    check_opponents,
-    load_scenario,
-    protocol_scenario,
-)
+from ovruf.scenes.draw import MOTIONS, check_opponents, protocol_scenario
+from ovruf.scenes.files import load_scenario
+from ovruf.scenes.named import NAMED_SCENARIOS
 from ovruf.trial import outcomes as outcome_registry
 from ovruf.trial.metrics import aggregate, holm, paired_tests
 from ovruf.util.atomic import atomic_path, write_text
@@ -121,7 +117,7 @@ class Sweep:
     seed_start: int
     seed_count: int
     opponents: int
-    scenario: object  # ovruf.scenes.scenarios.Scenario | None
+    scenario: object  # ovruf.scenes.model.Scenario | None
     mode: str  # "grid" or "random"
     keys: tuple[str, ...]  # the swept keys, in file order
     grid: dict = field(default_factory=dict)  # grid mode: key -> list of values, in file order

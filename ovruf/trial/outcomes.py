@@ -28,13 +28,13 @@ import numpy as np
 from ovruf.errors import quote
 from ovruf.navigation.palette import rgb_triple
 from ovruf.protocol import GOAL_TOLERANCE
+from ovruf.util.registry import Registry
 
 # Priorities of the built-in outcomes, and the default of a registered one: above success and
 # timeout (a stalled robot did not succeed), below the physical endings (a touch is a collision
 # whatever else a user's rule says).
 PRIORITY = {"timeout": 0, "success": 10, "wall": 30, "collision": 40, "diverged": 50}
 DEFAULT_PRIORITY = 20
-_NAME_CHARS = set("abcdefghijklmnopqrstuvwxyz0123456789_")
 
 
 @dataclass(frozen=True)
@@ -73,7 +73,7 @@ def _diverged(s):
     return ~np.isfinite(total) | s.warnings.any(axis=1)
 
 
-_REGISTRY: dict[str, Outcome] = {}
+REGISTRY: Registry[Outcome] = Registry("outcome", "ovruf.outcomes")
 
 
 def _colour(name: str, colour) -> tuple[float, float, float]:
@@ -83,69 +83,75 @@ def _colour(name: str, colour) -> tuple[float, float, float]:
     return rgb
 
 
-def register_outcome(name: str, rule: Callable, colour, priority: int | None = None, summary: str = "",
-                     replace: bool = False) -> Outcome:
+def register_outcome(name: str, rule: Callable, *, summary: str = "", replace: bool = False, colour,
+                     priority: int | None = None) -> Outcome:
     """Add an outcome (after those registered before it, in the reports' columns).
 
-    name: lower-case letters, digits and "_" (it becomes summary columns such as `<name>_rate`).
-    rule(state) -> (m,) bool. priority: DEFAULT_PRIORITY if None (wins over success and timeout,
-    loses to wall, collision and diverged). replace=True swaps the rule of an outcome of that name
-    in place (a plugin loaded twice); otherwise a name already taken is a ValueError.
+    Args:
+        name: lower-case letters, digits, _ and -, starting with a letter (it becomes summary columns
+            such as `<name>_rate`).
+        rule: rule(state) -> (m,) bool over the running trials.
+        summary: one line for listings.
+        replace: swap in the rule of a user's outcome of that name, in its place (a plugin loaded
+            again); otherwise a name in use is a ValueError. A built-in outcome is never replaced.
+        colour: (r, g, b) in [0, 1] for plots and videos.
+        priority: DEFAULT_PRIORITY if None (wins over success and timeout, loses to wall, collision
+            and diverged).
+
+    Returns:
+        The Outcome registered.
+
+    Raises:
+        ValueError: a message naming the argument at fault.
     """
-    if not isinstance(name, str) or not name or not set(name) <= _NAME_CHARS or name[0].isdigit():
-        raise ValueError(f"name: an outcome name is lower-case letters, digits and _, got {quote(name)}")
-    if not callable(rule):
+    REGISTRY.check_free(REGISTRY.check_name(name), replace)
+    if not callable(rule):  # the outcome's factory is its rule, and the message says so
         raise ValueError(f"rule: expected a function of the state for {name!r}, got {quote(rule)}")
-    if name in _REGISTRY and not replace:
-        raise ValueError(f"name: the outcome {name!r} is registered already")
     if priority is None:
         priority = PRIORITY.get(name, DEFAULT_PRIORITY)
     if isinstance(priority, bool) or not isinstance(priority, int):
         raise ValueError(f"priority: expected an integer for {name!r}, got {quote(priority)}")
-    outcome = Outcome(name, rule, _colour(name, colour), priority, str(summary))
-    _REGISTRY[name] = outcome
-    return outcome
+    return REGISTRY.add(name, Outcome(name, rule, _colour(name, colour), priority, str(summary)),
+                        replace=replace)
 
 
 def unregister_outcome(name: str) -> None:
     """Remove a registered outcome (tests; the built-in ones stay)."""
-    if name in BUILT_IN:
-        raise ValueError(f"name: {name!r} is a built-in outcome")
-    _REGISTRY.pop(name, None)
+    REGISTRY.remove(name)
 
 
 def registered() -> tuple[Outcome, ...]:
     """Every outcome, in the reports' order."""
-    return tuple(_REGISTRY.values())
+    return tuple(REGISTRY.values())
 
 
 def get(name: str) -> Outcome:
-    return _REGISTRY[name]
+    """The outcome `name`; an unknown one loads the installed plugins first, then is UnknownName."""
+    return REGISTRY.lookup(name)
 
 
-def colour(name: str, default=(1.0, 1.0, 1.0)) -> tuple[float, float, float]:
-    """The outcome's RGB; `default` for a name the registry lacks (an old record's)."""
-    o = _REGISTRY.get(name)
-    return default if o is None else o.colour
+def colour(name: str) -> tuple[float, float, float]:
+    """The outcome's RGB."""
+    return get(name).colour
 
 
 class _Names(Sequence):
     """The registered outcome names, read live: OUTCOMES sees outcomes registered after import."""
 
     def __getitem__(self, i):
-        return tuple(_REGISTRY)[i]
+        return tuple(REGISTRY)[i]
 
     def __len__(self) -> int:
-        return len(_REGISTRY)
+        return len(REGISTRY)
 
     def __iter__(self) -> Iterator[str]:
-        return iter(tuple(_REGISTRY))
+        return iter(tuple(REGISTRY))
 
     def __contains__(self, name) -> bool:
-        return name in _REGISTRY
+        return name in REGISTRY
 
     def __repr__(self) -> str:
-        return repr(tuple(_REGISTRY))
+        return repr(tuple(REGISTRY))
 
 
 OUTCOMES: Sequence[str] = _Names()
@@ -159,11 +165,12 @@ for _name, _rule, _rgb, _summary in (
     ("timeout", _timeout, (0.90, 0.60, 0.00), "none of these within the time limit"),
     ("diverged", _diverged, (1.00, 1.00, 1.00), "a MuJoCo warning or a non-finite state"),
 ):
-    register_outcome(_name, _rule, _rgb, summary=_summary)
-BUILT_IN = tuple(_REGISTRY)
+    register_outcome(_name, _rule, summary=_summary, colour=_rgb)
+REGISTRY.seal()  # the protocol's five: never replaced (the task judges them in one compiled call)
+BUILT_IN = REGISTRY.built_ins
 # their rules, in that order: the task checks these in one compiled call (ovruf.util.compiled.judge_builtin)
 BUILT_IN_RULES = (_reached, _collision, _wall, _timeout, _diverged)
 
 
-__all__ = ["OUTCOMES", "Outcome", "register_outcome", "registered", "colour", "get", "BUILT_IN",
+__all__ = ["OUTCOMES", "REGISTRY", "Outcome", "register_outcome", "registered", "colour", "get", "BUILT_IN",
            "unregister_outcome"]

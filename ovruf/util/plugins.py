@@ -1,14 +1,15 @@
-"""Plugins: Python files or modules that register navigation methods, outcomes or opponent behaviours.
+"""Plugins: Python files or modules that register methods, outcomes, opponent behaviors, robots or scenes.
 
     ovruf trials --plugin my_method.py --methods brake,ovruf       # a file: it need not be installed
     ovruf trials --plugin my_package.nav --methods brake            # an importable module
     pip install my-method-package                                   # an entry point: nothing to pass
 
 A plugin registers what it adds when it is loaded, through `ovruf.register_method`,
-`ovruf.register_outcome` and `ovruf.register_opponents`. Installed packages announce theirs in the
-entry-point group `ovruf.methods` (in pyproject.toml: `[project.entry-points."ovruf.methods"] brake =
-"my_pkg"`); an entry point names a module, imported, or a function, imported and called with no
-arguments.
+`ovruf.register_outcome`, `ovruf.register_behavior`, `ovruf.register_robot` and
+`ovruf.register_scene`. Installed packages announce theirs in the entry-point group of each kind
+(GROUPS; in pyproject.toml: `[project.entry-points."ovruf.methods"] brake = "my_pkg"`); an entry point
+names a module, imported, or a function, imported and called with no arguments. A kind's registry
+loads its own group on the first lookup it would miss (ovruf.util.registry); the commands load them all.
 
 A file is read once and run as a module of its own (named after its content, so that the same file
 gives the same module, and its classes pickle, in every process); `loaded()` lists what this
@@ -32,7 +33,8 @@ from pathlib import Path
 from ovruf.errors import UserError
 from ovruf.util.files import read_text
 
-ENTRY_POINT_GROUP = "ovruf.methods"
+# one entry-point group per registry kind (ovruf.util.registry), in the order load_entry_points() runs them
+GROUPS = ("ovruf.methods", "ovruf.outcomes", "ovruf.behaviors", "ovruf.robots", "ovruf.scenes")
 
 
 @dataclass(frozen=True)
@@ -46,7 +48,7 @@ class Plugin:
 
 
 _LOADED: dict[str, Plugin] = {}  # module name -> Plugin, in load order
-_ENTRY_POINTS_LOADED = False
+_GROUPS_LOADED: set[str] = set()  # the entry-point groups this process has loaded
 
 
 def is_file_ref(ref: str) -> bool:
@@ -149,25 +151,42 @@ def load_all(plugins) -> None:
             load_plugin(p.module)
 
 
-def load_entry_points(force: bool = False) -> bool:
-    """Load every installed plugin of the `ovruf.methods` entry-point group, once per process.
+def load_entry_points(group: str | None = None, force: bool = False) -> bool:
+    """Load every installed plugin of an entry-point group (None: of every group), once per process.
 
-    Returns True if this call loaded them (False: they were loaded before). A broken one is a
+    Returns True if this call loaded any (False: they were loaded before). A broken one is a
     UserError naming its entry point, file and line."""
-    global _ENTRY_POINTS_LOADED
-    if _ENTRY_POINTS_LOADED and not force:
-        return False
-    _ENTRY_POINTS_LOADED = True
-    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
-        where = f"entry point {ep.name} = {ep.value!r} ({ENTRY_POINT_GROUP})"
-        try:
-            obj = ep.load()
-            if not isinstance(obj, types.ModuleType) and callable(obj):
-                obj()
-        except (Exception, SystemExit) as exc:
-            raise UserError(f"{where}: {_failed(exc)}") from None
-    return True
+    todo = [g for g in ((group,) if group else GROUPS) if force or g not in _GROUPS_LOADED]
+    for g in todo:
+        _GROUPS_LOADED.add(g)
+        for ep in importlib.metadata.entry_points(group=g):
+            where = f"entry point {ep.name} = {ep.value!r} ({g})"
+            try:
+                obj = ep.load()
+                if not isinstance(obj, types.ModuleType) and callable(obj):
+                    obj()
+            except (Exception, SystemExit) as exc:
+                raise UserError(f"{where}: {_failed(exc)}") from None
+    return bool(todo)
+
+
+def installed(group: str) -> tuple[str, ...]:
+    """The names of the installed entry points of `group`, sorted (for messages)."""
+    return tuple(sorted(ep.name for ep in importlib.metadata.entry_points(group=group)))
+
+
+def snapshot() -> tuple:
+    """What this process has loaded, for restore() (tests)."""
+    return dict(_LOADED), set(_GROUPS_LOADED)
+
+
+def restore(state: tuple) -> None:
+    loaded_, groups = state
+    _LOADED.clear()
+    _LOADED.update(loaded_)
+    _GROUPS_LOADED.clear()
+    _GROUPS_LOADED.update(groups)
 
 
 __all__ = ["Plugin", "load_plugin", "load_source", "loaded", "load_all", "load_entry_points", "unload",
-           "located", "ENTRY_POINT_GROUP"]
+           "located", "installed", "snapshot", "restore", "GROUPS"]

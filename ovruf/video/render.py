@@ -32,7 +32,7 @@ from ovruf.navigation.palette import (
     default_case_colours,
 )  # noqa: E402
 from ovruf.protocol import TIME_LIMIT  # noqa: E402
-from ovruf.scenes.scenarios import scene_caption  # noqa: E402
+from ovruf.scenes.draw import scene_caption  # noqa: E402
 from ovruf.sim.world import WorldView, build_world  # noqa: E402
 from ovruf.trial.outcomes import colour as outcome_colour  # noqa: E402
 from ovruf.util.atomic import atomic_path  # noqa: E402

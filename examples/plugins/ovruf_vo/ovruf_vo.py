@@ -95,6 +95,7 @@ class VO:
         return F, v_des, case
 
 
-ovruf.register_method("vo", VO, VOParams, "velocity obstacles: the free heading closest to the target "
-                      "(an installed plugin example)",
+ovruf.register_method("vo", VO, params=VOParams,
+                      summary="velocity obstacles: the free heading closest to the target (an installed "
+                      "plugin example)",
                       cases={CLEAR: "clear", DEVIATING: "deviating", BLOCKED: "blocked"}, replace=True)

@@ -20,11 +20,12 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from ovruf.sim.assets import ROBOTS
     from ovruf.sim.robot import load_robot
+    from ovruf.sim.robots import ROBOTS
 
     rows = []
-    for name, bundled in ROBOTS.items():
+    for name in ROBOTS.names():  # an installed plugin's robots too
+        bundled = ROBOTS[name]
         _, info = load_robot(name)
         rows.append({"name": name, "summary": bundled.summary, "file": str(bundled.path), **info.summary()})
     if args.json:

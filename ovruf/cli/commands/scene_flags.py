@@ -16,7 +16,8 @@ from __future__ import annotations
 
 from ovruf.api import DEFAULT_MOTION, DEFAULT_OPPONENTS, Plan, plan
 from ovruf.errors import UserError
-from ovruf.scenes.scenarios import MOTIONS, NAMED_SCENARIOS
+from ovruf.scenes.draw import MOTIONS
+from ovruf.scenes.named import NAMED_SCENARIOS
 
 DEFAULT_SCENE = "crossing"  # render's and field's: the paper's Fig. 7
 FLAGS = {"scenario": "--scenario", "opponents": "--opponents", "opponent_motion": "--opponent-motion",
@@ -87,7 +88,7 @@ def scene_plan(args, methods=(), fixed_default: str = DEFAULT_SCENE, **world) ->
         raise UserError(f"--seed: must be >= 0, got {seed}")
     opponents = getattr(args, "opponents", None)
     if fixed is not None and args.scenario is None and opponents is not None:
-        from ovruf.scenes.scenarios import load_scenario
+        from ovruf.scenes.files import load_scenario
 
         own = load_scenario(fixed).n_opponents
         raise UserError(f"--opponents: the default scene, {fixed}, has its own opponents ({own}); add "
@@ -104,7 +105,7 @@ def plan_scene(the_plan: Plan, seed: int):
     """The Scenario of `seed` under the plan: its fixed scene, or the protocol's draw."""
     if the_plan.scenario is not None:
         return the_plan.scenario
-    from ovruf.scenes.scenarios import protocol_scenario
+    from ovruf.scenes.draw import protocol_scenario
 
     try:
         return protocol_scenario(seed, the_plan.opponents, the_plan.opponent_motion or DEFAULT_MOTION)

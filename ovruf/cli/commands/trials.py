@@ -73,7 +73,7 @@ def add_behavior_flag(p, default=None, extra: str = "") -> None:
     p.add_argument("--opponent-behavior", default=default, metavar="NAME",
                    help="what the opponents do: scripted (follow the scene's paths; default), pursue (head "
                    "for the robot), orca (walk to goals of their own, avoiding each other and the robot), "
-                   f"or a plugin's (ovruf.register_opponents); see docs/protocol.md{extra}")
+                   f"or a plugin's (ovruf.register_behavior); see docs/protocol.md{extra}")
 
 
 def add_timestep_flag(p, extra: str = "") -> None:
@@ -153,7 +153,7 @@ def read_config(path: str) -> tuple[dict, list | None]:
                 v = str((p.parent / v).resolve()) if not Path(v).is_absolute() else v
             settings[key] = v
     if "opponent_motion" in settings:
-        from ovruf.scenes.scenarios import check_motion
+        from ovruf.scenes.draw import check_motion
 
         check_motion(settings["opponent_motion"], f"{path}: opponent_motion")
     if "opponent_behavior" in settings:
