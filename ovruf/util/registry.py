@@ -27,7 +27,7 @@ import sys
 from collections.abc import Iterator, Mapping
 from typing import Generic, TypeVar
 
-from ovruf.errors import quote
+from ovruf.errors import UserError, quote
 from ovruf.util import plugins
 
 T = TypeVar("T")
@@ -36,8 +36,10 @@ NAME = re.compile(r"^[a-z][a-z0-9_-]*$")
 NAME_RULE = "lower-case letters, digits, _ and -, starting with a letter"
 
 
-class UnknownName(ValueError):
-    """A name no registry entry has, even after the installed plugins were loaded."""
+class UnknownName(UserError, ValueError):
+    """A name no registry entry has, even after the installed plugins were loaded: a ValueError, as
+    every bad argument of the registries is, and a UserError, so that a command that meets one
+    (a record's outcome, say) ends with its one line, not a traceback."""
 
 
 def defined_in(obj) -> str:
