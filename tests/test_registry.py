@@ -8,7 +8,6 @@ import subprocess
 import sys
 import textwrap
 
-import numpy as np
 import pytest
 
 import ovruf
@@ -25,20 +24,6 @@ from ovruf.util import plugins
 from ovruf.util.registry import UnknownName, registries
 
 
-class _Still:
-    """Opponents that stand at their scene's starts."""
-
-    def __init__(self, setup):
-        self.k = setup.k
-
-    def initialize_episode(self, slots, scenes, seeds):
-        starts = [[o.start for o in s.scenario.opponents] for s in scenes]
-        return np.array(starts, dtype=float).reshape(len(slots), self.k, 2)
-
-    def command(self, state):
-        return state.O.copy(), np.zeros_like(state.O)
-
-
 def _scene():
     return Scenario((-2.0, 0.0), (2.0, 0.0), (), "lonely")
 
@@ -52,7 +37,7 @@ def _outcome(name, *a, **kw):
 
 
 def _behavior(name, *a, **kw):
-    return ovruf.register_behavior(name, _Still, *a, **kw)
+    return ovruf.register_behavior(name, lambda setup: BEHAVIORS["scripted"].factory(setup), *a, **kw)
 
 
 def _robot(name, *a, **kw):
