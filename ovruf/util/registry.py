@@ -11,7 +11,7 @@ cannot drift apart:
 - the plugins: an unknown name, or a listing, first loads the installed packages of the kind's own
   entry-point group (once per process), so that an installed entry is found on a Ray worker or by a
   library user who loaded nothing;
-- the message of an unknown name (`UnknownName`, a ValueError listing the known names);
+- the message of an unknown name (`UnknownName`, a ValueError and a UserError listing the known names);
 - where each entry was registered (file and line), and snapshot()/restore() for tests.
 
 Built-ins register through the kind's public register_x as a user's entries do; the kind's module
