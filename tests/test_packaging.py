@@ -13,7 +13,8 @@ import pytest
 from setuptools.discovery import PackageFinder
 
 import ovruf
-from ovruf.sim.assets import MODELS, ROBOTS, model_path
+from ovruf.sim.assets import MODELS, model_path
+from ovruf.sim.robots import ROBOTS
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -98,7 +99,8 @@ def test_the_installed_wheel_finds_its_robots_and_compiles_them(wheel, tmp_path)
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site),
                     str(wheel)], check=True, capture_output=True, timeout=300)
     script = ("import mujoco\n"
-              "from ovruf.sim.assets import MODELS, ROBOTS, model_path\n"
+              "from ovruf.sim.assets import MODELS, model_path\n"
+              "from ovruf.sim.robots import ROBOTS\n"
               "for r in ROBOTS.values(): mujoco.MjModel.from_xml_path(str(r.path))\n"
               "mujoco.MjModel.from_xml_path(str(model_path('field.xml')))\n"
               "print(MODELS)\n")

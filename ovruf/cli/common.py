@@ -17,7 +17,7 @@ from ovruf.engine.results import Results
 from ovruf.errors import UserError, quote
 from ovruf.navigation import METHODS, Method, parse_method
 from ovruf.opponents.behaviors import check_behavior
-from ovruf.scenes.scenarios import check_motion
+from ovruf.scenes.draw import check_motion
 from ovruf.sim.assets import is_robot_name
 from ovruf.study import tuned as tuned_study
 from ovruf.study.stepcheck import finer_step
@@ -42,7 +42,7 @@ def add_behavior_flag(p, default=None, extra: str = "") -> None:
     p.add_argument("--opponent-behavior", default=default, metavar="NAME",
                    help="what the opponents do: scripted (follow the scene's paths; default), pursue (head "
                    "for the robot), orca (walk to goals of their own, avoiding each other and the robot), "
-                   f"or a plugin's (ovruf.register_opponents); see docs/protocol.md{extra}")
+                   f"or a plugin's (ovruf.register_behavior); see docs/protocol.md{extra}")
 
 
 def add_timestep_flag(p, extra: str = "") -> None:

@@ -20,7 +20,9 @@ from ovruf.navigation.registry import MethodInfo
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.opponents.behaviors import check_behavior
 from ovruf.protocol import DEFAULT_TIMESTEP, check_timestep
-from ovruf.scenes.scenarios import Scenario, check_motion, check_opponents, load_scenario, protocol_scenario
+from ovruf.scenes.draw import check_motion, check_opponents, protocol_scenario
+from ovruf.scenes.files import load_scenario
+from ovruf.scenes.model import Scenario
 from ovruf.sim.robot import load_robot, robot_ref
 
 DEFAULT_OPPONENTS = 3

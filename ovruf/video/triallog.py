@@ -17,7 +17,7 @@ import numpy as np
 from ovruf.errors import UserError
 from ovruf.navigation import METHODS, OVRUFParams
 from ovruf.navigation.palette import default_case_colours
-from ovruf.scenes.scenarios import scene_caption
+from ovruf.scenes.draw import scene_caption
 
 
 @dataclass(frozen=True)
