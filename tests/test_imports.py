@@ -21,6 +21,9 @@ LAYERS = (
     ("ovruf.sim",),
     ("ovruf.opponents",),
     ("ovruf.trial",),
+    # a study's statistics, over records: every run's Results summarises with them, so they stand
+    # below the engine, while the rest of study/ (sweeps, held-out stages) runs the engine
+    ("ovruf.study.stats", "ovruf.study.aggregates"),
     ("ovruf.engine",),
     ("ovruf.study",),
     ("ovruf.report",),
