@@ -90,10 +90,10 @@ def _median(xs):
 
 def closed_loop(specs, **kw) -> dict:
     """bench_engine.closed_loop, with the process CPU time over the trials (cpu_s) and the navigation
-    clock on the task's navigation part (MethodNavigation.step: its one compiled call for the ring
+    clock on the task's navigation part (MethodNavigation.command: its one compiled call for the ring
     methods, or its Navigator calls), which bench_engine's Navigator.step clock no longer sees."""
     clock = [0.0, 0]
-    step = MethodNavigation.step
+    step = MethodNavigation.command
 
     def timed(self, state):
         t = time.perf_counter()
@@ -103,13 +103,13 @@ def closed_loop(specs, **kw) -> dict:
             clock[0] += time.perf_counter() - t
             clock[1] += 1
 
-    MethodNavigation.step = timed
+    MethodNavigation.command = timed
     try:
         cpu0 = time.process_time()
         out = bench_engine.closed_loop(specs, **kw)
         out["cpu_s"] = time.process_time() - cpu0
     finally:
-        MethodNavigation.step = step
+        MethodNavigation.command = step
     out["navigation_s"], out["navigation_calls"] = clock
     return out
 

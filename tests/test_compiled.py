@@ -266,7 +266,7 @@ def test_npz_bytes_load_as_np_savez_writes_them():
     import io
     import zipfile
 
-    from ovruf.engine.batch import _savez, npz_bytes
+    from ovruf.engine.logwrite import _savez, npz_bytes
     from ovruf.trial.records import meta_array
 
     rng = np.random.default_rng(3)
@@ -318,7 +318,7 @@ def test_the_pairwise_sum_is_np_sum(seed, n):
 def test_the_compiled_opponent_tables_are_the_scenarios_own():
     from ovruf.opponents.scripted import ScriptedOpponents
     from ovruf.scenes.scenarios import NAMED_SCENARIOS, protocol_scenario
-    from ovruf.trial.task import Scene
+    from ovruf.trial.provider import Scene
 
     dt = 0.01
     t_grid = np.arange(2001) * dt

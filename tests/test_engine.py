@@ -6,9 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from ovruf.engine.batch import OUTCOMES, TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.navigation import parse_method
 from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment
+from ovruf.trial.outcomes import OUTCOMES
 
 RECORD_KEYS = {"method", "name", "params", "seed", "scenario", "robot", "outcome", "warning", "time_to_goal",
                "path_length", "path_ratio", "min_clearance", "danger_share", "case_shares", "turning_effort",

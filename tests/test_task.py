@@ -14,13 +14,14 @@ import numpy as np
 import pytest
 
 import ovruf
-from ovruf.engine.batch import OUTCOMES, TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.engine.rundir import read_records, record_line
 from ovruf.navigation import Method, unregister_method
 from ovruf.report.summary import summary_markdown, write_csv
 from ovruf.scenes.scenarios import OpponentPath, Scenario, Segment
 from ovruf.study.sweep import summary_columns
 from ovruf.trial import metrics, outcomes
+from ovruf.trial.outcomes import OUTCOMES
 from ovruf.trial.task import ProtocolTask
 
 

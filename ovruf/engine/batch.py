@@ -18,43 +18,35 @@ paths computed from the scenario alone, or react to the robot through draws of t
 over trials run only when a trial starts or ends.
 
 The physics runs on every core (the Batch's threads), so Python work is not moved to other threads:
-on 2 cores a worker thread stepping the batch while the main thread wrote records, or two half
-batches taking turns, measured 10 % and 13 % slower than this plain loop (3 x 100 protocol trials,
-the three alternated in one process), the cores being busy with physics already.
+the cores are busy with physics already (docs/performance.md has the measurements).
 """
 
 from __future__ import annotations
 
-import binascii
-import contextlib
-import io
-import os
-import struct
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import mujoco
-import mujoco.batch
 import numpy as np
 
-from ovruf.errors import UserError, quote
+from ovruf.engine.logwrite import write_log
+from ovruf.engine.slots import SlotRing
+from ovruf.errors import quote
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
-from ovruf.protocol import CONTROL_SUBSTEPS, PROTOCOL_OPPONENTS
+from ovruf.protocol import PROTOCOL_OPPONENTS
 from ovruf.scenes.scenarios import protocol_scenario
 from ovruf.sim import mjlog
 from ovruf.sim.control import ControllerParams
 from ovruf.sim.world import World, build_world
-from ovruf.trial.outcomes import OUTCOMES
 from ovruf.trial.records import label as _label
 from ovruf.trial.records import log_name
-from ovruf.trial.task import ProtocolTask, SlotContext
+from ovruf.trial.task import ProtocolTask
 
 # Simulations per Batch: the Python of a control step is paid once for all of them, so more is faster
-# (closed-loop ratio on 2 cores, 3 methods x 400 protocol trials: 256 slots 0.79, 512 slots 0.82, all
-# 1200 at once 0.84), at about 0.4 MB of log and setpoint buffers per slot, touched as trials use them.
+# (docs/performance.md), at about 0.4 MB of log and setpoint buffers per slot, touched as trials use
+# them.
 DEFAULT_BATCH_SIZE = 512
 
 
@@ -147,44 +139,24 @@ def run_trials(
 
 
 class _BatchRunner:
-    """One Batch, its slots and their log buffers, for the trials that share an opponent count; the
-    task (ovruf.trial.task) says what the trials are."""
+    """One Batch, its slots and their log ring (ovruf.engine.slots), for the trials that share an
+    opponent count; the task (ovruf.trial.task) says what the trials are."""
 
     def __init__(self, world, specs, threads, nsim, log_dir, controller_params, task=None):
         self.world = world
         self.specs = specs
         self.log_dir = log_dir
         self.nsim = nsim
-        self.batch = mujoco.batch.Batch(world.model, nsim, nthread=0 if threads is None else int(threads))
-        self.view = world.view(self.batch)
         make = ProtocolTask if task is None else task
-        self.task = make(world, self.view, specs, nsim, controller_params=controller_params)
-        self.dt = float(self.task.dt)
-        self.substeps = int(self.task.substeps)
+        self.ring = ring = SlotRing(world, nsim, threads, lambda view: make(
+            world, view, specs, nsim, controller_params=controller_params))
+        self.batch, self.view, self.task = ring.batch, ring.view, ring.task
         self.outcome_names = [o.name for o in self.task.outcomes]
-        # log buffers, preallocated at the control rate as a ring over loop iterations: iteration g
-        # writes row g % rows of every slot at once (plain row copies, no scatter), and a trial
-        # that started at iteration g0 reads its rows g0 .. g0 + n - 1 (n <= rows) when it ends
-        self.rows = rows = int(self.task.max_steps) + 1
-        self.log = {name: np.zeros((rows, nsim, *shape), dtype=dtype)
-                    for name, (shape, dtype) in self.task.log_channels.items()}
-        self.warning_number = self.batch.warning[..., 1]  # live (nsim, mjNWARNING) counters
-        self.ctx = SlotContext(nsim, self.log, self.warning_number)
-        self.step = self.ctx.step
+        self.ctx = ring.ctx
+        self.step = ring.step
         self.slot_trial = np.full(nsim, -1, dtype=np.int64)
-        self.g = 0  # loop iterations so far
-        self.slot_g0 = np.zeros(nsim, dtype=np.int64)
         self.pending = list(range(len(specs)))[::-1]  # popped from the end: trials in spec order
         self.to_finish: deque = deque()  # ended trials (their copied log rows), records to write
-
-    def _step(self, ids) -> dict[int, str]:
-        """The physics steps of ids (None: every slot), watching for touches at every substep; the
-        simulations that raised, with their messages (they kept their state; the others stepped)."""
-        opponent, wall, failed = self.view.step_watching_contacts(self.substeps, ids)
-        rows = slice(None) if ids is None else ids
-        self.ctx.touched_opponent[rows] = opponent
-        self.ctx.touched_wall[rows] = wall
-        return failed
 
     # -- slots -------------------------------------------------------------------------------------
 
@@ -197,13 +169,8 @@ class _BatchRunner:
         order = np.argsort(slots)
         slots, trials = slots[order], trials[order]
         self.slot_trial[slots] = trials
-        self.step[slots] = 0
-        self.slot_g0[slots] = self.g
         self.task.initialize_episode(slots, trials)
-        # the forward pass of the start state: its sensors (a scene never starts touching, but a
-        # custom robot might)
-        self.ctx.touched_opponent[slots] = self.view.robot_opponent_contact()[slots]
-        self.ctx.touched_wall[slots] = self.view.robot_wall_contact()[slots]
+        self.ring.started(slots)
         return slots
 
     def _set_active(self, active: np.ndarray) -> None:
@@ -217,15 +184,14 @@ class _BatchRunner:
     def run(self):
         """Yield (trial index, record) as trials end."""
         self._set_active(self._start(np.arange(self.nsim)))
-        ctx, task = self.ctx, self.task
+        ring, task = self.ring, self.task
         while len(self.active):
-            ctx.row = self.g % self.rows
-            ctx.prev_row = (self.g - 1) % self.rows
-            state = task.before_step(ctx)
+            ring.begin_iteration()
+            state = task.before_step(self.ctx)
             codes = task.get_termination(state)
             active = self.active
             live = active if codes is None else active[codes == 0]
-            failed = self._step(None if len(live) == self.nsim else live) if len(live) else {}
+            failed = ring.physics(None if len(live) == self.nsim else live) if len(live) else {}
             self._after_step(live, codes, failed)
             while self.to_finish:
                 trial, job = self.to_finish.popleft()
@@ -235,7 +201,7 @@ class _BatchRunner:
         """The step is done: advance the slots that stepped, end trials, refill their slots."""
         if len(live):
             self.step[live] += 1
-        self.g += 1
+        self.ring.g += 1
         if codes is None and not failed:
             return
         # trials that ended: their record, and their slot for the next trial
@@ -247,7 +213,7 @@ class _BatchRunner:
                 name = self.outcome_names[int(codes[row]) - 1]
                 warning = None
                 if name == "diverged":
-                    warning = self._warning_text(s) or "non-finite state"
+                    warning = self.ring.warning_text(s) or "non-finite state"
                 ended.append((s, name, warning))
         for s, message in failed.items():
             self.step[s] -= 1  # its last command was never applied
@@ -268,27 +234,13 @@ class _BatchRunner:
         running[started] = True
         self._set_active(np.flatnonzero(running))
 
-    def _warning_text(self, s: int) -> str | None:
-        counts = self.warning_number[s]
-        names = [mujoco.mjtWarning(i).name for i in np.flatnonzero(counts)]
-        return ", ".join(names) if names else None
-
     # -- the end of a trial ------------------------------------------------------------------------
 
     def _gather(self, s: int, outcome: str, warning: str | None) -> dict:
         """Slot s's trial as it ended: copies of its log rows (the ring reuses them)."""
         trial = int(self.slot_trial[s])
         n = int(self.step[s]) + 1  # rows 0..step: the last is the state the outcome was read from
-        g0 = int(self.slot_g0[s]) % self.rows
-        wrap = g0 + n - self.rows  # rows past the ring's end continue at its start
-
-        def rows(a: np.ndarray) -> np.ndarray:
-            # one or two strided slices, copied (the same values as a fancy index over the ring)
-            if wrap <= 0:
-                return a[g0:g0 + n, s].copy()
-            return np.concatenate((a[g0:, s], a[:wrap, s]))
-
-        log = self.task.trial_log(trial, s, {name: rows(a) for name, a in self.log.items()}, n)
+        log = self.task.trial_log(trial, s, self.ring.trial_rows(s), n)
         return {"trial": trial, "outcome": outcome, "warning": warning, "n": n, "log": log}
 
     def _complete(self, job: dict) -> dict:
@@ -298,84 +250,9 @@ class _BatchRunner:
         if self.log_dir is not None:
             spec = self.specs[trial]
             log_path = self.log_dir / log_name(_label(spec.method), spec.seed, spec.opponent_behavior)
-            # built in memory, written in one go, under a temporary name, so that a full disk or a
-            # kill never leaves half a log
-            _write_whole(log_path, npz_bytes(log))
+            write_log(log_path, log)
             record["log"] = str(log_path)
         return record
-
-
-_LOCAL = struct.Struct("<IHHHHHIIIHH")
-_CENTRAL = struct.Struct("<IHHHHHHIIIHHHHHII")
-_END = struct.Struct("<IHHHHIIH")
-_DOS_DATE = 0x21  # 1980-01-01, 00:00: the same bytes for the same arrays
-
-
-def npz_bytes(arrays: dict) -> bytes:
-    """The .npz archive np.savez would write of arrays (a stored zip of one .npy per key), built
-    directly: zipfile's per-member Python cost a trial as much as the rest of its end. np.load reads
-    it as it reads np.savez's; members of 4 GiB or more, or more than 65535 of them, go through
-    np.savez (ZIP64)."""
-    parts, central, offset = [], [], 0
-    for key, value in arrays.items():
-        head, data = _npy(np.asanyarray(value))
-        name = f"{key}.npy".encode()
-        size = len(head) + data.nbytes
-        flags = 0 if name.isascii() else 0x800  # UTF-8 names
-        if size >= 0xFFFFFFFF or offset + size >= 0xFFFFFFFF or len(central) >= 0xFFFF:
-            return _savez(arrays)
-        crc = binascii.crc32(data, binascii.crc32(head))
-        header = _LOCAL.pack(0x04034B50, 20, flags, 0, 0, _DOS_DATE, crc, size, size, len(name), 0)
-        central.append(_CENTRAL.pack(0x02014B50, 0x0314, 20, flags, 0, 0, _DOS_DATE, crc, size, size,
-                                     len(name), 0, 0, 0, 0, 0o100600 << 16, offset) + name)
-        parts += (header, name, head, data)
-        offset += len(header) + len(name) + size
-    directory = b"".join(central)
-    end = _END.pack(0x06054B50, 0, 0, len(central), len(central), len(directory), offset, 0)
-    return b"".join((*parts, directory, end))
-
-
-_NPY_MAGIC = b"\x93NUMPY\x01\x00"
-_NO_DATA = memoryview(b"")
-
-
-def _npy(a: np.ndarray) -> tuple[bytes, memoryview]:
-    """a as a .npy file, (header, data): for a C-contiguous array of a plain dtype, numpy.lib.format's
-    version 1.0 header (its dict, padded as write_array pads it to 64 bytes) and the array's own
-    buffer; anything else (Fortran order, objects, a header past 64 KiB) as write_array's bytes."""
-    if a.flags.c_contiguous and not a.dtype.hasobject:
-        d = np.lib.format.header_data_from_array_1_0(a)
-        text = f"{{'descr': {d['descr']!r}, 'fortran_order': False, 'shape': {d['shape']!r}, }}"
-        hlen = len(text) + 1
-        padlen = 64 - (len(_NPY_MAGIC) + 2 + hlen) % 64
-        if hlen + padlen < 0xFFFF and text.isascii():
-            header = (_NPY_MAGIC + struct.pack("<H", hlen + padlen) + text.encode() + b" " * padlen + b"\n")
-            return header, memoryview(a).cast("B") if a.size else _NO_DATA
-    buf = io.BytesIO()
-    np.lib.format.write_array(buf, a, allow_pickle=True)
-    return buf.getvalue(), _NO_DATA
-
-
-def _savez(arrays: dict) -> bytes:
-    buffer = io.BytesIO()
-    np.savez(buffer, **arrays)
-    return buffer.getvalue()
-
-
-def _write_whole(path: Path, data) -> None:
-    """data under `path`, whole or not at all, as atomic.atomic_path gives it: a temporary file beside
-    it, renamed over it. Without atomic_path's touch and size checks, which are for writers that can
-    fail without raising (ffmpeg); a trial ends in one of these calls. A full disk is a UserError
-    naming the log."""
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.partial{path.suffix}")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise UserError(f"{path}: cannot write the trial log: {exc.strerror or exc}") from None
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -398,4 +275,4 @@ def _build_world(robot, n_opponents: int):
     raise TypeError(f"robot: expected None, a path or a mapping, got {type(robot).__name__}")
 
 
-__all__ = ["TrialSpec", "run_trials", "OUTCOMES", "CONTROL_SUBSTEPS"]
+__all__ = ["TrialSpec", "run_trials"]

@@ -15,20 +15,20 @@ from __future__ import annotations
 
 import dataclasses
 
-import mujoco
-import mujoco.batch
 import numpy as np
 
 from ovruf.engine.batch import TrialSpec
+from ovruf.engine.slots import SlotRing
 from ovruf.envs.config import EnvConfig, PolicyDriver
 from ovruf.envs.observation import Observer
-from ovruf.envs.task import EnvTask, rows_of
+from ovruf.envs.reference import Reference
+from ovruf.envs.reward import Reward
+from ovruf.envs.task import EnvTask
 from ovruf.protocol import V_MAX
 from ovruf.scenes.scenarios import protocol_scenario
 from ovruf.sim import mjlog
 from ovruf.sim.world import build_world
 from ovruf.trial.records import case_meta
-from ovruf.trial.task import SlotContext
 from ovruf.util.angles import wrap
 
 
@@ -42,51 +42,61 @@ class Ended:
 
 
 class EnvCore:
+    """N episodes on one slot ring (ovruf.engine.slots), stepped as Gymnasium steps them.
+
+    A slot is one simulation of the Batch, running one episode at a time, a trial of `ovruf trials`
+    (trial index = slot; its rows of the log ring, its record when it ends). NavigateEnv has one,
+    NavigateVectorEnv one per sub-env; single: a NavigateEnv's (actions and observations without the
+    slot axis). Every slot always holds an episode, running or ended, so the task sees every slot
+    at every step (ctx.sel is slice(None)).
+
+    Three parts, each with its own job: the slots (`ring`, `task`: an EnvTask, the protocol's task
+    with the env's commands), the reference policy (`reference`: an attached MethodPolicy's offer of
+    each state) and the reward (`reward`, RewardParams over every slot).
+
+    Attributes that matter (each (nsim,) unless said):
+
+    ==============  ================================================================================
+    state           the TrialState read last (None before the first reset)
+    obs             (nsim, n) float32: its observation (ovruf.envs.observation)
+    running         bool: the slot's episode has not ended
+    pending         bool: it ended as it began (placed touching): the next step reports it
+    ended           {slot: Ended}: each slot's last ended episode (outcome, record, log)
+    seed            int64: the episode's scene seed; scene_name: list of its scene's names
+    ctx             the ring's SlotContext: ctx.step, the control steps each episode has run
+    dt, substeps    the control period (s) and physics steps per control step
+    ==============  ================================================================================
+    """
+
     def __init__(self, config: EnvConfig, nsim: int, threads: int | None = None, single: bool = False):
         self.config = config
         self.nsim = nsim
         self.single = single  # a NavigateEnv's: actions and observations without the slot axis
-        self.world = build_world(config.robot, n_opponents=config.n_opponents, timestep=config.timestep)
-        self.batch = mujoco.batch.Batch(self.world.model, nsim,
-                                        nthread=0 if threads is None else int(threads))
-        self.view = self.world.view(self.batch)
+        self.world = world = build_world(config.robot, n_opponents=config.n_opponents,
+                                         timestep=config.timestep)
         self.driver = PolicyDriver(config.label)
         self.behavior = config.opponent_behavior
-        self.task = EnvTask(self.world, self.view, nsim, TrialSpec(self.driver, 0, None, self.behavior),
-                            controller_params=config.controller, action_type=config.action_type)
+        # the engine's slot ring: observation g writes row g % rows of every slot
+        self.ring = ring = SlotRing(world, nsim, threads, lambda view: EnvTask(
+            world, view, nsim, TrialSpec(self.driver, 0, None, self.behavior),
+            controller_params=config.controller, action_type=config.action_type))
+        self.batch, self.view, self.task = ring.batch, ring.view, ring.task
         self.navigation, self.drive = self.task.navigation, self.task.drive
         self.dt, self.substeps, self.max_steps = self.task.dt, self.task.substeps, self.task.max_steps
-        self.terminal_reward = config.reward.terminal()
         self.outcome_names = [o.name for o in self.task.outcomes]
         self.observer = Observer(config.observed_opponents)
-        # the log ring, as the engine's: observation g writes row g % rows of every slot
-        self.rows = rows = self.max_steps + 1
-        self.log = {name: np.zeros((rows, nsim, *shape), dtype=dtype)
-                    for name, (shape, dtype) in self.task.log_channels.items()}
-        self.ctx = SlotContext(nsim, self.log, self.batch.warning[..., 1])
+        self.rows, self.log, self.ctx = ring.rows, ring.log, ring.ctx
         self.ctx.active = np.arange(nsim)  # every slot always holds an episode (running or just ended)
         self.ctx.sel = slice(None)
-        self.g = 0
         self.tick = 0  # observations so far: a policy's action is for the state of one tick
-        self.slot_g0 = np.zeros(nsim, dtype=np.int64)
         self.running = np.zeros(nsim, dtype=bool)  # an episode that has not ended
         self.started = np.zeros(nsim, dtype=bool)  # the slot has had an episode
         self.seed = np.zeros(nsim, dtype=np.int64)
         self.scene_name: list[str] = [""] * nsim
-        self.exact = np.zeros(nsim, dtype=bool)  # so far, every step of the episode was the reference's
-        self.distance = np.zeros(nsim)
         self.state = None
         self.obs = np.zeros((nsim, self.observer.low.shape[0]), dtype=np.float32)
-        self.policy = None  # the MethodPolicy attached, if any
-        self.driven = np.zeros(nsim, dtype=bool)  # the slots it drives
-        # its offer for each slot's current state: the action that stands for the method's command
-        # (float32, as the policy returns it), and the command (F, v_des, case, obstacle)
-        self.offer_tick = -1
-        self.offered = np.zeros((nsim, 2), dtype=np.float32)
-        self.offer_F = np.zeros((nsim, 2))
-        self.offer_v = np.zeros(nsim)
-        self.offer_case = np.zeros(nsim, dtype=np.int8)
-        self.offer_obstacle = np.full(nsim, -1, dtype=np.int8)
+        self.reference = Reference(nsim, config.action_type, self.drive)
+        self.reward = Reward(config.reward, nsim, self.dt)
         self.ended: dict[int, Ended] = {}  # each slot's last ended episode
         self.pending = np.zeros(nsim, dtype=bool)  # ended at its start, not reported yet
 
@@ -110,11 +120,7 @@ class EnvCore:
         specs = [TrialSpec(self.driver, int(seed), scene, self.behavior)
                  for seed, scene in zip(seeds, scenes, strict=True)]
         self.task.start(slots, specs)
-        ctx = self.ctx
-        ctx.step[slots] = 0
-        self.slot_g0[slots] = self.g
-        ctx.touched_opponent[slots] = self.view.robot_opponent_contact()[slots]
-        ctx.touched_wall[slots] = self.view.robot_wall_contact()[slots]
+        self.ring.started(slots)
         self.running[slots] = True
         self.started[slots] = True
         self.pending[slots] = False
@@ -123,9 +129,7 @@ class EnvCore:
         for s, scene in zip(slots.tolist(), scenes, strict=True):
             self.scene_name[s] = scene.name
             self.ended.pop(s, None)
-        self.exact[slots] = self.driven[slots]
-        if self.policy is not None:
-            self.policy.initialize_episode(slots[self.driven[slots]])
+        self.reference.start(slots)
 
     def reset(self, slots: np.ndarray, seeds, scenes) -> tuple[np.ndarray, np.ndarray]:
         """Start slots' episodes and observe them: (observations of every slot, ended mask).
@@ -135,12 +139,12 @@ class EnvCore:
         Their power row, which observing again would zero, is kept, and their offer stands."""
         others = np.ones(self.nsim, dtype=bool)
         others[slots] = False
-        power = self.log["power"][(self.g - 1) % self.rows]
+        power = self.log["power"][(self.ring.g - 1) % self.rows]
         kept = power[others]
         self.start(slots, seeds, scenes)
         ended = self._observe({}, fresh=None if not others.any() else slots)
         power[others] = kept
-        self.distance[slots] = self._distance()[slots]
+        self.reward.start(slots, self.state)
         return self.obs, ended
 
     # -- a step ------------------------------------------------------------------------------------
@@ -163,39 +167,28 @@ class EnvCore:
         self.ctx.step[live] += 1
         for s in failed:
             self.ctx.step[s] -= 1  # its last command was never applied
-        self.g += 1
+        self.ring.g += 1
         if restart is not None:
             self.start(*restart)
-        before = self.distance
         ended = self._observe({s: f"SimulationError: {message}" for s, message in failed.items()})
         ended |= pending
-        now = self._distance()
-        reward = self.config.reward.progress * (before - now) - self.config.reward.time * self.dt
-        reward[~stepping] = 0.0
-        for s in np.flatnonzero(ended).tolist():
-            reward[s] += self.terminal_reward.get(self.ended[s].outcome, 0.0)
-        self.distance = now
-        return self.obs, reward, ended
+        outcomes = {s: self.ended[s].outcome for s in np.flatnonzero(ended).tolist()}
+        return self.obs, self.reward.step(self.state, stepping, outcomes), ended
 
     def _physics(self, ids):
         # MuJoCo's console and file log off while stepping, as in run_trials (ovruf.sim.mjlog): the
         # episode's record names every warning
         with mjlog.quiet():
-            opponent, wall, failed = self.view.step_watching_contacts(self.substeps, ids)
-        rows = slice(None) if ids is None else ids
-        self.ctx.touched_opponent[rows] = opponent
-        self.ctx.touched_wall[rows] = wall
-        return failed
+            return self.ring.physics(ids)
 
     def _commands(self, actions: np.ndarray, state, stepping: np.ndarray) -> None:
         """The task's command of every slot: the reference's where the action is its offer, else the
         action's."""
         nav, drive = self.navigation, self.drive
         actions = np.asarray(actions, dtype=np.float64).reshape(self.nsim, 2)
-        exact = np.zeros(self.nsim, dtype=bool)
-        if self.policy is not None and self.offer_tick == self.tick:
-            exact = (actions == self.offered).all(axis=1) & self.driven
-        self.exact &= exact | ~stepping
+        ref = self.reference
+        exact = ref.matches(actions, self.tick)
+        ref.exact &= exact | ~stepping
         if self.config.action_type == "heading":
             e = wrap(actions[:, 0])
             drive.error[:] = e
@@ -209,8 +202,8 @@ class EnvCore:
         nav.case[:] = 0
         nav.obstacle[:] = -1
         if exact.any():
-            nav.F[exact], nav.v_des[exact] = self.offer_F[exact], self.offer_v[exact]
-            nav.case[exact], nav.obstacle[exact] = self.offer_case[exact], self.offer_obstacle[exact]
+            nav.F[exact], nav.v_des[exact] = ref.F[exact], ref.v_des[exact]
+            nav.case[exact], nav.obstacle[exact] = ref.case[exact], ref.obstacle[exact]
         drive.exact[:] = exact
 
     # -- observing and ending ----------------------------------------------------------------------
@@ -221,8 +214,7 @@ class EnvCore:
         failed: {slot: warning} of the simulations whose physics step failed: they end diverged.
         fresh: the only slots whose state is new (a reset of some; None: all)."""
         ctx = self.ctx
-        ctx.row = self.g % self.rows
-        ctx.prev_row = (self.g - 1) % self.rows
+        self.ring.begin_iteration()
         mask = np.zeros(self.nsim, dtype=bool)
         for s, warning in failed.items():
             self._end(s, "diverged", warning)
@@ -230,24 +222,22 @@ class EnvCore:
         state = self.task.observe(ctx)
         self.state = state
         self.tick += 1
-        if self.policy is not None:
+        if self.reference.policy is not None:
             # the running episodes' states (an ended one's actions are not used), before they are
             # judged: the engine navigates the state a trial ends on too
-            rows = self.running & self.driven
+            rows = self.running & self.reference.driven
             if fresh is not None:
                 rows &= np.isin(np.arange(self.nsim), fresh)
             if rows.any():
-                self._offer(None if rows.all() else np.flatnonzero(rows))
+                self.reference.offer(state, self.tick, None if rows.all() else np.flatnonzero(rows))
         codes = self.task.get_termination(state)
         if codes is not None:
             for s in np.flatnonzero((codes != 0) & self.running).tolist():
-                self._last_command(s)
+                self.reference.last_command(self.log, ctx.row, s)
                 name = self.outcome_names[int(codes[s]) - 1]
                 warning = None
                 if name == "diverged":
-                    counts = ctx.warnings[s]
-                    warning = ", ".join(mujoco.mjtWarning(i).name for i in np.flatnonzero(counts)) or \
-                        "non-finite state"
+                    warning = self.ring.warning_text(s) or "non-finite state"
                 self._end(s, name, warning)
                 if ctx.step[s] > 0:
                     mask[s] = True
@@ -258,26 +248,15 @@ class EnvCore:
 
     def _end(self, s: int, outcome: str, warning: str | None) -> None:
         n = int(self.ctx.step[s]) + 1
-        g0 = int(self.slot_g0[s]) % self.rows
-        wrap_rows = g0 + n - self.rows
-
-        def rows(a: np.ndarray) -> np.ndarray:
-            if wrap_rows <= 0:
-                return a[g0:g0 + n, s].copy()
-            return np.concatenate((a[g0:, s], a[:wrap_rows, s]))
-
         task = self.task
-        if self.exact[s] and self.policy is not None:
-            task.specs[s] = dataclasses.replace(task.specs[s], method=self.policy.method_of(s))
-        log = task.trial_log(s, s, {name: rows(a) for name, a in self.log.items()}, n)
+        method = self.reference.method_of(s)
+        if method is not None:
+            task.scenes.name_method(s, method)
+        log = task.trial_log(s, s, self.ring.trial_rows(s), n)
         log, record = task.record(s, log, outcome, warning, n)
         task.end_episode(s)
         self.running[s] = False
         self.ended[s] = Ended(outcome, record, log)
-
-    def _distance(self) -> np.ndarray:
-        s = self.state
-        return np.hypot(s.T[:, 0] - s.H[:, 0], s.T[:, 1] - s.H[:, 1])
 
     # -- the episode so far ------------------------------------------------------------------------
 
@@ -286,67 +265,39 @@ class EnvCore:
         if s in self.ended:
             return self.ended[s].log
         n = int(self.ctx.step[s]) + 1
-        g0 = int(self.slot_g0[s]) % self.rows
-        idx = (g0 + np.arange(n)) % self.rows
-        rows = {name: a[idx, s] for name, a in self.log.items()}
+        rows = self.ring.trial_rows(s)
         # the last row's command is not given yet: it shows the one being followed
         for name in ("F", "case", "obstacle"):
             rows[name][-1] = rows[name][-2] if n > 1 else (-1 if name == "obstacle" else 0)
         log = self.task.trial_log(s, s, rows, n)
-        method = self.policy.method_of(s) if self.exact[s] and self.policy is not None else self.driver
+        method = self.reference.method_of(s)
+        method = self.driver if method is None else method
         log["meta"] = {"label": method.label, **case_meta(method.info),
                        "opponent_behavior": self.behavior,  # a frame names reacting opponents, as a video
                        # and its scene and seed, as a video's panel does from the trial's meta
-                       "scenario": {"name": self.scene_name[s]}, "seed": int(self.task.specs[s].seed)}
+                       "scenario": {"name": self.scene_name[s]}, "seed": int(self.seed[s])}
         return log
 
     # -- a reference method --------------------------------------------------------------------------
 
+    @property
+    def policy(self):
+        """The MethodPolicy attached, if any."""
+        return self.reference.policy
+
+    @property
+    def offered(self) -> np.ndarray:
+        """(nsim, 2) float32: the attached policy's action for each slot's current state."""
+        return self.reference.offered
+
     def attach(self, policy) -> None:
         """policy (a MethodPolicy) drives from now on: episodes that began before it are not its."""
-        self.policy = policy
-        self.driven = policy.slot_method >= 0
-        self.offer_tick = -1
-        self.offered[:] = 0.0
-        self.exact[:] = self.running & (self.ctx.step == 0) & self.driven
-        rows = self.started & self.driven
+        ref = self.reference
+        ref.attach(policy)
+        ref.exact[:] = self.running & (self.ctx.step == 0) & ref.driven
+        rows = self.started & ref.driven
         if rows.any():
             policy.initialize_episode(np.flatnonzero(rows))
             rows &= self.running
             if rows.any():
-                self._offer(None if rows.all() else np.flatnonzero(rows))
-
-    def _last_command(self, s: int) -> None:
-        """The command on slot s's last row, never applied: the reference's, navigated from the state
-        the episode ended on as ovruf trials navigates it, or none."""
-        r = self.ctx.row
-        log = self.log
-        if self.exact[s] and self.policy is not None:
-            log["F"][r, s], log["case"][r, s] = self.offer_F[s], self.offer_case[s]
-            log["obstacle"][r, s] = self.offer_obstacle[s]
-        else:
-            log["F"][r, s], log["case"][r, s], log["obstacle"][r, s] = 0.0, 0, -1
-
-    def _offer(self, rows=None) -> None:
-        """The attached policy navigates the state just read (of every slot, or of rows), as the
-        engine navigates every state it reads; its offer is the action that stands for that command:
-        given back to step() unchanged, it applies the command itself, unrounded."""
-        state = self.state
-        sel = slice(None)
-        if rows is not None:
-            sel = rows
-            state = rows_of(state, rows)
-        F, v_des, case, obstacle = self.policy.navigate(state)
-        if self.config.action_type == "heading":
-            has = (F[:, 0] != 0.0) | (F[:, 1] != 0.0)
-            e = np.where(has, wrap(np.arctan2(F[:, 1], F[:, 0]) - state.theta), 0.0)
-            speed = np.where(has, v_des, 0.0) / V_MAX
-            action = np.stack([e, np.minimum(np.maximum(speed, 0.0), 1.0)], axis=1)
-        else:
-            left, right = self.drive.preview(state, F, v_des, rows)
-            share = np.stack([left, right], axis=1) / self.drive.torque_limit
-            action = np.minimum(np.maximum(share, -1.0), 1.0)
-        self.offered[sel] = action
-        self.offer_F[sel], self.offer_v[sel] = F, v_des
-        self.offer_case[sel], self.offer_obstacle[sel] = case, obstacle
-        self.offer_tick = self.tick
+                ref.offer(self.state, self.tick, None if rows.all() else np.flatnonzero(rows))

@@ -20,7 +20,7 @@ from gymnasium import spaces
 from ovruf.envs.config import EnvConfig, resolve_scenario
 from ovruf.envs.core import EnvCore
 from ovruf.envs.observation import as_dict, space
-from ovruf.envs.rendering import EpisodeRenderer
+from ovruf.envs.rendering import render_slots
 from ovruf.errors import UserError, quote
 from ovruf.video.render import parse_panel
 
@@ -149,14 +149,8 @@ class NavigateEnv(gym.Env):
         return self._obs(obs), float(reward[0]), terminated, truncated, step_info(core, 0)
 
     def render(self):
-        if self.render_mode != "rgb_array":
-            return None
-        if self.core.state is None:
-            raise RuntimeError("render: call reset() first")
-        if self._renderer is None:
-            self._renderer = EpisodeRenderer(self.core.world, self.render_size)
-        ended = self.core.ended.get(0)
-        return self._renderer.frame(self.core.episode_log(0), None if ended is None else ended.outcome)
+        frames = render_slots(self, [0])
+        return None if frames is None else frames[0]
 
     def close(self):
         if self._renderer is not None:

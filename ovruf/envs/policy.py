@@ -103,7 +103,7 @@ class MethodPolicy:
 
     def navigate(self, state):
         """The methods' command of every slot from the env's state (the env asks, once per state)."""
-        return self.navigation.step(state)
+        return self.navigation.command(state)
 
     def __call__(self, obs=None) -> np.ndarray:
         core = self.core

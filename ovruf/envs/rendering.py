@@ -41,6 +41,23 @@ def _capacity_log(k: int) -> dict:
             "target": np.zeros(2), "meta": {}}
 
 
+def render_slots(env, slots) -> list[np.ndarray] | None:
+    """env.render() of an ovruf env (single or vector): the frames of its slots' episodes so far, or
+    None unless render_mode is "rgb_array". The env's renderer is made on first use."""
+    if env.render_mode != "rgb_array":
+        return None
+    core = env.core
+    if core.state is None:
+        raise RuntimeError("render: call reset() first")
+    if env._renderer is None:
+        env._renderer = EpisodeRenderer(core.world, env.render_size)
+    frames = []
+    for s in slots:
+        ended = core.ended.get(s)
+        frames.append(env._renderer.frame(core.episode_log(s), None if ended is None else ended.outcome))
+    return frames
+
+
 class EpisodeRenderer:
     def __init__(self, world, size=(480, 384)):
         self.renderer = ComparisonRenderer(world, [_capacity_log(world.n_opponents)], panel=size)

@@ -13,19 +13,14 @@ only keeps from it the slots whose episode has ended, which the engine would no 
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
+from ovruf.opponents.behaviors import OpponentSetup, make_opponents
 from ovruf.trial.drive import TorqueDrive
-from ovruf.trial.task import ProtocolTask, TrialState
-
-
-def rows_of(state: TrialState, rows: np.ndarray) -> TrialState:
-    """The TrialState of some of state's rows (slot ids, sorted), as the engine hands a part the
-    active slots once some have ended: ids and sel both these rows."""
-    return TrialState(state.H[rows], state.theta[rows], state.omega[rows], state.v[rows], state.Vr[rows],
-                      state.T[rows], state.O[rows], state.Vo[rows], state.k[rows], state.dt, state.max_steps,
-                      rows, rows, state.touched_opponent[rows], state.touched_wall[rows],
-                      state.warnings[rows])
+from ovruf.trial.provider import draw_scene
+from ovruf.trial.task import ProtocolTask, protocol_clock
 
 
 class CommandNavigation:
@@ -46,7 +41,7 @@ class CommandNavigation:
     def end_episode(self, slot: int) -> None:
         pass
 
-    def step(self, state):
+    def command(self, state):
         sel = state.sel
         return self.F[sel], self.v_des[sel], self.case[sel], self.obstacle[sel]
 
@@ -130,13 +125,37 @@ class RunningOpponents:
         else:
             pos, vel = self.pos[ids].copy(), self.vel[ids].copy()
             if running.any():
-                pos[running], vel[running] = self.part.command(rows_of(state, ids[running]))
+                pos[running], vel[running] = self.part.command(state.take(ids[running]))
         self.pos[ids], self.vel[ids] = pos, vel
         return pos, vel
 
     def end_episode(self, slot: int) -> None:
         self.running[slot] = False
         self.part.end_episode(slot)
+
+
+class EpisodeScenes:
+    """The env's scene provider: slot s runs trial s, whose spec is its current episode's (begin), and
+    every episode draws its own scene (a setpoint table is shared only by the slots of one episode)."""
+
+    def __init__(self, placeholder, nsim: int, k: int):
+        self.specs = [placeholder] * nsim
+        self.k = k
+        self._episodes = 0
+
+    def begin(self, slot: int, spec) -> None:
+        self.specs[slot] = spec  # ProtocolTask tells the behaviour this spec's seed
+
+    def spec(self, slot: int):
+        return self.specs[slot]
+
+    def name_method(self, slot: int, method) -> None:
+        """The episode's record names this method (the reference drove every step of it)."""
+        self.specs[slot] = dataclasses.replace(self.specs[slot], method=method)
+
+    def scene(self, slot: int):
+        self._episodes += 1
+        return draw_scene(("episode", self._episodes), self.specs[slot], self.k)
 
 
 class EnvTask(ProtocolTask):
@@ -149,25 +168,19 @@ class EnvTask(ProtocolTask):
     """
 
     def __init__(self, world, view, nsim: int, placeholder, controller_params=None, action_type="heading"):
-        dt = world.substeps * world.timestep  # ProtocolTask's: 10 ms at any physics step
+        _, dt, _, t_grid = protocol_clock(world)
+        k = int(world.n_opponents)
+        behavior = placeholder.opponent_behavior
+        opponents = make_opponents(behavior, OpponentSetup(nsim, k, dt, t_grid))
         super().__init__(world, view, [placeholder] * nsim, nsim, controller_params=controller_params,
-                         navigation=CommandNavigation(nsim),
-                         drive=CommandDrive(world, view, nsim, dt, controller_params, action_type))
-        self.opponents = self.parts["opponents"] = RunningOpponents(self.opponents, nsim, self.k)
-        self.specs = list(self.specs)
-        self.scene_key = list(self.scene_key)
-        self._episodes = 0
+                         navigation=CommandNavigation(nsim), opponents=RunningOpponents(opponents, nsim, k),
+                         drive=CommandDrive(world, view, nsim, dt, controller_params, action_type),
+                         scenes=EpisodeScenes(placeholder, nsim, k), behavior=behavior)
 
     def start(self, slots: np.ndarray, specs) -> None:
         for s, spec in zip(slots.tolist(), specs, strict=True):
-            self._episodes += 1
-            self.specs[s] = spec  # ProtocolTask tells the behaviour this spec's seed
-            # a key of its own: a setpoint table is shared only by the slots of one episode (one)
-            self.scene_key[s] = ("episode", self._episodes)
+            self.scenes.begin(s, spec)
         self.initialize_episode(slots, slots)
-
-    def _scene(self, i: int):
-        return self._draw(self.scene_key[i], i)
 
     def abandon(self, slot: int) -> None:
         """The slot's episode stops unfinished (a reset): free what it held, keep no record."""

@@ -30,7 +30,7 @@ from ovruf.envs.navigate import (
     check_seed,
 )
 from ovruf.envs.observation import as_dict, space
-from ovruf.envs.rendering import EpisodeRenderer
+from ovruf.envs.rendering import render_slots
 from ovruf.errors import quote
 
 AUTORESET_MODES = {"next_step": AutoresetMode.NEXT_STEP, "disabled": AutoresetMode.DISABLED}
@@ -176,18 +176,8 @@ class NavigateVectorEnv(VectorEnv):
         return infos
 
     def render(self):
-        if self.render_mode != "rgb_array":
-            return None
-        if self.core.state is None:
-            raise RuntimeError("render: call reset() first")
-        if self._renderer is None:
-            self._renderer = EpisodeRenderer(self.core.world, self.render_size)
-        frames = []
-        for s in range(self.num_envs):
-            ended = self.core.ended.get(s)
-            outcome = None if ended is None else ended.outcome
-            frames.append(self._renderer.frame(self.core.episode_log(s), outcome))
-        return tuple(frames)
+        frames = render_slots(self, range(self.num_envs))
+        return None if frames is None else tuple(frames)
 
     def close_extras(self, **kwargs):
         if self._renderer is not None:

@@ -8,7 +8,7 @@ import numpy as np
 
 from ovruf.errors import UserError, quote
 from ovruf.navigation.fast import RingKernel, supports
-from ovruf.navigation.obs import Obs
+from ovruf.navigation.obs import Obs, State
 from ovruf.navigation.registry import Method, parse_method
 from ovruf.navigation.speed import V_MAX, speed_law
 from ovruf.util.plugins import located
@@ -104,7 +104,7 @@ class Navigator:
             omega = np.zeros(m)
         if t is None:
             t = np.zeros(m)
-        obs = Obs(H, theta, Vr, omega, T, O, Vo, ids, dt, t, self.v_max)
+        obs = Obs(State(H, theta, omega, Vr, T, O, Vo, ids, dt, t=t), self.v_max)
         if self._trusted:
             F, v_des, case, obstacle = self._impl.step(obs)
         else:

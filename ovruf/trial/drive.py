@@ -7,6 +7,7 @@ wheels' power logged for the energy metric.
     initialize_episode(slots)            # after the reset: the controller's integral, the wheels
     log_power(ctx)                       # the power of the hold that has just ended, on its row
     command(state, F, v_des)             # the wheel torques of every active slot, into the batch
+    end_episode(slot)                    # the slot's trial ended (nothing is held per trial)
 """
 
 from __future__ import annotations
@@ -63,6 +64,9 @@ class TorqueDrive:
         self.tau_left[state.sel] = tl
         self.tau_right[state.sel] = tr
         self.view.set_wheel_torques(self.tau_left, self.tau_right)
+
+    def end_episode(self, slot: int) -> None:
+        pass
 
     @staticmethod
     def finish_log(log: dict) -> None:

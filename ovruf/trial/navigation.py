@@ -5,7 +5,8 @@ A slot belongs to one method at a time and steps with that method's Navigator un
 batch share it without a Navigator per subset.
 
     initialize_episode(slots, methods)       # methods: the index of each slot's method
-    step(state) -> (F (m, 2), v_des (m,), case (m,) int8, obstacle (m,))
+    command(state) -> (F (m, 2), v_des (m,), case (m,) int8, obstacle (m,))
+    end_episode(slot)                        # the slot's trial ended
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ class MethodNavigation:
             self._active = active
         return self._groups
 
-    def step(self, s):
+    def command(self, s):
         if self.kernel is not None and s.O.shape[1] > 0:
             v_max = self.navigators[0].v_max
             return self.kernel.step(self.slot_method[s.ids], s.H, s.T, s.O, s.Vo, s.theta, v_max)

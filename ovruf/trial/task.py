@@ -27,12 +27,14 @@ class given other parts.
 
 from __future__ import annotations
 
+import abc
 import json
 import math
 
 import numpy as np
 
 from ovruf.errors import UserError
+from ovruf.navigation.obs import State
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.opponents.behaviors import OpponentSetup, make_opponents
 from ovruf.protocol import GOAL_TOLERANCE, TIME_LIMIT
@@ -40,6 +42,7 @@ from ovruf.sim.world import forward_speed
 from ovruf.trial import outcomes as outcome_registry
 from ovruf.trial.drive import TorqueDrive
 from ovruf.trial.navigation import MethodNavigation
+from ovruf.trial.provider import Scene, SpecScenes
 from ovruf.trial.records import meta_array, meta_radii, trial_meta, trial_record
 from ovruf.util import compiled
 from ovruf.util.plugins import located
@@ -69,50 +72,36 @@ class SlotContext:
         self.warnings = warnings
 
 
-class TrialState:
-    """The state a task read at one control step, over its m active slots (rows).
+class TrialState(State):
+    """The state a task read at one control step, over its m active slots (rows): a State
+    (ovruf.navigation.obs: H, theta, omega, Vr, T, O, Vo, ids, dt, k, t) with what the engine adds.
 
-    H (m, 2) robot centre (m), theta (m,) yaw (rad), omega (m,) yaw rate (rad/s), v (m,) forward
-    speed (m/s), Vr (m, 2) robot velocity; T (m, 2) target; O, Vo (m, K, 2) the opponents' centres
-    and velocities; k (m,) control steps run, t (m,) = k dt the trials' times (s, computed on first
-    use); dt the control period, max_steps the steps of the time limit; ids (m,) the slots (stable
+    v (m,) forward speed (m/s); max_steps the steps of the time limit; ids (m,) the slots (stable
     over a trial's run); touched_opponent, touched_wall (m,) bool: a contact since the last control
     step; warnings (m, mjNWARNING) MuJoCo's warning counters. sel: the rows in the engine's slot
     arrays (ids, or slice(None) while every slot runs); m: the number of rows.
     """
 
-    __slots__ = ("H", "theta", "omega", "v", "Vr", "T", "O", "Vo", "k", "_t", "dt", "max_steps", "ids",
-                 "sel", "m", "touched_opponent", "touched_wall", "warnings")
+    __slots__ = ("v", "max_steps", "sel", "m", "touched_opponent", "touched_wall", "warnings")
 
     def __init__(self, H, theta, omega, v, Vr, T, O, Vo, k, dt, max_steps, ids, sel, touched_opponent,
                  touched_wall, warnings):
-        self.H, self.theta, self.omega, self.v, self.Vr = H, theta, omega, v, Vr
-        self.T, self.O, self.Vo = T, O, Vo
-        self.k, self.dt, self.max_steps, self.ids, self.sel, self.m = k, dt, max_steps, ids, sel, len(ids)
+        State.__init__(self, H, theta, omega, Vr, T, O, Vo, ids, dt, k)
+        self.v, self.max_steps, self.sel, self.m = v, max_steps, sel, len(ids)
         self.touched_opponent, self.touched_wall, self.warnings = touched_opponent, touched_wall, warnings
-        self._t = None
 
-    @property
-    def t(self) -> np.ndarray:
-        if self._t is None:
-            self._t = self.k * self.dt
-        return self._t
-
-
-class Scene:
-    """A trial's scene, shared by the trials that run it (the methods compared on one seed): the
-    Scenario, start S, target T, start yaw, and what the parts prepared from it (parts[name])."""
-
-    __slots__ = ("key", "scenario", "S", "T", "yaw", "parts")
-
-    def __init__(self, key, scenario, S, T, yaw):
-        self.key, self.scenario, self.S, self.T, self.yaw = key, scenario, S, T, yaw
-        self.parts: dict = {}
+    def take(self, rows: np.ndarray) -> TrialState:
+        """The state of some of its rows (slot ids, sorted), as the engine hands a part the active
+        slots once some have ended: ids and sel both these rows."""
+        return TrialState(self.H[rows], self.theta[rows], self.omega[rows], self.v[rows], self.Vr[rows],
+                          self.T[rows], self.O[rows], self.Vo[rows], self.k[rows], self.dt, self.max_steps,
+                          rows, rows, self.touched_opponent[rows], self.touched_wall[rows],
+                          self.warnings[rows])
 
 
-class Task:
-    """The hooks the engine calls; see the module's docstring. Subclass it, or write any class with
-    these attributes and methods, and pass its factory to run_trials(task=...)."""
+class Task(abc.ABC):
+    """The hooks the engine calls; see the module's docstring. Subclass it and pass its factory to
+    run_trials(task=...); end_episode is optional, the other hooks are abstract."""
 
     dt: float  # the control period (s)
     substeps: int  # physics steps per control step
@@ -120,23 +109,28 @@ class Task:
     log_channels: dict  # name -> (shape of one row, dtype): the engine's log buffers
     outcomes: tuple  # the Outcomes its codes index (code = index + 1)
 
+    @abc.abstractmethod
     def initialize_episode(self, slots: np.ndarray, trials: np.ndarray) -> None:
-        raise NotImplementedError
+        """Set up trials in these (sorted) slots: reset their simulations, start their parts."""
 
-    def before_step(self, ctx: SlotContext):
-        raise NotImplementedError
+    @abc.abstractmethod
+    def before_step(self, ctx: SlotContext) -> TrialState:
+        """Read the state, command every active slot, log its row; the state read."""
 
+    @abc.abstractmethod
     def get_termination(self, state) -> np.ndarray | None:
-        raise NotImplementedError
+        """(m,) outcome codes of the state's rows, 0 still running; None: none ends."""
 
-    def end_episode(self, slot: int) -> None:
-        pass
+    def end_episode(self, slot: int) -> None:  # noqa: B027 - optional, nothing to free by default
+        """The slot's trial ended: free what it held."""
 
+    @abc.abstractmethod
     def trial_log(self, trial: int, slot: int, rows: dict, n: int) -> dict:
-        raise NotImplementedError
+        """The trial's log arrays, from its n rows of the buffers."""
 
+    @abc.abstractmethod
     def record(self, trial: int, log: dict, outcome: str, warning: str | None, n: int) -> tuple[dict, dict]:
-        raise NotImplementedError
+        """(log with its meta, the record's fields) of the trial that ended."""
 
 
 def _judge(outcomes, state) -> np.ndarray | None:
@@ -178,6 +172,15 @@ def _user_mask(outcome, state) -> np.ndarray:
     return mask.astype(bool)
 
 
+def protocol_clock(world) -> tuple[int, float, int, np.ndarray]:
+    """The protocol's control clock in world: physics steps per control step, the control period dt
+    (10 ms at any physics step), the control steps of the time limit, and the times of its rows."""
+    substeps = world.substeps
+    dt = substeps * world.timestep
+    max_steps = int(round(TIME_LIMIT / dt))
+    return substeps, dt, max_steps, np.arange(max_steps + 1) * dt  # state at t = 0, dt, ..., TIME_LIMIT
+
+
 def _batch_columns(view):
     """What the compiled observe reads, where the view is a Batch's: its live qpos and qvel and the
     world's columns of the robot's free joint and the opponents' slides; None otherwise."""
@@ -193,21 +196,20 @@ class ProtocolTask(Task):
     """The protocol's trial (docs/protocol.md), built from a navigation, an opponents and a drive part.
 
     specs: the TrialSpecs the batch runs (their method and scene, and one opponent behaviour for all
-    of them: the engine gives each behaviour its own Batch); nsim: its slots. opponents: a part to use
-    instead of the specs' behaviour (records name its `name`).
+    of them: the engine gives each behaviour its own Batch); nsim: its slots. The injection points:
+    navigation, opponents, drive: parts to use instead of the specs' methods (MethodNavigation), the
+    specs' behaviour (ovruf.opponents.behaviors) and the Controller (TorqueDrive); scenes: the scene
+    provider (ovruf.trial.provider; None: SpecScenes over specs); behavior: the opponents' name in the
+    records (None: the specs' behaviour, or the given part's `name`).
     """
 
     log_channels: dict
 
     def __init__(self, world, view, specs, nsim: int, controller_params=None, navigation=None,
-                 opponents=None, drive=None):
-        self.world, self.view, self.specs, self.nsim = world, view, specs, nsim
+                 opponents=None, drive=None, scenes=None, behavior: str | None = None):
+        self.world, self.view, self.nsim = world, view, nsim
         self.k = int(world.n_opponents)
-        self.substeps = world.substeps
-        self.dt = self.substeps * world.timestep
-        self.max_steps = int(round(TIME_LIMIT / self.dt))
-        rows = self.max_steps + 1  # state at t = 0, dt, ..., TIME_LIMIT
-        self.t_grid = np.arange(rows) * self.dt
+        self.substeps, self.dt, self.max_steps, self.t_grid = protocol_clock(world)
         self.outcomes = outcome_registry.registered()
         self.log_channels = {
             "robot_pose": ((3,), np.float64),
@@ -232,14 +234,14 @@ class ProtocolTask(Task):
                 methods.append(spec.method)
                 self.spec_method[i] = len(methods) - 1
         self.navigation = navigation or MethodNavigation(methods, nsim)
-        behaviors = {getattr(sp, "opponent_behavior", DEFAULT_BEHAVIOR) for sp in specs} or {DEFAULT_BEHAVIOR}
+        behaviors = {getattr(sp, "opponent_behavior", DEFAULT_BEHAVIOR) for sp in specs}
+        behaviors = behaviors or {DEFAULT_BEHAVIOR}
         if len(behaviors) > 1:
             raise ValueError(f"specs: one opponent behaviour per task, got {sorted(behaviors)}")
         if opponents is None:
-            self.behavior = behaviors.pop()
-            opponents = make_opponents(self.behavior, OpponentSetup(nsim, self.k, self.dt, self.t_grid))
-        else:
-            self.behavior = str(getattr(opponents, "name", "custom"))
+            behavior = behaviors.pop()
+            opponents = make_opponents(behavior, OpponentSetup(nsim, self.k, self.dt, self.t_grid))
+        self.behavior = str(getattr(opponents, "name", "custom")) if behavior is None else behavior
         self.opponents = opponents
         self.drive = drive or TorqueDrive(world, view, nsim, self.dt, controller_params)
         self.parts = {"navigation": self.navigation, "opponents": self.opponents, "drive": self.drive}
@@ -252,14 +254,7 @@ class ProtocolTask(Task):
         # the registered methods' outputs are user code (or fed by a user's parameters): checked each
         # step; a part of another kind (the Gymnasium env's actions) checks its own input
         self._check_output = isinstance(self.navigation, MethodNavigation)
-        # a scene is a function of the seed (protocol) or the spec's own Scenario object; it is
-        # drawn once and kept until the last trial using it starts
-        self.scene_key = [("seed", int(sp.seed)) if sp.scenario is None else ("scene", id(sp.scenario))
-                          for sp in specs]
-        self.scene_uses: dict = {}
-        for key in self.scene_key:
-            self.scene_uses[key] = self.scene_uses.get(key, 0) + 1
-        self._scenes: dict = {}  # key -> [Scene, trials that took it]
+        self.scenes = SpecScenes(specs, self.k) if scenes is None else scenes
 
         # the compiled path (ovruf.util.compiled) of observe and of the built-in outcomes' checks: the
         # same bits, in a few calls instead of dozens of numpy ones
@@ -272,34 +267,16 @@ class ProtocolTask(Task):
 
     # -- the start of a trial ------------------------------------------------------------------
 
-    def _scene(self, i: int) -> Scene:
-        key = self.scene_key[i]
-        entry = self._scenes.get(key)
-        if entry is None:
-            entry = self._scenes[key] = [self._draw(key, i), 0]
-        entry[1] += 1
-        if entry[1] == self.scene_uses[key]:
-            del self._scenes[key]
-        return entry[0]
-
-    def _draw(self, key, i: int) -> Scene:
-        sc = self.specs[i].resolved_scenario()
-        if sc.n_opponents != self.k:
-            raise ValueError(f"scenario {sc.name!r}: {sc.n_opponents} opponents, the world has {self.k}")
-        S = np.asarray(sc.start, dtype=float)
-        T = np.asarray(sc.target, dtype=float)
-        return Scene(key, sc, S, T, math.atan2(T[1] - S[1], T[0] - S[0]))
-
     def initialize_episode(self, slots: np.ndarray, trials: np.ndarray) -> None:
-        scenes = [self._scene(int(i)) for i in trials]
+        scenes = [self.scenes.scene(int(i)) for i in trials]
         for i, scene in zip(trials.tolist(), scenes, strict=True):
             self.trial_scene[i] = scene
         self.slot_trial[slots] = trials
         start = np.array([sc.S for sc in scenes]).reshape(len(slots), 2)
         yaw = np.array([sc.yaw for sc in scenes])
         self.target[slots] = np.array([sc.T for sc in scenes]).reshape(len(slots), 2)
-        # the seeds as the specs hold them now (the Gymnasium env puts a new spec in a slot each episode)
-        seeds = np.array([int(self.specs[i].seed) for i in trials.tolist()], dtype=np.int64)
+        # the seeds as the provider holds them now (the Gymnasium env's: a new spec each episode)
+        seeds = np.array([int(self.scenes.spec(i).seed) for i in trials.tolist()], dtype=np.int64)
         opp0 = self.opponents.initialize_episode(slots, scenes, seeds)
         # a reused slot must not remember anything of its last trial: set_initial_state resets the
         # simulation (state, warnings, warm-start), writes the start and runs the forward dynamics
@@ -364,7 +341,7 @@ class ProtocolTask(Task):
     def act(self, ctx: SlotContext, s: TrialState) -> None:
         """Navigate, control and command the active slots from the state observe read; log the command."""
         view, log, r, sel = self.view, ctx.log, ctx.row, ctx.sel
-        F, v_des, case, obstacle = self.navigation.step(s)
+        F, v_des, case, obstacle = self.navigation.command(s)
         # one sum over the batch: finite unless some value is NaN or inf (or the sum overflows,
         # which _non_finite sorts out)
         if self._check_output and not math.isfinite(F.sum() + v_des.sum()):
@@ -395,7 +372,7 @@ class ProtocolTask(Task):
             return
         row = int(rows[0])
         slot = int(s.ids[row])
-        spec = self.specs[int(self.slot_trial[slot])]
+        spec = self.scenes.spec(int(self.slot_trial[slot]))
         method = self.navigation.methods[int(self.navigation.slot_method[slot])]
         what = "F" if bad_F[row] else "v_des"
         raise UserError(f"method {method.label}: returned a non-finite {what} at seed {spec.seed}, "
@@ -413,6 +390,7 @@ class ProtocolTask(Task):
     def end_episode(self, slot: int) -> None:
         self.opponents.end_episode(slot)
         self.navigation.end_episode(slot)
+        self.drive.end_episode(slot)
 
     # -- the end of a trial --------------------------------------------------------------------
 
@@ -436,7 +414,7 @@ class ProtocolTask(Task):
         return log
 
     def record(self, trial: int, log: dict, outcome: str, warning: str | None, n: int) -> tuple[dict, dict]:
-        spec = self.specs[trial]
+        spec = self.scenes.spec(trial)
         scene = self.trial_scene.pop(trial)  # done with it
         scenario = scene.scenario
         time_to_goal = (n - 1) * self.dt if outcome == "success" else None
