@@ -20,9 +20,9 @@ outcome registry (ovruf.trial.outcomes).
 ProtocolTask, the default, is the trial of docs/protocol.md built from three named parts: the
 navigation (`MethodNavigation`: each trial's registered method), the opponents (the trials' opponent
 behaviour from ovruf.opponents.behaviors: `ScriptedOpponents`, their pre-drawn paths, by default)
-and the drive
-(`TorqueDrive`: the Controller's wheel torques). A task with other parts (another drive) is the same
-class given other parts.
+and the drive (`TorqueDrive`: the Controller's wheel torques), and a scene provider (where each
+trial's spec and scene come from: ovruf.trial.provider). A task with other parts (another drive) is
+the same class given other parts; their shapes are the Protocols of ovruf.trial.protocols.
 """
 
 from __future__ import annotations
