@@ -167,3 +167,19 @@ def test_scenes_with_different_opponent_counts_run_in_one_call_in_order():
     assert [r["seed"] for r in records] == [1, 2, 3]
     assert [r["scenario"] for r in records] == ["one", "none", "protocol:3"]
     assert records[1]["min_clearance"] is None and records[0]["min_clearance"] > 1.0
+
+
+def test_a_trial_log_is_written_whole_or_not_at_all(tmp_path):
+    from ovruf.engine.logwrite import write_log
+    from ovruf.errors import UserError
+
+    log = {"t": np.arange(3) * 0.01, "case": np.array([0, 1, 5], dtype=np.int8)}
+    path = tmp_path / "ruf_0.npz"
+    write_log(path, log)
+    with np.load(path) as back:
+        assert back["t"].tolist() == log["t"].tolist() and back["case"].dtype == np.int8
+    taken = tmp_path / "taken.npz"
+    taken.mkdir()  # a directory in the log's place: the rename fails
+    with pytest.raises(UserError, match=f"{taken}: cannot write the trial log"):
+        write_log(taken, log)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ruf_0.npz", "taken.npz"]
