@@ -266,7 +266,7 @@ def test_npz_bytes_load_as_np_savez_writes_them():
     import io
     import zipfile
 
-    from ovruf.engine.batch import _savez, npz_bytes
+    from ovruf.engine.logwrite import _savez, npz_bytes
     from ovruf.trial.records import meta_array
 
     rng = np.random.default_rng(3)
@@ -319,7 +319,7 @@ def test_the_compiled_opponent_tables_are_the_scenarios_own():
     from ovruf.opponents.scripted import ScriptedOpponents
     from ovruf.scenes.draw import protocol_scenario
     from ovruf.scenes.named import NAMED_SCENARIOS, make_scene
-    from ovruf.trial.task import Scene
+    from ovruf.trial.provider import Scene
 
     dt = 0.01
     t_grid = np.arange(2001) * dt

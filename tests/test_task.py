@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import ovruf
-from ovruf.engine.batch import OUTCOMES, TrialSpec, run_trials
+from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.engine.rundir import read_records, record_line
 from ovruf.navigation import Method, unregister_method
 from ovruf.report.summary import summary_markdown, write_csv
@@ -22,6 +22,7 @@ from ovruf.scenes.model import OpponentPath, Scenario, Segment
 from ovruf.study import aggregates, stats
 from ovruf.study.sweep_summary import summary_columns
 from ovruf.trial import outcomes
+from ovruf.trial.outcomes import OUTCOMES
 from ovruf.trial.task import ProtocolTask
 
 
