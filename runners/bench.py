@@ -30,9 +30,9 @@ Everything runs on the same compiled 3-opponent world (one `build_world` call) a
   same protocol scenes (runners/navground_kinematic.trial, 10 ms steps), run beside the closed loop
   in every repeat; cpu_ratio_vs_navground: the first over the second (below 1: ovruf is cheaper per
   trial). NaN without navground;
-- numba_compile_s / numba_cached_s: what ovruf's compiled kernels (ovruf.util.compiled) cost a fresh
-  process on its first call, compiling them into an empty cache, then loading them from it (each in a
-  subprocess; NaN with OVRUF_NUMBA=0).
+- numba_compile_s / numba_cached_s: what ovruf's compiled kernels (ovruf.util.jit.warm_up of the ring
+  methods', the controller's and the contacts') cost a fresh process on its first call, compiling them
+  into an empty cache, then loading them from it (each in a subprocess; NaN with OVRUF_NUMBA=0).
 
 Beside the table (not in --json): where the closed loop's wall time goes, per control step: the
 Python between the physics calls, the navigation calls' share of it, the ratio the loop would reach
@@ -130,13 +130,14 @@ def navground_orca(seeds: int, dt: float = 0.01) -> dict:
             "outcomes": {o: outcomes.count(o) for o in sorted(set(outcomes))}}
 
 
-_COMPILE_PROBE = ("import json, time; t = time.perf_counter(); from ovruf import compiled; "
-                  "w = compiled.warm_up(); print(json.dumps({'enabled': compiled.ENABLED, "
+_COMPILE_PROBE = ("import json, time; t = time.perf_counter(); from ovruf.util import jit; "
+                  "import ovruf.navigation.kernels, ovruf.sim.kernels; "
+                  "w = jit.warm_up(); print(json.dumps({'enabled': jit.ENABLED, "
                   "'seconds': time.perf_counter() - t, 'kernels': w}))")
 
 
 def compile_cost() -> dict:
-    """The compiled kernels' first-call cost in a fresh process (ovruf.util.compiled's import and
+    """The compiled kernels' first-call cost in a fresh process (the kernel modules' import and
     warm_up), compiling into an empty numba cache, then loading from it: seconds each, NaN when the
     compiled path is off."""
     out = {"numba_compile_s": math.nan, "numba_cached_s": math.nan}
@@ -148,7 +149,7 @@ def compile_cost() -> dict:
             res = subprocess.run([sys.executable, "-c", _COMPILE_PROBE], env=env, capture_output=True,
                                  text=True, timeout=600)
             if res.returncode != 0:
-                return out  # no ovruf.util.compiled (an older checkout): NaN
+                return out  # no ovruf.util.jit (an older checkout): NaN
             probe = json.loads(res.stdout.strip().splitlines()[-1])
             if not probe["enabled"]:
                 return out
@@ -340,12 +341,12 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
 
 
 def compiled_path() -> str:
-    """Which per-step path this process runs (ovruf.util.compiled, OVRUF_NUMBA)."""
+    """Which per-step path this process runs (ovruf.util.jit, OVRUF_NUMBA)."""
     try:
-        from ovruf.util import compiled
+        from ovruf.util import jit
     except ImportError:
-        return "numpy (no ovruf.util.compiled)"
-    return "numba" if compiled.ENABLED else "numpy (OVRUF_NUMBA=0 or no numba)"
+        return "numpy (no ovruf.util.jit)"
+    return "numba" if jit.ENABLED else "numpy (OVRUF_NUMBA=0 or no numba)"
 
 
 def machine() -> dict:

@@ -128,10 +128,10 @@ def test_the_vector_env_bench_counts_the_physics_steps_of_the_sub_envs_that_step
 @pytest.mark.slow  # numba compiles every kernel cold in a fresh process: 16 s of CPU
 def test_the_compile_cost_is_measured_in_fresh_processes_cold_then_cached():
     mod = _load()
-    from ovruf.util import compiled
+    from ovruf.util import jit
 
     out = mod.compile_cost()
-    if not compiled.ENABLED:
+    if not jit.ENABLED:
         assert all(math.isnan(v) for v in out.values())
         return
     assert out["numba_compile_s"] > 0 and out["numba_cached_s"] > 0

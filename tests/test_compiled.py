@@ -1,4 +1,9 @@
-"""The compiled hot path (ovruf.util.compiled) against its numpy reference, to the bit.
+"""The compiled hot path (each package's kernels module) against its numpy twin, to the bit.
+
+Each test names the pair it holds: navigation.kernels (through navigation.fast.RingKernel) against
+the ring methods and the speed law, sim.kernels against the controller and the contacts' reduction,
+trial.kernels against the outcome rules and the metrics, opponents.kernels against the scenes'
+opponent tables, util.jit's pairwise sum against np.sum.
 
 Random batches (hypothesis) for the ring methods' kernel and the controller's law, degenerate rows
 included (a robot on its target, on an obstacle, two obstacles at one distance, standing obstacles),
@@ -21,11 +26,13 @@ from hypothesis import strategies as st
 from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.navigation import Navigator, answer_nearest, fruf, ov_ruf, parse_method, ruf, speed_law
 from ovruf.navigation.fast import RingKernel, supports
+from ovruf.sim import kernels as sim_kernels
 from ovruf.sim.control import Controller, ControllerParams
 from ovruf.sim.world import build_world
-from ovruf.util import compiled
+from ovruf.trial import kernels as trial_kernels
+from ovruf.util import jit
 
-pytestmark = pytest.mark.skipif(not compiled.ENABLED, reason="the compiled path is off (OVRUF_NUMBA=0)")
+pytestmark = pytest.mark.skipif(not jit.ENABLED, reason="the compiled path is off (OVRUF_NUMBA=0)")
 
 FIELDS = {"ruf": ruf, "fruf": fruf, "ovruf": ov_ruf}
 METHODS = [parse_method(m) for m in ("ruf", "fruf", "ovruf", "ovruf:weights=1/1/1/0.5",
@@ -64,7 +71,7 @@ def _same(a, b):
 
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 300), k=st.integers(1, 5))
-def test_the_ring_kernel_gives_the_numpy_methods_bits(seed, m, k):
+def test_ring_kernel_gives_answer_nearest_and_speed_law_bits(seed, m, k):
     H, T, O, Vo, theta = _scene(seed, m, k)
     method = np.random.default_rng(seed).integers(0, len(METHODS), m)
     F, v_des, case, obstacle = RingKernel(METHODS).step(method, H, T, O, Vo, theta, 0.7)
@@ -75,15 +82,15 @@ def test_the_ring_kernel_gives_the_numpy_methods_bits(seed, m, k):
             _same(mine, theirs)
 
 
-def test_the_navigator_takes_the_compiled_path_and_keeps_its_answers(monkeypatch):
+def test_navigator_on_ring_kernel_answers_as_on_the_field_functions(monkeypatch):
     H, T, O, Vo, theta = _scene(7, 400, 3)
     Vr = np.zeros_like(H)
     for me in METHODS:
         fast = Navigator(me, 400)
         assert fast.kernel is not None and supports(me)
-        monkeypatch.setattr(compiled, "ENABLED", False)
+        monkeypatch.setattr(jit, "ENABLED", False)
         plain = Navigator(me, 400)
-        monkeypatch.setattr(compiled, "ENABLED", True)
+        monkeypatch.setattr(jit, "ENABLED", True)
         assert plain.kernel is None
         a = fast.step(H, theta, Vr, T, O, Vo, 0.01)
         b = plain.step(H, theta, Vr, T, O, Vo, 0.01)
@@ -107,7 +114,7 @@ def _robot():
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 200), steps=st.integers(1, 8),
        limit=st.sampled_from([None, 0.02, 0.5]))
-def test_the_compiled_controller_gives_the_numpy_law_bits(seed, n, steps, limit):
+def test_control_law_kernel_gives_the_controller_numpy_bits(seed, n, steps, limit):
     rng = np.random.default_rng(seed)
     robot = _robot()
     params = ControllerParams(torque_limit=limit)
@@ -137,7 +144,7 @@ def test_the_compiled_controller_gives_the_numpy_law_bits(seed, n, steps, limit)
             _same(fast.integral, plain.integral)
 
 
-def test_the_compiled_controller_refuses_what_numpy_refuses():
+def test_control_law_kernel_refuses_what_the_numpy_controller_refuses():
     robot = _robot()
     c = Controller(robot, None, 3)
     with pytest.raises(IndexError):
@@ -157,11 +164,11 @@ def _trials(specs, log_dir):
     return out
 
 
-def test_real_trials_are_the_same_on_both_paths(tmp_path, monkeypatch):
+def test_real_trials_are_the_same_on_every_kernel_and_on_numpy(tmp_path, monkeypatch):
     specs = [TrialSpec(parse_method(m), seed) for seed in (0, 5, 11) for m in
              ("ruf", "fruf", "ovruf", "apf", "ovruf:weights=1/1/1/0.5")]
     fast = _trials(specs, tmp_path / "fast")
-    monkeypatch.setattr(compiled, "ENABLED", False)
+    monkeypatch.setattr(jit, "ENABLED", False)
     plain = _trials(specs, tmp_path / "plain")
     for (ra, aa, ma), (rb, ab, mb) in zip(fast, plain, strict=True):
         assert json.dumps(ra, sort_keys=True) == json.dumps(rb, sort_keys=True)
@@ -173,8 +180,8 @@ def test_real_trials_are_the_same_on_both_paths(tmp_path, monkeypatch):
 
 
 def _probe(env: dict) -> dict:
-    code = ("import json, os; from ovruf.util import compiled; "
-            "print(json.dumps({'enabled': compiled.ENABLED, 'cache': os.environ.get('NUMBA_CACHE_DIR')}))")
+    code = ("import json, os; from ovruf.util import jit; "
+            "print(json.dumps({'enabled': jit.ENABLED, 'cache': os.environ.get('NUMBA_CACHE_DIR')}))")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout)
 
@@ -216,7 +223,7 @@ class _State:
 
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 200), k=st.integers(0, 5))
-def test_the_compiled_checks_give_the_outcome_rules_codes(seed, m, k):
+def test_judge_builtin_kernel_gives_the_outcome_rules_codes(seed, m, k):
     from ovruf.protocol import GOAL_TOLERANCE
     from ovruf.trial import outcomes
     from ovruf.trial.task import _judge
@@ -225,9 +232,9 @@ def test_the_compiled_checks_give_the_outcome_rules_codes(seed, m, k):
     registered = outcomes.registered()
     assert tuple(o.rule for o in registered) == outcomes.BUILT_IN_RULES
     order = np.array(sorted(range(5), key=lambda i: registered[i].priority), dtype=np.int64)
-    codes, done = compiled.judge_builtin(s.H, s.T, s.theta, s.omega, s.v, s.O, s.Vo, s.k, s.max_steps,
-                                         s.touched_opponent, s.touched_wall, s.warnings, GOAL_TOLERANCE,
-                                         order)
+    codes, done = trial_kernels.judge_builtin(s.H, s.T, s.theta, s.omega, s.v, s.O, s.Vo, s.k, s.max_steps,
+                                              s.touched_opponent, s.touched_wall, s.warnings, GOAL_TOLERANCE,
+                                              order)
     ref = _judge(registered, s)
     if ref is None:
         assert not done and not codes.any()
@@ -238,7 +245,7 @@ def test_the_compiled_checks_give_the_outcome_rules_codes(seed, m, k):
 
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 300), nstep=st.integers(1, 10), k=st.integers(0, 5))
-def test_the_compiled_touches_are_the_numpy_reduction(seed, m, nstep, k):
+def test_touches_kernel_is_the_world_numpy_reduction(seed, m, nstep, k):
     # contact sensors' "found" counts: mostly 0, some touches, and junk (negative, NaN) in the columns
     # that are not contacts and in some that are
     rng = np.random.default_rng(seed)
@@ -247,7 +254,7 @@ def test_the_compiled_touches_are_the_numpy_reduction(seed, m, nstep, k):
     cols = rng.permutation(ns)
     opp_cols, wall_col = cols[:k].astype(np.int64), int(cols[k])
     opponent, wall = np.empty(m, dtype=bool), np.empty(m, dtype=bool)
-    compiled.touches(sd, opp_cols, wall_col, opponent, wall)
+    sim_kernels.touches(sd, opp_cols, wall_col, opponent, wall)
     # world.WorldView.step_watching_contacts' numpy path
     np.testing.assert_array_equal(opponent, (sd[:, :, opp_cols] > 0).any(axis=(1, 2)))
     np.testing.assert_array_equal(wall, (sd[:, :, wall_col] > 0).any(axis=1))
@@ -289,7 +296,7 @@ def test_npz_bytes_load_as_np_savez_writes_them():
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 2500), k=st.integers(0, 4),
        nan=st.booleans())
-def test_the_compiled_metrics_are_numpys(seed, n, k, nan):
+def test_trial_sums_kernel_gives_trial_metrics_numpy_bits(seed, n, k, nan):
     from ovruf.trial.metrics import trial_metrics
 
     rng = np.random.default_rng(seed)
@@ -300,22 +307,22 @@ def test_the_compiled_metrics_are_numpys(seed, n, k, nan):
     if nan and k:
         log["opp_pos"][rng.integers(0, n), rng.integers(0, k), 0] = np.nan
     fast = trial_metrics(log, "success", 1.0, radii=0.2)
-    compiled.ENABLED = False
+    jit.ENABLED = False
     try:
         plain = trial_metrics(log, "success", 1.0, radii=0.2)
     finally:
-        compiled.ENABLED = True
+        jit.ENABLED = True
     assert json.dumps(fast, sort_keys=True) == json.dumps(plain, sort_keys=True)
 
 
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(0, 20000))
-def test_the_pairwise_sum_is_np_sum(seed, n):
+def test_jit_pairwise_sum_is_np_sum(seed, n):
     a = np.random.default_rng(seed).normal(size=n) * 10.0 ** np.random.default_rng(seed).integers(-8, 8, n)
-    assert compiled._pairwise_sum(a, n) == np.sum(a)
+    assert jit.pairwise_sum(a, n) == np.sum(a)
 
 
-def test_the_compiled_opponent_tables_are_the_scenarios_own():
+def test_opponent_table_kernel_gives_the_scenarios_own_tables():
     from ovruf.opponents.scripted import ScriptedOpponents
     from ovruf.scenes.scenarios import NAMED_SCENARIOS, protocol_scenario
     from ovruf.trial.task import Scene
@@ -331,10 +338,10 @@ def test_the_compiled_opponent_tables_are_the_scenarios_own():
         if not sc.n_opponents:
             continue
         fast = part.tabulate(Scene(0, sc, None, None, 0.0))
-        compiled.ENABLED = False
+        jit.ENABLED = False
         try:
             plain = part.tabulate(Scene(0, sc, None, None, 0.0))
         finally:
-            compiled.ENABLED = True
+            jit.ENABLED = True
         _same(fast[0], plain[0])
         _same(fast[1], plain[1])

@@ -64,7 +64,7 @@ class Navigator:
         # function behind an Obs); a clock is built for the methods that may read it
         self._field = self.info.field if self._trusted else None
         self.needs_clock = not self._trusted
-        # RUF, FRUF and OV-RUF on the compiled path (ovruf.util.compiled), the same bits as the field
+        # RUF, FRUF and OV-RUF on the compiled path (ovruf.navigation.kernels), the same bits as the field
         # functions; None with OVRUF_NUMBA=0 or another method
         self.kernel = RingKernel([self.method]) if supports(self.method) else None
         self._rows0 = np.zeros(0, dtype=np.int64)

@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ovruf.opponents import kernels
 from ovruf.scenes.scenarios import Scenario
-from ovruf.util import compiled
+from ovruf.util import jit
 
 
 class ScriptedOpponents:
@@ -44,9 +45,9 @@ class ScriptedOpponents:
     def tabulate(self, scene) -> tuple[np.ndarray, np.ndarray]:
         """The scene's setpoint tables, computed once per scene (scene.parts caches them)."""
         tables = scene.parts.get(self.name)
-        if tables is None and compiled.ENABLED and _plain(scene.scenario) and scene.scenario.n_opponents:
-            # the same tables from one compiled pass over the grid (ovruf.util.compiled.opponent_table)
-            tables = compiled.opponent_table(*scene.scenario.breakpoint_tables, self.t_grid, float(self.dt))
+        if tables is None and jit.ENABLED and _plain(scene.scenario) and scene.scenario.n_opponents:
+            # the same tables from one compiled pass over the grid (kernels.opponent_table)
+            tables = kernels.opponent_table(*scene.scenario.breakpoint_tables, self.t_grid, float(self.dt))
             scene.parts[self.name] = tables
         if tables is None:
             pos, vel = scene.scenario.opponent_states(self.t_grid)
@@ -85,10 +86,10 @@ class ScriptedOpponents:
     def command_into(self, state, pos, vel) -> bool:
         """command(state) written straight into the task's (nsim, K, 2) setpoints at the active
         slots, in one compiled call; False (nothing written) where the compiled path is off."""
-        if not compiled.ENABLED:
+        if not jit.ENABLED:
             return False
         all_rows = not isinstance(state.sel, np.ndarray)
-        compiled.scripted_command(self.table_pos, self.table_vel, self.slot_table,
+        kernels.scripted_command(self.table_pos, self.table_vel, self.slot_table,
                                   _NO_ROWS if all_rows else state.sel, all_rows, state.k, pos, vel)
         return True
 

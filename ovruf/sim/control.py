@@ -22,7 +22,8 @@ import numpy as np
 
 from ovruf.errors import quote
 from ovruf.protocol import V_MAX
-from ovruf.util import compiled
+from ovruf.sim import kernels
+from ovruf.util import jit
 
 # docs/methods.md's wrap, into (-pi, pi]: a target straight behind (e = pi) turns the robot the same
 # way in the speed law and here
@@ -180,8 +181,8 @@ class Controller:
         self.gains = resolve_gains(robot_info, self.params)
         self.n = int(n)
         self.integral = np.zeros(self.n)
-        # the compiled law (ovruf.util.compiled.control_law, the same bits), unless OVRUF_NUMBA=0
-        self.compiled = compiled.ENABLED
+        # the compiled law (ovruf.sim.kernels.control_law, the same bits), unless OVRUF_NUMBA=0
+        self.compiled = jit.ENABLED
         g = self.gains
         self._gains = np.array([g.K_theta, g.K_omega, g.K_v, g.K_i, g.wheel_radius, g.track_width,
                                 g.wheel_damping, g.torque_limit, g.integral_limit])
@@ -208,7 +209,7 @@ class Controller:
             if args is not None:
                 # numpy's arctan2 (the kernel cannot give its bits), the rest in the kernel
                 angle = np.arctan2(F[:, 1], F[:, 0])
-                return compiled.control_law(angle, theta, F, True, *args)
+                return kernels.control_law(angle, theta, F, True, *args)
         has_heading = (F[..., 0] != 0.0) | (F[..., 1] != 0.0)
         e = np.where(has_heading, wrap(np.arctan2(F[..., 1], F[..., 0]) - theta), 0.0)
         v_des = np.where(has_heading, np.asarray(v_des, dtype=float), 0.0)
@@ -221,7 +222,7 @@ class Controller:
             e = np.asarray(e, dtype=float)
             args = self._kernel_args(len(e), v_des, omega, v, dt, ids)
             if args is not None:
-                return compiled.control_law(e, e, _NO_F, False, *args)
+                return kernels.control_law(e, e, _NO_F, False, *args)
         g = self.gains
         omega = np.asarray(omega, dtype=float)
         v = np.asarray(v, dtype=float)

@@ -35,9 +35,10 @@ from mujoco import batch as mjbatch
 
 from ovruf.errors import UserError, quote
 from ovruf.protocol import HOMES, control_substeps
+from ovruf.sim import kernels
 from ovruf.sim.assets import model_path
 from ovruf.sim.robot import RobotInfo, load_robot
-from ovruf.util import compiled
+from ovruf.util import jit
 
 FIELD_XML = model_path("field.xml")
 OPPONENT_XML = model_path("opponent.xml")
@@ -338,10 +339,10 @@ class WorldView:
             self.target.rollout(nstep, record=("sensordata",), ids=ids, out={"sensordata": sd})
         except mjbatch.SimulationError as e:  # the others stepped, and their records are in sd
             failed = {int(i): self.target.error(int(i)) for i in e.ids}
-        if compiled.ENABLED:
+        if jit.ENABLED:
             opponent = np.empty(m, dtype=bool)
             wall = np.empty(m, dtype=bool)
-            compiled.touches(sd, self._c.contact_opp, self._c.contact_walls, opponent, wall)
+            kernels.touches(sd, self._c.contact_opp, self._c.contact_walls, opponent, wall)
         else:
             opponent = (sd[:, :, self._c.contact_opp] > 0).any(axis=(1, 2))
             wall = (sd[:, :, self._c.contact_walls] > 0).any(axis=1)

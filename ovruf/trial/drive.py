@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ovruf.sim.control import Controller
-from ovruf.util import compiled
+from ovruf.trial import kernels
 
 
 class TorqueDrive:
@@ -46,7 +46,7 @@ class TorqueDrive:
         angle = self.view.wheel_angles()
         if self.controller.compiled and angle.dtype == np.float64:
             power = ctx.log["power"]
-            compiled.wheel_power(angle, self.wheel_angle, self.tau_left, self.tau_right, self.dt, power,
+            kernels.wheel_power(angle, self.wheel_angle, self.tau_left, self.tau_right, self.dt, power,
                                  ctx.prev_row % len(power))
             return
         turned = np.abs(angle - self.wheel_angle)

@@ -17,9 +17,10 @@ import numpy as np
 from ovruf.errors import quote
 from ovruf.navigation.registry import METHODS
 from ovruf.protocol import GOAL_TOLERANCE, OPPONENT_RADIUS, ROBOT_RADIUS
+from ovruf.trial import kernels
 from ovruf.trial import outcomes as outcome_registry
 from ovruf.trial.outcomes import OUTCOMES
-from ovruf.util import compiled
+from ovruf.util import jit
 
 N_CASES = 5  # the summary's case columns case1..case5: the shares of each method's own cases 1..5
 
@@ -105,9 +106,9 @@ def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_contro
     opp = np.asarray(log["opp_pos"], dtype=float).reshape(n, -1, 2)
     omega = np.asarray(log["omega"], dtype=float).reshape(-1)
     power = np.asarray(log["power"], dtype=float).reshape(-1)
-    if compiled.ENABLED and opp.shape[1] and omega.shape == power.shape == (n,) and pose.ndim == 2:
-        # the reductions in one compiled call (ovruf.util.compiled.trial_sums), numpy's bits
-        path_length, nearest_min, danger, abs_omega, energy_sum = compiled.trial_sums(
+    if jit.ENABLED and opp.shape[1] and omega.shape == power.shape == (n,) and pose.ndim == 2:
+        # the reductions in one compiled call (ovruf.trial.kernels.trial_sums), numpy's bits
+        path_length, nearest_min, danger, abs_omega, energy_sum = kernels.trial_sums(
             np.ascontiguousarray(pose), np.ascontiguousarray(opp), np.ascontiguousarray(omega),
             np.ascontiguousarray(power), float(r))
         min_clearance = nearest_min - radii

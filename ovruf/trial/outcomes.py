@@ -161,7 +161,7 @@ for _name, _rule, _rgb, _summary in (
 ):
     register_outcome(_name, _rule, _rgb, summary=_summary)
 BUILT_IN = tuple(_REGISTRY)
-# their rules, in that order: the task checks these in one compiled call (ovruf.util.compiled.judge_builtin)
+# their rules, in that order: the task checks these in one compiled call (ovruf.trial.kernels.judge_builtin)
 BUILT_IN_RULES = (_reached, _collision, _wall, _timeout, _diverged)
 
 

@@ -36,12 +36,14 @@ from ovruf.errors import UserError
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.opponents.behaviors import OpponentSetup, make_opponents
 from ovruf.protocol import GOAL_TOLERANCE, TIME_LIMIT
+from ovruf.sim import kernels as sim_kernels
 from ovruf.sim.world import forward_speed
+from ovruf.trial import kernels
 from ovruf.trial import outcomes as outcome_registry
 from ovruf.trial.drive import TorqueDrive
 from ovruf.trial.navigation import MethodNavigation
 from ovruf.trial.records import meta_array, meta_radii, trial_meta, trial_record
-from ovruf.util import compiled
+from ovruf.util import jit
 from ovruf.util.plugins import located
 
 
@@ -261,12 +263,12 @@ class ProtocolTask(Task):
             self.scene_uses[key] = self.scene_uses.get(key, 0) + 1
         self._scenes: dict = {}  # key -> [Scene, trials that took it]
 
-        # the compiled path (ovruf.util.compiled) of observe and of the built-in outcomes' checks: the
+        # the compiled path (ovruf.trial.kernels) of observe and of the built-in outcomes' checks: the
         # same bits, in a few calls instead of dozens of numpy ones
-        self._columns = _batch_columns(view) if compiled.ENABLED else None
+        self._columns = _batch_columns(view) if jit.ENABLED else None
         rules = tuple(o.rule for o in self.outcomes)
         self._judge_order = None
-        if compiled.ENABLED and rules == outcome_registry.BUILT_IN_RULES:
+        if jit.ENABLED and rules == outcome_registry.BUILT_IN_RULES:
             self._judge_order = np.array(sorted(range(len(rules)), key=lambda i: self.outcomes[i].priority),
                                          dtype=np.int64)
 
@@ -349,9 +351,9 @@ class ProtocolTask(Task):
         qpos, qvel, fq, fv, oq, ov = self._columns
         log, sel = ctx.log, ctx.sel
         # numpy's arctan2 between two kernels: the kernels cannot give its bits
-        theta_all = np.arctan2(*compiled.quat_yaw_args(qpos, fq))
+        theta_all = np.arctan2(*sim_kernels.quat_yaw_args(qpos, fq))
         all_rows = not isinstance(sel, np.ndarray)
-        H, theta, omega, v, Vr, T, O, Vo, k, t_opp, t_wall = compiled.observe(
+        H, theta, omega, v, Vr, T, O, Vo, k, t_opp, t_wall = kernels.observe(
             qpos, qvel, fq, fv, oq, ov, theta_all, ctx.row % len(log["omega"]), log["robot_pose"],
             log["opp_pos"], log["opp_vel"], log["omega"], self._no_rows if all_rows else sel, all_rows,
             self.target, ctx.step, ctx.touched_opponent, ctx.touched_wall)
@@ -403,7 +405,7 @@ class ProtocolTask(Task):
 
     def get_termination(self, state: TrialState) -> np.ndarray | None:
         if self._judge_order is not None:
-            codes, done = compiled.judge_builtin(
+            codes, done = kernels.judge_builtin(
                 state.H, state.T, state.theta, state.omega, state.v, state.O, state.Vo, state.k,
                 state.max_steps, state.touched_opponent, state.touched_wall, state.warnings, GOAL_TOLERANCE,
                 self._judge_order)
