@@ -4,7 +4,6 @@ control grid and the commanded velocities), each giving the numpy code's bits
 (tests/test_compiled.py).
 """
 
-
 from __future__ import annotations
 
 import numpy as np

@@ -5,7 +5,6 @@ The kernels never call atan2: numpy's is not libm's on every machine, so the cal
 with numpy around them.
 """
 
-
 from __future__ import annotations
 
 import numpy as np

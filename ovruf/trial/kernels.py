@@ -5,7 +5,6 @@ task._judge) and a trial's metrics' reductions (metrics.trial_metrics), each giv
 bits (tests/test_compiled.py).
 """
 
-
 from __future__ import annotations
 
 import math
