@@ -186,6 +186,14 @@ def _probe(env: dict) -> dict:
     return json.loads(out.stdout)
 
 
+def test_warm_up_runs_the_kernel_modules_warm_ups():
+    from ovruf.navigation import kernels as navigation_kernels
+
+    # each kernel module registers its own (util names no layer above it); the trial's are imported
+    assert navigation_kernels._warm_up in jit._WARM_UPS and sim_kernels._warm_up in jit._WARM_UPS
+    assert jit.warm_up() > 0.0
+
+
 def test_ovruf_numba_0_turns_it_off_and_the_cache_goes_to_the_user_cache(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("OVRUF_NUMBA", "NUMBA_CACHE_DIR")}
     env["XDG_CACHE_HOME"] = str(tmp_path)
