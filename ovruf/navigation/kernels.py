@@ -80,20 +80,25 @@ def ring_nearest(H, T, O):
     return index, gy, gx
 
 
-@jit
-def _rules(M, t):
-    """The strength of the output term whose three rules start at t in fruf's table (_RULE_D,
-    _RULE_G): each rule the min of its two memberships, folded with max in the table's order."""
-    s = maximum(minimum(M[_RULE_D[t]], M[_RULE_G[t]]), minimum(M[_RULE_D[t + 1]], M[_RULE_G[t + 1]]))
-    return maximum(s, minimum(M[_RULE_D[t + 2]], M[_RULE_G[t + 2]]))
+# the (input term, angle term) pairs of _fuzzy_gain's rules, in its order: fruf's table, or the
+# kernel no longer gives fruf's bits
+_FOLD = ((0, 3), (0, 4), (1, 3), (0, 5), (1, 4), (2, 3), (1, 5), (2, 4), (2, 5))
+if tuple(zip(_RULE_D.tolist(), _RULE_G.tolist(), strict=True)) != _FOLD:
+    raise AssertionError("fruf's rule table changed: update ovruf.navigation.kernels._fuzzy_gain")
 
 
 @jit
-def _fuzzy_gain(d, g, fa, fba, fdd, fdc, low_t, mid_t, high_t, w_universe, M, agg, wagg):
-    """ovruf.navigation.fruf.fuzzy_gain for one (d, |gamma|): the six memberships (into M), the nine
-    rules of fruf's table, the aggregate over the discrete universe and its centroid with numpy's
-    pairwise sums. Rows 0 and 3 of the term table are left shoulders (edge 0), rows 2 and 5 right
-    shoulders (edges inf, pi)."""
+def _fuzzy_gain(d, g, fa, fba, fdd, fdc, low_t, mid_t, high_t, w_universe, agg, wagg):
+    """ovruf.navigation.fruf.fuzzy_gain for one (d, |gamma|): the six memberships, the nine rules,
+    the aggregate over the discrete universe and its centroid with numpy's pairwise sums. Rows 0
+    and 3 of the term table are left shoulders (edge 0), rows 2 and 5 right shoulders (edges inf,
+    pi)."""
+    M0 = 0.0
+    M1 = 0.0
+    M2 = 0.0
+    M3 = 0.0
+    M4 = 0.0
+    M5 = 0.0
     for row in range(6):
         X = d if row < 3 else g
         if row == 0 or row == 3:
@@ -106,11 +111,24 @@ def _fuzzy_gain(d, g, fa, fba, fdd, fdc, low_t, mid_t, high_t, w_universe, M, ag
             right = 1.0 if X <= PI else 0.0
         else:
             right = (fdd[row] - X) / fdc[row]
-        M[row] = maximum(0.0, minimum(minimum(left, 1.0), right))
-    # fruf's rule table: high's three rules, then mid's, then low's
-    high = _rules(M, 0)
-    mid = _rules(M, 3)
-    low = _rules(M, 6)
+        mem = maximum(0.0, minimum(minimum(left, 1.0), right))
+        if row == 0:
+            M0 = mem
+        elif row == 1:
+            M1 = mem
+        elif row == 2:
+            M2 = mem
+        elif row == 3:
+            M3 = mem
+        elif row == 4:
+            M4 = mem
+        else:
+            M5 = mem
+    # fruf's rule table (_RULE_D, _RULE_G) written out: high, mid, low, three rules each, folded with
+    # max (scalars: indexing the table costs the kernel 4 %); _FOLD checks it against fruf's
+    high = maximum(maximum(minimum(M0, M3), minimum(M0, M4)), minimum(M1, M3))
+    mid = maximum(maximum(minimum(M0, M5), minimum(M1, M4)), minimum(M2, M3))
+    low = maximum(maximum(minimum(M1, M5), minimum(M2, M4)), minimum(M2, M5))
     n = w_universe.shape[0]
     for j in range(n):
         a = maximum(minimum(low, low_t[j]), minimum(mid, mid_t[j]))
@@ -139,7 +157,6 @@ def ring_finish(method, kinds, P, FZ, fuzzy_tables, H, T, O, Vo, theta, index, g
     case = np.empty(m, dtype=np.int8)
     obstacle = np.empty(m, dtype=np.int64)
     nw = fuzzy_tables.shape[1]
-    M = np.empty(6)
     agg = np.empty(nw)
     wagg = np.empty(nw)
     for i in range(m):
@@ -215,7 +232,7 @@ def ring_finish(method, kinds, P, FZ, fuzzy_tables, H, T, O, Vo, theta, index, g
                     w = minimum(maximum((R - d) / (R - r), 0.0), 1.0)
                 else:
                     w = _fuzzy_gain(d, abs(gamma[i]), FZ[j, 0], FZ[j, 1], FZ[j, 2], FZ[j, 3], fuzzy_tables[0],
-                                    fuzzy_tables[1], fuzzy_tables[2], fuzzy_tables[3], M, agg, wagg)
+                                    fuzzy_tables[1], fuzzy_tables[2], fuzzy_tables[3], agg, wagg)
                 vx = (1.0 - w) * Ax + w * RVx
                 vy = (1.0 - w) * Ay + w * RVy
                 Fx, Fy = _unit_or(vx, vy, nx, ny)
