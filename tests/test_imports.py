@@ -54,7 +54,7 @@ def _imported(node: ast.AST, module: str, is_package: bool) -> list[str]:
         target = node.module or ""
     if target.split(".")[0] != "ovruf":
         return []
-    # "from ovruf.util import compiled" names a module; "from ovruf.protocol import V_MAX" a value of one
+    # "from ovruf.util import jit" names a module; "from ovruf.protocol import V_MAX" a value of one
     names = [f"{target}.{a.name}" for a in node.names]
     return [n for n in names if n in _MODULES] or [target]
 

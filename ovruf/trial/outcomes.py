@@ -176,7 +176,7 @@ for _name, _rule, _rgb, _summary in (
     register_outcome(_name, _rule, summary=_summary, colour=_rgb)
 REGISTRY.seal()  # the protocol's five: never replaced (the task judges them in one compiled call)
 BUILT_IN = REGISTRY.built_ins
-# their rules, in that order: the task checks these in one compiled call (ovruf.util.compiled.judge_builtin)
+# their rules, in that order: the task checks these in one compiled call (ovruf.trial.kernels.judge_builtin)
 BUILT_IN_RULES = (_reached, _collision, _wall, _timeout, _diverged)
 
 
