@@ -41,7 +41,7 @@ def _behavior(name, *a, **kw):
 
 
 def _robot(name, *a, **kw):
-    return ovruf.register_robot(name, model_path("vss.xml"), *a, **kw)
+    return ovruf.register_robot(name, model_path("robots/vss/vss.xml"), *a, **kw)
 
 
 def _scene_entry(name, *a, **kw):
@@ -139,7 +139,7 @@ def register_behavior():
 
 
 def register_robot():
-    ovruf.register_robot("{prefix}-robot", model_path("vss.xml"), summary="the VSS robot again")
+    ovruf.register_robot("{prefix}-robot", model_path("robots/vss/vss.xml"), summary="the VSS robot again")
 
 
 def register_scene():
@@ -161,7 +161,7 @@ def test_a_plugin_file_registers_every_kind(tmp_path):
         assert method_info("file-method").source == str(path)
         assert outcomes.get("file-outcome").priority == 60
         assert behavior_info("file-behavior").source == str(path)
-        assert resolve_robot("file-robot") == (model_path("vss.xml"), "file-robot")
+        assert resolve_robot("file-robot") == (model_path("robots/vss/vss.xml"), "file-robot")
         assert load_scenario("file-scene").name == "file-scene"
         for kind, (registry, _, _) in KINDS.items():
             assert registry.origin(f"file-{kind}").startswith(f"{path}:"), kind
