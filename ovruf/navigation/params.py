@@ -27,22 +27,21 @@ def real(name: str, value) -> float:
     return x
 
 
-def positive(name: str, value, finite: bool = True) -> float:
+def _bounded(name: str, value, finite: bool, ok, rule: str) -> float:
     x = real(name, value)
     if finite and not math.isfinite(x):
         raise ValueError(f"{name}: must be finite, got {x}")
-    if not x > 0:
-        raise ValueError(f"{name}: must be > 0, got {x}")
+    if not ok(x):
+        raise ValueError(f"{name}: must be {rule}, got {x}")
     return x
+
+
+def positive(name: str, value, finite: bool = True) -> float:
+    return _bounded(name, value, finite, lambda x: x > 0, "> 0")
 
 
 def nonnegative(name: str, value, finite: bool = True) -> float:
-    x = real(name, value)
-    if finite and not math.isfinite(x):
-        raise ValueError(f"{name}: must be finite, got {x}")
-    if x < 0:
-        raise ValueError(f"{name}: must be >= 0, got {x}")
-    return x
+    return _bounded(name, value, finite, lambda x: x >= 0, ">= 0")
 
 
 C_INT_MAX = 2**31 - 1  # an integer parameter ends in C (pyrvo, MuJoCo) as a C int, or in numba's int64
