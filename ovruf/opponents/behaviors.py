@@ -75,7 +75,7 @@ def register_behavior(name: str, factory: Callable, *, summary: str = "",
         factory: factory(setup: OpponentSetup) returns a part with initialize_episode(slots, scenes,
             seeds) -> (m, K, 2) start positions, command(state) -> (pos, vel) servo setpoints (m, K, 2)
             each, and end_episode(slot) (optional).
-        summary: one line for `ovruf behaviors`.
+        summary: one line for `ovruf methods`, which lists the behaviors after the methods.
         replace: take the place of a user's behavior of that name (a plugin loaded again); otherwise
             a name in use is a ValueError. A built-in behavior is never replaced.
 
