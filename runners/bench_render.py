@@ -10,8 +10,7 @@ Prints, as JSON:
   pose from the log, mj_forward, update_scene, overlay geoms, render, text; then the H.264 writer),
   over frames where every trial is still running, so that no panel is skipped as held;
 - composite_fps_no_encode: the same without the writer;
-- ratio (composite_fps / bare_composite_fps) and ratio_no_encode. Issue 5 asks for at least 0.70,
-  issue 6 for 0.85.
+- ratio (composite_fps / bare_composite_fps) and ratio_no_encode (the targets: docs/performance.md).
 
 Bare and composite runs alternate, `--repeats` times each, and the best of each is kept: the machine
 is shared, so the best run is the one least disturbed. It is a runner, never a test.
