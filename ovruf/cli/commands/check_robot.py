@@ -1,6 +1,6 @@
 """`ovruf check-robot`: load a robot MJCF as the trials would, print what was derived from it, drive it
-(ovruf.study.drivecheck) and check its physics step (ovruf.study.stepcheck); exit
-code 1 if it fails either."""
+(ovruf.study.drivecheck) and check its physics step (ovruf.study.stepcheck); exit code 1 if it fails
+either."""
 
 from __future__ import annotations
 
