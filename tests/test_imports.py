@@ -20,6 +20,7 @@ LAYERS = (
     ("ovruf.scenes",),
     ("ovruf.sim",),
     ("ovruf.opponents",),
+    ("ovruf.perception",),
     ("ovruf.trial",),
     # a study's statistics, over records: every run's Results summarises with them, so they stand
     # below the engine, while the rest of study/ (sweeps, held-out stages) runs the engine

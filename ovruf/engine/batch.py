@@ -35,6 +35,7 @@ from ovruf.engine.logwrite import write_log
 from ovruf.engine.slots import SlotRing
 from ovruf.errors import quote
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
+from ovruf.perception.registry import NONE, parse_perception
 from ovruf.protocol import PROTOCOL_OPPONENTS
 from ovruf.scenes.draw import protocol_scenario
 from ovruf.sim import mjlog
@@ -53,14 +54,18 @@ DEFAULT_BATCH_SIZE = 512
 @dataclass(frozen=True)
 class TrialSpec:
     """One trial: a method on a seed. scenario None means the protocol scene protocol_scenario(seed);
-    opponent_behavior: what the opponents do (ovruf.opponents.behaviors: scripted, pursue, orca, a user's)."""
+    opponent_behavior: what the opponents do (ovruf.opponents.behaviors: scripted, pursue, orca, a user's);
+    perception: what the methods see (ovruf.perception: a Perception or its text; None: the exact state)."""
 
     method: Any  # ovruf.navigation.Method
     seed: int
     scenario: Any = None  # ovruf.scenes.model.Scenario
     opponent_behavior: str = DEFAULT_BEHAVIOR
+    perception: Any = None
 
     def __post_init__(self):
+        seen = NONE if self.perception is None else parse_perception(self.perception)
+        object.__setattr__(self, "perception", seen)
         if not isinstance(self.opponent_behavior, str) or not self.opponent_behavior:
             raise TypeError(f"opponent_behavior: expected a behaviour's name, got "
                             f"{quote(self.opponent_behavior)}")
@@ -110,14 +115,15 @@ def run_trials(
     tick = getattr(progress, "update", progress)  # a tqdm bar, or any callable
 
     records: list[dict | None] = [None] * len(specs)
-    # one Batch per opponent count (a world each) and opponent behaviour (a task's opponents part)
-    groups: dict[tuple[int, str], list[int]] = {}
+    # one Batch per opponent count (a world each), opponent behaviour (a task's opponents part) and
+    # perception (its stage)
+    groups: dict[tuple[int, str, str], list[int]] = {}
     for i, spec in enumerate(specs):
-        groups.setdefault((spec.n_opponents, spec.opponent_behavior), []).append(i)
+        groups.setdefault((spec.n_opponents, spec.opponent_behavior, spec.perception.label), []).append(i)
     worlds: dict[int, World] = {}
     # MuJoCo's console and file log off: every warning is counted per trial and named in its record
     with mjlog.quiet():
-        for (k, _), indices in sorted(groups.items()):
+        for (k, _, _), indices in sorted(groups.items()):
             if k not in worlds:
                 worlds[k] = _build_world(robot, k)
             world = worlds[k]

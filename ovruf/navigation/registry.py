@@ -286,7 +286,7 @@ def _scalar(key: str, text: str) -> float:
     return _factor(key, num) / d
 
 
-def _convert(info: MethodInfo, key: str, value):
+def param_value(info: MethodInfo, key: str, value):
     """A user value (string from the CLI, or a TOML value) in the type of the field's default.
 
     The built-in parameter classes check their values themselves; a user's dataclass gets the
@@ -400,7 +400,7 @@ class Method:
         """
         info = method_info(name)
         mapping = dict(mapping or {})
-        values = {str(k): _convert(info, str(k), v) for k, v in mapping.items()}
+        values = {str(k): param_value(info, str(k), v) for k, v in mapping.items()}
         params = info.params_type(**values)
         if label is None:
             pairs = ",".join(f"{k}={_format(v)}" for k, v in mapping.items())
@@ -425,5 +425,5 @@ def parse_method(text: str) -> Method:
                              f"valid keys: {', '.join(info.keys)}")
         if key in values:
             raise ValueError(f"{key}: given twice in {quote(label)}")
-        values[key] = _convert(info, key, value.strip())
+        values[key] = param_value(info, key, value.strip())
     return Method(name, info.params_type(**values), label)

@@ -6,7 +6,8 @@ wheels' power logged for the energy metric.
 
     initialize_episode(slots)            # after the reset: the controller's integral, the wheels
     log_power(ctx)                       # the power of the hold that has just ended, on its row
-    command(state, F, v_des)             # the wheel torques of every active slot, into the batch
+    command(state, F, v_des, keep=None)  # the wheel torques of every active slot, into the batch;
+                                         # keep (m,) bool: rows whose command is lost keep the last
     end_episode(slot)                    # the slot's trial ended (nothing is held per trial)
 """
 
@@ -55,12 +56,15 @@ class TorqueDrive:
             np.abs(self.tau_left) * turned[:, 0] + np.abs(self.tau_right) * turned[:, 1]) / self.dt
         self.wheel_angle = angle
 
-    def command(self, state, F, v_des) -> None:
+    def command(self, state, F, v_des, keep=None) -> None:
         # every active slot's torques, those that end now included: they never step with them (a
         # slot is reset before its next trial), so only the stepping ones' torques matter
         full = state.m == self.nsim
         tl, tr = self.controller.torques(F, v_des, state.theta, state.omega, state.v, self.dt,
                                          ids=None if full else state.ids)
+        if keep is not None:  # a lost command: the wheels keep the last torques the robot received
+            tl = np.where(keep, self.tau_left[state.sel], tl)
+            tr = np.where(keep, self.tau_right[state.sel], tr)
         self.tau_left[state.sel] = tl
         self.tau_right[state.sel] = tr
         self.view.set_wheel_torques(self.tau_left, self.tau_right)

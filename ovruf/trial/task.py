@@ -37,6 +37,9 @@ from ovruf.errors import UserError
 from ovruf.navigation.obs import State
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.opponents.behaviors import OpponentSetup, make_opponents
+from ovruf.perception.record import perception_record
+from ovruf.perception.registry import NONE, make_stage, parse_perception
+from ovruf.perception.stage import PerceptionSetup
 from ovruf.protocol import GOAL_TOLERANCE, TIME_LIMIT
 from ovruf.sim import kernels as sim_kernels
 from ovruf.sim.world import forward_speed
@@ -81,24 +84,40 @@ class TrialState(State):
     v (m,) forward speed (m/s); max_steps the steps of the time limit; ids (m,) the slots (stable
     over a trial's run); touched_opponent, touched_wall (m,) bool: a contact since the last control
     step; warnings (m, mjNWARNING) MuJoCo's warning counters. sel: the rows in the engine's slot
-    arrays (ids, or slice(None) while every slot runs); m: the number of rows.
+    arrays (ids, or slice(None) while every slot runs); m: the number of rows. seen: the State the
+    methods see of it (ovruf.perception), or None where they see this one, the exact state.
     """
 
-    __slots__ = ("v", "max_steps", "sel", "m", "touched_opponent", "touched_wall", "warnings")
+    __slots__ = ("v", "max_steps", "sel", "m", "touched_opponent", "touched_wall", "warnings", "seen")
 
     def __init__(self, H, theta, omega, v, Vr, T, O, Vo, k, dt, max_steps, ids, sel, touched_opponent,
                  touched_wall, warnings):
         State.__init__(self, H, theta, omega, Vr, T, O, Vo, ids, dt, k)
         self.v, self.max_steps, self.sel, self.m = v, max_steps, sel, len(ids)
         self.touched_opponent, self.touched_wall, self.warnings = touched_opponent, touched_wall, warnings
+        self.seen = None
 
     def take(self, rows: np.ndarray) -> TrialState:
         """The state of some of its rows (slot ids, sorted), as the engine hands a part the active
         slots once some have ended: ids and sel both these rows."""
-        return TrialState(self.H[rows], self.theta[rows], self.omega[rows], self.v[rows], self.Vr[rows],
-                          self.T[rows], self.O[rows], self.Vo[rows], self.k[rows], self.dt, self.max_steps,
-                          rows, rows, self.touched_opponent[rows], self.touched_wall[rows],
-                          self.warnings[rows])
+        state = TrialState(self.H[rows], self.theta[rows], self.omega[rows], self.v[rows], self.Vr[rows],
+                           self.T[rows], self.O[rows], self.Vo[rows], self.k[rows], self.dt, self.max_steps,
+                           rows, rows, self.touched_opponent[rows], self.touched_wall[rows],
+                           self.warnings[rows])
+        if self.seen is not None:
+            seen = self.seen
+            state.seen = State(seen.H[rows], seen.theta[rows], seen.omega[rows], seen.Vr[rows], seen.T[rows],
+                               seen.O[rows], seen.Vo[rows], rows, seen.dt, seen.k[rows])
+        return state
+
+    def driven(self) -> TrialState:
+        """The state the drive reads: the robot's heading as the methods see it (the camera's), its
+        yaw rate and forward speed as its own sensors do (the true ones)."""
+        if self.seen is None:
+            return self
+        return TrialState(self.H, self.seen.theta, self.omega, self.v, self.Vr, self.T, self.O, self.Vo,
+                          self.k, self.dt, self.max_steps, self.ids, self.sel, self.touched_opponent,
+                          self.touched_wall, self.warnings)
 
 
 class Task(abc.ABC):
@@ -202,13 +221,14 @@ class ProtocolTask(Task):
     navigation, opponents, drive: parts to use instead of the specs' methods (MethodNavigation), the
     specs' behaviour (ovruf.opponents.behaviors) and the Controller (TorqueDrive); scenes: the scene
     provider (ovruf.trial.provider; None: SpecScenes over specs); behavior: the opponents' name in the
-    records (None: the specs' behaviour, or the given part's `name`).
+    records (None: the specs' behaviour, or the given part's `name`); perception: what the methods see
+    (ovruf.perception; None: the specs', one for all of them, as the behaviour).
     """
 
     log_channels: dict
 
     def __init__(self, world, view, specs, nsim: int, controller_params=None, navigation=None,
-                 opponents=None, drive=None, scenes=None, behavior: str | None = None):
+                 opponents=None, drive=None, scenes=None, behavior: str | None = None, perception=None):
         self.world, self.view, self.nsim = world, view, nsim
         self.k = int(world.n_opponents)
         self.substeps, self.dt, self.max_steps, self.t_grid = protocol_clock(world)
@@ -247,6 +267,18 @@ class ProtocolTask(Task):
         self.opponents = opponents
         self.drive = drive or TorqueDrive(world, view, nsim, self.dt, controller_params)
         self.parts = {"navigation": self.navigation, "opponents": self.opponents, "drive": self.drive}
+        if perception is None:
+            seen_by = {getattr(sp, "perception", NONE) for sp in specs} or {NONE}
+            if len(seen_by) > 1:
+                raise ValueError(f"specs: one perception per task, got {sorted(map(str, seen_by))}")
+            perception = seen_by.pop()
+        self.perception = parse_perception(perception)
+        self.stage = make_stage(self.perception, PerceptionSetup(nsim, self.k, self.dt, self.t_grid))
+        if self.stage is not None:
+            self.parts["perception"] = self.stage
+            self.log_channels.update({"seen_robot_pose": ((3,), np.float64),
+                                      "seen_opp_pos": ((self.k, 2), np.float64),
+                                      "seen_opp_vel": ((self.k, 2), np.float64)})
 
         self.target = np.zeros((nsim, 2))
         self.cmd_pos = np.zeros((nsim, self.k, 2))
@@ -257,6 +289,7 @@ class ProtocolTask(Task):
         # step; a part of another kind (the Gymnasium env's actions) checks its own input
         self._check_output = isinstance(self.navigation, MethodNavigation)
         self.scenes = SpecScenes(specs, self.k) if scenes is None else scenes
+        self._stage_fields: dict[int, dict] = {}  # a trial's stage figures, from its log to its record
 
         # the compiled path (ovruf.trial.kernels) of observe and of the built-in outcomes' checks: the
         # same bits, in a few calls instead of dozens of numpy ones
@@ -285,6 +318,10 @@ class ProtocolTask(Task):
         self.view.set_initial_state(slots, start, yaw, opp0)
         self.drive.initialize_episode(slots)
         self.navigation.initialize_episode(slots, self.spec_method[trials])
+        if self.stage is not None:
+            pose = np.zeros((len(slots), self.k + 1, 3))
+            pose[:, 0, :2], pose[:, 0, 2], pose[:, 1:, :2] = start, yaw, opp0
+            self.stage.initialize_episode(slots, pose, seeds)
 
     # -- a control step ------------------------------------------------------------------------
 
@@ -299,7 +336,19 @@ class ProtocolTask(Task):
     # per control step: it also closes the last hold's power row.
 
     def observe(self, ctx: SlotContext) -> TrialState:
-        """Read every slot and log its state row; the active slots' TrialState."""
+        """Read every slot and log its state row; the active slots' TrialState, with what the methods
+        see of it (its `seen`, logged too) where a perception stage stands between them."""
+        state = self._observe(ctx)
+        if self.stage is not None:
+            seen = state.seen = self.stage.see(state)
+            log, r, sel = ctx.log, ctx.row, ctx.sel
+            log["seen_robot_pose"][r, sel, :2] = seen.H
+            log["seen_robot_pose"][r, sel, 2] = seen.theta
+            log["seen_opp_pos"][r, sel] = seen.O
+            log["seen_opp_vel"][r, sel] = seen.Vo
+        return state
+
+    def _observe(self, ctx: SlotContext) -> TrialState:
         view, log, r = self.view, ctx.log, ctx.row
         active, sel = ctx.active, ctx.sel
         if self._columns is not None and (isinstance(sel, np.ndarray) or sel == slice(None)):
@@ -343,12 +392,20 @@ class ProtocolTask(Task):
     def act(self, ctx: SlotContext, s: TrialState) -> None:
         """Navigate, control and command the active slots from the state observe read; log the command."""
         view, log, r, sel = self.view, ctx.log, ctx.row, ctx.sel
-        F, v_des, case, obstacle = self.navigation.command(s)
+        F, v_des, case, obstacle = self.navigation.command(s if s.seen is None else s.seen)
         # one sum over the batch: finite unless some value is NaN or inf (or the sum overflows,
         # which _non_finite sorts out)
         if self._check_output and not math.isfinite(F.sum() + v_des.sum()):
             self._non_finite(s, F, v_des)
-        self.drive.command(s, F, v_des)
+        if self.stage is None:
+            self.drive.command(s, F, v_des)
+        else:
+            lost = getattr(self.stage, "command_lost", None)
+            lost = None if lost is None else lost(s)
+            if lost is not None and lost.any():
+                self.drive.command(s.driven(), F, v_des, keep=lost)
+            else:
+                self.drive.command(s.driven(), F, v_des)
         log["F"][r, sel] = F
         log["case"][r, sel] = case
         log["obstacle"][r, sel] = obstacle
@@ -390,6 +447,8 @@ class ProtocolTask(Task):
         return _judge(self.outcomes, state)
 
     def end_episode(self, slot: int) -> None:
+        if self.stage is not None and hasattr(self.stage, "end_episode"):
+            self.stage.end_episode(slot)
         self.opponents.end_episode(slot)
         self.navigation.end_episode(slot)
         self.drive.end_episode(slot)
@@ -412,6 +471,11 @@ class ProtocolTask(Task):
             "omega": rows["omega"],
             "power": rows["power"],
         }
+        if self.stage is not None:
+            for name in ("seen_robot_pose", "seen_opp_pos", "seen_opp_vel"):
+                log[name] = rows[name]
+            fields = getattr(self.stage, "record_fields", None)
+            self._stage_fields[trial] = fields(slot) if fields is not None else {}
         self.drive.finish_log(log)
         return log
 
@@ -430,4 +494,6 @@ class ProtocolTask(Task):
         record = trial_record(spec, scenario, log, outcome, warning, time_to_goal, self.world.robot,
                               self.dt, n, self.behavior, radii=meta_radii(meta))
         record["timestep"] = self.world.timestep  # the physics' (s); control is 100 Hz at any
+        if self.stage is not None:
+            record.update(perception_record(self.perception, log, self._stage_fields.pop(trial, {})))
         return log, record
