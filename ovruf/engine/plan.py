@@ -19,6 +19,7 @@ from ovruf.navigation import Method, parse_method
 from ovruf.navigation.registry import MethodInfo
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.opponents.behaviors import check_behavior
+from ovruf.perception.registry import NONE, check_perception
 from ovruf.protocol import DEFAULT_TIMESTEP, check_timestep
 from ovruf.scenes.draw import check_motion, check_opponents, protocol_scenario
 from ovruf.scenes.files import load_scenario
@@ -42,6 +43,7 @@ class Plan:
     opponent_motion: str | None = DEFAULT_MOTION  # protocol scenes' (scenarios.MOTIONS); None: a fixed scene
     opponent_behavior: str = "scripted"  # what the opponents do (ovruf.opponents.behaviors)
     timestep: float = DEFAULT_TIMESTEP  # s, the physics step; control stays at 100 Hz
+    perception: object = NONE  # what the methods see (ovruf.perception.registry.Perception)
 
     def world(self) -> dict:
         """The engine's world keywords (build_world's): the robot's and the timestep."""
@@ -58,6 +60,10 @@ class Plan:
             "scenario": None if self.scenario is None else self.scenario.to_json(),
             "robot": self.robot,
             "timestep": self.timestep,
+            # only where there is one: a run without perception keeps the manifest it always had
+            **({} if self.perception.exact else {"perception": {"label": self.perception.label,
+                                                                "name": self.perception.name,
+                                                                "params": self.perception.params_dict()}}),
         }
 
     def specs(self, where: str = "opponents") -> list:
@@ -72,7 +78,8 @@ class Plan:
                     scene = protocol_scenario(seed, self.opponents, self.opponent_motion)
                 except ValueError as exc:
                     raise UserError(f"{where}: {exc}") from None
-            specs.extend(TrialSpec(m, seed, scene, self.opponent_behavior) for m in self.methods)
+            specs.extend(TrialSpec(m, seed, scene, self.opponent_behavior, self.perception)
+                         for m in self.methods)
         return specs
 
 
@@ -204,13 +211,14 @@ def check_type(value, types: tuple, where: str, what: str) -> None:
 
 def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, opponent_behavior=None,
          opponent_motion=None, left_wheel=None, right_wheel=None, body=None, timestep=None,
-         names: Callable[[str], str] | None = None) -> Plan:
+         perception=None, names: Callable[[str], str] | None = None) -> Plan:
     """A checked Plan; every bad value is a UserError naming it (`names(key)`: its flag or file key,
     by default the keyword itself).
 
     opponents None: 3 on protocol scenes, and a fixed scenario's own (another count is refused).
     opponent_motion None: "aimed" on protocol scenes. opponent_behavior None: the scenario's, if it
     names one, else "scripted". timestep None: 2 ms; it must divide the 10 ms control period.
+    perception None: the scenario's, if it names one, else none (the exact state).
     """
 
     name = names or (lambda key: key)
@@ -250,6 +258,12 @@ def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, o
         behavior = DEFAULT_BEHAVIOR
 
     timestep = DEFAULT_TIMESTEP if timestep is None else check_timestep(timestep, name("timestep"))
+    if perception is not None:
+        perception = check_perception(perception, name("perception"))
+    elif scenario is not None and getattr(scenario, "perception", None) is not None:
+        perception = check_perception(scenario.perception, f"{scenario.name}: perception")
+    else:
+        perception = NONE
 
     robot_kw = {"robot": robot, "left_wheel": left_wheel, "right_wheel": right_wheel, "body": body}
     for key, what in (("robot", "a bundled robot's name or an MJCF file"),
@@ -266,4 +280,4 @@ def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, o
         load_robot(robot_kw.get("robot"), left_wheel=robot_kw.get("left_wheel"),
                    right_wheel=robot_kw.get("right_wheel"), body=robot_kw.get("body"))
     return Plan(tuple(methods), seeds, int(opponents), scenario, robot_kw or None, opponent_motion, behavior,
-                timestep)
+                timestep, perception)
