@@ -47,8 +47,10 @@ class Camera:
         self.max_steps = setup.max_steps
         self.taken, self.arrived = frame_counts(setup.t_grid, p.rate, p.delay)
         self.n_frames = int(self.taken[-1])
-        # a ring of frames, long enough for every frame taken and not yet arrived, and the one before
-        self.R = R = int(np.max(self.taken - self.arrived)) + 2
+        # a ring of frames, long enough for every frame from the last one shown at the previous step
+        # to the last one taken at this step (more than one frame a control step arrives above 100 Hz)
+        since = np.concatenate(([0], self.arrived[:-1]))
+        self.R = R = int(np.max(self.taken - since)) + 2
         nsim = self.nsim
         self.noise = np.zeros((nsim, self.n_frames, n_obj, 3))
         self.missed = np.zeros((nsim, self.n_frames, n_obj), dtype=bool)
