@@ -10,6 +10,7 @@ import math
 from fractions import Fraction
 
 import numpy as np
+import pytest
 
 from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.navigation import Method
@@ -64,3 +65,100 @@ def test_a_regression_over_frames_faster_than_the_control_steps_sees_every_frame
             slope = np.polyfit(frames / rate, z.reshape(len(frames), -1), 1)[0].reshape(z.shape[1:])
             worst = max(worst, float(np.abs(slope - log["seen_opp_vel"][r]).max()))
         assert worst < 1e-9, (delay, worst)
+
+
+# -- the estimators, driven directly with synthetic frames -------------------------------------------
+
+RATE, SIGMA, N_FRAMES = 60.0, 0.005, 120
+
+
+def _tracks(n_frames: int) -> np.ndarray:
+    """(3 slots, n_frames, 2 objects, 2): straight lines at constant velocity in slot 0, circles (a
+    turning track: 0.4 m/s on a 0.5 m radius) in slot 1, one of each in slot 2."""
+    t = np.arange(n_frames) / RATE
+    line = np.stack([-1.0 + 0.3 * t, 0.5 - 0.2 * t], axis=-1)
+    still = np.zeros_like(line) + [0.7, -0.4]
+    w = 0.4 / 0.5
+    circle = np.stack([0.5 * np.cos(w * t), 0.5 * np.sin(w * t)], axis=-1)
+    return np.stack([np.stack([line, still], 1), np.stack([circle, circle[::-1] * 0.5], 1),
+                     np.stack([line, circle], 1)])
+
+
+def _feed(estimator, n_frames: int = N_FRAMES, missing: float = 0.2, seed: int = 7):
+    """Every slot's frames (the track plus N(0, SIGMA^2), each detection missed with `missing`) into
+    `estimator` in batches of a random subset of the slots at a time, each slot at its own frame;
+    yields (slot, frame, z, seen, its velocity) after each frame."""
+    rng = np.random.default_rng(seed)
+    truth = _tracks(n_frames)
+    z = truth + SIGMA * rng.standard_normal(truth.shape)
+    seen = rng.random(truth.shape[:3]) >= missing
+    estimator.start(np.arange(3), truth[:, 0])
+    at = np.zeros(3, dtype=np.int64)
+    while (at < n_frames).any():
+        rows = np.flatnonzero((at < n_frames) & (rng.random(3) < 0.7))
+        if not len(rows):
+            continue
+        f = at[rows]
+        estimator.frame(rows, f, z[rows, f], seen[rows, f])
+        v = estimator.velocity(rows)
+        for i, (slot, frame) in enumerate(zip(rows, f, strict=True)):
+            yield slot, frame, z[slot, frame], seen[slot, frame], v[i]
+        at[rows] += 1
+
+
+def test_the_kalman_estimator_is_filterpys_kalman_filter_set_up_by_hand():
+    from filterpy.common import Q_continuous_white_noise
+    from filterpy.kalman import KalmanFilter
+
+    from ovruf.perception.estimators import Kalman
+
+    h, q = 1.0 / RATE, 1.0
+    truth = _tracks(N_FRAMES)[:, 0]
+    filters = {}
+    for slot in range(3):
+        for obj in range(2):
+            for axis in range(2):
+                kf = KalmanFilter(dim_x=2, dim_z=1)
+                kf.F = np.array([[1.0, h], [0.0, 1.0]])
+                kf.H = np.array([[1.0, 0.0]])
+                kf.Q = Q_continuous_white_noise(dim=2, dt=h, spectral_density=q)
+                kf.R = np.array([[SIGMA**2]])
+                kf.x = np.array([[truth[slot, obj, axis]], [0.0]])  # the start, at rest
+                kf.P = np.zeros((2, 2))  # known exactly
+                filters[slot, obj, axis] = kf
+    checked = detected = 0
+    for slot, frame, z, seen, v in _feed(Kalman(3, 2, h, q, SIGMA**2)):
+        for obj in range(2):
+            for axis in range(2):
+                kf = filters[slot, obj, axis]
+                if frame > 0:
+                    kf.predict()
+                if seen[obj]:
+                    kf.update(np.array([[z[obj, axis]]]))
+                assert abs(v[obj, axis] - kf.x[1, 0]) < 1e-9, (slot, frame, obj, axis)
+                checked += 1
+        detected += int(seen.sum())
+    assert checked == 3 * N_FRAMES * 2 * 2 and 0 < detected < 3 * N_FRAMES * 2
+    # the turning tracks' filters have moved off rest: the comparison is not of zeros
+    assert max(abs(kf.x[1, 0]) for kf in filters.values()) > 0.2
+
+
+@pytest.mark.parametrize("estimator, window", [("regression", 6), ("difference", 2)])
+def test_the_regression_and_the_difference_are_numpys_polyfit_over_the_last_detections(estimator, window):
+    from ovruf.perception.estimators import Regression
+
+    detections: dict[tuple[int, int], list[tuple[float, np.ndarray]]] = {}
+    moved = False
+    for slot, frame, z, seen, v in _feed(Regression(3, 2, 1.0 / RATE, window)):
+        for obj in range(2):
+            if seen[obj]:
+                detections.setdefault((slot, obj), []).append((frame / RATE, z[obj]))
+            last = detections.get((slot, obj), [])[-window:]
+            if len(last) < 2:
+                expected = np.zeros(2)
+            else:
+                t = np.array([d[0] for d in last])
+                expected = np.polyfit(t, np.array([d[1] for d in last]), 1)[0]
+            assert np.abs(v[obj] - expected).max() < 1e-9, (slot, frame, obj)
+            moved |= bool(np.abs(expected).max() > 0.1)
+    assert moved
