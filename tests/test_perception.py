@@ -14,6 +14,8 @@ import pytest
 
 from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.navigation import Method
+from ovruf.trial.drive import TorqueDrive
+from ovruf.trial.task import ProtocolTask, protocol_clock
 
 CONTROL_RATE = 100  # the protocol's control steps per second: row r of a log is at t = r / 100
 
@@ -49,6 +51,57 @@ def _exact(**values) -> str:
     base = {"position_noise": 0, "heading_noise": 0, "missing": 0, "command_loss": 0}
     base.update(values)
     return "realistic:" + ",".join(f"{k}={v}" for k, v in base.items())
+
+
+def _shown(log: dict, rate: float, delay: float):
+    """Each frame the log shows (0 .. the last arrived), and the first row that shows it; every frame
+    is shown at 60 Hz, whose frames are further apart than the control steps."""
+    last = _arrived_frame(len(log["t"]), rate, delay)
+    frames, rows = np.unique(last[last >= 0], return_index=True)
+    assert np.array_equal(frames, np.arange(last.max() + 1))
+    return frames, rows + np.count_nonzero(last < 0)
+
+
+# -- none ------------------------------------------------------------------------------------------
+
+
+def test_none_is_a_run_without_perception_record_for_record_and_log_for_log(tmp_path):
+    seeds = (0, 3)
+    plain = run_trials([TrialSpec(Method("ovruf"), s) for s in seeds], threads=1, log_dir=tmp_path / "a")
+    none, logs = _run(tmp_path / "b", "none", seeds)
+    assert [{k: v for k, v in r.items() if k != "log"} for r in plain] == \
+        [{k: v for k, v in r.items() if k != "log"} for r in none]
+    assert not any(k.startswith(("perception", "opp_pos_error", "frames")) for k in none[0])
+    for s, log in zip(seeds, logs, strict=True):
+        with np.load(tmp_path / "a" / f"ovruf_{s}.npz") as before:
+            assert sorted(before.files) == sorted(log)
+            for name in before.files:
+                assert np.array_equal(before[name], log[name]), name
+
+
+# -- the delay: what is seen is the frame taken at or before t - delay, exactly ---------------------
+
+
+@pytest.mark.parametrize("delay", [0.02, 0.1])
+def test_what_is_seen_is_the_truth_of_the_latest_frame_taken_at_or_before_t_minus_the_delay(tmp_path, delay):
+    rate = 60.0
+    _, (log,) = _run(tmp_path, _exact(delay=delay), seeds=(2,))
+    last = _arrived_frame(len(log["t"]), rate, delay)
+    early = last < 0
+    assert early.sum() == math.ceil(delay * CONTROL_RATE)  # the rows before the first frame arrives
+    opp = _truth_at(log, last[~early] / rate, "opp_pos")
+    robot = _truth_at(log, last[~early] / rate, "robot_pose")
+    assert np.abs(log["seen_opp_pos"][~early] - opp).max() < 1e-12
+    assert np.abs(log["seen_robot_pose"][~early, :2] - robot[:, :2]).max() < 1e-12
+    heading = np.angle(np.exp(1j * (log["seen_robot_pose"][~early, 2] - robot[:, 2])))
+    assert np.abs(heading).max() < 1e-12
+    # before it: the start state, at rest
+    assert (log["seen_opp_pos"][early] == log["opp_pos"][0]).all()
+    assert (log["seen_robot_pose"][early] == log["robot_pose"][0]).all()
+    assert not log["seen_opp_vel"][early].any()
+    # the opponents move, and the seen lag the true by about the delay
+    lag = np.linalg.norm(log["seen_opp_pos"] - log["opp_pos"], axis=-1).max()
+    assert lag > 0.2 * delay
 
 
 def test_a_regression_over_frames_faster_than_the_control_steps_sees_every_frame(tmp_path):
@@ -162,3 +215,106 @@ def test_the_regression_and_the_difference_are_numpys_polyfit_over_the_last_dete
             assert np.abs(v[obj] - expected).max() < 1e-9, (slot, frame, obj)
             moved |= bool(np.abs(expected).max() > 0.1)
     assert moved
+
+
+# -- the noise, the misses and the lost commands against their distributions -----------------------
+
+
+class _TorqueRecorder(TorqueDrive):
+    """The protocol's drive, keeping each command's wheel torques before and after it, and which rows
+    kept theirs (a lost command)."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.steps: list[tuple[np.ndarray, ...]] = []
+
+    def command(self, state, F, v_des, keep=None) -> None:
+        before = np.stack([self.tau_left[state.sel], self.tau_right[state.sel]], axis=-1)
+        super().command(state, F, v_des, keep=keep)
+        after = np.stack([self.tau_left[state.sel], self.tau_right[state.sel]], axis=-1)
+        lost = np.zeros(state.m, dtype=bool) if keep is None else np.asarray(keep, dtype=bool)
+        self.steps.append((before, after, lost))
+
+
+@pytest.fixture(scope="module")
+def noisy(tmp_path_factory):
+    """Three seeds with no delay, 5 mm and 0.02 rad of noise, 10 % missed and 20 % of commands lost:
+    their records, logs and every command's torques."""
+    drives = []
+
+    def task(world, view, specs, nsim, controller_params=None):
+        drive = _TorqueRecorder(world, view, nsim, protocol_clock(world)[1], controller_params)
+        drives.append(drive)
+        return ProtocolTask(world, view, specs, nsim, controller_params=controller_params, drive=drive)
+
+    perception = "realistic:delay=0,position_noise=0.005,heading_noise=0.02,missing=0.1,command_loss=0.2"
+    records, logs = _run(tmp_path_factory.mktemp("noisy"), perception, seeds=(0, 1, 2), task=task)
+    (drive,) = drives
+    return records, logs, drive.steps
+
+
+def _detections(log: dict, rate: float, delay: float):
+    """(frames, K + 1, 2 + 1) seen - true of the robot (x, y, heading) and of the opponents (x, y) at
+    each frame, and (frames, K + 1) which detections were missed: a missed one shows what the frame
+    before showed, bit for bit (the start state before frame 0), a detected one a new draw."""
+    frames, rows = _shown(log, rate, delay)
+    seen = np.concatenate([log["seen_robot_pose"][rows, None, :2], log["seen_opp_pos"][rows]], axis=1)
+    true = np.concatenate([_truth_at(log, frames / rate, "robot_pose")[:, None, :2],
+                           _truth_at(log, frames / rate, "opp_pos")], axis=1)
+    heading = log["seen_robot_pose"][rows, 2]
+    start = np.concatenate([log["robot_pose"][:1, None, :2], log["opp_pos"][:1]], axis=1)
+    before = np.concatenate([start, seen[:-1]])
+    heading_before = np.concatenate([log["robot_pose"][:1, 2], heading[:-1]])
+    missed = (seen == before).all(axis=-1)
+    assert np.array_equal(missed[:, 0], heading == heading_before)  # a frame misses the whole robot
+    err = np.zeros(seen.shape[:2] + (3,))
+    err[..., :2] = seen - true
+    err[:, 0, 2] = np.angle(np.exp(1j * (heading - _truth_at(log, frames / rate, "robot_pose")[:, 2])))
+    return err, missed
+
+
+def _chi2_sigma_ok(err: np.ndarray, sigma: float) -> bool:
+    """Zero-mean normal errors of standard deviation sigma: their sum of squares within chi-square's
+    99.9 % interval, their mean within the normal's."""
+    from scipy import stats
+
+    n = err.size
+    low, high = stats.chi2.ppf([0.0005, 0.9995], n)
+    mean_ok = abs(err.mean()) < stats.norm.ppf(0.9995) * sigma / math.sqrt(n)
+    return bool(low < (err**2).sum() / sigma**2 < high and mean_ok)
+
+
+def test_the_noise_has_its_sigma_and_the_misses_their_rate(noisy):
+    from scipy import stats
+
+    records, logs, _ = noisy
+    pos, heading, missed_total, detections = [], [], 0, 0
+    for record, log in zip(records, logs, strict=True):
+        err, missed = _detections(log, 60.0, 0.0)
+        assert record["frames"] == len(missed)
+        assert record["missed_detections"] == missed.sum()
+        pos.append(err[~missed][:, :2].ravel())
+        heading.append(err[:, 0, 2][~missed[:, 0]])
+        missed_total += int(missed.sum())
+        detections += missed.size
+    pos, heading = np.concatenate(pos), np.concatenate(heading)
+    assert pos.size > 5000 and heading.size > 800
+    assert _chi2_sigma_ok(pos, 0.005), pos.std()
+    assert _chi2_sigma_ok(heading, 0.02), heading.std()
+    assert not _chi2_sigma_ok(pos, 0.0045) and not _chi2_sigma_ok(pos, 0.0055)  # the bounds bite
+    low, high = stats.binom.interval(0.999, detections, 0.1)
+    assert low <= missed_total <= high, (missed_total, detections)
+
+
+def test_a_lost_command_keeps_the_last_torques_and_losses_have_their_rate(noisy):
+    from scipy import stats
+
+    records, _, steps = noisy
+    before = np.concatenate([b for b, _, _ in steps])
+    after = np.concatenate([a for _, a, _ in steps])
+    lost = np.concatenate([k for _, _, k in steps])
+    assert np.array_equal(after[lost], before[lost])
+    assert (after[~lost] != before[~lost]).any(axis=-1).mean() > 0.9  # the others are new torques
+    assert lost.sum() == sum(r["lost_commands"] for r in records)
+    low, high = stats.binom.interval(0.999, len(lost), 0.2)
+    assert low <= lost.sum() <= high, (lost.sum(), len(lost))
