@@ -253,19 +253,26 @@ def noisy(tmp_path_factory):
     return records, logs, drive.steps
 
 
-def _detections(log: dict, rate: float, delay: float):
-    """(frames, K + 1, 2 + 1) seen - true of the robot (x, y, heading) and of the opponents (x, y) at
-    each frame, and (frames, K + 1) which detections were missed: a missed one shows what the frame
-    before showed, bit for bit (the start state before frame 0), a detected one a new draw."""
+def _frames(log: dict, rate: float, delay: float):
+    """Each frame's rows in the log (the first that shows it), what it shows of the robot (x, y) and
+    the opponents, (frames, K + 1, 2), and (frames, K + 1) which detections it missed: a missed one
+    shows what the frame before showed, bit for bit (the start state before frame 0), a detected one
+    a new draw of the noise."""
     frames, rows = _shown(log, rate, delay)
     seen = np.concatenate([log["seen_robot_pose"][rows, None, :2], log["seen_opp_pos"][rows]], axis=1)
+    start = np.concatenate([log["robot_pose"][:1, None, :2], log["opp_pos"][:1]], axis=1)
+    missed = (seen == np.concatenate([start, seen[:-1]])).all(axis=-1)
+    return frames, rows, seen, missed
+
+
+def _detections(log: dict, rate: float, delay: float):
+    """(frames, K + 1, 3) seen - true of the robot (x, y, heading) and of the opponents (x, y, 0) at
+    each frame, and (frames, K + 1) which detections were missed."""
+    frames, rows, seen, missed = _frames(log, rate, delay)
     true = np.concatenate([_truth_at(log, frames / rate, "robot_pose")[:, None, :2],
                            _truth_at(log, frames / rate, "opp_pos")], axis=1)
     heading = log["seen_robot_pose"][rows, 2]
-    start = np.concatenate([log["robot_pose"][:1, None, :2], log["opp_pos"][:1]], axis=1)
-    before = np.concatenate([start, seen[:-1]])
     heading_before = np.concatenate([log["robot_pose"][:1, 2], heading[:-1]])
-    missed = (seen == before).all(axis=-1)
     assert np.array_equal(missed[:, 0], heading == heading_before)  # a frame misses the whole robot
     err = np.zeros(seen.shape[:2] + (3,))
     err[..., :2] = seen - true
@@ -318,3 +325,34 @@ def test_a_lost_command_keeps_the_last_torques_and_losses_have_their_rate(noisy)
     assert lost.sum() == sum(r["lost_commands"] for r in records)
     low, high = stats.binom.interval(0.999, len(lost), 0.2)
     assert low <= lost.sum() <= high, (lost.sum(), len(lost))
+
+
+def test_a_trials_seen_velocities_are_filterpys_over_the_frames_it_logged(tmp_path):
+    # the frames are read back from the log (what each showed, and which detections it missed), then
+    # replayed through filterpy's KalmanFilter per opponent and axis
+    from filterpy.common import Q_continuous_white_noise
+    from filterpy.kalman import KalmanFilter
+
+    rate, delay, sigma = 60.0, 0.045, 0.005
+    _, (log,) = _run(tmp_path, f"realistic:position_noise={sigma},missing=0.1", seeds=(4,))
+    frames, _, seen, missed = _frames(log, rate, delay)
+    assert 0.05 < missed.mean() < 0.15
+    h = 1.0 / rate
+    velocity = np.zeros((len(frames),) + log["opp_pos"].shape[1:])
+    for obj in range(velocity.shape[1]):
+        for axis in range(2):
+            kf = KalmanFilter(dim_x=2, dim_z=1)
+            kf.F, kf.H = np.array([[1.0, h], [0.0, 1.0]]), np.array([[1.0, 0.0]])
+            kf.Q = Q_continuous_white_noise(dim=2, dt=h, spectral_density=1.0)
+            kf.R = np.array([[sigma**2]])
+            kf.x, kf.P = np.array([[log["opp_pos"][0, obj, axis]], [0.0]]), np.zeros((2, 2))
+            for f in frames:
+                if f > 0:
+                    kf.predict()
+                if not missed[f, 1 + obj]:
+                    kf.update(np.array([[seen[f, 1 + obj, axis]]]))
+                velocity[f, obj, axis] = kf.x[1, 0]
+    last = _arrived_frame(len(log["t"]), rate, delay)
+    expected = np.where((last >= 0)[:, None, None], velocity[np.maximum(last, 0)], 0.0)
+    assert np.abs(log["seen_opp_vel"] - expected).max() < 1e-9
+    assert np.abs(expected).max() > 0.2
