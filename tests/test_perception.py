@@ -356,3 +356,47 @@ def test_a_trials_seen_velocities_are_filterpys_over_the_frames_it_logged(tmp_pa
     expected = np.where((last >= 0)[:, None, None], velocity[np.maximum(last, 0)], 0.0)
     assert np.abs(log["seen_opp_vel"] - expected).max() < 1e-9
     assert np.abs(expected).max() > 0.2
+
+
+# -- paired seeds ----------------------------------------------------------------------------------
+
+
+def test_a_seeds_noise_is_the_same_for_every_method_and_every_slot(tmp_path):
+    # seen - true at each frame is the frame's noise alone: the same for two methods whose paths part
+    rate, delay = 60.0, 0.045
+    perception = "realistic:position_noise=0.005,heading_noise=0.02,missing=0"
+    noise = []
+    for method in ("ovruf", "uvf"):
+        _, (log,) = _run(tmp_path / method, perception, seeds=(5,), method=method)
+        noise.append((_detections(log, rate, delay)[0], log))
+    (a, log_a), (b, log_b) = noise
+    n = min(len(a), len(b))
+    assert np.abs(a[:n] - b[:n]).max() < 1e-12
+    assert np.abs(log_a["robot_pose"][:n] - log_b["robot_pose"][:n]).max() > 0.05  # the paths part
+
+    # and the camera draws a seed's the same in any slot of any batch
+    from ovruf.perception.camera import Camera
+    from ovruf.perception.params import REALISTIC
+    from ovruf.perception.stage import PerceptionSetup
+
+    t_grid = np.arange(301) / CONTROL_RATE
+    one, three = (Camera(REALISTIC, PerceptionSetup(n, 3, 0.01, t_grid)) for n in (1, 3))
+    start = np.zeros((3, 4, 3))
+    one.initialize_episode(np.array([0]), start[:1], np.array([9]))
+    three.initialize_episode(np.array([0, 1, 2]), start, np.array([4, 8, 9]))
+    for name in ("noise", "missed", "lost"):
+        assert np.array_equal(getattr(one, name)[0], getattr(three, name)[2]), name
+    assert not np.array_equal(three.noise[0], three.noise[2])
+
+
+def test_realistic_runs_are_bit_for_bit_across_threads_and_batch_sizes(tmp_path):
+    seeds = (0, 1, 2)
+    a, logs_a = _run(tmp_path / "a", "realistic", seeds, threads=1, batch_size=1)
+    b, logs_b = _run(tmp_path / "b", "realistic", seeds, threads=2, batch_size=3)
+    assert [{k: v for k, v in r.items() if k != "log"} for r in a] == \
+        [{k: v for k, v in r.items() if k != "log"} for r in b]
+    assert a[0]["lost_commands"] > 0 and a[0]["missed_detections"] > 0
+    for x, y in zip(logs_a, logs_b, strict=True):
+        assert sorted(x) == sorted(y) and "seen_opp_vel" in x
+        for name in x:
+            assert np.array_equal(x[name], y[name]), name
