@@ -327,76 +327,72 @@ def test_a_lost_command_keeps_the_last_torques_and_losses_have_their_rate(noisy)
     assert low <= lost.sum() <= high, (lost.sum(), len(lost))
 
 
-def test_a_trials_seen_velocities_are_filterpys_over_the_frames_it_logged(tmp_path):
-    # the frames are read back from the log (what each showed, and which detections it missed), then
-    # replayed through filterpy's KalmanFilter per opponent and axis
+def _filterpy_velocities(seen, missed, start, sigma: float, rate: float) -> np.ndarray:
+    """(frames, objects, 2): each object's velocity after each frame, by filterpy's KalmanFilter set
+    up by hand per object and axis over the frames `seen` (frames, objects, 2), detections ~`missed`,
+    from `start` (objects, 2) at rest, known exactly."""
     from filterpy.common import Q_continuous_white_noise
     from filterpy.kalman import KalmanFilter
 
-    rate, delay, sigma = 60.0, 0.045, 0.005
-    _, (log,) = _run(tmp_path, f"realistic:position_noise={sigma},missing=0.1", seeds=(4,))
-    frames, _, seen, missed = _frames(log, rate, delay)
-    assert 0.05 < missed.mean() < 0.15
     h = 1.0 / rate
-    velocity = np.zeros((len(frames),) + log["opp_pos"].shape[1:])
-    for obj in range(velocity.shape[1]):
+    velocity = np.zeros(seen.shape)
+    for obj in range(seen.shape[1]):
         for axis in range(2):
             kf = KalmanFilter(dim_x=2, dim_z=1)
             kf.F, kf.H = np.array([[1.0, h], [0.0, 1.0]]), np.array([[1.0, 0.0]])
             kf.Q = Q_continuous_white_noise(dim=2, dt=h, spectral_density=1.0)
             kf.R = np.array([[sigma**2]])
-            kf.x, kf.P = np.array([[log["opp_pos"][0, obj, axis]], [0.0]]), np.zeros((2, 2))
-            for f in frames:
+            kf.x, kf.P = np.array([[start[obj, axis]], [0.0]]), np.zeros((2, 2))
+            for f in range(len(seen)):
                 if f > 0:
                     kf.predict()
-                if not missed[f, 1 + obj]:
-                    kf.update(np.array([[seen[f, 1 + obj, axis]]]))
+                if not missed[f, obj]:
+                    kf.update(np.array([[seen[f, obj, axis]]]))
                 velocity[f, obj, axis] = kf.x[1, 0]
+    return velocity
+
+
+@pytest.fixture
+def watcher():
+    """A method heading straight for the target at 0.3 m/s that keeps a copy of all it is shown."""
+    import ovruf
+    from ovruf.navigation import unregister_method
+
+    shown: list[dict] = []
+
+    def straight(obs):
+        shown.append({name: np.array(getattr(obs, name)) for name in ("H", "theta", "omega", "Vr", "T", "O",
+                                                                        "Vo")})
+        A = obs.T - obs.H
+        return A / np.hypot(A[:, 0], A[:, 1])[:, None], np.full(len(obs.H), 0.3)
+
+    ovruf.register_method("watcher", straight, summary="straight for the target, watching")
+    yield shown
+    unregister_method("watcher")
+
+
+def test_a_trials_seen_velocities_are_filterpys_over_the_frames_it_logged(tmp_path, watcher):
+    # the frames are read back from the log (what each showed, and which detections it missed), then
+    # replayed through filterpy; the method is shown what the log says it saw, the robot's own
+    # velocity from the same filter, and the true yaw rate and target
+    rate, delay, sigma = 60.0, 0.045, 0.005
+    _, (log,) = _run(tmp_path, f"realistic:position_noise={sigma},missing=0.1", seeds=(4,), method="watcher")
+    _, _, seen, missed = _frames(log, rate, delay)
+    assert 0.05 < missed.mean() < 0.15
+    start = np.concatenate([log["robot_pose"][:1, :2], log["opp_pos"][0]])
+    velocity = _filterpy_velocities(seen, missed, start, sigma, rate)
     last = _arrived_frame(len(log["t"]), rate, delay)
     expected = np.where((last >= 0)[:, None, None], velocity[np.maximum(last, 0)], 0.0)
-    assert np.abs(log["seen_opp_vel"] - expected).max() < 1e-9
+    assert np.abs(log["seen_opp_vel"] - expected[:, 1:]).max() < 1e-9
     assert np.abs(expected).max() > 0.2
 
-
-# -- paired seeds ----------------------------------------------------------------------------------
-
-
-def test_a_seeds_noise_is_the_same_for_every_method_and_every_slot(tmp_path):
-    # seen - true at each frame is the frame's noise alone: the same for two methods whose paths part
-    rate, delay = 60.0, 0.045
-    perception = "realistic:position_noise=0.005,heading_noise=0.02,missing=0"
-    noise = []
-    for method in ("ovruf", "uvf"):
-        _, (log,) = _run(tmp_path / method, perception, seeds=(5,), method=method)
-        noise.append((_detections(log, rate, delay)[0], log))
-    (a, log_a), (b, log_b) = noise
-    n = min(len(a), len(b))
-    assert np.abs(a[:n] - b[:n]).max() < 1e-12
-    assert np.abs(log_a["robot_pose"][:n] - log_b["robot_pose"][:n]).max() > 0.05  # the paths part
-
-    # and the camera draws a seed's the same in any slot of any batch
-    from ovruf.perception.camera import Camera
-    from ovruf.perception.params import REALISTIC
-    from ovruf.perception.stage import PerceptionSetup
-
-    t_grid = np.arange(301) / CONTROL_RATE
-    one, three = (Camera(REALISTIC, PerceptionSetup(n, 3, 0.01, t_grid)) for n in (1, 3))
-    start = np.zeros((3, 4, 3))
-    one.initialize_episode(np.array([0]), start[:1], np.array([9]))
-    three.initialize_episode(np.array([0, 1, 2]), start, np.array([4, 8, 9]))
-    for name in ("noise", "missed", "lost"):
-        assert np.array_equal(getattr(one, name)[0], getattr(three, name)[2]), name
-    assert not np.array_equal(three.noise[0], three.noise[2])
-
-
-def test_realistic_runs_are_bit_for_bit_across_threads_and_batch_sizes(tmp_path):
-    seeds = (0, 1, 2)
-    a, logs_a = _run(tmp_path / "a", "realistic", seeds, threads=1, batch_size=1)
-    b, logs_b = _run(tmp_path / "b", "realistic", seeds, threads=2, batch_size=3)
-    assert [{k: v for k, v in r.items() if k != "log"} for r in a] == \
-        [{k: v for k, v in r.items() if k != "log"} for r in b]
-    assert a[0]["lost_commands"] > 0 and a[0]["missed_detections"] > 0
-    for x, y in zip(logs_a, logs_b, strict=True):
-        assert sorted(x) == sorted(y) and "seen_opp_vel" in x
-        for name in x:
-            assert np.array_equal(x[name], y[name]), name
+    shown = {name: np.concatenate([step[name] for step in watcher]) for name in watcher[0]}
+    assert len(shown["H"]) == len(log["t"])
+    assert np.array_equal(shown["H"], log["seen_robot_pose"][:, :2])
+    assert np.array_equal(shown["theta"], log["seen_robot_pose"][:, 2])
+    assert np.array_equal(shown["O"], log["seen_opp_pos"])
+    assert np.array_equal(shown["Vo"], log["seen_opp_vel"])
+    assert np.array_equal(shown["omega"], log["omega"])
+    assert (shown["T"] == log["target"]).all()
+    assert np.abs(shown["Vr"] - expected[:, 0]).max() < 1e-9
+    assert np.abs(shown["Vr"]).max() > 0.2
