@@ -396,3 +396,41 @@ def test_a_trials_seen_velocities_are_filterpys_over_the_frames_it_logged(tmp_pa
     assert (shown["T"] == log["target"]).all()
     assert np.abs(shown["Vr"] - expected[:, 0]).max() < 1e-9
     assert np.abs(shown["Vr"]).max() > 0.2
+
+
+def _state(k: int, slots, H, O):
+    """A State of `slots` at control step k: the robot at H facing +x, the opponents at O."""
+    from ovruf.navigation.obs import State
+
+    m = len(slots)
+    zeros = np.zeros((m, 2))
+    return State(np.array(H, dtype=float), np.zeros(m), np.zeros(m), zeros, zeros + 2.0,
+                 np.array(O, dtype=float), np.zeros_like(np.array(O, dtype=float)), np.asarray(slots), 0.01,
+                 np.full(m, k))
+
+
+def test_a_slot_seen_again_at_the_same_step_takes_no_frame_twice():
+    # the Gymnasium env observes every slot when some of them restart: the others are seen again at
+    # the step they are at, and must see the same, their estimators untouched
+    from ovruf.perception.camera import Camera
+    from ovruf.perception.params import PerceptionParams
+    from ovruf.perception.stage import PerceptionSetup
+
+    params = PerceptionParams(delay=0.0, missing=0.0, command_loss=0.0)
+    setup = PerceptionSetup(2, 1, 0.01, np.arange(301) / CONTROL_RATE)
+    once, twice = Camera(params, setup), Camera(params, setup)
+    start = np.zeros((2, 2, 3))
+    start[:, 1, :2] = [1.0, 0.5]
+    for camera in (once, twice):
+        camera.initialize_episode(np.array([0, 1]), start, np.array([3, 4]))
+    for k in range(40):
+        H = [[0.004 * k, 0.0], [0.0, -0.003 * k]]
+        O = [[[1.0 - 0.005 * k, 0.5]], [[1.0, 0.5 + 0.004 * k]]]
+        a = once.see(_state(k, [0, 1], H, O))
+        b = twice.see(_state(k, [0, 1], H, O))
+        again = twice.see(_state(k, [1], H[1:], O[1:]))  # slot 1 seen again, alone
+        for name in ("H", "theta", "Vr", "O", "Vo"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), (k, name)
+            assert np.array_equal(getattr(a, name)[1:], getattr(again, name)), (k, name)
+    assert np.abs(a.Vo).max() > 0.2
+    assert once.record_fields(1) == twice.record_fields(1)

@@ -64,6 +64,7 @@ class Camera:
         self.n_arrived = np.zeros(nsim, dtype=np.int64)
         self.n_missed = np.zeros(nsim, dtype=np.int64)
         self.n_lost = np.zeros(nsim, dtype=np.int64)
+        self.seen_at = np.full(nsim, -1, dtype=np.int64)  # the control step each slot was last seen at
 
     def initialize_episode(self, slots, start, seeds) -> None:
         p = self.params
@@ -81,6 +82,7 @@ class Camera:
         self.n_arrived[slots] = 0
         self.n_missed[slots] = 0
         self.n_lost[slots] = 0
+        self.seen_at[slots] = -1
 
     def see(self, s) -> State:
         slots, k = np.asarray(s.ids), np.minimum(np.asarray(s.k), self.max_steps)
@@ -89,9 +91,18 @@ class Camera:
         true[:, 0, 2] = s.theta
         true[:, 1:, :2] = s.O
         true[:, 1:, 2] = 0.0  # the opponents' headings are not given to the methods
-        self._take(slots, k, true)
-        self.prev_true[slots] = true
-        self._arrive(slots, k)
+        # a slot seen again at the step it was seen at (the Gymnasium env observes every slot when
+        # some restart) takes and gives the estimator no frame twice
+        fresh = self.seen_at[slots] != k
+        if not fresh.all():
+            rows = np.flatnonzero(fresh)
+            slots_new, k_new, true = slots[rows], k[rows], true[rows]
+        else:
+            slots_new, k_new = slots, k
+        self._take(slots_new, k_new, true)
+        self.prev_true[slots_new] = true
+        self._arrive(slots_new, k_new)
+        self.seen_at[slots] = k
         return self._seen(s, slots, k)
 
     def _take(self, slots, k, true) -> None:
