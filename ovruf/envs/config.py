@@ -17,6 +17,7 @@ from ovruf.navigation import METHODS, OVRUFParams
 from ovruf.navigation.params import integer
 from ovruf.opponents.behaviors import BEHAVIORS, behavior_info
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
+from ovruf.perception.registry import NONE, parse_perception
 from ovruf.protocol import HOMES, PROTOCOL_OPPONENTS, control_substeps
 from ovruf.scenes.files import load_scenario
 from ovruf.scenes.model import Scenario
@@ -79,6 +80,15 @@ def _behavior(value, where: str = "opponent_behavior") -> str:
         raise ValueError(f"{where}: {exc}") from None
 
 
+def _perception(value, where: str = "perception"):
+    """A Perception from a Perception or its text, as `ovruf trials --perception` takes it."""
+    try:
+        return parse_perception(value)
+    except ValueError as exc:  # an unknown name's message names the field already
+        text = str(exc)
+        raise ValueError(text if text.startswith(f"{where}: ") else f"{where}: {text}") from None
+
+
 def _reward(value) -> RewardParams:
     if value is None:
         return RewardParams()
@@ -129,6 +139,9 @@ class EnvConfig:
         label: The method label of the records of episodes a policy drove.
         timestep: The physics step in seconds (None: the field's 2 ms), one that divides the 10 ms
             control step (0.001, 0.0025, 0.005, ...): a step stays 10 ms.
+        perception: What the observation and a reference method see, a Perception or its text as
+            `ovruf trials --perception` takes it ("none", "friendly", "realistic",
+            "realistic:delay=0.08", a registered one; None: a fixed scenario's own, else "none").
     """
 
     robot: str | Path | None = None
@@ -142,6 +155,7 @@ class EnvConfig:
     controller: ControllerParams | None = None
     label: str = "policy"
     timestep: float | None = None
+    perception: object = None
 
     def __post_init__(self) -> None:
         if self.robot is not None and not isinstance(self.robot, str | Path):
@@ -185,6 +199,13 @@ class EnvConfig:
             step = _finite("timestep", self.timestep)
             control_substeps(step, "timestep")
             object.__setattr__(self, "timestep", step)
+        if self.perception is not None:
+            seen = _perception(self.perception)
+        elif scenario is not None and getattr(scenario, "perception", None) is not None:
+            seen = _perception(scenario.perception, f"scenario {scenario.name!r}: perception")
+        else:
+            seen = NONE
+        object.__setattr__(self, "perception", seen)
 
     @classmethod
     def from_kwargs(cls, kwargs: dict) -> EnvConfig:

@@ -23,6 +23,7 @@ from ovruf.envs.config import EnvConfig, PolicyDriver
 from ovruf.envs.observation import Observer
 from ovruf.envs.reference import Reference
 from ovruf.envs.reward import Reward
+from ovruf.envs.seen import observed
 from ovruf.envs.task import EnvTask
 from ovruf.protocol import V_MAX
 from ovruf.scenes.draw import protocol_scenario
@@ -78,7 +79,7 @@ class EnvCore:
         self.behavior = config.opponent_behavior
         # the engine's slot ring: observation g writes row g % rows of every slot
         self.ring = ring = SlotRing(world, nsim, threads, lambda view: EnvTask(
-            world, view, nsim, TrialSpec(self.driver, 0, None, self.behavior),
+            world, view, nsim, TrialSpec(self.driver, 0, None, self.behavior, config.perception),
             controller_params=config.controller, action_type=config.action_type))
         self.batch, self.view, self.task = ring.batch, ring.view, ring.task
         self.navigation, self.drive = self.task.navigation, self.task.drive
@@ -117,7 +118,7 @@ class EnvCore:
         """Begin new episodes in slots (sorted) on these seeds and scenes; running ones stop unrecorded."""
         for s in slots[self.running[slots]].tolist():
             self.task.abandon(s)
-        specs = [TrialSpec(self.driver, int(seed), scene, self.behavior)
+        specs = [TrialSpec(self.driver, int(seed), scene, self.behavior, self.config.perception)
                  for seed, scene in zip(seeds, scenes, strict=True)]
         self.task.start(slots, specs)
         self.ring.started(slots)
@@ -193,7 +194,8 @@ class EnvCore:
             e = wrap(actions[:, 0])
             drive.error[:] = e
             nav.v_des[:] = np.minimum(np.maximum(actions[:, 1], 0.0), 1.0) * V_MAX
-            heading = state.theta + e
+            # relative to the heading the policy was shown (the camera's, under a perception)
+            heading = (state.theta if state.seen is None else state.seen.theta) + e
             nav.F[:, 0], nav.F[:, 1] = np.cos(heading), np.sin(heading)
         else:
             drive.torque[:] = np.minimum(np.maximum(actions, -1.0), 1.0) * drive.torque_limit
@@ -234,6 +236,7 @@ class EnvCore:
         if codes is not None:
             for s in np.flatnonzero((codes != 0) & self.running).tolist():
                 self.reference.last_command(self.log, ctx.row, s)
+                self.task.last_command(state, s)
                 name = self.outcome_names[int(codes[s]) - 1]
                 warning = None
                 if name == "diverged":
@@ -243,7 +246,7 @@ class EnvCore:
                     mask[s] = True
                 else:  # ended as it began (a robot touching as it is placed): the next step says so
                     self.pending[s] = True
-        self.obs = self.observer(state)
+        self.obs = self.observer(observed(state))
         return mask
 
     def _end(self, s: int, outcome: str, warning: str | None) -> None:

@@ -21,6 +21,7 @@ from ovruf.envs.config import EnvConfig, resolve_scenario
 from ovruf.envs.core import EnvCore
 from ovruf.envs.observation import as_dict, space
 from ovruf.envs.rendering import render_slots
+from ovruf.envs.seen import pose_info
 from ovruf.errors import UserError, quote
 from ovruf.video.render import parse_panel
 
@@ -86,6 +87,9 @@ def step_info(core: EnvCore, s: int) -> dict:
     the time to goal and the record (the fields of a trials.jsonl line)."""
     info = {"seed": int(core.seed[s]), "scenario": core.scene_name[s],
             "t": float(core.ctx.step[s]) * core.dt, "case": int(core.navigation.case[s])}
+    state = core.state
+    if state is not None and state.seen is not None:  # under a perception: what was seen, and the truth
+        info["seen"], info["truth"] = pose_info(state.seen, s), pose_info(state, s)
     ended = core.ended.get(s)
     if ended is not None:
         info["outcome"] = ended.outcome
@@ -107,7 +111,7 @@ class NavigateEnv(gym.Env):
         **kwargs: The fields of `EnvConfig`: robot, n_opponents, opponent_behavior ("scripted",
             "pursue", "orca" or any registered behaviour; None: a fixed scenario's own, else
             "scripted"), scenario, action_type, observation_type, observed_opponents, reward,
-            controller, label, timestep.
+            controller, label, timestep, perception ("none", "friendly", "realistic", ...).
 
     Raises:
         ValueError: A bad keyword argument; the message names it.

@@ -66,14 +66,17 @@ class Reference:
         if rows is not None:
             sel = rows
             state = state.take(rows)
-        F, v_des, case, obstacle = self.policy.navigate(state)
+        # under a perception the method navigates what it sees, and the drive reads the camera's
+        # heading (TrialState.driven), as in ovruf trials
+        F, v_des, case, obstacle = self.policy.navigate(state if state.seen is None else state.seen)
         if self.action_type == "heading":
             has = (F[:, 0] != 0.0) | (F[:, 1] != 0.0)
-            e = np.where(has, wrap(np.arctan2(F[:, 1], F[:, 0]) - state.theta), 0.0)
+            theta = state.theta if state.seen is None else state.seen.theta
+            e = np.where(has, wrap(np.arctan2(F[:, 1], F[:, 0]) - theta), 0.0)
             speed = np.where(has, v_des, 0.0) / V_MAX
             action = np.stack([e, np.minimum(np.maximum(speed, 0.0), 1.0)], axis=1)
         else:
-            left, right = self.drive.preview(state, F, v_des, rows)
+            left, right = self.drive.preview(state.driven(), F, v_des, rows)
             share = np.stack([left, right], axis=1) / self.drive.torque_limit
             action = np.minimum(np.maximum(share, -1.0), 1.0)
         self.offered[sel] = action

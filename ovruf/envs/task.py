@@ -17,6 +17,7 @@ import dataclasses
 
 import numpy as np
 
+from ovruf.envs.seen import OncePerState
 from ovruf.opponents.behaviors import OpponentSetup, make_opponents
 from ovruf.trial.drive import TorqueDrive
 from ovruf.trial.provider import draw_scene
@@ -42,7 +43,7 @@ class CommandNavigation:
         pass
 
     def command(self, state):
-        sel = state.sel
+        sel = getattr(state, "sel", slice(None))  # what the methods see (a State) holds every slot too
         return self.F[sel], self.v_des[sel], self.case[sel], self.obstacle[sel]
 
 
@@ -63,8 +64,12 @@ class CommandDrive(TorqueDrive):
     def torque_limit(self) -> float:
         return float(self.controller.gains.torque_limit)
 
-    def command(self, state, F, v_des) -> None:
-        # the env commands every slot (state.sel is all of them); only the slots it steps matter
+    def command(self, state, F, v_des, keep=None) -> None:
+        # the env commands every slot (state.sel is all of them); only the slots it steps matter.
+        # keep: the slots whose command is lost (a perception's), which keep their last torques
+        # whatever the action, as TorqueDrive keeps a method's
+        if keep is not None:
+            last = self.tau_left[keep], self.tau_right[keep]
         exact = self.exact
         c = self.controller
         if exact.all():
@@ -82,6 +87,8 @@ class CommandDrive(TorqueDrive):
             else:
                 self.tau_left[own] = self.torque[own, 0]
                 self.tau_right[own] = self.torque[own, 1]
+        if keep is not None:
+            self.tau_left[keep], self.tau_right[keep] = last
         self.view.set_wheel_torques(self.tau_left, self.tau_right)
 
     def preview(self, state, F, v_des, ids=None) -> tuple[np.ndarray, np.ndarray]:
@@ -163,8 +170,9 @@ class EnvTask(ProtocolTask):
 
     start(slots, specs) begins the slots' episodes: spec i is the TrialSpec of slots[i] (its driver
     as the method, its seed, its scene, the env's opponent behaviour). Every episode draws its own
-    scene, and its behaviour part is told its seed (orca's draws, PCG64([seed, 1])).
-    placeholder: a TrialSpec with the env's behaviour, which builds the part.
+    scene, and its behaviour part is told its seed (orca's draws, PCG64([seed, 1])), as its perception
+    stage is (PCG64([seed, 2])), asked once per state of a slot (ovruf.envs.seen).
+    placeholder: a TrialSpec with the env's behaviour and perception, which build the parts.
     """
 
     def __init__(self, world, view, nsim: int, placeholder, controller_params=None, action_type="heading"):
@@ -175,12 +183,21 @@ class EnvTask(ProtocolTask):
         super().__init__(world, view, [placeholder] * nsim, nsim, controller_params=controller_params,
                          navigation=CommandNavigation(nsim), opponents=RunningOpponents(opponents, nsim, k),
                          drive=CommandDrive(world, view, nsim, dt, controller_params, action_type),
-                         scenes=EpisodeScenes(placeholder, nsim, k), behavior=behavior)
+                         scenes=EpisodeScenes(placeholder, nsim, k), behavior=behavior,
+                         perception=placeholder.perception)
+        if self.stage is not None:
+            self.stage = self.parts["perception"] = OncePerState(self.stage, nsim)
 
     def start(self, slots: np.ndarray, specs) -> None:
         for s, spec in zip(slots.tolist(), specs, strict=True):
             self.scenes.begin(s, spec)
         self.initialize_episode(slots, slots)
+
+    def last_command(self, state, slot: int) -> None:
+        """The engine commands the state a trial ends on too (never applied): a perception's draw of
+        whether that command is lost counts in the record, as it does in ovruf trials'."""
+        if self.stage is not None:
+            self.stage.command_lost(state.take(np.array([slot])))
 
     def abandon(self, slot: int) -> None:
         """The slot's episode stops unfinished (a reset): free what it held, keep no record."""

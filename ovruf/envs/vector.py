@@ -31,6 +31,7 @@ from ovruf.envs.navigate import (
 )
 from ovruf.envs.observation import as_dict, space
 from ovruf.envs.rendering import render_slots
+from ovruf.envs.seen import pose_info
 from ovruf.errors import quote
 
 AUTORESET_MODES = {"next_step": AutoresetMode.NEXT_STEP, "disabled": AutoresetMode.DISABLED}
@@ -199,6 +200,12 @@ class NavigateVectorEnv(VectorEnv):
                  "case": core.navigation.case.astype(np.int64)}
         for key in list(infos):
             infos[f"_{key}"] = every.copy()
+        state = core.state
+        if state is not None and state.seen is not None:  # under a perception: what was seen, and the truth
+            for key, of in (("seen", state.seen), ("truth", state)):
+                part = pose_info(of, slice(None))
+                infos[key] = {**part, **{f"_{name}": every.copy() for name in part}}
+                infos[f"_{key}"] = every.copy()
         if ended.any():
             # object arrays: a time to goal is a number or None, a record a dict (trials.jsonl's fields)
             for key in ("outcome", "time_to_goal", "record"):
