@@ -3,7 +3,6 @@ reward and outcomes the truth's; a lost command keeps the wheels' last torques; 
 `ovruf trials --perception`'s record and log bit for bit, in the single and the vector env; `none`
 changes nothing."""
 
-import hashlib
 import json
 import math
 
@@ -24,21 +23,6 @@ K = 3  # the protocol's opponents
 LATE = "realistic:rate=100,delay=0.05,position_noise=0,heading_noise=0,missing=0,command_loss=0"
 
 
-def _line(x) -> str:
-    return json.dumps(x, sort_keys=True, allow_nan=True)
-
-
-def _digest(a: np.ndarray) -> str:  # tests/test_golden.py's
-    a = np.ascontiguousarray(a)
-    h = hashlib.sha256(f"{a.dtype.str}{a.shape}".encode())
-    h.update(a.tobytes())
-    return h.hexdigest()
-
-
-def _without_log(record: dict) -> dict:
-    return {k: v for k, v in record.items() if k != "log"}
-
-
 def _lost_draws(seed: int, command_loss: float, k: int, rate: float = 60.0) -> np.ndarray:
     """The protocol's draws of lost commands, by hand (docs/protocol.md, "Perception"): after the
     frames' normals (frames, 1 + k, 3) and misses (frames, 1 + k), k opponents, one uniform per
@@ -51,12 +35,17 @@ def _lost_draws(seed: int, command_loss: float, k: int, rate: float = 60.0) -> n
 
 
 def _same_trials(ours: dict, theirs: dict, log: dict, where: str) -> None:
-    assert _line(_without_log(ours)) == _line(_without_log(theirs)), where
-    with np.load(theirs["log"]) as engine_log:  # every array, what was seen included
+    """The env's record and log are the engine's, to the bit (every log array byte for byte)."""
+    fields = {k: v for k, v in ours.items() if k != "log"}
+    assert json.dumps(fields, sort_keys=True) == json.dumps({k: theirs[k] for k in fields}, sort_keys=True)
+    assert set(theirs) - set(fields) == {"log"}, where
+    with np.load(theirs["log"]) as engine_log:  # what was seen included
         assert {"seen_robot_pose", "seen_opp_pos", "seen_opp_vel"} <= set(engine_log.files)
         for key in engine_log.files:
             if key != "meta":
-                assert _digest(log[key]) == _digest(engine_log[key]), f"{where}: log {key}"
+                a, b = np.asarray(log[key]), engine_log[key]
+                same = (a.dtype, a.shape) == (b.dtype, b.shape) and a.tobytes() == b.tobytes()
+                assert same, f"{where}: log {key}"
 
 
 def test_method_policy_under_a_perception_is_ovruf_trials_perception_bit_for_bit(tmp_path):
@@ -75,8 +64,8 @@ def test_method_policy_under_a_perception_is_ovruf_trials_perception_bit_for_bit
 
 
 def test_the_vector_env_under_a_perception_is_ovruf_trials_too_as_episodes_end_apart(tmp_path):
-    # autoreset disabled: the first sub-env to end stands still while the other runs on, and its
-    # stage must not see its state again (its record and the other's are the engine's)
+    # autoreset disabled: the first sub-env to end stands still while the other runs on (the env
+    # still reads it, the engine's batch has thinned out); both records are the engine's
     env = gym.make_vec(MAKE_ID, num_envs=2, vectorization_mode="vector_entry_point",
                        autoreset_mode="disabled", perception="friendly:command_loss=0.1")
     policy = MethodPolicy(["ovruf", "ruf"], env)
@@ -85,6 +74,7 @@ def test_the_vector_env_under_a_perception_is_ovruf_trials_too_as_episodes_end_a
     while len(ended) < 2:
         obs, _, _, _, info = env.step(policy(obs))
         assert info["_seen"].all() and info["seen"]["opp_pos"].shape == (2, K, 2)
+        assert info["truth"]["robot_pose"].shape == (2, 3)
         for i in np.flatnonzero(info.get("_record", [])):
             ended[int(i)] = (info["record"][i], env.unwrapped.core.ended[int(i)].log)
     assert ended[0][0]["steps"] != ended[1][0]["steps"]
@@ -183,7 +173,8 @@ def test_a_masked_reset_under_a_perception_leaves_the_other_sub_env_bit_for_bit(
     for _ in range(30):
         vec.step(ahead)
         single.step(ahead[1])
-    vec.reset(seed=[9, None], options={"reset_mask": np.array([True, False])})
+    _, info = vec.reset(seed=[9, None], options={"reset_mask": np.array([True, False])})
+    assert info["_seen"].tolist() == info["seen"]["_opp_pos"].tolist() == [True, False]
     while True:
         obs, _, term, trunc, vinfo = vec.step(ahead)
         o, _, sterm, strunc, sinfo = single.step(ahead[1])

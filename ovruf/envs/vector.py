@@ -152,6 +152,9 @@ class NavigateVectorEnv(VectorEnv):
         infos = self._infos(np.zeros(n, dtype=bool))
         for key in [k for k in infos if k.startswith("_")]:
             infos[key] &= mask
+            if isinstance(infos[key[1:]], dict):  # "seen", "truth": their own masks too
+                for name in [k for k in infos[key[1:]] if k.startswith("_")]:
+                    infos[key[1:]][name] &= mask
         return self._obs(obs), infos
 
     def step(self, actions):
