@@ -13,9 +13,10 @@ import pytest
 from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.envs import ENV_ID, MethodPolicy, NavigateEnv, NavigateVectorEnv
 from ovruf.navigation import parse_method
-from ovruf.perception.registry import parse_perception
+from ovruf.navigation.obs import State
+from ovruf.perception.registry import parse_perception, register_perception, unregister_perception
 from ovruf.scenes.draw import protocol_scenario
-from ovruf.scenes.model import Scenario
+from ovruf.scenes.model import OpponentPath, Scenario, Segment
 
 MAKE_ID = f"ovruf.envs:{ENV_ID}"
 K = 3  # the protocol's opponents
@@ -207,3 +208,55 @@ def test_a_bad_perception_is_a_one_line_error_naming_it(value, match):
     with pytest.raises(ValueError, match=match) as caught:
         NavigateEnv(perception=value)
     assert "\n" not in str(caught.value)
+
+
+class Offset:
+    """A user's perception: the exact state, but every opponent seen 0.2 m to its left (+y) and at
+    rest; it counts the rows it is asked about, per slot."""
+
+    def __init__(self, params, setup):
+        self.seen = np.zeros(setup.nsim, dtype=np.int64)
+
+    def initialize_episode(self, slots, start, seeds):
+        self.seen[slots] = 0
+
+    def see(self, state):
+        np.add.at(self.seen, state.ids, 1)
+        return State(state.H, state.theta, state.omega, state.Vr, state.T, state.O + [0.0, 0.2],
+                     np.zeros_like(state.Vo), state.ids, state.dt, state.k)
+
+
+@pytest.fixture
+def offset():
+    register_perception("offset", Offset, summary="opponents seen 0.2 m to their left")
+    try:
+        yield
+    finally:
+        unregister_perception("offset")
+
+
+def test_a_users_perception_is_asked_once_per_state_and_runs_as_in_ovruf_trials(offset, tmp_path):
+    # sub-env 0: OV-RUF past a standing opponent; sub-env 1 turns about into the wall behind and ends
+    # first, then stands still while the env goes on reading it: its stage is not asked again
+    scene = Scenario((-2.0, 0.0), (-0.8, 0.4), (OpponentPath((-1.4, 0.5), (Segment(20.0, (0.0, 0.0)),)),),
+                     "short")
+    env = NavigateVectorEnv(2, autoreset_mode="disabled", perception="offset", scenario=scene)
+    policy = MethodPolicy(["ovruf", None], env)
+    obs, info = env.reset(seed=[0, 1])
+    stage = env.core.task.stage.stage.stage  # OncePerState, then the user's check, then the user's
+    ended = {}
+    while len(ended) < 2:
+        np.testing.assert_allclose(info["seen"]["opp_pos"], info["truth"]["opp_pos"] + [0.0, 0.2])
+        action = policy(obs)
+        theta = info["seen"]["robot_pose"][1, 2]
+        action[1] = [math.remainder(math.pi - theta, 2 * math.pi), 1.0]  # the field's -x
+        obs, _, _, _, info = env.step(action)
+        for i in np.flatnonzero(info.get("_record", [])):
+            ended[int(i)] = (info["record"][i], env.core.ended[int(i)].log)
+    assert ended[1][0]["outcome"] == "wall" and ended[0][0]["outcome"] == "success"
+    assert ended[1][0]["steps"] < ended[0][0]["steps"]
+    # once per state read: a record's steps are its log's rows, the final state included
+    assert stage.seen.tolist() == [ended[0][0]["steps"], ended[1][0]["steps"]]
+    theirs = run_trials([TrialSpec(parse_method("ovruf"), 0, scene, perception="offset")], log_dir=tmp_path)
+    assert ended[0][0]["perception"] == "offset"
+    _same_trials(ended[0][0], theirs[0], ended[0][1], "ovruf under offset")
