@@ -107,7 +107,7 @@ def observed(state):
 def pose_info(state, rows) -> dict:
     """An info's "seen" or "truth" entry: these rows (an int, or an index array) of a State, the
     robot's pose [x, y, heading] and velocity and the opponents' positions and velocities, in the
-    world frame (the names of the log's channels)."""
+    world frame (robot_pose, opp_pos and opp_vel named as the log's channels)."""
     pose = np.concatenate([state.H[rows], np.asarray(state.theta[rows])[..., None]], axis=-1)
     return {"robot_pose": pose, "robot_vel": state.Vr[rows].copy(), "opp_pos": state.O[rows].copy(),
             "opp_vel": state.Vo[rows].copy()}
