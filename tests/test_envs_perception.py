@@ -260,3 +260,29 @@ def test_a_users_perception_is_asked_once_per_state_and_runs_as_in_ovruf_trials(
     theirs = run_trials([TrialSpec(parse_method("ovruf"), 0, scene, perception="offset")], log_dir=tmp_path)
     assert ended[0][0]["perception"] == "offset"
     _same_trials(ended[0][0], theirs[0], ended[0][1], "ovruf under offset")
+
+
+def test_the_vector_env_under_a_perception_is_n_single_envs_autoresets_included():
+    perception = "friendly:command_loss=0.2"
+    vec = NavigateVectorEnv(2, perception=perception)
+    singles = [NavigateEnv(perception=perception) for _ in range(2)]
+    vec.reset(seed=10)
+    for i, env in enumerate(singles):
+        env.reset(seed=10 + i)
+    ahead = np.array([[0.05, 1.0], [-0.05, 1.0]], np.float32)
+    after, again = [None, None], [False, False]
+    while min(a if a is not None else 0 for a in after) < 20:
+        vobs, vreward, vterm, vtrunc, vinfo = vec.step(ahead)
+        for i, env in enumerate(singles):
+            if again[i]:  # the vector env's next-step autoreset: the single env's reset()
+                (obs, info), reward, term, trunc, again[i] = env.reset(), 0.0, False, False, False
+                after[i] = 0
+            else:
+                obs, reward, term, trunc, info = env.step(ahead[i])
+                after[i] = None if after[i] is None else after[i] + 1
+            assert np.array_equal(obs, vobs[i]) and reward == vreward[i]
+            assert (term, trunc) == (vterm[i], vtrunc[i])
+            assert np.array_equal(info["seen"]["opp_vel"], vinfo["seen"]["opp_vel"][i])
+            if term or trunc:
+                assert info["record"] == vinfo["record"][i] and info["record"]["lost_commands"] > 0
+                again[i] = True
