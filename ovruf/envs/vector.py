@@ -31,6 +31,7 @@ from ovruf.envs.navigate import (
 )
 from ovruf.envs.observation import as_dict, space
 from ovruf.envs.rendering import render_slots
+from ovruf.envs.seen import pose_info
 from ovruf.errors import quote
 
 AUTORESET_MODES = {"next_step": AutoresetMode.NEXT_STEP, "disabled": AutoresetMode.DISABLED}
@@ -151,6 +152,9 @@ class NavigateVectorEnv(VectorEnv):
         infos = self._infos(np.zeros(n, dtype=bool))
         for key in [k for k in infos if k.startswith("_")]:
             infos[key] &= mask
+            if isinstance(infos[key[1:]], dict):  # "seen", "truth": their own masks too
+                for name in [k for k in infos[key[1:]] if k.startswith("_")]:
+                    infos[key[1:]][name] &= mask
         return self._obs(obs), infos
 
     def step(self, actions):
@@ -199,6 +203,12 @@ class NavigateVectorEnv(VectorEnv):
                  "case": core.navigation.case.astype(np.int64)}
         for key in list(infos):
             infos[f"_{key}"] = every.copy()
+        state = core.state
+        if state is not None and state.seen is not None:  # under a perception: what was seen, and the truth
+            for key, of in (("seen", state.seen), ("truth", state)):
+                part = pose_info(of, slice(None))
+                infos[key] = {**part, **{f"_{name}": every.copy() for name in part}}
+                infos[f"_{key}"] = every.copy()
         if ended.any():
             # object arrays: a time to goal is a number or None, a record a dict (trials.jsonl's fields)
             for key in ("outcome", "time_to_goal", "record"):
