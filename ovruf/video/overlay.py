@@ -92,19 +92,20 @@ class Overlay:
         for i in range(len(pts) - 1):
             self.line(pts[i], pts[i + 1], rgba[i] if rows else rgba, width, z)
 
-    def arrow(self, start, direction, length, rgba, width=None):
+    def arrow(self, start, direction, length, rgba, width=None, z=OVERLAY_Z):
         """A flat arrow: shaft and two head strokes, all lines."""
         tip = start + length * direction
-        self.line(start, tip, rgba, width)
+        self.line(start, tip, rgba, width, z)
         c, s = np.cos(2.6), np.sin(2.6)  # head strokes 149 degrees off the shaft
         for sign in (1.0, -1.0):
             back = (c * direction[0] - sign * s * direction[1], sign * s * direction[0] + c * direction[1])
-            self.line(tip, (tip[0] + 0.25 * length * back[0], tip[1] + 0.25 * length * back[1]), rgba, width)
+            self.line(tip, (tip[0] + 0.25 * length * back[0], tip[1] + 0.25 * length * back[1]), rgba,
+                      width, z)
 
-    def ring(self, center, radius, rgba, width=None):
+    def ring(self, center, radius, rgba, width=None, z=OVERLAY_Z):
         pts = center + radius * self.circle
         for i in range(RING_SEGMENTS):
-            self.line(pts[i], pts[i + 1], rgba, width)
+            self.line(pts[i], pts[i + 1], rgba, width, z)
 
     def disc(self, center, radius, rgba, z=OVERLAY_Z):
         g = self._next()

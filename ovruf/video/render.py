@@ -3,12 +3,13 @@
 The renderer never steps physics. For each video frame it looks up every trial's logged state at that
 instant, writes it into the world's qpos (`WorldView.set_pose`, as the engine placed it), calls mj_forward
 and draws the scene from the field's `top` camera with one offscreen `mujoco.Renderer` shared by all
-panels. Overlays are MuJoCo geoms appended to the renderer's scene (trail, target, R and r rings) and
-text from a cached glyph atlas, so no per-frame matplotlib. Frames stream into imageio's ffmpeg writer
+panels. Overlays are MuJoCo geoms appended to the renderer's scene (trail, target, R and r rings, and
+the ghosts of what the method saw, where the trial ran under a perception) and text from a cached
+glyph atlas, so no per-frame matplotlib. Frames stream into imageio's ffmpeg writer
 (H.264) as they are made.
 
 This module replays and writes; a log is read by ovruf.video.triallog, and the overlays are drawn by
-ovruf.video.overlay.
+ovruf.video.overlay and ovruf.video.ghosts.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from ovruf.sim.world import WorldView, build_world  # noqa: E402
 from ovruf.trial.outcomes import colour as outcome_colour  # noqa: E402
 from ovruf.util.atomic import atomic_path  # noqa: E402
 from ovruf.util.terminal import progress_bar  # noqa: E402
+from ovruf.video.ghosts import GHOST_RGB, Ghosts, ghost_geoms, has_ghosts  # noqa: E402
 from ovruf.video.glyphs import GlyphAtlas, blit  # noqa: E402
 from ovruf.video.overlay import RING_SEGMENTS, Overlay, line_gain, top_camera  # noqa: E402
 from ovruf.video.triallog import TrialLog  # noqa: E402
@@ -89,9 +91,10 @@ class ComparisonRenderer:
     """Makes composite frames of several trial logs, one panel each, from one shared Renderer.
 
     `world` is a `build_world` World (`world_for_logs`) with as many opponents as every log has.
+    `ghosts`: draw what the methods saw where a log says (ovruf.video.ghosts); False: the truth alone.
     """
 
-    def __init__(self, world, logs, panel=(480, 384), fps: float = 30.0):
+    def __init__(self, world, logs, panel=(480, 384), fps: float = 30.0, ghosts: bool = True):
         self.logs = [TrialLog.load(x) for x in logs]
         if not self.logs:
             raise UserError("render: no trial logs to replay")
@@ -114,7 +117,9 @@ class ComparisonRenderer:
         samples = [[_trail_vertices(lg.opp_pos[:, j], OPP_TRAIL_STEP) for j in range(lg.opp_pos.shape[1])]
                    for lg in self.logs]
         opp_geoms = max(sum(len(v) + 1 for v in s) for s in samples)
+        draw_ghosts = bool(ghosts) and any(has_ghosts(lg) for lg in self.logs)
         max_geom = model.ngeom + 64 + 2 * RING_SEGMENTS + cap + opp_geoms + 16  # 16: target, arrow
+        max_geom += ghost_geoms(self.logs) if draw_ghosts else 0
         try:
             self.renderer = mujoco.Renderer(model, height=self.height, width=self.width, max_geom=max_geom)
         except mujoco.FatalError as exc:
@@ -133,6 +138,10 @@ class ComparisonRenderer:
             d = mujoco.MjData(model)
             self.panels.append(_Panel(lg, d, world.view(d), i * self.width, trails[i],
                                       trail_rgba(lg, trails[i]), samples[i]))
+        self.ghosts = None
+        if draw_ghosts:
+            self.pose_panel(self.panels[0], 0)  # the heights of the bodies' tops, as the replay poses them
+            self.ghosts = Ghosts.for_world(world, self.panels[0].data)
         px = max(9, int(round(self.height / 26)))
         self.font = GlyphAtlas(px)
         self.big = GlyphAtlas(max(12, int(round(self.height / 14))), bold=True)
@@ -210,6 +219,8 @@ class ComparisonRenderer:
             ring_rgba = (*rgb, 1.0)
             ov.ring(lg.opp_pos[i, j], big, ring_rgba)
             ov.ring(lg.opp_pos[i, j], small, ring_rgba, width=1.5 * ov.line_px)
+        if self.ghosts is not None:
+            self.ghosts.draw(ov, lg, i)
         r.render(out=self._panel_buf)
         view = self.frame[:, p.x0:p.x0 + self.width]
         view[...] = self._panel_buf
@@ -232,7 +243,17 @@ class ComparisonRenderer:
         y += f.cell_h
         # opponents that react are named on the clock's line (scripted ones, the default, are not)
         clock = f"t = {tau:.2f} s" + ("" if lg.behavior == "scripted" else f", {lg.behavior} opponents")
-        blit(view, f.mask(clock), pad, y, (1.0, 1.0, 1.0))
+        drawn, _ = blit(view, f.mask(clock), pad, y, (1.0, 1.0, 1.0))
+        # what the method saw, in the ghosts' colour: on the clock's line where it fits, else under
+        # the case's line and the scene's
+        if lg.perception:
+            seen = f.mask(f", seen by {lg.perception}", cache=True)
+            if pad + drawn + seen.shape[1] <= self.width:
+                blit(view, seen, pad + drawn, y, GHOST_RGB)
+            else:
+                scene_below = scene is not None and label.shape[1] + scene.shape[1] + 3 * pad > self.width
+                lines = 3 if scene_below else 2
+                blit(view, seen[:, 2 * f.cell_w:], pad, y + lines * f.cell_h, GHOST_RGB)
         y += f.cell_h
         # White on a box of the case's colour: the colour itself may be too dark to read as text.
         # A method without cases logs 0 and gets no box.
@@ -306,10 +327,12 @@ def world_for_logs(logs, robot=None, left_wheel=None, right_wheel=None, body=Non
 
 
 def render_comparison(logs, out, fps=30, panel=(480, 384), robot=None, duration=None, crf=23,
-                      progress=True, left_wheel=None, right_wheel=None, world=None, poster=None) -> dict:
+                      progress=True, left_wheel=None, right_wheel=None, world=None, poster=None,
+                      ghosts=True) -> dict:
     """Write an MP4 with one panel per trial log, side by side.
 
     `poster`: also save, as a PNG, the frame at which the last trial has ended (or the last frame).
+    `ghosts`: draw what the methods saw, where the logs say (a trial under a perception).
     Returns {'frames', 'size', 'out', 'poster_frame'}.
     """
     # The cheap checks first: building the world compiles a model.
@@ -329,7 +352,7 @@ def render_comparison(logs, out, fps=30, panel=(480, 384), robot=None, duration=
     logs = [TrialLog.load(x) for x in logs]
     if world is None:
         world = world_for_logs(logs, robot, left_wheel, right_wheel)
-    with ComparisonRenderer(world, logs, panel=panel, fps=fps) as cr:
+    with ComparisonRenderer(world, logs, panel=panel, fps=fps, ghosts=ghosts) as cr:
         n = cr.n_frames(duration)
         k_poster = min(cr.first_frame_at(cr.t_end), n - 1)
         with atomic_path(out, "video") as tmp:
@@ -357,12 +380,12 @@ def _write_png(path, frame: np.ndarray) -> None:
         iio.imwrite(tmp, frame)
 
 
-def poster(logs, out, time=None, panel=(480, 384), robot=None, world=None, fps=30) -> np.ndarray:
-    """A PNG of the composite at `time` (default: when the last trial ends), trails included."""
+def poster(logs, out, time=None, panel=(480, 384), robot=None, world=None, fps=30, ghosts=True) -> np.ndarray:
+    """A PNG of the composite at `time` (default: when the last trial ends), trails (and ghosts) included."""
     logs = [TrialLog.load(x) for x in logs]
     if world is None:
         world = world_for_logs(logs, robot)
-    with ComparisonRenderer(world, logs, panel=panel, fps=fps) as cr:
+    with ComparisonRenderer(world, logs, panel=panel, fps=fps, ghosts=ghosts) as cr:
         # A frame depends on its time only (trails come from the log): no need to draw those before.
         frame = cr.render_frame(cr.first_frame_at(cr.t_end if time is None else float(time))).copy()
     _write_png(out, frame)

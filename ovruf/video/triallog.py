@@ -33,6 +33,10 @@ class TrialLog:
     meta: dict
     source: str
     F: np.ndarray | None = None  # (N, 2) the method's heading, when the log has it
+    # what the method saw, in a log of a trial run under a perception (None in one without)
+    seen_robot_pose: np.ndarray | None = None  # (N, 3)
+    seen_opp_pos: np.ndarray | None = None  # (N, K, 2)
+    seen_opp_vel: np.ndarray | None = None  # (N, K, 2)
 
     @property
     def label(self) -> str:
@@ -49,13 +53,24 @@ class TrialLog:
         return str(self.meta.get("opponent_behavior") or "scripted")
 
     @property
+    def perception(self) -> str:
+        """What the method saw, in words: the meta's perception label ("" for the exact state, or a
+        log that names none)."""
+        seen = self.meta.get("perception")
+        if isinstance(seen, dict):
+            seen = seen.get("label") or seen.get("name")
+        return "" if not seen or seen == "none" else str(seen)
+
+    @property
     def scene(self) -> str:
         """The panel's scene and seed in words (scenarios.scene_caption), from the meta."""
         scene = self.meta.get("scenario")
         name = scene.get("name") if isinstance(scene, dict) else None
         seed = self.meta.get("seed")
+        # the seed shapes a fixed scene's trial where its opponents react or its perception draws noise
+        seeded = self.behavior != "scripted" or bool(self.perception) or self.seen_opp_pos is not None
         return scene_caption(name if isinstance(name, str) else None, seed if isinstance(seed, int) else None,
-                             seeded=self.behavior != "scripted")
+                             seeded=seeded)
 
     @property
     def rings(self) -> tuple[float, float]:
@@ -153,16 +168,21 @@ class TrialLog:
             raise UserError(f"{source}: trial log has no steps")
         if np.any(np.diff(t) <= 0):
             raise UserError(f"{source}: field t must increase step by step")
+        opp_pos = field("opp_pos", (n, -1, 2))  # a scene may have no opponents
+        k = opp_pos.shape[1]
         return cls(
             t=t,
             robot_pose=field("robot_pose", (n, 3)),
-            opp_pos=field("opp_pos", (n, -1, 2)),  # a scene may have no opponents
+            opp_pos=opp_pos,
             case=field("case", (n,), np.int64),
             obstacle=field("obstacle", (n,), np.int64, np.full(n, -1)),
             target=field("target", (2,)),
             meta=dict(meta),
             source=source,
             F=field("F", (n, 2)) if "F" in log else None,
+            seen_robot_pose=field("seen_robot_pose", (n, 3)) if "seen_robot_pose" in log else None,
+            seen_opp_pos=field("seen_opp_pos", (n, k, 2)) if "seen_opp_pos" in log else None,
+            seen_opp_vel=field("seen_opp_vel", (n, k, 2)) if "seen_opp_vel" in log else None,
         )
 
 

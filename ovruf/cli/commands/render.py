@@ -1,7 +1,9 @@
 """`ovruf render`: side-by-side comparison videos (the paper's Fig. 7), replayed from trial logs.
 
 Either runs the trials first (headless, through the engine, logs in a temporary directory) or, with
-`--results DIR`, replays the logs that `ovruf trials` stored, without simulating anything.
+`--results DIR`, replays the logs that `ovruf trials` stored, without simulating anything. Trials run
+under a perception (`--perception`, or stored ones) are drawn with the ghosts of what their methods
+saw beside the truth (ovruf.video.ghosts), unless `--no-ghosts`.
 """
 
 from __future__ import annotations
@@ -29,7 +31,9 @@ def register(subparsers) -> None:
         help="render trials side by side as an MP4 (one panel per method, top camera)",
         description="Run the methods' trials on one scene (or take them from --results DIR) and replay "
         "their logs offscreen with mujoco.Renderer: one panel per method, side by side, with the trail, "
-        "the target, the R and r rings of the obstacle answered to, the time, the case and the outcome.",
+        "the target, the R and r rings of the obstacle answered to, the time, the case and the outcome. "
+        "Trials under a perception also show what their methods saw: each seen opponent as a "
+        "translucent magenta disc with its seen velocity, the seen robot as a fainter one.",
     )
     add_scene_flags(p, "render")
     p.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
@@ -53,11 +57,32 @@ def register(subparsers) -> None:
                    help="what the opponents do in the trials run here: scripted (their paths; default, or "
                    "the scene file's), pursue, orca, or a plugin's (docs/protocol.md); with --results, the "
                    "stored trials' own")
+    add_perception_flag(p)
+    p.add_argument("--no-ghosts", action="store_true",
+                   help="draw the truth alone, without the ghosts of what the methods saw under a perception")
     p.add_argument("--left-wheel", default=None, help="the robot's left wheel joint name")
     p.add_argument("--right-wheel", default=None, help="the robot's right wheel joint name")
     add_timestep_flag(p, "; with --results, the stored trials' own")
     add_progress_flag(p)
     p.set_defaults(func=run)
+
+
+def add_perception_flag(p) -> None:
+    """--perception: what the methods see in the trials run here (ovruf.perception)."""
+    p.add_argument("--perception", default=None, metavar="NAME[:key=value,...]",
+                   help="what the methods see in the trials run here: none (the exact state; default), "
+                   "friendly, realistic or a plugin's, with keys rate, delay, position_noise, heading_noise, "
+                   "missing, command_loss, estimator (docs/protocol.md); the video draws what they saw as "
+                   "ghosts. With --results, the stored trials' own")
+
+
+def _perception(args):
+    """The --perception given, checked before any trial runs (None: the plan's default)."""
+    if args.perception is None:
+        return None
+    from ovruf.perception.registry import check_perception
+
+    return check_perception(args.perception, "--perception")
 
 
 def _check_numbers(args) -> tuple[int, int]:
@@ -106,6 +131,11 @@ def stored_logs(results: str | Path, seed: int, labels: list[str] | None) -> lis
 
     Read-only: a record cut short at the end of the file is skipped, never repaired here.
     """
+    return [log for log, _ in _stored(results, seed, labels)]
+
+
+def _stored(results: str | Path, seed: int, labels: list[str] | None) -> list[tuple[str, dict]]:
+    """stored_logs' paths, each with its record."""
     from ovruf.engine.rundir import read_records
     from ovruf.trial.logfiles import log_file
 
@@ -113,7 +143,7 @@ def stored_logs(results: str | Path, seed: int, labels: list[str] | None) -> lis
     jsonl = results / "trials.jsonl"
     if not jsonl.is_file():
         raise UserError(f"--results {results}: no trials.jsonl there")
-    found: dict[str, str] = {}
+    found: dict[str, tuple[str, dict]] = {}
     for rec in read_records(jsonl, repair=False):
         if rec["seed"] != seed:
             continue
@@ -121,7 +151,7 @@ def stored_logs(results: str | Path, seed: int, labels: list[str] | None) -> lis
         if not log:
             raise UserError(f"{jsonl}: the record of {rec['method']} for seed {seed} has no log "
                             "(run `ovruf trials` with logs kept)")
-        found.setdefault(rec["method"], str(log_file(rec, results)))
+        found.setdefault(rec["method"], (str(log_file(rec, results)), rec))
     if not found:
         raise UserError(f"{jsonl}: no trials with seed {seed}")
     if labels is None:
@@ -147,32 +177,44 @@ def run(args) -> int:
             given = [flag for flag, value in (
                 ("--protocol", args.protocol), ("--scenario", args.scenario), ("--opponents", args.opponents),
                 ("--opponent-motion", args.opponent_motion), ("--opponent-behavior", args.opponent_behavior),
-                ("--timestep", args.timestep)) if value not in (None, False)]
+                ("--timestep", args.timestep), ("--perception", args.perception))
+                if value not in (None, False)]
             if given:
                 raise UserError(f"--results replays stored trials: {', '.join(given)} "
                                 f"{'does' if len(given) == 1 else 'do'} not apply (--seed picks the trials)")
             labels = [m.label for m in _methods(args)] if args.methods else None
-            logs = stored_logs(args.results, args.seed or 0, labels)
+            stored = _stored(args.results, args.seed or 0, labels)
         else:
-            logs = _simulate(args, robot, tmp, progress)
-        logs = [render.TrialLog.load(x) for x in logs]
+            stored = _simulate(args, robot, tmp, progress)
+        logs = [_seen_by(render.TrialLog.load(log), record) for log, record in stored]
         world = render.world_for_logs(logs, **(robot or {}))
         info = render.render_comparison(logs, out, fps=args.fps, panel=panel, duration=args.duration,
-                                        crf=args.crf, progress=progress, world=world, poster=args.poster)
+                                        crf=args.crf, progress=progress, world=world, poster=args.poster,
+                                        ghosts=not args.no_ghosts)
     w, h = info["size"]
     print(f"{out}: {info['frames']} frames, {w}x{h}, {args.fps:g} fps", file=sys.stderr)
     print(out)
     return 0
 
 
-def _simulate(args, robot, tmp: str, progress: bool) -> list[str]:
+def _seen_by(log, record: dict):
+    """The log, its meta naming the record's perception where the meta does not (the panel says it)."""
+    seen = record.get("perception")
+    if not seen or "perception" in log.meta:
+        return log
+    import dataclasses
+
+    return dataclasses.replace(log, meta={**log.meta, "perception": seen})
+
+
+def _simulate(args, robot, tmp: str, progress: bool) -> list[tuple[str, dict]]:
     from ovruf.engine.batch import run_trials
     from ovruf.util.terminal import progress_bar
 
     # the trials' plan as `ovruf trials` would make it for this one seed: the same scene, behaviour
     # and timestep checks and messages
     the_plan, _ = scene_plan(args, _methods(args), opponent_behavior=args.opponent_behavior,
-                             timestep=args.timestep, **(robot or {}))
+                             timestep=args.timestep, perception=_perception(args), **(robot or {}))
     specs = the_plan.specs("--opponents")
     with progress_bar(progress, total=len(specs), desc="trials", unit="trial", leave=False) as bar:
         try:
@@ -180,4 +222,4 @@ def _simulate(args, robot, tmp: str, progress: bool) -> list[str]:
                                  progress=bar.update)
         except ValueError as exc:
             raise UserError(f"render: {exc}") from None
-    return [r["log"] for r in records]
+    return [(r["log"], r) for r in records]
