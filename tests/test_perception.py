@@ -24,7 +24,7 @@ def _run(tmp_path, perception, seeds=(0,), method="ovruf", **kw):
     """The records and the logs of one method's trials on `seeds` under `perception`."""
     specs = [TrialSpec(Method(method), s, perception=perception) for s in seeds]
     records = run_trials(specs, threads=kw.pop("threads", 1), log_dir=tmp_path, **kw)
-    logs = [dict(np.load(tmp_path / f"{method}_{s}.npz")) for s in seeds]
+    logs = [dict(np.load(r["log"])) for r in records]
     return records, logs
 
 

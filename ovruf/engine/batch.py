@@ -255,7 +255,8 @@ class _BatchRunner:
         log, record = self.task.record(trial, job["log"], job["outcome"], job["warning"], job["n"])
         if self.log_dir is not None:
             spec = self.specs[trial]
-            log_path = self.log_dir / log_name(_label(spec.method), spec.seed, spec.opponent_behavior)
+            log_path = self.log_dir / log_name(_label(spec.method), spec.seed, spec.opponent_behavior,
+                                                 spec.perception.label)
             write_log(log_path, log)
             record["log"] = str(log_path)
         return record

@@ -16,16 +16,24 @@ def safe(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._=+-]", "_", text)
 
 
-def log_name(label: str, seed: int, behavior: str = "scripted") -> str:
-    """A trial's log file name, one per (label, seed, opponent behaviour): the label as a file name
-    and, where that had to change a character, a short hash of the label itself, so that labels such
-    as "a/b" and "a b" (both "a_b") never share a file; a behaviour other than scripted follows the
-    seed ("ovruf_3.pursue.npz"), so that one directory can hold a seed under several behaviours."""
-    name = safe(label)
-    if name != label:
-        name += "-" + hashlib.sha256(label.encode("utf-8")).hexdigest()[:8]
+def _unique(text: str) -> str:
+    """text as a file name and, where that had to change a character, a short hash of text itself,
+    so that labels such as "a/b" and "a b" (both "a_b") never share a file."""
+    name = safe(text)
+    if name != text:
+        name += "-" + hashlib.sha256(text.encode("utf-8")).hexdigest()[:8]
+    return name
+
+
+def log_name(label: str, seed: int, behavior: str = "scripted", perception: str = "none") -> str:
+    """A trial's log file name, one per (label, seed, opponent behaviour, perception): the label as
+    a file name (_unique); a behaviour other than scripted follows the seed ("ovruf_3.pursue.npz"),
+    and then a perception other than none ("ovruf_3.realistic.npz", "ovruf_3.pursue.realistic_delay
+    =0.1-<hash>.npz"), so that one directory can hold a seed under several of each."""
     tail = "" if behavior == "scripted" else f".{safe(behavior)}"
-    return f"{name}_{int(seed)}{tail}.npz"
+    if perception != "none":
+        tail += f".{_unique(perception)}"
+    return f"{_unique(label)}_{int(seed)}{tail}.npz"
 
 
 def log_file(record: dict, run_dir: str | Path) -> Path | None:
