@@ -16,6 +16,7 @@ nav:
   - Tutorial: tutorial.md
   - Methods: methods.md
   - Protocol: protocol.md
+  - Perception: perception.md
   - Robots: robots.md
   - Plugins: plugins.md
   - Python API: api.md
