@@ -140,7 +140,7 @@ def write_csv(table: list[dict], path) -> None:
         w = csv.DictWriter(fh, COLUMNS, lineterminator="\n")
         w.writeheader()
         for r in table:
-            w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
 
 
 def heatmap(table: list[dict], path, seeds: int, isolate: bool = False) -> None:
