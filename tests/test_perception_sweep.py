@@ -77,3 +77,16 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, flag, value, message
     assert perception_sweep.main(args) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and message in err, err
+
+
+def test_two_methods_in_one_batch_under_a_perception_each_get_the_records_they_get_alone():
+    """Every cell of the sweep batches its methods together; uvf and orca run outside the compiled
+    kernel, so their batch splits by method on the seen state."""
+    from ovruf.engine.batch import TrialSpec, run_trials
+    from ovruf.navigation import Method
+
+    specs = [TrialSpec(Method(name), 3, perception="realistic:delay=0.02") for name in ("uvf", "orca")]
+    together = run_trials(specs, threads=1)
+    alone = [run_trials([spec], threads=1)[0] for spec in specs]
+    assert [r["method"] for r in together] == ["uvf", "orca"]
+    assert together == alone
