@@ -117,13 +117,15 @@ def run_trials(
     records: list[dict | None] = [None] * len(specs)
     # one Batch per opponent count (a world each), opponent behaviour (a task's opponents part) and
     # perception (its stage)
-    groups: dict[tuple[int, str, str], list[int]] = {}
+    groups: dict[tuple[int, str, str, str], list[int]] = {}
     for i, spec in enumerate(specs):
-        groups.setdefault((spec.n_opponents, spec.opponent_behavior, spec.perception.label), []).append(i)
+        seen = spec.perception  # by its parameters too: a label is the user's to choose
+        groups.setdefault((spec.n_opponents, spec.opponent_behavior, seen.label, repr(seen.params)),
+                          []).append(i)
     worlds: dict[int, World] = {}
     # MuJoCo's console and file log off: every warning is counted per trial and named in its record
     with mjlog.quiet():
-        for (k, _, _), indices in sorted(groups.items()):
+        for (k, *_), indices in sorted(groups.items()):
             if k not in worlds:
                 worlds[k] = _build_world(robot, k)
             world = worlds[k]
