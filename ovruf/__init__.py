@@ -6,12 +6,13 @@ Trials from Python, the code path of `ovruf trials` (README, "From Python"):
     study = ovruf.sweep("runners/sweep_weights.toml", out="results/sweep")   # `ovruf sweep`'s
     paper = ovruf.reproduce(out="results/reproduce", trials=20)             # `ovruf reproduce`'s
 
-A user's method, outcome, opponent behavior, robot or scene is a registration, not an edit
+A user's method, outcome, opponent behavior, perception, robot or scene is a registration, not an edit
 (docs/internals.md); every kind has one shape, register_x(name, factory, *, summary="", replace=False, ...):
 
     ovruf.register_method(name, factory, params=None)     # a navigation method
     ovruf.register_outcome(name, rule, colour=(r, g, b))  # a way a trial ends
     ovruf.register_behavior(name, factory)                # what the opponents do
+    ovruf.register_perception(name, factory, params)      # what the methods see (a sensor model)
     ovruf.register_robot(name, file)                      # a robot's MJCF, as --robot NAME
     ovruf.register_scene(name, factory)                   # a named scene, as --scenario NAME
 """
@@ -34,7 +35,8 @@ from ovruf.errors import UserError  # noqa: E402
 # in the navigation package and pyrvo, which scenes, robots and the controller do without.
 _LAZY = {"register_method": "ovruf.navigation.registry", "register_behavior": "ovruf.opponents.behaviors",
          "register_outcome": "ovruf.trial.outcomes", "register_robot": "ovruf.sim.robots",
-         "register_scene": "ovruf.scenes.named",
+         "register_scene": "ovruf.scenes.named", "register_perception": "ovruf.perception.registry",
+         "Perception": "ovruf.perception.registry",
          "run": "ovruf.api", "sweep": "ovruf.api", "reproduce": "ovruf.api", "Results": "ovruf.api",
          "Method": "ovruf.navigation.registry"}
 
@@ -45,5 +47,6 @@ def __getattr__(name):
     raise AttributeError(f"module 'ovruf' has no attribute {name!r}")
 
 
-__all__ = ["__version__", "run", "sweep", "reproduce", "Results", "Method", "UserError", "register_method",
-           "register_outcome", "register_behavior", "register_robot", "register_scene"]
+__all__ = ["__version__", "run", "sweep", "reproduce", "Results", "Method", "Perception", "UserError",
+           "register_method", "register_outcome", "register_behavior", "register_perception",
+           "register_robot", "register_scene"]

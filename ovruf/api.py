@@ -59,8 +59,8 @@ def _check_common(out, resume, logs, progress, backend, address, plugins, out_re
 
 
 def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, opponent_behavior="scripted", *,
-        opponent_motion=None, timestep=None, left_wheel=None, right_wheel=None, body=None, out=None,
-        resume: bool = False, logs: bool = True,
+        opponent_motion=None, perception=None, timestep=None, left_wheel=None, right_wheel=None, body=None,
+        out=None, resume: bool = False, logs: bool = True,
         backend: str = "local", address: str | None = None, threads: int | None = None,
         retries: int | None = None, progress: bool = False, plugins: Sequence[str] = ()) -> Results:
     """Run trials of navigation methods, as `ovruf trials` does, and return their Results.
@@ -76,6 +76,9 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
             brings its own opponents (an `opponents` other than 3 or its count is refused).
         opponents: opponents in each protocol scene. opponent_behavior: what they do (scripted,
             pursue, orca, or a registered behaviour). opponent_motion: "aimed" (default) or "random".
+        perception: what the methods see: "none" (the exact state), "friendly", "realistic", a
+            registered perception, "NAME:key=value,..." or a Perception; None (the default): a fixed
+            scenario's own, else none.
         timestep: the physics step in seconds (default 0.002); it must divide the 10 ms control period.
         out: a directory for trials.jsonl, run.json, logs (unless logs=False) and the report; None
             (the default) writes nothing. resume: keep out's records and run only the missing trials.
@@ -99,17 +102,17 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
                     opponent_behavior=None if fixed and opponent_behavior == DEFAULT_BEHAVIOR
                     else opponent_behavior,
                     opponent_motion=opponent_motion, timestep=timestep, left_wheel=left_wheel,
-                    right_wheel=right_wheel, body=body)
+                    right_wheel=right_wheel, body=body, perception=perception)
     results, _, _ = execute(the_plan, _trials_report, out=out, resume=resume, logs=logs, backend=backend,
                             address=address, threads=threads, retries=retries, progress=progress,
                             force_progress=progress, command="run", command_line="ovruf.run(...) from Python")
     return results
 
 
-def sweep(study, out, *, robot=None, opponent_motion=None, opponent_behavior=None, timestep=None,
-          resume: bool = False, logs: bool = False, backend: str = "local", address: str | None = None,
-          threads: int | None = None, retries: int | None = None, progress: bool = False,
-          plugins: Sequence[str] = ()) -> SweepResults:
+def sweep(study, out, *, robot=None, opponent_motion=None, opponent_behavior=None, perception=None,
+          timestep=None, resume: bool = False, logs: bool = False, backend: str = "local",
+          address: str | None = None, threads: int | None = None, retries: int | None = None,
+          progress: bool = False, plugins: Sequence[str] = ()) -> SweepResults:
     """Run a parameter study, as `ovruf sweep` does, and return its results.
 
     Args:
@@ -117,7 +120,7 @@ def sweep(study, out, *, robot=None, opponent_motion=None, opponent_behavior=Non
         out: the directory for sweep.jsonl, run.json, summary.md, summary.csv, heatmap.png and, with a
             [holdout] table, holdout.jsonl and tuned_METHOD.json (required: a sweep always writes).
         robot: a bundled robot's name or an MJCF file; None: the default robot.
-        opponent_motion, opponent_behavior, timestep: win over the study's keys, where given.
+        opponent_motion, opponent_behavior, perception, timestep: win over the study's keys, where given.
         resume: keep out's records and run only the missing trials. logs: keep each trial's log.
         backend, address, threads, retries, progress, plugins: as ovruf.run takes them.
 
@@ -140,7 +143,7 @@ def sweep(study, out, *, robot=None, opponent_motion=None, opponent_behavior=Non
         if study is None:
             raise UserError("study: required: a sweep file (str or Path) or a dict")
         the_sweep, config = load_sweep(study), study
-    the_sweep = with_overrides(the_sweep, opponent_motion, opponent_behavior, timestep)
+    the_sweep = with_overrides(the_sweep, opponent_motion, opponent_behavior, timestep, perception=perception)
     return run_sweep(the_sweep, out, write_summary, config=config,
                      robot=None if robot is None else str(robot), resume=resume, logs=logs, backend=backend,
                      address=address, threads=threads, retries=retries, progress=progress,
@@ -149,10 +152,10 @@ def sweep(study, out, *, robot=None, opponent_motion=None, opponent_behavior=Non
 
 def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, left_wheel=None,
               right_wheel=None, body=None, timestep=None, opponent_motion: str = "both",
-              opponent_behavior: str = "all", reactive_trials: int = REACTIVE_TRIALS, retune: bool = False,
-              resume: bool = False, logs: bool = True, backend: str = "local", address: str | None = None,
-              threads: int | None = None, retries: int | None = None, progress: bool = False,
-              plugins: Sequence[str] = ()) -> ReproduceResults:
+              opponent_behavior: str = "all", perception=None, reactive_trials: int = REACTIVE_TRIALS,
+              retune: bool = False, resume: bool = False, logs: bool = True, backend: str = "local",
+              address: str | None = None, threads: int | None = None, retries: int | None = None,
+              progress: bool = False, plugins: Sequence[str] = ()) -> ReproduceResults:
     """Run the paper's experiment, as `ovruf reproduce` does, and return its results.
 
     Args:
@@ -165,6 +168,7 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
         opponent_behavior: "all" (the default: scripted for the tables and claims, and a table of
             every method under pursue and orca on the first `reactive_trials` seeds, in out/pursue and
             out/orca) or one behaviour for everything.
+        perception: what the methods of the experiment's runs see, as ovruf.run takes it (None: none).
         retune: run the committed study again (about 10,000 trials) into out/retune and use its
             weights.
         resume, logs, backend, address, threads, retries, progress, plugins: as ovruf.run takes them.
@@ -186,7 +190,7 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
     if seed < 0:
         raise UserError(f"seed: must be >= 0, got {quote(seed)}")
     base = plan(reproduce_methods(), range(seed, seed + trials), robot=robot, left_wheel=left_wheel,
-                right_wheel=right_wheel, body=body, timestep=timestep)
+                right_wheel=right_wheel, body=body, timestep=timestep, perception=perception)
     return run_reproduce(base, out, opponent_motion=opponent_motion, opponent_behavior=opponent_behavior,
                          reactive_trials=reactive_trials, retune=retune, resume=resume, logs=logs,
                          backend=backend, address=address, threads=threads, retries=retries,

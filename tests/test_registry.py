@@ -1,5 +1,5 @@
-"""Every extension point is one registry shape: methods, outcomes, opponent behaviors, robots and
-scenes take a user's entry from a plugin file and from an installed package's entry point, and keep
+"""Every extension point is one registry shape: methods, outcomes, opponent behaviors, perceptions,
+robots and scenes take a user's entry from a plugin file and from an installed package's entry point, and keep
 the same name rule, replace policy, unknown-name message and snapshot/restore."""
 
 import json
@@ -13,6 +13,7 @@ import pytest
 import ovruf
 from ovruf.navigation.registry import METHODS, method_info
 from ovruf.opponents.behaviors import BEHAVIORS, behavior_info
+from ovruf.perception.registry import PERCEPTIONS, perception_info
 from ovruf.scenes.files import load_scenario
 from ovruf.scenes.model import Scenario
 from ovruf.scenes.named import NAMED_SCENARIOS
@@ -40,6 +41,10 @@ def _behavior(name, *a, **kw):
     return ovruf.register_behavior(name, lambda setup: BEHAVIORS["scripted"].factory(setup), *a, **kw)
 
 
+def _perception(name, *a, **kw):
+    return ovruf.register_perception(name, lambda params, setup: None, None, *a, **kw)
+
+
 def _robot(name, *a, **kw):
     return ovruf.register_robot(name, model_path("robots/vss/vss.xml"), *a, **kw)
 
@@ -53,6 +58,7 @@ KINDS = {
     "method": (METHODS, _method, "ovruf"),
     "outcome": (outcomes.REGISTRY, _outcome, "success"),
     "behavior": (BEHAVIORS, _behavior, "scripted"),
+    "perception": (PERCEPTIONS, _perception, "realistic"),
     "robot": (ROBOTS, _robot, "vss"),
     "scene": (NAMED_SCENARIOS, _scene_entry, "crossing"),
 }
@@ -120,6 +126,22 @@ class Still:
         return state.O.copy(), np.zeros_like(state.O)
 
 
+class Blind:
+    """What the methods see: the opponents where they are, never their velocities."""
+
+    def __init__(self, params, setup):
+        pass
+
+    def initialize_episode(self, slots, start, seeds):
+        pass
+
+    def see(self, state):
+        from ovruf.navigation.obs import State
+
+        return State(state.H, state.theta, state.omega, state.Vr, state.T, state.O, 0.0 * state.Vo,
+                     state.ids, state.dt, state.k)
+
+
 def wall_scene():
     return Scenario((-2.0, 0.0), (2.0, 0.0), (OpponentPath((0.0, 0.0), (Segment(1.0, (0.0, 0.0)),)),),
                     "{prefix}-scene")
@@ -136,6 +158,10 @@ def register_outcome():
 
 def register_behavior():
     ovruf.register_behavior("{prefix}-behavior", Still, summary="opponents that stand")
+
+
+def register_perception():
+    ovruf.register_perception("{prefix}-perception", Blind, summary="no velocities")
 
 
 def register_robot():
@@ -161,6 +187,7 @@ def test_a_plugin_file_registers_every_kind(tmp_path):
         assert method_info("file-method").source == str(path)
         assert outcomes.get("file-outcome").priority == 60
         assert behavior_info("file-behavior").source == str(path)
+        assert perception_info("file-perception").source == str(path)
         assert resolve_robot("file-robot") == (model_path("robots/vss/vss.xml"), "file-robot")
         assert load_scenario("file-scene").name == "file-scene"
         for kind, (registry, _, _) in KINDS.items():
@@ -170,12 +197,12 @@ def test_a_plugin_file_registers_every_kind(tmp_path):
     # the command line: one trial that names each kind, its outcome the plugin's
     out = tmp_path / "run"
     done = _ovruf("trials", "--plugin", path, "--methods", "file-method", "--robot", "file-robot",
-                  "--scenario", "file-scene", "--opponent-behavior", "file-behavior", "--trials", "1",
-                  "--out", out)
+                  "--scenario", "file-scene", "--opponent-behavior", "file-behavior", "--perception",
+                  "file-perception", "--trials", "1", "--out", out)
     assert done.returncode == 0, done.stderr
     (record,) = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
-    assert (record["method"], record["outcome"], record["scenario"]) == ("file-method", "file-outcome",
-                                                                         "file-scene")
+    assert (record["method"], record["outcome"], record["scenario"], record["perception"]) == (
+        "file-method", "file-outcome", "file-scene", "file-perception")
 
 
 @pytest.fixture(scope="module")
@@ -212,6 +239,8 @@ LOOKUPS = {
     "method": "from ovruf.navigation import method_info as f; print(f('pkg-method').name)",
     "outcome": "from ovruf.trial.outcomes import get as f; print(f('pkg-outcome').name)",
     "behavior": "from ovruf.opponents.behaviors import behavior_info as f; print(f('pkg-behavior').name)",
+    "perception": ("from ovruf.perception.registry import perception_info as f; "
+                   "print(f('pkg-perception').name)"),
     "robot": "from ovruf.sim.robot import resolve_robot as f; print(f('pkg-robot')[1])",
     "scene": "from ovruf.scenes.files import load_scenario as f; print(f('pkg-scene').name)",
 }
@@ -221,7 +250,8 @@ def test_an_installed_package_registers_every_kind_through_its_own_group(install
     # a library user loads nothing: the first lookup of an unknown name loads that kind's group, and
     # only that one (the other kinds' entries are not registered yet)
     checks = "; ".join(f"from ovruf.util.registry import registries as R; import ovruf.{m}" for m in (
-        "navigation", "trial.outcomes", "opponents.behaviors", "sim.robots", "scenes.named"))
+        "navigation", "trial.outcomes", "opponents.behaviors", "perception.registry", "sim.robots",
+        "scenes.named"))
     for kind, code in LOOKUPS.items():
         others = [k for k in KINDS if k != kind]
         probe = (f"{checks}; {code}; print(sorted(r.kind for r in R() if any(n.startswith('pkg-') "
@@ -239,8 +269,9 @@ def test_an_installed_package_registers_every_kind_through_its_own_group(install
     assert done.returncode == 0 and "pkg-robot" in [r["name"] for r in json.loads(done.stdout)], done.stderr
     out = tmp_path / "run"
     done = _ovruf("trials", "--methods", "pkg-method", "--robot", "pkg-robot", "--scenario", "pkg-scene",
-                  "--opponent-behavior", "pkg-behavior", "--trials", "1", "--out", out, env=installed_kinds)
+                  "--opponent-behavior", "pkg-behavior", "--perception", "pkg-perception", "--trials", "1",
+                  "--out", out, env=installed_kinds)
     assert done.returncode == 0, done.stderr
     (record,) = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
-    assert (record["method"], record["outcome"], record["scenario"]) == ("pkg-method", "pkg-outcome",
-                                                                         "pkg-scene")
+    assert (record["method"], record["outcome"], record["scenario"], record["perception"]) == (
+        "pkg-method", "pkg-outcome", "pkg-scene", "pkg-perception")

@@ -4,6 +4,7 @@ the lines printed after a run. The commands import this module, never one anothe
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shlex
 import sys
@@ -17,6 +18,8 @@ from ovruf.engine.results import Results
 from ovruf.errors import UserError, quote
 from ovruf.navigation import METHODS, Method, parse_method
 from ovruf.opponents.behaviors import check_behavior
+from ovruf.perception.params import PerceptionParams
+from ovruf.perception.registry import PERCEPTIONS
 from ovruf.scenes.draw import check_motion
 from ovruf.sim.assets import is_robot_name
 from ovruf.study import tuned as tuned_study
@@ -27,8 +30,8 @@ from ovruf.util.files import read_toml
 from ovruf.util.plugins import is_file_ref, load_plugin
 from ovruf.util.terminal import add_progress_flag
 
-CONFIG_KEYS = ("trials", "seed", "opponents", "opponent_motion", "opponent_behavior", "scenario", "robot",
-               "left_wheel", "right_wheel", "body", "timestep", "plugins", "methods")
+CONFIG_KEYS = ("trials", "seed", "opponents", "opponent_motion", "opponent_behavior", "perception",
+               "scenario", "robot", "left_wheel", "right_wheel", "body", "timestep", "plugins", "methods")
 METHOD_KEYS = ("method", "params")
 
 
@@ -43,6 +46,23 @@ def add_behavior_flag(p, default=None, extra: str = "") -> None:
                    help="what the opponents do: scripted (follow the scene's paths; default), pursue (head "
                    "for the robot), orca (walk to goals of their own, avoiding each other and the robot), "
                    f"or a plugin's (ovruf.register_behavior); see docs/protocol.md{extra}")
+
+
+def perception_help() -> str:
+    """--perception's help: the perceptions registered now (a --plugin's are loaded after the parser is
+    built) and the built-in camera's keys with their units."""
+    keys = ", ".join(f"{f.name}" + (f" ({f.metadata['unit']})" if f.metadata.get("unit") else "")
+                     for f in dataclasses.fields(PerceptionParams))
+    return (f"what the methods see: {', '.join(PERCEPTIONS)} (none, the exact state, is the default; "
+            "friendly and realistic are a 60 Hz overhead camera, late, noisy and incomplete), or a "
+            "plugin's (ovruf.register_perception). NAME:key=value,... sets a camera's keys: "
+            f"{keys}; e.g. realistic:delay=0.08,estimator=regression; see docs/protocol.md, \"Perception\"")
+
+
+def add_perception_flag(p, extra: str = "") -> None:
+    """--perception: what the methods see (ovruf.perception), a trial's axis as the behaviour is."""
+    p.add_argument("--perception", default=None, metavar="NAME[:key=value,...]",
+                   help=perception_help() + extra)
 
 
 def add_timestep_flag(p, extra: str = "") -> None:
@@ -105,8 +125,8 @@ def read_config(path: str) -> tuple[dict, list | None]:
             if isinstance(v, bool) or not isinstance(v, int):
                 raise UserError(f"{path}: {key}: expected an integer, got {quote(v)}")
             settings[key] = v
-    for key in ("opponent_motion", "opponent_behavior", "scenario", "robot", "left_wheel", "right_wheel",
-                "body"):
+    for key in ("opponent_motion", "opponent_behavior", "perception", "scenario", "robot", "left_wheel",
+                "right_wheel", "body"):
         if key in data:
             v = data[key]
             if not isinstance(v, str) or not v:
@@ -223,7 +243,8 @@ def make_plan(args, methods: list | None = None) -> Plan:
     the_plan = plan(methods, range(seed, seed + trials), robot=pick("robot"), scenario=scenario_ref,
                     opponents=pick("opponents"), opponent_behavior=pick("opponent_behavior"),
                     opponent_motion=pick("opponent_motion"), left_wheel=pick("left_wheel"),
-                    right_wheel=pick("right_wheel"), body=pick("body"), timestep=pick("timestep"), names=src)
+                    right_wheel=pick("right_wheel"), body=pick("body"), timestep=pick("timestep"),
+                    perception=pick("perception"), names=src)
     given = getattr(args, "seed", None) is not None or "seed" in settings
     check_fixed_seed(the_plan, src("seed") if given else None, src("scenario"))
     return the_plan

@@ -61,9 +61,7 @@ class Plan:
             "robot": self.robot,
             "timestep": self.timestep,
             # only where there is one: a run without perception keeps the manifest it always had
-            **({} if self.perception.exact else {"perception": {"label": self.perception.label,
-                                                                "name": self.perception.name,
-                                                                "params": self.perception.params_dict()}}),
+            **({} if self.perception.exact else {"perception": self.perception.manifest()}),
         }
 
     def specs(self, where: str = "opponents") -> list:
@@ -228,14 +226,16 @@ def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, o
         raise UserError(f"{name('seeds')}: {len(seeds)} seeds x {len(methods)} methods is more than "
                         f"{MAX_TRIALS:,} trials for one run; run it in parts")
 
+    scene_ref = None  # the scene's file or name, for messages about its keys
     if scenario is not None:
         ref = scenario
         scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+        scene_ref = ref if isinstance(ref, str | Path) else scenario.name
         if opponents is not None and opponents != scenario.n_opponents:
             raise UserError(f"{name('opponents')}: a fixed scenario ({name('scenario')}) sets its own "
                             f"opponents ({scenario.n_opponents}); give one or the other")
         opponents = scenario.n_opponents
-        where = f"{ref if isinstance(ref, str | Path) else scenario.name}: opponents"
+        where = f"{scene_ref}: opponents"
         if opponent_motion is not None:
             raise UserError(f"{name('opponent_motion')}: a fixed scenario ({name('scenario')}) moves its "
                             "opponents along its own paths; give one or the other")
@@ -260,8 +260,8 @@ def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, o
     timestep = DEFAULT_TIMESTEP if timestep is None else check_timestep(timestep, name("timestep"))
     if perception is not None:
         perception = check_perception(perception, name("perception"))
-    elif scenario is not None and getattr(scenario, "perception", None) is not None:
-        perception = check_perception(scenario.perception, f"{scenario.name}: perception")
+    elif scenario is not None and scenario.perception is not None:
+        perception = check_perception(scenario.perception, f"{scene_ref}: perception")
     else:
         perception = NONE
 

@@ -262,6 +262,42 @@ def check_record_value(jsonl: Path, key: str, value, what: str, resume: bool) ->
                             f"({what}: {rec[key]} there, {value} now); use another --out")
 
 
+def check_perception(out: Path, files, perception, resume: bool) -> None:
+    """On --resume, refuse a run directory seen through another perception: another perception is
+    another experiment, as another behaviour is. run.json names it only when it is not none (a run
+    of before perception existed resumes as none), and so does each record; the parameters decide,
+    not the words a perception was given in ("realistic" is "realistic:delay=0.045")."""
+    if not resume:
+        return
+    want = (perception.name, jsonable(perception.params_dict()))
+    path = out / "run.json"
+    if path.exists():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError, RecursionError):
+            old = None  # check_manifest names the problem
+        there = old.get("perception") if isinstance(old, dict) else None
+        if isinstance(old, dict) and _perception_of(there) != want:
+            label = there.get("label") if isinstance(there, dict) else there
+            raise UserError(f"--resume: the run in {out} saw through the perception "
+                            f"{json.dumps(label or 'none')}, this one {json.dumps(str(perception.label))}: "
+                            "another perception is another experiment; use another --out")
+    for jsonl in files:
+        for number, rec in enumerate(read_records(jsonl, repair=False), 1):
+            label = str(rec.get("perception", "none"))
+            name = perception.name if label == perception.label else label.partition(":")[0].strip()
+            if (name, rec.get("perception_params", {})) != want:
+                raise UserError(f"--resume: {jsonl}: line {number} is a record of another experiment "
+                                f"(perception: {label} there, {perception.label} now); use another --out")
+
+
+def _perception_of(entry) -> tuple:
+    """A run.json `perception` entry as (name, parameters); absent: none's."""
+    if entry is None:
+        return ("none", {})
+    return (entry.get("name"), entry.get("params")) if isinstance(entry, dict) else (entry, None)
+
+
 def _n_cases(name) -> int | None | bool:
     """The registered method's number of cases (MethodInfo.n_cases), False for a method this process
     does not know (a plugin's, not loaded for this run): its records' shares cannot be checked."""

@@ -24,6 +24,7 @@ from ovruf.engine.provenance import provenance
 from ovruf.engine.results import Results
 from ovruf.engine.rundir import (
     check_manifest,
+    check_perception,
     check_record_identity,
     check_record_value,
     experiment_identity,
@@ -35,6 +36,7 @@ from ovruf.engine.rundir import (
     unlock_out,
 )
 from ovruf.errors import UserError
+from ovruf.perception.registry import NONE
 from ovruf.trial.logfiles import relative_log
 from ovruf.util.terminal import progress_bar
 
@@ -83,9 +85,10 @@ class RunSession:
         return self.jsonl if name is None else self.out / name
 
     def check(self, manifest: dict, fixed: dict[str, str], table: str, provenance: dict | None,
-              method_of: Callable[[object], tuple], behavior: str, timestep: float) -> None:
+              method_of: Callable[[object], tuple], behavior: str, timestep: float,
+              perception=NONE) -> None:
         """On resume, every records file must hold records of this experiment alone (its identity,
-        opponent behaviour and physics step), and run.json must agree with `manifest`
+        opponent behaviour, physics step and perception), and run.json must agree with `manifest`
         (rundir.check_manifest: fixed, table, provenance, method_of); then run.json holds the union.
         Checked before run.json is written, so that records of another experiment never get this
         run's manifest. Nothing to check without a directory."""
@@ -97,6 +100,7 @@ class RunSession:
         for jsonl in files:
             check_record_value(jsonl, "opponent_behavior", behavior, "opponent behaviour", self.resume)
             check_record_value(jsonl, "timestep", timestep, "physics timestep", self.resume)
+        check_perception(self.out, files, perception, self.resume)
         check_manifest(self.out / "run.json", manifest, self.resume, fixed=fixed, table=table,
                        provenance=provenance, identity=self.identity, records=self.jsonl,
                        method_of=method_of)
@@ -190,7 +194,8 @@ def execute(the_plan: Plan, report: Callable | None, out=None, resume: bool = Fa
                                           opponent_behavior=the_plan.opponent_behavior,
                                           timestep=the_plan.timestep)},
                       table="methods", provenance=provenance(command_line, the_plan.seeds, len(specs)),
-                      method_of=_method_of, behavior=the_plan.opponent_behavior, timestep=the_plan.timestep)
+                      method_of=_method_of, behavior=the_plan.opponent_behavior, timestep=the_plan.timestep,
+                      perception=the_plan.perception)
         if the_plan.scenario is not None and len(the_plan.seeds) > 1:
             print(f"ovruf {command}: note: the fixed scene {the_plan.scenario.name!r} is the same for every "
                   "seed, and the physics is deterministic, so its trials repeat each other", file=sys.stderr)

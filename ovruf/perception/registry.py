@@ -128,6 +128,10 @@ class Perception:
     def params_dict(self) -> dict:
         return dataclasses.asdict(self.params)
 
+    def manifest(self) -> dict:
+        """What a run directory's run.json says of it (a resumed run must agree)."""
+        return {"label": self.label, "name": self.name, "params": self.params_dict()}
+
     def __str__(self) -> str:
         return str(self.label)
 

@@ -67,7 +67,7 @@ def _expect_list(value: object, where: str) -> list:
 
 
 def _parse(obj: object, source: str) -> Scenario:
-    top = _expect_keys(obj, "", ("start", "target"), ("opponents", "name", "opponent_behavior"))
+    top = _expect_keys(obj, "", ("start", "target"), ("opponents", "name", "opponent_behavior", "perception"))
     start = _expect_point(top["start"], "start")
     target = _expect_point(top["target"], "target")
     name = top.get("name", Path(source).stem)
@@ -92,7 +92,11 @@ def _parse(obj: object, source: str) -> Scenario:
     if behavior is not None and not (isinstance(behavior, str) and NAME.match(behavior)):
         raise ValueError(f"opponent_behavior: expected a behaviour's name (scripted, pursue, orca or a "
                          f"plugin's), got {json.dumps(behavior)}")
-    return Scenario(start, target, tuple(opponents), name, behavior)
+    perception = top.get("perception")
+    if perception is not None and not (isinstance(perception, str) and perception.strip()):
+        raise ValueError(f"perception: expected a perception such as \"realistic\" or "
+                         f"\"realistic:delay=0.08\", got {json.dumps(perception)}")
+    return Scenario(start, target, tuple(opponents), name, behavior, perception)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

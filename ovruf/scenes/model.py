@@ -73,13 +73,16 @@ class Scenario:
     """A whole scene. Validates itself: a ValueError names the entry, e.g. `opponents[1].start`.
 
     opponent_behavior: the opponent behavior the scene asks for (ovruf.opponents.behaviors; a scene file's
-    "opponent_behavior"), None for the default; a flag or an experiment file wins over it."""
+    "opponent_behavior"), None for the default; a flag or an experiment file wins over it. perception:
+    what the methods see, as --perception takes it ("realistic", "realistic:delay=0.08"; a scene file's
+    "perception", checked against the registry when a run is planned), None for the default (none)."""
 
     start: tuple[float, float]
     target: tuple[float, float]
     opponents: tuple[OpponentPath, ...] = ()
     name: str = "custom"
     opponent_behavior: str | None = None
+    perception: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _pair(self.start, "start"))
@@ -92,6 +95,10 @@ class Scenario:
         b = self.opponent_behavior
         if b is not None and not (isinstance(b, str) and NAME.match(b)):
             raise ValueError(f"opponent_behavior: expected a behaviour's name or None, got {quote(b)}")
+        seen = self.perception
+        if seen is not None and not (isinstance(seen, str) and seen.strip() and seen.isprintable()):
+            raise ValueError(f"perception: expected a perception such as 'realistic' or None, "
+                             f"got {quote(seen)}")
 
     @property
     def n_opponents(self) -> int:
@@ -160,6 +167,7 @@ class Scenario:
                 for o in self.opponents
             ],
             **({} if self.opponent_behavior is None else {"opponent_behavior": self.opponent_behavior}),
+            **({} if self.perception is None else {"perception": self.perception}),
         }
 
 

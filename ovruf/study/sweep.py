@@ -24,7 +24,9 @@ A sweep file (see `runners/sweep_*.toml`):
 
 `opponent_motion = "random"` (default "aimed") draws the protocol opponents' headings at random
 (docs/protocol.md). `opponent_behavior = "pursue"` (default "scripted", or a fixed scenario's own)
-says what the opponents do (ovruf.opponents.behaviors).
+says what the opponents do (ovruf.opponents.behaviors), and `perception = "realistic"` (default
+"none", or a fixed scenario's own; "NAME:key=value,..." as --perception takes it) what the methods see
+(ovruf.perception).
 
 Each configuration becomes one `Method` whose label lists the swept parameters in full, for example
 `ovruf:weights=1/2/3/1`, which `ovruf trials --methods` accepts as it is. Every configuration runs on
@@ -46,6 +48,7 @@ from ovruf.errors import UserError, clip, quote
 from ovruf.navigation import METHODS, Method, parse_method
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.opponents.behaviors import check_behavior
+from ovruf.perception.registry import NONE, check_perception
 from ovruf.protocol import DEFAULT_TIMESTEP, check_timestep
 from ovruf.scenes.draw import MOTIONS, check_opponents, protocol_scenario
 from ovruf.scenes.files import load_scenario
@@ -58,8 +61,8 @@ from ovruf.util.jsonutil import jsonable
 # study into sweeps.
 MAX_CONFIGURATIONS = 10_000
 
-TOP_KEYS = ("method", "seeds", "opponents", "opponent_motion", "opponent_behavior", "timestep", "scenario",
-            "params", "grid", "random", "holdout")
+TOP_KEYS = ("method", "seeds", "opponents", "opponent_motion", "opponent_behavior", "perception", "timestep",
+            "scenario", "params", "grid", "random", "holdout")
 HOLDOUT_KEYS = ("seeds", "compare", "top")
 RANDOM_KEYS = ("n_samples", "seed")
 DISTRIBUTION_KEYS = ("low", "high", "log")
@@ -108,6 +111,7 @@ class Sweep:
     document: dict = field(default_factory=dict)  # the file as parsed: the study, to run again
     opponent_behavior: str = DEFAULT_BEHAVIOR  # what the opponents do (ovruf.opponents.behaviors)
     timestep: float = DEFAULT_TIMESTEP  # s, the physics step (control stays at 100 Hz)
+    perception: object = NONE  # what the methods see (ovruf.perception.registry.Perception)
 
     @property
     def seeds(self) -> range:
@@ -125,6 +129,8 @@ class Sweep:
             "timestep": self.timestep,
             "configurations": {c.label: c.method.params_dict() for c in self.configurations},
         }
+        if not self.perception.exact:  # a sweep without perception keeps the manifest it always had
+            manifest["perception"] = self.perception.manifest()
         if self.holdout is not None:
             h = self.holdout
             manifest["holdout"] = {"seeds": {"start": h.seed_start, "count": h.seed_count}, "top": h.top,
@@ -142,7 +148,8 @@ class Sweep:
         scenes = {seed: self.scenario if self.scenario is not None
                   else protocol_scenario(seed, n_opponents=self.opponents, motion=self.opponent_motion)
                   for seed in seeds}
-        return [TrialSpec(m, seed, scenes[seed], self.opponent_behavior) for m in methods for seed in seeds]
+        return [TrialSpec(m, seed, scenes[seed], self.opponent_behavior, self.perception)
+                for m in methods for seed in seeds]
 
 
 # ------------------------------------------------------------------------------------------ parsing
@@ -203,6 +210,12 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
         behavior = DEFAULT_BEHAVIOR
 
     timestep = check_timestep(doc.get("timestep", DEFAULT_TIMESTEP), f"{where}: timestep")
+    if "perception" in doc:
+        perception = check_perception(doc["perception"], f"{where}: perception")
+    elif scenario is not None and scenario.perception is not None:
+        perception = check_perception(scenario.perception, f"{where}: scenario: perception")
+    else:
+        perception = NONE
 
     fixed = doc.get("params", {})
     if not isinstance(fixed, dict):
@@ -275,7 +288,7 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
                  "hold out")
         holdout = _holdout(doc["holdout"], range(start, start + count), configurations, fail)
     return Sweep(where, name, int(start), int(count), int(opponents), scenario, mode, keys, grid,
-                 tuple(configurations), motion, holdout, jsonable(doc), behavior, timestep)
+                 tuple(configurations), motion, holdout, jsonable(doc), behavior, timestep, perception)
 
 
 def _holdout(table, training: range, configurations, fail) -> Holdout:

@@ -20,6 +20,7 @@ from ovruf.engine.rundir import check_record_methods, experiment_identity, later
 from ovruf.engine.session import RunSession
 from ovruf.errors import UserError
 from ovruf.opponents.behaviors import check_behavior
+from ovruf.perception.registry import check_perception
 from ovruf.protocol import check_timestep
 from ovruf.sim.robot import load_robot, robot_ref
 from ovruf.study.holdout import (
@@ -64,10 +65,10 @@ class SweepResults(Results):
 
 
 def with_overrides(sweep: Sweep, motion=None, behavior=None, timestep=None,
-                   names: Callable[[str], str] = lambda key: key) -> Sweep:
-    """The sweep with another opponent motion, behaviour or timestep, where given (not None): the
-    command's flags and the API's keywords win over the file's keys. names(key): the flag or keyword,
-    for messages."""
+                   names: Callable[[str], str] = lambda key: key, perception=None) -> Sweep:
+    """The sweep with another opponent motion, behaviour, timestep or perception, where given (not
+    None): the command's flags and the API's keywords win over the file's keys. names(key): the flag
+    or keyword, for messages."""
     if motion is not None:
         if sweep.scenario is not None:
             raise UserError(f"{names('opponent_motion')}: {sweep.path} runs the fixed scenario "
@@ -78,6 +79,8 @@ def with_overrides(sweep: Sweep, motion=None, behavior=None, timestep=None,
         sweep = dataclasses.replace(sweep, opponent_behavior=behavior)
     if timestep is not None:
         sweep = dataclasses.replace(sweep, timestep=check_timestep(timestep, names("timestep")))
+    if perception is not None:
+        sweep = dataclasses.replace(sweep, perception=check_perception(perception, names("perception")))
     return sweep
 
 
@@ -114,7 +117,7 @@ def run_sweep(sweep: Sweep, out, report: Callable, *, config=None, robot=None, r
                              "robot": "robot", **_fixed(out, sweep, resume)},
                       table="configurations", provenance=provenance(command_line, sweep.seeds, len(specs)),
                       method_of=lambda params: (sweep.method, params), behavior=sweep.opponent_behavior,
-                      timestep=sweep.timestep)
+                      timestep=sweep.timestep, perception=sweep.perception)
         if config is None:
             write_text(out / "sweep.json", json.dumps(sweep.document, indent=1) + "\n", "sweep")
         elif Path(config).resolve() != (out / "sweep.toml").resolve():

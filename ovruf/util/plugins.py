@@ -1,15 +1,17 @@
-"""Plugins: Python files or modules that register methods, outcomes, opponent behaviors, robots or scenes.
+"""Plugins: Python files or modules that register methods, outcomes, opponent behaviors, perceptions,
+robots or scenes.
 
     ovruf trials --plugin my_method.py --methods brake,ovruf       # a file: it need not be installed
     ovruf trials --plugin my_package.nav --methods brake            # an importable module
     pip install my-method-package                                   # an entry point: nothing to pass
 
 A plugin registers what it adds when it is loaded, through `ovruf.register_method`,
-`ovruf.register_outcome`, `ovruf.register_behavior`, `ovruf.register_robot` and
-`ovruf.register_scene`. Installed packages announce theirs in the entry-point group of each kind
-(GROUPS; in pyproject.toml: `[project.entry-points."ovruf.methods"] brake = "my_pkg"`); an entry point
-names a module, imported, or a function, imported and called with no arguments. A kind's registry
-loads its own group on the first lookup it would miss (ovruf.util.registry); the commands load them all.
+`ovruf.register_outcome`, `ovruf.register_behavior`, `ovruf.register_perception`,
+`ovruf.register_robot` and `ovruf.register_scene`. Installed packages announce theirs in the
+entry-point group of each kind (GROUPS; in pyproject.toml: `[project.entry-points."ovruf.methods"]
+brake = "my_pkg"`); an entry point names a module, imported, or a function, imported and called with
+no arguments. A kind's registry loads its own group on the first lookup it would miss
+(ovruf.util.registry); the commands load them all.
 
 A file is read once and run as a module of its own (named after its content, so that the same file
 gives the same module, and its classes pickle, in every process); `loaded()` lists what this
@@ -34,7 +36,8 @@ from ovruf.errors import UserError
 from ovruf.util.files import read_text
 
 # one entry-point group per registry kind (ovruf.util.registry), in the order load_entry_points() runs them
-GROUPS = ("ovruf.methods", "ovruf.outcomes", "ovruf.behaviors", "ovruf.robots", "ovruf.scenes")
+GROUPS = ("ovruf.methods", "ovruf.outcomes", "ovruf.behaviors", "ovruf.perceptions", "ovruf.robots",
+          "ovruf.scenes")
 
 
 @dataclass(frozen=True)

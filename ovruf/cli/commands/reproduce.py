@@ -8,7 +8,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from ovruf.cli.common import add_behavior_flag, add_run_arguments, make_plan, print_run, print_sweep
+from ovruf.cli.common import (
+    add_behavior_flag,
+    add_perception_flag,
+    add_run_arguments,
+    make_plan,
+    print_run,
+    print_sweep,
+)
 from ovruf.paper.reproduce import REACTIVE, REACTIVE_TRIALS
 
 
@@ -37,6 +44,7 @@ def register(subparsers) -> None:
     p.add_argument("--reactive-trials", type=int, default=REACTIVE_TRIALS, metavar="N",
                    help=f"seeds per method of the reactive-opponent table, the first N of the run's "
                    f"(default {REACTIVE_TRIALS}, at most --trials; 0 leaves the table out)")
+    add_perception_flag(p, ". Here the experiment's runs see through it (its base plan's perception)")
     # no --methods, --config, --opponents or --scenario here: make_plan takes absent ones as unset
     p.set_defaults(func=run)
 

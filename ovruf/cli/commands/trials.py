@@ -11,6 +11,8 @@ An experiment file (`--config FILE.toml`) holds what the flags hold, with a labe
     opponents = 3           # protocol scenes with this many opponents; or
     # opponent_motion = "random"   # their headings at random, not aimed at the start-target line
     # opponent_behavior = "pursue" # what the opponents do: scripted (their paths), pursue, orca
+    # perception = "realistic"     # what the methods see: none (exact; default), friendly, realistic,
+    #                              # or "realistic:delay=0.08" (--perception's keys)
     # scenario = "crossing" # one fixed scene: a name or a .json file (relative to this file)
     # robot = "vss"         # a bundled name (ovruf robots), or a file: "my_robot.xml" (relative to this file)
     # timestep = 0.002      # the physics step (s); it must divide the 10 ms control period
@@ -26,7 +28,7 @@ Flags given on the command line win over the file.
 from __future__ import annotations
 
 from ovruf.cli.commands.scene_flags import add_scene_flags
-from ovruf.cli.common import add_behavior_flag, add_run_arguments, make_plan, print_run
+from ovruf.cli.common import add_behavior_flag, add_perception_flag, add_run_arguments, make_plan, print_run
 from ovruf.engine.plan import Plan
 from ovruf.engine.session import execute as execute_plan
 from ovruf.report.summary import write_report
@@ -49,6 +51,7 @@ def register(subparsers) -> None:
     add_run_arguments(p, scene_flags=True)
     add_scene_flags(p, "trials")
     add_behavior_flag(p)
+    add_perception_flag(p, "; wins over the --config file's perception and the scene file's")
     p.set_defaults(func=run)
 
 
