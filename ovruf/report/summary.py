@@ -16,6 +16,7 @@ import numpy as np
 
 from ovruf.protocol import FIELD
 from ovruf.report.behaviors import behaviors_of, opponents_line
+from ovruf.report.perception import perception_markdown
 from ovruf.report.plotfit import fit
 from ovruf.study.aggregates import aggregate, all_columns, paired_tests, parse_case_names
 from ovruf.trial import outcomes as outcome_registry
@@ -313,6 +314,10 @@ def write_report(records: Sequence[dict], out_dir: str | Path, title: str = "Tri
              "success": out / "success.png", "trajectories": out / "trajectories.png"}
     write_csv(rows, paths["csv"])
     text = summary_markdown(rows, tests, title="All results" if head else title)
+    # what the methods saw, beside the outcomes it led to (nothing under none: its summary as before)
+    seen = perception_markdown(records, [r["method"] for r in rows])
+    if seen:
+        text = text.replace("\n## Case shares\n", seen + "\n## Case shares\n", 1)
     if head is None and records:  # a head says it in its own first paragraph
         text = text.replace("\n\n", f"\n\n{opponents_line(records)}\n\n", 1)
     if head is not None:

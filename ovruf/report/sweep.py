@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ovruf.report.perception import perception_markdown
 from ovruf.study.sweep import Sweep, label_value
 from ovruf.study.sweep_summary import paired_against_best, summarize, summary_columns
 from ovruf.util.atomic import atomic_path, write_text
@@ -32,7 +33,8 @@ def write_summary(sweep: Sweep, records, out_dir: str | Path, appendix: str = ""
     if sweep.mode == "grid" and len(sweep.keys) == 2 and rows:
         heatmap = out_dir / "heatmap.png"
         plot_heatmap(sweep, rows, heatmap)
-    write_text(out_dir / "summary.md", _markdown(sweep, rows, tests, heatmap) + appendix, "summary")
+    seen = perception_markdown(records, [r["method"] for r in rows])  # "" under none
+    write_text(out_dir / "summary.md", _markdown(sweep, rows, tests, heatmap) + seen + appendix, "summary")
     return rows
 
 
@@ -48,6 +50,8 @@ def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
     where = f"scenario `{sweep.scenario.name}`" if sweep.scenario is not None else (
         f"protocol scenes with {sweep.opponents} opponents ({sweep.opponent_motion} motion)")
     where += f", {sweep.opponent_behavior} opponents"
+    if not sweep.perception.exact:  # a sweep without perception keeps the summary it always had
+        where += f", the methods seeing through `{sweep.perception.label}`"
     seeds = f"{sweep.seed_start}..{sweep.seed_start + sweep.seed_count - 1}"
     lines = [
         f"# Sweep: `{sweep.method}` ({sweep.mode}, {len(sweep.configurations)} configurations)",

@@ -1,11 +1,13 @@
 """`ovruf methods`: every navigation method ovruf knows, with its summary, parameters and cases.
 
 The built-in six, those of installed plugins (the `ovruf.methods` entry points) and those of
-`--plugin FILE.py|MODULE`. `--json` prints the same as one JSON object, for scripts.
+`--plugin FILE.py|MODULE`, then the opponent behaviours and the perceptions, which are not methods.
+`--json` prints the methods alone as one JSON object, for scripts.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -78,8 +80,32 @@ def _behaviors_text() -> str:
     return "\n".join(lines)
 
 
+def _perceptions_text() -> str:
+    """The perceptions, which --perception takes, each with its keys and their defaults."""
+    from ovruf.perception.registry import PERCEPTIONS
+
+    lines = ["", "perceptions (--perception NAME[:key=value,...]; what the methods see):"]
+    for name, info in PERCEPTIONS.items():
+        where = "" if info.built_in else f"  [{info.source}]"
+        lines.append(f"  {name}: {info.summary or '(no summary)'}{where}")
+        keys = []
+        for f in dataclasses.fields(info.params_type):
+            unit = f.metadata.get("unit", "") if f.metadata else ""
+            keys.append(f"{f.name} = {_value(getattr(info.defaults, f.name))}" + (f" {unit}" if unit else ""))
+        row = ""
+        for key in keys:  # wrapped between keys, never inside one
+            if row and len(row) + len(key) > 92:
+                lines.append(f"      {row},")
+                row = ""
+            row = f"{row}, {key}" if row else key
+        if row:
+            lines.append(f"      {row}")
+    return "\n".join(lines)
+
+
 def run(args) -> int:
     methods = describe()
     # --json stays the methods alone: its keys are method names, which scripts iterate
-    print(json.dumps(methods, indent=1) if args.json else _text(methods) + _behaviors_text())
+    print(json.dumps(methods, indent=1) if args.json else _text(methods) + _behaviors_text()
+          + _perceptions_text())
     return 0
