@@ -196,7 +196,8 @@ def execute(the_plan: Plan, report: Callable | None, out=None, resume: bool = Fa
                       table="methods", provenance=provenance(command_line, the_plan.seeds, len(specs)),
                       method_of=_method_of, behavior=the_plan.opponent_behavior, timestep=the_plan.timestep,
                       perception=the_plan.perception)
-        if the_plan.scenario is not None and len(the_plan.seeds) > 1:
+        # a perception draws its noise from the seed: then a fixed scene's trials differ
+        if the_plan.scenario is not None and len(the_plan.seeds) > 1 and the_plan.perception.exact:
             print(f"ovruf {command}: note: the fixed scene {the_plan.scenario.name!r} is the same for every "
                   "seed, and the physics is deterministic, so its trials repeat each other", file=sys.stderr)
         records = session.run(specs, command, annotate)

@@ -2,7 +2,9 @@
 
 `field_grid` is the pure part (numbers only); `field_plot` draws one panel per method with matplotlib.
 The scene is frozen at time T: the opponents stand where `Scenario.opponent_states(T)` puts them and
-move with the velocity it gives, and the robot is imagined at rest at every grid point, facing +x.
+move with the velocity it gives, or, under a perception, where it shows them then (`seen`: positions
+and estimated velocities, with the true positions drawn as hollow circles), and the robot is
+imagined at rest at every grid point, facing +x.
 Only ORCA and UVF read the robot's velocity or yaw; the ring fields do not.
 """
 
@@ -49,6 +51,9 @@ class FieldGrid:
     # the method's own cases, ((number, name, rgb), ...); () for a method without cases: its arrows
     # are of one colour
     cases: tuple = ()
+    # under a perception, the opponents' true positions (K, 2) beside the seen ones (opp_pos); None
+    # where the method sees the exact state
+    true_pos: np.ndarray | None = None
 
 
 def check_window(window) -> tuple[float, float, float, float]:
@@ -87,8 +92,10 @@ def _method(method):
         raise UserError(f"--method {method}: {exc}") from None
 
 
-def field_grid(method, scenario, time: float, spacing: float = 0.125, window=None) -> FieldGrid:
-    """F and the case of `method` at every grid point, for the scene of `scenario` at `time` seconds.
+def field_grid(method, scenario, time: float, spacing: float = 0.125, window=None, seen=None) -> FieldGrid:
+    """F and the case of `method` at every grid point, for the scene of `scenario` at `time` seconds;
+    seen: the opponents' (positions, velocities) (K, 2) the method sees instead of the truth (a
+    perception's, ovruf.perception.snapshot), or None.
 
     One vectorised Navigator step serves the whole grid: each grid point is one "trial" of the batch.
     """
@@ -100,6 +107,11 @@ def field_grid(method, scenario, time: float, spacing: float = 0.125, window=Non
     pos, vel = scenario.opponent_states(float(time))
     pos = np.asarray(pos, dtype=float).reshape(-1, 2)
     vel = np.asarray(vel, dtype=float).reshape(-1, 2)
+    true_pos = None
+    if seen is not None:
+        true_pos = pos
+        pos = np.asarray(seen[0], dtype=float).reshape(pos.shape)
+        vel = np.asarray(seen[1], dtype=float).reshape(vel.shape)
     K = pos.shape[0]
     T = np.broadcast_to(np.asarray(scenario.target, dtype=float), (n, 2)).copy()
     O = np.broadcast_to(pos, (n, K, 2)).copy()
@@ -124,6 +136,7 @@ def field_grid(method, scenario, time: float, spacing: float = 0.125, window=Non
         R=R,
         rings=method.info.rings,
         cases=tuple((c, name, method.info.case_rgb[c]) for c, name in method.info.cases),
+        true_pos=true_pos,
     )
 
 
@@ -177,6 +190,8 @@ def draw_field(ax, g: FieldGrid, opponent_radius: float = 0.1):
             # Drawn as 1 s of motion, so its length reads in metres per second.
             ax.annotate("", xy=o + v, xytext=o, zorder=5,
                         arrowprops=dict(arrowstyle="-|>", color="crimson", lw=2.0, shrinkA=0, shrinkB=0))
+    for o in () if g.true_pos is None else g.true_pos:
+        ax.add_patch(Circle(o, opponent_radius, fill=False, ls=":", lw=1.4, ec="k", zorder=6))
     ax.plot(*g.target, marker="*", ms=16, mfc="gold", mec="k", zorder=5)
     x0, x1, y0, y1 = g.window
     ax.set_xlim(x0 - 0.05, x1 + 0.05)
@@ -212,6 +227,11 @@ def legend_handles(grids: list[FieldGrid]) -> list:
         handles.append(Line2D([], [], color=NO_CASES_RGB, lw=5,
                               label=f"{', '.join(plain)}: heading F, no cases"))
     handles.append(Line2D([], [], color="crimson", lw=2, label="opponent velocity (1 s of motion)"))
+    if any(g.true_pos is not None for g in grids):
+        handles += [Line2D([], [], color="0.15", marker="o", ms=9, lw=0,
+                           label="opponent, as the method sees it"),
+                    Line2D([], [], color="k", marker="o", ms=9, mfc="none", ls=":", lw=0,
+                           label="opponent, where it truly is")]
     if ringed:
         handles += [Line2D([], [], color="0.1", lw=1.2, label=_radius_label("r", ringed)),
                     Line2D([], [], color="0.25", lw=1.0, ls="--", label=_radius_label("R", ringed))]
@@ -230,8 +250,11 @@ def _radius_label(name: str, grids: list[FieldGrid]) -> str:
     return f"{name} = " + ", ".join(f"{v:g} m ({', '.join(labels)})" for v, labels in by_value.items())
 
 
-def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: int = 110, window=None):
-    """Write a PNG with one field panel per method, side by side. Returns (FieldGrids, Quivers)."""
+def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: int = 110, window=None,
+               seen=None, seen_by: str = ""):
+    """Write a PNG with one field panel per method, side by side. Returns (FieldGrids, Quivers).
+    seen, seen_by: the opponents as a perception shows them (field_grid's), and its words for the
+    title."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -242,7 +265,7 @@ def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: in
                         "give a name ending in one of them")
     if isinstance(methods, str):
         methods = [m for m in methods.split(",") if m]
-    grids = [field_grid(m, scenario, time, spacing=grid, window=window) for m in methods]
+    grids = [field_grid(m, scenario, time, spacing=grid, window=window, seen=seen) for m in methods]
     if not grids:
         raise UserError("--method: give at least one method")
     x0, x1, y0, y1 = grids[0].window
@@ -255,7 +278,8 @@ def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: in
         if i == 0:
             ax.set_ylabel("y (m)")
     name = scene_caption(getattr(scenario, "name", None)) or "scenario"
-    title = fig.suptitle(f"heading F over the field: {name} at t = {time:g} s (robot at rest at each arrow)")
+    title = fig.suptitle(f"heading F over the field: {name} at t = {time:g} s (robot at rest at each arrow)"
+                         + (f"; the opponents as {seen_by} shows them" if seen_by else ""))
     handles = legend_handles(grids)
     fit(fig, titles=[title, *(ax.title for ax in axes[0])], legends=[
         lambda ncols: fig.legend(handles=handles, loc="outside lower center", ncols=ncols, fontsize=8,

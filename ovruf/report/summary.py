@@ -63,11 +63,14 @@ def fixed_scenes(records: Sequence[dict]) -> dict[str, str]:
     """
     scenes: dict[str, set] = {}
     counts: dict[str, int] = {}
+    seeded = set()  # under a perception each seed draws what the method sees: its trials are no copies
     for r in records:
         scenes.setdefault(r["method"], set()).add(r.get("scenario"))
         counts[r["method"]] = counts.get(r["method"], 0) + 1
+        if r.get("perception") not in (None, "none"):
+            seeded.add(r["method"])
     # records without a scene name (written by hand, or by other tools) are taken as seeded
-    return {m: str(name) for m, s in scenes.items() if len(s) == 1 for name in s
+    return {m: str(name) for m, s in scenes.items() if len(s) == 1 and m not in seeded for name in s
             if name is not None and (counts[m] > 1 or not str(name).startswith("protocol:"))}
 
 

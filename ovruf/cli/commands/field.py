@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from ovruf.cli.commands.scene_flags import add_scene_flags, plan_scene, scene_plan
+from ovruf.cli.common import add_perception_flag
 from ovruf.errors import UserError
 
 
@@ -26,6 +27,10 @@ def register(subparsers) -> None:
     p.add_argument("--window", default=None, metavar="XMIN,XMAX,YMIN,YMAX",
                    help="show only this box of the field, in metres (default: the whole field); "
                    "write --window=-1.5,2.5,-1.25,1.25 when XMIN is negative")
+    add_perception_flag(p, ". Here: the field as the method computes it from what it sees at T in a "
+                        "trial of --seed (the camera's latest frame that has arrived and the estimated "
+                        "velocities; the robot's own pose plays no part, as it stands at every arrow), "
+                        "with the opponents' true positions drawn as dotted circles; T at most 20 s")
     p.add_argument("--out", default="field.png", help="output PNG (default field.png)")
     p.set_defaults(func=run)
 
@@ -50,8 +55,15 @@ def run(args) -> int:
             window = check_window([float(v) for v in str(args.window).split(",")])
         except ValueError as exc:
             raise UserError(f"--window {args.window}: {exc}") from None
-    the_plan, seed = scene_plan(args)
+    the_plan, seed = scene_plan(args, perception=args.perception)
     scenario = plan_scene(the_plan, seed)
-    field_plot(methods, scenario, args.time, args.out, grid=args.grid, window=window)
+    seen, seen_by = None, ""
+    if not the_plan.perception.exact:
+        from ovruf.perception.snapshot import seen_opponents
+
+        seen = seen_opponents(the_plan.perception, scenario, seed, args.time)
+        seen_by = f"{the_plan.perception.label} (seed {seed})"
+    field_plot(methods, scenario, args.time, args.out, grid=args.grid, window=window, seen=seen,
+               seen_by=seen_by)
     print(args.out)
     return 0

@@ -22,7 +22,8 @@ from ovruf.scenes.named import NAMED_SCENARIOS
 DEFAULT_SCENE = "crossing"  # render's and field's: the paper's Fig. 7
 FLAGS = {"scenario": "--scenario", "opponents": "--opponents", "opponent_motion": "--opponent-motion",
          "opponent_behavior": "--opponent-behavior", "timestep": "--timestep", "seeds": "--seed",
-         "robot": "--robot", "left_wheel": "--left-wheel", "right_wheel": "--right-wheel", "body": "--body"}
+         "robot": "--robot", "left_wheel": "--left-wheel", "right_wheel": "--right-wheel", "body": "--body",
+         "perception": "--perception"}
 
 
 def add_scene_flags(p, command: str) -> None:
@@ -70,8 +71,10 @@ def check_scene_flags(args, fixed_default: str | None) -> str | None:
 
 def check_fixed_seed(the_plan: Plan, seed_from: str | None, fixed_by: str) -> None:
     """A seed given (`seed_from`: its flag or file key, None if not given) for a fixed scene whose
-    opponents are scripted: nothing of the trial depends on it, so it is refused, not ignored."""
-    if seed_from is None or the_plan.scenario is None or the_plan.opponent_behavior != "scripted":
+    opponents are scripted and whose methods see the exact state: nothing of the trial depends on it,
+    so it is refused, not ignored (a perception draws its noise from the seed)."""
+    if seed_from is None or the_plan.scenario is None or the_plan.opponent_behavior != "scripted" \
+            or not the_plan.perception.exact:
         return
     cure = "add --protocol for the protocol scene of a seed" if fixed_by == "the default" else "leave it out"
     raise UserError(f"{seed_from}: the fixed scenario {the_plan.scenario.name!r} ({fixed_by}) is the same "
