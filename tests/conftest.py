@@ -24,11 +24,12 @@ def car_xml() -> Path:
 
 @pytest.fixture(autouse=True)
 def _registries_as_they_were():
-    """A test that registers a method, an outcome, an opponent behavior, a robot or a scene, or loads a
-    plugin (main(["--plugin", ...]) does), leaves the registries as it found them: a later test must
-    not see, say, a `brake` method among the built-in six."""
+    """A test that registers a method, an outcome, an opponent behavior, a perception, a robot or a scene,
+    or loads a plugin (main(["--plugin", ...]) does), leaves the registries as it found them: a later
+    test must not see, say, a `brake` method among the built-in six."""
     from ovruf.navigation import registry  # noqa: F401  (each kind's module makes its registry)
     from ovruf.opponents import behaviors  # noqa: F401
+    from ovruf.perception import registry as perceptions  # noqa: F401
     from ovruf.scenes import named  # noqa: F401
     from ovruf.sim import robots  # noqa: F401
     from ovruf.trial import outcomes  # noqa: F401
