@@ -142,7 +142,9 @@ def test_methods_lists_the_opponent_behaviours_a_plugins_among_them(capsys):
     try:
         assert main(["methods", "--plugin", str(KEEPER)]) == 0
         out = capsys.readouterr().out
-        listed = out[out.index("opponent behaviours (--opponent-behavior NAME"):].splitlines()[1:]
+        # the behaviours' block, up to the blank line before the perceptions'
+        block = out[out.index("opponent behaviours (--opponent-behavior NAME"):].split("\n\n")[0]
+        listed = block.splitlines()[1:]
         names = [line.split(":")[0].strip() for line in listed]
         assert names == list(BEHAVIORS) and names[:3] == ["scripted", "pursue", "orca"] and "keeper" in names
         assert any(line.strip().startswith("keeper:") and "keeper.py" in line for line in listed)

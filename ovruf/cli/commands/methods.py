@@ -84,7 +84,7 @@ def _perceptions_text() -> str:
     """The perceptions, which --perception takes, each with its keys and their defaults."""
     from ovruf.perception.registry import PERCEPTIONS
 
-    lines = ["", "perceptions (--perception NAME[:key=value,...]; what the methods see):"]
+    lines = ["", "", "perceptions (--perception NAME[:key=value,...]; what the methods see):"]
     for name, info in PERCEPTIONS.items():
         where = "" if info.built_in else f"  [{info.source}]"
         lines.append(f"  {name}: {info.summary or '(no summary)'}{where}")
