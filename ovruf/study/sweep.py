@@ -202,20 +202,9 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
             fail("opponent_motion", "a fixed scenario's opponents follow its own paths; give one or "
                  "the other")
         motion = None
-    if "opponent_behavior" in doc:
-        behavior = check_behavior(doc["opponent_behavior"], f"{where}: opponent_behavior")
-    elif scenario is not None and scenario.opponent_behavior is not None:
-        behavior = check_behavior(scenario.opponent_behavior, f"{where}: scenario: opponent_behavior")
-    else:
-        behavior = DEFAULT_BEHAVIOR
-
+    behavior = _file_or_scene(doc, scenario, "opponent_behavior", check_behavior, DEFAULT_BEHAVIOR, where)
     timestep = check_timestep(doc.get("timestep", DEFAULT_TIMESTEP), f"{where}: timestep")
-    if "perception" in doc:
-        perception = check_perception(doc["perception"], f"{where}: perception")
-    elif scenario is not None and scenario.perception is not None:
-        perception = check_perception(scenario.perception, f"{where}: scenario: perception")
-    else:
-        perception = NONE
+    perception = _file_or_scene(doc, scenario, "perception", check_perception, NONE, where)
 
     fixed = doc.get("params", {})
     if not isinstance(fixed, dict):
@@ -289,6 +278,15 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
         holdout = _holdout(doc["holdout"], range(start, start + count), configurations, fail)
     return Sweep(where, name, int(start), int(count), int(opponents), scenario, mode, keys, grid,
                  tuple(configurations), motion, holdout, jsonable(doc), behavior, timestep, perception)
+
+
+def _file_or_scene(doc: dict, scenario, key: str, check, default, where: str):
+    """The file's `key`, else its fixed scenario's own, else `default`; check(value, words) names
+    where a bad value came from."""
+    if key in doc:
+        return check(doc[key], f"{where}: {key}")
+    own = None if scenario is None else getattr(scenario, key)
+    return default if own is None else check(own, f"{where}: scenario: {key}")
 
 
 def _holdout(table, training: range, configurations, fail) -> Holdout:
