@@ -18,7 +18,7 @@ from ovruf.engine.results import Results
 from ovruf.errors import UserError, quote
 from ovruf.navigation import METHODS, Method, parse_method
 from ovruf.opponents.behaviors import check_behavior
-from ovruf.perception.params import PerceptionParams
+from ovruf.perception.params import ESTIMATORS, PerceptionParams
 from ovruf.perception.registry import PERCEPTIONS
 from ovruf.scenes.draw import check_motion
 from ovruf.sim.assets import is_robot_name
@@ -51,8 +51,12 @@ def add_behavior_flag(p, default=None, extra: str = "") -> None:
 def perception_help() -> str:
     """--perception's help: the perceptions registered now (a --plugin's are loaded after the parser is
     built) and the built-in camera's keys with their units."""
-    keys = ", ".join(f"{f.name}" + (f" ({f.metadata['unit']})" if f.metadata.get("unit") else "")
-                     for f in dataclasses.fields(PerceptionParams))
+    def what(f) -> str:  # the unit, the estimator's choices, or a probability's range
+        if f.name == "estimator":
+            return " (" + "|".join(ESTIMATORS) + ")"
+        return f" ({f.metadata['unit']})" if f.metadata.get("unit") else " (0..1)"
+
+    keys = ", ".join(f.name + what(f) for f in dataclasses.fields(PerceptionParams))
     return (f"what the methods see: {', '.join(PERCEPTIONS)} (none, the exact state, is the default; "
             "friendly and realistic are a 60 Hz overhead camera, late, noisy and incomplete), or a "
             "plugin's (ovruf.register_perception). NAME:key=value,... sets a camera's keys: "
