@@ -16,6 +16,7 @@ import numpy as np
 
 from ovruf.protocol import FIELD
 from ovruf.report.behaviors import behaviors_of, opponents_line
+from ovruf.report.perception import perception_markdown
 from ovruf.report.plotfit import fit
 from ovruf.study.aggregates import aggregate, all_columns, paired_tests, parse_case_names
 from ovruf.trial import outcomes as outcome_registry
@@ -62,11 +63,14 @@ def fixed_scenes(records: Sequence[dict]) -> dict[str, str]:
     """
     scenes: dict[str, set] = {}
     counts: dict[str, int] = {}
+    seeded = set()  # under a perception each seed draws what the method sees: its trials are no copies
     for r in records:
         scenes.setdefault(r["method"], set()).add(r.get("scenario"))
         counts[r["method"]] = counts.get(r["method"], 0) + 1
+        if r.get("perception") not in (None, "none"):
+            seeded.add(r["method"])
     # records without a scene name (written by hand, or by other tools) are taken as seeded
-    return {m: str(name) for m, s in scenes.items() if len(s) == 1 for name in s
+    return {m: str(name) for m, s in scenes.items() if len(s) == 1 and m not in seeded for name in s
             if name is not None and (counts[m] > 1 or not str(name).startswith("protocol:"))}
 
 
@@ -313,6 +317,10 @@ def write_report(records: Sequence[dict], out_dir: str | Path, title: str = "Tri
              "success": out / "success.png", "trajectories": out / "trajectories.png"}
     write_csv(rows, paths["csv"])
     text = summary_markdown(rows, tests, title="All results" if head else title)
+    # what the methods saw, beside the outcomes it led to (nothing under none: its summary as before)
+    seen = perception_markdown(records, [r["method"] for r in rows])
+    if seen:
+        text = text.replace("\n## Case shares\n", seen + "\n## Case shares\n", 1)
     if head is None and records:  # a head says it in its own first paragraph
         text = text.replace("\n\n", f"\n\n{opponents_line(records)}\n\n", 1)
     if head is not None:
