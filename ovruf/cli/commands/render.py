@@ -18,7 +18,7 @@ import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from ovruf.cli.commands.scene_flags import add_scene_flags, scene_plan  # noqa: E402
-from ovruf.cli.common import add_timestep_flag  # noqa: E402
+from ovruf.cli.common import add_perception_flag, add_timestep_flag  # noqa: E402
 from ovruf.errors import UserError, quote  # noqa: E402
 from ovruf.util.terminal import add_progress_flag  # noqa: E402
 
@@ -57,7 +57,8 @@ def register(subparsers) -> None:
                    help="what the opponents do in the trials run here: scripted (their paths; default, or "
                    "the scene file's), pursue, orca, or a plugin's (docs/protocol.md); with --results, the "
                    "stored trials' own")
-    add_perception_flag(p)
+    add_perception_flag(p, "; the video draws what they saw as ghosts. With --results, the stored "
+                        "trials' own")
     p.add_argument("--no-ghosts", action="store_true",
                    help="draw the truth alone, without the ghosts of what the methods saw under a perception")
     p.add_argument("--left-wheel", default=None, help="the robot's left wheel joint name")
@@ -65,15 +66,6 @@ def register(subparsers) -> None:
     add_timestep_flag(p, "; with --results, the stored trials' own")
     add_progress_flag(p)
     p.set_defaults(func=run)
-
-
-def add_perception_flag(p) -> None:
-    """--perception: what the methods see in the trials run here (ovruf.perception)."""
-    p.add_argument("--perception", default=None, metavar="NAME[:key=value,...]",
-                   help="what the methods see in the trials run here: none (the exact state; default), "
-                   "friendly, realistic or a plugin's, with keys rate, delay, position_noise, heading_noise, "
-                   "missing, command_loss, estimator (docs/protocol.md); the video draws what they saw as "
-                   "ghosts. With --results, the stored trials' own")
 
 
 def _perception(args):
