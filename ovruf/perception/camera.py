@@ -22,7 +22,9 @@ from __future__ import annotations
 import numpy as np
 
 from ovruf.navigation.obs import State
+from ovruf.perception import kernels
 from ovruf.perception.estimators import make_estimator
+from ovruf.util import jit
 from ovruf.util.angles import wrap
 
 _EPS = 1e-9  # frame and arrival times are compared with the control clock's rounded products
@@ -81,6 +83,8 @@ class Camera:
         self.n_lost[slots] = 0
 
     def see(self, s) -> State:
+        if jit.ENABLED and kernels.serves(self, Camera):  # the same arrays and State, compiled
+            return kernels.camera_see(self, s)
         slots, k = np.asarray(s.ids), np.minimum(np.asarray(s.k), self.max_steps)
         true = np.empty((len(slots), self.n_obj, 3))
         true[:, 0, :2] = s.H
