@@ -134,3 +134,17 @@ def test_the_warm_up_compiles_both_estimators_kernels():
     assert kernels._warm_up in jit._WARM_UPS
     kernels._warm_up()
     assert len(kernels.see.signatures) >= 1
+
+
+def test_the_kernels_wrap_gives_numpys_bits():
+    from ovruf.util.angles import wrap
+
+    rng = np.random.default_rng(3)
+    edges = np.array([k * np.pi for k in range(-9, 10)] + [k * 2 * np.pi for k in range(-5, 6)])
+    near = np.concatenate([np.nextafter(edges, np.inf), np.nextafter(edges, -np.inf), edges])
+    a = np.concatenate([near, np.pi - near, rng.normal(size=20000) * 4.0, rng.normal(size=2000) * 1e6,
+                        [0.0, -0.0, np.inf, -np.inf, np.nan, 1e300, -1e300, 5e-324]])
+    with np.errstate(invalid="ignore"):  # inf
+        ref = wrap(a)
+    _same(np.array([kernels.wrap(x) for x in a]), ref, "wrap")
+    _same(np.array([jit.wrap(x) for x in a]), ref, "jit.wrap")

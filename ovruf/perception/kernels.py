@@ -19,11 +19,33 @@ import numpy as np
 
 from ovruf.navigation.obs import State
 from ovruf.perception.estimators import Kalman, Regression
-from ovruf.util.jit import jit, maximum, minimum, pairwise_sum, warms, wrap
+from ovruf.util.jit import PI, TWO_PI, jit, maximum, minimum, pairwise_sum, warms
 
 # the camera's kernels, by its estimator's class; a stage of another class runs the numpy code
 KALMAN, REGRESSION = 1, 2
 _KINDS = {Kalman: KALMAN, Regression: REGRESSION}
+
+
+@jit
+def wrap(a):
+    """jit.wrap's bits (np.mod's rule), with fmod only where it must: for y <= |x| < 2 y, fmod(x, y)
+    is x -+ y, which the subtraction gives exactly (Sterbenz), and x itself below y. libm's fmod is
+    a slow loop, and the camera wraps twice an object and frame."""
+    x = PI - a
+    if -TWO_PI < x < TWO_PI:
+        m = x
+    elif TWO_PI <= x < 2.0 * TWO_PI:
+        m = x - TWO_PI
+    elif -2.0 * TWO_PI < x <= -TWO_PI:
+        m = x + TWO_PI
+    else:
+        m = np.fmod(x, TWO_PI)  # NaN and inf too
+    if m != 0.0:
+        if m < 0.0:
+            m += TWO_PI
+    else:
+        m = 0.0
+    return PI - m
 
 
 @jit
