@@ -1,7 +1,7 @@
 """The one benchmark: the engine and the renderer against bare MuJoCo, in one run, on one machine.
 
     python runners/bench.py [--quick] [--json FILE] [--repeats N] [--threads N] [--no-render]
-                            [--timestep SECONDS]
+                            [--timestep SECONDS] [--perception NAME]
 
 Everything runs on the same compiled 3-opponent world (one `build_world` call) and prints a table:
 
@@ -35,7 +35,10 @@ Everything runs on the same compiled 3-opponent world (one `build_world` call) a
   without navground;
 - numba_compile_s / numba_cached_s: what ovruf's compiled kernels (ovruf.util.jit.warm_up of the ring
   methods', the controller's and the contacts') cost a fresh process on its first call, compiling them
-  into an empty cache, then loading them from it (each in a subprocess; NaN with OVRUF_NUMBA=0).
+  into an empty cache, then loading them from it (each in a subprocess; NaN with OVRUF_NUMBA=0);
+- perception_ratio: closed_loop_steps_per_s of the same protocol trials under a camera (--perception,
+  default realistic: the frames, noise, delay, Kalman filter and lost commands) over the closed loop
+  under none, each repeat's two loops one after the other, medians: what the camera costs.
 
 Beside the table (not in --json): where the closed loop's wall time goes, per control step: the
 Python between the physics calls, the navigation calls' share of it, the ratio the loop would reach
@@ -77,6 +80,7 @@ import bench_trust  # noqa: E402
 
 from ovruf.engine.batch import DEFAULT_BATCH_SIZE, TrialSpec  # noqa: E402
 from ovruf.navigation import parse_method  # noqa: E402
+from ovruf.perception.registry import parse_perception  # noqa: E402
 from ovruf.protocol import control_substeps  # noqa: E402
 from ovruf.sim.world import build_world  # noqa: E402
 from ovruf.trial.navigation import MethodNavigation  # noqa: E402
@@ -84,8 +88,9 @@ from ovruf.trial.navigation import MethodNavigation  # noqa: E402
 KEYS = ("physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
         "protocol_trials", "render_fps", "renderer_limit_fps", "render_ratio", "navigation_us_per_robot",
         "vector_env_steps_per_s", "vector_env_ratio", "cpu_ms_per_trial", "navground_cpu_ms_per_trial",
-        "cpu_ratio_vs_navground", "numba_compile_s", "numba_cached_s")
+        "cpu_ratio_vs_navground", "numba_compile_s", "numba_cached_s", "perception_ratio")
 METHODS = ("ruf", "fruf", "ovruf")
+PERCEPTION = "realistic"  # the camera whose cost perception_ratio measures
 TARGET_RATIO = 0.9  # the closed_loop_ratio the engine is held to (docs/performance.md)
 TARGET_ENV_RATIO = 0.7  # the vector_env_ratio the vector env is held to, with 256 sub-envs
 VECTOR_ENVS = 256
@@ -167,10 +172,10 @@ def compile_cost() -> dict:
 def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 3, threads=None,
                             batch_size=None, control_steps: int = 200, log_dir=None,
                             vector_envs: int = VECTOR_ENVS, vector_steps: int = 600,
-                            navground: bool = True, loads=None) -> dict:
+                            navground: bool = True, loads=None, perception: str | None = PERCEPTION) -> dict:
     """The engine figures: medians of `repeats` alternating bare and closed-loop runs, after a warm-up,
-    and of the vector env's runs and navground's ORCA beside them (vector_envs 0, navground False or
-    not installed: none).
+    and of the vector env's runs, navground's ORCA and the closed loop under `perception` beside them
+    (vector_envs 0, navground False or not installed, perception None: none).
 
     log_dir: where the last repeat's trial logs stay (the render bench replays them); the others
     write theirs to a temporary directory, as the protocol would. loads: the bench_trust.LoadLog
@@ -180,17 +185,20 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
     envs = vector_envs > 0 and bench_envs.available()
     ng = navground and navground_available()
     specs = [TrialSpec(parse_method(m), seed) for m in methods for seed in range(trials)]
+    seen_specs = [TrialSpec(sp.method, sp.seed, perception=perception) for sp in specs] if perception else []
     nsim = min(batch_size or DEFAULT_BATCH_SIZE, len(specs))  # what the engine uses
     limit_kw = dict(threads=threads, control_steps=control_steps, world=world)
     # warm-up: first calls (imports, allocators, the threads of a Batch) outside every clock
     bench_engine.physics_limit(nsim, control_steps=max(1, control_steps // 10), threads=threads, world=world)
     closed_loop(specs[: min(len(specs), 2)], threads=threads, batch_size=batch_size, robot=world)
+    if seen_specs:  # the camera's kernels too
+        closed_loop(seen_specs[: min(len(specs), 2)], threads=threads, batch_size=batch_size, robot=world)
     if envs:
         bench_envs.vector_env(min(vector_envs, 8), methods, control_steps=2, threads=threads,
                               timestep=world.timestep)
     if ng:
         navground_orca(1)
-    limits, straights, loops, vectors, ngs = [], [], [], [], []
+    limits, straights, loops, vectors, ngs, seens = [], [], [], [], [], []
     for rep in range(repeats):
         # the steady gentle turn
         limits.append(loads.around("physics_limit", bench_engine.physics_limit, nsim, **limit_kw))
@@ -198,6 +206,10 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
             last = rep == repeats - 1 and log_dir is not None
             loops.append(loads.around("closed_loop", closed_loop, specs, threads=threads,
                                       batch_size=batch_size, robot=world, log_dir=log_dir if last else tmp))
+        if seen_specs:  # right after the loop under none, at the same load
+            with tempfile.TemporaryDirectory() as tmp:
+                seens.append(loads.around("closed_loop_perception", closed_loop, seen_specs, threads=threads,
+                                          batch_size=batch_size, robot=world, log_dir=tmp))
         if ng:
             ngs.append(loads.around("navground", navground_orca, trials))
         straights.append(loads.around("straight_limit", bench_engine.physics_limit, nsim, turn=0.0,
@@ -216,6 +228,10 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
     ng = {k: _median([x[k] for x in ngs]) if ngs else math.nan
           for k in ("cpu_ms_per_trial", "cpu_ms_per_sim_s", "runner_ms_per_trial", "runner_ms_per_sim_s")}
     ng_ms = ng.pop("cpu_ms_per_trial")
+    seen = _median([x["closed_loop_steps_per_s"] for x in seens]) if seens else math.nan
+    # the Python per control step that the camera adds (its loop's, less the loop's under none)
+    seen_us = (_median([python_budget(x, 1.0)["python_us"] for x in seens])
+               - _median([b["python_us"] for b in budgets])) if seens else math.nan
     return {
         "cpu_ms_per_trial": cpu_ms,
         "navground_cpu_ms_per_trial": ng_ms,
@@ -233,6 +249,10 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
         "vector_envs": vector_envs if vectors else 0,
         "protocol_seconds": _median([x["wall_s"] for x in loops]),
         "protocol_trials": len(specs),
+        "perception_ratio": seen / loop,
+        "perception": perception if seens else None,
+        "perception_python_us": seen_us,
+        "perception_outcomes": seens[-1]["outcomes"] if seens else None,
         # beside the table, not in the JSON
         "nsim": nsim,
         "straight_limit_steps_per_s": straight,
@@ -321,10 +341,12 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
           control_steps: int = 200, render: bool = True, panel=(480, 384), render_frames: int = 60,
           nav_robots: int = 1000, nav_obstacles: int = 3, nav_repeats: int = 300,
           vector_envs: int = VECTOR_ENVS, vector_steps: int = 600, navground: bool = True,
-          compile: bool = True, timestep: float | None = None, load_reader=None) -> dict:
+          compile: bool = True, timestep: float | None = None, load_reader=None,
+          perception: str | None = PERCEPTION) -> dict:
     """Every figure of the module docstring: {"figures": the JSON keys, "trust": what is not to be
     quoted and the loads, "details": the rest}.
-    navground False: no navground runs; compile False: no compile-cost subprocesses (NaN figures).
+    navground False: no navground runs; compile False: no compile-cost subprocesses; perception None:
+    no closed loop under a camera (NaN figures).
     timestep: the physics step of the world (None: the default 2 ms), the bare run's and the engine's
     alike; navground keeps its own 10 ms. load_reader: a callable returning the load average (None:
     /proc/loadavg's), read before and after each measurement."""
@@ -336,7 +358,8 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
     with tempfile.TemporaryDirectory() as logs:
         engine = physics_and_closed_loop(world, trials, methods, repeats, threads, batch_size,
                                          control_steps, log_dir=logs, vector_envs=vector_envs,
-                                         vector_steps=vector_steps, navground=navground, loads=loads)
+                                         vector_steps=vector_steps, navground=navground, loads=loads,
+                                         perception=perception)
         if render:
             rend = render_figures(world, _longest_seed(logs, methods), panel, render_frames, repeats,
                                   loads=loads)
@@ -364,6 +387,8 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
                                           / engine["straight_limit_steps_per_s"]),
         "in_step_share": engine["in_step_share"], "python_budget": engine["budget"],
         "outcomes": engine["outcomes"], "navground_outcomes": engine["navground_outcomes"],
+        "perception": engine["perception"], "perception_outcomes": engine["perception_outcomes"],
+        "perception_python_us": engine["perception_python_us"],
         "cpu_ms_per_sim_s": engine["cpu_ms_per_sim_s"], "navground": engine["navground"],
         "compiled": compiled_path(),
         "render": {k: v for k, v in rend.items() if k not in KEYS},
@@ -430,6 +455,9 @@ def table(result: dict) -> str:
         ("numba_compile_s", f"{f['numba_compile_s']:.2f}",
          "compiled kernels' first call in a fresh process, empty numba cache"),
         ("numba_cached_s", f"{f['numba_cached_s']:.2f}", "the same, loaded from the cache"),
+        ("perception_ratio", f"{f['perception_ratio']:.3f}",
+         f"closed loop under {d['perception']} over the same under none, alternated"
+         if d["perception"] else "not measured"),
     ]
     flags = result["trust"]["not_to_quote"]
     rows = [(k, v + (" !" if k in flags else "  "), note) for k, v, note in rows]
@@ -455,6 +483,9 @@ def table(result: dict) -> str:
         lines.append(f"CPU ms per simulated second: ovruf's trials {d['cpu_ms_per_sim_s']:.2f}; navground's "
                      f"world.update {ng['cpu_ms_per_sim_s']:.2f}, with our runner around it "
                      f"{ng['runner_ms_per_sim_s']:.2f} ({ng['runner_ms_per_trial']:.2f} ms a trial)")
+    if d["perception"]:
+        lines.append(f"under {d['perception']}: {d['perception_python_us']:.0f} us more Python per control "
+                     f"step than under none; outcomes {d['perception_outcomes']}")
     lines += ["", *bench_trust.lines(flags)]
     return "\n".join(lines)
 
@@ -488,6 +519,9 @@ def main(argv=None) -> int:
     p.add_argument("--timestep", type=float, default=None, metavar="SECONDS",
                    help="the physics step of the bare run and the engine (default 0.002); it must "
                    "divide the 10 ms control period, as ovruf trials --timestep")
+    p.add_argument("--perception", default=PERCEPTION, metavar="NAME",
+                   help=f"the camera whose cost perception_ratio measures (default {PERCEPTION}; a "
+                   "perception as ovruf trials --perception takes it; none: not measured, NaN)")
     a = p.parse_args(argv)
     if a.repeats < 1:
         p.error("--repeats: must be >= 1")
@@ -498,8 +532,13 @@ def main(argv=None) -> int:
             control_substeps(a.timestep, "--timestep")
         except ValueError as exc:
             p.error(str(exc))
+    try:
+        perception = parse_perception(a.perception)
+    except ValueError as exc:
+        p.error(f"--perception: {exc}")
     result = bench(trials=20 if a.quick else 100, repeats=a.repeats, threads=a.threads,
-                   render=not a.no_render, vector_steps=200 if a.quick else 600, timestep=a.timestep)
+                   render=not a.no_render, vector_steps=200 if a.quick else 600, timestep=a.timestep,
+                   perception=None if perception.exact else a.perception)
     print(table(result))
     if a.json:
         with open(a.json, "w") as fh:

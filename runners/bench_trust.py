@@ -41,6 +41,7 @@ SOURCES = {
     "cpu_ratio_vs_navground": ("closed_loop", "navground"),
     "numba_compile_s": ("compile",),
     "numba_cached_s": ("compile",),
+    "perception_ratio": ("closed_loop", "closed_loop_perception"),
 }
 
 

@@ -33,7 +33,7 @@ def test_bench_reports_every_key_positive_and_finite():
         "physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
         "protocol_trials", "render_fps", "renderer_limit_fps", "render_ratio", "navigation_us_per_robot",
         "vector_env_steps_per_s", "vector_env_ratio", "cpu_ms_per_trial", "navground_cpu_ms_per_trial",
-        "cpu_ratio_vs_navground", "numba_compile_s", "numba_cached_s"}
+        "cpu_ratio_vs_navground", "numba_compile_s", "numba_cached_s", "perception_ratio"}
     compile_keys = ("numba_compile_s", "numba_cached_s")
     ng_keys = () if mod.navground_available() else ("navground_cpu_ms_per_trial", "cpu_ratio_vs_navground")
     for key, value in figures.items():

@@ -16,7 +16,7 @@ TINY = dict(trials=1, methods=("ruf",), repeats=1, control_steps=2, render=False
             nav_repeats=2, vector_envs=0, navground=False, compile=False)
 # the figures the tiny run measures (render, vector env, navground and compile are off: NaN)
 MEASURED = {"physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
-            "navigation_us_per_robot", "cpu_ms_per_trial"}
+            "navigation_us_per_robot", "cpu_ms_per_trial", "perception_ratio"}
 
 
 def _fake_loadavg(tmp_path, one_minute: float):
