@@ -20,6 +20,7 @@ import numpy as np
 from ovruf.navigation.obs import State
 from ovruf.perception.estimators import Kalman, Regression
 from ovruf.util.jit import PI, TWO_PI, jit, maximum, minimum, pairwise_sum, warms
+from ovruf.util.jit import wrap as jit_wrap
 
 # the camera's kernels, by its estimator's class; a stage of another class runs the numpy code
 KALMAN, REGRESSION = 1, 2
@@ -38,12 +39,11 @@ def wrap(a):
         m = x - TWO_PI
     elif -2.0 * TWO_PI < x <= -TWO_PI:
         m = x + TWO_PI
-    else:
-        m = np.fmod(x, TWO_PI)  # NaN and inf too
-    if m != 0.0:
-        if m < 0.0:
-            m += TWO_PI
-    else:
+    else:  # far out, inf or NaN: fmod
+        return jit_wrap(a)
+    if m < 0.0:  # np.mod's result takes the divisor's sign, a zero included
+        m += TWO_PI
+    elif m == 0.0:
         m = 0.0
     return PI - m
 
