@@ -38,7 +38,8 @@ Everything runs on the same compiled 3-opponent world (one `build_world` call) a
   into an empty cache, then loading them from it (each in a subprocess; NaN with OVRUF_NUMBA=0);
 - perception_ratio: closed_loop_steps_per_s of the same protocol trials under a camera (--perception,
   default realistic: the frames, noise, delay, Kalman filter and lost commands) over the closed loop
-  under none, each repeat's two loops one after the other, medians: what the camera costs.
+  under none, each repeat's two loops side by side (the camera's after, then before, by turns),
+  medians: what the camera costs.
 
 Beside the table (not in --json): where the closed loop's wall time goes, per control step: the
 Python between the physics calls, the navigation calls' share of it, the ratio the loop would reach
@@ -199,17 +200,24 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
     if ng:
         navground_orca(1)
     limits, straights, loops, vectors, ngs, seens = [], [], [], [], [], []
+    def under_camera():
+        with tempfile.TemporaryDirectory() as tmp:
+            seens.append(loads.around("closed_loop_perception", closed_loop, seen_specs, threads=threads,
+                                      batch_size=batch_size, robot=world, log_dir=tmp))
+
     for rep in range(repeats):
+        # the loop under the camera beside the loop under none, after it and before it by turns (the
+        # bare run and the loop under none stay a pair): a load that drifts favours neither
+        if seen_specs and rep % 2:
+            under_camera()
         # the steady gentle turn
         limits.append(loads.around("physics_limit", bench_engine.physics_limit, nsim, **limit_kw))
         with tempfile.TemporaryDirectory() as tmp:
             last = rep == repeats - 1 and log_dir is not None
             loops.append(loads.around("closed_loop", closed_loop, specs, threads=threads,
                                       batch_size=batch_size, robot=world, log_dir=log_dir if last else tmp))
-        if seen_specs:  # right after the loop under none, at the same load
-            with tempfile.TemporaryDirectory() as tmp:
-                seens.append(loads.around("closed_loop_perception", closed_loop, seen_specs, threads=threads,
-                                          batch_size=batch_size, robot=world, log_dir=tmp))
+        if seen_specs and not rep % 2:
+            under_camera()
         if ng:
             ngs.append(loads.around("navground", navground_orca, trials))
         straights.append(loads.around("straight_limit", bench_engine.physics_limit, nsim, turn=0.0,
