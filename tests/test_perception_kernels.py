@@ -94,6 +94,11 @@ def test_the_camera_kernel_gives_the_numpy_cameras_bits(params, monkeypatch):
     assert np.abs(plain.estimator.v).max() > 0.0
 
 
+def test_the_camera_kernel_with_no_opponents_and_one_slot(monkeypatch):
+    plain = _walk(PerceptionParams(missing=0.3), monkeypatch, nsim=1, k=0, steps=80)
+    assert plain.estimator.v.shape == (1, 1, 2)
+
+
 def test_a_camera_whose_steps_differ_runs_the_numpy_code():
     class Mine(Camera):
         def _seen(self, s, slots, k):
