@@ -87,17 +87,26 @@ class Camera:
         self.seen_at[slots] = -1
 
     def see(self, s) -> State:
-        if jit.ENABLED and kernels.serves(self, Camera):  # the same arrays and State, compiled
-            return kernels.camera_see(self, s)
         slots, k = np.asarray(s.ids), np.minimum(np.asarray(s.k), self.max_steps)
+        # a slot seen again at the step it was seen at (the Gymnasium env observes every slot when
+        # some restart) takes and gives the estimator no frame twice
+        fresh = self.seen_at[slots] != k
+        if jit.ENABLED and kernels.serves(self, Camera):  # the same arrays and State, compiled
+            if fresh.all():
+                self.seen_at[slots] = k
+                return kernels.camera_see(self, s)
+            rows = np.flatnonzero(fresh)
+            if len(rows):
+                part = State(s.H[rows], s.theta[rows], s.omega[rows], s.Vr[rows], s.T[rows], s.O[rows],
+                             s.Vo[rows], slots[rows], s.dt, np.asarray(s.k)[rows])
+                kernels.camera_see(self, part)
+            self.seen_at[slots] = k
+            return self._seen(s, slots, k)
         true = np.empty((len(slots), self.n_obj, 3))
         true[:, 0, :2] = s.H
         true[:, 0, 2] = s.theta
         true[:, 1:, :2] = s.O
         true[:, 1:, 2] = 0.0  # the opponents' headings are not given to the methods
-        # a slot seen again at the step it was seen at (the Gymnasium env observes every slot when
-        # some restart) takes and gives the estimator no frame twice
-        fresh = self.seen_at[slots] != k
         if not fresh.all():
             rows = np.flatnonzero(fresh)
             slots_new, k_new, true = slots[rows], k[rows], true[rows]
