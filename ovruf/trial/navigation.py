@@ -63,7 +63,7 @@ class MethodNavigation:
             out = nav.step(s.H, s.theta, s.Vr, s.T, s.O, s.Vo, s.dt, ids=s.ids, check=False, omega=s.omega,
                            t=s.t if nav.needs_clock else None)
             return out.F, out.v_des, out.case, out.obstacle
-        m = s.m
+        m = len(s.ids)  # a seen State has no m; a TrialState's m is len(ids) too
         F = np.empty((m, 2))
         v_des = np.empty(m)
         case = np.empty(m, dtype=np.int8)
