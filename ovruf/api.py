@@ -24,7 +24,7 @@ from ovruf.engine.results import Results
 from ovruf.engine.session import execute
 from ovruf.errors import UserError, quote
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
-from ovruf.paper.reproduce import REACTIVE_TRIALS, ReproduceResults, reproduce_methods
+from ovruf.paper.reproduce import PERCEPTION_SECTION, REACTIVE_TRIALS, ReproduceResults, reproduce_methods
 from ovruf.paper.reproduce import reproduce as run_reproduce
 from ovruf.report.summary import write_report
 from ovruf.report.sweep import write_summary
@@ -152,7 +152,7 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
               opponent_behavior: str = "all", reactive_trials: int = REACTIVE_TRIALS, retune: bool = False,
               resume: bool = False, logs: bool = True, backend: str = "local", address: str | None = None,
               threads: int | None = None, retries: int | None = None, progress: bool = False,
-              plugins: Sequence[str] = ()) -> ReproduceResults:
+              plugins: Sequence[str] = (), perception_section=PERCEPTION_SECTION) -> ReproduceResults:
     """Run the paper's experiment, as `ovruf reproduce` does, and return its results.
 
     Args:
@@ -167,12 +167,15 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
             out/orca) or one behaviour for everything.
         retune: run the committed study again (about 10,000 trials) into out/retune and use its
             weights.
+        perception_section: what every method sees when it runs again on the same seeds for the
+            summary's perception section (a perception's name or "name:key=value,..." spec, written
+            into out/NAME; the default "realistic" in out/realistic); "none" or None leaves it out.
         resume, logs, backend, address, threads, retries, progress, plugins: as ovruf.run takes them.
 
     Returns:
         ReproduceResults: the main run's records as Results (.summary(), .paired_tests()), with .runs
-        (the other directories' Results by name: "random", "pursue", "orca") and .tuned (the study
-        whose weights ran).
+        (the other directories' Results by name: "random", "pursue", "orca"), .perception (the
+        perception section's Results, or None) and .tuned (the study whose weights ran).
 
     Raises:
         ovruf.UserError: bad input, in one line that names the argument.
@@ -188,7 +191,8 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
     base = plan(reproduce_methods(), range(seed, seed + trials), robot=robot, left_wheel=left_wheel,
                 right_wheel=right_wheel, body=body, timestep=timestep)
     return run_reproduce(base, out, opponent_motion=opponent_motion, opponent_behavior=opponent_behavior,
-                         reactive_trials=reactive_trials, retune=retune, resume=resume, logs=logs,
+                         reactive_trials=reactive_trials, retune=retune,
+                         perception_section=perception_section, resume=resume, logs=logs,
                          backend=backend, address=address, threads=threads, retries=retries,
                          progress=progress, force_progress=progress,
                          command_line="ovruf.reproduce(...) from Python")

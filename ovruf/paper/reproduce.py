@@ -7,7 +7,9 @@ writes DIR/summary.md with the comparison, the paper's claims with a verdict eac
 on where and why the numbers differ, plus everything `ovruf trials` writes. By default all of it runs
 twice, with the opponents aimed at the robot's line (DIR) and moving at random (DIR/random), and the
 six methods run again on the first seeds with opponents that react (DIR/pursue, DIR/orca), for a table
-of every method under each opponent behaviour.
+of every method under each opponent behaviour, and every method runs again on the same seeds seeing the
+world through a camera (`realistic` perception, DIR/realistic), for Table 1 and the claims under it
+(ovruf.paper.perception).
 
 `ovruf reproduce` and `ovruf.reproduce` both run `reproduce` here.
 """
@@ -29,7 +31,9 @@ from ovruf.navigation import Method, parse_method
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.opponents.behaviors import check_behavior
 from ovruf.paper.claims import Labels, claims_markdown
+from ovruf.paper.perception import perception_markdown
 from ovruf.paper.tables import REPRODUCE_METHODS, reproduce_report
+from ovruf.perception.registry import Perception, check_perception
 from ovruf.report.behaviors import behaviors_markdown
 from ovruf.report.summary import write_report
 from ovruf.report.sweep import write_summary
@@ -41,6 +45,7 @@ BLIND = "interference_min_speed=inf"  # OV-RUF never sees interference: cases 2 
 REACTIVE = ("pursue", "orca")  # the behaviours of the reactive table, beside scripted
 MOTIONS = ("aimed", "random")  # "both" runs these, the first in DIR
 REACTIVE_TRIALS = 20  # seeds per method of the reactive table (docs/performance.md: its cost)
+PERCEPTION_SECTION = "realistic"  # what the methods see in the perception section; "none" leaves it out
 
 
 @dataclass
@@ -49,11 +54,13 @@ class ReproduceResults(Results):
     behaviour) as Results, and the others'.
 
     runs: the other directories' Results by name: the other motion ("random") and each reactive
-    behaviour ("pursue", "orca"). tuned: the study whose weights ran (ovruf.study.tuned.Tuned).
-    retune: the study run again (SweepResults), when asked for.
+    behaviour ("pursue", "orca"). perception: the perception section's run (DIR/realistic), or None
+    where it was left out. tuned: the study whose weights ran (ovruf.study.tuned.Tuned). retune: the
+    study run again (SweepResults), when asked for.
     """
 
     runs: dict = dataclasses.field(default_factory=dict)
+    perception: Results | None = None
     tuned: Tuned | None = None
     retune: SweepResults | None = None
 
@@ -82,26 +89,46 @@ def behaviors(behavior: str, reactive_trials, flag: str = "") -> tuple[str, tupl
     return check_behavior(behavior, where), ()
 
 
+def section_perception(value, base: Plan, flag: str = "") -> Perception | None:
+    """The perception section's perception from a flag or an argument: None where it is left out
+    (`none`, or the main run's own perception: nothing to compare)."""
+    where = f"{flag}perception-section" if flag else "perception_section"
+    if value is None:
+        return None
+    perception = check_perception(value, where)
+    if perception.exact or (perception.name, perception.params) == (base.perception.name,
+                                                                     base.perception.params):
+        return None
+    if perception.name in {*MOTIONS, *REACTIVE, "retune", "logs"}:
+        raise UserError(f"{where}: a perception named {perception.name!r} would write into "
+                        f"DIR/{perception.name}, which reproduce uses for another run; register it under "
+                        "another name")
+    return perception
+
+
 def reproduce(base: Plan, out, *, opponent_motion: str = "both", opponent_behavior: str = "all",
               reactive_trials: int = REACTIVE_TRIALS, retune: bool = False,
-              on_run: Callable | None = None, on_sweep: Callable | None = None, flag: str = "",
-              **options) -> ReproduceResults:
+              perception_section=PERCEPTION_SECTION, on_run: Callable | None = None,
+              on_sweep: Callable | None = None, flag: str = "", **options) -> ReproduceResults:
     """Run the paper's experiment into `out` on `base`'s seeds, robot and timestep (its methods,
     motion and behaviour are set here).
 
     opponent_motion: "aimed", "random" or "both" (aimed in DIR, random in DIR/random).
     opponent_behavior: "all" (scripted for the tables and claims, and the reactive table of REACTIVE
-    on the first `reactive_trials` seeds) or one behaviour for everything. retune: run the committed
-    study again into DIR/retune and use its weights. on_run(heading, plan, results, paths, rows) after
-    each directory's run (heading: a line that names it, or None for the only one); on_sweep(heading,
-    results) after the retune. options: engine.session.execute's (resume, logs, backend, address,
-    threads, retries, progress, force_progress, command_line). `flag` prefixes option names in
-    messages ("--": a command's).
+    on the first `reactive_trials` seeds) or one behaviour for everything. perception_section: what
+    every method sees when it runs again on the same seeds for the perception section, into DIR/NAME
+    (a perception's name or spec, or a Perception; "none" or None leaves the section out). retune: run
+    the committed study again into DIR/retune and use its weights. on_run(heading, plan, results,
+    paths, rows) after each directory's run (heading: a line that names it, or None for the only
+    one); on_sweep(heading, results) after the retune. options: engine.session.execute's (resume,
+    logs, backend, address, threads, retries, progress, force_progress, command_line). `flag`
+    prefixes option names in messages ("--": a command's).
     """
     if opponent_motion not in (*MOTIONS, "both"):
         raise UserError(f"{flag}opponent{'-' if flag else '_'}motion: expected aimed, random or both, "
                         f"got {opponent_motion!r}")
     behavior, reactive = behaviors(opponent_behavior, reactive_trials, flag)
+    seen = section_perception(perception_section, base, flag)
     out = Path(out)
     retuned_study = None
     if retune:
@@ -163,11 +190,26 @@ def reproduce(base: Plan, out, *, opponent_motion: str = "both", opponent_behavi
         reacted[name] = read_records(where / "trials.jsonl", repair=False)
         results.runs[name] = Results(reacted[name], [m.label for m in six], where)
 
+    # The perception section: every method again on the same seeds and scenes, each seeing through
+    # the camera; its own engine run and directory, without plots, as the reactive ones.
+    seen_records = None
+    if seen is not None:
+        where = out / seen.name
+        run(f"{seen.label} perception, in {where}:",
+            dataclasses.replace(base, opponent_motion=motions[0], perception=seen), where,
+            lambda records, o, order_: write_report(
+                records, o, title=f"Trials (reproduce, {seen.label} perception)", order=order_, plots=False))
+        seen_records = read_records(where / "trials.jsonl", repair=False)
+        results.perception = Results(seen_records, order, where)
+
     def report(records, o, order_):
         both = {motions[0]: records, **runs}
         claims = claims_markdown(both, printed, retuned, tuned, base.seeds, robot, order, source)
         if reacted:
             claims += behaviors_markdown({behavior: records, **reacted}, [m.label for m in six], motions[0])
+        if seen_records is not None:
+            claims += perception_markdown(records, seen_records, order, printed, retuned, seen,
+                                          str(base.perception.label), f"{seen.name}/")
         return reproduce_report(records, o, order=order_, appendix=claims, tuned=tuned_ov.label)
 
     heading = f"{motions[0]} opponents, in {out}:" if len(motions) > 1 else None

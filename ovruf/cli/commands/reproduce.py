@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from ovruf.cli.common import add_behavior_flag, add_run_arguments, make_plan, print_run, print_sweep
-from ovruf.paper.reproduce import REACTIVE, REACTIVE_TRIALS
+from ovruf.paper.reproduce import PERCEPTION_SECTION, REACTIVE, REACTIVE_TRIALS
 
 
 def register(subparsers) -> None:
@@ -21,7 +21,9 @@ def register(subparsers) -> None:
         "(further rows), OV-RUF blind to interference and OV-RUF with the tuned weights of the committed "
         "study, on the same seeds, with the opponents aimed at the robot's line (DIR) and moving at random "
         "(DIR/random); write DIR/summary.md with our Table 1 and Table 2 beside the paper's and a verdict on "
-        "each of its claims, DIR/summary.csv, DIR/trials.jsonl, logs and plots.",
+        "each of its claims, DIR/summary.csv, DIR/trials.jsonl, logs and plots; and every method again "
+        "seeing through a camera (realistic perception, DIR/realistic), for the same table and claims "
+        "under it.",
     )
     add_run_arguments(p, default_out="results/reproduce")
     p.add_argument("--opponent-motion", default="both", choices=("aimed", "random", "both"),
@@ -37,6 +39,11 @@ def register(subparsers) -> None:
     p.add_argument("--reactive-trials", type=int, default=REACTIVE_TRIALS, metavar="N",
                    help=f"seeds per method of the reactive-opponent table, the first N of the run's "
                    f"(default {REACTIVE_TRIALS}, at most --trials; 0 leaves the table out)")
+    p.add_argument("--perception-section", default=PERCEPTION_SECTION, metavar="PERCEPTION",
+                   help="what every method sees when it runs once more on the same seeds, for the summary's "
+                   "section on Table 1 and the claims through a camera's eyes (DIR/NAME, no plots): "
+                   f"NAME[:key=value,...] (default {PERCEPTION_SECTION}; `ovruf methods` lists the "
+                   "perceptions); none leaves the section out")
     # no --methods, --config, --opponents or --scenario here: make_plan takes absent ones as unset
     p.set_defaults(func=run)
 
@@ -61,7 +68,8 @@ def run(args) -> int:
         print_sweep(results)
 
     reproduce(base, out, opponent_motion=args.opponent_motion, opponent_behavior=args.opponent_behavior,
-              reactive_trials=args.reactive_trials, retune=args.retune, on_run=after_run,
+              reactive_trials=args.reactive_trials, retune=args.retune,
+              perception_section=args.perception_section, on_run=after_run,
               on_sweep=after_sweep, flag="--", resume=args.resume, logs=not args.no_logs,
               backend=args.backend, address=args.address, threads=args.threads, retries=args.retries,
               progress=not args.no_progress, command_line=getattr(args, "argv", None))
