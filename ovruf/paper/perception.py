@@ -78,20 +78,29 @@ def _points(loss: Loss, outcome: str = "success") -> float:
     return 100 * (loss.rate(1, outcome) - loss.rate(0, outcome))
 
 
+def _count(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
 def loss_sentence(loss: Loss, adjusted_p: float, reference: str, perception: str) -> str:
     """What the method loses under the perception, in one sentence from the measured numbers."""
-    d = _points(loss)
-    change = (f"loses {-d:.0f} points of success" if d < 0 else f"gains {d:.0f} points of success" if d > 0
-              else "keeps its success rate")
-    judged = ("a change beyond chance" if adjusted_p < ALPHA
-              else "no more than chance gives" if d
-              else "the flips cancel" if loss.only_reference else "no seed changed its outcome")
+    d = round(_points(loss))
+    change = (f"loses {_count(-d, 'point')} of success" if d < 0
+              else f"gains {_count(d, 'point')} of success" if d > 0 else "keeps its success rate")
+    if adjusted_p < ALPHA:
+        judged = "a change beyond chance"
+    elif loss.p < ALPHA:
+        judged = "significant alone, not once adjusted over the methods"
+    elif loss.only_reference or loss.only_seen:
+        judged = "within chance"
+    else:
+        judged = "no seed changed its outcome"
     collided = [100 * loss.rate(i, "collision") for i in (0, 1)]
     return (f"`{loss.label}` {change} ({100 * loss.rate(0):.0f} % under {reference}, "
-            f"{100 * loss.rate(1):.0f} % under {perception}; {loss.only_reference} seeds succeeded only "
-            f"under {reference}, {loss.only_seen} only under {perception}; p = {p_value(loss.p)}, "
-            f"{p_value(adjusted_p)} after Holm: {judged}); it collides on {collided[1]:.0f} % of the seeds "
-            f"against {collided[0]:.0f} %.")
+            f"{100 * loss.rate(1):.0f} % under {perception}; {_count(loss.only_reference, 'seed')} "
+            f"succeeded only under {reference}, {loss.only_seen} only under {perception}; p = "
+            f"{p_value(loss.p)}, {p_value(adjusted_p)} after Holm: {judged}); it collides on "
+            f"{collided[1]:.0f} % of the seeds against {collided[0]:.0f} %.")
 
 
 def losses_table(rows: Sequence[Loss], adjusted_ps: Sequence[float], reference: str,
@@ -158,6 +167,7 @@ def survival_sentence(seen: Sequence[dict], reference: Sequence[dict], tuned: La
     p_adj, word = adjusted(seen_rows)[ABLATION]
     ref_adj, ref_word = adjusted(ref_rows)[ABLATION]
     c = row.comparisons[0]
+    r = ref.comparisons[0] if ref.missing is None else None
     said = {SUPPORTED: "survives the camera", CONTRADICTED: "turns against it under the camera"}.get(
         word, "is not shown to survive the camera")
     return (f"**The tuned OV-RUF's velocity term {said}**: under {perception} `{tuned.ovruf}` succeeds on "
@@ -165,8 +175,12 @@ def survival_sentence(seen: Sequence[dict], reference: Sequence[dict], tuned: La
             f"{_success(seen, tuned.blind)} ({c.favour} seeds only with the term, {c.against} only blind; "
             f"p = {p_value(c.p)}, {p_value(p_adj)} after Holm over the column): **{word}**. Under "
             f"{reference_label} the same row reads {_success(reference, tuned.ovruf)} against "
-            f"{_success(reference, tuned.blind)}: {ref_word} "
-            f"({DASH if ref.missing else p_value(ref_adj)} after Holm).")
+            f"{_success(reference, tuned.blind)}" + (
+                "" if ref.missing else f" ({r.favour} only with the term, {r.against} only blind; p = "
+                f"{p_value(r.p)}, {p_value(ref_adj)} after Holm)") + f": {ref_word}." + (
+                " The two verdicts differ on nearly the same counts: the camera changes little for the "
+                "term, and the verdicts fall on either side of alpha." if r is not None and word != ref_word
+                and abs(c.favour - r.favour) + abs(c.against - r.against) <= 4 else ""))
 
 
 def perception_markdown(reference: Sequence[dict], seen: Sequence[dict], order: Sequence[str],
