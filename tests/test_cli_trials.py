@@ -139,7 +139,8 @@ def test_reproduce_tiny(tmp_path, capsys):
     assert code == 0, err
     # the run says how much its logs take, from what is on disk: DIR/logs and each sub-run's
     size = sum(f.stat().st_size for f in out.glob("**/logs/*.npz"))
-    assert {f.parent.parent.name for f in out.glob("**/logs/*.npz")} == {"repro", "random", "pursue", "orca"}
+    assert {f.parent.parent.name for f in out.glob("**/logs/*.npz")} == {"repro", "random", "pursue", "orca",
+                                                                         "realistic"}
     assert err.strip().splitlines()[-1] == f"logs: {size / 1e6:.1f} MB in {out} (--no-logs to skip)"
     records = lines(out / "trials.jsonl")
     # the paper's rows and the peers, then OV-RUF blind to interference and with the committed tuned
