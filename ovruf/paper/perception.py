@@ -183,6 +183,11 @@ def survival_sentence(seen: Sequence[dict], reference: Sequence[dict], tuned: La
                 and abs(c.favour - r.favour) + abs(c.against - r.against) <= 4 else ""))
 
 
+def _motion(records) -> str:
+    motions = sorted({str(r["opponent_motion"]) for r in records if r.get("opponent_motion")})
+    return f" ({', '.join(motions)} opponents)" if motions else ""
+
+
 def perception_markdown(reference: Sequence[dict], seen: Sequence[dict], order: Sequence[str],
                         printed: Labels, tuned: Labels, perception, reference_label: str = "none",
                         where: str = "") -> str:
@@ -197,7 +202,8 @@ def perception_markdown(reference: Sequence[dict], seen: Sequence[dict], order: 
     n = sorted({r.seeds for r in rows})
     params = ", ".join(f"{k} = {v}" for k, v in perception.params_dict().items())
     lines = ["", f"## Under a camera's eyes (`{name}` perception)", "",
-             f"Every method again on the same {', '.join(map(str, n)) or 0} seeds and scenes, but seeing the "
+             f"Every method again on the same {', '.join(map(str, n)) or 0} seeds and scenes{_motion(seen)}, "
+             "but seeing the "
              f"world through `{name}` ({params or 'no parameters'}; docs/protocol.md, \"Perception\")"
              + (f", records in `{where}`" if where else "")
              + f", against the main run's `{reference_label}`. "
