@@ -49,6 +49,12 @@ plugins:
         python:
           options:
             docstring_style: google
+            # the types are in the docstrings' words and in the signatures where they help, and
+            # parameters that share a meaning share an entry ("trials, seed: ..."): griffe's wish for
+            # an annotation on each, and an entry of one name each, is not a broken page
+            docstring_options:
+              warn_missing_types: false
+              warn_unknown_params: false
             show_source: false
             show_root_heading: true
             show_root_full_path: true
