@@ -37,17 +37,23 @@ class SlotRing:
     def __init__(self, world, nsim: int, threads, make_task):
         self.world = world
         self.nsim = nsim
-        self.batch = mujoco.batch.Batch(world.model, nsim, nthread=0 if threads is None else int(threads))
+        self.batch, self.warning_number = self._simulations(world.model, nsim, threads)
         self.view = world.view(self.batch)
         self.task = task = make_task(self.view)
         self.rows = rows = int(task.max_steps) + 1
         self.log = {name: np.zeros((rows, nsim, *shape), dtype=dtype)
                     for name, (shape, dtype) in task.log_channels.items()}
-        self.warning_number = self.batch.warning[..., 1]  # live (nsim, mjNWARNING) counters
         self.ctx = SlotContext(nsim, self.log, self.warning_number)
         self.step = self.ctx.step
         self.g = 0
         self.slot_g0 = np.zeros(nsim, dtype=np.int64)
+
+    @staticmethod
+    def _simulations(model, nsim: int, threads):
+        """The slots' simulations (what the view wraps) and their live (nsim, mjNWARNING) warning
+        counters."""
+        batch = mujoco.batch.Batch(model, nsim, nthread=0 if threads is None else int(threads))
+        return batch, batch.warning[..., 1]
 
     def begin_iteration(self) -> None:
         """Point the context at this iteration's row of the ring (and the last one's)."""

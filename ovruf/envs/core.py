@@ -68,6 +68,8 @@ class EnvCore:
     ==============  ================================================================================
     """
 
+    ring_type = SlotRing  # the slots' simulations: one Batch
+
     def __init__(self, config: EnvConfig, nsim: int, threads: int | None = None, single: bool = False):
         self.config = config
         self.nsim = nsim
@@ -77,7 +79,7 @@ class EnvCore:
         self.driver = PolicyDriver(config.label)
         self.behavior = config.opponent_behavior
         # the engine's slot ring: observation g writes row g % rows of every slot
-        self.ring = ring = SlotRing(world, nsim, threads, lambda view: EnvTask(
+        self.ring = ring = self.ring_type(world, nsim, threads, lambda view: EnvTask(
             world, view, nsim, TrialSpec(self.driver, 0, None, self.behavior),
             controller_params=config.controller, action_type=config.action_type))
         self.batch, self.view, self.task = ring.batch, ring.view, ring.task
@@ -233,18 +235,23 @@ class EnvCore:
         codes = self.task.get_termination(state)
         if codes is not None:
             for s in np.flatnonzero((codes != 0) & self.running).tolist():
-                self.reference.last_command(self.log, ctx.row, s)
-                name = self.outcome_names[int(codes[s]) - 1]
-                warning = None
-                if name == "diverged":
-                    warning = self.ring.warning_text(s) or "non-finite state"
-                self._end(s, name, warning)
-                if ctx.step[s] > 0:
-                    mask[s] = True
-                else:  # ended as it began (a robot touching as it is placed): the next step says so
-                    self.pending[s] = True
+                mask[s] = self._judged(s, int(codes[s]))
         self.obs = self.observer(state)
         return mask
+
+    def _judged(self, s: int, code: int) -> bool:
+        """Slot s's running episode ends on its state just read, with outcome code (index + 1);
+        whether this step reports it (False: it ended as it began, and the next step says so)."""
+        self.reference.last_command(self.log, self.ctx.row, s)
+        name = self.outcome_names[code - 1]
+        warning = None
+        if name == "diverged":
+            warning = self.ring.warning_text(s) or "non-finite state"
+        self._end(s, name, warning)
+        if self.ctx.step[s] > 0:
+            return True
+        self.pending[s] = True  # a robot touching as it is placed
+        return False
 
     def _end(self, s: int, outcome: str, warning: str | None) -> None:
         n = int(self.ctx.step[s]) + 1

@@ -21,6 +21,7 @@ from ovruf.envs.config import EnvConfig, resolve_scenario
 from ovruf.envs.core import EnvCore
 from ovruf.envs.observation import as_dict, space
 from ovruf.envs.rendering import render_slots
+from ovruf.envs.single import SingleCore
 from ovruf.errors import UserError, quote
 from ovruf.video.render import parse_panel
 
@@ -118,7 +119,7 @@ class NavigateEnv(gym.Env):
     def __init__(self, render_mode: str | None = None, render_size=(480, 384), **kwargs):
         self.render_size = check_render(render_mode, render_size, self.metadata["render_modes"])
         self.config = EnvConfig.from_kwargs(kwargs)
-        self.core = EnvCore(self.config, 1, threads=1, single=True)
+        self.core = SingleCore(self.config)  # one MjData, its steps compiled
         self.action_space = action_space(self.config.action_type)
         self.observation_space = space(self.config.observation_type, self.config.observed_opponents)
         self.render_mode = render_mode
@@ -173,20 +174,21 @@ class NavigateEnv(gym.Env):
             ValueError: An action of another shape, or not finite.
         """
         core = self.core
-        if core.state is None:
+        if core.tick == 0:  # no state read yet
             raise RuntimeError("step: call reset() first")
         if not (core.running[0] or core.pending[0]):
             raise RuntimeError("step: the episode has ended (terminated or truncated); call reset()")
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
             raise ValueError(f"action: expected shape (2,), got {a.shape}")
-        check_finite(a, "action", core)
-        obs, reward, ended = core.step(a[None])
+        if not (math.isfinite(a[0]) and math.isfinite(a[1])):
+            check_finite(a, "action", core)
+        obs, reward, ended = core.step_one(a)
         terminated = truncated = False
-        if ended[0]:
+        if ended:
             truncated = core.ended[0].outcome == "timeout"
             terminated = not truncated
-        return self._obs(obs), float(reward[0]), terminated, truncated, step_info(core, 0)
+        return self._obs(obs), reward, terminated, truncated, step_info(core, 0)
 
     def render(self):
         frames = render_slots(self, [0])

@@ -17,6 +17,9 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from ovruf.envs import kernels
+from ovruf.util import jit
+
 # Bounds of the Box (every value is clipped into them): the field's diagonal is 6.4 m, and no robot
 # of the protocol comes near these speeds short of a diverged simulation
 POSITION_BOUND = 10.0  # m
@@ -64,6 +67,15 @@ class Observer:
         self.low, self.high = bounds(k)
 
     def __call__(self, state) -> np.ndarray:
+        if jit.ENABLED:  # the same bits in one call (ovruf.envs.kernels.observation)
+            out = np.empty((state.m, self.low.shape[0]), dtype=np.float32)
+            kernels.observation(state.H, state.theta, state.omega, state.v, state.Vr, state.T, state.O,
+                                state.Vo, self.low, self.high, out)
+            return out
+        return self.numpy(state)
+
+    def numpy(self, state) -> np.ndarray:
+        """The observations with numpy: the reference of the compiled kernel."""
         m, k = state.m, self.k
         c, s = np.cos(state.theta), np.sin(state.theta)
         out = np.zeros((m, 4 + PER_OPPONENT * k))

@@ -74,14 +74,20 @@ def quat_yaw_args(qpos, fq):
     n = qpos.shape[0]
     a = np.empty(n)
     b = np.empty(n)
-    for s in range(n):
+    quat_yaw_args_into(qpos, fq, a, b)
+    return a, b
+
+
+@jit
+def quat_yaw_args_into(qpos, fq, a, b):
+    """quat_yaw_args into a and b (n,): for a caller that keeps them."""
+    for s in range(qpos.shape[0]):
         w = qpos[s, fq[3]]
         x = qpos[s, fq[4]]
         y = qpos[s, fq[5]]
         z = qpos[s, fq[6]]
         a[s] = 2 * (w * z + x * y)
         b[s] = 1 - 2 * (y * y + z * z)
-    return a, b
 
 
 @jit

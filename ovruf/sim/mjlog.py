@@ -14,8 +14,6 @@ warning.
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterator
-from contextlib import contextmanager
 
 import mujoco
 
@@ -24,23 +22,35 @@ _depth = 0  # quiet() blocks open, in every thread: the first saves the configur
 _saved = None
 
 
-@contextmanager
-def quiet() -> Iterator[None]:
-    """Inside the block MuJoCo's default log handler neither prints nor writes its log file."""
-    global _depth, _saved
-    with _lock:
-        if _depth == 0:
-            _saved = mujoco.MjLogConfig.get()
-            config = mujoco.MjLogConfig.get()
-            config.logto_console = False
-            config.logto_file = False
-            config.set()
-        _depth += 1
-    try:
-        yield
-    finally:
+class _Quiet:
+    """quiet()'s block: a plain context manager rather than a generator's, as a single env enters
+    one at every step."""
+
+    __slots__ = ()
+
+    def __enter__(self) -> None:
+        global _depth, _saved
+        with _lock:
+            if _depth == 0:
+                _saved = mujoco.MjLogConfig.get()
+                config = mujoco.MjLogConfig.get()
+                config.logto_console = False
+                config.logto_file = False
+                config.set()
+            _depth += 1
+
+    def __exit__(self, *exc) -> None:
+        global _depth, _saved
         with _lock:
             _depth -= 1
             if _depth == 0:
                 _saved.set()
                 _saved = None
+
+
+_QUIET = _Quiet()
+
+
+def quiet() -> _Quiet:
+    """Inside the block MuJoCo's default log handler neither prints nor writes its log file."""
+    return _QUIET
