@@ -24,6 +24,13 @@ Everything runs on the same compiled 3-opponent world (one `build_world` call) a
   256 sub-envs in one Batch, driven by MethodPolicy with the same methods, next-step autoreset:
   `bench_envs.vector_env`), and vector_env_ratio: it over closed_loop_steps_per_s (NaN without the
   gym extra);
+- single_env_ratio: process CPU per simulated second of one ovruf/Navigate-v0 env (`gymnasium.make`,
+  its wrappers included) stepped with uniform random actions (reset on every end, as Gymnasium's
+  Ant-v5 figure), over the bare physics of the same episodes: their controls replayed into one
+  MjData with plain `mujoco.mj_step(model, data, nstep=5)` per 10 ms control step (5 substeps of
+  2 ms), the two alternated in one process (`bench_envs.single_env`); target 2.0.
+  single_env_method_ratio: the same with MethodPolicy("ovruf") choosing the actions, its own cost
+  (navigation) included. NaN without the gym extra;
 - cpu_ms_per_trial: the process's CPU time (time.process_time: every thread, the physics' too) over
   the protocol trials of the closed loop, per trial;
 - navground_cpu_ms_per_trial: navground's own cost on the same protocol scenes: the CPU time inside
@@ -84,10 +91,12 @@ from ovruf.trial.navigation import MethodNavigation  # noqa: E402
 KEYS = ("physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
         "protocol_trials", "render_fps", "renderer_limit_fps", "render_ratio", "navigation_us_per_robot",
         "vector_env_steps_per_s", "vector_env_ratio", "cpu_ms_per_trial", "navground_cpu_ms_per_trial",
-        "cpu_ratio_vs_navground", "numba_compile_s", "numba_cached_s")
+        "cpu_ratio_vs_navground", "numba_compile_s", "numba_cached_s", "single_env_ratio",
+        "single_env_method_ratio")
 METHODS = ("ruf", "fruf", "ovruf")
 TARGET_RATIO = 0.9  # the closed_loop_ratio the engine is held to (docs/performance.md)
 TARGET_ENV_RATIO = 0.7  # the vector_env_ratio the vector env is held to, with 256 sub-envs
+TARGET_SINGLE_ENV_RATIO = 2.0  # the single_env_ratio a single env is held to (Gymnasium's Ant-v5: 1.5)
 VECTOR_ENVS = 256
 
 
@@ -321,13 +330,15 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
           control_steps: int = 200, render: bool = True, panel=(480, 384), render_frames: int = 60,
           nav_robots: int = 1000, nav_obstacles: int = 3, nav_repeats: int = 300,
           vector_envs: int = VECTOR_ENVS, vector_steps: int = 600, navground: bool = True,
-          compile: bool = True, timestep: float | None = None, load_reader=None) -> dict:
+          compile: bool = True, timestep: float | None = None, load_reader=None,
+          single_env_steps: int = 2000) -> dict:
     """Every figure of the module docstring: {"figures": the JSON keys, "trust": what is not to be
     quoted and the loads, "details": the rest}.
     navground False: no navground runs; compile False: no compile-cost subprocesses (NaN figures).
     timestep: the physics step of the world (None: the default 2 ms), the bare run's and the engine's
     alike; navground keeps its own 10 ms. load_reader: a callable returning the load average (None:
-    /proc/loadavg's), read before and after each measurement."""
+    /proc/loadavg's), read before and after each measurement. single_env_steps: the control steps of
+    each single env run (0: none, NaN figures)."""
     loads = bench_trust.LoadLog(load_reader)
     # first, in fresh processes, before this one's kernels are loaded
     numba_cost = (loads.around("compile", compile_cost) if compile
@@ -344,15 +355,23 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
             rend = {"render_fps": math.nan, "renderer_limit_fps": math.nan, "render_ratio": math.nan}
     nav = loads.around("navigation", bench_navigation.bench_navigation, nav_robots, nav_obstacles,
                        nav_repeats)
+    single = {"single_env_ratio": math.nan, "single_env_method_ratio": math.nan}
+    if single_env_steps > 0 and bench_envs.available():
+        single = bench_envs.single_env(single_env_steps, repeats, timestep=timestep, loads=loads)
     figures = {**{k: engine[k] for k in KEYS if k in engine}, **{k: rend[k] for k in KEYS if k in rend},
-               "navigation_us_per_robot": nav["median_us_per_robot"], **numba_cost}
+               "navigation_us_per_robot": nav["median_us_per_robot"], **numba_cost,
+               **{k: single[k] for k in KEYS if k in single}}
     figures = {k: figures[k] for k in KEYS}
     cores = os.cpu_count() or 1
     ceilings = {"closed_loop_ratio": (engine["budget"]["ceiling_ratio"], "the loop with no Python at all"),
                 "render_ratio": (1.0, "the bare renderer, doing only part of the render's work")}
-    trust = {"not_to_quote": bench_trust.not_to_quote(figures, loads, cores, ceilings),
+    # the env steps the same physics and more
+    floors = {k: (1.0, "the bare physics of the same episodes") for k in ("single_env_ratio",
+                                                                         "single_env_method_ratio")}
+    trust = {"not_to_quote": bench_trust.not_to_quote(figures, loads, cores, ceilings, floors=floors),
              "loads": {k: loads.span(*bench_trust.SOURCES[k]) for k in KEYS if k in bench_trust.SOURCES},
-             "ceilings": {k: c for k, (c, _) in ceilings.items()}, "cores": cores}
+             "ceilings": {k: c for k, (c, _) in ceilings.items()},
+             "floors": {k: c for k, (c, _) in floors.items()}, "cores": cores}
     details = {
         "methods": list(methods), "trials_per_method": trials, "repeats": repeats, "nsim": engine["nsim"],
         "vector_envs": engine["vector_envs"], "vector_steps": vector_steps,
@@ -368,6 +387,7 @@ def bench(trials: int = 100, methods=METHODS, repeats: int = 3, threads=None, ba
         "compiled": compiled_path(),
         "render": {k: v for k, v in rend.items() if k not in KEYS},
         "navigation": {"robots": nav_robots, "obstacles": nav_obstacles, "repeats": nav_repeats},
+        "single_env": {k: v for k, v in single.items() if k not in KEYS},
         "machine": machine(),
     }
     return {"figures": figures, "trust": trust, "details": details}
@@ -427,6 +447,11 @@ def table(result: dict) -> str:
         ("cpu_ratio_vs_navground", f"{f['cpu_ratio_vs_navground']:.3f}",
          "cpu_ms_per_trial over navground's: different work (dynamics at the physics step against "
          "kinematics at 10 ms), not a race"),
+        ("single_env_ratio", f"{f['single_env_ratio']:.3f}",
+         f"one env (gymnasium.make), random actions, over the bare mj_step of its episodes; target <= "
+         f"{TARGET_SINGLE_ENV_RATIO}" if d["single_env"] else "not measured (pip install \"ovruf[gym]\")"),
+        ("single_env_method_ratio", f"{f['single_env_method_ratio']:.3f}",
+         "the same, MethodPolicy(\"ovruf\") choosing the actions (its navigation included)"),
         ("numba_compile_s", f"{f['numba_compile_s']:.2f}",
          "compiled kernels' first call in a fresh process, empty numba cache"),
         ("numba_cached_s", f"{f['numba_cached_s']:.2f}", "the same, loaded from the cache"),
@@ -450,6 +475,8 @@ def table(result: dict) -> str:
         f"outcomes {d['outcomes']}",
         _budget_line(d["python_budget"]),
     ]
+    if d["single_env"]:
+        lines.append(bench_envs.single_env_line(d["single_env"]))
     if d["navground_outcomes"]:
         ng = d["navground"]
         lines.append(f"CPU ms per simulated second: ovruf's trials {d['cpu_ms_per_sim_s']:.2f}; navground's "
@@ -474,8 +501,8 @@ def main(argv=None) -> int:
                                 epilog="The figures are medians of --repeats runs after a warm-up. "
                                        "Never assert on them in tests: the machine may be shared.")
     p.add_argument("--quick", action="store_true",
-                   help="3 methods x 20 protocol trials instead of the full 3 x 100, and 200 vector "
-                   "env steps instead of 600")
+                   help="3 methods x 20 protocol trials instead of the full 3 x 100, 200 vector "
+                   "env steps instead of 600, and 500 single env steps instead of 2000")
     p.add_argument("--json", metavar="FILE", default=None,
                    help="also write the figures to FILE as JSON, under the keys of the table, and "
                    "under not_to_quote those measured at a load above the core count or above "
@@ -499,7 +526,8 @@ def main(argv=None) -> int:
         except ValueError as exc:
             p.error(str(exc))
     result = bench(trials=20 if a.quick else 100, repeats=a.repeats, threads=a.threads,
-                   render=not a.no_render, vector_steps=200 if a.quick else 600, timestep=a.timestep)
+                   render=not a.no_render, vector_steps=200 if a.quick else 600, timestep=a.timestep,
+                   single_env_steps=500 if a.quick else 2000)
     print(table(result))
     if a.json:
         with open(a.json, "w") as fh:

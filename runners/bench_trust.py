@@ -10,7 +10,8 @@ that make it meaningless, and bench.py flags the figure on either:
 - a ratio came out above its ceiling, the value it cannot exceed when measured in quiet: the closed
   loop against the same loop with no Python at all, the render path against the bare renderer. Such
   a ratio is the load's doing, not ours (one loaded run read a closed_loop_ratio of 1.206 against a
-  ceiling of 1.016).
+  ceiling of 1.016). Likewise a cost over part of its own work below its floor of 1 (the single env
+  over the bare physics of its episodes).
 
 The load reader is a parameter, so that a test can hand the bench any reading it likes.
 """
@@ -41,6 +42,8 @@ SOURCES = {
     "cpu_ratio_vs_navground": ("closed_loop", "navground"),
     "numba_compile_s": ("compile",),
     "numba_cached_s": ("compile",),
+    "single_env_ratio": ("single_env", "single_env_bare"),
+    "single_env_method_ratio": ("single_env", "single_env_bare"),
 }
 
 
@@ -81,11 +84,12 @@ class LoadLog:
 
 
 def not_to_quote(figures: dict, loads: LoadLog, cores: int, ceilings: dict,
-                 sources: dict = SOURCES) -> dict[str, str]:
+                 sources: dict = SOURCES, floors: dict | None = None) -> dict[str, str]:
     """The figures not to be quoted, each with why, in the order of figures.
 
-    ceilings: {ratio key: (ceiling, what the ceiling is)}; a NaN figure (not measured) or ceiling is
-    not judged.
+    ceilings: {ratio key: (ceiling, what the ceiling is)}; floors: the same for a ratio of a cost over
+    the cost of part of its work, which cannot come out below its floor; a NaN figure (not measured),
+    ceiling or floor is not judged.
     cores: the core count a load may reach (the bench's own threads are part of the load).
     """
     flags = {}
@@ -97,6 +101,10 @@ def not_to_quote(figures: dict, loads: LoadLog, cores: int, ceilings: dict,
             ceiling, what = ceilings[key]
             if math.isfinite(ceiling) and value > ceiling:
                 reasons.append(f"{value:.3f} is above its ceiling {ceiling:.3f} ({what})")
+        if floors and key in floors:
+            floor, what = floors[key]
+            if math.isfinite(floor) and value < floor:
+                reasons.append(f"{value:.3f} is below its floor {floor:.3f} ({what})")
         peak = loads.peak(*sources.get(key, ()))
         if peak > cores:  # NaN: not measured, nothing to judge
             reasons.append(f"load average {peak:.2f} above the {cores} cores")

@@ -26,14 +26,15 @@ def test_bench_reports_every_key_positive_and_finite():
     mod = _load()
     out = mod.bench(trials=2, methods=("ruf", "fruf", "ovruf"), repeats=1, control_steps=2,
                     panel=(64, 64), render_frames=3, nav_robots=10, nav_obstacles=3, nav_repeats=3,
-                    vector_envs=4, vector_steps=3, compile=False)
+                    vector_envs=4, vector_steps=3, compile=False, single_env_steps=30)
     figures = out["figures"]
     assert tuple(figures) == mod.KEYS
     assert set(mod.KEYS) == {
         "physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
         "protocol_trials", "render_fps", "renderer_limit_fps", "render_ratio", "navigation_us_per_robot",
         "vector_env_steps_per_s", "vector_env_ratio", "cpu_ms_per_trial", "navground_cpu_ms_per_trial",
-        "cpu_ratio_vs_navground", "numba_compile_s", "numba_cached_s"}
+        "cpu_ratio_vs_navground", "numba_compile_s", "numba_cached_s", "single_env_ratio",
+        "single_env_method_ratio"}
     compile_keys = ("numba_compile_s", "numba_cached_s")
     ng_keys = () if mod.navground_available() else ("navground_cpu_ms_per_trial", "cpu_ratio_vs_navground")
     for key, value in figures.items():
@@ -57,6 +58,9 @@ def test_bench_reports_every_key_positive_and_finite():
     assert math.isclose(figures["vector_env_ratio"],
                         figures["vector_env_steps_per_s"] / figures["closed_loop_steps_per_s"])
     assert out["details"]["vector_envs"] == 4
+    # the single env's reference replays its episodes' controls: the same physics, to the bit
+    assert out["details"]["single_env"]["replay_is_the_env_physics"] is True
+    assert out["trust"]["floors"] == {"single_env_ratio": 1.0, "single_env_method_ratio": 1.0}
     assert out["details"]["nsim"] == 6  # the bare run had as many simulations as the engine
     assert out["details"]["render"]["panels"] == 3
     # where the closed loop's time went: physics inside wall, navigation inside the rest
@@ -107,7 +111,7 @@ def test_bench_json_file_has_exactly_the_keys(tmp_path, monkeypatch):
     def tiny(**kw):  # main's sizes shrunk: the CLI path, not the timings, is under test
         return real(trials=1, methods=("ovruf",), repeats=1, threads=kw["threads"], render=kw["render"],
                     control_steps=2, nav_robots=5, nav_repeats=2, vector_envs=2, vector_steps=2,
-                    navground=False, compile=False)
+                    single_env_steps=10, navground=False, compile=False)
 
     monkeypatch.setattr(mod, "bench", tiny)
     out = tmp_path / "bench.json"

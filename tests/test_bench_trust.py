@@ -13,8 +13,9 @@ import bench  # noqa: E402
 import bench_trust  # noqa: E402
 
 TINY = dict(trials=1, methods=("ruf",), repeats=1, control_steps=2, render=False, nav_robots=5,
-            nav_repeats=2, vector_envs=0, navground=False, compile=False)
-# the figures the tiny run measures (render, vector env, navground and compile are off: NaN)
+            nav_repeats=2, vector_envs=0, navground=False, compile=False, single_env_steps=0)
+# the figures the tiny run measures (render, vector env, single env, navground and compile are off:
+# NaN)
 MEASURED = {"physics_limit_steps_per_s", "closed_loop_steps_per_s", "closed_loop_ratio", "protocol_seconds",
             "navigation_us_per_robot", "cpu_ms_per_trial"}
 
@@ -105,3 +106,20 @@ def test_the_load_is_read_on_both_sides_of_each_measurement_even_one_that_fails(
     assert loads.readings == {"closed_loop": [1.0, 4.0], "navground": [2.0, 3.0]}
     assert loads.peak("closed_loop") == 4.0 and loads.span("closed_loop", "navground") == [1.0, 4.0]
     assert math.isnan(loads.peak("render")) and loads.span("render") == []
+
+
+def test_a_single_env_ratio_below_its_floor_or_under_load_is_flagged():
+    # the single env steps its episodes' physics and more: below 1 it is the load's doing
+    loads = bench_trust.LoadLog(lambda: 0.5)
+    for name in ("single_env", "single_env_bare"):
+        loads.around(name, lambda: None)
+    floors = {"single_env_ratio": (1.0, "the bare physics of the same episodes")}
+    figures = {"single_env_ratio": 0.93, "single_env_method_ratio": 3.1}
+    assert bench_trust.not_to_quote(figures, loads, 2, {}, floors=floors) == {
+        "single_env_ratio": "0.930 is below its floor 1.000 (the bare physics of the same episodes)"}
+    loaded = bench_trust.LoadLog(lambda: 2.5)
+    loaded.around("single_env_bare", lambda: None)
+    flags = bench_trust.not_to_quote({"single_env_ratio": 1.7, "single_env_method_ratio": 3.1}, loaded, 2, {},
+                                     floors=floors)
+    assert flags == {key: "load average 2.50 above the 2 cores"
+                     for key in ("single_env_ratio", "single_env_method_ratio")}

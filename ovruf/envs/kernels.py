@@ -94,15 +94,14 @@ def observation(H, theta, omega, v, Vr, T, O, Vo, low, high, out):
 def act_one(a0, a1, exact, angle, r, step, now, heading, ref_F, ref_v_des, ref_case,
             ref_obstacle, dt, integral, gains, drive_error, drive_torque, tau_left, tau_right, drive_exact,
             nav_F, nav_v_des, nav_case, nav_obstacle, log_F, log_case, log_obstacle, scripted, table_pos,
-            table_vel, slot_table, cmd_pos, cmd_vel, ctrl, act, wheel_ctrl, opp_setpoint, opp_pos_ctrl,
-            opp_vel_ctrl):
+            table_vel, slot_table, cmd_pos, cmd_vel, ctrl, act, columns):
     """A single env's command from its action (a0, a1) (or, exact, the reference's offer) applied to
     slot 0: core.EnvCore._commands, then task.ProtocolTask.act with the env's parts (CommandNavigation,
     CommandDrive through the controller's law, the scripted setpoints unless the caller wrote
     cmd_pos and cmd_vel already), into the simulation's ctrl and act (WorldView's setters).
     angle (1,): np.arctan2 of ref_F, for an exact step; r: the log's row; step: the episode's control
-    steps so far; now: the state's theta, omega, v, ... (observe_one's `now`). The rest stays the same
-    objects for an env's life."""
+    steps so far; now: the state's theta, omega, v, ... (observe_one's `now`); columns: act_columns'.
+    The rest stays the same objects for an env's life (fewer arrays: each costs the call to unbox)."""
     theta = now[0]
     if heading:
         e = wrap(a0)
@@ -145,8 +144,9 @@ def act_one(a0, a1, exact, angle, r, step, now, heading, ref_F, ref_v_des, ref_c
     else:
         tau_left[0] = drive_torque[0, 0]
         tau_right[0] = drive_torque[0, 1]
-    ctrl[wheel_ctrl[0]] = tau_left[0]
-    ctrl[wheel_ctrl[1]] = tau_right[0]
+    K = cmd_pos.shape[1]
+    ctrl[columns[0]] = tau_left[0]
+    ctrl[columns[1]] = tau_right[0]
     log_F[r, 0, 0] = nav_F[0, 0]
     log_F[r, 0, 1] = nav_F[0, 1]
     log_case[r, 0] = nav_case[0]
@@ -156,40 +156,61 @@ def act_one(a0, a1, exact, angle, r, step, now, heading, ref_F, ref_v_des, ref_c
         k[0] = step
         opponent_kernels.scripted_command(table_pos, table_vel, slot_table, ids[:0], True, k, cmd_pos,
                                           cmd_vel)
-    for j in range(cmd_pos.shape[1]):
-        for a in range(2):
-            act[opp_setpoint[j, a]] = cmd_pos[0, j, a]
-    for j in range(cmd_pos.shape[1]):
-        for a in range(2):
-            ctrl[opp_pos_ctrl[j, a]] = cmd_vel[0, j, a]
-    for j in range(cmd_pos.shape[1]):
-        for a in range(2):
-            ctrl[opp_vel_ctrl[j, a]] = cmd_vel[0, j, a]
+    # WorldView.set_opponent_targets: the setpoints (act), then both servos' velocity (ctrl)
+    for i in range(2 * K):
+        act[columns[2 + i]] = cmd_pos[0, i // 2, i % 2]
+    for i in range(2 * K):
+        ctrl[columns[2 + 2 * K + i]] = cmd_vel[0, i // 2, i % 2]
+    for i in range(2 * K):
+        ctrl[columns[2 + 4 * K + i]] = cmd_vel[0, i // 2, i % 2]
+
+
+def act_columns(wheel_ctrl, opp_setpoint, opp_pos_ctrl, opp_vel_ctrl) -> np.ndarray:
+    """act_one's columns, one int64 array: the wheels' ctrl (2), then the opponents' setpoints in act,
+    their position servos' and their velocity servos' ctrl, (K, 2) each, flat."""
+    return np.concatenate([np.ravel(a) for a in (wheel_ctrl, opp_setpoint, opp_pos_ctrl, opp_vel_ctrl)]
+                          ).astype(np.int64)
+
+
+def observe_columns(fq, fv, oq, ov, wheel_qpos, order) -> np.ndarray:
+    """observe_one's columns, one int64 array: the free joint's 7 qpos and 6 qvel, the opponents'
+    (K, 2) qpos and qvel, the wheels' 2 qpos, the outcomes' order (as trial.kernels.judge_builtin
+    takes it)."""
+    return np.concatenate([np.ravel(a) for a in (fq, fv, oq, ov, wheel_qpos, order)]).astype(np.int64)
 
 
 @jit
-def observe_one(theta_all, r, prev_row, distance, qpos, qvel, fq, fv, oq, ov, pose_log, opp_pos_log,
-                opp_vel_log, omega_log, wheel_qpos, wheel_sign, wheel_angle, tau_left, tau_right, dt,
-                power_log, target, step, touched_opponent, touched_wall, warnings, max_steps, goal_tolerance,
-                order, low, high, obs, progress, time_cost, now):
+def observe_one(theta_all, r, prev_row, distance, qpos, qvel, columns, pose_log, opp_pos_log, opp_vel_log,
+                omega_log, wheel_sign, wheel_angle, tau_left, tau_right, dt, power_log, target, step,
+                touched_opponent, touched_wall, warnings, max_steps, goal_tolerance, bounds, obs, progress,
+                time_cost, now):
     """A single env's observation of slot 0 after its physics: task.ProtocolTask.observe's log rows
     and state (trial.kernels.observe), TorqueDrive.log_power's row, the outcome code
     (trial.kernels.judge_builtin: 0 running), the observation into obs (1, n) and the reward before
-    any terminal bonus (reward.Reward.step), the distance kept for the next. theta_all (1,): np.arctan2
-    of sim.kernels.quat_yaw_args; r, prev_row: the log's rows of this step and the last. now (6,): the
-    state's theta, omega, forward speed v and velocity Vr, and the reward. Returns the outcome
-    code."""
+    any terminal bonus (reward.Reward.step), the distance kept for the next, and the episode's step
+    count (ctx.step) advanced by the step taken. theta_all (1,): np.arctan2
+    of sim.kernels.quat_yaw_args; r, prev_row: the log's rows of this step and the last; columns:
+    observe_columns'; bounds (2, n): the observation's low and high. now (6,): the state's theta,
+    omega, forward speed v and velocity Vr, and the reward. Returns the outcome code."""
+    step[0] += 1  # the control step just taken
+    K = opp_pos_log.shape[2]
+    fq = columns[0:7]
+    fv = columns[7:13]
+    oq = columns[13:13 + 2 * K].reshape(K, 2)
+    ov = columns[13 + 2 * K:13 + 4 * K].reshape(K, 2)
+    wheels = columns[13 + 4 * K:15 + 4 * K]
+    order = columns[15 + 4 * K:]
     no_rows = np.zeros(0, dtype=np.int64)
     H, theta, omega, v, Vr, T, O, Vo, k, t_opp, t_wall = trial_kernels.observe(
         qpos, qvel, fq, fv, oq, ov, theta_all, r, pose_log, opp_pos_log, opp_vel_log, omega_log, no_rows,
         True, target, step, touched_opponent, touched_wall)
     angle = np.empty((1, 2))
-    angle[0, 0] = qpos[0, wheel_qpos[0]] * wheel_sign[0]
-    angle[0, 1] = qpos[0, wheel_qpos[1]] * wheel_sign[1]
+    angle[0, 0] = qpos[0, wheels[0]] * wheel_sign[0]
+    angle[0, 1] = qpos[0, wheels[1]] * wheel_sign[1]
     trial_kernels.wheel_power(angle, wheel_angle, tau_left, tau_right, dt, power_log, prev_row)
     codes, _ = trial_kernels.judge_builtin(H, T, theta, omega, v, O, Vo, k, max_steps, t_opp, t_wall,
                                            warnings, goal_tolerance, order)
-    observation(H, theta, omega, v, Vr, T, O, Vo, low, high, obs)
+    observation(H, theta, omega, v, Vr, T, O, Vo, bounds[0], bounds[1], obs)
     now[0] = theta[0]
     now[1] = omega[0]
     now[2] = v[0]

@@ -147,9 +147,6 @@ class SingleCore(EnvCore):
         nav, drive, ref = self.navigation, self.drive, self.reference
         names = self.world._names
 
-        def columns(a):
-            return np.asarray(a, dtype=np.int64).reshape(-1, 2)
-
         part = task.opponents.part
         k = task.k
         tables = ((part.table_pos, part.table_vel, part.slot_table) if self._scripted else
@@ -158,15 +155,16 @@ class SingleCore(EnvCore):
                self.dt, drive.controller.integral, drive.controller._gains, drive.error, drive.torque,
                drive.tau_left, drive.tau_right, drive.exact, nav.F, nav.v_des, nav.case, nav.obstacle,
                log["F"], log["case"], log["obstacle"], self._scripted, *tables, task.cmd_pos, task.cmd_vel,
-               data.ctrl, data.act, names.wheel_ctrl.astype(np.int64), columns(names.opp_setpoint),
-               columns(names.opp_pos_ctrl), columns(names.opp_vel_ctrl))
+               data.ctrl, data.act, kernels.act_columns(names.wheel_ctrl, names.opp_setpoint,
+                                                        names.opp_pos_ctrl, names.opp_vel_ctrl))
         qpos, qvel, fq, fv, oq, ov = self.view.state_columns()
-        observe = (qpos, qvel, fq, fv, oq, ov, log["robot_pose"], log["opp_pos"], log["opp_vel"],
-                   log["omega"], names.wheel_qpos.astype(np.int64),
+        order = task._judge_order
+        observe = (qpos, qvel, kernels.observe_columns(fq, fv, oq, ov, names.wheel_qpos, order),
+                   log["robot_pose"], log["opp_pos"], log["opp_vel"], log["omega"],
                    np.asarray(names.wheel_sign, dtype=np.float64), drive.wheel_angle, drive.tau_left,
                    drive.tau_right, self.dt, log["power"], task.target, ctx.step, ctx.touched_opponent,
-                   ctx.touched_wall, ctx.warnings, self.max_steps, GOAL_TOLERANCE, task._judge_order,
-                   self.observer.low, self.observer.high, self._obs, self.reward.params.progress,
+                   ctx.touched_wall, ctx.warnings, self.max_steps, GOAL_TOLERANCE,
+                   np.stack([self.observer.low, self.observer.high]), self._obs, self.reward.params.progress,
                    self.reward.params.time * self.dt, self.now)
         return act, observe
 
@@ -215,7 +213,8 @@ class SingleCore(EnvCore):
                      and a1 == ref.offered[0, 1])
             if exact:
                 angle = np.arctan2(ref.F[:, 1], ref.F[:, 0])
-        ref.exact[0] = ref.exact[0] and exact
+        if not exact and ref.exact[0]:  # Reference.exact: every step so far applied the offer
+            ref.exact[0] = False
         if not self._scripted:
             task = self.task
             task.cmd_pos[:], task.cmd_vel[:] = task.opponents.command(self.state)
@@ -227,12 +226,11 @@ class SingleCore(EnvCore):
             ended = self._observe({0: f"SimulationError: {message}"})
             reward = self.reward.step(self.state, np.ones(1, dtype=bool), {0: self.ended[0].outcome})
             return self.obs, float(reward[0]), bool(ended[0])
-        ctx.step[0] += 1
-        ring.begin_iteration()
+        g = ring.g
+        ctx.row, ctx.prev_row = g % self.rows, (g - 1) % self.rows  # ring.begin_iteration()
         yaw = ring.yaw
         np.arctan2(yaw[0], yaw[1], out=yaw[2])  # numpy's, between the kernels
-        code = kernels.observe_one(yaw[2], ctx.row, ctx.prev_row % self.rows, self.reward.distance,
-                                   *self._observe_args)
+        code = kernels.observe_one(yaw[2], ctx.row, ctx.prev_row, self.reward.distance, *self._observe_args)
         self._fresh = True
         self.tick += 1
         self.obs = self._obs

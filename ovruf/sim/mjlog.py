@@ -24,19 +24,26 @@ _saved = None
 
 class _Quiet:
     """quiet()'s block: a plain context manager rather than a generator's, as a single env enters
-    one at every step."""
+    one at every step. The quiet configuration is the saved one with both outputs off, kept for as
+    long as the saved one's topics stay the same (its log file path means nothing with the file off)."""
 
-    __slots__ = ()
+    __slots__ = ("config", "topics")
+
+    def __init__(self) -> None:
+        self.config = None
+        self.topics = None
 
     def __enter__(self) -> None:
         global _depth, _saved
         with _lock:
             if _depth == 0:
                 _saved = mujoco.MjLogConfig.get()
-                config = mujoco.MjLogConfig.get()
-                config.logto_console = False
-                config.logto_file = False
-                config.set()
+                if self.config is None or _saved.topics != self.topics:
+                    config = self.config = mujoco.MjLogConfig.get()
+                    config.logto_console = False
+                    config.logto_file = False
+                    self.topics = config.topics
+                self.config.set()
             _depth += 1
 
     def __exit__(self, *exc) -> None:
