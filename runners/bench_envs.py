@@ -160,7 +160,7 @@ def single_env(steps: int = 2000, repeats: int = 3, timestep=None, loads=None) -
     (_bare_run). single_env_method_ratio: the same with MethodPolicy("ovruf") choosing the actions,
     its own cost included. The two alternate within each of `repeats` rounds after a warm-up; the
     ratios are of the medians. loads: a bench_trust.LoadLog (the names single_env, single_env_bare).
-    Also, what Gymnasium's wrappers (OrderEnforcing, PassiveEnvChecker) add per step."""
+    Also, what Gymnasium's wrappers add a step (wrappers_us_per_step)."""
     import gymnasium as gym
     import mujoco
 
@@ -184,27 +184,57 @@ def single_env(steps: int = 2000, repeats: int = 3, timestep=None, loads=None) -
         _bare_run(rec, world.model, data)
     times = {f"{name}_{part}": [] for name in recs for part in ("env", "bare")}
     replayed = True
-    unwrapped = []
     for _ in range(repeats):
         for name, rec in recs.items():
             cpu, same = loads.around("single_env_bare", _bare_run, rec, world.model, data)
             times[f"{name}_bare"].append(1e3 * cpu / simulated)
             replayed &= same
             times[f"{name}_env"].append(1e3 * loads.around("single_env", _env_run, rec) / simulated)
-        wrapped = recs["random"]["env"]
-        rec = {**recs["random"], "env": wrapped.unwrapped}
-        unwrapped.append(1e3 * loads.around("single_env", _env_run, rec) / simulated)
-        recs["random"]["env"] = wrapped
     med = {k: float(np.median(v)) for k, v in times.items()}
-    bare_env = float(np.median(unwrapped))
+    wrappers = wrappers_us_per_step(recs["random"]["env"])
     for rec in recs.values():
         rec["env"].close()
     return {"single_env_ratio": med["random_env"] / med["random_bare"],
             "single_env_method_ratio": med["method_env"] / med["method_bare"],
-            "cpu_ms_per_sim_s": med, "unwrapped_cpu_ms_per_sim_s": bare_env,
-            "wrappers_us_per_step": (med["random_env"] - bare_env) * 1e3 * simulated / steps,
+            "cpu_ms_per_sim_s": med, "wrappers_us_per_step": wrappers,
             "replay_is_the_env_physics": replayed, "steps": steps,
             "episodes": {name: len(rec["starts"]) for name, rec in recs.items()}}
+
+
+def wrappers_us_per_step(env, steps: int = 20000, rounds: int = 5) -> float:
+    """What the wrappers gymnasium.make put around the env (OrderEnforcing, PassiveEnvChecker:
+    Gymnasium's, not ovruf's) cost a step: the same stack around a stand-in env whose step does
+    nothing, against the stand-in alone, process CPU us per step (the smallest of the rounds: a cost
+    this small drowns in an env step's noise)."""
+    import copy
+
+    import gymnasium as gym
+    from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker
+
+    obs = env.observation_space.sample()
+    action = env.action_space.sample()
+
+    class StandIn(gym.Env):
+        observation_space, action_space = env.observation_space, env.action_space
+
+        def reset(self, *, seed=None, options=None):
+            super().reset(seed=seed)
+            return copy.deepcopy(obs), {}  # new arrays each call, as the checker asks
+
+        def step(self, action):
+            return copy.deepcopy(obs), 0.0, False, False, {}
+
+    def cost(e):
+        e.reset(seed=0)
+        e.step(action)  # the checker's first step, outside the clock
+        cpu0 = time.process_time()
+        for _ in range(steps):
+            e.step(action)
+        return (time.process_time() - cpu0) / steps
+
+    bare, stack = StandIn(), OrderEnforcing(PassiveEnvChecker(StandIn()))
+    best = min(cost(stack) - cost(bare) for _ in range(rounds))
+    return 1e6 * best
 
 
 def single_env_line(se: dict) -> str:
@@ -212,7 +242,6 @@ def single_env_line(se: dict) -> str:
     ms = se["cpu_ms_per_sim_s"]
     return (f"single env, CPU ms per simulated second: random actions {ms['random_env']:.2f} over bare "
             f"{ms['random_bare']:.2f}, MethodPolicy {ms['method_env']:.2f} over bare "
-            f"{ms['method_bare']:.2f}; "
-            f"without Gymnasium's wrappers {se['unwrapped_cpu_ms_per_sim_s']:.2f} (OrderEnforcing and "
-            f"PassiveEnvChecker add {se['wrappers_us_per_step']:.1f} us a step); {se['steps']} steps a run; "
+            f"{ms['method_bare']:.2f}; Gymnasium's wrappers (OrderEnforcing, PassiveEnvChecker) add "
+            f"{se['wrappers_us_per_step']:.1f} us a step; {se['steps']} steps a run; "
             f"the bare replay is the env's physics to the bit: {se['replay_is_the_env_physics']}")
