@@ -1,6 +1,7 @@
 """The env's engine: N episodes lock-stepped on one `mujoco.batch.Batch`, one per slot.
 
-Both envs run on it: NavigateEnv with one slot, NavigateVectorEnv with one per sub-env. It keeps
+Both envs run on it: NavigateVectorEnv with one slot per sub-env, NavigateEnv with one (through
+ovruf.envs.single.SingleCore: one MjData for the Batch, its running steps compiled). It keeps
 what ovruf.engine.batch keeps (the Batch, the log ring, the slots' steps) and steps ovruf's own task
 (EnvTask, a ProtocolTask) in the engine's order, split where a Gymnasium step returns:
 
