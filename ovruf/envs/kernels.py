@@ -9,7 +9,8 @@ setpoints, the simulation's controls), `observe_one` everything after it (the ta
 power row, the outcome rules, the observation, the reward). Both call the kernels of the layers
 below (the controller's law, the scripted setpoints, the task's observe, the outcome rules), so
 that no formula is written twice. Like those, they never call atan2: the callers compute it with
-numpy around them.
+numpy around them. numba keys each cached kernel on its own file (ovruf.util.jit): after a change to
+a kernel these call, clear the cache (or touch this file) so that they are compiled again.
 """
 
 from __future__ import annotations
