@@ -1,6 +1,7 @@
 """The env's engine: N episodes lock-stepped on one `mujoco.batch.Batch`, one per slot.
 
-Both envs run on it: NavigateEnv with one slot, NavigateVectorEnv with one per sub-env. It keeps
+Both envs run on it: NavigateVectorEnv with one slot per sub-env, NavigateEnv with one (through
+ovruf.envs.single.SingleCore: one MjData for the Batch, its running steps compiled). It keeps
 what ovruf.engine.batch keeps (the Batch, the log ring, the slots' steps) and steps ovruf's own task
 (EnvTask, a ProtocolTask) in the engine's order, split where a Gymnasium step returns:
 
@@ -69,6 +70,8 @@ class EnvCore:
     ==============  ================================================================================
     """
 
+    ring_type = SlotRing  # the slots' simulations: one Batch
+
     def __init__(self, config: EnvConfig, nsim: int, threads: int | None = None, single: bool = False):
         self.config = config
         self.nsim = nsim
@@ -78,7 +81,7 @@ class EnvCore:
         self.driver = PolicyDriver(config.label)
         self.behavior = config.opponent_behavior
         # the engine's slot ring: observation g writes row g % rows of every slot
-        self.ring = ring = SlotRing(world, nsim, threads, lambda view: EnvTask(
+        self.ring = ring = self.ring_type(world, nsim, threads, lambda view: EnvTask(
             world, view, nsim, TrialSpec(self.driver, 0, None, self.behavior, config.perception),
             controller_params=config.controller, action_type=config.action_type))
         self.batch, self.view, self.task = ring.batch, ring.view, ring.task
@@ -235,19 +238,25 @@ class EnvCore:
         codes = self.task.get_termination(state)
         if codes is not None:
             for s in np.flatnonzero((codes != 0) & self.running).tolist():
-                self.reference.last_command(self.log, ctx.row, s)
-                self.task.last_command(state, s)
-                name = self.outcome_names[int(codes[s]) - 1]
-                warning = None
-                if name == "diverged":
-                    warning = self.ring.warning_text(s) or "non-finite state"
-                self._end(s, name, warning)
-                if ctx.step[s] > 0:
-                    mask[s] = True
-                else:  # ended as it began (a robot touching as it is placed): the next step says so
-                    self.pending[s] = True
+                mask[s] = self._judged(s, int(codes[s]))
         self.obs = self.observer(observed(state))
         return mask
+
+    def _judged(self, s: int, code: int) -> bool:
+        """Slot s's running episode ends on its state just read, with outcome code (index + 1);
+        whether this step reports it (False: it ended as it began, and the next step says so)."""
+        self.reference.last_command(self.log, self.ctx.row, s)
+        if self.task.stage is not None:  # (a single env builds its state only when asked)
+            self.task.last_command(self.state, s)
+        name = self.outcome_names[code - 1]
+        warning = None
+        if name == "diverged":
+            warning = self.ring.warning_text(s) or "non-finite state"
+        self._end(s, name, warning)
+        if self.ctx.step[s] > 0:
+            return True
+        self.pending[s] = True  # a robot touching as it is placed
+        return False
 
     def _end(self, s: int, outcome: str, warning: str | None) -> None:
         n = int(self.ctx.step[s]) + 1
