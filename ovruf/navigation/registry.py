@@ -416,14 +416,21 @@ def parse_method(text: str) -> Method:
     name, _, rest = label.partition(":")
     info = method_info(name.strip())
     name = info.name
+    return Method(name, info.params_type(**parse_pairs(info, label, rest, "method")), label)
+
+
+def parse_pairs(info, label: str, rest: str, what: str) -> dict:
+    """The `key=value,...` after a name's colon, each value in its field's type (param_value): the
+    parameters of a method's or a perception's string, with their one-line messages (`what` names
+    the string where no key does)."""
     values: dict[str, object] = {}
     for item in rest.split(",") if rest.strip() else ():
         key, eq, value = item.partition("=")
         key = key.strip()
         if not eq or not key or not value.strip():
-            raise ValueError(f"{key or item.strip() or 'method'}: expected key=value in {quote(label)}; "
-                             f"valid keys: {', '.join(info.keys)}")
+            raise ValueError(f"{key or item.strip() or what}: expected key=value in {quote(label)}; "
+                             f"valid keys: {', '.join(info.keys) or 'none'}")
         if key in values:
             raise ValueError(f"{key}: given twice in {quote(label)}")
         values[key] = param_value(info, key, value.strip())
-    return Method(name, info.params_type(**values), label)
+    return values

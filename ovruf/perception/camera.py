@@ -37,6 +37,19 @@ def frame_counts(t_grid: np.ndarray, rate: float, delay: float) -> tuple[np.ndar
     return taken, arrived
 
 
+def _new_frames(counts: np.ndarray, slots: np.ndarray, k: np.ndarray):
+    """The frames each slot's count (taken or arrived, by control step) gained at its step k, one at
+    a time for all slots at once: (rows, their slots, their frame indices) per round."""
+    first = np.where(k > 0, counts[np.maximum(k - 1, 0)], 0)
+    last = counts[k]
+    for j in range(int((last - first).max(initial=0))):
+        f = first + j
+        rows = np.flatnonzero(f < last)
+        if not len(rows):
+            break
+        yield rows, slots[rows], f[rows]
+
+
 class Camera:
     """The camera of PerceptionParams over nsim slots."""
 
@@ -120,14 +133,7 @@ class Camera:
 
     def _take(self, slots, k, true) -> None:
         """The frames taken since the last control step: the truth interpolated, plus the noise."""
-        first = np.where(k > 0, self.taken[np.maximum(k - 1, 0)], 0)
-        last = self.taken[k]
-        for j in range(int((last - first).max(initial=0))):
-            f = first + j
-            rows = np.flatnonzero(f < last)
-            if not len(rows):
-                break
-            sl, fr = slots[rows], f[rows]
+        for rows, sl, fr in _new_frames(self.taken, slots, k):
             # the frame's weight on this step's state (1 at a frame taken at this step's time)
             w = np.where(k[rows] > 0, (fr / self.params.rate - (k[rows] - 1) * self.dt) / self.dt, 1.0)
             w = np.clip(w, 0.0, 1.0)[:, None]
@@ -143,14 +149,7 @@ class Camera:
 
     def _arrive(self, slots, k) -> None:
         """The frames arrived since the last control step, into the estimator."""
-        first = np.where(k > 0, self.arrived[np.maximum(k - 1, 0)], 0)
-        last = self.arrived[k]
-        for j in range(int((last - first).max(initial=0))):
-            f = first + j
-            rows = np.flatnonzero(f < last)
-            if not len(rows):
-                break
-            sl, fr = slots[rows], f[rows]
+        for _, sl, fr in _new_frames(self.arrived, slots, k):
             seen = ~self.missed[sl, fr]
             self.estimator.frame(sl, fr, self.meas[sl, fr % self.R][..., :2], seen)
             self.n_arrived[sl] += 1

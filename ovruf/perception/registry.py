@@ -21,7 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from ovruf.errors import UserError, quote
-from ovruf.navigation.registry import param_value
+from ovruf.navigation.registry import parse_pairs
 from ovruf.perception.camera import Camera
 from ovruf.perception.params import FRIENDLY, REALISTIC, NoPerception
 from ovruf.perception.stage import checked_stage
@@ -150,19 +150,10 @@ def parse_perception(text) -> Perception:
     label = text.strip()
     name, _, rest = label.partition(":")
     info = perception_info(name.strip())
-    values: dict[str, object] = {}
     if rest.strip() and not info.keys:
         raise ValueError(f"{info.name}: takes no parameters, got {quote(label)}")
-    typed = dataclasses.replace(info, built_in=False)  # every value converted to its default's type
-    for item in rest.split(",") if rest.strip() else ():
-        key, eq, value = item.partition("=")
-        key = key.strip()
-        if not eq or not key or not value.strip():
-            raise ValueError(f"{key or item.strip() or 'perception'}: expected key=value in {quote(label)}; "
-                             f"valid keys: {', '.join(info.keys) or 'none'}")
-        if key in values:
-            raise ValueError(f"{key}: given twice in {quote(label)}")
-        values[key] = param_value(typed, key, value.strip())
+    # every value converted to its default's type, as a user's method's are
+    values = parse_pairs(dataclasses.replace(info, built_in=False), label, rest, "perception")
     params = dataclasses.replace(info.defaults, **values) if values else info.defaults
     if info.name == DEFAULT and label != DEFAULT:
         label = DEFAULT
