@@ -185,6 +185,7 @@ def test_a_masked_reset_under_a_perception_leaves_the_other_sub_env_bit_for_bit(
     assert vinfo["record"][1] == sinfo["record"] and sinfo["record"]["frames"] > 0
 
 
+@pytest.mark.slow  # 16 s: its twins, every test of test_envs*.py under none, run in the default set
 def test_none_is_the_default_to_the_bit_and_its_info_has_no_seen():
     plain, none = NavigateEnv(), NavigateEnv(perception="none")
     assert none.config.perception == parse_perception("none") == plain.config.perception

@@ -122,6 +122,7 @@ def test_a_plugin_through_ovruf_run(plugin_file):
     assert record["opp_pos_error_mean"] > 0
 
 
+@pytest.mark.slow  # a private Ray instance and its workers; the plugin file's own test runs by default
 def test_ray_workers_run_a_perception_that_only_the_driver_has(plugin_file, tmp_path):
     pytest.importorskip("ray")
     plugin = plugins.load_plugin(str(plugin_file))

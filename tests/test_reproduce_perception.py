@@ -156,6 +156,7 @@ def test_the_section_is_the_two_runs_records_compared_seed_by_seed(short_run):
     assert claims[ABLATION][5] == f"{rate(tuned.label):.0f} / {rate(blind):.0f} % success"
 
 
+@pytest.mark.slow  # a second tiny reproduce (6 s); the section's own test runs by default
 def test_the_flag_leaves_the_section_out_and_a_bad_one_is_one_line(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["reproduce", "--trials", "1", "--opponent-motion", "aimed", "--reactive-trials", "0",
