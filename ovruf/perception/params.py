@@ -8,7 +8,6 @@ and parsed into a `Perception`: its registry name, its parameters and the label 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -76,7 +75,3 @@ REALISTIC = PerceptionParams()
 class NoPerception:
     """The parameters of `none` (there are none: the methods read the exact state)."""
 
-
-def as_dict(params) -> dict:
-    """The parameters as plain JSON-ready values."""
-    return dataclasses.asdict(params) if dataclasses.is_dataclass(params) else {}

@@ -136,9 +136,6 @@ class Perception:
         return str(self.label)
 
 
-NONE = None  # set below, once `none` is registered
-
-
 def parse_perception(text) -> Perception:
     """'name' or 'name:key=value,...' -> Perception labelled with the text (stripped); a Perception
     is returned as it is. A ValueError names the field at fault."""

@@ -274,6 +274,7 @@ class ProtocolTask(Task):
             perception = seen_by.pop()
         self.perception = parse_perception(perception)
         self.stage = make_stage(self.perception, PerceptionSetup(nsim, self.k, self.dt, self.t_grid))
+        self._command_lost = getattr(self.stage, "command_lost", None)  # optional in a user's stage
         if self.stage is not None:
             self.parts["perception"] = self.stage
             self.log_channels.update({"seen_robot_pose": ((3,), np.float64),
@@ -400,8 +401,7 @@ class ProtocolTask(Task):
         if self.stage is None:
             self.drive.command(s, F, v_des)
         else:
-            lost = getattr(self.stage, "command_lost", None)
-            lost = None if lost is None else lost(s)
+            lost = None if self._command_lost is None else self._command_lost(s)
             if lost is not None and lost.any():
                 self.drive.command(s.driven(), F, v_des, keep=lost)
             else:
