@@ -128,6 +128,20 @@ def test_the_lean_step_is_envcores_step_and_the_vector_envs_bit_for_bit(kwargs):
     assert "collision" in ends and "timeout" in ends
 
 
+def test_a_lean_step_builds_no_trial_state_and_its_info_is_the_general_steps():
+    # the lean path's point: its state is built only when asked for; a step's info asks for it only
+    # under a perception (the seen pose beside the truth)
+    lean, general = NavigateEnv(), NavigateEnv()
+    general.core._lean = False
+    lean.reset(seed=4), general.reset(seed=4)
+    for k in range(40):
+        action = np.array([0.3 * np.sin(k / 7), 0.5], dtype=np.float32)
+        *_, info = lean.step(action)
+        assert lean.core._fresh, f"step {k}: the TrialState was built"
+        *_, expected = general.step(action)
+        assert info == expected and "seen" not in info
+
+
 def test_methodpolicy_through_the_lean_step_is_ovruf_trials_record():
     env = NavigateEnv()
     policy = MethodPolicy("ovruf", env)

@@ -88,7 +88,9 @@ def step_info(core: EnvCore, s: int) -> dict:
     the time to goal and the record (the fields of a trials.jsonl line)."""
     info = {"seed": int(core.seed[s]), "scenario": core.scene_name[s],
             "t": float(core.ctx.step[s]) * core.dt, "case": int(core.navigation.case[s])}
-    state = core.state
+    # only a perception's stage sets the state's `seen`: without one the state is not asked for, as a
+    # single env builds it only on demand (ovruf.envs.single)
+    state = core.state if core.task.stage is not None else None
     if state is not None and state.seen is not None:  # under a perception: what was seen, and the truth
         info["seen"], info["truth"] = pose_info(state.seen, s), pose_info(state, s)
     ended = core.ended.get(s)
