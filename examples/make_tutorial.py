@@ -126,8 +126,8 @@ main(["field", "--method", "ovruf,predict", "--scenario", "crossing", "--time", 
       "--window=-1.5,2.5,-1.25,1.25", "--grid", "0.1", "--out", str(OUT / "field.png")])
 display(Image(filename=str(OUT / "field.png")))"""),
     ("md", """\
-The opponent moves down at 0.4 m/s: `predict`'s rings, and the cases they bound, sit 0.2 m below where
-OV-RUF's do, where the opponent will be in half a second, while the opponent itself is still above."""),
+The opponent moves down at 0.4 m/s. The rings are drawn where it is, in both panels; `predict`'s cases
+sit 0.2 m lower than OV-RUF's, around where it will be in half a second."""),
     ("md", """\
 ## One trial, watched
 
@@ -169,7 +169,8 @@ for row in pursue.summary():
   `ovruf.run`, which Ray's workers need).
 - `results/tutorial/scripted/summary.md` is the run's report; `ovruf.sweep` studies a parameter such as
   `horizon` on the same seeds.
-- The documentation: the tutorial, the Python API and plugins pages in `docs/`."""),
+- The documentation: the [tutorial](../docs/tutorial.md), the [Python API](../docs/api.md) and
+  [plugins](../docs/plugins.md)."""),
 ]
 
 
