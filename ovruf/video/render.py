@@ -190,37 +190,12 @@ class ComparisonRenderer:
     def _draw_panel(self, p: _Panel, i: int, tau: float, ended: bool) -> None:
         lg = p.log
         self.pose_panel(p, i)
-        xy = lg.robot_pose[i, :2]
         case = int(lg.case[i])
         rgb = p.case_rgb(case)
 
         r = self.renderer
         r.update_scene(p.data, camera=self.camera)
-        ov = self.overlay
-        ov.disc(lg.target, 0.05, (1.0, 0.84, 0.0, 1.0))
-        ov.ring(lg.target, 0.12, (1.0, 0.84, 0.0, 1.0))
-        for j, rows in enumerate(p.opp_samples):
-            m = int(np.searchsorted(rows, i, side="right"))
-            if m:
-                pts = lg.opp_pos[rows[:m], j]
-                ov.polyline(pts, OPP_TRAIL_RGBA, width=0.6 * ov.line_px)
-                ov.line(pts[-1], lg.opp_pos[i, j], OPP_TRAIL_RGBA, width=0.6 * ov.line_px)
-        n = int(np.searchsorted(p.trail_rows, i, side="right"))  # row 0 is a vertex: n >= 1
-        pts = lg.robot_pose[p.trail_rows[:n], :2]
-        ov.polyline(pts, p.trail_rgba[1:n])  # each segment in the case at its end
-        ov.line(pts[-1], xy, p.trail_rgba[n - 1])
-        if lg.F is not None:
-            F = lg.F[i]
-            if F[0] * F[0] + F[1] * F[1] > 1e-12:
-                ov.arrow(xy, F / np.hypot(F[0], F[1]), HEADING_LENGTH, HEADING_RGBA, width=1.2 * ov.line_px)
-        j = int(lg.obstacle[i])
-        if 0 <= j < lg.opp_pos.shape[1]:
-            small, big = lg.rings
-            ring_rgba = (*rgb, 1.0)
-            ov.ring(lg.opp_pos[i, j], big, ring_rgba)
-            ov.ring(lg.opp_pos[i, j], small, ring_rgba, width=1.5 * ov.line_px)
-        if self.ghosts is not None:
-            self.ghosts.draw(ov, lg, i)
+        draw_geoms(self.overlay, lg, i, p.trail_rows, p.trail_rgba, p.opp_samples, rgb, self.ghosts)
         r.render(out=self._panel_buf)
         view = self.frame[:, p.x0:p.x0 + self.width]
         view[...] = self._panel_buf
@@ -276,6 +251,39 @@ class ComparisonRenderer:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def draw_geoms(ov: Overlay, lg: TrialLog, i: int, trail_rows: np.ndarray, trail_rgba: np.ndarray,
+               opp_samples: list, rgb, ghosts: Ghosts | None = None) -> None:
+    """A panel's overlay geoms at log row i, appended to `ov`'s scene: the target, the opponents'
+    and the robot's trails (the robot's in its case colours), the arrow of F, the R and r rings
+    around the obstacle answered to, in the case's colour `rgb`, and the ghosts, if any. The
+    videos' frames and `ovruf view`'s window (ovruf.viewer) draw through it alike."""
+    xy = lg.robot_pose[i, :2]
+    ov.disc(lg.target, 0.05, (1.0, 0.84, 0.0, 1.0))
+    ov.ring(lg.target, 0.12, (1.0, 0.84, 0.0, 1.0))
+    for j, rows in enumerate(opp_samples):
+        m = int(np.searchsorted(rows, i, side="right"))
+        if m:
+            pts = lg.opp_pos[rows[:m], j]
+            ov.polyline(pts, OPP_TRAIL_RGBA, width=0.6 * ov.line_px)
+            ov.line(pts[-1], lg.opp_pos[i, j], OPP_TRAIL_RGBA, width=0.6 * ov.line_px)
+    n = int(np.searchsorted(trail_rows, i, side="right"))  # row 0 is a vertex: n >= 1
+    pts = lg.robot_pose[trail_rows[:n], :2]
+    ov.polyline(pts, trail_rgba[1:n])  # each segment in the case at its end
+    ov.line(pts[-1], xy, trail_rgba[n - 1])
+    if lg.F is not None:
+        F = lg.F[i]
+        if F[0] * F[0] + F[1] * F[1] > 1e-12:
+            ov.arrow(xy, F / np.hypot(F[0], F[1]), HEADING_LENGTH, HEADING_RGBA, width=1.2 * ov.line_px)
+    j = int(lg.obstacle[i])
+    if 0 <= j < lg.opp_pos.shape[1]:
+        small, big = lg.rings
+        ring_rgba = (*rgb, 1.0)
+        ov.ring(lg.opp_pos[i, j], big, ring_rgba)
+        ov.ring(lg.opp_pos[i, j], small, ring_rgba, width=1.5 * ov.line_px)
+    if ghosts is not None:
+        ghosts.draw(ov, lg, i)
 
 
 def _trail_vertices(xy: np.ndarray, step: float) -> np.ndarray:
