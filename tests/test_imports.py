@@ -28,9 +28,12 @@ LAYERS = (
     ("ovruf.engine",),
     ("ovruf.study",),
     ("ovruf.report",),
-    ("ovruf.video",),
+    # the viewer's window replays a stored trial and shows a live one's MjData: the envs' "human"
+    # mode opens it, while the viewer's live trials step an env, above them
+    ("ovruf.video", "ovruf.viewer.window", "ovruf.viewer.keys"),
     ("ovruf.paper",),
     ("ovruf.envs",),
+    ("ovruf.viewer",),
     ("ovruf.api",),
     ("ovruf.cli",),
 )

@@ -28,12 +28,13 @@ SUBCOMMANDS = (
     "reproduce",
     "field",
     "render",
+    "view",
     "methods",
 )
 
 # The subcommands that name navigation methods: they take --plugin, and load the installed plugins
 # (the ovruf.methods entry points) before they run.
-PLUGIN_COMMANDS = ("trials", "sweep", "reproduce", "render", "field", "methods")
+PLUGIN_COMMANDS = ("trials", "sweep", "reproduce", "render", "view", "field", "methods")
 
 
 def build_parser() -> argparse.ArgumentParser:
