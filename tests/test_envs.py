@@ -349,7 +349,7 @@ def test_rgb_array_draws_the_panel_ovruf_render_draws(tmp_path):
     ({"frame_skip": 5}, "frame_skip: not a parameter of ovruf/Navigate-v0"),
     ({"timestep": 0.003}, "timestep: must divide the 10 ms control period"),
     ({"timestep": "2 ms"}, "timestep: expected a number"),
-    ({"render_mode": "human"}, "render_mode"),
+    ({"render_mode": "ansi"}, "render_mode"),
     ({"render_mode": "rgb_array", "render_size": (100, 64)}, "render_size: width 100 must be a multiple"),
 ])
 def test_bad_parameters_are_refused_naming_them(kwargs, match):

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import copy
 import math
-import os
-import sys
 
 import gymnasium as gym
 import numpy as np
@@ -20,11 +18,12 @@ from gymnasium import spaces
 from ovruf.envs.config import EnvConfig, resolve_scenario
 from ovruf.envs.core import EnvCore
 from ovruf.envs.observation import as_dict, space
-from ovruf.envs.rendering import render_slots
+from ovruf.envs.rendering import render_human, render_slots
 from ovruf.envs.seen import pose_info
 from ovruf.envs.single import SingleCore
 from ovruf.errors import UserError, quote
 from ovruf.video.render import parse_panel
+from ovruf.viewer.window import display_problem
 
 MAX_SEED = 2**63  # records keep a seed as a signed 64-bit integer, as ovruf trials does
 OPTION_KEYS = ("scenario",)
@@ -65,7 +64,14 @@ def check_seed(seed, where: str = "seed") -> int:
 
 def check_render(render_mode, render_size, modes) -> tuple[int, int]:
     if render_mode not in (None, *modes):
-        raise ValueError(f"render_mode: expected None or 'rgb_array', got {quote(render_mode)}")
+        allowed = " or ".join(["None", *(repr(m) for m in modes)])
+        raise ValueError(f"render_mode: expected {allowed}, got {quote(render_mode)}")
+    if render_mode == "human":
+        problem = display_problem()
+        if problem is not None:
+            raise ValueError(f"render_mode: 'human' opens MuJoCo's viewer, a window, and there is {problem}; "
+                             "render_mode='rgb_array' works anywhere: render() returns each frame as an "
+                             "array, and `ovruf render` writes a video")
     try:
         return parse_panel(render_size)
     except UserError as exc:  # its message names the CLI's flag
@@ -107,7 +113,8 @@ class NavigateEnv(gym.Env):
     `ovruf trials --opponent-behavior NAME`.
 
     Args:
-        render_mode: "rgb_array" (frames from `render()`, drawn offscreen) or None.
+        render_mode: "rgb_array" (frames from `render()`, drawn offscreen), "human" (MuJoCo's viewer
+            follows the episode at the wall clock's pace, from reset() and every step()) or None.
         render_size: (width, height) of a frame in pixels, multiples of 16.
         **kwargs: The fields of `EnvConfig`: robot, n_opponents, opponent_behavior ("scripted",
             "pursue", "orca" or any registered behaviour; None: a fixed scenario's own, else
@@ -118,7 +125,7 @@ class NavigateEnv(gym.Env):
         ValueError: A bad keyword argument; the message names it.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 100}
 
     def __init__(self, render_mode: str | None = None, render_size=(480, 384), **kwargs):
         self.render_size = check_render(render_mode, render_size, self.metadata["render_modes"])
@@ -159,6 +166,8 @@ class NavigateEnv(gym.Env):
         if fixed is not None:
             fixed = resolve_scenario(fixed, "options['scenario']")
         obs, _ = self.core.reset(self._slot, [scene_seed], [self.core.scene(scene_seed, fixed)])
+        if self.render_mode == "human":
+            render_human(self)
         return self._obs(obs), step_info(self.core, 0)
 
     def step(self, action):
@@ -192,9 +201,13 @@ class NavigateEnv(gym.Env):
         if ended:
             truncated = core.ended[0].outcome == "timeout"
             terminated = not truncated
+        if self.render_mode == "human":
+            render_human(self)
         return self._obs(obs), reward, terminated, truncated, step_info(core, 0)
 
     def render(self):
+        if self.render_mode == "human":  # reset() and step() have shown it already, as Gymnasium's envs do
+            return render_human(self)
         frames = render_slots(self, [0])
         return None if frames is None else frames[0]
 
@@ -204,34 +217,7 @@ class NavigateEnv(gym.Env):
             self._renderer = None
 
 
-def _window_problem() -> str | None:
-    """Why Gymnasium's HumanRendering window cannot open here, or None."""
-    try:
-        import pygame  # noqa: F401
-    except ImportError:
-        return "that needs pygame (pip install pygame), which is not installed"
-    linux = sys.platform.startswith("linux")
-    if linux and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        return "that needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set"
-    return None
-
-
 def make_env(render_mode: str | None = None, **kwargs) -> gym.Env:
-    """ovruf/Navigate-v0's entry point: a NavigateEnv, or for render_mode="human" its rgb_array frames
-    shown in Gymnasium's HumanRendering window, refused here, at make time, where no window can open
-    (Gymnasium's own fallback failed only at the first reset, with pygame's error)."""
-    if render_mode != "human":
-        return NavigateEnv(render_mode=render_mode, **kwargs)
-    problem = _window_problem()
-    if problem is not None:
-        raise ValueError(f"render_mode: 'human' shows the frames in a window, and {problem}; "
-                         "render_mode='rgb_array' works anywhere: render() returns each frame as an array "
-                         "(to save, or to show with matplotlib), and `ovruf render` writes a video")
-    from gymnasium.wrappers import HumanRendering
-
-    return HumanRendering(NavigateEnv(render_mode="rgb_array", **kwargs))
-
-
-# gymnasium.make reads the entry point's render modes: "human" comes here, and "rgb_array_list" still
-# gets Gymnasium's RenderCollection over "rgb_array"
-make_env.metadata = {**NavigateEnv.metadata, "render_modes": ["rgb_array", "human"]}
+    """ovruf/Navigate-v0's entry point: a NavigateEnv (render_mode "human" opens MuJoCo's viewer on
+    its episodes, ovruf.viewer.window; refused here, at make time, where no window can open)."""
+    return NavigateEnv(render_mode=render_mode, **kwargs)

@@ -1,8 +1,10 @@
-"""render_mode="rgb_array": the episode so far drawn as one panel of `ovruf render`.
+"""render_mode="rgb_array": the episode so far drawn as one panel of `ovruf render`; "human": MuJoCo's
+viewer on the env's own MjData, as `ovruf view` shows a live trial.
 
 The same top camera, trail coloured by case, heading arrow, target, rings and text as
 ovruf.video.render.ComparisonRenderer, which draws it: one renderer for the env's life, shown the
-episode's log as it grows (the renderer replays logs and never steps physics).
+episode's log as it grows (the renderer replays logs and never steps physics). The window draws the
+same overlays (ovruf.viewer.window).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from ovruf.video.render import (
     _trail_vertices,
     trail_rgba,
 )
+from ovruf.viewer.window import FollowWindow
 
 # The trails' vertices are counted when the renderer is made, and a scene holds a fixed number of
 # geoms: room for a robot driving 1.5 m/s and opponents 1 m/s for the whole time limit
@@ -56,6 +59,26 @@ def render_slots(env, slots) -> list[np.ndarray] | None:
         ended = core.ended.get(s)
         frames.append(env._renderer.frame(core.episode_log(s), None if ended is None else ended.outcome))
     return frames
+
+
+def render_human(env) -> None:
+    """The env's episode so far in MuJoCo's viewer, paced to the wall clock (FollowWindow)."""
+    core = env.core
+    if core.state is None:
+        raise RuntimeError("render: call reset() first")
+    if env._renderer is None:
+        env._renderer = FollowWindow(core.world, core.batch)
+    ended = core.ended.get(0) is not None
+
+    def log():
+        log = core.episode_log(0)
+        method = core.reference.method_of(0)
+        if not ended and method is not None:  # the radii the engine writes into an ended log's meta
+            r, R = method.rings
+            log = {**log, "meta": {**_meta(log), "r": r, "R": R}}
+        return TrialLog.load(log)
+
+    env._renderer.show(log, float(core.ctx.step[0]) * core.dt, ended)
 
 
 class EpisodeRenderer:
