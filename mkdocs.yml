@@ -14,6 +14,7 @@ theme:
 nav:
   - Home: index.md
   - Tutorial: tutorial.md
+  - Viewer: viewer.md
   - Methods: methods.md
   - Protocol: protocol.md
   - Perception: perception.md

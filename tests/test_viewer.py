@@ -102,7 +102,7 @@ def test_without_a_display_the_viewer_says_so(monkeypatch, capsys):
     assert "ovruf view: error: view: no display" in err and err.count("\n") == 1, err
     from ovruf.envs import NavigateEnv
 
-    with pytest.raises(ValueError, match="render_mode: 'human' opens MuJoCo's viewer.*no display"):
+    with pytest.raises(ValueError, match="render_mode: 'human' .* needs a display .*DISPLAY"):
         NavigateEnv(render_mode="human")
 
 

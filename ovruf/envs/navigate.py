@@ -69,9 +69,9 @@ def check_render(render_mode, render_size, modes) -> tuple[int, int]:
     if render_mode == "human":
         problem = display_problem()
         if problem is not None:
-            raise ValueError(f"render_mode: 'human' opens MuJoCo's viewer, a window, and there is {problem}; "
-                             "render_mode='rgb_array' works anywhere: render() returns each frame as an "
-                             "array, and `ovruf render` writes a video")
+            raise ValueError(f"render_mode: 'human' shows the frames in a window, and that needs a display "
+                             f"({problem}); render_mode='rgb_array' works anywhere: render() returns each "
+                             "frame as an array, and `ovruf render` writes a video")
     try:
         return parse_panel(render_size)
     except UserError as exc:  # its message names the CLI's flag
@@ -221,3 +221,8 @@ def make_env(render_mode: str | None = None, **kwargs) -> gym.Env:
     """ovruf/Navigate-v0's entry point: a NavigateEnv (render_mode "human" opens MuJoCo's viewer on
     its episodes, ovruf.viewer.window; refused here, at make time, where no window can open)."""
     return NavigateEnv(render_mode=render_mode, **kwargs)
+
+
+# gymnasium.make reads the entry point's render modes: "human" and "rgb_array" come here, and
+# "rgb_array_list" still gets Gymnasium's RenderCollection over "rgb_array"
+make_env.metadata = NavigateEnv.metadata

@@ -23,7 +23,7 @@ from ovruf.trial.logfiles import log_file
 from ovruf.video.render import world_for_logs
 from ovruf.video.triallog import TrialLog
 from ovruf.viewer.live import LiveTrials
-from ovruf.viewer.window import FPS, Pacer, ReplayTrial, TrialWindow, wait_frame
+from ovruf.viewer.window import FPS, Pacer, ReplayTrial, TrialWindow, check_display, wait_frame
 
 LAG = 0.1  # s of simulated time a live trial may fall behind the clock before the clock waits for it
 
@@ -101,6 +101,7 @@ def watch(trials, method: int = 0, seed: int = 0, *, speed: float = 1.0, frames:
     the window (a script's screenshots, or a test's). Returns what was shown last: {"frames",
     "method", "seed", "t", "outcome"} (outcome None while the trial runs).
     """
+    check_display()  # before a trial is made
     pacer = Pacer(speed)
     if frames is not None and frames < 1:
         raise ValueError(f"frames: must be at least 1, got {frames}")
@@ -159,6 +160,7 @@ def watch(trials, method: int = 0, seed: int = 0, *, speed: float = 1.0, frames:
 
 def watch_plan(the_plan: Plan, seed: int, **kwargs) -> dict:
     """watch() of the plan's methods, live, from its first method on `seed`."""
+    check_display()  # before the env is built
     return watch(LiveTrials(the_plan), 0, seed, **kwargs)
 
 

@@ -43,8 +43,15 @@ def display_problem() -> str | None:
     """Why no window can open here, or None (Linux: an X11 or Wayland display)."""
     shown = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
     if sys.platform.startswith("linux") and not shown:
-        return "no display: neither DISPLAY nor WAYLAND_DISPLAY is set (run it on a desktop, or in xvfb-run)"
+        return "neither DISPLAY nor WAYLAND_DISPLAY is set"
     return None
+
+
+def check_display() -> None:
+    """A UserError where no window can open."""
+    problem = display_problem()
+    if problem is not None:
+        raise UserError(f"view: no display ({problem}); run it on a desktop, or in xvfb-run")
 
 
 class Pacer:
@@ -127,9 +134,7 @@ class TrialWindow:
     """
 
     def __init__(self, world, data: mujoco.MjData):
-        problem = display_problem()
-        if problem is not None:
-            raise UserError(f"view: {problem}")
+        check_display()
         try:
             import mujoco.viewer as mjviewer
         except (ImportError, RuntimeError) as exc:  # no glfw package, or no GLFW library
