@@ -296,14 +296,18 @@ KEYPRESS = """
     from ovruf.viewer.session import ReplayTrials, watch
 
     trials = ReplayTrials(sys.argv[1])
+    geoms = {}
 
     def on_frame(window, trial, n):
+        if n == 2:  # what the window was handed: the overlays, with every opponent's rings
+            lg, i = trial.frame()
+            geoms.update(ngeom=window.handle.user_scn.ngeom, k=lg.opp_pos.shape[1])
         if n == 3:  # real key presses into the window: X events, through GLFW to key_callback
             for key in ("Next", "Down"):
                 subprocess.run(["xdotool", "search", "--sync", "--name", "MuJoCo", "windowfocus", "key", key],
                                check=True, timeout=60)
 
-    print(json.dumps(watch(trials, 0, 3, frames=40, on_frame=on_frame)))
+    print(json.dumps({**watch(trials, 0, 3, frames=40, on_frame=on_frame, all_rings=True), **geoms}))
 """
 
 
@@ -317,14 +321,19 @@ def test_keys_pressed_in_the_window_move_to_the_next_seed_and_method(xdisplay, r
     # started on ruf, seed 3; Page Down goes to the next stored seed, Down to the next method
     assert (shown["seed"], shown["method"]) == (5, "ovruf"), shown
     assert shown["frames"] == 40
+    # all_rings: an R and an r ring of RING_SEGMENTS lines round each opponent, the answered one's
+    # in its case colour and the others' in grey, beside the target's disc and ring
+    from ovruf.video.overlay import RING_SEGMENTS
+
+    assert shown["ngeom"] >= 2 * RING_SEGMENTS * shown["k"] + 1 + RING_SEGMENTS, shown
 
 
 @pytest.mark.slow
 def test_the_cli_replays_a_run_and_closes_after_frames(xdisplay, run_dir):
     out, _ = run_dir
     r = subprocess.run([sys.executable, "-m", "ovruf.cli", "view", "--results", str(out), "--seed", "5",
-                        "--frames", "20", "--speed", "4"], capture_output=True, text=True, env=_env(xdisplay),
-                       timeout=600, cwd=REPO)
+                        "--frames", "20", "--speed", "4", "--all-rings"], capture_output=True, text=True,
+                       env=_env(xdisplay), timeout=600, cwd=REPO)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "view: 20 frames; last shown ruf on seed 5" in r.stderr, r.stderr
 

@@ -92,13 +92,14 @@ class ReplayTrials:
 
 
 def watch(trials, method: int = 0, seed: int = 0, *, speed: float = 1.0, frames: int | None = None,
-          on_frame=None) -> dict:
+          on_frame=None, all_rings: bool = False) -> dict:
     """Show `trials` (LiveTrials or ReplayTrials) in a viewer window until it is closed, or for
     `frames` refreshes. Starts on method index `method` and `seed`; the keys (ovruf.viewer.window.KEYS)
     pause, step, restart and move between seeds and methods.
 
     `on_frame(window, trial, n)`, if given, is called after the n-th refresh has been handed to
-    the window (a script's screenshots, or a test's). Returns what was shown last: {"frames",
+    the window (a script's screenshots, or a test's). `all_rings`: also draw the R and r rings, in
+    grey, round every opponent the method is not answering to. Returns what was shown last: {"frames",
     "method", "seed", "t", "outcome"} (outcome None while the trial runs).
     """
     check_display()  # before a trial is made
@@ -110,7 +111,7 @@ def watch(trials, method: int = 0, seed: int = 0, *, speed: float = 1.0, frames:
     most = max(2, math.ceil(2.0 * speed / (FPS * CONTROL_PERIOD)))
     n = len(trials.labels)
     trial = trials.open(method, seed)
-    window = TrialWindow(trial.world, trial.data)
+    window = TrialWindow(trial.world, trial.data, all_rings)
     pacer.reset(trial.t)  # the clock starts with the window open
     last = time.monotonic()
     try:
@@ -134,7 +135,7 @@ def watch(trials, method: int = 0, seed: int = 0, *, speed: float = 1.0, frames:
                     pacer.reset(trial.t)
                     if trial.world is not window.world:  # another model: a window of its own
                         window.close()
-                        window = TrialWindow(trial.world, trial.data)
+                        window = TrialWindow(trial.world, trial.data, all_rings)
                         pacer.reset(trial.t)
             if not pacer.paused:
                 due = pacer.due()
@@ -166,7 +167,7 @@ def watch_plan(the_plan: Plan, seed: int, **kwargs) -> dict:
 
 def view(methods="ovruf", seed: int | None = None, *, results=None, robot=None, scenario=None,
          opponents=None, opponent_behavior=None, opponent_motion=None, timestep=None, perception=None,
-         speed: float = 1.0, frames: int | None = None, on_frame=None) -> dict:
+         speed: float = 1.0, frames: int | None = None, on_frame=None, all_rings: bool = False) -> dict:
     """Watch trials in MuJoCo's viewer: `ovruf view`'s code path (docs/viewer.md).
 
     Live (results None): the methods' trials on `seed` (default 0), stepped as they run, on the
@@ -179,6 +180,7 @@ def view(methods="ovruf", seed: int | None = None, *, results=None, robot=None, 
         speed: Simulated seconds per wall second.
         frames: Close the window after this many refreshes (None: when the user closes it).
         on_frame: on_frame(window, trial, n), called after each refresh.
+        all_rings: Also draw the R and r rings, in grey, round every other opponent.
 
     Returns:
         What was shown last: {"frames", "method", "seed", "t", "outcome"}.
@@ -195,10 +197,12 @@ def view(methods="ovruf", seed: int | None = None, *, results=None, robot=None, 
             raise UserError(f"results replays stored trials: {', '.join(given)} does not apply")
         labels = None if methods is None else [m.label for m in as_methods(methods)]
         trials = ReplayTrials(results, labels, robot=robot)
-        return watch(trials, 0, trials.first_seed(seed), speed=speed, frames=frames, on_frame=on_frame)
+        return watch(trials, 0, trials.first_seed(seed), speed=speed, frames=frames, on_frame=on_frame,
+                     all_rings=all_rings)
     chosen = as_methods(methods)
     check_labels(chosen, "methods")
     the_plan = plan(chosen, [0 if seed is None else seed],
                     robot=robot, scenario=scenario, opponents=opponents, opponent_behavior=opponent_behavior,
                     opponent_motion=opponent_motion, timestep=timestep, perception=perception)
-    return watch_plan(the_plan, the_plan.seeds[0], speed=speed, frames=frames, on_frame=on_frame)
+    return watch_plan(the_plan, the_plan.seeds[0], speed=speed, frames=frames, on_frame=on_frame,
+                      all_rings=all_rings)

@@ -35,6 +35,7 @@ from ovruf.viewer.keys import ACTIONS
 
 FPS = 60.0  # window refreshes per wall second: the viewer's own loop draws at the screen's rate anyway
 LINE_PX = 3.0  # overlay line width in pixels, as a 480 x 384 video panel's
+OTHER_RINGS_RGBA = (0.75, 0.75, 0.75, 1.0)  # --all-rings: the opponents not answered to, in grey
 # the window's line of keys; `ovruf view --help` has the table
 HINT = "Space pause   Right step   Backspace restart   Page Down/Up seed   Down/Up method"
 
@@ -133,7 +134,7 @@ class TrialWindow:
     `is_running()`. `close()` waits for the viewer's thread, so that the process exits cleanly.
     """
 
-    def __init__(self, world, data: mujoco.MjData):
+    def __init__(self, world, data: mujoco.MjData, all_rings: bool = False):
         check_display()
         try:
             import mujoco.viewer as mjviewer
@@ -166,6 +167,7 @@ class TrialWindow:
         self._images_key = None
         self._courier = _Courier(self.handle)
         self.frames = 0
+        self.all_rings = all_rings  # grey R and r rings round every opponent, besides the videos' own
 
     def _key(self, code: int) -> None:  # on the viewer's thread: queued for the owner's loop
         action = ACTIONS.get(int(code))
@@ -209,6 +211,13 @@ class TrialWindow:
         # user_scn is the owner's: the viewer reads it only in sync(), so no lock is needed here
         scn.ngeom = 0
         draw_geoms(self.overlay, log, i, trail, trail_rgba(log, trail), opp, rgb, ghosts)
+        if self.all_rings:
+            small, big = log.rings
+            for j in range(log.opp_pos.shape[1]):
+                if j != int(log.obstacle[i]):  # the answered one has its rings in the case's colour
+                    thin = 0.5 * self.overlay.line_px
+                    self.overlay.ring(log.opp_pos[i, j], big, OTHER_RINGS_RGBA, width=thin)
+                    self.overlay.ring(log.opp_pos[i, j], small, OTHER_RINGS_RGBA, width=thin)
         rows = [("method", log.label), ("scene", log.scene or "-"), ("time", f"{float(log.t[i]):.2f} s")]
         if log.behavior != "scripted":
             rows.append(("opponents", log.behavior))

@@ -49,6 +49,9 @@ def register(subparsers) -> None:
     p.add_argument("--frames", type=int, default=None, metavar="K",
                    help="close the window after K refreshes (about 60 a second), e.g. for a scripted "
                    "screenshot (default: when you close it)")
+    p.add_argument("--all-rings", action="store_true",
+                   help="also draw the R and r rings, in grey, round every opponent the method is not "
+                   "answering to (the videos draw those of the answered one only, in the case's colour)")
     p.add_argument("--robot", default=None, metavar="NAME|FILE",
                    help="the robot: a bundled name (see `ovruf robots`) or an MJCF file (default: the "
                    "robot the logs name, or default)")
@@ -99,7 +102,8 @@ def run(args) -> int:
         methods = _methods(args, None)
         trials = session.ReplayTrials(args.results, None if methods is None else [m.label for m in methods],
                                       robot=args.robot)
-        shown = session.watch(trials, 0, trials.first_seed(args.seed), speed=args.speed, frames=args.frames)
+        shown = session.watch(trials, 0, trials.first_seed(args.seed), speed=args.speed, frames=args.frames,
+                              all_rings=args.all_rings)
     else:
         perception = None
         if args.perception is not None:
@@ -113,7 +117,8 @@ def run(args) -> int:
         the_plan, seed = scene_plan(args, _methods(args, DEFAULT_METHODS), robot=args.robot,
                                     opponent_behavior=args.opponent_behavior, timestep=args.timestep,
                                     perception=perception)
-        shown = session.watch_plan(the_plan, seed, speed=args.speed, frames=args.frames)
+        shown = session.watch_plan(the_plan, seed, speed=args.speed, frames=args.frames,
+                                   all_rings=args.all_rings)
     end = f", {shown['outcome']}" if shown["outcome"] else ""
     print(f"view: {shown['frames']} frames; last shown {shown['method']} on seed {shown['seed']} at "
           f"t = {shown['t']:.2f} s{end}", file=sys.stderr)
