@@ -343,24 +343,35 @@ HUMAN = """
     import gymnasium as gym
     from ovruf.envs import MethodPolicy
 
-    env = gym.make("ovruf.envs:ovruf/Navigate-v0", render_mode="human")
+    env = gym.make("ovruf.envs:ovruf/Navigate-v0", render_mode="human", scenario="crossing")
     policy = MethodPolicy("ovruf", env)
     obs, _ = env.reset(seed=0)
     start = time.monotonic()
-    for _ in range(100):
+    steps, done = 0, False
+    while not done:
         obs, reward, terminated, truncated, info = env.step(policy(obs))
-    wall = time.monotonic() - start
+        steps, done = steps + 1, terminated or truncated
+        if steps == 100:
+            wall = time.monotonic() - start
     window = env.unwrapped._renderer.window
-    print(json.dumps({"wall": wall, "t": info["t"], "frames": window.frames, "running": window.is_running()}))
+    print(json.dumps({"wall": wall, "frames": window.frames, "running": window.is_running(),
+                      "record": info["record"]}))
     env.close()
 """
 
 
 @pytest.mark.slow
 def test_render_mode_human_opens_the_viewer_and_steps_at_real_time(xdisplay):
+    from ovruf.scenes.files import load_scenario
+
     r = _python(HUMAN, _env(xdisplay))
     shown = json.loads(r.stdout.strip().splitlines()[-1])
     assert shown["running"] and shown["frames"] >= 5
-    assert shown["t"] == pytest.approx(1.0)  # 100 control steps
-    # paced to the wall clock: never faster than real time (a loaded machine may be slower)
-    assert shown["wall"] >= 0.95 * shown["t"]
+    # paced to the wall clock: 100 control steps (1 s) never faster than real time (a loaded machine
+    # may be slower)
+    assert shown["wall"] >= 0.95
+    # the window reads the env's own MjData at every sync and changes nothing in it: the episode is
+    # the engine's trial of OV-RUF on the crossing scene, to the last digit
+    (expected,) = run_trials([TrialSpec(Method("ovruf"), 0, load_scenario("crossing"))])
+    for key in ("outcome", "steps", "time_to_goal", "path_length", "min_clearance", "energy"):
+        assert shown["record"][key] == expected[key], key
