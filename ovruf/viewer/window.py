@@ -136,7 +136,7 @@ class TrialWindow:
 
     def __init__(self, world, data: mujoco.MjData, all_rings: bool = False):
         check_display()
-        try:
+        try:  # here, not at the top: mujoco.viewer loads the GLFW library, which a headless env may lack
             import mujoco.viewer as mjviewer
         except (ImportError, RuntimeError) as exc:  # no glfw package, or no GLFW library
             raise UserError(f"view: mujoco.viewer cannot load ({exc})") from None
