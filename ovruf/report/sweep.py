@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ovruf.report.html import write_page
 from ovruf.report.perception import perception_markdown
 from ovruf.study.sweep import Sweep, label_value
 from ovruf.study.sweep_summary import paired_against_best, summarize, summary_columns
@@ -17,8 +18,8 @@ from ovruf.util.markdown import DASH, cell, number, percent
 
 
 def write_summary(sweep: Sweep, records, out_dir: str | Path, appendix: str = "") -> list[dict]:
-    """summary.csv, summary.md (then `appendix`, Markdown: the held-out section) and, for a
-    2-parameter grid, heatmap.png; returns the rows."""
+    """summary.csv, summary.md (then `appendix`, Markdown: the held-out section), report.html and,
+    for a 2-parameter grid, heatmap.png; returns the rows."""
     out_dir = Path(out_dir)
     rows = summarize(sweep, records)
     columns = ["rank", "method", *sweep.keys, *summary_columns()]
@@ -35,6 +36,7 @@ def write_summary(sweep: Sweep, records, out_dir: str | Path, appendix: str = ""
         plot_heatmap(sweep, rows, heatmap)
     seen = perception_markdown(records, [r["method"] for r in rows])  # "" under none
     write_text(out_dir / "summary.md", _markdown(sweep, rows, tests, heatmap) + seen + appendix, "summary")
+    write_page(out_dir)  # report.html: the same, with the heatmap and run.json's provenance
     return rows
 
 
