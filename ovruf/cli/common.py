@@ -20,6 +20,7 @@ from ovruf.navigation import METHODS, Method, parse_method
 from ovruf.opponents.behaviors import check_behavior
 from ovruf.perception.params import ESTIMATORS, PerceptionParams
 from ovruf.perception.registry import PERCEPTIONS
+from ovruf.report.html import GALLERY, check_gallery
 from ovruf.scenes.draw import check_motion
 from ovruf.sim.assets import is_robot_name
 from ovruf.study import tuned as tuned_study
@@ -105,6 +106,11 @@ def add_run_arguments(p, default_out: str = "results/trials", scene_flags: bool 
                    help="keep DIR/trials.jsonl and run only the (method, seed) pairs it lacks")
     p.add_argument("--no-logs", action="store_true",
                    help="do not keep per-trial logs (DIR/logs/*.npz); trajectory plots need them")
+    p.add_argument("--gallery", type=int, default=None, metavar="N",
+                   help="at most N clips in DIR/report.html's gallery: seeds where ovruf and another method "
+                   "ended differently, replayed from the logs (default 6)")
+    p.add_argument("--no-gallery", action="store_true",
+                   help="no clips in DIR/report.html (the same as --gallery 0)")
     add_progress_flag(p)
     p.set_defaults(default_out=default_out)
 
@@ -279,9 +285,16 @@ def print_run(results: Results, paths: dict, rows: list, the_plan: Plan, command
     for line in stalled_warnings(results.records, the_plan.robot):
         print(f"ovruf {command}: warning: {line}", file=sys.stderr)
     print(results.out / "trials.jsonl")
-    for key in ("csv", "md", "success", "trajectories"):
-        if paths[key].exists():
+    for key in ("csv", "md", "success", "trajectories", "html"):
+        if key in paths and paths[key].exists():
             print(paths[key])
+
+
+def gallery_clips(args) -> int:
+    """--gallery N and --no-gallery as a number of clips (0: none); UserError on a negative N."""
+    if args.no_gallery:
+        return 0
+    return GALLERY if args.gallery is None else check_gallery(args.gallery, "--gallery")
 
 
 def print_sweep(result: SweepResults) -> None:

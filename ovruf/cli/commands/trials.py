@@ -28,10 +28,17 @@ Flags given on the command line win over the file.
 from __future__ import annotations
 
 from ovruf.cli.commands.scene_flags import add_scene_flags
-from ovruf.cli.common import add_behavior_flag, add_perception_flag, add_run_arguments, make_plan, print_run
+from ovruf.cli.common import (
+    add_behavior_flag,
+    add_perception_flag,
+    add_run_arguments,
+    gallery_clips,
+    make_plan,
+    print_run,
+)
 from ovruf.engine.plan import Plan
 from ovruf.engine.session import execute as execute_plan
-from ovruf.report.summary import write_report
+from ovruf.video.gallery import trials_report
 
 
 def register(subparsers) -> None:
@@ -41,7 +48,9 @@ def register(subparsers) -> None:
         description="Run every method on seeds SEED .. SEED+N-1 of the trial protocol (the same "
         "opponents on the same paths for every method), or on one fixed --scenario. Writes "
         "DIR/trials.jsonl (one record per trial, flushed as each ends), DIR/logs/*.npz, "
-        "DIR/summary.csv, DIR/summary.md (with exact McNemar tests between methods) and PNG plots.",
+        "DIR/summary.csv, DIR/summary.md (with exact McNemar tests between methods), PNG plots and "
+        "DIR/report.html (all of it in one page, with clips of the seeds where ovruf and another method "
+        "ended differently).",
     )
     p.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
                    help="methods from the registry, comma- or space-separated; NAME:key=value,... sets "
@@ -61,11 +70,9 @@ def execute(the_plan: Plan, args, command: str) -> int:
     written."""
     out = args.default_out if args.out is None else args.out
 
-    def report(records, o, order):
-        return write_report(records, o, title=f"Trials ({command})", order=order)
-
     results, paths, rows = execute_plan(
-        the_plan, report, out=out, resume=args.resume, logs=not args.no_logs, backend=args.backend,
+        the_plan, trials_report(f"Trials ({command})", gallery_clips(args)), out=out, resume=args.resume,
+        logs=not args.no_logs, backend=args.backend,
         address=args.address, threads=args.threads, retries=args.retries, progress=not args.no_progress,
         command=command, command_line=getattr(args, "argv", None), flag="--")
     print_run(results, paths, rows, the_plan, command)
