@@ -26,17 +26,14 @@ from ovruf.errors import UserError, quote
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.paper.reproduce import PERCEPTION_SECTION, REACTIVE_TRIALS, ReproduceResults, reproduce_methods
 from ovruf.paper.reproduce import reproduce as run_reproduce
-from ovruf.report.summary import write_report
+from ovruf.report.html import GALLERY, check_gallery
 from ovruf.report.sweep import write_summary
 from ovruf.study.sweep import load_sweep, parse_sweep
 from ovruf.study.sweep_run import SweepResults, run_sweep, with_overrides
 from ovruf.util.plugins import load_entry_points, load_plugin
+from ovruf.video.gallery import trials_report
 
 __all__ = ["Results", "ReproduceResults", "SweepResults", "reproduce", "run", "sweep"]
-
-
-def _trials_report(records, out, order):
-    return write_report(records, out, title="Trials (run)", order=order)
 
 
 def _check_common(out, resume, logs, progress, backend, address, plugins, out_required=False) -> None:
@@ -62,7 +59,8 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
         opponent_motion=None, perception=None, timestep=None, left_wheel=None, right_wheel=None, body=None,
         out=None, resume: bool = False, logs: bool = True,
         backend: str = "local", address: str | None = None, threads: int | None = None,
-        retries: int | None = None, progress: bool = False, plugins: Sequence[str] = ()) -> Results:
+        retries: int | None = None, progress: bool = False, plugins: Sequence[str] = (),
+        gallery: int = GALLERY) -> Results:
     """Run trials of navigation methods, as `ovruf trials` does, and return their Results.
 
     Args:
@@ -86,6 +84,8 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
             a private instance of `threads` CPUs; `retries`: reruns of a chunk whose worker died).
         progress: draw a progress bar on stderr. plugins: plugin files or modules to load first
             (as --plugin; under Ray their content travels to the workers).
+        gallery: with `out`, at most this many clips in out/report.html (seeds where OV-RUF and
+            another method ended differently, replayed from the logs); 0: none.
 
     Returns:
         Results: the records (with `out`, all of the directory's, a resumed run's earlier ones
@@ -96,6 +96,7 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
     """
 
     _check_common(out, resume, logs, progress, backend, address, plugins)
+    gallery = check_gallery(gallery)
     fixed = scenario is not None  # a fixed scene's own opponents and behaviour, unless others are asked
     the_plan = plan(as_methods(methods), seeds, robot=robot, scenario=scenario,
                     opponents=None if fixed and opponents == DEFAULT_OPPONENTS else opponents,
@@ -103,7 +104,8 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
                     else opponent_behavior,
                     opponent_motion=opponent_motion, timestep=timestep, left_wheel=left_wheel,
                     right_wheel=right_wheel, body=body, perception=perception)
-    results, _, _ = execute(the_plan, _trials_report, out=out, resume=resume, logs=logs, backend=backend,
+    results, _, _ = execute(the_plan, trials_report("Trials (run)", gallery), out=out, resume=resume,
+                            logs=logs, backend=backend,
                             address=address, threads=threads, retries=retries, progress=progress,
                             force_progress=progress, command="run", command_line="ovruf.run(...) from Python")
     return results
@@ -156,7 +158,7 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
               retune: bool = False, resume: bool = False, logs: bool = True, backend: str = "local",
               address: str | None = None, threads: int | None = None, retries: int | None = None,
               progress: bool = False, plugins: Sequence[str] = (),
-              perception_section=PERCEPTION_SECTION) -> ReproduceResults:
+              perception_section=PERCEPTION_SECTION, gallery: int = GALLERY) -> ReproduceResults:
     """Run the paper's experiment, as `ovruf reproduce` does, and return its results.
 
     Args:
@@ -176,6 +178,7 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
             summary's perception section (a perception's name or "name:key=value,..." spec, written
             into out/NAME; the default "realistic" in out/realistic); "none" or None leaves it out.
         resume, logs, backend, address, threads, retries, progress, plugins: as ovruf.run takes them.
+        gallery: at most this many clips in out/report.html, as ovruf.run takes it.
 
     Returns:
         ReproduceResults: the main run's records as Results (.summary(), .paired_tests()), with .runs
@@ -197,7 +200,8 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
                 right_wheel=right_wheel, body=body, timestep=timestep, perception=perception)
     return run_reproduce(base, out, opponent_motion=opponent_motion, opponent_behavior=opponent_behavior,
                          reactive_trials=reactive_trials, retune=retune,
-                         perception_section=perception_section, resume=resume, logs=logs,
+                         perception_section=perception_section, gallery=gallery, resume=resume,
+                         logs=logs,
                          backend=backend, address=address, threads=threads, retries=retries,
                          progress=progress, force_progress=progress,
                          command_line="ovruf.reproduce(...) from Python")

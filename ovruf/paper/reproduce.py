@@ -35,11 +35,13 @@ from ovruf.paper.perception import perception_markdown
 from ovruf.paper.tables import REPRODUCE_METHODS, reproduce_report
 from ovruf.perception.registry import Perception, check_perception
 from ovruf.report.behaviors import behaviors_markdown
+from ovruf.report.html import GALLERY, check_gallery
 from ovruf.report.summary import write_report
 from ovruf.report.sweep import write_summary
 from ovruf.study.sweep import parse_sweep
 from ovruf.study.sweep_run import SweepResults, run_sweep, with_overrides
 from ovruf.study.tuned import NAME, Tuned, load_tuned
+from ovruf.video.gallery import write_run_page
 
 BLIND = "interference_min_speed=inf"  # OV-RUF never sees interference: cases 2 and 4 never fire
 REACTIVE = ("pursue", "orca")  # the behaviours of the reactive table, beside scripted
@@ -109,7 +111,8 @@ def section_perception(value, base: Plan, flag: str = "") -> Perception | None:
 def reproduce(base: Plan, out, *, opponent_motion: str = "both", opponent_behavior: str = "all",
               reactive_trials: int = REACTIVE_TRIALS, retune: bool = False,
               perception_section=PERCEPTION_SECTION, on_run: Callable | None = None,
-              on_sweep: Callable | None = None, flag: str = "", **options) -> ReproduceResults:
+              on_sweep: Callable | None = None, flag: str = "", gallery: int = GALLERY,
+              **options) -> ReproduceResults:
     """Run the paper's experiment into `out` on `base`'s seeds, robot and timestep (its methods,
     motion and behaviour are set here).
 
@@ -118,12 +121,15 @@ def reproduce(base: Plan, out, *, opponent_motion: str = "both", opponent_behavi
     on the first `reactive_trials` seeds) or one behaviour for everything. perception_section: what
     every method sees when it runs again on the same seeds for the perception section, into DIR/NAME
     (a perception's name or spec, or a Perception; "none" or None leaves the section out). retune: run
-    the committed study again into DIR/retune and use its weights. on_run(heading, plan, results,
+    the committed study again into DIR/retune and use its weights. gallery: clips in DIR/report.html
+    (the seeds where OV-RUF and another method ended differently; 0: none; each other directory's
+    report.html has none). on_run(heading, plan, results,
     paths, rows) after each directory's run (heading: a line that names it, or None for the only
     one); on_sweep(heading, results) after the retune. options: engine.session.execute's (resume,
     logs, backend, address, threads, retries, progress, force_progress, command_line). `flag`
     prefixes option names in messages ("--": a command's).
     """
+    gallery = check_gallery(gallery, f"{flag}gallery")
     if opponent_motion not in (*MOTIONS, "both"):
         raise UserError(f"{flag}opponent{'-' if flag else '_'}motion: expected aimed, random or both, "
                         f"got {opponent_motion!r}")
@@ -150,8 +156,25 @@ def reproduce(base: Plan, out, *, opponent_motion: str = "both", opponent_behavi
     order = [m.label for m in methods]
     results = ReproduceResults([], order, out, tuned=tuned, retune=retuned_study)
 
-    def run(heading, the_plan, where, report):
-        done, paths, rows = execute(the_plan, report, out=where, command="reproduce", flag=flag, **options)
+    # the other directories: their report.html, linked from DIR's, and their records, whose telling
+    # seeds fill DIR's gallery after its own
+    pages, others = [], []
+
+    def run(heading, the_plan, where, report, clips=None):
+        def with_page(records, o, order_):
+            paths, rows = report(records, o, order_)
+            if clips is None:
+                paths["html"] = write_run_page(records, o, None)
+            else:
+                paths["html"] = write_run_page(records, o, clips, order_, links=pages, others=others)
+            return paths, rows
+
+        done, paths, rows = execute(the_plan, with_page, out=where, command="reproduce", flag=flag,
+                                    **options)
+        if clips is None:  # a directory of its own inside DIR: linked by its name there
+            words = heading.rsplit(", in ", 1)[0]
+            pages.append((words, f"{Path(where).name}/report.html"))
+            others.append((words.split(", ")[0], done.records, done.out))  # "pursue opponents"
         if on_run is not None:
             on_run(heading, the_plan, done, paths, rows)
         return done
@@ -213,7 +236,9 @@ def reproduce(base: Plan, out, *, opponent_motion: str = "both", opponent_behavi
         return reproduce_report(records, o, order=order_, appendix=claims, tuned=tuned_ov.label)
 
     heading = f"{motions[0]} opponents, in {out}:" if len(motions) > 1 else None
-    main = run(heading, dataclasses.replace(base, opponent_motion=motions[0]), out, report)
+    if retuned_study is not None:
+        pages.insert(0, ("the study derived again, in retune", "retune/report.html"))
+    main = run(heading, dataclasses.replace(base, opponent_motion=motions[0]), out, report, gallery)
     results.records, results.out = main.records, main.out
     return results
 

@@ -12,6 +12,7 @@ from ovruf.cli.common import (
     add_behavior_flag,
     add_perception_flag,
     add_run_arguments,
+    gallery_clips,
     make_plan,
     print_run,
     print_sweep,
@@ -28,9 +29,10 @@ def register(subparsers) -> None:
         "(further rows), OV-RUF blind to interference and OV-RUF with the tuned weights of the committed "
         "study, on the same seeds, with the opponents aimed at the robot's line (DIR) and moving at random "
         "(DIR/random); write DIR/summary.md with our Table 1 and Table 2 beside the paper's and a verdict on "
-        "each of its claims, DIR/summary.csv, DIR/trials.jsonl, logs and plots; and every method again "
-        "seeing through a camera (realistic perception, DIR/realistic), for the same table and claims "
-        "under it.",
+        "each of its claims, DIR/summary.csv, DIR/trials.jsonl, logs, plots and DIR/report.html (all of it "
+        "in one page, with clips of the seeds where ovruf and another method ended differently); and every "
+        "method again seeing through a camera (realistic perception, DIR/realistic), for the same table "
+        "and claims under it.",
     )
     add_run_arguments(p, default_out="results/reproduce")
     p.add_argument("--opponent-motion", default="both", choices=("aimed", "random", "both"),
@@ -77,7 +79,7 @@ def run(args) -> int:
 
     reproduce(base, out, opponent_motion=args.opponent_motion, opponent_behavior=args.opponent_behavior,
               reactive_trials=args.reactive_trials, retune=args.retune,
-              perception_section=args.perception_section, on_run=after_run,
+              perception_section=args.perception_section, on_run=after_run, gallery=gallery_clips(args),
               on_sweep=after_sweep, flag="--", resume=args.resume, logs=not args.no_logs,
               backend=args.backend, address=args.address, threads=args.threads, retries=args.retries,
               progress=not args.no_progress, command_line=getattr(args, "argv", None))
