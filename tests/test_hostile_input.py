@@ -104,16 +104,17 @@ def test_outputs_of_the_wrong_kind_or_size_are_refused_at_once(tmp_path, monkeyp
 
 @pytest.fixture
 def small_disk(tmp_path):
-    """A 128 kB tmpfs, 116 kB of it taken: a disk that fills up after a few records. Mounting needs root
-    (CI and this project's machines have it)."""
+    """A 384 kB tmpfs, 372 kB of it taken: a disk that fills up after a few records, and, once the
+    filler goes, holds the whole run (20 records, their summaries, plots and report.html: some 170 kB).
+    Mounting needs root (CI and this project's machines have it)."""
     import subprocess
 
     mount = tmp_path / "disk"
     mount.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=128k", "tmpfs", str(mount)],
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=384k", "tmpfs", str(mount)],
                       capture_output=True).returncode != 0:
         pytest.skip("cannot mount a small tmpfs here (needs root)")
-    (mount / "filler").write_bytes(bytes(116 * 1024))
+    (mount / "filler").write_bytes(bytes(372 * 1024))
     yield mount
     subprocess.run(["umount", "-l", str(mount)], check=False)
 
