@@ -14,6 +14,7 @@ theme:
 nav:
   - Home: index.md
   - Tutorial: tutorial.md
+  - Report: report.md
   - Methods: methods.md
   - Protocol: protocol.md
   - Perception: perception.md
