@@ -192,7 +192,7 @@ def test_a_page_holds_every_table_every_plot_and_the_provenance(tmp_path):
     assert '<td class="contradicted">' in text
     assert [img["alt"] for img in page.images] == ["success rates", "extra plot"]
     for words in ("9.9.9", "4.2.0", "Linux-test, 2 CPUs", "abc123 (with uncommitted changes)", "5..7 (3)",
-                  "ovruf trials --seed 5 --trials 3", "ruf, ovruf"):
+                  "ovruf trials --seed 5 --trials 3", "ruf; ovruf"):
         assert words in text, words
     assert "<title>Trials (hand-made): " in text
     assert 'id="gallery"' not in text  # no gallery asked for: no section
@@ -413,3 +413,43 @@ def test_reproduce_page_shows_every_table_plot_and_four_clips(tmp_path):
         assert f'href="{sub}/report.html"' in text
         check_static(out / sub)
     check_in_chromium(out, clips=len(page.videos))
+
+
+# --------------------------------------------------------------------------------------------------
+# `ovruf sweep` and the Python API
+
+
+@pytest.fixture(scope="module")
+def tiny_sweep(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sweep")
+    config = root / "tiny.toml"
+    config.write_text('method = "ovruf"\nseeds = { start = 2, count = 1 }\n[grid]\nweights.1 = [1.0, 3.0]\n'
+                      "R = [0.8]\n", encoding="utf-8")
+    out = root / "out"
+    assert main(["sweep", "--config", str(config), "--out", str(out), "--no-progress"]) == 0
+    return out
+
+
+def test_a_sweeps_page_has_its_table_and_heatmap_and_no_gallery(tiny_sweep):
+    page = check_static(tiny_sweep)
+    assert (tiny_sweep / "heatmap.png").exists() and len(page.images) == 1
+    assert {row[1] for row in page.tables[0]["rows"]} == {"ovruf:weights=1/2/3/1,R=0.8",
+                                                           "ovruf:weights=3/2/3/1,R=0.8"}
+    text = (tiny_sweep / "report.html").read_text(encoding="utf-8")
+    assert 'id="gallery"' not in text
+    assert "<dt>method</dt><dd><code>ovruf</code></dd>" in text  # run.json's
+    assert "<dt>configurations</dt><dd><code>ovruf:weights=1/2/3/1,R=0.8; ovruf:weights=3/2/3/1,R=0.8" in text
+
+
+@needs_chromium
+def test_a_sweeps_page_in_chromium(tiny_sweep):
+    check_in_chromium(tiny_sweep, clips=0)
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True, "6"])
+def test_the_api_refuses_a_bad_gallery_before_running(tmp_path, bad):
+    import ovruf
+
+    with pytest.raises(ovruf.UserError, match=r"^gallery: expected a number of clips >= 0"):
+        ovruf.run("ovruf", seeds=[0], out=tmp_path / "run", gallery=bad)
+    assert not (tmp_path / "run").exists()

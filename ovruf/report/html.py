@@ -269,7 +269,7 @@ def _provenance(out_dir: Path) -> str:
         setup.append(("perception", perception))
     table = manifest.get("methods") or manifest.get("configurations")
     if isinstance(table, dict):
-        setup.append(("methods" if "methods" in manifest else "configurations", ", ".join(map(str, table))))
+        setup.append(("methods" if "methods" in manifest else "configurations", "; ".join(map(str, table))))
     parts = ["<h3>The experiment</h3>", _dl(setup)]
     runs = manifest.get("provenance") if isinstance(manifest.get("provenance"), list) else []
     for n, p in enumerate(runs, 1):

@@ -42,7 +42,7 @@ from ovruf.util.jsonutil import jsonable
 
 HELD_OUT = "holdout.jsonl"
 # What a sweep directory may hold, in the order a command lists them.
-FILES = ("sweep.jsonl", HELD_OUT, "summary.md", "summary.csv", "heatmap.png")
+FILES = ("sweep.jsonl", HELD_OUT, "summary.md", "summary.csv", "heatmap.png", "report.html")
 
 
 @dataclass
