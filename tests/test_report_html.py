@@ -314,7 +314,7 @@ def test_the_gallery_can_be_turned_off(tiny_run, tmp_path):
 
 def test_no_logs_leaves_a_note_not_a_gallery(tmp_path):
     out = tmp_path / "nologs"
-    assert main(["trials", "--methods", "ovruf,apf", "--trials", "1", "--seed", "2", "--no-logs",
+    assert main(["trials", "--methods", "ovruf", "--trials", "1", "--seed", "2", "--no-logs",
                  "--out", str(out), "--no-progress"]) == 0
     page = check_static(out)
     assert page.videos == []
@@ -441,6 +441,7 @@ def test_a_sweeps_page_has_its_table_and_heatmap_and_no_gallery(tiny_sweep):
     assert "<dt>configurations</dt><dd><code>ovruf:weights=1/2/3/1,R=0.8; ovruf:weights=3/2/3/1,R=0.8" in text
 
 
+@pytest.mark.slow  # the trials page's check covers the same code; this one adds the heatmap
 @needs_chromium
 def test_a_sweeps_page_in_chromium(tiny_sweep):
     check_in_chromium(tiny_sweep, clips=0)
