@@ -13,6 +13,7 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco's first import fixes the GL backend
 
+import dataclasses  # noqa: E402
 import tempfile  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -77,6 +78,15 @@ def telling_pairs(records: Sequence[dict], limit: int, order: Sequence[str] = ()
         methods[best[1]] = methods.get(best[1], 0) + 1
         chosen.append((best[2], best[3]))
     return chosen
+
+
+def _seen_by(log: TrialLog, record: dict) -> TrialLog:
+    """The log, its meta naming the record's perception where it does not (the panel then says what
+    the method saw, as `ovruf render --results` does)."""
+    seen = record.get("perception")
+    if not seen or "perception" in log.meta:
+        return log
+    return dataclasses.replace(log, meta={**log.meta, "perception": seen})
 
 
 def _ending(record: dict) -> str:
@@ -146,7 +156,7 @@ def gallery(records: Sequence[dict], out_dir: str | Path, limit: int = GALLERY,
             skipped.append(f"{which} ({other['method']}: a log is missing)")
             continue
         try:
-            logs = [TrialLog.load(str(p)) for p in paths]
+            logs = [_seen_by(TrialLog.load(str(p)), r) for p, r in zip(paths, (mine, other), strict=True)]
             key = (logs[0].meta.get("robot"), logs[0].opp_pos.shape[1])
             if key not in worlds:
                 worlds[key] = world_for_logs(logs)
