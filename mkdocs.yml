@@ -15,6 +15,7 @@ nav:
   - Home: index.md
   - Tutorial: tutorial.md
   - Viewer: viewer.md
+  - Report: report.md
   - Methods: methods.md
   - Protocol: protocol.md
   - Perception: perception.md
