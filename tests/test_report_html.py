@@ -394,7 +394,8 @@ def test_reproduce_page_shows_every_table_plot_and_four_clips(tmp_path):
     # seeds 2 and 3: on seed 2 OV-RUF collides where three others reach the target; pursuing
     # opponents part it from others on more
     out = tmp_path / "reproduce"
-    assert main(["reproduce", "--trials", "2", "--seed", "2", "--out", str(out), "--no-progress"]) == 0
+    assert main(["reproduce", "--trials", "2", "--seed", "2", "--gallery", "6", "--out", str(out),
+                 "--no-progress"]) == 0
     # the gallery: the main run's telling seeds first, then the other directories' (pursue's here)
     pairs = telling_pairs(read_records(out / "trials.jsonl"), 6)
     more = telling_pairs(read_records(out / "pursue" / "trials.jsonl"), 6)

@@ -108,7 +108,7 @@ def add_run_arguments(p, default_out: str = "results/trials", scene_flags: bool 
                    help="do not keep per-trial logs (DIR/logs/*.npz); trajectory plots need them")
     p.add_argument("--gallery", type=int, default=None, metavar="N",
                    help="at most N clips in DIR/report.html's gallery: seeds where ovruf and another method "
-                   "ended differently, replayed from the logs (default 6)")
+                   "ended differently, replayed from the logs (default 4)")
     p.add_argument("--no-gallery", action="store_true",
                    help="no clips in DIR/report.html (the same as --gallery 0)")
     add_progress_flag(p)

@@ -25,7 +25,7 @@ from ovruf.errors import UserError
 from ovruf.util.atomic import write_text
 
 PAGE = "report.html"
-GALLERY = 6  # clips in a page's gallery by default (--gallery N): a few seconds of rendering each
+GALLERY = 4  # clips in a page's gallery by default (--gallery N): a few seconds of rendering each
 
 # claims.py's verdict words (the paper layer is above this one): a verdict cell gets its colour
 _VERDICTS = {"supported": "supported", "not supported": "open", "contradicted": "contradicted"}
