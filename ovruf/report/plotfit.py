@@ -3,12 +3,14 @@
 matplotlib's layout engines move the axes to make room for titles and legends but never make the
 figure wider, so a suptitle or a figure legend wider than a one-panel figure was cut at the PNG's
 edges. fit() measures them with the figure's own renderer and, in this order (least change to the
-picture first), wraps titles at spaces, gives legends fewer columns, and widens the figure.
+picture first), wraps titles at spaces and at the separators of a method's label, gives legends fewer
+columns, and widens the figure. An axes title that has no break point narrow enough is broken inside
+a word: cut at its panel's edge, as a long label was, it would say less.
 """
 
 from __future__ import annotations
 
-import textwrap
+from ovruf.report.labels import BREAK_AFTER, FINER, wrap_label
 
 MARGIN = 6  # px kept clear between a title or legend and the figure's edge
 
@@ -17,15 +19,44 @@ def _width(artist, renderer) -> float:
     return artist.get_window_extent(renderer).width
 
 
-def _wrap(text, avail: float, renderer) -> None:
-    """Rewrap `text` (a matplotlib Text) at spaces into as few lines of even length as keep it at most
-    `avail` px wide (or down to one word a line)."""
+def _wrap(text, avail: float, renderer, break_words: bool = False) -> None:
+    """Rewrap `text` (a matplotlib Text) at its break points (spaces, and the separators of a method's
+    label, then underscores: labels.wrap_label) into as few lines as keep it at most `avail` px
+    wide, those lines as even as they stay so few. break_words: if no such wrapping fits, break
+    inside words too; else the narrowest is kept."""
     words = " ".join(text.get_text().split())
-    lines = 1
-    while _width(text, renderer) > avail and lines < len(words.split()):
-        lines += 1
-        # Even lines: each about len / lines characters, so the last line is not a lone word.
-        text.set_text(textwrap.fill(words, -(-len(words) // lines), break_long_words=False))
+    if not words:
+        return
+    tried: dict[str, float] = {}
+
+    def width(candidate: str) -> float:
+        if candidate not in tried:
+            text.set_text(candidate)
+            tried[candidate] = _width(text, renderer)
+        return tried[candidate]
+
+    # least change first: spaces and a spec's separators, then underscores, then anywhere
+    passes = [(False, BREAK_AFTER), (False, FINER)] + ([(True, FINER)] if break_words else [])
+    for split, at in passes:
+        # the widest line (in characters) that fits gives the fewest lines; then narrower ones as
+        # long as they take no more lines, so that the last line is not a lone word
+        fits = [w for w in range(len(words), 0, -1)
+                if width(wrap_label(words, w, split, at)) <= avail]
+        if fits:
+            lines = wrap_label(words, fits[0], split, at).count("\n")
+            even = [w for w in fits if wrap_label(words, w, split, at).count("\n") == lines]
+            text.set_text(wrap_label(words, even[-1], split, at))
+            return
+    text.set_text(min(tried, key=tried.get))
+
+
+def wrap_ticks(ax, avail: float, renderer) -> None:
+    """Wrap the x tick labels of `ax` to `avail` px each (breaking inside words where nothing else
+    fits), and set them so, since an axis makes its tick labels anew from its formatter."""
+    labels = ax.get_xticklabels()
+    for label in labels:
+        _wrap(label, avail, renderer, break_words=True)
+    ax.set_xticks(ax.get_xticks(), [label.get_text() for label in labels])
 
 
 def _fit_legend(make, avail: float, renderer):
@@ -62,7 +93,7 @@ def fit(fig, titles=(), legends=()) -> list:
     for text in titles:
         ax = getattr(text, "axes", None)
         avail = ax.get_position().width * fig.bbox.width if ax is not None else fig.bbox.width
-        _wrap(text, avail - 2 * MARGIN, renderer)
+        _wrap(text, avail - 2 * MARGIN, renderer, break_words=ax is not None)
     made = [_fit_legend(make, fig.bbox.width - 2 * MARGIN, renderer) for make in legends]
     # What still does not fit (one long word, a legend of one wide column) gets a wider figure.
     wide = [t for t in titles if getattr(t, "axes", None) is None] + made

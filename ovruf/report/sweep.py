@@ -9,7 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ovruf.report.labels import run_caption
 from ovruf.report.perception import perception_markdown
+from ovruf.report.plotfit import fit
 from ovruf.study.sweep import Sweep, label_value
 from ovruf.study.sweep_summary import paired_against_best, summarize, summary_columns
 from ovruf.util.atomic import atomic_path, write_text
@@ -32,7 +34,7 @@ def write_summary(sweep: Sweep, records, out_dir: str | Path, appendix: str = ""
     heatmap = None
     if sweep.mode == "grid" and len(sweep.keys) == 2 and rows:
         heatmap = out_dir / "heatmap.png"
-        plot_heatmap(sweep, rows, heatmap)
+        plot_heatmap(sweep, rows, heatmap, records)
     seen = perception_markdown(records, [r["method"] for r in rows])  # "" under none
     write_text(out_dir / "summary.md", _markdown(sweep, rows, tests, heatmap) + seen + appendix, "summary")
     return rows
@@ -97,9 +99,9 @@ def _axis(key: str) -> str:
     return f"{key} (weight of A in case {index})" if name == "weights" and index else key
 
 
-def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
+def plot_heatmap(sweep: Sweep, rows, out: str | Path, records=()) -> None:
     """Success rate over a 2-parameter grid, one cell per configuration, annotated; cells, their
-    labels and the colour bar all in percent."""
+    labels and the colour bar all in percent; the title names the scenes and seeds of `records`."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -112,7 +114,7 @@ def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
         i = [label_value(v) for v in ys].index(label_value(row[ky]))
         j = [label_value(v) for v in xs].index(label_value(row[kx]))
         rate[i, j] = 100 * row["success_rate"]
-    fig, ax = plt.subplots(figsize=(1.2 * len(xs) + 2.5, 0.8 * len(ys) + 2), dpi=120)
+    fig, ax = plt.subplots(figsize=(1.2 * len(xs) + 2.5, 0.8 * len(ys) + 2), dpi=120, layout="constrained")
     image = ax.imshow(np.ma.masked_invalid(rate), origin="lower", cmap="viridis", vmin=0, vmax=100,
                       aspect="auto")
     ax.set_xticks(range(len(xs)), [label_value(v) for v in xs])
@@ -120,14 +122,18 @@ def plot_heatmap(sweep: Sweep, rows, out: str | Path) -> None:
     ax.set_xlabel(_axis(kx))
     ax.set_ylabel(_axis(ky))
     n = max((row["trials"] for row in rows), default=0)
-    ax.set_title(f"{sweep.method}: success rate ({n} seeds per cell)")
+    # every cell ran the same seeds: the caption's are each cell's
+    caption = run_caption(records) if records else ""
+    title = ax.set_title(f"{sweep.method}: success rate of each cell's {n} trials"
+                         + (f", {caption}" if caption else ""), fontsize=10)
     for i in range(len(ys)):
         for j in range(len(xs)):
             if np.isfinite(rate[i, j]):
                 ax.text(j, i, f"{rate[i, j]:.0f} %", ha="center", va="center",
                         color="black" if rate[i, j] > 60 else "white", fontsize=9)
     fig.colorbar(image, ax=ax, label="success rate (%)")
-    fig.tight_layout()
+    # the title and the axis labels wrap to the panel (a swept key can be long), never cut
+    fit(fig, titles=[title, ax.xaxis.label])
     try:
         with atomic_path(out, "heatmap") as tmp:
             fig.savefig(tmp)
