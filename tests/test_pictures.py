@@ -1,12 +1,23 @@
-"""The run's pictures: labels that wrap instead of being cut, and every plot naming its scenes and seeds.
+"""The run's pictures: labels that wrap instead of being cut, success.png's stacked outcomes against the
+records' own counts, trajectories.png's seeds as asked for, and every plot naming its scenes and seeds.
 
-Records here are written by hand, so that what a plot says is checked against what the test wrote."""
+Records and logs here are written by hand (known outcomes, known paths), so that what a plot draws is
+checked against numbers counted in the test; tests/test_pictures_cli.py runs the flags end to end on
+real MuJoCo."""
 
+import numpy as np
+import pytest
 from figcheck import catch_saves
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from matplotlib.container import BarContainer, ErrorbarContainer
+from scipy.stats import binomtest
 
+from ovruf.errors import UserError
 from ovruf.report.labels import BREAK_AFTER, FINER, run_caption, seed_list, wrap_label
+from ovruf.report.plotseeds import MAX_PLOT_SEEDS, check_plot_seeds, parse_plot_seeds
+from ovruf.report.summary import plot_success, plot_trajectories, write_report
+from ovruf.study.aggregates import aggregate
 
 LONG = "ovruf:weights=0.5/0.5/1/1,interference_min_speed=inf"  # reproduce's longest label
 
@@ -63,8 +74,45 @@ def test_seeds_and_scenes_in_words():
     assert run_caption([{"seed": 1}, {"seed": 2}]) == "seeds 1, 2"  # records that name no scene
 
 
+def test_plot_seeds_are_read_as_lists_and_ranges_and_checked_against_the_run():
+    assert parse_plot_seeds(None) is None
+    assert parse_plot_seeds("0,5,17") == (0, 5, 17)
+    assert parse_plot_seeds("10-12") == parse_plot_seeds("10..12") == (10, 11, 12)
+    assert parse_plot_seeds(" 4, 0-2 ,1") == (4, 0, 1, 2)  # in the order given, each once
+    assert parse_plot_seeds(range(3)) == (0, 1, 2) and parse_plot_seeds(7) == (7,)
+    assert check_plot_seeds("3,1", range(5)) == (3, 1)
+    most = f"the trajectories plot shows at most {MAX_PLOT_SEEDS}"
+    for bad, words in [("", "'' is not a seed"), ("x", "'x' is not a seed"), ("5-3", "runs backwards"),
+                       ("-1", "'-1' is not a seed"), ("0-20", f"21 seeds; {most}"),
+                       (range(10**30), f"more than {MAX_PLOT_SEEDS} seeds"), ([True], "integers >= 0"),
+                       (2.5, "expected seeds such as"), ("1" * 5000, "is not a seed")]:
+        with pytest.raises(UserError, match=r"^--plot-seeds: ") as err:
+            parse_plot_seeds(bad)
+        assert words in str(err.value) and "\n" not in str(err.value)
+    with pytest.raises(UserError, match=r"^--plot-seeds: seed 17 was not run \(this run's seeds: 0\.\.9\)$"):
+        check_plot_seeds("0,17", range(10))
+    with pytest.raises(UserError, match=r"^plot_seeds: seeds 3, 4 were not run \(this run's seeds: 0, 5\)$"):
+        check_plot_seeds([3, 4], (0, 5), "plot_seeds")
+    with pytest.raises(UserError, match=r"^--plot-seeds: the trajectories plot draws the trials' logs, and "
+                                        r"--no-logs keeps none$"):
+        check_plot_seeds("1", range(3), logs=False)
+
+
 # ---------------------------------------------------------------------------------------------------
 # Plots from records written by hand
+
+
+def make_log(path, seed):
+    """A straight run from (-2, y0) to (2, y0), y0 set by the seed, one opponent crossing it."""
+    n = 40
+    y0 = -1.5 + 0.3 * seed
+    x = np.linspace(-2.0, 2.0, n)
+    pose = np.stack([x, np.full(n, y0), np.zeros(n)], axis=1)
+    opp = np.stack([np.zeros(n), np.linspace(1.0, -1.0, n)], axis=1)[:, None, :]
+    np.savez(path, t=np.arange(n) * 0.01, robot_pose=pose, opp_pos=opp, opp_vel=np.zeros_like(opp),
+             case=np.ones(n, np.int8), F=np.ones((n, 2)), obstacle=np.zeros(n, np.int8),
+             start=pose[0, :2], target=pose[-1, :2], omega=np.zeros(n), power=np.zeros(n), meta="{}")
+    return pose
 
 
 def record(method, seed, outcome, scenario=None):
@@ -74,6 +122,126 @@ def record(method, seed, outcome, scenario=None):
             "case_shares": [0.4, 0.3, 0.1, 0.05, 0.15], "steps": 700, "min_clearance": 0.3,
             "danger_share": 0.01, "turning_effort": 0.2, "energy": 3.0,
             "log": f"logs/{method.replace(':', '_').replace('/', '_').replace(',', '_')}_{seed}.npz"}
+
+
+# how each method's ten seeds end: "a" every way there is, the long label never diverging
+ENDS = {"a": ["success"] * 5 + ["collision", "collision", "wall", "timeout", "diverged"],
+        LONG: ["success"] * 7 + ["timeout", "collision", "collision"]}
+
+
+@pytest.fixture
+def run(tmp_path):
+    (tmp_path / "logs").mkdir()
+    records, poses = [], {}
+    for method, ends in ENDS.items():
+        for seed, outcome in enumerate(ends):
+            r = record(method, seed, outcome)
+            poses[(method, seed)] = make_log(tmp_path / r["log"], seed)
+            records.append(r)
+    return tmp_path, records, poses
+
+
+def _bars(ax) -> dict[str, list]:
+    """Each outcome's bar segments (Rectangles), by the outcome their container is labelled with."""
+    return {c.get_label(): list(c.patches) for c in ax.containers if isinstance(c, BarContainer)}
+
+
+def test_success_stacks_how_the_trials_ended_with_the_records_counts(run, monkeypatch):
+    out, records, _ = run
+    saved = catch_saves(monkeypatch)
+    plot_success(aggregate(records), out / "success.png", records)
+    (success,) = saved
+    assert success["cut"] == []
+    (ax,) = [a for a in success["figure"].axes if _bars(a)]
+    bars = _bars(ax)
+    assert list(bars) == ["success", "collision", "wall", "timeout", "diverged"]  # the registry's order
+    for i, (method, ends) in enumerate(ENDS.items()):
+        bottom = 0.0
+        for outcome, patches in bars.items():
+            share = 100 * ends.count(outcome) / len(ends)  # counted here, from the outcomes written
+            assert patches[i].get_height() == pytest.approx(share), (method, outcome)
+            assert patches[i].get_y() == pytest.approx(bottom), (method, outcome)  # stacked in order
+            bottom += share
+        assert bottom == pytest.approx(100.0)
+    # the success share's Wilson 95 % interval, recounted with scipy's
+    (bars_ci,) = [c for c in ax.containers if isinstance(c, ErrorbarContainer)]
+    (segments,) = bars_ci.lines[2]
+    for i, (seg, ends) in enumerate(zip(segments.get_segments(), ENDS.values(), strict=True)):
+        k = ends.count("success")
+        ci = binomtest(k, len(ends)).proportion_ci(0.95, method="wilson")
+        assert seg[:, 0] == pytest.approx([i, i])
+        # z = 1.96 here, scipy's exact 1.95996...: the same to 0.001 points
+        assert sorted(seg[:, 1]) == pytest.approx([100 * ci.low, 100 * ci.high], abs=1e-3)
+    # every label whole on its tick (wrapped, not cut), the scenes and seeds in the title
+    ticks = [t.get_text() for t in ax.get_xticklabels()]
+    assert [squeeze(t) for t in ticks] == ["a", squeeze(LONG)]
+    assert "\n" in ticks[1]
+    title = " ".join(ax.get_title().split())
+    assert "protocol seeds 0..9 (1 aimed scripted opponents)" in title
+    (legend,) = success["figure"].legends
+    assert [t.get_text() for t in legend.get_texts()][:5] == list(bars)
+    # no diverged trial, no diverged segment; the four protocol endings always
+    saved.clear()
+    mine = [r for r in records if r["method"] == LONG]
+    plot_success(aggregate(mine), out / "success.png", mine)
+    assert list(_bars(saved[0]["figure"].axes[0])) == ["success", "collision", "wall", "timeout"]
+
+
+def test_an_outcome_this_process_does_not_know_is_drawn_as_other(run, monkeypatch):
+    out, records, _ = run
+    records = [{**r, "outcome": "stalled"} if r["seed"] == 0 else r for r in records]  # a plugin's
+    saved = catch_saves(monkeypatch)
+    plot_success(aggregate(records), out / "success.png", records)
+    ax = saved[0]["figure"].axes[0]
+    bars = _bars(ax)
+    assert [p.get_height() for p in bars["other"]] == pytest.approx([10.0, 10.0])
+    assert [p.get_height() for p in bars["success"]] == pytest.approx([40.0, 60.0])
+
+
+def _panels(fig):
+    return [ax for ax in fig.axes if ax.get_xlabel() == "x (m)"]
+
+
+def test_trajectories_show_the_seeds_asked_for_each_named(run, monkeypatch):
+    out, records, poses = run
+    saved = catch_saves(monkeypatch)
+    assert plot_trajectories(records, out, out / "t.png", seeds=[7, 2, 9]) == 6
+    (trajectories,) = saved
+    assert trajectories["cut"] == []
+    fig = trajectories["figure"]
+    panels = _panels(fig)
+    assert [squeeze(ax.get_title()) for ax in panels] == ["a", squeeze(LONG)]  # whole, wrapped
+    for ax, (method, ends) in zip(panels, ENDS.items(), strict=True):
+        key = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert key == [f"protocol seed {s}: {ends[s]}" for s in (7, 2, 9)]
+        # each seed's robot path is its log's, in its own colour
+        paths = {line.get_label(): line for line in ax.lines if line.get_label() in key}
+        for s in (7, 2, 9):
+            line = paths[f"protocol seed {s}: {ends[s]}"]
+            np.testing.assert_array_equal(line.get_xydata(), poses[(method, s)][:, :2])
+        assert len({str(line.get_color()) for line in paths.values()}) == 3
+    assert any(" ".join(t.split()) == "Trajectories, protocol seeds 2, 7, 9 (1 aimed scripted opponents)"
+               for t in trajectories["titles"]), trajectories["titles"]
+    # write_report's default: the first three seeds
+    saved.clear()
+    write_report(records, out)
+    fig = next(s for s in saved if ".trajectories." in s["path"])["figure"]
+    assert [t.get_text().split(":")[0] for t in _panels(fig)[0].get_legend().get_texts()] == [
+        "protocol seed 0", "protocol seed 1", "protocol seed 2"]
+
+
+def test_a_fixed_scene_is_named_with_its_seed(tmp_path, monkeypatch):
+    (tmp_path / "logs").mkdir()
+    records = [record("ruf", 0, "success", scenario="crossing")]
+    make_log(tmp_path / records[0]["log"], 0)
+    saved = catch_saves(monkeypatch)
+    write_report(records, tmp_path)
+    success, trajectories = saved
+    title = " ".join(success["figure"].axes[0].get_title().split())
+    assert "scene crossing, seed 0 (scripted opponents)" in title
+    assert [t.get_text() for t in _panels(trajectories["figure"])[0].get_legend().get_texts()] == [
+        "crossing, seed 0: success"]
+    assert any("scene crossing, seed 0" in " ".join(t.split()) for t in trajectories["titles"])
 
 
 def test_a_field_panel_and_a_heatmap_wrap_long_labels_and_name_the_scene(tmp_path, monkeypatch):

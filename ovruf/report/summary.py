@@ -15,9 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from ovruf.protocol import FIELD
-from ovruf.report.behaviors import behaviors_of, opponents_line
+from ovruf.report.behaviors import opponents_line
+from ovruf.report.labels import run_caption
 from ovruf.report.perception import perception_markdown
-from ovruf.report.plotfit import fit
+from ovruf.report.plotfit import fit, wrap_ticks
+from ovruf.scenes.draw import scene_caption
 from ovruf.study.aggregates import aggregate, all_columns, paired_tests, parse_case_names
 from ovruf.trial import outcomes as outcome_registry
 from ovruf.trial.logfiles import log_file
@@ -169,26 +171,72 @@ def _pyplot():
     return plt
 
 
-def plot_success(rows: Sequence[dict], path: Path) -> None:
-    """Success rate per method with its Wilson 95 % interval as error bars."""
+def _outcome_shares(rows: Sequence[dict]) -> list[tuple[str, tuple, np.ndarray]]:
+    """The stacked segments: (outcome, RGB, share per row) for success, collision, wall and timeout,
+    then diverged and each registered outcome where some row has any, then "other" for outcomes this
+    process does not know (records of a plugin not loaded), in the registry's order."""
+    shares = []
+    for outcome in outcome_registry.registered():
+        share = np.array([r.get(f"{outcome.name}_rate") or 0.0 for r in rows], dtype=float)
+        if outcome.name in ("success", "collision", "wall", "timeout") or share.any():
+            shares.append((outcome.name, outcome.colour, share))
+    rest = 1.0 - np.sum([s for _, _, s in shares], axis=0)
+    if np.any(rest > 1e-9):
+        shares.append(("other", OTHER_RGB, np.maximum(rest, 0.0)))
+    return shares
+
+
+OTHER_RGB = (0.6, 0.6, 0.6)  # an outcome the registry does not hold
+_LABEL_SHARE = 0.08  # a segment this tall or taller is labelled with its percentage
+
+
+def plot_success(rows: Sequence[dict], path: Path, records: Sequence[dict] = ()) -> None:
+    """How every method's trials ended, one stacked bar per method (success at the bottom, then
+    collision, wall, timeout, and diverged or other outcomes where any), with the success share's
+    Wilson 95 % interval as an error bar; the title names the scenes and seeds of `records`."""
     plt = _pyplot()
-    names = [r["method"] for r in rows]
+    n = len(rows)
+    x = np.arange(n)
+    # long labels get wider slots, so that they wrap on fewer lines
+    slot = 1.1 if max((len(r["method"]) for r in rows), default=0) <= 16 else 1.4
+    fig, ax = plt.subplots(figsize=(max(4.5, slot * n + 1.5), 4.2), dpi=120, layout="constrained")
+    bottom = np.zeros(n)
+    for outcome, rgb, share in _outcome_shares(rows):
+        # diverged is white in the videos: an edge and a hatch keep its segment visible
+        ax.bar(x, 100 * share, bottom=100 * bottom, width=0.7, color=rgb, edgecolor="0.2", linewidth=0.6,
+               hatch="//" if rgb == (1.0, 1.0, 1.0) else None, label=outcome, gid=f"outcome:{outcome}")
+        for xi, b, h in zip(x, bottom, share, strict=True):
+            if h >= _LABEL_SHARE:
+                dark = sum(rgb) / 3 < 0.55
+                # over the interval's line, on a chip of the segment's colour
+                ax.text(xi, 100 * (b + h / 2), f"{100 * h:.0f} %", ha="center", va="center", fontsize=8,
+                        color="white" if dark else "black", zorder=4,
+                        bbox=dict(boxstyle="round,pad=0.2", fc=rgb, ec="none"))
+        bottom = bottom + share
     rate = np.array([r["success_rate"] for r in rows]) * 100
     # a method that ran one fixed scene has no interval (fixed_scenes): no error bar
-    lo = np.maximum(rate - np.array([r["success_ci_low"] if r["success_ci_low"] is not None
-                                     else r["success_rate"] for r in rows]) * 100, 0.0)
-    hi = np.maximum(np.array([r["success_ci_high"] if r["success_ci_high"] is not None
-                              else r["success_rate"] for r in rows]) * 100 - rate, 0.0)
-    fig, ax = plt.subplots(figsize=(max(4.0, 1.1 * len(rows) + 2), 3.6), dpi=120, layout="constrained")
-    x = np.arange(len(rows))
-    ax.bar(x, rate, color="tab:blue", alpha=0.8)
-    ax.errorbar(x, rate, yerr=[lo, hi], fmt="none", ecolor="black", capsize=4)
-    ax.set_xticks(x, names, rotation=20 if len(rows) > 4 else 0, ha="right" if len(rows) > 4 else "center")
-    ax.set_ylim(0, 105)
-    ax.set_ylabel("success (%)")
-    title = ax.set_title("Success rate, Wilson 95 % intervals")
+    shown = [i for i, r in enumerate(rows) if r["success_ci_low"] is not None]
+    if shown:
+        low = np.array([rows[i]["success_ci_low"] for i in shown]) * 100
+        high = np.array([rows[i]["success_ci_high"] for i in shown]) * 100
+        mid = rate[shown]
+        ax.errorbar(x[shown], mid, yerr=[np.maximum(mid - low, 0), np.maximum(high - mid, 0)], fmt="none",
+                    ecolor="black", elinewidth=1.2, capsize=5, label="success's Wilson 95 % interval")
+    ax.set_xticks(x, [r["method"] for r in rows])
+    ax.set_xlim(-0.6, n - 0.4)
+    ax.set_ylim(0, 104)  # room above 100 % for an interval's cap
+    ax.set_ylabel("share of the trials (%)")
     ax.grid(axis="y", alpha=0.3)
-    fit(fig, titles=[title])
+    ax.set_axisbelow(True)
+    caption = run_caption(records) if records else ""
+    title = ax.set_title("How the trials ended" + (f": {caption}" if caption else ""), fontsize=10)
+    handles, labels = ax.get_legend_handles_labels()
+    fig.draw_without_rendering()
+    # each label as wide as its bar's slot, so that none runs into its neighbour's
+    wrap_ticks(ax, ax.get_window_extent().width / n - 8, fig.canvas.get_renderer())
+    fit(fig, titles=[title], legends=[
+        lambda ncols: fig.legend(handles, labels, loc="outside lower center", ncols=ncols, fontsize=8,
+                                 frameon=False)])
     _save(fig, path)
 
 
@@ -224,10 +272,14 @@ def _trajectory_key(outcomes: Sequence[str]) -> list:
     return handles
 
 
-def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_method: int = 3) -> int:
-    """Robot paths (and the opponents' paths) of a few seeds shared by every method, one panel each.
+def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_method: int = 3,
+                      seeds: Sequence[int] | None = None) -> int:
+    """Robot paths (and the opponents' paths) of `seeds` (None: the first `per_method` seeds every
+    method ran), one panel per method, a colour per seed; each path's key names its scene and seed,
+    the title the scenes, seeds and opponents of them all.
 
-    Returns how many trajectories were drawn (logs that cannot be found are skipped).
+    Returns how many trajectories were drawn (logs that cannot be found are skipped, and seeds a
+    method did not run).
     """
     plt = _pyplot()
     methods: dict[str, dict[int, dict]] = {}
@@ -235,8 +287,10 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
         methods.setdefault(r["method"], {})[int(r["seed"])] = r
     if not methods:
         return 0
-    shared = set.intersection(*(set(v) for v in methods.values()))
-    seeds = sorted(shared)[:per_method] or sorted(next(iter(methods.values())))[:per_method]
+    if seeds is None:
+        shared = set.intersection(*(set(v) for v in methods.values()))
+        seeds = sorted(shared)[:per_method] or sorted(next(iter(methods.values())))[:per_method]
+    seeds = [int(s) for s in seeds]
     ncols = min(3, len(methods))
     nrows = math.ceil(len(methods) / ncols)
     # 0.9 in below the panels for the key, so that it does not shrink them
@@ -260,7 +314,9 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
             for k in range(opp.shape[1]):
                 ax.plot(opp[:, k, 0], opp[:, k, 1], color=colour, lw=0.7, ls="--", alpha=0.45)
                 ax.plot(*opp[-1, k], "o", color=colour, mfc="none", ms=5, alpha=0.6)
-            ax.plot(pose[:, 0], pose[:, 1], color=colour, lw=1.6, label=f"seed {seed}: {rec['outcome']}")
+            # the scene and the seed, whatever the scene: a fixed one's seed is said too
+            scene = scene_caption(rec.get("scenario"), seed, seeded=True)
+            ax.plot(pose[:, 0], pose[:, 1], color=colour, lw=1.6, label=f"{scene}: {rec['outcome']}")
             ax.plot(*start, "^", color=colour, ms=6)
             ax.plot(*target, "*", color=colour, ms=10)
             ax.plot(pose[-1, 0], pose[-1, 1], _MARKERS.get(rec["outcome"], _OTHER), color=colour, ms=7,
@@ -277,9 +333,7 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
             ax.legend(fontsize=7, loc="lower right")
     for ax in list(axes.flat)[len(methods):]:
         ax.axis("off")
-    behaviors = behaviors_of(records)
-    title = fig.suptitle(f"Trajectories of seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}"
-                         + (f", {' and '.join(behaviors)} opponents" if behaviors else ""))
+    title = fig.suptitle(f"Trajectories, {run_caption(records, seeds)}")
     key = _trajectory_key([o for o in (*_MARKERS, "other") if o in ended])
     fit(fig, titles=[title, *(ax.title for ax in axes.flat[:len(methods)])], legends=[
         lambda ncols: fig.legend(handles=key, loc="outside lower center", ncols=ncols, fontsize=8,
@@ -290,9 +344,10 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
 
 def write_report(records: Sequence[dict], out_dir: str | Path, title: str = "Trials",
                  order: Sequence[str] | None = None, head: Head | None = None,
-                 plots: bool = True) -> tuple[dict[str, Path], list[dict]]:
+                 plots: bool = True, plot_seeds: Sequence[int] | None = None,
+                 ) -> tuple[dict[str, Path], list[dict]]:
     """Write summary.csv, summary.md, success.png and trajectories.png into out_dir (the two plots
-    only with `plots`).
+    only with `plots`; the trajectories of `plot_seeds`, None: the first three every method ran).
 
     With `head`, summary.md starts with head(rows, tests, records) (Markdown: the paper comparison of
     `ovruf reproduce`, ovruf.paper.tables), and the general tables follow under "All results", one
@@ -330,6 +385,6 @@ def write_report(records: Sequence[dict], out_dir: str | Path, title: str = "Tri
         text += ("\n## Plots\n\n![success rates](success.png)\n\n![trajectories](trajectories.png)\n")
     write_text(paths["md"], text, "summary")
     if rows and plots:
-        plot_success(rows, paths["success"])
-        plot_trajectories(records, out, paths["trajectories"])
+        plot_success(rows, paths["success"], records)
+        plot_trajectories(records, out, paths["trajectories"], seeds=plot_seeds)
     return paths, rows
