@@ -26,6 +26,7 @@ from ovruf.errors import UserError, quote
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.paper.reproduce import PERCEPTION_SECTION, REACTIVE_TRIALS, ReproduceResults, reproduce_methods
 from ovruf.paper.reproduce import reproduce as run_reproduce
+from ovruf.report.plotseeds import check_plot_seeds
 from ovruf.report.summary import write_report
 from ovruf.report.sweep import write_summary
 from ovruf.study.sweep import load_sweep, parse_sweep
@@ -33,10 +34,6 @@ from ovruf.study.sweep_run import SweepResults, run_sweep, with_overrides
 from ovruf.util.plugins import load_entry_points, load_plugin
 
 __all__ = ["Results", "ReproduceResults", "SweepResults", "reproduce", "run", "sweep"]
-
-
-def _trials_report(records, out, order):
-    return write_report(records, out, title="Trials (run)", order=order)
 
 
 def _check_common(out, resume, logs, progress, backend, address, plugins, out_required=False) -> None:
@@ -60,7 +57,7 @@ def _check_common(out, resume, logs, progress, backend, address, plugins, out_re
 
 def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, opponent_behavior="scripted", *,
         opponent_motion=None, perception=None, timestep=None, left_wheel=None, right_wheel=None, body=None,
-        out=None, resume: bool = False, logs: bool = True,
+        out=None, resume: bool = False, logs: bool = True, plot_seeds=None,
         backend: str = "local", address: str | None = None, threads: int | None = None,
         retries: int | None = None, progress: bool = False, plugins: Sequence[str] = ()) -> Results:
     """Run trials of navigation methods, as `ovruf trials` does, and return their Results.
@@ -82,6 +79,8 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
         timestep: the physics step in seconds (default 0.002); it must divide the 10 ms control period.
         out: a directory for trials.jsonl, run.json, logs (unless logs=False) and the report; None
             (the default) writes nothing. resume: keep out's records and run only the missing trials.
+        plot_seeds: the seeds out/trajectories.png shows, each one of `seeds` ("0,5,17", "10-14",
+            or integers; at most 10); None: the first three every method ran.
         backend: "local" (this process, `threads` threads) or "ray" (`address`: join a cluster; None:
             a private instance of `threads` CPUs; `retries`: reruns of a chunk whose worker died).
         progress: draw a progress bar on stderr. plugins: plugin files or modules to load first
@@ -103,7 +102,14 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
                     else opponent_behavior,
                     opponent_motion=opponent_motion, timestep=timestep, left_wheel=left_wheel,
                     right_wheel=right_wheel, body=body, perception=perception)
-    results, _, _ = execute(the_plan, _trials_report, out=out, resume=resume, logs=logs, backend=backend,
+    if plot_seeds is not None and out is None:
+        raise UserError("plot_seeds: only meaningful with out=DIR (the plots are written there)")
+    shown = check_plot_seeds(plot_seeds, the_plan.seeds, "plot_seeds", logs=logs)
+
+    def report(records, o, order):
+        return write_report(records, o, title="Trials (run)", order=order, plot_seeds=shown)
+
+    results, _, _ = execute(the_plan, report, out=out, resume=resume, logs=logs, backend=backend,
                             address=address, threads=threads, retries=retries, progress=progress,
                             force_progress=progress, command="run", command_line="ovruf.run(...) from Python")
     return results
@@ -153,7 +159,8 @@ def sweep(study, out, *, robot=None, opponent_motion=None, opponent_behavior=Non
 def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, left_wheel=None,
               right_wheel=None, body=None, timestep=None, opponent_motion: str = "both",
               opponent_behavior: str = "all", perception=None, reactive_trials: int = REACTIVE_TRIALS,
-              retune: bool = False, resume: bool = False, logs: bool = True, backend: str = "local",
+              retune: bool = False, resume: bool = False, logs: bool = True, plot_seeds=None,
+              backend: str = "local",
               address: str | None = None, threads: int | None = None, retries: int | None = None,
               progress: bool = False, plugins: Sequence[str] = (),
               perception_section=PERCEPTION_SECTION) -> ReproduceResults:
@@ -175,6 +182,7 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
         perception_section: what every method sees when it runs again on the same seeds for the
             summary's perception section (a perception's name or "name:key=value,..." spec, written
             into out/NAME; the default "realistic" in out/realistic); "none" or None leaves it out.
+        plot_seeds: the seeds of the trajectories plots (DIR and DIR/random), as ovruf.run takes them.
         resume, logs, backend, address, threads, retries, progress, plugins: as ovruf.run takes them.
 
     Returns:
@@ -197,7 +205,8 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
                 right_wheel=right_wheel, body=body, timestep=timestep, perception=perception)
     return run_reproduce(base, out, opponent_motion=opponent_motion, opponent_behavior=opponent_behavior,
                          reactive_trials=reactive_trials, retune=retune,
-                         perception_section=perception_section, resume=resume, logs=logs,
+                         perception_section=perception_section, plot_seeds=plot_seeds, resume=resume,
+                         logs=logs,
                          backend=backend, address=address, threads=threads, retries=retries,
                          progress=progress, force_progress=progress,
                          command_line="ovruf.reproduce(...) from Python")

@@ -20,6 +20,7 @@ from ovruf.navigation import METHODS, Method, parse_method
 from ovruf.opponents.behaviors import check_behavior
 from ovruf.perception.params import ESTIMATORS, PerceptionParams
 from ovruf.perception.registry import PERCEPTIONS
+from ovruf.report.plotseeds import MAX_PLOT_SEEDS
 from ovruf.scenes.draw import check_motion
 from ovruf.sim.assets import is_robot_name
 from ovruf.study import tuned as tuned_study
@@ -105,6 +106,9 @@ def add_run_arguments(p, default_out: str = "results/trials", scene_flags: bool 
                    help="keep DIR/trials.jsonl and run only the (method, seed) pairs it lacks")
     p.add_argument("--no-logs", action="store_true",
                    help="do not keep per-trial logs (DIR/logs/*.npz); trajectory plots need them")
+    p.add_argument("--plot-seeds", default=None, metavar="SEEDS",
+                   help="the seeds DIR/trajectories.png shows, each one the run runs: e.g. 0,5,17, a range "
+                   f"10-14, or both (at most {MAX_PLOT_SEEDS}; default: the first three every method ran)")
     add_progress_flag(p)
     p.set_defaults(default_out=default_out)
 

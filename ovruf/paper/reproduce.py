@@ -35,6 +35,7 @@ from ovruf.paper.perception import perception_markdown
 from ovruf.paper.tables import REPRODUCE_METHODS, reproduce_report
 from ovruf.perception.registry import Perception, check_perception
 from ovruf.report.behaviors import behaviors_markdown
+from ovruf.report.plotseeds import check_plot_seeds
 from ovruf.report.summary import write_report
 from ovruf.report.sweep import write_summary
 from ovruf.study.sweep import parse_sweep
@@ -108,7 +109,7 @@ def section_perception(value, base: Plan, flag: str = "") -> Perception | None:
 
 def reproduce(base: Plan, out, *, opponent_motion: str = "both", opponent_behavior: str = "all",
               reactive_trials: int = REACTIVE_TRIALS, retune: bool = False,
-              perception_section=PERCEPTION_SECTION, on_run: Callable | None = None,
+              perception_section=PERCEPTION_SECTION, plot_seeds=None, on_run: Callable | None = None,
               on_sweep: Callable | None = None, flag: str = "", **options) -> ReproduceResults:
     """Run the paper's experiment into `out` on `base`'s seeds, robot and timestep (its methods,
     motion and behaviour are set here).
@@ -118,7 +119,9 @@ def reproduce(base: Plan, out, *, opponent_motion: str = "both", opponent_behavi
     on the first `reactive_trials` seeds) or one behaviour for everything. perception_section: what
     every method sees when it runs again on the same seeds for the perception section, into DIR/NAME
     (a perception's name or spec, or a Perception; "none" or None leaves the section out). retune: run
-    the committed study again into DIR/retune and use its weights. on_run(heading, plan, results,
+    the committed study again into DIR/retune and use its weights. plot_seeds: the seeds of the
+    trajectories plots (report.plotseeds: "0,5,17", "10-14" or integers, each one of base's; None: the
+    first three). on_run(heading, plan, results,
     paths, rows) after each directory's run (heading: a line that names it, or None for the only
     one); on_sweep(heading, results) after the retune. options: engine.session.execute's (resume,
     logs, backend, address, threads, retries, progress, force_progress, command_line). `flag`
@@ -129,6 +132,8 @@ def reproduce(base: Plan, out, *, opponent_motion: str = "both", opponent_behavi
                         f"got {opponent_motion!r}")
     behavior, reactive = behaviors(opponent_behavior, reactive_trials, flag)
     seen = section_perception(perception_section, base, flag)
+    plot_seeds = check_plot_seeds(plot_seeds, base.seeds, f"{flag}plot-seeds" if flag else "plot_seeds",
+                                  logs=options.get("logs", True))
     out = Path(out)
     retuned_study = None
     if retune:
@@ -157,7 +162,7 @@ def reproduce(base: Plan, out, *, opponent_motion: str = "both", opponent_behavi
         return done
 
     def plain(records, o, order_):
-        return reproduce_report(records, o, order=order_, tuned=tuned_ov.label)
+        return reproduce_report(records, o, order=order_, tuned=tuned_ov.label, plot_seeds=plot_seeds)
 
     # The other motions first: the main summary's claims read their records. They run only the
     # methods the claims compare (docs/performance.md). Each directory is its own engine run, as
@@ -210,7 +215,8 @@ def reproduce(base: Plan, out, *, opponent_motion: str = "both", opponent_behavi
         if seen_records is not None:
             claims += perception_markdown(records, seen_records, order, printed, retuned, seen,
                                           str(base.perception.label), f"{seen.name}/")
-        return reproduce_report(records, o, order=order_, appendix=claims, tuned=tuned_ov.label)
+        return reproduce_report(records, o, order=order_, appendix=claims, tuned=tuned_ov.label,
+                                plot_seeds=plot_seeds)
 
     heading = f"{motions[0]} opponents, in {out}:" if len(motions) > 1 else None
     main = run(heading, dataclasses.replace(base, opponent_motion=motions[0]), out, report)

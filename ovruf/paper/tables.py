@@ -177,12 +177,13 @@ def _notes(ours: dict[str, dict], tests: Sequence[dict], records: Sequence[dict]
 
 
 def reproduce_report(records: Sequence[dict], out_dir: str | Path, order: Sequence[str] | None = None,
-                     appendix: str = "", tuned: str | None = None,
-                     plots: bool = True) -> tuple[dict[str, Path], list[dict]]:
+                     appendix: str = "", tuned: str | None = None, plots: bool = True,
+                     plot_seeds: Sequence[int] | None = None) -> tuple[dict[str, Path], list[dict]]:
     """report.summary.write_report with the paper comparison first (Table 2 with a column for the
-    label `tuned`, if given), then `appendix` (Markdown: the claims), then the general tables."""
+    label `tuned`, if given), then `appendix` (Markdown: the claims), then the general tables;
+    plot_seeds: the seeds of trajectories.png (None: the first three)."""
 
     def head(rows, tests, recs) -> str:
         return reproduce_markdown(rows, tests, recs, tuned) + appendix
 
-    return write_report(records, out_dir, order=order, head=head, plots=plots)
+    return write_report(records, out_dir, order=order, head=head, plots=plots, plot_seeds=plot_seeds)

@@ -77,7 +77,7 @@ def run(args) -> int:
 
     reproduce(base, out, opponent_motion=args.opponent_motion, opponent_behavior=args.opponent_behavior,
               reactive_trials=args.reactive_trials, retune=args.retune,
-              perception_section=args.perception_section, on_run=after_run,
+              perception_section=args.perception_section, plot_seeds=args.plot_seeds, on_run=after_run,
               on_sweep=after_sweep, flag="--", resume=args.resume, logs=not args.no_logs,
               backend=args.backend, address=args.address, threads=args.threads, retries=args.retries,
               progress=not args.no_progress, command_line=getattr(args, "argv", None))

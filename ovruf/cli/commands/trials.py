@@ -31,6 +31,7 @@ from ovruf.cli.commands.scene_flags import add_scene_flags
 from ovruf.cli.common import add_behavior_flag, add_perception_flag, add_run_arguments, make_plan, print_run
 from ovruf.engine.plan import Plan
 from ovruf.engine.session import execute as execute_plan
+from ovruf.report.plotseeds import check_plot_seeds
 from ovruf.report.summary import write_report
 
 
@@ -60,9 +61,11 @@ def execute(the_plan: Plan, args, command: str) -> int:
     ovruf.engine.session.execute, as ovruf.run does, then print each method's success and the files
     written."""
     out = args.default_out if args.out is None else args.out
+    # before any trial runs: a seed the run does not hold is an error now, not an empty panel later
+    plot_seeds = check_plot_seeds(args.plot_seeds, the_plan.seeds, logs=not args.no_logs)
 
     def report(records, o, order):
-        return write_report(records, o, title=f"Trials ({command})", order=order)
+        return write_report(records, o, title=f"Trials ({command})", order=order, plot_seeds=plot_seeds)
 
     results, paths, rows = execute_plan(
         the_plan, report, out=out, resume=args.resume, logs=not args.no_logs, backend=args.backend,
