@@ -64,11 +64,12 @@ def test_seeds_and_scenes_in_words():
     assert seed_list([4]) == "4" and seed_list([0, 1]) == "0, 1"
     protocol = [{"seed": s, "scenario": f"protocol:{s}", "n_opponents": 3, "opponent_motion": "aimed",
                  "opponent_behavior": "scripted"} for s in range(6)]
-    assert run_caption(protocol) == "protocol seeds 0..5 (3 aimed scripted opponents)"
-    assert run_caption(protocol, seeds=[5, 0]) == "protocol seeds 0, 5 (3 aimed scripted opponents)"
+    assert run_caption(protocol) == "protocol seeds 0..5 (3 scripted opponents, aimed motion)"
+    assert run_caption(protocol, seeds=[5, 0]) == "protocol seeds 0, 5 (3 scripted opponents, aimed motion)"
     random = [{**r, "scenario": r["scenario"] + ":random", "opponent_motion": "random",
                "opponent_behavior": "pursue", "perception": "realistic"} for r in protocol[:1]]
-    assert run_caption(random) == "protocol seed 0 (3 random pursue opponents; seen through realistic)"
+    assert run_caption(random) == ("protocol seed 0 (3 pursue opponents, random motion; seen through "
+                                   "realistic)")
     fixed = [{"seed": 0, "scenario": "crossing", "opponent_behavior": "scripted", "perception": "none"}]
     assert run_caption(fixed) == "scene crossing, seed 0 (scripted opponents)"
     assert run_caption([{"seed": 1}, {"seed": 2}]) == "seeds 1, 2"  # records that name no scene
@@ -177,7 +178,7 @@ def test_success_stacks_how_the_trials_ended_with_the_records_counts(run, monkey
     assert [squeeze(t) for t in ticks] == ["a", squeeze(LONG)]
     assert "\n" in ticks[1]
     title = " ".join(ax.get_title().split())
-    assert "protocol seeds 0..9 (1 aimed scripted opponents)" in title
+    assert "protocol seeds 0..9 (1 scripted opponent, aimed motion)" in title
     (legend,) = success["figure"].legends
     assert [t.get_text() for t in legend.get_texts()][:5] == list(bars)
     # no diverged trial, no diverged segment; the four protocol endings always
@@ -220,8 +221,8 @@ def test_trajectories_show_the_seeds_asked_for_each_named(run, monkeypatch):
             line = paths[f"protocol seed {s}: {ends[s]}"]
             np.testing.assert_array_equal(line.get_xydata(), poses[(method, s)][:, :2])
         assert len({str(line.get_color()) for line in paths.values()}) == 3
-    assert any(" ".join(t.split()) == "Trajectories, protocol seeds 2, 7, 9 (1 aimed scripted opponents)"
-               for t in trajectories["titles"]), trajectories["titles"]
+    said = "Trajectories, protocol seeds 2, 7, 9 (1 scripted opponent, aimed motion)"
+    assert any(" ".join(t.split()) == said for t in trajectories["titles"]), trajectories["titles"]
     # write_report's default: the first three seeds
     saved.clear()
     write_report(records, out)
@@ -268,4 +269,4 @@ def test_a_field_panel_and_a_heatmap_wrap_long_labels_and_name_the_scene(tmp_pat
     assert s["cut"] == []
     (title,) = [t for t in s["titles"] if t.startswith("ovruf")]
     assert " ".join(title.split()) == ("ovruf: success rate of each cell's 3 trials, protocol seeds 0..2 "
-                                       "(1 aimed scripted opponents)")
+                                       "(1 scripted opponent, aimed motion)")

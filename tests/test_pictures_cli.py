@@ -36,14 +36,14 @@ def test_trials_draw_the_plot_seeds_from_the_runs_records(tmp_path, capsys, monk
         for outcome, patches in bars.items():
             assert patches[i].get_height() == pytest.approx(100 * mine.count(outcome) / len(mine))
     assert [squeeze(t.get_text()) for t in ax.get_xticklabels()] == ["ruf", squeeze(LONG)]
-    assert "protocol seeds 3..6 (1 aimed scripted opponents)" in " ".join(ax.get_title().split())
+    assert "protocol seeds 3..6 (1 scripted opponent, aimed motion)" in " ".join(ax.get_title().split())
     # trajectories.png: seeds 6 and 3 in that order, each with its record's outcome, nothing else
     panels = [a for a in trajectories["figure"].axes if a.get_xlabel() == "x (m)"]
     assert [squeeze(a.get_title()) for a in panels] == ["ruf", squeeze(LONG)]
     for a, method in zip(panels, ["ruf", LONG], strict=True):
         assert [t.get_text() for t in a.get_legend().get_texts()] == [
             f"protocol seed {s}: {by[(method, s)]['outcome']}" for s in (6, 3)]
-    assert any(" ".join(t.split()) == "Trajectories, protocol seeds 3, 6 (1 aimed scripted opponents)"
+    assert any(" ".join(t.split()) == "Trajectories, protocol seeds 3, 6 (1 scripted opponent, aimed motion)"
                for t in trajectories["titles"])
 
 

@@ -67,9 +67,9 @@ def _motion(record: dict) -> str:
 
 def run_caption(records: Sequence[dict], seeds: Iterable[int] | None = None) -> str:
     """The scenes and seeds of `records` (those of `seeds` alone, if given), their opponents and what
-    the methods saw, in words for a plot's title: "protocol seeds 0..99 (3 aimed scripted opponents)",
-    "scene crossing, seed 0 (pursue opponents; seen through realistic)", or "seeds 0..9" for records
-    that name no scene nor behaviour."""
+    the methods saw, in words for a plot's title: "protocol seeds 0..99 (3 scripted opponents, aimed
+    motion)", "scene crossing, seed 0 (pursue opponents; seen through realistic)", or "seeds 0..9"
+    for records that name no scene nor behaviour."""
     if seeds is not None:
         keep = {int(s) for s in seeds}
         records = [r for r in records if int(r["seed"]) in keep]
@@ -84,7 +84,8 @@ def run_caption(records: Sequence[dict], seeds: Iterable[int] | None = None) -> 
                                              if isinstance(r.get("n_opponents"), int)})))
         motions = " and ".join(sorted({_motion(r) for r in records}))
         head = f"protocol {said}"
-        details = [" ".join(w for w in (counts, motions, behaviors, "opponents") if w)]
+        noun = "opponent" if counts == "1" else "opponents"
+        details = [" ".join(w for w in (counts, behaviors, noun) if w) + f", {motions} motion"]
     else:
         head = (f"scene{'s' if len(fixed) > 1 else ''} {', '.join(fixed)}, " if fixed else "") + said
         details = [f"{behaviors} opponents"] if behaviors else []
