@@ -270,3 +270,15 @@ def test_a_field_panel_and_a_heatmap_wrap_long_labels_and_name_the_scene(tmp_pat
     (title,) = [t for t in s["titles"] if t.startswith("ovruf")]
     assert " ".join(title.split()) == ("ovruf: success rate of each cell's 3 trials, protocol seeds 0..2 "
                                        "(1 scripted opponent, aimed motion)")
+
+
+def test_a_panels_key_goes_to_the_corner_that_hides_the_fewest_points():
+    from ovruf.report.summary import _quiet_corner
+
+    rng = np.random.default_rng(0)
+    everywhere = rng.uniform([-2.5, -2.0], [2.5, 2.0], size=(4000, 2))
+    # by hand: the lower right box of a 3-row key is x >= 0.25 m, y <= -2 + 4 * (3 * 0.065 + 0.04) m
+    bare = everywhere[~((everywhere[:, 0] >= 0.25) & (everywhere[:, 1] <= -1.06))]
+    assert _quiet_corner(bare, 3) == "lower right"
+    assert _quiet_corner(np.array([[-2.0, -1.9], [-1.5, -1.5]]), 3) == "upper left"  # ties: the first
+    assert _quiet_corner(np.array([[-2.0, 1.9], [-2.0, -1.9]]), 3) == "upper right"

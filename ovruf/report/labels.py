@@ -14,8 +14,11 @@ from collections.abc import Iterable, Sequence
 
 from ovruf.scenes.draw import scene_caption
 
-BREAK_AFTER = ",:;/="  # where a method's spec separates its parts
-FINER = BREAK_AFTER + "_"  # then inside a parameter's name, interference_ / min_ / speed
+# Where a label may break, coarsest first: between a spec's parameters, after a name or a key, inside a
+# value (weights=0.5/0.5/1/1), inside a parameter's name (interference_ / min_ / speed)
+TIERS = (",;", ",;:=", ",;:=/", ",;:=/_")
+BREAK_AFTER = TIERS[2]  # every separator of a spec
+FINER = TIERS[3]  # and underscores
 
 
 def _wrapper(width: int, break_words: bool, at: str) -> textwrap.TextWrapper:

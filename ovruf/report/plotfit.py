@@ -10,7 +10,7 @@ a word: cut at its panel's edge, as a long label was, it would say less.
 
 from __future__ import annotations
 
-from ovruf.report.labels import BREAK_AFTER, FINER, wrap_label
+from ovruf.report.labels import TIERS, wrap_label
 
 MARGIN = 6  # px kept clear between a title or legend and the figure's edge
 
@@ -35,17 +35,24 @@ def _wrap(text, avail: float, renderer, break_words: bool = False) -> None:
             tried[candidate] = _width(text, renderer)
         return tried[candidate]
 
-    # least change first: spaces and a spec's separators, then underscores, then anywhere
-    passes = [(False, BREAK_AFTER), (False, FINER)] + ([(True, FINER)] if break_words else [])
+    # least change first: spaces and the coarsest of a label's separators (labels.TIERS), then finer
+    # ones, then anywhere
+    passes = [(False, at) for at in TIERS] + ([(True, TIERS[-1])] if break_words else [])
     for split, at in passes:
         # the widest line (in characters) that fits gives the fewest lines; then narrower ones as
         # long as they take no more lines, so that the last line is not a lone word
-        fits = [w for w in range(len(words), 0, -1)
-                if width(wrap_label(words, w, split, at)) <= avail]
-        if fits:
-            lines = wrap_label(words, fits[0], split, at).count("\n")
-            even = [w for w in fits if wrap_label(words, w, split, at).count("\n") == lines]
-            text.set_text(wrap_label(words, even[-1], split, at))
+        best, lines = None, None
+        for w in range(len(words), 0, -1):
+            candidate = wrap_label(words, w, split, at)
+            if best is None:
+                if width(candidate) <= avail:
+                    best, lines = candidate, candidate.count("\n")
+            elif candidate.count("\n") != lines:
+                break
+            elif width(candidate) <= avail:
+                best = candidate
+        if best is not None:
+            text.set_text(best)
             return
     text.set_text(min(tried, key=tried.get))
 

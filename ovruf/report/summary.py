@@ -272,6 +272,30 @@ def _trajectory_key(outcomes: Sequence[str]) -> list:
     return handles
 
 
+# A key's corner of the field, by its name in matplotlib, and the box it covers: x and y as shares of
+# the field from its corner (its width, and its height per entry)
+_CORNERS = {"upper left": (0, 1), "lower left": (0, 0), "upper right": (1, 1), "lower right": (1, 0)}
+_KEY_WIDTH, _KEY_ROW = 0.45, 0.065
+
+
+def _quiet_corner(points: np.ndarray, rows: int) -> str:
+    """The corner whose key box would cover the fewest of `points` (N, 2): the old fixed lower right
+    sat where the paths end (the targets are at x = 2); matplotlib's loc="best" tests every line's
+    vertices and cost half as much again as the whole figure."""
+    (x0, x1), (y0, y1) = FIELD
+    u = (points[:, 0] - x0) / (x1 - x0)
+    v = (points[:, 1] - y0) / (y1 - y0)
+    height = _KEY_ROW * rows + 0.04
+
+    def covered(corner):
+        cx, cy = _CORNERS[corner]
+        inside_x = u >= 1 - _KEY_WIDTH if cx else u <= _KEY_WIDTH
+        inside_y = v >= 1 - height if cy else v <= height
+        return int(np.sum(inside_x & inside_y))
+
+    return min(_CORNERS, key=covered)  # ties: the first, upper left
+
+
 def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_method: int = 3,
                       seeds: Sequence[int] | None = None) -> int:
     """Robot paths (and the opponents' paths) of `seeds` (None: the first `per_method` seeds every
@@ -300,6 +324,7 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
     drawn = 0
     ended: set[str] = set()
     for ax, (method, by_seed) in zip(axes.flat, methods.items(), strict=False):
+        ends = []  # the points drawn, for the key's corner
         ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="black", lw=1))
         for j, seed in enumerate(seeds):
             rec = by_seed.get(seed)
@@ -322,6 +347,8 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
             ax.plot(pose[-1, 0], pose[-1, 1], _MARKERS.get(rec["outcome"], _OTHER), color=colour, ms=7,
                     markeredgecolor="black")
             ended.add(rec["outcome"] if rec["outcome"] in _MARKERS else "other")
+            # the opponents' paths too, every fifth row (the dashes' density)
+            ends += [pose[:, :2], opp[::5].reshape(-1, 2), start[None], target[None]]
             drawn += 1
         ax.set_xlim(x0 - 0.1, x1 + 0.1)
         ax.set_ylim(y0 - 0.1, y1 + 0.1)
@@ -330,7 +357,7 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         if ax.lines:
-            ax.legend(fontsize=7, loc="lower right")
+            ax.legend(fontsize=7, loc=_quiet_corner(np.concatenate(ends), len(ends) // 4))
     for ax in list(axes.flat)[len(methods):]:
         ax.axis("off")
     title = fig.suptitle(f"Trajectories, {run_caption(records, seeds)}")
