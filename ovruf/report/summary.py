@@ -409,7 +409,8 @@ def write_report(records: Sequence[dict], out_dir: str | Path, title: str = "Tri
         # The general tables follow the head, one heading level down.
         text = head(rows, tests, records) + "\n#" + text.replace("\n## ", "\n### ")
     if plots:
-        text += ("\n## Plots\n\n![success rates](success.png)\n\n![trajectories](trajectories.png)\n")
+        text += ("\n## Plots\n\n![how each method's trials ended, with success's Wilson 95 % interval]"
+                 "(success.png)\n\n![robot and opponent paths, a colour per seed](trajectories.png)\n")
     write_text(paths["md"], text, "summary")
     if rows and plots:
         plot_success(rows, paths["success"], records)
