@@ -171,6 +171,10 @@ def _pyplot():
     return plt
 
 
+OTHER_RGB = (0.6, 0.6, 0.6)  # an outcome the registry does not hold
+_LABEL_SHARE = 0.08  # a segment this tall or taller is labelled with its percentage
+
+
 def _outcome_shares(rows: Sequence[dict]) -> list[tuple[str, tuple, np.ndarray]]:
     """The stacked segments: (outcome, RGB, share per row) for success, collision, wall and timeout,
     then diverged and each registered outcome where some row has any, then "other" for outcomes this
@@ -184,10 +188,6 @@ def _outcome_shares(rows: Sequence[dict]) -> list[tuple[str, tuple, np.ndarray]]
     if np.any(rest > 1e-9):
         shares.append(("other", OTHER_RGB, np.maximum(rest, 0.0)))
     return shares
-
-
-OTHER_RGB = (0.6, 0.6, 0.6)  # an outcome the registry does not hold
-_LABEL_SHARE = 0.08  # a segment this tall or taller is labelled with its percentage
 
 
 def plot_success(rows: Sequence[dict], path: Path, records: Sequence[dict] = ()) -> None:
@@ -204,10 +204,10 @@ def plot_success(rows: Sequence[dict], path: Path, records: Sequence[dict] = ())
     for outcome, rgb, share in _outcome_shares(rows):
         # diverged is white in the videos: an edge and a hatch keep its segment visible
         ax.bar(x, 100 * share, bottom=100 * bottom, width=0.7, color=rgb, edgecolor="0.2", linewidth=0.6,
-               hatch="//" if rgb == (1.0, 1.0, 1.0) else None, label=outcome, gid=f"outcome:{outcome}")
+               hatch="//" if rgb == (1.0, 1.0, 1.0) else None, label=outcome)
         for xi, b, h in zip(x, bottom, share, strict=True):
             if h >= _LABEL_SHARE:
-                dark = sum(rgb) / 3 < 0.55
+                dark = 0.299 * rgb[0] + 0.587 * rgb[1] + 0.114 * rgb[2] < 0.5  # luma: white text on it
                 # over the interval's line, on a chip of the segment's colour
                 ax.text(xi, 100 * (b + h / 2), f"{100 * h:.0f} %", ha="center", va="center", fontsize=8,
                         color="white" if dark else "black", zorder=4,
@@ -324,7 +324,7 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
     drawn = 0
     ended: set[str] = set()
     for ax, (method, by_seed) in zip(axes.flat, methods.items(), strict=False):
-        ends = []  # the points drawn, for the key's corner
+        ends, rows = [], 0  # the points drawn and the key's entries, for the key's corner
         ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="black", lw=1))
         for j, seed in enumerate(seeds):
             rec = by_seed.get(seed)
@@ -349,6 +349,7 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
             ended.add(rec["outcome"] if rec["outcome"] in _MARKERS else "other")
             # the opponents' paths too, every fifth row (the dashes' density)
             ends += [pose[:, :2], opp[::5].reshape(-1, 2), start[None], target[None]]
+            rows += 1
             drawn += 1
         ax.set_xlim(x0 - 0.1, x1 + 0.1)
         ax.set_ylim(y0 - 0.1, y1 + 0.1)
@@ -357,7 +358,7 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         if ax.lines:
-            ax.legend(fontsize=7, loc=_quiet_corner(np.concatenate(ends), len(ends) // 4))
+            ax.legend(fontsize=7, loc=_quiet_corner(np.concatenate(ends), rows))
     for ax in list(axes.flat)[len(methods):]:
         ax.axis("off")
     title = fig.suptitle(f"Trajectories, {run_caption(records, seeds)}")
