@@ -27,6 +27,7 @@ from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.paper.reproduce import PERCEPTION_SECTION, REACTIVE_TRIALS, ReproduceResults, reproduce_methods
 from ovruf.paper.reproduce import reproduce as run_reproduce
 from ovruf.report.html import GALLERY, check_gallery
+from ovruf.report.plotseeds import check_plot_seeds
 from ovruf.report.sweep import write_summary
 from ovruf.study.sweep import load_sweep, parse_sweep
 from ovruf.study.sweep_run import SweepResults, run_sweep, with_overrides
@@ -57,7 +58,7 @@ def _check_common(out, resume, logs, progress, backend, address, plugins, out_re
 
 def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, opponent_behavior="scripted", *,
         opponent_motion=None, perception=None, timestep=None, left_wheel=None, right_wheel=None, body=None,
-        out=None, resume: bool = False, logs: bool = True,
+        out=None, resume: bool = False, logs: bool = True, plot_seeds=None,
         backend: str = "local", address: str | None = None, threads: int | None = None,
         retries: int | None = None, progress: bool = False, plugins: Sequence[str] = (),
         gallery: int = GALLERY) -> Results:
@@ -80,6 +81,8 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
         timestep: the physics step in seconds (default 0.002); it must divide the 10 ms control period.
         out: a directory for trials.jsonl, run.json, logs (unless logs=False) and the report; None
             (the default) writes nothing. resume: keep out's records and run only the missing trials.
+        plot_seeds: the seeds out/trajectories.png shows, each one of `seeds` ("0,5,17", "10-14",
+            or integers; at most 10); None: the first three every method ran.
         backend: "local" (this process, `threads` threads) or "ray" (`address`: join a cluster; None:
             a private instance of `threads` CPUs; `retries`: reruns of a chunk whose worker died).
         progress: draw a progress bar on stderr. plugins: plugin files or modules to load first
@@ -104,7 +107,10 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
                     else opponent_behavior,
                     opponent_motion=opponent_motion, timestep=timestep, left_wheel=left_wheel,
                     right_wheel=right_wheel, body=body, perception=perception)
-    results, _, _ = execute(the_plan, trials_report("Trials (run)", gallery), out=out, resume=resume,
+    if plot_seeds is not None and out is None:
+        raise UserError("plot_seeds: only meaningful with out=DIR (the plots are written there)")
+    shown = check_plot_seeds(plot_seeds, the_plan.seeds, "plot_seeds", logs=logs)
+    results, _, _ = execute(the_plan, trials_report("Trials (run)", gallery, shown), out=out, resume=resume,
                             logs=logs, backend=backend,
                             address=address, threads=threads, retries=retries, progress=progress,
                             force_progress=progress, command="run", command_line="ovruf.run(...) from Python")
@@ -155,7 +161,8 @@ def sweep(study, out, *, robot=None, opponent_motion=None, opponent_behavior=Non
 def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, left_wheel=None,
               right_wheel=None, body=None, timestep=None, opponent_motion: str = "both",
               opponent_behavior: str = "all", perception=None, reactive_trials: int = REACTIVE_TRIALS,
-              retune: bool = False, resume: bool = False, logs: bool = True, backend: str = "local",
+              retune: bool = False, resume: bool = False, logs: bool = True, plot_seeds=None,
+              backend: str = "local",
               address: str | None = None, threads: int | None = None, retries: int | None = None,
               progress: bool = False, plugins: Sequence[str] = (),
               perception_section=PERCEPTION_SECTION, gallery: int = GALLERY) -> ReproduceResults:
@@ -177,6 +184,7 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
         perception_section: what every method sees when it runs again on the same seeds for the
             summary's perception section (a perception's name or "name:key=value,..." spec, written
             into out/NAME; the default "realistic" in out/realistic); "none" or None leaves it out.
+        plot_seeds: the seeds of the trajectories plots (DIR and DIR/random), as ovruf.run takes them.
         resume, logs, backend, address, threads, retries, progress, plugins: as ovruf.run takes them.
         gallery: at most this many clips in out/report.html, as ovruf.run takes it.
 
@@ -200,7 +208,8 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
                 right_wheel=right_wheel, body=body, timestep=timestep, perception=perception)
     return run_reproduce(base, out, opponent_motion=opponent_motion, opponent_behavior=opponent_behavior,
                          reactive_trials=reactive_trials, retune=retune,
-                         perception_section=perception_section, gallery=gallery, resume=resume,
+                         perception_section=perception_section, gallery=gallery, plot_seeds=plot_seeds,
+                         resume=resume,
                          logs=logs,
                          backend=backend, address=address, threads=threads, retries=retries,
                          progress=progress, force_progress=progress,

@@ -21,6 +21,7 @@ from ovruf.opponents.behaviors import check_behavior
 from ovruf.perception.params import ESTIMATORS, PerceptionParams
 from ovruf.perception.registry import PERCEPTIONS
 from ovruf.report.html import GALLERY, check_gallery
+from ovruf.report.plotseeds import MAX_PLOT_SEEDS
 from ovruf.scenes.draw import check_motion
 from ovruf.sim.assets import is_robot_name
 from ovruf.study import tuned as tuned_study
@@ -111,6 +112,9 @@ def add_run_arguments(p, default_out: str = "results/trials", scene_flags: bool 
                    "ended differently, replayed from the logs (default 4)")
     p.add_argument("--no-gallery", action="store_true",
                    help="no clips in DIR/report.html (the same as --gallery 0)")
+    p.add_argument("--plot-seeds", default=None, metavar="SEEDS",
+                   help="the seeds DIR/trajectories.png shows, each one the run runs: e.g. 0,5,17, a range "
+                   f"10-14, or both (at most {MAX_PLOT_SEEDS}; default: the first three every method ran)")
     add_progress_flag(p)
     p.set_defaults(default_out=default_out)
 

@@ -203,13 +203,13 @@ def write_run_page(records: Sequence[dict], out_dir: str | Path, gallery_clips: 
     return write_page(out_dir, clips, note, links=links, gallery_intro=intro)
 
 
-def trials_report(title: str, gallery_clips: int = GALLERY):
+def trials_report(title: str, gallery_clips: int = GALLERY, plot_seeds=None):
     """The report of `ovruf trials` and ovruf.run: report(records, out, order) -> (paths, rows) for
-    engine.session.execute, summary.md and the plots (report.summary.write_report), then report.html
-    with its gallery (paths["html"])."""
+    engine.session.execute, summary.md and the plots (report.summary.write_report; plot_seeds: the
+    seeds trajectories.png draws, checked, or None), then report.html with its gallery (paths["html"])."""
 
     def report(records, out, order):
-        paths, rows = write_report(records, out, title=title, order=order)
+        paths, rows = write_report(records, out, title=title, order=order, plot_seeds=plot_seeds)
         paths["html"] = write_run_page(records, out, gallery_clips, order)
         return paths, rows
 

@@ -38,6 +38,7 @@ from ovruf.cli.common import (
 )
 from ovruf.engine.plan import Plan
 from ovruf.engine.session import execute as execute_plan
+from ovruf.report.plotseeds import check_plot_seeds
 from ovruf.video.gallery import trials_report
 
 
@@ -69,10 +70,12 @@ def execute(the_plan: Plan, args, command: str) -> int:
     ovruf.engine.session.execute, as ovruf.run does, then print each method's success and the files
     written."""
     out = args.default_out if args.out is None else args.out
+    # before any trial runs: a seed the run does not hold is an error now, not an empty panel later
+    plot_seeds = check_plot_seeds(args.plot_seeds, the_plan.seeds, logs=not args.no_logs)
 
     results, paths, rows = execute_plan(
-        the_plan, trials_report(f"Trials ({command})", gallery_clips(args)), out=out, resume=args.resume,
-        logs=not args.no_logs, backend=args.backend,
+        the_plan, trials_report(f"Trials ({command})", gallery_clips(args), plot_seeds), out=out,
+        resume=args.resume, logs=not args.no_logs, backend=args.backend,
         address=args.address, threads=args.threads, retries=args.retries, progress=not args.no_progress,
         command=command, command_line=getattr(args, "argv", None), flag="--")
     print_run(results, paths, rows, the_plan, command)
