@@ -5,6 +5,8 @@ A leaf: it imports only ovruf.errors (a leaf too), so that every module (navigat
 metrics, the engine, the run files) can read these without importing the others.
 """
 
+import numbers
+
 from ovruf.errors import UserError, quote
 
 # The field, centred on the origin (m).
@@ -30,6 +32,13 @@ _HOME_X = (-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5)
 _HOME_Y = (1.5, -1.5, 0.9, -0.9)
 HOMES = tuple((x, y) for y in _HOME_Y for x in _HOME_X)
 
+# Teams (docs/protocol.md, "Teams"): robot 0 and up to five teammates. A teammate's home, where it
+# sits in a freshly reset world, is on the centre line, clear of robot 0 (at the origin) and of the
+# opponents' grid; a trial places every robot at its start.
+MAX_TEAM = 6
+TEAM_HOMES = ((-0.5, 0.0), (0.5, 0.0), (-1.0, 0.0), (1.0, 0.0), (-1.5, 0.0))
+TEAM_SEPARATION = 0.5  # m: a teammate's start or target is redrawn until this far from those before it
+
 
 def control_substeps(timestep: float, where: str | None = None) -> int:
     """Physics steps per control step on `timestep` seconds; ValueError unless it divides the
@@ -51,6 +60,15 @@ def control_substeps(timestep: float, where: str | None = None) -> int:
         raise ValueError(f"{lead}must divide the 10 ms control period into whole steps (0.001, 0.002, "
                          f"0.0025, 0.005, 0.01, ...), got {quote(timestep)}")
     return n
+
+
+def check_team(team, where: str) -> int:
+    """A team size, 1 to MAX_TEAM, or a UserError naming `where` (a flag, a file's key)."""
+    if isinstance(team, bool) or not isinstance(team, numbers.Integral):
+        raise UserError(f"{where}: expected a whole number of robots, 1 to {MAX_TEAM}, got {quote(team)}")
+    if not 1 <= team <= MAX_TEAM:
+        raise UserError(f"{where}: must be 1 to {MAX_TEAM} robots, got {team}")
+    return int(team)
 
 
 def check_timestep(timestep, where: str) -> float:

@@ -67,9 +67,28 @@ def _expect_list(value: object, where: str) -> list:
 
 
 def _parse(obj: object, source: str) -> Scenario:
-    top = _expect_keys(obj, "", ("start", "target"), ("opponents", "name", "opponent_behavior", "perception"))
-    start = _expect_point(top["start"], "start")
-    target = _expect_point(top["target"], "target")
+    optional = ("opponents", "name", "opponent_behavior", "perception", "robots")
+    robots = obj.get("robots") if isinstance(obj, dict) else None
+    # a team's scene lists every robot in "robots" (robot 0 first); start and target, if also given,
+    # must be robot 0's
+    required = () if robots is not None else ("start", "target")
+    top = _expect_keys(obj, "", required, optional + ("start", "target"))
+    mates: list = []
+    if robots is not None:
+        pairs = []
+        for j, raw in enumerate(_expect_list(robots, "robots")):
+            r = _expect_keys(raw, f"robots[{j}]", ("start", "target"), ())
+            pairs.append((_expect_point(r["start"], f"robots[{j}].start"),
+                          _expect_point(r["target"], f"robots[{j}].target")))
+        if not pairs:
+            raise ValueError("robots: expected at least one robot, got []")
+        (start, target), mates = pairs[0], pairs[1:]
+        for key, value in (("start", start), ("target", target)):
+            if key in top and _expect_point(top[key], key) != value:
+                raise ValueError(f"{key}: differs from robots[0].{key}; give one of them")
+    else:
+        start = _expect_point(top["start"], "start")
+        target = _expect_point(top["target"], "target")
     name = top.get("name", Path(source).stem)
     check_name(name)
     opponents = []
@@ -96,7 +115,7 @@ def _parse(obj: object, source: str) -> Scenario:
     if perception is not None and not (isinstance(perception, str) and perception.strip()):
         raise ValueError(f"perception: expected a perception such as \"realistic\" or "
                          f"\"realistic:delay=0.08\", got {json.dumps(perception)}")
-    return Scenario(start, target, tuple(opponents), name, behavior, perception)
+    return Scenario(start, target, tuple(opponents), name, behavior, perception, tuple(mates))
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

@@ -20,7 +20,7 @@ from functools import cached_property
 import numpy as np
 
 from ovruf.errors import quote
-from ovruf.protocol import FIELD, GOAL_TOLERANCE, OPPONENT_RADIUS, ROBOT_RADIUS
+from ovruf.protocol import FIELD, GOAL_TOLERANCE, MAX_TEAM, OPPONENT_RADIUS, ROBOT_RADIUS
 from ovruf.util.registry import NAME
 
 
@@ -83,11 +83,20 @@ class Scenario:
     name: str = "custom"
     opponent_behavior: str | None = None
     perception: str | None = None
+    teammates: tuple = ()  # ((start, target), ...) of robots 1..N-1; () draws them (ovruf.scenes.team)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _pair(self.start, "start"))
         object.__setattr__(self, "target", _pair(self.target, "target"))
         object.__setattr__(self, "opponents", tuple(self.opponents))
+        mates = []
+        for j, mate in enumerate(self.teammates, start=1):
+            try:
+                s, t = mate
+            except (TypeError, ValueError):
+                raise ValueError(f"robots[{j}]: expected a start and a target, got {short(mate)}") from None
+            mates.append((_pair(s, f"robots[{j}].start"), _pair(t, f"robots[{j}].target")))
+        object.__setattr__(self, "teammates", tuple(mates))
         check_name(self.name)
         problem = _first_problem(self)
         if problem:
@@ -103,6 +112,12 @@ class Scenario:
     @property
     def n_opponents(self) -> int:
         return len(self.opponents)
+
+    @property
+    def n_robots(self) -> int:
+        """Robots the scene lists: 1 plus its teammates (a scene without them may still run a team
+        whose teammates are drawn)."""
+        return 1 + len(self.teammates)
 
     @cached_property
     def breakpoint_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -168,6 +183,9 @@ class Scenario:
             ],
             **({} if self.opponent_behavior is None else {"opponent_behavior": self.opponent_behavior}),
             **({} if self.perception is None else {"perception": self.perception}),
+            **({} if not self.teammates else {"robots": [
+                {"start": list(p), "target": list(q)}
+                for p, q in ((self.start, self.target), *self.teammates)]}),
         }
 
 
@@ -259,6 +277,32 @@ def _first_problem(s: Scenario) -> str | None:
                 return (f"opponents[{i}].segments[{n - 1}]: the path leaves the field "
                         f"({_box_text(OPPONENT_RADIUS)}) at [{pos[n][0]:.3g}, {pos[n][1]:.3g}], "
                         f"t = {times[n]:.3g} s")
+    return _team_problem(s)
+
+
+def _team_problem(s: Scenario) -> str | None:
+    """The first thing wrong with a scene's teammates (robots[1], ...), or None."""
+    robots = [(s.start, s.target), *s.teammates]
+    if len(robots) > MAX_TEAM:
+        return f"robots: at most {MAX_TEAM} robots, got {len(robots)}"
+    for j, (start, target) in enumerate(s.teammates, start=1):
+        where = f"robots[{j}]"
+        if not _inside(start, ROBOT_RADIUS):
+            return f"{where}.start: the robot must be inside the field ({_box_text(ROBOT_RADIUS)})"
+        if not _inside(target, ROBOT_RADIUS):
+            return f"{where}.target: must be reachable inside the field ({_box_text(ROBOT_RADIUS)})"
+        if math.dist(start, target) <= GOAL_TOLERANCE:
+            return f"{where}.target: must be more than {GOAL_TOLERANCE:g} m from its start"
+        for i in range(j):
+            gap = math.dist(start, robots[i][0])
+            if gap < 2 * ROBOT_RADIUS:
+                return (f"{where}.start: overlaps robots[{i}] at the start "
+                        f"(centres {gap:.3g} m apart, need >= {2 * ROBOT_RADIUS:g})")
+        for i, o in enumerate(s.opponents):
+            gap = math.dist(start, o.start)
+            if gap < ROBOT_RADIUS + OPPONENT_RADIUS:
+                return (f"{where}.start: overlaps opponents[{i}] at the start "
+                        f"(centres {gap:.3g} m apart, need >= {ROBOT_RADIUS + OPPONENT_RADIUS:g})")
     return None
 
 

@@ -22,6 +22,13 @@ Pose and velocity getters read the state (qpos, qvel), so they are current after
 getters read sensordata, which after a step describes the state before its last substep unless the
 batch is stepped with stage=mjSTAGE_VEL (MjData: after mj_step1 or mj_forward).
 `step_watching_contacts` steps a batch and reports a touch at any substep (the engine's step).
+
+Teams (`build_world(team=N)`, docs/protocol.md "Teams"): teammates 1..N-1 are further fresh robot
+specs attached under "mate1/", "mate2/", ..., after the opponents, so that robot 0 keeps its names
+and N = 1 is the one-robot world exactly. Each teammate has its own contact sensors
+("mate{j}/contact_opp{i}", "mate{j}/contact_walls"), and every pair j < l one more,
+"<prefix of j>contact_mate{l}". The `team_*` getters and setters give (n, N, ...) arrays, robot 0
+first.
 """
 
 from __future__ import annotations
@@ -34,7 +41,7 @@ import numpy as np
 from mujoco import batch as mjbatch
 
 from ovruf.errors import UserError, quote
-from ovruf.protocol import HOMES, control_substeps
+from ovruf.protocol import HOMES, MAX_TEAM, TEAM_HOMES, control_substeps
 from ovruf.sim import kernels
 from ovruf.sim.assets import model_path
 from ovruf.sim.robot import RobotInfo, load_robot
@@ -52,6 +59,11 @@ def opponent_prefix(i: int) -> str:
     return f"opp{i}/"
 
 
+def team_prefix(j: int) -> str:
+    """Robot j's prefix: robot 0 keeps "robot/", teammates are "mate1/", "mate2/", ..."""
+    return ROBOT_PREFIX if j == 0 else f"mate{j}/"
+
+
 def build_world(
     robot: str | Path | None = None,
     n_opponents: int = 3,
@@ -59,8 +71,11 @@ def build_world(
     right_wheel: str | None = None,
     body: str | None = None,
     timestep: float | None = None,
+    team: int = 1,
 ) -> World:
     """Assemble and compile field + robot + n_opponents opponents. UserError on a bad robot file.
+
+    team: robots of ours, 1 to MAX_TEAM (ValueError otherwise); teammates are copies of the robot.
 
     timestep: the physics timestep in seconds (None: the field's 2 ms); it must divide the 10 ms
     control period (ValueError otherwise), so that control stays at 100 Hz."""
@@ -68,6 +83,8 @@ def build_world(
         raise ValueError(f"n_opponents: must be a non-negative integer, got {quote(n_opponents)}")
     if n_opponents > len(HOMES):
         raise ValueError(f"n_opponents: at most {len(HOMES)} opponents fit the home grid, got {n_opponents}")
+    if isinstance(team, bool) or not isinstance(team, (int, np.integer)) or not 1 <= team <= MAX_TEAM:
+        raise ValueError(f"team: must be 1 to {MAX_TEAM} robots, got {quote(team)}")
     spec = mujoco.MjSpec.from_file(str(FIELD_XML))
     if timestep is not None:
         control_substeps(timestep, "timestep")
@@ -98,12 +115,33 @@ def build_world(
                         **contact)
     spec.add_sensor(name=f"{ROBOT_PREFIX}contact_walls", refname=WALLS_BODY, **contact)
 
+    # teammates after everything of robot 0 and the opponents: their ids and addresses come last, and
+    # N = 1 adds nothing. Each a fresh child spec (a spec attaches once) on its own frame.
+    for j in range(1, int(team)):
+        mate, _ = load_robot(robot, left_wheel=left_wheel, right_wheel=right_wheel, body=body)
+        mate.option.timestep = spec.option.timestep
+        home = TEAM_HOMES[j - 1]
+        mount = spec.worldbody.add_frame(name=f"mate{j}_mount", pos=[home[0], home[1], 0.0])
+        spec.attach(mate, frame=mount, prefix=team_prefix(j))
+    for j in range(1, int(team)):
+        mine = dict(contact, objname=team_prefix(j) + info.body)
+        for i in range(int(n_opponents)):
+            spec.add_sensor(name=f"{team_prefix(j)}contact_opp{i}", refname=f"{opponent_prefix(i)}opponent",
+                            **mine)
+        spec.add_sensor(name=f"{team_prefix(j)}contact_walls", refname=WALLS_BODY, **mine)
+    # one sensor per pair: the subtree of j against the subtree of l (wheels included)
+    for j in range(int(team)):
+        for k in range(j + 1, int(team)):
+            pair = dict(contact, objname=team_prefix(j) + info.body, reftype=mujoco.mjtObj.mjOBJ_XBODY)
+            spec.add_sensor(name=f"{team_prefix(j)}contact_mate{k}", refname=team_prefix(k) + info.body,
+                            **pair)
+
     try:
         model = spec.compile()
     except ValueError as exc:
         raise UserError(f"{info.path}: the robot does not assemble with the field: "
                         f"{' '.join(str(exc).split())}") from None
-    return World(model=model, robot=info, n_opponents=int(n_opponents))
+    return World(model=model, robot=info, n_opponents=int(n_opponents), team=int(team))
 
 
 @dataclass(frozen=True)
@@ -113,10 +151,11 @@ class World:
     model: mujoco.MjModel
     robot: RobotInfo
     n_opponents: int
+    team: int = 1
     _names: _Columns = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        object.__setattr__(self, "_names", _Columns(self.model, self.robot, self.n_opponents))
+        object.__setattr__(self, "_names", _Columns(self.model, self.robot, self.n_opponents, self.team))
 
     def view(self, data_or_batch) -> WorldView:
         return WorldView(self, data_or_batch)
@@ -134,7 +173,7 @@ class World:
 class _Columns:
     """Columns of qpos, qvel, ctrl and sensordata, resolved once by name."""
 
-    def __init__(self, model: mujoco.MjModel, info: RobotInfo, k: int):
+    def __init__(self, model: mujoco.MjModel, info: RobotInfo, k: int, team: int = 1):
         p = ROBOT_PREFIX
         free = model.joint(p + info.free_joint)
         self.free_qpos = free.qposadr[0] + np.arange(7)
@@ -170,6 +209,24 @@ class _Columns:
         self.contact_opp = np.array([sensor(f"{p}contact_opp{i}") for i in range(k)], dtype=int)
         self.contact_walls = sensor(f"{p}contact_walls")
 
+        # the team's columns, robot 0 first: (N, ...) tables, so one fancy index gives (n, N, ...)
+        self.team = team
+        frees = [model.joint(team_prefix(j) + info.free_joint) for j in range(team)]
+        self.team_qpos = np.array([f.qposadr[0] + np.arange(7) for f in frees], dtype=int)
+        self.team_qvel = np.array([f.dofadr[0] + np.arange(6) for f in frees], dtype=int)
+        self.team_qpos0 = model.qpos0[self.team_qpos].copy()
+        self.team_wheel_qpos = np.array([[model.joint(team_prefix(j) + n).qposadr[0]
+                                          for n in (info.left_wheel, info.right_wheel)] for j in range(team)])
+        self.team_wheel_ctrl = np.array([[model.actuator_ctrladr[model.actuator(team_prefix(j) + side).id]
+                                          for side in ("left", "right")] for j in range(team)])
+        self.team_contact_opp = np.array([[sensor(f"{team_prefix(j)}contact_opp{i}") for i in range(k)]
+                                          for j in range(team)], dtype=int).reshape(team, k)
+        self.team_contact_walls = np.array([sensor(f"{team_prefix(j)}contact_walls") for j in range(team)])
+        # (P, 3): each pair's robots and its sensor
+        pairs = [(j, l, sensor(f"{team_prefix(j)}contact_mate{l}"))
+                 for j in range(team) for l in range(j + 1, team)]
+        self.team_pairs = np.array(pairs, dtype=int).reshape(-1, 3)
+
 
 def forward_speed(velocity: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """(n,) the component of (n, 2) world-plane velocities along headings yaw (n,): for a caller
@@ -181,6 +238,19 @@ def _quat_yaw(q: np.ndarray) -> np.ndarray:
     """Heading of the body x axis in the world plane, from (..., 4) quaternions (w, x, y, z)."""
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def _free_pose(qpos0: np.ndarray, start, yaw, m: int) -> np.ndarray:
+    """(m, 7) free-joint qpos at start (m, 2) and heading yaw (m,): the file's pose qpos0 (7,) turned
+    about z, so that the robot keeps its height and any tilt it was built with."""
+    q0 = qpos0[3:]
+    dyaw = yaw - _quat_yaw(q0)
+    turn = np.stack([np.cos(dyaw / 2), np.zeros(m), np.zeros(m), np.sin(dyaw / 2)], axis=-1)
+    qpos = np.empty((m, 7))
+    qpos[:, :2] = start
+    qpos[:, 2] = qpos0[2]
+    qpos[:, 3:] = _quat_mul(turn, np.broadcast_to(q0, (m, 4)))
+    return qpos
 
 
 def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -343,6 +413,76 @@ class WorldView:
             wall = (sd[:, :, self._c.contact_walls] > 0).any(axis=1)
         return opponent, wall, failed
 
+    # -- the team (every robot, robot 0 first) ---------------------------------------------------
+
+    def team_positions(self) -> np.ndarray:
+        """(n, N, 2) every robot's body origin in the plane, m."""
+        return self._qpos[:, self._c.team_qpos[:, :2]]
+
+    def team_yaw_and_rate(self) -> tuple[np.ndarray, np.ndarray]:
+        """(n, N) each: every robot's heading (rad) and world-z yaw rate (rad/s), as robot_yaw_and_rate."""
+        q = self._qpos[:, self._c.team_qpos[:, 3:]]
+        return _quat_yaw(q), _rotated_z(q, self._qvel[:, self._c.team_qvel[:, 3:]])
+
+    def team_velocities(self) -> np.ndarray:
+        """(n, N, 2) every robot's world-frame velocity, m/s."""
+        return self._qvel[:, self._c.team_qvel[:, :2]]
+
+    def team_wheel_angles(self) -> np.ndarray:
+        """(n, N, 2) every robot's [left, right] wheel angles, rad, growing as it drives forward."""
+        return self._qpos[:, self._c.team_wheel_qpos] * self._c.wheel_sign
+
+    def _team_touches(self, sd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """From sensordata (m, ..., nsensordata): robot j touched an opponent, a wall, a teammate,
+        at any of the middle axes' records; (m, N) bool each."""
+        c = self._c
+        axes = tuple(range(1, sd.ndim - 1))
+        opp = (sd[..., c.team_contact_opp] > 0).any(axis=(*axes, sd.ndim))
+        wall = (sd[..., c.team_contact_walls] > 0).any(axis=axes) if axes else sd[:, c.team_contact_walls] > 0
+        team = np.zeros_like(wall)
+        if len(c.team_pairs):
+            pair = (sd[..., c.team_pairs[:, 2]] > 0)
+            pair = pair.any(axis=axes) if axes else pair  # (m, P)
+            for p, (j, k, _) in enumerate(c.team_pairs):
+                team[:, j] |= pair[:, p]
+                team[:, k] |= pair[:, p]
+        return opp, wall, team
+
+    def team_contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(n, N) bool each, from the contact sensors now: robot j touches an opponent, a wall, a teammate."""
+        return self._team_touches(self._sensordata())
+
+    def step_watching_team_contacts(self, nstep: int, ids=None):
+        """step_watching_contacts for a team: (opponent, wall, teammate) touches at any substep,
+        (m, N) bool each in the order of ids, and the simulations that raised."""
+        if not self.batched:
+            raise TypeError("step_watching_team_contacts needs a mujoco.batch.Batch")
+        m = self.n if ids is None else len(ids)
+        nstep = int(nstep)
+        buf = self._rollout_sd
+        if buf is None or buf.shape[1] != nstep:
+            buf = self._rollout_sd = np.empty((self.n, nstep, self.world.model.nsensordata))
+        sd = buf[:m]
+        failed = {}
+        try:
+            self.target.rollout(nstep, record=("sensordata",), ids=ids, out={"sensordata": sd})
+        except mjbatch.SimulationError as e:
+            failed = {int(i): self.target.error(int(i)) for i in e.ids}
+        return (*self._team_touches(sd), failed)
+
+    def set_team_wheel_torques(self, left, right) -> None:
+        """Every robot's wheel torques, N m, positive driving forward; (n, N) each."""
+        self._ctrl[:, self._c.team_wheel_ctrl[:, 0]] = left
+        self._ctrl[:, self._c.team_wheel_ctrl[:, 1]] = right
+
+    def _set_mates(self, sel: np.ndarray, start, yaw) -> None:
+        """Teammates 1..N-1 of simulations sel placed: start (m, N - 1, 2), yaw (m, N - 1); qpos only."""
+        c = self._c
+        m = len(sel)
+        for j in range(1, c.team):
+            pose = _free_pose(c.team_qpos0[j], start[:, j - 1], yaw[:, j - 1], m)
+            self._qpos[sel[:, None], c.team_qpos[j]] = pose
+
     # -- setters ---------------------------------------------------------------------------------
 
     def set_wheel_torques(self, left, right) -> None:
@@ -389,27 +529,19 @@ class WorldView:
         yaw = np.broadcast_to(np.asarray(yaw, dtype=float), (m,))
         opp_pos = np.broadcast_to(np.asarray(opp_pos, dtype=float), (m, self.world.n_opponents, 2))
 
-        # Turn the file's pose about z: the robot keeps its height and any tilt it was built with.
-        q0 = c.free_qpos0[3:]
-        dyaw = yaw - _quat_yaw(q0)
-        turn = np.stack([np.cos(dyaw / 2), np.zeros(m), np.zeros(m), np.sin(dyaw / 2)], axis=-1)
-        qpos = np.empty((m, 7))
-        qpos[:, :2] = start
-        qpos[:, 2] = c.free_qpos0[2]
-        qpos[:, 3:] = _quat_mul(turn, np.broadcast_to(q0, (m, 4)))
-
         rows = sel[:, None]
-        self._qpos[rows, c.free_qpos] = qpos
+        self._qpos[rows, c.free_qpos] = _free_pose(c.free_qpos0, start, yaw, m)
         # The slides' ref is the opponent's home: their qpos are its field coordinates.
         self._qpos[rows, c.opp_qpos.reshape(-1)] = opp_pos.reshape(m, -1)
 
-    def set_initial_state(self, ids, start, yaw, opp_pos) -> None:
+    def set_initial_state(self, ids, start, yaw, opp_pos, mates=None) -> None:
         """Start simulations `ids` (None: all; sorted ids or a mask) afresh, at rest: time 0,
         warnings cleared.
 
         start (m, 2) robot position, yaw (m,) heading, opp_pos (m, K, 2) opponent positions, placed
         by `set_pose`. The opponents' servos are set to hold their positions, the wheels' torques to
-        zero. Runs the forward dynamics, so sensors describe the new state.
+        zero. Runs the forward dynamics, so sensors describe the new state. mates: a team's
+        teammates 1..N-1, (start (m, N - 1, 2), yaw (m, N - 1)), placed as robot 0 is.
         """
         model = self.world.model
         sel = self._rows(ids)
@@ -420,6 +552,8 @@ class WorldView:
         # mj_resetData and Batch.reset zero qvel, ctrl (so the servos hold still), the wheels' and
         # the opponents' yaw angles; the pose and the servos' setpoints are what is left to set.
         self.set_pose(sel, start, yaw, opp_pos)
+        if mates is not None:
+            self._set_mates(sel, np.asarray(mates[0], dtype=float), np.asarray(mates[1], dtype=float))
         m = len(sel)
         opp_pos = np.broadcast_to(np.asarray(opp_pos, dtype=float), (m, self.world.n_opponents, 2))
         self._act[sel[:, None], self._c.opp_setpoint.reshape(-1)] = opp_pos.reshape(m, -1)
