@@ -36,7 +36,7 @@ from ovruf.engine.slots import SlotRing
 from ovruf.errors import quote
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.perception.registry import NONE, parse_perception
-from ovruf.protocol import PROTOCOL_OPPONENTS
+from ovruf.protocol import MAX_TEAM, PROTOCOL_OPPONENTS
 from ovruf.scenes.draw import protocol_scenario
 from ovruf.sim import mjlog
 from ovruf.sim.control import ControllerParams
@@ -44,6 +44,7 @@ from ovruf.sim.world import World, build_world
 from ovruf.trial.logfiles import log_name
 from ovruf.trial.records import label as _label
 from ovruf.trial.task import ProtocolTask
+from ovruf.trial.team import TeamTask
 
 # Simulations per Batch: the Python of a control step is paid once for all of them, so more is faster
 # (docs/performance.md), at about 0.4 MB of log and setpoint buffers per slot, touched as trials use
@@ -55,17 +56,29 @@ DEFAULT_BATCH_SIZE = 512
 class TrialSpec:
     """One trial: a method on a seed. scenario None means the protocol scene protocol_scenario(seed);
     opponent_behavior: what the opponents do (ovruf.opponents.behaviors: scripted, pursue, orca, a user's);
-    perception: what the methods see (ovruf.perception: a Perception or its text; None: the exact state)."""
+    perception: what the methods see (ovruf.perception: a Perception or its text; None: the exact state);
+    team: robots of ours in the trial, 1 to 6 (docs/protocol.md, "Teams"; a scene that lists its robots
+    sets it: 1 then takes the scene's count)."""
 
     method: Any  # ovruf.navigation.Method
     seed: int
     scenario: Any = None  # ovruf.scenes.model.Scenario
     opponent_behavior: str = DEFAULT_BEHAVIOR
     perception: Any = None
+    team: int = 1
 
     def __post_init__(self):
         seen = NONE if self.perception is None else parse_perception(self.perception)
         object.__setattr__(self, "perception", seen)
+        team = self.team
+        if isinstance(team, bool) or not isinstance(team, int | np.integer) or not 1 <= team <= MAX_TEAM:
+            raise ValueError(f"team: must be 1 to {MAX_TEAM} robots, got {quote(team)}")
+        listed = 1 if self.scenario is None else int(getattr(self.scenario, "n_robots", 1))
+        if listed > 1:
+            if team not in (1, listed):
+                raise ValueError(f"team: the scene lists {listed} robots, got team {team}")
+            team = listed
+        object.__setattr__(self, "team", int(team))
         if not isinstance(self.opponent_behavior, str) or not self.opponent_behavior:
             raise TypeError(f"opponent_behavior: expected a behaviour's name, got "
                             f"{quote(self.opponent_behavior)}")
@@ -117,28 +130,33 @@ def run_trials(
     records: list[dict | None] = [None] * len(specs)
     # one Batch per opponent count (a world each), opponent behaviour (a task's opponents part) and
     # perception (its stage)
-    groups: dict[tuple[int, str, str, str], list[int]] = {}
+    # and team size (a world each)
+    groups: dict[tuple[int, int, str, str, str], list[int]] = {}
     for i, spec in enumerate(specs):
         seen = spec.perception  # by its parameters too: a label is the user's to choose
-        groups.setdefault((spec.n_opponents, spec.opponent_behavior, seen.label, repr(seen.params)),
-                          []).append(i)
-    worlds: dict[int, World] = {}
+        key = (spec.n_opponents, spec.team, spec.opponent_behavior, seen.label, repr(seen.params))
+        groups.setdefault(key, []).append(i)
+    worlds: dict[tuple[int, int], World] = {}
     # MuJoCo's console and file log off: every warning is counted per trial and named in its record
     with mjlog.quiet():
-        for (k, *_), indices in sorted(groups.items()):
-            if k not in worlds:
-                worlds[k] = _build_world(robot, k)
-            world = worlds[k]
+        for (k, team, *_), indices in sorted(groups.items()):
+            if (k, team) not in worlds:
+                worlds[k, team] = _build_world(robot, k, team)
+            world = worlds[k, team]
             mine = [specs[i] for i in indices]
             nsim = min(batch_size or DEFAULT_BATCH_SIZE, len(mine))
             runner = _BatchRunner(world, mine, threads=threads, nsim=nsim, log_dir=log_dir,
                                   controller_params=controller_params, task=task)
             for j, record in runner.run():
                 records[indices[j]] = record
-                if on_record is not None:
-                    on_record(record)
+                # a team's trial gives a record per robot
+                for one in record if isinstance(record, list) else (record,):
+                    if on_record is not None:
+                        on_record(one)
                 if tick is not None:
                     tick(1)
+    if any(isinstance(r, list) for r in records):
+        return [one for r in records for one in (r if isinstance(r, list) else (r,))]
     return records  # type: ignore[return-value]
 
 
@@ -155,7 +173,7 @@ class _BatchRunner:
         self.specs = specs
         self.log_dir = log_dir
         self.nsim = nsim
-        make = ProtocolTask if task is None else task
+        make = (ProtocolTask if world.team == 1 else TeamTask) if task is None else task
         self.ring = ring = SlotRing(world, nsim, threads, lambda view: make(
             world, view, specs, nsim, controller_params=controller_params))
         self.batch, self.view, self.task = ring.batch, ring.view, ring.task
@@ -255,32 +273,39 @@ class _BatchRunner:
         """The trial's log file and its record, from what _gather copied."""
         trial = job["trial"]
         log, record = self.task.record(trial, job["log"], job["outcome"], job["warning"], job["n"])
+        if isinstance(record, list):  # a team's: a log and a record per robot
+            for j, (one_log, one) in enumerate(zip(log, record, strict=True)):
+                self._write(trial, one_log, one, robot=j)
+            return record
+        self._write(trial, log, record)
+        return record
+
+    def _write(self, trial: int, log: dict, record: dict, robot: int | None = None) -> None:
         if self.log_dir is not None:
             spec = self.specs[trial]
             log_path = self.log_dir / log_name(_label(spec.method), spec.seed, spec.opponent_behavior,
-                                                 spec.perception.label)
+                                                 spec.perception.label, robot=robot)
             write_log(log_path, log)
             record["log"] = str(log_path)
-        return record
 
 
 # ---------------------------------------------------------------------------------------------------
 # Glue to the other modules
 
 
-def _build_world(robot, n_opponents: int):
-    if isinstance(robot, World) and robot.n_opponents == n_opponents:
+def _build_world(robot, n_opponents: int, team: int = 1):
+    if isinstance(robot, World) and robot.n_opponents == n_opponents and robot.team == team:
         return robot  # already compiled (runners/bench.py: the limit and the loop share one model)
     if isinstance(robot, World):  # its robot, with another opponent count
         info = robot.robot
         robot = {"robot": info.path, "left_wheel": info.left_wheel, "right_wheel": info.right_wheel,
                  "body": info.body}
     if robot is None or isinstance(robot, (str, Path)):
-        return build_world(robot, n_opponents=n_opponents)
+        return build_world(robot, n_opponents=n_opponents, team=team)
     if isinstance(robot, Mapping):
         kw = dict(robot)
         path = kw.pop("robot", kw.pop("path", None))
-        return build_world(path, n_opponents=n_opponents, **kw)
+        return build_world(path, n_opponents=n_opponents, team=team, **kw)
     raise TypeError(f"robot: expected None, a path or a mapping, got {type(robot).__name__}")
 
 

@@ -26,7 +26,7 @@ from ovruf.protocol import DEFAULT_TIMESTEP
 from ovruf.sim.control import ControllerParams
 from ovruf.sim.robot import resolve_robot
 from ovruf.sim.robot_files import robot_digest
-from ovruf.trial.outcomes import OUTCOMES
+from ovruf.trial.outcomes import OUTCOMES, known
 from ovruf.util.atomic import write_text
 from ovruf.util.files import read_json
 from ovruf.util.jsonutil import jsonable
@@ -155,7 +155,7 @@ def _record_problem(rec) -> str | None:
     seed = rec["seed"]
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         return f"seed: expected an integer >= 0, got {json.dumps(seed)}"
-    if not isinstance(rec["outcome"], str) or rec["outcome"] not in OUTCOMES:
+    if not isinstance(rec["outcome"], str) or not known(rec["outcome"]):
         return f"outcome: expected one of {', '.join(OUTCOMES)}, got {json.dumps(rec['outcome'])}"
     problems = ([_number_problem(k, rec.get(k), low=0.0) for k in _NONNEGATIVE]
                 + [_number_problem(k, rec.get(k), 0.0, 1.0) for k in _SHARES]

@@ -43,7 +43,8 @@ class SlotRing:
         self.rows = rows = int(task.max_steps) + 1
         self.log = {name: np.zeros((rows, nsim, *shape), dtype=dtype)
                     for name, (shape, dtype) in task.log_channels.items()}
-        self.ctx = SlotContext(nsim, self.log, self.warning_number)
+        self.ctx = SlotContext(nsim, self.log, self.warning_number, team=world.team)
+        self.team = world.team
         self.step = self.ctx.step
         self.g = 0
         self.slot_g0 = np.zeros(nsim, dtype=np.int64)
@@ -64,8 +65,12 @@ class SlotRing:
         """The physics steps of a control step for ids (sorted; None: every slot), watching for
         touches at every substep; the simulations that raised, with their messages (they kept their
         state; the others stepped)."""
-        opponent, wall, failed = self.view.step_watching_contacts(self.task.substeps, ids)
         rows = slice(None) if ids is None else ids
+        if self.team > 1:  # (m, N) per robot, and the teammates' contacts
+            opponent, wall, team, failed = self.view.step_watching_team_contacts(self.task.substeps, ids)
+            self.ctx.touched_team[rows] = team
+        else:
+            opponent, wall, failed = self.view.step_watching_contacts(self.task.substeps, ids)
         self.ctx.touched_opponent[rows] = opponent
         self.ctx.touched_wall[rows] = wall
         return failed
@@ -75,6 +80,11 @@ class SlotRing:
         the contacts of their start state (a scene never starts touching, but a custom robot might)."""
         self.step[slots] = 0
         self.slot_g0[slots] = self.g
+        if self.team > 1:
+            opponent, wall, team = self.view.team_contacts()
+            self.ctx.touched_opponent[slots], self.ctx.touched_wall[slots] = opponent[slots], wall[slots]
+            self.ctx.touched_team[slots] = team[slots]
+            return
         self.ctx.touched_opponent[slots] = self.view.robot_opponent_contact()[slots]
         self.ctx.touched_wall[slots] = self.view.robot_wall_contact()[slots]
 

@@ -22,17 +22,20 @@ class State:
     which trial each row is (stable for a trial's whole run; None: all, in order); dt the control
     period (s); k (m,) the control steps each trial has run, or None; t (m,) each trial's time (s, 0
     at its first step): given, or k dt computed on first use, or None where there is no clock.
+    teammate (m, K) bool: which obstacles are the robot's teammates (a team's trial: the opponents
+    first, then the other robots of its team), or None where every obstacle is an opponent.
     """
 
-    __slots__ = ("H", "theta", "omega", "Vr", "T", "O", "Vo", "ids", "dt", "k", "_t")
+    __slots__ = ("H", "theta", "omega", "Vr", "T", "O", "Vo", "ids", "dt", "k", "_t", "teammate")
 
     # what Obs shows of a State: every field but the step count
-    FIELDS = ("H", "theta", "omega", "Vr", "T", "O", "Vo", "ids", "dt", "t")
+    FIELDS = ("H", "theta", "omega", "Vr", "T", "O", "Vo", "ids", "dt", "t", "teammate")
 
-    def __init__(self, H, theta, omega, Vr, T, O, Vo, ids, dt, k=None, t=None):
+    def __init__(self, H, theta, omega, Vr, T, O, Vo, ids, dt, k=None, t=None, teammate=None):
         self.H, self.theta, self.omega, self.Vr = H, theta, omega, Vr
         self.T, self.O, self.Vo = T, O, Vo
         self.ids, self.dt, self.k, self._t = ids, dt, k, t
+        self.teammate = teammate
 
     @property
     def t(self) -> np.ndarray | None:
@@ -46,8 +49,8 @@ class Obs:
     the same arrays, none of them writable: they are the task's state, which the outcome rules and
     the opponents read after the method), and v_max the speed law's top speed (m/s).
 
-    H, theta, omega, Vr, T, O, Vo, ids, dt, t as State's; m the rows; HT_norm (m,) |T - H|, computed
-    on first use.
+    H, theta, omega, Vr, T, O, Vo, ids, dt, t, teammate as State's; m the rows; HT_norm (m,) |T - H|,
+    computed on first use.
     """
 
     __slots__ = (*State.FIELDS, "v_max", "_HT_norm")

@@ -25,7 +25,8 @@ def _unique(text: str) -> str:
     return name
 
 
-def log_name(label: str, seed: int, behavior: str = "scripted", perception: str = "none") -> str:
+def log_name(label: str, seed: int, behavior: str = "scripted", perception: str = "none",
+             robot: int | None = None) -> str:
     """A trial's log file name, one per (label, seed, opponent behaviour, perception): the label as
     a file name (_unique); a behaviour other than scripted follows the seed ("ovruf_3.pursue.npz"),
     and then a perception other than none ("ovruf_3.realistic.npz", "ovruf_3.pursue.realistic_delay
@@ -33,6 +34,8 @@ def log_name(label: str, seed: int, behavior: str = "scripted", perception: str 
     tail = "" if behavior == "scripted" else f".{safe(behavior)}"
     if perception != "none":
         tail += f".{_unique(perception)}"
+    if robot is not None:  # a team's trial: a log per robot ("ovruf_3.robot1.npz")
+        tail += f".robot{int(robot)}"
     return f"{_unique(label)}_{int(seed)}{tail}.npz"
 
 

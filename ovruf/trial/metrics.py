@@ -14,7 +14,7 @@ import numpy as np
 from ovruf.errors import quote
 from ovruf.protocol import GOAL_TOLERANCE, OPPONENT_RADIUS, ROBOT_RADIUS
 from ovruf.trial import kernels
-from ovruf.trial.outcomes import OUTCOMES
+from ovruf.trial.outcomes import OUTCOMES, known
 from ovruf.util import jit
 
 N_CASES = 5  # the summary's case columns case1..case5: the shares of each method's own cases 1..5
@@ -62,7 +62,7 @@ def trial_metrics(log: dict, outcome: str, time_to_goal: float | None, dt_contro
     - turning_effort: mean |omega|; energy: sum of the log's power (the wheels' mean |tau * omega| over
       each control step) times dt_control.
     """
-    if outcome not in OUTCOMES:
+    if not known(outcome):
         raise ValueError(f"outcome: must be one of {', '.join(OUTCOMES)}, got {quote(outcome)}")
     pose = np.asarray(log["robot_pose"], dtype=float)
     n = pose.shape[0]

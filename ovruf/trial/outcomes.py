@@ -180,5 +180,21 @@ BUILT_IN = REGISTRY.built_ins
 BUILT_IN_RULES = (_reached, _collision, _wall, _timeout, _diverged)
 
 
+def _touched_team(s):
+    return s.touched_team
+
+
+# A team's outcome (docs/protocol.md, "Teams"), outside the registry: a one-robot trial never has it,
+# so its reports keep their columns. Above wall (30) and success, below an opponent's contact (40).
+COLLISION_TEAM = Outcome("collision_team", _touched_team, (0.80, 0.47, 0.65), 35,
+                         "a contact between two robots of one team: both end")
+TEAM_OUTCOMES = ("collision_team",)
+
+
+def known(name) -> bool:
+    """An outcome a record may hold: a registered one, or a team's."""
+    return name in OUTCOMES or name in TEAM_OUTCOMES
+
+
 __all__ = ["OUTCOMES", "REGISTRY", "Outcome", "register_outcome", "registered", "colour", "get", "BUILT_IN",
-           "unregister_outcome"]
+           "unregister_outcome", "COLLISION_TEAM", "TEAM_OUTCOMES", "known"]

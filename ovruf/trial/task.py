@@ -61,10 +61,11 @@ class SlotContext:
     slot's trial has run; row / prev_row: the log buffers' rows of this step and the last;
     log: name -> buffer (rows, nsim, ...) of each of the task's log_channels; touched_opponent,
     touched_wall (nsim,): a contact at any physics step since the last control step; warnings
-    (nsim, mjNWARNING): MuJoCo's warning counters, live.
+    (nsim, mjNWARNING): MuJoCo's warning counters, live. A team's (team N > 1): touched_opponent,
+    touched_wall and touched_team (a teammate) are (nsim, N), per robot.
     """
 
-    def __init__(self, nsim, log, warnings):
+    def __init__(self, nsim, log, warnings, team: int = 1):
         self.nsim = nsim
         self.active = np.zeros(0, dtype=np.int64)
         self.sel = self.active
@@ -72,8 +73,10 @@ class SlotContext:
         self.row = 0
         self.prev_row = -1
         self.log = log
-        self.touched_opponent = np.zeros(nsim, dtype=bool)
-        self.touched_wall = np.zeros(nsim, dtype=bool)
+        shape = nsim if team == 1 else (nsim, team)
+        self.touched_opponent = np.zeros(shape, dtype=bool)
+        self.touched_wall = np.zeros(shape, dtype=bool)
+        self.touched_team = None if team == 1 else np.zeros(shape, dtype=bool)
         self.warnings = warnings
 
 
