@@ -76,9 +76,10 @@ class Navigator:
         self._call("reset", self._reset, ids)
 
     def step(self, H, theta, Vr, T, O, Vo, dt, ids=None, check: bool = True, omega=None,
-             t=None) -> NavOutput:
+             t=None, teammate=None) -> NavOutput:
         """H, Vr, T (m, 2); theta (m,); O, Vo (m, K, 2); dt control period (s); omega (m,) yaw rate
-        and t (m,) the trials' times (zeros if None).
+        and t (m,) the trials' times (zeros if None); teammate (m, K) bool, which obstacles are
+        teammates (a team's trial; None: none is), shown to a method as obs.teammate.
 
         ids: which of the n trials the m rows are (distinct indices; None: all n, in order). A
         batch whose trials come and go steps the ones running without a Navigator per subset.
@@ -103,7 +104,7 @@ class Navigator:
             omega = np.zeros(m)
         if t is None:
             t = np.zeros(m)
-        obs = Obs(State(H, theta, omega, Vr, T, O, Vo, ids, dt, t=t), self.v_max)
+        obs = Obs(State(H, theta, omega, Vr, T, O, Vo, ids, dt, t=t, teammate=teammate), self.v_max)
         if self._trusted:
             F, v_des, case, obstacle = self._impl.step(obs)
         else:

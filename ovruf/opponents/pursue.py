@@ -1,4 +1,5 @@
-"""The `pursue` opponents (docs/protocol.md, "Opponent behaviour"): each heads for the robot.
+"""The `pursue` opponents (docs/protocol.md, "Opponent behaviour"): each heads for the robot (in a
+team's trial, for the nearest of our robots, judged afresh every control step).
 
 Each opponent moves at its first segment's speed (the scene's own draw) along a heading that turns
 toward the robot's current centre, read from MuJoCo, at up to 2 rad/s; it starts along its first
@@ -94,6 +95,11 @@ class PursueOpponents:
         sel = state.sel
         pos = self.setpoint[sel].copy()  # sel may be a slice: a view the update below would move on
         d = state.H[:, None, :] - pos
+        team = getattr(state, "team_H", None)  # a team's trial: each opponent chases its nearest robot
+        if team is not None:
+            to = team[:, None, :, :] - pos[:, :, None, :]  # (m, K, N, 2)
+            nearest = np.argmin(np.hypot(to[..., 0], to[..., 1]), axis=2)  # (m, K), ties to the lower index
+            d = np.take_along_axis(to, nearest[..., None, None], axis=2)[:, :, 0]
         turn = wrap(np.arctan2(d[..., 1], d[..., 0]) - self.heading[sel])
         heading = wrap(self.heading[sel] + np.clip(turn, -self.max_turn, self.max_turn))
         speed = self.speed[sel]

@@ -61,7 +61,7 @@ class MethodNavigation:
             j, _ = groups[0]
             nav = self.navigators[j]
             out = nav.step(s.H, s.theta, s.Vr, s.T, s.O, s.Vo, s.dt, ids=s.ids, check=False, omega=s.omega,
-                           t=s.t if nav.needs_clock else None)
+                           t=s.t if nav.needs_clock else None, teammate=s.teammate)
             return out.F, out.v_des, out.case, out.obstacle
         m = len(s.ids)  # a seen State has no m; a TrialState's m is len(ids) too
         F = np.empty((m, 2))
@@ -72,7 +72,8 @@ class MethodNavigation:
             nav = self.navigators[j]
             out = nav.step(s.H[rows], s.theta[rows], s.Vr[rows], s.T[rows], s.O[rows], s.Vo[rows], s.dt,
                            ids=s.ids[rows], check=False, omega=s.omega[rows],
-                           t=s.t[rows] if nav.needs_clock else None)
+                           t=s.t[rows] if nav.needs_clock else None,
+                           teammate=None if s.teammate is None else s.teammate[rows])
             F[rows] = out.F
             v_des[rows] = out.v_des
             case[rows] = out.case

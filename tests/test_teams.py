@@ -1,0 +1,272 @@
+"""Teams (docs/protocol.md, "Teams"): N robots of ours in one trial.
+
+The oracles: the protocol's rule for the teammates' draw, written again here with numpy alone;
+kinematic bounds (two robots 3.8 m apart at <= 0.7 m/s each cannot meet before 3.8 / 1.4 s); the
+one-robot engine's own records (N = 1 must be today's); the world's names.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ovruf.engine.batch import TrialSpec, run_trials
+from ovruf.navigation import Method, register_method
+from ovruf.scenes.draw import protocol_scenario
+from ovruf.scenes.files import scene_from_json
+from ovruf.scenes.team import crossings, draw_teammates, team_of
+from ovruf.sim.world import build_world
+
+
+def _straight(obs, params=None):
+    """A method that ignores every obstacle: heads for its target (a unit F, as the speed law wants)."""
+    d = np.asarray(obs.T) - np.asarray(obs.H)
+    return d / np.hypot(d[:, 0], d[:, 1])[:, None]
+
+
+def _head_on(offset=0.0):
+    return scene_from_json({"name": "team_head_on", "robots": [
+        {"start": [-1.9, 0.0], "target": [1.9, 0.0]},
+        {"start": [1.9, offset], "target": [-1.9, offset]}]}, "head_on.json")
+
+
+# -- the world -------------------------------------------------------------------------------------
+
+def test_a_team_of_one_is_the_one_robot_world():
+    one, plain = build_world(team=1), build_world()
+    for attr in ("nq", "nv", "nu", "nbody", "ngeom", "nsensor", "nsensordata"):
+        assert getattr(one.model, attr) == getattr(plain.model, attr)
+    names = [one.model.sensor(i).name for i in range(one.model.nsensor)]
+    assert names == [plain.model.sensor(i).name for i in range(plain.model.nsensor)]
+    assert not any(n.startswith("mate") for n in names)
+
+
+def test_teammates_get_their_own_prefixes_and_robot_0_keeps_its_names():
+    world = build_world(team=3)
+    model = world.model
+    for prefix in ("robot/", "mate1/", "mate2/"):
+        model.actuator(prefix + "left")
+        model.actuator(prefix + "right")
+        model.sensor(prefix + "contact_walls")
+        model.sensor(prefix + "contact_opp2")
+    for pair in ("robot/contact_mate1", "robot/contact_mate2", "mate1/contact_mate2"):
+        model.sensor(pair)
+    # robot 0's columns are where a one-robot world has them
+    plain = build_world()
+    assert model.joint("robot/" + world.robot.free_joint).qposadr[0] == \
+        plain.model.joint("robot/" + plain.robot.free_joint).qposadr[0]
+    assert model.sensor("robot/contact_walls").adr[0] == plain.model.sensor("robot/contact_walls").adr[0]
+    assert model.nu == plain.model.nu + 2 * 2  # two wheels per teammate
+
+
+@pytest.mark.parametrize("team", [0, 7, 2.5, True])
+def test_bad_team_sizes_are_refused(team):
+    with pytest.raises(ValueError, match="team"):
+        build_world(team=team)
+    with pytest.raises(ValueError, match="team"):
+        TrialSpec(Method("ruf"), 0, team=team)
+
+
+# -- the draw --------------------------------------------------------------------------------------
+
+def _hand_draw(seed, n, scene):
+    """The protocol's Teams rule, as its text says, with numpy only; None where a point finds no room
+    (10,000 draws, the module's cap)."""
+    gen = np.random.Generator(np.random.PCG64([seed, 3]))
+    before = [np.array(scene.start), np.array(scene.target)] + [np.array(o.start) for o in scene.opponents]
+    out = []
+    for j in range(1, n):
+        pts = []
+        for x in ((-2.0, 2.0) if j % 2 == 0 else (2.0, -2.0)):
+            for _ in range(10_000):
+                p = np.array([x, gen.uniform(-1.5, 1.5)])
+                if min(np.linalg.norm(p - q) for q in before) >= 0.5:
+                    break
+            else:
+                return None
+            before.append(p)
+            pts.append(tuple(p))
+        out.append(tuple(pts))
+    return tuple(out)
+
+
+@pytest.mark.parametrize("seed", range(0, 64, 8))
+def test_the_teammates_draw_is_the_protocols_rule(seed):
+    scene = protocol_scenario(seed)
+    mates = draw_teammates(seed, 4, scene)
+    assert mates == _hand_draw(seed, 4, scene)
+    # five or six robots often leave a start line with no room (four points 0.5 m apart can block
+    # all of its 3 m): the draw refuses exactly where the rule has no answer
+    for n in (5, 6):
+        hand = _hand_draw(seed, n, scene)
+        if hand is None:
+            with pytest.raises(ValueError, match="no room"):
+                draw_teammates(seed, n, scene)
+        else:
+            assert draw_teammates(seed, n, scene) == hand
+    # the rule's consequences, checked directly
+    for j, (s, t) in enumerate(mates, start=1):
+        assert s[0] == (-2.0 if j % 2 == 0 else 2.0) and t[0] == -s[0]
+        assert -1.5 <= s[1] <= 1.5 and -1.5 <= t[1] <= 1.5
+    points = [scene.start, scene.target, *(o.start for o in scene.opponents),
+              *(p for st in mates for p in st)]
+    for a in range(3 + scene.n_opponents, len(points)):  # each drawn point against all before it
+        assert min(math.dist(points[a], points[b]) for b in range(a)) >= 0.5
+    # a smaller team is the same stream cut short; a team of one draws nothing
+    assert draw_teammates(seed, 3, scene) == mates[:2]
+    assert draw_teammates(seed, 2, scene) == mates[:1]
+    assert draw_teammates(seed, 1, scene) == ()
+
+
+def test_crossings_count_proper_intersections():
+    # by hand: 1 runs from (2, 1) to (-2, -1), y = x / 2, through 0's y = 0 at the origin; 2 stays above it
+    S = np.array([[-2.0, 0.0], [2.0, 1.0], [-2.0, 1.5]])
+    T = np.array([[2.0, 0.0], [-2.0, -1.0], [2.0, 1.2]])
+    assert crossings(S, T) == 1
+    # against the parametric solution on random teams
+    gen = np.random.default_rng(7)
+    for _ in range(50):
+        S, T = gen.uniform(-2, 2, (5, 2)), gen.uniform(-2, 2, (5, 2))
+        expected = sum(_segments_cross(S[j], T[j], S[k], T[k]) for j in range(5) for k in range(j + 1, 5))
+        assert crossings(S, T) == expected
+
+
+def _segments_cross(a, b, c, d):
+    # by the parametric solution of a + s (b - a) = c + u (d - c), 0 < s, u < 1
+    m = np.array([b - a, c - d]).T
+    if abs(np.linalg.det(m)) < 1e-12:
+        return False
+    s, u = np.linalg.solve(m, c - a)
+    return 0 < s < 1 and 0 < u < 1
+
+
+def test_a_scene_file_lists_robots_and_bad_entries_are_named():
+    scene = _head_on(0.05)
+    assert scene.n_robots == 2
+    S, T = team_of(0, 2, scene)
+    assert S.tolist() == [[-1.9, 0.0], [1.9, 0.05]] and T.tolist() == [[1.9, 0.0], [-1.9, 0.05]]
+    assert scene_from_json(json.loads(json.dumps(scene.to_json())), "again.json") == scene
+    from ovruf.errors import UserError
+    bad = {"robots": [{"start": [-2, 0], "target": [2, 0]}, {"start": [9, 0], "target": [2, 1]}]}
+    with pytest.raises(UserError, match=r"^b.json: robots\[1\]\.start: the robot must be inside"):
+        scene_from_json(bad, "b.json")
+    with pytest.raises(UserError, match=r"^b.json: robots\[1\]: missing key 'target'"):
+        scene_from_json({"robots": [{"start": [-2, 0], "target": [2, 0]}, {"start": [1, 0]}]}, "b.json")
+    with pytest.raises(UserError, match=r"^b.json: start: differs from robots\[0\]\.start"):
+        scene_from_json({"start": [0, 0], "target": [2, 0],
+                         "robots": [{"start": [-2, 0], "target": [2, 0]}]}, "b.json")
+    with pytest.raises(ValueError, match="lists 2 robots"):
+        TrialSpec(Method("ruf"), 0, scenario=scene, team=3)
+    assert TrialSpec(Method("ruf"), 0, scenario=scene).team == 2
+
+
+# -- trials ----------------------------------------------------------------------------------------
+
+def test_a_team_of_one_gives_todays_records():
+    specs = [TrialSpec(Method(m), s) for m in ("ovruf", "orca") for s in (1, 2)]
+    today = run_trials(specs, threads=1)
+    ones = run_trials([TrialSpec(sp.method, sp.seed, team=1) for sp in specs], threads=1)
+    assert json.dumps(ones) == json.dumps(today)
+    assert not {"team", "team_success", "team_crossings"} & set(today[0])
+
+
+def test_two_robots_head_on_collide_when_they_ignore_each_other():
+    register_method("straight", _straight, kind="function")
+    records = run_trials([TrialSpec(Method("straight"), 0, scenario=_head_on())], threads=1)
+    assert [r["robot"] for r in records] == [0, 1]
+    assert [r["outcome"] for r in records] == ["collision_team", "collision_team"]
+    assert records[0]["steps"] == records[1]["steps"]  # both end on the same step
+    # centres 3.8 m apart meet at 0.2 m: 3.6 m closed at no more than 2 x 0.7 m/s
+    assert records[0]["sim_time"] >= 3.6 / 1.4
+    assert records[0]["sim_time"] <= 20.0
+    assert all(r["team"] == 2 and r["team_success"] is False for r in records)
+
+
+def test_two_orca_robots_head_on_share_the_avoidance_and_both_arrive():
+    records = run_trials([TrialSpec(Method("orca"), 0, scenario=_head_on())], threads=1)
+    assert [r["outcome"] for r in records] == ["success", "success"]
+    assert all(r["team_success"] is True for r in records)
+    # neither could arrive faster than its straight 3.7 m to the goal circle at 0.7 m/s
+    assert all(r["time_to_goal"] >= 3.7 / 0.7 for r in records)
+
+
+def test_a_robot_that_succeeded_stays_where_it_stopped(tmp_path):
+    # robot 1's short trip ends long before robot 0's long one, which passes near it
+    scene = scene_from_json({"name": "short_and_long", "robots": [
+        {"start": [-2.0, 1.0], "target": [2.0, 1.0]},
+        {"start": [-0.3, -0.5], "target": [0.3, -0.5]}]}, "s.json")
+    records = run_trials([TrialSpec(Method("ovruf"), 0, scenario=scene)], threads=1, log_dir=tmp_path)
+    assert [r["outcome"] for r in records] == ["success", "success"]
+    assert records[1]["steps"] < records[0]["steps"] - 100
+    log = np.load(records[0]["log"])
+    pose = log["team_pose"]  # (n, 2, 3): every robot over robot 0's rows
+    end = records[1]["steps"] - 1
+    held = pose[end:, 1, :2]
+    assert np.hypot(*(held - pose[end, 1, :2]).T).max() <= 0.02
+    assert np.hypot(*(pose[end, 1, :2] - np.array([0.3, -0.5]))) <= 0.1
+    # robot 1's own log stops where it ended
+    assert len(np.load(records[1]["log"])["t"]) == records[1]["steps"]
+    assert records[1]["log"].endswith(".robot1.npz")
+
+
+def test_the_methods_see_their_teammates_flagged_after_the_opponents():
+    seen = []
+
+    def look(obs, params=None):
+        if not seen:
+            seen.append((np.array(obs.O), np.array(obs.teammate), np.array(obs.H), np.array(obs.ids)))
+        return _straight(obs)
+
+    register_method("look", look, kind="function")
+    run_trials([TrialSpec(Method("look"), 5, team=3)], threads=1)
+    O, teammate, H, ids = seen[0]
+    assert O.shape == (3, 3 + 2, 2) and teammate.shape == (3, 5)
+    assert (teammate == [False, False, False, True, True]).all()
+    S, _ = team_of(5, 3, protocol_scenario(5))
+    assert np.allclose(H, S, atol=1e-9)  # rows are robots 0, 1, 2 at their starts
+    for j in range(3):
+        others = [m for m in range(3) if m != j]
+        assert np.allclose(O[j, 3:], S[others], atol=1e-9)
+        assert np.allclose(O[j, :3], [o.start for o in protocol_scenario(5).opponents], atol=1e-3)
+
+
+def test_per_robot_records_count_the_team_per_seed():
+    specs = [TrialSpec(Method(m), s, team=3) for m in ("ruf", "apf") for s in (0, 1)]
+    records = run_trials(specs, threads=1)
+    assert len(records) == 12
+    for m in ("ruf", "apf"):
+        for s in (0, 1):
+            mine = [r for r in records if r["method"] == m and r["seed"] == s]
+            assert [r["robot"] for r in mine] == [0, 1, 2]
+            assert len({r["team_success"] for r in mine}) == 1
+            assert mine[0]["team_success"] == all(r["outcome"] == "success" for r in mine)
+            assert len({r["team_crossings"] for r in mine}) == 1
+    # robot 0 starts where the seed's one-robot scene starts it
+    one = run_trials([TrialSpec(Method("ruf"), 0)], threads=1)[0]
+    assert records[0]["path_ratio"] is not None and one["seed"] == records[0]["seed"]
+
+
+def test_pursuers_chase_the_nearest_robot():
+    from ovruf.opponents.behaviors import OpponentSetup
+    from ovruf.opponents.pursue import PursueOpponents
+    from ovruf.trial.team import TeamState
+
+    part = PursueOpponents(OpponentSetup(1, 1, 0.01, np.arange(3) * 0.01))
+    part.setpoint[0, 0] = (0.0, 0.0)
+    part.heading[0, 0] = math.pi / 2  # facing +y: the robot below is behind it
+    part.speed[0, 0] = 0.3
+    H0 = np.array([[2.0, 0.0]])
+    state = TeamState(H0, np.zeros(1), np.zeros(1), np.zeros(1), np.zeros((1, 2)), H0, np.zeros((1, 1, 2)),
+                      np.zeros((1, 1, 2)), np.zeros(1, dtype=int), 0.01, 2000, np.array([0]), slice(None),
+                      np.zeros(1, bool), np.zeros(1, bool), np.zeros((1, 8)))
+    state.team_H = np.array([[[2.0, 0.0], [0.0, 1.0]]])  # robot 1 is nearer, straight ahead
+    _, vel = part.command(state)
+    assert np.allclose(vel[0, 0], [0.0, 0.3])  # no turn: it heads on for robot 1
+
+
+def test_team_records_are_the_same_whatever_the_batch_and_threads():
+    specs = [TrialSpec(Method(m), s, team=3) for m in ("ovruf", "orca") for s in range(2)]
+    a = run_trials(specs, threads=1, batch_size=2)
+    b = run_trials(specs, threads=2, batch_size=6)
+    assert json.dumps(a) == json.dumps(b)
