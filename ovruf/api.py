@@ -60,7 +60,7 @@ def _check_common(out, resume, logs, progress, backend, address, plugins, out_re
 
 def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, opponent_behavior="scripted", *,
         opponent_motion=None, perception=None, timestep=None, left_wheel=None, right_wheel=None, body=None,
-        out=None, resume: bool = False, logs: bool = True,
+        team=None, out=None, resume: bool = False, logs: bool = True,
         backend: str = "local", address: str | None = None, threads: int | None = None,
         retries: int | None = None, progress: bool = False, plugins: Sequence[str] = ()) -> Results:
     """Run trials of navigation methods, as `ovruf trials` does, and return their Results.
@@ -80,6 +80,8 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
             registered perception, "NAME:key=value,..." or a Perception; None (the default): a fixed
             scenario's own, else none.
         timestep: the physics step in seconds (default 0.002); it must divide the 10 ms control period.
+        team: robots of ours per trial, 1 to 6 (docs/protocol.md, "Teams"): a record per robot; None
+            (the default): a scenario's listed robots, else 1.
         out: a directory for trials.jsonl, run.json, logs (unless logs=False) and the report; None
             (the default) writes nothing. resume: keep out's records and run only the missing trials.
         backend: "local" (this process, `threads` threads) or "ray" (`address`: join a cluster; None:
@@ -102,7 +104,7 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
                     opponent_behavior=None if fixed and opponent_behavior == DEFAULT_BEHAVIOR
                     else opponent_behavior,
                     opponent_motion=opponent_motion, timestep=timestep, left_wheel=left_wheel,
-                    right_wheel=right_wheel, body=body, perception=perception)
+                    right_wheel=right_wheel, body=body, perception=perception, team=team)
     results, _, _ = execute(the_plan, _trials_report, out=out, resume=resume, logs=logs, backend=backend,
                             address=address, threads=threads, retries=retries, progress=progress,
                             force_progress=progress, command="run", command_line="ovruf.run(...) from Python")

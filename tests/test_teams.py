@@ -174,7 +174,7 @@ def test_a_team_of_one_gives_todays_records():
 def test_two_robots_head_on_collide_when_they_ignore_each_other():
     register_method("straight", _straight, kind="function")
     records = run_trials([TrialSpec(Method("straight"), 0, scenario=_head_on())], threads=1)
-    assert [r["robot"] for r in records] == [0, 1]
+    assert [r["robot_index"] for r in records] == [0, 1]
     assert [r["outcome"] for r in records] == ["collision_team", "collision_team"]
     assert records[0]["steps"] == records[1]["steps"]  # both end on the same step
     # centres 3.8 m apart meet at 0.2 m: 3.6 m closed at no more than 2 x 0.7 m/s
@@ -238,7 +238,7 @@ def test_per_robot_records_count_the_team_per_seed():
     for m in ("ruf", "apf"):
         for s in (0, 1):
             mine = [r for r in records if r["method"] == m and r["seed"] == s]
-            assert [r["robot"] for r in mine] == [0, 1, 2]
+            assert [r["robot_index"] for r in mine] == [0, 1, 2]
             assert len({r["team_success"] for r in mine}) == 1
             assert mine[0]["team_success"] == all(r["outcome"] == "success" for r in mine)
             assert len({r["team_crossings"] for r in mine}) == 1

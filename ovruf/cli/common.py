@@ -20,6 +20,7 @@ from ovruf.navigation import METHODS, Method, parse_method
 from ovruf.opponents.behaviors import check_behavior
 from ovruf.perception.params import ESTIMATORS, PerceptionParams
 from ovruf.perception.registry import PERCEPTIONS
+from ovruf.protocol import MAX_TEAM
 from ovruf.scenes.draw import check_motion
 from ovruf.sim.assets import is_robot_name
 from ovruf.study import tuned as tuned_study
@@ -31,7 +32,8 @@ from ovruf.util.plugins import is_file_ref, load_plugin
 from ovruf.util.terminal import add_progress_flag
 
 CONFIG_KEYS = ("trials", "seed", "opponents", "opponent_motion", "opponent_behavior", "perception",
-               "scenario", "robot", "left_wheel", "right_wheel", "body", "timestep", "plugins", "methods")
+               "scenario", "robot", "left_wheel", "right_wheel", "body", "timestep", "plugins", "methods",
+               "team")
 METHOD_KEYS = ("method", "params")
 
 
@@ -61,6 +63,14 @@ def perception_help() -> str:
             "friendly and realistic are a 60 Hz overhead camera, late, noisy and incomplete), or a "
             "plugin's (ovruf.register_perception). NAME:key=value,... sets a camera's keys: "
             f"{keys}; e.g. realistic:delay=0.08,estimator=regression; see docs/protocol.md, \"Perception\"")
+
+
+def add_team_flag(p, extra: str = "") -> None:
+    """--team N: robots of ours per trial (docs/protocol.md, "Teams")."""
+    p.add_argument("--team", type=int, default=None, metavar="N",
+                   help=f"robots of ours per trial, 1 to {MAX_TEAM} (default 1, or a scene file's robots): "
+                   "teammates' starts and targets drawn from the seed, each robot the trial's method, "
+                   f"one record per robot; see docs/protocol.md{extra}")
 
 
 def add_perception_flag(p, extra: str = "") -> None:
@@ -123,7 +133,7 @@ def read_config(path: str) -> tuple[dict, list | None]:
     settings = {}
     if "timestep" in data:
         settings["timestep"] = data["timestep"]  # api.plan checks it, naming this file's key
-    for key in ("trials", "seed", "opponents"):
+    for key in ("trials", "seed", "opponents", "team"):
         if key in data:
             v = data[key]
             if isinstance(v, bool) or not isinstance(v, int):
@@ -248,7 +258,7 @@ def make_plan(args, methods: list | None = None) -> Plan:
                     opponents=pick("opponents"), opponent_behavior=pick("opponent_behavior"),
                     opponent_motion=pick("opponent_motion"), left_wheel=pick("left_wheel"),
                     right_wheel=pick("right_wheel"), body=pick("body"), timestep=pick("timestep"),
-                    perception=pick("perception"), names=src)
+                    perception=pick("perception"), names=src, team=pick("team"))
     given = getattr(args, "seed", None) is not None or "seed" in settings
     check_fixed_seed(the_plan, src("seed") if given else None, src("scenario"))
     return the_plan
@@ -267,8 +277,12 @@ def print_run(results: Results, paths: dict, rows: list, the_plan: Plan, command
             print(f"{row['method']}: {k}/{n} succeeded ({100 * k / n:.0f} %; {what} the fixed scene "
                   f"{row['repeats_of']!r}, so no interval)")
             continue
+        team = ""
+        if "team_success_rate" in row:  # a team's run: robots above, trials here
+            team = (f"; teams of {row['team']}: {row['team_successes']}/{row['team_trials']} trials with "
+                    f"every robot arrived, collision_team {100 * row['collision_team_rate']:.0f} %")
         print(f"{row['method']}: {k}/{n} succeeded ({100 * k / n:.0f} %, "
-              f"95 % interval {100 * row['success_ci_low']:.0f}-{100 * row['success_ci_high']:.0f} %)")
+              f"95 % interval {100 * row['success_ci_low']:.0f}-{100 * row['success_ci_high']:.0f} %){team}")
     diverged = [r for r in results.records if r["outcome"] == "diverged"]
     if diverged:
         # a robot the physics step is too coarse for: say what would cure it, not just the count

@@ -20,10 +20,11 @@ from ovruf.navigation.registry import MethodInfo
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.opponents.behaviors import check_behavior
 from ovruf.perception.registry import NONE, check_perception
-from ovruf.protocol import DEFAULT_TIMESTEP, check_timestep
+from ovruf.protocol import DEFAULT_TIMESTEP, check_team, check_timestep
 from ovruf.scenes.draw import check_motion, check_opponents, protocol_scenario
 from ovruf.scenes.files import load_scenario
 from ovruf.scenes.model import Scenario
+from ovruf.scenes.team import draw_teammates
 from ovruf.sim.robot import load_robot, robot_ref
 
 DEFAULT_OPPONENTS = 3
@@ -44,6 +45,7 @@ class Plan:
     opponent_behavior: str = "scripted"  # what the opponents do (ovruf.opponents.behaviors)
     timestep: float = DEFAULT_TIMESTEP  # s, the physics step; control stays at 100 Hz
     perception: object = NONE  # what the methods see (ovruf.perception.registry.Perception)
+    team: int = 1  # robots of ours per trial (docs/protocol.md, "Teams")
 
     def world(self) -> dict:
         """The engine's world keywords (build_world's): the robot's and the timestep."""
@@ -62,6 +64,8 @@ class Plan:
             "timestep": self.timestep,
             # only where there is one: a run without perception keeps the manifest it always had
             **({} if self.perception.exact else {"perception": self.perception.manifest()}),
+            # likewise: a one-robot run keeps its manifest
+            **({} if self.team == 1 else {"team": self.team}),
         }
 
     def specs(self, where: str = "opponents") -> list:
@@ -76,7 +80,7 @@ class Plan:
                     scene = protocol_scenario(seed, self.opponents, self.opponent_motion)
                 except ValueError as exc:
                     raise UserError(f"{where}: {exc}") from None
-            specs.extend(TrialSpec(m, seed, scene, self.opponent_behavior, self.perception)
+            specs.extend(TrialSpec(m, seed, scene, self.opponent_behavior, self.perception, self.team)
                          for m in self.methods)
         return specs
 
@@ -209,14 +213,15 @@ def check_type(value, types: tuple, where: str, what: str) -> None:
 
 def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, opponent_behavior=None,
          opponent_motion=None, left_wheel=None, right_wheel=None, body=None, timestep=None,
-         perception=None, names: Callable[[str], str] | None = None) -> Plan:
+         perception=None, names: Callable[[str], str] | None = None, team=None) -> Plan:
     """A checked Plan; every bad value is a UserError naming it (`names(key)`: its flag or file key,
     by default the keyword itself).
 
     opponents None: 3 on protocol scenes, and a fixed scenario's own (another count is refused).
     opponent_motion None: "aimed" on protocol scenes. opponent_behavior None: the scenario's, if it
     names one, else "scripted". timestep None: 2 ms; it must divide the 10 ms control period.
-    perception None: the scenario's, if it names one, else none (the exact state).
+    perception None: the scenario's, if it names one, else none (the exact state). team None: the
+    scenario's robots if it lists several, else 1; 1 to 6 robots of ours per trial.
     """
 
     name = names or (lambda key: key)
@@ -265,6 +270,24 @@ def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, o
     else:
         perception = NONE
 
+    if team is not None:
+        team = check_team(team, name("team"))
+    listed = 1 if scenario is None else scenario.n_robots
+    if listed > 1 and team not in (None, listed):
+        raise UserError(f"{name('team')}: the scene {scene_ref} lists {listed} robots, got {team}; "
+                        "give one or the other")
+    team = listed if team is None else team
+    if team > 1 and not perception.exact:
+        raise UserError(f"{name('team')}: a team's trials see the exact state; --perception with a team "
+                        "of more than one robot is not supported yet")
+    if team > 1 and scenario is None:  # the teammates' draw, checked before anything is written
+        for seed in seeds:
+            try:
+                draw_teammates(seed, team, protocol_scenario(seed, opponents, opponent_motion))
+            except ValueError as exc:
+                raise UserError(f"{name('team')}: {exc}; the protocol's draw fits up to 4 robots on "
+                                "every seed") from None
+
     robot_kw = {"robot": robot, "left_wheel": left_wheel, "right_wheel": right_wheel, "body": body}
     for key, what in (("robot", "a bundled robot's name or an MJCF file"),
                       ("left_wheel", "the left wheel joint's name"),
@@ -280,4 +303,4 @@ def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, o
         load_robot(robot_kw.get("robot"), left_wheel=robot_kw.get("left_wheel"),
                    right_wheel=robot_kw.get("right_wheel"), body=robot_kw.get("body"))
     return Plan(tuple(methods), seeds, int(opponents), scenario, robot_kw or None, opponent_motion, behavior,
-                timestep, perception)
+                timestep, perception, team)

@@ -195,7 +195,7 @@ def read_records(path: str | Path, repair: bool = True) -> list[dict]:
     with open(path, "rb") as fh:
         lines = fh.readlines()
     records, good_end = [], 0
-    seen: dict[tuple, int] = {}  # (method, seed) -> its line
+    seen: dict[tuple, int] = {}  # (method, seed, robot index or None) -> its line
     for number, line in enumerate(lines, 1):
         if not line.endswith(b"\n"):  # only the last line can lack one
             break  # the write was cut, even if what got out happens to parse: run that trial again
@@ -206,7 +206,7 @@ def read_records(path: str | Path, repair: bool = True) -> list[dict]:
         problem = _record_problem(rec)
         if problem:
             raise UserError(f"{path}: line {number}: {problem}; fix or remove the line")
-        key = (rec["method"], rec["seed"])
+        key = (rec["method"], rec["seed"], rec.get("robot_index"))  # a team's trial: a record per robot
         if key in seen:
             raise UserError(f"{path}: line {number}: method {rec['method']!r}, seed {rec['seed']} again "
                             f"(first on line {seen[key]}); remove one of the two lines")

@@ -190,6 +190,7 @@ def execute(the_plan: Plan, report: Callable | None, out=None, resume: bool = Fa
             return Results(session.run(specs, command, annotate), order), None, None
         session.check(the_plan.manifest(command),
                       fixed={"opponents": "opponent count", "scenario": "scenario", "robot": "robot",
+                             "team": "team size",
                              **later_keys(session.out, resume, opponent_motion=motion,
                                           opponent_behavior=the_plan.opponent_behavior,
                                           timestep=the_plan.timestep)},

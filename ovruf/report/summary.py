@@ -18,7 +18,7 @@ from ovruf.protocol import FIELD
 from ovruf.report.behaviors import behaviors_of, opponents_line
 from ovruf.report.perception import perception_markdown
 from ovruf.report.plotfit import fit
-from ovruf.study.aggregates import aggregate, all_columns, paired_tests, parse_case_names
+from ovruf.study.aggregates import TEAM_COLUMNS, aggregate, all_columns, paired_tests, parse_case_names
 from ovruf.trial import outcomes as outcome_registry
 from ovruf.trial.logfiles import log_file
 from ovruf.trial.metrics import N_CASES
@@ -48,6 +48,8 @@ def write_csv(rows: Sequence[dict], path: Path) -> None:
     with atomic_path(path, "summary") as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         columns = all_columns()  # with the registered outcomes' columns
+        if any("team_success_rate" in row for row in rows):  # a team's run
+            columns += TEAM_COLUMNS
         w.writerow(columns)
         for row in rows:
             w.writerow(["" if row.get(c) is None else row[c] for c in columns])
@@ -107,14 +109,17 @@ def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "
             f"| {_pm(r['mean_time_to_goal'], r['std_time_to_goal'])} "
             f"| {_pm(r['mean_path_length'], r['std_path_length'])} "
             f"| {_pm(r['mean_path_ratio'], r['std_path_ratio'], 3)} |")
+    lines += _team_table(rows)
     lines += ["", "## Case shares", "",
               "Share of control steps in each of the method's own cases (`ovruf methods` lists them), "
               "pooled over all trials; one table for the methods that share their cases."]
     lines += _case_tables(rows)
     lines += ["", "## Paired comparison of success (exact McNemar test)", ""]
     if tests:
-        lines += ["On the seeds both methods ran: how often only one of them succeeded, and the two-sided "
-                  "exact p-value of the difference.", "",
+        teams = any("team_success_rate" in r for r in rows)
+        lines += ["On the seeds both methods ran: how often only one of them succeeded "
+                  + ("(a team succeeds when every robot reaches its target)" if teams else "")
+                  + ", and the two-sided exact p-value of the difference.", "",
                   "| A | B | shared seeds | only A succeeded | only B succeeded | p |",
                   "|---|---|---|---|---|---|"]
         for t in tests:
@@ -125,6 +130,34 @@ def summary_markdown(rows: Sequence[dict], tests: Sequence[dict], title: str = "
     else:
         lines.append("Only one method ran: nothing to compare.")
     return "\n".join(lines) + "\n"
+
+
+def _team_table(rows: Sequence[dict]) -> list[str]:
+    """A team's run: per method, robot success (over robots), team success (over trials: every robot
+    reached its target) and collision_team (over robots), with Wilson 95 % intervals; nothing for a
+    one-robot run."""
+    rows = [r for r in rows if "team_success_rate" in r]
+    if not rows:
+        return []
+    lines = ["", "## Teams", "",
+             "One record per robot. Robot success and collision_team (a contact between two robots of "
+             "the team) are over robots; team success over trials, a trial succeeding when every robot "
+             "reached its target; crossings: pairs of the trial's robots whose straight start-to-target "
+             "paths cross, per trial.", "",
+             "| method | team | robots | robot success | trials | team success | collision_team "
+             "| crossings |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(
+            f"| {cell(r['method'])} | {r['team']} | {r['trials']} "
+            f"| {percent(r['success_rate'])} {interval(r['success_ci_low'], r['success_ci_high'])} "
+            f"| {r['team_trials']} "
+            f"| {percent(r['team_success_rate'])} "
+            f"{interval(r['team_success_ci_low'], r['team_success_ci_high'])} "
+            f"| {percent(r['collision_team_rate'])} "
+            f"{interval(r['collision_team_ci_low'], r['collision_team_ci_high'])} "
+            f"| {r['mean_team_crossings']:.2f} |")
+    return lines
 
 
 def _case_tables(rows: Sequence[dict]) -> list[str]:

@@ -44,7 +44,7 @@ def draw_teammates(seed: int, team: int, scenario: Scenario) -> tuple[tuple, ...
             if all(math.dist(p, q) >= TEAM_SEPARATION for q in taken):
                 taken.append(p)
                 return p
-        raise ValueError(f"team: no room for {what} {TEAM_SEPARATION} m from the others (seed {seed})")
+        raise ValueError(f"no room for {what} {TEAM_SEPARATION} m from the others (seed {seed})")
 
     mates = []
     for j in range(1, int(team)):

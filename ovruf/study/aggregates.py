@@ -30,6 +30,14 @@ EXTRA_COLUMNS = (
     "case_names",
 )
 ALL_COLUMNS = SUMMARY_COLUMNS + EXTRA_COLUMNS
+# A team's run (records with team > 1, one per robot): the rates above are over robots; these are
+# over its trials (a seed's team), and collision_team over robots. Only where a team ran, so that a
+# one-robot summary keeps its columns.
+TEAM_COLUMNS = (
+    "team", "team_trials", "team_successes", "team_success_rate", "team_success_ci_low",
+    "team_success_ci_high", "collision_team_rate", "collision_team_ci_low", "collision_team_ci_high",
+    "mean_team_crossings",
+)
 
 
 def outcome_columns(name: str) -> tuple[str, ...]:
@@ -104,8 +112,28 @@ def aggregate(records: Iterable[dict]) -> list[dict]:
         for o in extra:
             row[f"{o}_rate"] = counts[o] / n
             row[f"{o}_ci_low"], row[f"{o}_ci_high"] = wilson(counts[o], n)
-        rows.append({c: row[c] for c in columns})
+        out = {c: row[c] for c in columns}
+        if any(int(r.get("team", 1)) > 1 for r in recs):
+            out.update(_team_row(recs))
+        rows.append(out)
     return rows
+
+
+def _team_row(recs: list[dict]) -> dict:
+    """TEAM_COLUMNS of one method's records: a trial is a seed's team (its robots share team_success
+    and team_crossings), so rates over trials count each seed once."""
+    trials = {}
+    for r in recs:
+        trials.setdefault(int(r["seed"]), r)
+    n, robots = len(trials), len(recs)
+    won = sum(bool(r.get("team_success")) for r in trials.values())
+    hit = sum(r["outcome"] == "collision_team" for r in recs)
+    row = {"team": max(int(r.get("team", 1)) for r in recs), "team_trials": n, "team_successes": won,
+           "team_success_rate": won / n, "collision_team_rate": hit / robots}
+    row["team_success_ci_low"], row["team_success_ci_high"] = wilson(won, n)
+    row["collision_team_ci_low"], row["collision_team_ci_high"] = wilson(hit, robots)
+    row["mean_team_crossings"] = float(np.mean([r.get("team_crossings", 0) for r in trials.values()]))
+    return row
 
 
 def case_names(recs: list[dict]) -> str | None:
@@ -144,12 +172,15 @@ def _pooled_cases(recs: list[dict]) -> list[float | None]:
 
 
 def paired_tests(records: Iterable[dict]) -> list[dict]:
-    """The exact McNemar test of success for every pair of methods, on the seeds both ran.
+    """The exact McNemar test of success for every pair of methods, on the seeds both ran (a team's
+    records: of team success, every robot of the seed's trial arriving).
 
     Each row: a, b, pairs (shared seeds), a_only, b_only (seeds only one of them succeeded on), p.
     """
     groups = _group(records)
-    by_seed = {m: {int(r["seed"]): r["outcome"] == "success" for r in recs} for m, recs in groups.items()}
+    # a team's records (one per robot, each with the trial's team_success): the team's success
+    by_seed = {m: {int(r["seed"]): r["team_success"] if "team_success" in r else r["outcome"] == "success"
+                   for r in recs} for m, recs in groups.items()}
     names = list(groups)
     out = []
     for i, a in enumerate(names):

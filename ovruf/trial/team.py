@@ -16,7 +16,8 @@ and servos its position along that heading (HOLD_GAIN, HOLD_SPEED), so that it s
 where it stopped; the opponents and teammates still meet it. A trial ends when every robot has; a
 simulation error ends the robots still running as diverged.
 
-Records: one per robot, the protocol's fields plus `robot` (its index), `team` (N), `team_success`
+Records: one per robot, the protocol's fields plus `robot_index` (0 .. N-1; `robot` is the robot file's
+path, as in every record), `team` (N), `team_success`
 (every robot of the trial succeeded) and `team_crossings` (pairs of the trial's robots whose straight
 start-to-target paths cross).
 """
@@ -338,14 +339,14 @@ class TeamTask(Task):
             time_to_goal = (nj - 1) * self.dt if name == "success" else None
             meta = trial_meta(spec, scene.scenario, name, warnings[j], time_to_goal, self.world.robot,
                               self.dt, self.behavior)
-            meta.update(robot=j, team=self.n, team_success=team_success)
+            meta.update(robot_index=j, team=self.n, team_success=team_success)
             if text is None:
                 text = scene.parts["meta_json"] = json.dumps(meta["scenario"])
             robot_log["meta"] = meta_array(meta, text)
             record = trial_record(spec, scene.scenario, robot_log, name, warnings[j], time_to_goal,
                                   self.world.robot, self.dt, nj, self.behavior, radii=meta_radii(meta))
             record["timestep"] = self.world.timestep
-            record.update(robot=j, team=self.n, team_success=team_success, team_crossings=int(crossed))
+            record.update(robot_index=j, team=self.n, team_success=team_success, team_crossings=int(crossed))
             logs.append(robot_log)
             records.append(record)
         return logs, records

@@ -16,6 +16,7 @@ An experiment file (`--config FILE.toml`) holds what the flags hold, with a labe
     # scenario = "crossing" # one fixed scene: a name or a .json file (relative to this file)
     # robot = "vss"         # a bundled name (ovruf robots), or a file: "my_robot.xml" (relative to this file)
     # timestep = 0.002      # the physics step (s); it must divide the 10 ms control period
+    # team = 3              # robots of ours per trial (1 to 6): a record per robot
     # left_wheel = "..."   right_wheel = "..."   body = "..."
     # plugins = ["my_method.py"]  # files (relative to this file) or modules, loaded as --plugin
     [methods]
@@ -28,7 +29,14 @@ Flags given on the command line win over the file.
 from __future__ import annotations
 
 from ovruf.cli.commands.scene_flags import add_scene_flags
-from ovruf.cli.common import add_behavior_flag, add_perception_flag, add_run_arguments, make_plan, print_run
+from ovruf.cli.common import (
+    add_behavior_flag,
+    add_perception_flag,
+    add_run_arguments,
+    add_team_flag,
+    make_plan,
+    print_run,
+)
 from ovruf.engine.plan import Plan
 from ovruf.engine.session import execute as execute_plan
 from ovruf.report.summary import write_report
@@ -52,6 +60,7 @@ def register(subparsers) -> None:
     add_scene_flags(p, "trials")
     add_behavior_flag(p)
     add_perception_flag(p, "; wins over the --config file's perception and the scene file's")
+    add_team_flag(p, "; wins over the --config file's team")
     p.set_defaults(func=run)
 
 
