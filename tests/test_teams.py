@@ -270,3 +270,66 @@ def test_team_records_are_the_same_whatever_the_batch_and_threads():
     a = run_trials(specs, threads=1, batch_size=2)
     b = run_trials(specs, threads=2, batch_size=6)
     assert json.dumps(a) == json.dumps(b)
+
+
+# -- the command line ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("value, words", [("0", "must be 1 to 6 robots, got 0"), ("7", "must be 1 to 6"),
+                                          ("-1", "must be 1 to 6")])
+def test_a_bad_team_is_one_line_naming_the_flag_and_exit_2(tmp_path, capsys, value, words):
+    from ovruf.cli import main
+
+    assert main(["trials", "--methods", "ruf", "--trials", "1", "--team", value, "--out",
+                 str(tmp_path / "x"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("ovruf trials: error: --team: ") and words in err[0]
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_team_run_from_the_command_line_and_its_resume(tmp_path, capsys):
+    from ovruf.cli import main
+
+    out = tmp_path / "run"
+    argv = ["trials", "--methods", "ruf", "--trials", "2", "--team", "2", "--out", str(out), "--no-progress",
+            "--threads", "1", "--no-logs"]
+    assert main(argv) == 0, capsys.readouterr().err
+    records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
+    assert [(r["seed"], r["robot_index"]) for r in records] == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert json.loads((out / "run.json").read_text())["team"] == 2
+    md = (out / "summary.md").read_text()
+    assert "## Teams" in md
+    header = (out / "summary.csv").read_text().splitlines()[0].split(",")
+    assert header[-10:] == ["team", "team_trials", "team_successes", "team_success_rate", "team_success_ci_low",
+                            "team_success_ci_high", "collision_team_rate", "collision_team_ci_low",
+                            "collision_team_ci_high", "mean_team_crossings"]
+    row = dict(zip(header, (out / "summary.csv").read_text().splitlines()[1].split(","), strict=True))
+    won = sum(r["team_success"] for r in records if r["robot_index"] == 0)
+    assert int(row["team_successes"]) == won and int(row["team_trials"]) == 2
+    capsys.readouterr()
+    # another team size is another experiment
+    assert main([*argv[:6], "3", *argv[7:], "--resume"]) == 2
+    assert "--resume: the team size differs" in capsys.readouterr().err
+    assert main([*argv[:6], "1", *argv[7:], "--resume"]) == 2
+    # the same one resumes, running only the new seed
+    assert main([*argv[:4], "3", *argv[5:], "--resume"]) == 0
+    assert len((out / "trials.jsonl").read_text().splitlines()) == 6
+
+
+def test_a_one_robot_summary_has_no_team_columns(tmp_path, capsys):
+    from ovruf.cli import main
+
+    out = tmp_path / "one"
+    assert main(["trials", "--methods", "ruf", "--trials", "1", "--out", str(out), "--no-progress",
+                 "--no-logs", "--threads", "1"]) == 0
+    assert "team" not in (out / "summary.csv").read_text()
+    assert "## Teams" not in (out / "summary.md").read_text()
+    assert "team" not in json.loads((out / "run.json").read_text())
+
+
+def test_ovruf_run_takes_team(tmp_path):
+    import ovruf
+
+    results = ovruf.run("orca", seeds=[3], team=2, logs=False)
+    assert [r["robot_index"] for r in results.records] == [0, 1]
+    with pytest.raises(ovruf.UserError, match="^team: must be 1 to 6"):
+        ovruf.run("orca", seeds=[3], team=9)
