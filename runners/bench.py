@@ -2,6 +2,7 @@
 
     python runners/bench.py [--quick] [--json FILE] [--repeats N] [--threads N] [--no-render]
                             [--timestep SECONDS] [--perception NAME]
+    python runners/bench.py --team N [--quick] [--repeats N] [--threads N]
 
 Everything runs on the same compiled 3-opponent world (one `build_world` call) and prints a table:
 
@@ -47,6 +48,11 @@ Everything runs on the same compiled 3-opponent world (one `build_world` call) a
   default realistic: the frames, noise, delay, Kalman filter and lost commands) over the closed loop
   under none, each repeat's two loops side by side (the camera's after, then before, by turns),
   medians: what the camera costs.
+
+`--team N` measures only what a team costs (`team_cost`): the process CPU per robot-trial of the
+protocol trials (the same methods and seeds) with teams of N against one robot, the two alternated
+in every repeat, medians, and their ratio (a team's trial is one slot of N robots: it should cost no
+more per robot).
 
 Beside the table (not in --json): where the closed loop's wall time goes, per control step: the
 Python between the physics calls, the navigation calls' share of it, the ratio the loop would reach
@@ -277,6 +283,29 @@ def physics_and_closed_loop(world, trials: int, methods=METHODS, repeats: int = 
         "budget": {k: _median([b[k] for b in budgets]) for k in budgets[0]},
         "outcomes": loops[-1]["outcomes"],
     }
+
+
+def team_cost(trials: int, methods=METHODS, team: int = 3, repeats: int = 3, threads=None,
+              batch_size=None, loads=None) -> dict:
+    """Process CPU per robot-trial (ms) of the protocol trials of `methods` on seeds 0 .. trials-1,
+    with teams of `team` and with one robot, alternated in every repeat after a warm-up; medians,
+    their ratio, and the outcomes of the last repeat of each."""
+    loads = loads or bench_trust.LoadLog()
+    one = [TrialSpec(parse_method(m), seed) for m in methods for seed in range(trials)]
+    many = [TrialSpec(sp.method, sp.seed, team=team) for sp in one]
+    for specs in (one, many):  # warm-up
+        closed_loop(specs[:2], threads=threads, batch_size=batch_size)
+    runs: dict[int, list] = {1: [], team: []}
+    for rep in range(repeats):
+        order = ((1, one), (team, many)) if rep % 2 == 0 else ((team, many), (1, one))
+        for n, specs in order:
+            runs[n].append(loads.around(f"team_{n}", closed_loop, specs, threads=threads,
+                                        batch_size=batch_size))
+    # closed_loop's trials count records: a team's trial gives one per robot
+    per = {n: _median([1e3 * x["cpu_s"] / x["trials"] for x in runs[n]]) for n in runs}
+    return {"team": team, "trials": len(one), "cpu_ms_per_robot_trial_one": per[1],
+            "cpu_ms_per_robot_trial_team": per[team], "ratio": per[team] / per[1],
+            "outcomes_one": runs[1][-1]["outcomes"], "outcomes_team": runs[team][-1]["outcomes"]}
 
 
 def python_budget(loop: dict, limit: float, target: float = TARGET_RATIO) -> dict:
@@ -553,6 +582,9 @@ def main(argv=None) -> int:
     p.add_argument("--timestep", type=float, default=None, metavar="SECONDS",
                    help="the physics step of the bare run and the engine (default 0.002); it must "
                    "divide the 10 ms control period, as ovruf trials --timestep")
+    p.add_argument("--team", type=int, default=None, metavar="N",
+                   help="measure only what a team of N robots (2 to 6) costs: CPU per robot-trial against "
+                   "one robot on the same protocol trials (--quick: 20 seeds a method, else 100)")
     p.add_argument("--perception", default=PERCEPTION, metavar="NAME",
                    help=f"the camera whose cost perception_ratio measures (default {PERCEPTION}; a "
                    "perception as ovruf trials --perception takes it; none: not measured, NaN)")
@@ -570,6 +602,15 @@ def main(argv=None) -> int:
         perception = parse_perception(a.perception)
     except ValueError as exc:
         p.error(f"--perception: {exc}")
+    if a.team is not None:
+        if not 2 <= a.team <= 6:
+            p.error("--team: must be 2 to 6 robots")
+        t = team_cost(20 if a.quick else 100, team=a.team, repeats=a.repeats, threads=a.threads)
+        print(f"team of {t['team']}: {t['cpu_ms_per_robot_trial_team']:.2f} ms CPU per robot-trial, "
+              f"one robot {t['cpu_ms_per_robot_trial_one']:.2f} ms, ratio {t['ratio']:.3f} "
+              f"({t['trials']} trials each, "
+              f"{', '.join(METHODS)}; medians of {a.repeats})")
+        return 0
     result = bench(trials=20 if a.quick else 100, repeats=a.repeats, threads=a.threads,
                    render=not a.no_render, vector_steps=200 if a.quick else 600, timestep=a.timestep,
                    perception=None if perception.exact else a.perception,

@@ -299,9 +299,9 @@ def test_a_team_run_from_the_command_line_and_its_resume(tmp_path, capsys):
     md = (out / "summary.md").read_text()
     assert "## Teams" in md
     header = (out / "summary.csv").read_text().splitlines()[0].split(",")
-    assert header[-10:] == ["team", "team_trials", "team_successes", "team_success_rate", "team_success_ci_low",
-                            "team_success_ci_high", "collision_team_rate", "collision_team_ci_low",
-                            "collision_team_ci_high", "mean_team_crossings"]
+    assert header[-10:] == ["team", "team_trials", "team_successes", "team_success_rate",
+                            "team_success_ci_low", "team_success_ci_high", "collision_team_rate",
+                            "collision_team_ci_low", "collision_team_ci_high", "mean_team_crossings"]
     row = dict(zip(header, (out / "summary.csv").read_text().splitlines()[1].split(","), strict=True))
     won = sum(r["team_success"] for r in records if r["robot_index"] == 0)
     assert int(row["team_successes"]) == won and int(row["team_trials"]) == 2
@@ -333,3 +333,20 @@ def test_ovruf_run_takes_team(tmp_path):
     assert [r["robot_index"] for r in results.records] == [0, 1]
     with pytest.raises(ovruf.UserError, match="^team: must be 1 to 6"):
         ovruf.run("orca", seeds=[3], team=9)
+
+
+def test_the_bench_measures_a_team_per_robot_trial():
+    import importlib.util
+    import sys
+
+    from conftest import REPO
+
+    sys.path.insert(0, str(REPO / "runners"))  # bench.py imports its sibling bench modules
+    spec = importlib.util.spec_from_file_location("bench_for_teams", REPO / "runners" / "bench.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = mod.team_cost(1, methods=("ruf",), team=2, repeats=1, threads=1)
+    assert out["trials"] == 1
+    assert sum(out["outcomes_one"].values()) == 1 and sum(out["outcomes_team"].values()) == 2
+    assert out["cpu_ms_per_robot_trial_one"] > 0 and out["cpu_ms_per_robot_trial_team"] > 0
+    assert math.isclose(out["ratio"], out["cpu_ms_per_robot_trial_team"] / out["cpu_ms_per_robot_trial_one"])
