@@ -55,7 +55,7 @@ class TeamState(TrialState):
     whose H, theta, ... are robot 0's, with team_H (m, N, 2) and team_V (m, N, 2), every robot's
     position and velocity, so that a reacting opponent can pick among them."""
 
-    __slots__ = ("team_H", "team_V", "touched_team", "robots")
+    __slots__ = ("team_H", "team_V", "touched_team", "robots", "go", "running")
 
 
 class RobotRows(TrialState):
@@ -200,6 +200,11 @@ class TeamTask(Task):
         robots.touched_team = ctx.touched_team[sel].reshape(-1)
         robots.teammate = np.broadcast_to(self._teammate, (m * n, kk))
         state.robots = robots
+        # the robots still running (positions into robots' rows) and their rows, taken once for the
+        # navigation and the outcome rules
+        go = np.flatnonzero((self.code[sel] == 0).reshape(-1))
+        state.go = go
+        state.running = robots if len(go) == m * n else _take(robots, go)
         return state
 
     def _log_power(self, ctx) -> None:
@@ -212,19 +217,18 @@ class TeamTask(Task):
     def act(self, ctx, state: TeamState) -> None:
         log, r, sel = ctx.log, ctx.row, ctx.sel
         rs = state.robots
-        running = (self.code[sel] == 0).reshape(-1)
         m = len(rs.ids)
         F = np.empty((m, 2))
         v_des = np.empty(m)
         case = np.zeros(m, dtype=np.int8)
         obstacle = np.full(m, -1, dtype=np.int8)
-        go = np.flatnonzero(running)
+        go = state.go
         if len(go):
-            sub = rs if len(go) == m else _take(rs, go)
+            sub = state.running
             F[go], v_des[go], case[go], obstacle[go] = self.navigation.command(sub)
             if not math.isfinite(F[go].sum() + v_des[go].sum()):
                 self._non_finite(sub, F[go], v_des[go])
-        held = np.flatnonzero(~running)
+        held = np.setdiff1d(np.arange(m), go, assume_unique=True) if len(go) < m else go[:0]
         if len(held):
             hold = self.hold[sel].reshape(-1, 3)[held]
             u = np.stack((np.cos(hold[:, 2]), np.sin(hold[:, 2])), axis=-1)
@@ -258,13 +262,10 @@ class TeamTask(Task):
 
     def get_termination(self, state: TeamState) -> np.ndarray | None:
         """Each running robot's outcome; a slot's code (its robot 0's outcome) once all have ended."""
-        rs = state.robots
         sel = state.sel
-        running = (self.code[sel] == 0).reshape(-1)
-        go = np.flatnonzero(running)
-        if len(go) == 0:
+        if len(state.go) == 0:
             return None  # nothing runs: the engine ended these slots already
-        sub = rs if len(go) == len(rs.ids) else _take(rs, go)
+        sub = state.running
         codes = _judge(self.outcomes, sub)
         if codes is None:
             return None
