@@ -226,6 +226,11 @@ class _Columns:
         pairs = [(j, l, sensor(f"{team_prefix(j)}contact_mate{l}"))
                  for j in range(team) for l in range(j + 1, team)]
         self.team_pairs = np.array(pairs, dtype=int).reshape(-1, 3)
+        self.team_columns = np.concatenate([self.team_contact_opp.reshape(-1), self.team_contact_walls,
+                                            self.team_pairs[:, 2]]).astype(int)
+        self.team_incidence = np.zeros((len(pairs), team), dtype=np.int64)
+        for p, (j, l, _) in enumerate(pairs):
+            self.team_incidence[p, [j, l]] = 1
 
 
 def forward_speed(velocity: np.ndarray, yaw: np.ndarray) -> np.ndarray:
@@ -433,19 +438,18 @@ class WorldView:
         return self._qpos[:, self._c.team_wheel_qpos] * self._c.wheel_sign
 
     def _team_touches(self, sd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """From sensordata (m, ..., nsensordata): robot j touched an opponent, a wall, a teammate,
-        at any of the middle axes' records; (m, N) bool each."""
+        """From sensordata (m, nsensordata), or (m, records, nsensordata) reduced over the records:
+        robot j touched an opponent, a wall, a teammate; (m, N) bool each."""
         c = self._c
-        axes = tuple(range(1, sd.ndim - 1))
-        opp = (sd[..., c.team_contact_opp] > 0).any(axis=(*axes, sd.ndim))
-        wall = (sd[..., c.team_contact_walls] > 0).any(axis=axes) if axes else sd[:, c.team_contact_walls] > 0
-        team = np.zeros_like(wall)
-        if len(c.team_pairs):
-            pair = (sd[..., c.team_pairs[:, 2]] > 0)
-            pair = pair.any(axis=axes) if axes else pair  # (m, P)
-            for p, (j, k, _) in enumerate(c.team_pairs):
-                team[:, j] |= pair[:, p]
-                team[:, k] |= pair[:, p]
+        n, k = c.team_contact_opp.shape
+        # every team sensor in one gather, reduced over the records once: (m, N K + N + P)
+        hit = sd[..., c.team_columns] > 0
+        if sd.ndim == 3:
+            hit = hit.any(axis=1)
+        opp = hit[:, :n * k].reshape(len(hit), n, k).any(axis=2)
+        wall = hit[:, n * k:n * k + n]
+        # a pair's touch is both robots': its row of the (P, N) incidence
+        team = (hit[:, n * k + n:].astype(np.int64) @ c.team_incidence) > 0
         return opp, wall, team
 
     def team_contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -55,7 +55,7 @@ class TeamState(TrialState):
     whose H, theta, ... are robot 0's, with team_H (m, N, 2) and team_V (m, N, 2), every robot's
     position and velocity, so that a reacting opponent can pick among them."""
 
-    __slots__ = ("team_H", "team_V", "touched_team", "robots", "go", "running")
+    __slots__ = ("team_H", "team_V", "touched_team", "robots", "go", "held", "running")
 
 
 class RobotRows(TrialState):
@@ -202,8 +202,10 @@ class TeamTask(Task):
         state.robots = robots
         # the robots still running (positions into robots' rows) and their rows, taken once for the
         # navigation and the outcome rules
-        go = np.flatnonzero((self.code[sel] == 0).reshape(-1))
+        live = (self.code[sel] == 0).reshape(-1)
+        go = np.flatnonzero(live)
         state.go = go
+        state.held = go[:0] if len(go) == m * n else np.flatnonzero(~live)
         state.running = robots if len(go) == m * n else _take(robots, go)
         return state
 
@@ -228,7 +230,7 @@ class TeamTask(Task):
             F[go], v_des[go], case[go], obstacle[go] = self.navigation.command(sub)
             if not math.isfinite(F[go].sum() + v_des[go].sum()):
                 self._non_finite(sub, F[go], v_des[go])
-        held = np.setdiff1d(np.arange(m), go, assume_unique=True) if len(go) < m else go[:0]
+        held = state.held
         if len(held):
             hold = self.hold[sel].reshape(-1, 3)[held]
             u = np.stack((np.cos(hold[:, 2]), np.sin(hold[:, 2])), axis=-1)
