@@ -112,7 +112,7 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
 
 
 def sweep(study, out, *, robot=None, opponent_motion=None, opponent_behavior=None, perception=None,
-          timestep=None, resume: bool = False, logs: bool = False, backend: str = "local",
+          timestep=None, team=None, resume: bool = False, logs: bool = False, backend: str = "local",
           address: str | None = None, threads: int | None = None, retries: int | None = None,
           progress: bool = False, plugins: Sequence[str] = ()) -> SweepResults:
     """Run a parameter study, as `ovruf sweep` does, and return its results.
@@ -122,7 +122,8 @@ def sweep(study, out, *, robot=None, opponent_motion=None, opponent_behavior=Non
         out: the directory for sweep.jsonl, run.json, summary.md, summary.csv, heatmap.png and, with a
             [holdout] table, holdout.jsonl and tuned_METHOD.json (required: a sweep always writes).
         robot: a bundled robot's name or an MJCF file; None: the default robot.
-        opponent_motion, opponent_behavior, perception, timestep: win over the study's keys, where given.
+        opponent_motion, opponent_behavior, perception, timestep: win over the study's keys, where given;
+            team too (robots of ours per trial, 1 to 6; the study's `team`, else 1).
         resume: keep out's records and run only the missing trials. logs: keep each trial's log.
         backend, address, threads, retries, progress, plugins: as ovruf.run takes them.
 
@@ -145,7 +146,8 @@ def sweep(study, out, *, robot=None, opponent_motion=None, opponent_behavior=Non
         if study is None:
             raise UserError("study: required: a sweep file (str or Path) or a dict")
         the_sweep, config = load_sweep(study), study
-    the_sweep = with_overrides(the_sweep, opponent_motion, opponent_behavior, timestep, perception=perception)
+    the_sweep = with_overrides(the_sweep, opponent_motion, opponent_behavior, timestep, perception=perception,
+                               team=team)
     return run_sweep(the_sweep, out, write_summary, config=config,
                      robot=None if robot is None else str(robot), resume=resume, logs=logs, backend=backend,
                      address=address, threads=threads, retries=retries, progress=progress,

@@ -350,3 +350,26 @@ def test_the_bench_measures_a_team_per_robot_trial():
     assert sum(out["outcomes_one"].values()) == 1 and sum(out["outcomes_team"].values()) == 2
     assert out["cpu_ms_per_robot_trial_one"] > 0 and out["cpu_ms_per_robot_trial_team"] > 0
     assert math.isclose(out["ratio"], out["cpu_ms_per_robot_trial_team"] / out["cpu_ms_per_robot_trial_one"])
+
+
+def test_a_sweep_runs_teams_and_names_a_bad_team(tmp_path, capsys):
+    from ovruf.cli import main
+
+    study = tmp_path / "s.toml"
+    study.write_text('method = "ruf"\nseeds = {count = 2}\nteam = 2\n[grid]\nR = [0.6, 0.8]\n')
+    out = tmp_path / "sw"
+    argv = ["sweep", "--config", str(study), "--out", str(out), "--threads", "1", "--no-progress"]
+    assert main(argv) == 0, capsys.readouterr().err
+    records = [json.loads(line) for line in (out / "sweep.jsonl").read_text().splitlines()]
+    assert len(records) == 2 * 2 * 2 and {r["team"] for r in records} == {2}
+    assert sorted({(r["method"], r["seed"], r["robot_index"]) for r in records}) == sorted(
+        (m, s, j) for m in {r["method"] for r in records} for s in (0, 1) for j in (0, 1))
+    assert json.loads((out / "run.json").read_text())["team"] == 2
+    capsys.readouterr()
+    assert main(["sweep", "--config", str(study), "--out", str(out), "--threads", "1", "--no-progress",
+                 "--team", "1", "--resume"]) == 2
+    assert "team size differs" in capsys.readouterr().err
+    study.write_text('method = "ruf"\nseeds = {count = 2}\nteam = 8\n[grid]\nR = [0.6, 0.8]\n')
+    assert main(["sweep", "--config", str(study), "--out", str(tmp_path / "bad"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "s.toml: team: must be 1 to 6 robots, got 8" in err[0]

@@ -49,7 +49,7 @@ from ovruf.navigation import METHODS, Method, parse_method
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.opponents.behaviors import check_behavior
 from ovruf.perception.registry import NONE, check_perception
-from ovruf.protocol import DEFAULT_TIMESTEP, check_timestep
+from ovruf.protocol import DEFAULT_TIMESTEP, check_team, check_timestep
 from ovruf.scenes.draw import MOTIONS, check_opponents, protocol_scenario
 from ovruf.scenes.files import load_scenario
 from ovruf.scenes.named import NAMED_SCENARIOS
@@ -62,7 +62,7 @@ from ovruf.util.jsonutil import jsonable
 MAX_CONFIGURATIONS = 10_000
 
 TOP_KEYS = ("method", "seeds", "opponents", "opponent_motion", "opponent_behavior", "perception", "timestep",
-            "scenario", "params", "grid", "random", "holdout")
+            "scenario", "params", "grid", "random", "holdout", "team")
 HOLDOUT_KEYS = ("seeds", "compare", "top")
 RANDOM_KEYS = ("n_samples", "seed")
 DISTRIBUTION_KEYS = ("low", "high", "log")
@@ -112,6 +112,7 @@ class Sweep:
     opponent_behavior: str = DEFAULT_BEHAVIOR  # what the opponents do (ovruf.opponents.behaviors)
     timestep: float = DEFAULT_TIMESTEP  # s, the physics step (control stays at 100 Hz)
     perception: object = NONE  # what the methods see (ovruf.perception.registry.Perception)
+    team: int = 1  # robots of ours per trial (docs/protocol.md, "Teams")
 
     @property
     def seeds(self) -> range:
@@ -131,6 +132,8 @@ class Sweep:
         }
         if not self.perception.exact:  # a sweep without perception keeps the manifest it always had
             manifest["perception"] = self.perception.manifest()
+        if self.team > 1:  # likewise a one-robot sweep
+            manifest["team"] = self.team
         if self.holdout is not None:
             h = self.holdout
             manifest["holdout"] = {"seeds": {"start": h.seed_start, "count": h.seed_count}, "top": h.top,
@@ -148,7 +151,7 @@ class Sweep:
         scenes = {seed: self.scenario if self.scenario is not None
                   else protocol_scenario(seed, n_opponents=self.opponents, motion=self.opponent_motion)
                   for seed in seeds}
-        return [TrialSpec(m, seed, scenes[seed], self.opponent_behavior, self.perception)
+        return [TrialSpec(m, seed, scenes[seed], self.opponent_behavior, self.perception, self.team)
                 for m in methods for seed in seeds]
 
 
@@ -205,6 +208,7 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
     behavior = _file_or_scene(doc, scenario, "opponent_behavior", check_behavior, DEFAULT_BEHAVIOR, where)
     timestep = check_timestep(doc.get("timestep", DEFAULT_TIMESTEP), f"{where}: timestep")
     perception = _file_or_scene(doc, scenario, "perception", check_perception, NONE, where)
+    team = check_team(doc.get("team", 1), f"{where}: team")
 
     fixed = doc.get("params", {})
     if not isinstance(fixed, dict):
@@ -277,7 +281,7 @@ def parse_sweep(doc: dict, where: str = "<sweep>", base_dir: Path | None = None)
                  "hold out")
         holdout = _holdout(doc["holdout"], range(start, start + count), configurations, fail)
     return Sweep(where, name, int(start), int(count), int(opponents), scenario, mode, keys, grid,
-                 tuple(configurations), motion, holdout, jsonable(doc), behavior, timestep, perception)
+                 tuple(configurations), motion, holdout, jsonable(doc), behavior, timestep, perception, team)
 
 
 def _file_or_scene(doc: dict, scenario, key: str, check, default, where: str):

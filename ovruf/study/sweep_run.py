@@ -21,7 +21,9 @@ from ovruf.engine.session import RunSession
 from ovruf.errors import UserError
 from ovruf.opponents.behaviors import check_behavior
 from ovruf.perception.registry import check_perception
-from ovruf.protocol import check_timestep
+from ovruf.protocol import check_team, check_timestep
+from ovruf.scenes.draw import protocol_scenario
+from ovruf.scenes.team import team_of
 from ovruf.sim.robot import load_robot, robot_ref
 from ovruf.study.holdout import (
     annotate,
@@ -65,7 +67,7 @@ class SweepResults(Results):
 
 
 def with_overrides(sweep: Sweep, motion=None, behavior=None, timestep=None,
-                   names: Callable[[str], str] = lambda key: key, perception=None) -> Sweep:
+                   names: Callable[[str], str] = lambda key: key, perception=None, team=None) -> Sweep:
     """The sweep with another opponent motion, behaviour, timestep or perception, where given (not
     None): the command's flags and the API's keywords win over the file's keys. names(key): the flag
     or keyword, for messages."""
@@ -81,7 +83,28 @@ def with_overrides(sweep: Sweep, motion=None, behavior=None, timestep=None,
         sweep = dataclasses.replace(sweep, timestep=check_timestep(timestep, names("timestep")))
     if perception is not None:
         sweep = dataclasses.replace(sweep, perception=check_perception(perception, names("perception")))
+    if team is not None:
+        sweep = dataclasses.replace(sweep, team=check_team(team, names("team")))
     return sweep
+
+
+def check_sweep_team(sweep: Sweep, where: str) -> None:
+    """A team's sweep: the exact state only, a scene's listed robots, and every seed's teammates drawn
+    (held-out seeds too) before anything is written; UserErrors naming `where` (its flag or key)."""
+    if sweep.team == 1:
+        return
+    if not sweep.perception.exact:
+        raise UserError(f"{where}: a team's trials see the exact state; perception with a team of more "
+                        "than one robot is not supported yet")
+    seeds = list(sweep.seeds) + (list(range(sweep.holdout.seed_start, sweep.holdout.seed_start
+                                            + sweep.holdout.seed_count)) if sweep.holdout else [])
+    for seed in seeds:
+        scene = sweep.scenario or protocol_scenario(seed, n_opponents=sweep.opponents,
+                                                     motion=sweep.opponent_motion)
+        try:
+            team_of(seed, sweep.team, scene)
+        except ValueError as exc:
+            raise UserError(f"{where}: {exc}") from None
 
 
 def run_sweep(sweep: Sweep, out, report: Callable, *, config=None, robot=None, resume: bool = False,
@@ -96,6 +119,7 @@ def run_sweep(sweep: Sweep, out, report: Callable, *, config=None, robot=None, r
     trial's log. `flag` prefixes option names in messages ("--": a command's).
     """
     check_options(backend, threads, address, retries, flag)
+    check_sweep_team(sweep, f"{flag}team" if flag else f"{sweep.path}: team")
     try:
         specs = sweep.specs()  # the scenes too, before anything is written
     except ValueError as exc:  # protocol_scenario: opponents that cannot be placed
@@ -114,7 +138,7 @@ def run_sweep(sweep: Sweep, out, report: Callable, *, config=None, robot=None, r
         # A changed sweep file must not mix its records with the old ones.
         session.check(sweep.manifest(robot),
                       fixed={"method": "method", "opponents": "opponent count", "scenario": "scenario",
-                             "robot": "robot", **_fixed(out, sweep, resume)},
+                             "robot": "robot", "team": "team size", **_fixed(out, sweep, resume)},
                       table="configurations", provenance=provenance(command_line, sweep.seeds, len(specs)),
                       method_of=lambda params: (sweep.method, params), behavior=sweep.opponent_behavior,
                       timestep=sweep.timestep, perception=sweep.perception)

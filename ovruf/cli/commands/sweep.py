@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ovruf.cli.common import add_perception_flag, add_timestep_flag, print_sweep
+from ovruf.cli.common import add_perception_flag, add_team_flag, add_timestep_flag, print_sweep
 from ovruf.engine.backends import add_retries_flag
 from ovruf.util.terminal import add_progress_flag
 
@@ -41,6 +41,7 @@ def register(subparsers) -> None:
                    help="what the opponents do: scripted (their paths; default), pursue, orca, or a plugin's "
                    "(see docs/protocol.md); wins over the file's opponent_behavior")
     add_perception_flag(p, "; wins over the file's perception")
+    add_team_flag(p, "; wins over the file's team")
     add_timestep_flag(p, " (wins over the file's timestep)")
     p.add_argument("--logs", action="store_true",
                    help="also keep each trial's log under DIR/logs/ (large for big sweeps)")
@@ -56,7 +57,7 @@ def run(args) -> int:
 
     sweep = with_overrides(load_sweep(args.config), args.opponent_motion, args.opponent_behavior,
                            args.timestep, names=lambda key: "--" + key.replace("_", "-"),
-                           perception=args.perception)
+                           perception=args.perception, team=args.team)
     print_sweep(run_sweep(sweep, args.out, write_summary, config=args.config, robot=args.robot,
                           resume=args.resume, logs=args.logs, backend=args.backend, address=args.address,
                           threads=args.threads, retries=args.retries, progress=not args.no_progress,
