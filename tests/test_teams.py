@@ -373,3 +373,31 @@ def test_a_sweep_runs_teams_and_names_a_bad_team(tmp_path, capsys):
     assert main(["sweep", "--config", str(study), "--out", str(tmp_path / "bad"), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "s.toml: team: must be 1 to 6 robots, got 8" in err[0]
+
+
+def test_a_team_video_draws_every_robot_with_its_trail(tmp_path):
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from ovruf.video import render
+
+    team = run_trials([TrialSpec(Method("orca"), 3, team=3)], threads=1, log_dir=tmp_path / "team")
+    one = run_trials([TrialSpec(Method("orca"), 3)], threads=1, log_dir=tmp_path / "one")
+    longest = max(team, key=lambda r: r["steps"])
+    logs = [render.TrialLog.load(longest["log"])]
+    assert logs[0].team == 3 and logs[0].robot_index == longest["robot_index"]
+    world = render.world_for_logs(logs)
+    assert world.team == 3
+    mate = np.array(render.MATE_TRAIL_RGBA[:3]) * 255
+
+    def mate_pixels(frame):
+        return int((np.abs(frame.astype(float) - mate).max(axis=2) < 12).sum())
+
+    frame = render.poster(logs, tmp_path / "team.png", time=3.0, panel=(320, 256), world=world)
+    alone = render.poster([one[0]["log"]], tmp_path / "one.png", time=3.0, panel=(320, 256))
+    assert mate_pixels(alone) == 0
+    assert mate_pixels(frame) > 50  # two teammates' trails, 3 s of them
+    # a one-robot world cannot replay a team's log
+    from ovruf.errors import UserError
+    with pytest.raises(UserError, match="robot"):
+        render.poster(logs, tmp_path / "x.png", world=build_world())

@@ -479,6 +479,11 @@ class WorldView:
         self._ctrl[:, self._c.team_wheel_ctrl[:, 0]] = left
         self._ctrl[:, self._c.team_wheel_ctrl[:, 1]] = right
 
+    def set_mates_pose(self, ids, start, yaw) -> None:
+        """Teammates 1..N-1 of simulations ids (None: all; sorted ids or a mask) placed: start
+        (m, N - 1, 2), yaw (m, N - 1); qpos only, as set_pose (the replay's pose)."""
+        self._set_mates(self._rows(ids), np.asarray(start, dtype=float), np.asarray(yaw, dtype=float))
+
     def _set_mates(self, sel: np.ndarray, start, yaw) -> None:
         """Teammates 1..N-1 of simulations sel placed: start (m, N - 1, 2), yaw (m, N - 1); qpos only."""
         c = self._c

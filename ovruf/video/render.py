@@ -19,7 +19,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import re  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
+from dataclasses import dataclass, field  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import mujoco  # noqa: E402
@@ -44,6 +44,7 @@ MAX_FRAMES = 36_000
 TRAIL_STEP = 0.04  # m of path between trail vertices: bounds the geom count whatever the duration
 OPP_TRAIL_STEP = 0.1  # m; opponents move straight between turns, a coarser trail is as faithful
 OPP_TRAIL_RGBA = (0.85, 0.2, 0.15, 1.0)
+MATE_TRAIL_RGBA = (0.35, 0.75, 1.0, 1.0)  # a team's other robots: one colour, thinner than the panel's own
 HEADING_LENGTH = 0.4  # m, the arrow of F from the robot's centre (its first 0.1 m under the robot)
 HEADING_RGBA = (1.0, 1.0, 1.0, 1.0)
 
@@ -74,6 +75,7 @@ class _Panel:
     trail_rows: np.ndarray  # log rows where the robot's trail has a vertex
     trail_rgba: np.ndarray  # (len(trail_rows), 4) the case colour at each of them
     opp_samples: list  # per opponent: log rows where its trail has a vertex
+    mate_samples: list = field(default_factory=list)  # per other robot of a team: likewise
     done: bool = False  # its final frame is in the composite and stays there
 
     def case_rgb(self, case: int) -> np.ndarray:
@@ -117,6 +119,14 @@ class ComparisonRenderer:
         samples = [[_trail_vertices(lg.opp_pos[:, j], OPP_TRAIL_STEP) for j in range(lg.opp_pos.shape[1])]
                    for lg in self.logs]
         opp_geoms = max(sum(len(v) + 1 for v in s) for s in samples)
+        team = _team_size(self.logs)
+        if team != world.team:
+            raise UserError(f"render: the world has {world.team} robot(s) of ours, the logs {team} "
+                            f"({self.logs[0].source}); build it with world_for_logs")
+        # a team's other robots, each with a trail of its own (the panel's robot is the log's)
+        mates = [[_trail_vertices(lg.team_pose[:, j, :2], TRAIL_STEP) if j != lg.robot_index else None
+                  for j in range(team)] if lg.team_pose is not None else [] for lg in self.logs]
+        opp_geoms += max(sum(len(v) + 1 for v in s if v is not None) for s in mates)
         draw_ghosts = bool(ghosts) and any(has_ghosts(lg) for lg in self.logs)
         max_geom = model.ngeom + 64 + 2 * RING_SEGMENTS + cap + opp_geoms + 16  # 16: target, arrow
         max_geom += ghost_geoms(self.logs) if draw_ghosts else 0
@@ -137,7 +147,7 @@ class ComparisonRenderer:
         for i, lg in enumerate(self.logs):
             d = mujoco.MjData(model)
             self.panels.append(_Panel(lg, d, world.view(d), i * self.width, trails[i],
-                                      trail_rgba(lg, trails[i]), samples[i]))
+                                      trail_rgba(lg, trails[i]), samples[i], mates[i]))
         self.ghosts = None
         if draw_ghosts:
             self.pose_panel(self.panels[0], 0)  # the heights of the bodies' tops, as the replay poses them
@@ -170,7 +180,12 @@ class ComparisonRenderer:
     def pose_panel(self, p: _Panel, i: int) -> None:
         """Log row i into the panel's MjData, as the trial placed it: qpos, then body poses."""
         lg = p.log
-        p.view.set_pose(None, lg.robot_pose[i, :2], lg.robot_pose[i, 2], lg.opp_pos[i])
+        if lg.team_pose is None:
+            p.view.set_pose(None, lg.robot_pose[i, :2], lg.robot_pose[i, 2], lg.opp_pos[i])
+        else:  # every robot where the trial had it: robot 0, then the teammates
+            pose = lg.team_pose[i]
+            p.view.set_pose(None, pose[0, :2], pose[0, 2], lg.opp_pos[i])
+            p.view.set_mates_pose(None, pose[None, 1:, :2], pose[None, 1:, 2])
         mujoco.mj_forward(self.model, p.data)
 
     def render_frame(self, k: int) -> np.ndarray:
@@ -205,6 +220,13 @@ class ComparisonRenderer:
                 pts = lg.opp_pos[rows[:m], j]
                 ov.polyline(pts, OPP_TRAIL_RGBA, width=0.6 * ov.line_px)
                 ov.line(pts[-1], lg.opp_pos[i, j], OPP_TRAIL_RGBA, width=0.6 * ov.line_px)
+        for j, rows in enumerate(p.mate_samples):
+            if rows is None:
+                continue
+            m = int(np.searchsorted(rows, i, side="right"))
+            pts = lg.team_pose[rows[:m], j, :2]
+            ov.polyline(pts, MATE_TRAIL_RGBA, width=0.8 * ov.line_px)
+            ov.line(pts[-1], lg.team_pose[i, j, :2], MATE_TRAIL_RGBA, width=0.8 * ov.line_px)
         n = int(np.searchsorted(p.trail_rows, i, side="right"))  # row 0 is a vertex: n >= 1
         pts = lg.robot_pose[p.trail_rows[:n], :2]
         ov.polyline(pts, p.trail_rgba[1:n])  # each segment in the case at its end
@@ -313,9 +335,20 @@ def _opponent_count(logs) -> int:
     return counts[0]
 
 
+def _team_size(logs) -> int:
+    """The logs' common team size; UserError if they differ (one world serves every panel)."""
+    sizes = {lg.team for lg in logs}
+    if len(sizes) > 1:
+        raise UserError(f"render: the trials have teams of different sizes ({sorted(sizes)}); "
+                        "replay them separately")
+    return sizes.pop()
+
+
 def world_for_logs(logs, robot=None, left_wheel=None, right_wheel=None, body=None):
-    """The replay world: the robot of the logs (or `robot`) with as many opponents as the logs have."""
+    """The replay world: the robot of the logs (or `robot`) with as many opponents (and robots of
+    ours) as the logs have."""
     k = _opponent_count(logs)
+    team = _team_size(logs)
     if robot is None:
         paths = {lg.meta.get("robot") for lg in logs} - {None, ""}
         if len(paths) > 1:
@@ -323,7 +356,8 @@ def world_for_logs(logs, robot=None, left_wheel=None, right_wheel=None, body=Non
             raise UserError(f"{logs[0].source}: the trials ran different robots ({names}); "
                             "replay them separately, or pass --robot")
         robot = paths.pop() if paths else None
-    return build_world(robot=robot, n_opponents=k, left_wheel=left_wheel, right_wheel=right_wheel, body=body)
+    return build_world(robot=robot, n_opponents=k, left_wheel=left_wheel, right_wheel=right_wheel, body=body,
+                       team=team)
 
 
 def render_comparison(logs, out, fps=30, panel=(480, 384), robot=None, duration=None, crf=23,

@@ -37,6 +37,18 @@ class TrialLog:
     seen_robot_pose: np.ndarray | None = None  # (N, 3)
     seen_opp_pos: np.ndarray | None = None  # (N, K, 2)
     seen_opp_vel: np.ndarray | None = None  # (N, K, 2)
+    # a team's trial: every robot's pose (robot 0 first) over this robot's rows (None in a one-robot log)
+    team_pose: np.ndarray | None = None  # (N, team, 3)
+
+    @property
+    def team(self) -> int:
+        """Robots of ours in the trial (1 for a one-robot log)."""
+        return 1 if self.team_pose is None else int(self.team_pose.shape[1])
+
+    @property
+    def robot_index(self) -> int:
+        """Which of the team this log's robot is (0 for a one-robot log)."""
+        return int(self.meta.get("robot_index", 0))
 
     @property
     def label(self) -> str:
@@ -183,6 +195,7 @@ class TrialLog:
             seen_robot_pose=field("seen_robot_pose", (n, 3)) if "seen_robot_pose" in log else None,
             seen_opp_pos=field("seen_opp_pos", (n, k, 2)) if "seen_opp_pos" in log else None,
             seen_opp_vel=field("seen_opp_vel", (n, k, 2)) if "seen_opp_vel" in log else None,
+            team_pose=field("team_pose", (n, -1, 3)) if "team_pose" in log else None,
         )
 
 

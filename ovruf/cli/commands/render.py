@@ -18,7 +18,7 @@ import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from ovruf.cli.commands.scene_flags import add_scene_flags, scene_plan  # noqa: E402
-from ovruf.cli.common import add_perception_flag, add_timestep_flag  # noqa: E402
+from ovruf.cli.common import add_perception_flag, add_team_flag, add_timestep_flag  # noqa: E402
 from ovruf.errors import UserError, quote  # noqa: E402
 from ovruf.util.terminal import add_progress_flag  # noqa: E402
 
@@ -59,6 +59,8 @@ def register(subparsers) -> None:
                    "stored trials' own")
     add_perception_flag(p, "; the video draws what they saw as ghosts. With --results, the stored "
                         "trials' own")
+    add_team_flag(p, ". The video draws every robot with its trail; each panel follows the robot that "
+                  "ran longest. With --results, the stored trials' own")
     p.add_argument("--no-ghosts", action="store_true",
                    help="draw the truth alone, without the ghosts of what the methods saw under a perception")
     p.add_argument("--left-wheel", default=None, help="the robot's left wheel joint name")
@@ -143,7 +145,10 @@ def _stored(results: str | Path, seed: int, labels: list[str] | None) -> list[tu
         if not log:
             raise UserError(f"{jsonl}: the record of {rec['method']} for seed {seed} has no log "
                             "(run `ovruf trials` with logs kept)")
-        found.setdefault(rec["method"], (str(log_file(rec, results)), rec))
+        # a team's trial: the robot that ran longest, whose log holds every robot to the trial's end
+        old = found.get(rec["method"])
+        if old is None or rec.get("steps", 0) > old[1].get("steps", 0):
+            found[rec["method"]] = (str(log_file(rec, results)), rec)
     if not found:
         raise UserError(f"{jsonl}: no trials with seed {seed}")
     if labels is None:
@@ -169,7 +174,7 @@ def run(args) -> int:
             given = [flag for flag, value in (
                 ("--protocol", args.protocol), ("--scenario", args.scenario), ("--opponents", args.opponents),
                 ("--opponent-motion", args.opponent_motion), ("--opponent-behavior", args.opponent_behavior),
-                ("--timestep", args.timestep), ("--perception", args.perception))
+                ("--timestep", args.timestep), ("--perception", args.perception), ("--team", args.team))
                 if value not in (None, False)]
             if given:
                 raise UserError(f"--results replays stored trials: {', '.join(given)} "
@@ -206,7 +211,8 @@ def _simulate(args, robot, tmp: str, progress: bool) -> list[tuple[str, dict]]:
     # the trials' plan as `ovruf trials` would make it for this one seed: the same scene, behaviour
     # and timestep checks and messages
     the_plan, _ = scene_plan(args, _methods(args), opponent_behavior=args.opponent_behavior,
-                             timestep=args.timestep, perception=_perception(args), **(robot or {}))
+                             timestep=args.timestep, perception=_perception(args), team=args.team,
+                             **(robot or {}))
     specs = the_plan.specs("--opponents")
     with progress_bar(progress, total=len(specs), desc="trials", unit="trial", leave=False) as bar:
         try:
@@ -214,4 +220,14 @@ def _simulate(args, robot, tmp: str, progress: bool) -> list[tuple[str, dict]]:
                                  progress=bar.update)
         except ValueError as exc:
             raise UserError(f"render: {exc}") from None
-    return [(r["log"], r) for r in records]
+    return _longest(records)
+
+
+def _longest(records) -> list[tuple[str, dict]]:
+    """(log, record) per method in order: a team's trial by the robot that ran longest (its log's
+    team_pose holds every robot to the trial's end); a one-robot trial's own."""
+    best: dict = {}
+    for r in records:
+        if r["method"] not in best or r["steps"] > best[r["method"]]["steps"]:
+            best[r["method"]] = r
+    return [(r["log"], r) for r in best.values()]
