@@ -401,3 +401,34 @@ def test_a_team_video_draws_every_robot_with_its_trail(tmp_path):
     from ovruf.errors import UserError
     with pytest.raises(UserError, match="robot"):
         render.poster(logs, tmp_path / "x.png", world=build_world())
+
+
+def test_the_field_plot_of_a_teams_robot_sees_its_teammates(tmp_path, capsys):
+    from ovruf.report.fieldplot import field_grid
+
+    empty = scene_from_json({"name": "empty", "start": [-2.0, 0.0], "target": [2.0, 0.0]}, "e.json")
+    alone = field_grid("ruf", empty, 0.0, spacing=0.25, window=(-1.0, 1.0, -0.5, 0.5))
+    # without obstacles every arrow points at the target (2, 0)
+    d = np.array([2.0, 0.0]) - np.stack([alone.X, alone.Y], axis=-1)
+    straight = d / np.linalg.norm(d, axis=-1, keepdims=True)
+    assert np.allclose(np.stack([alone.U, alone.V], axis=-1), straight, atol=1e-9)
+    # robot 1 of a team going to (-2, 0), a teammate standing at the origin: near it the field turns
+    mates = (np.array([-2.0, 0.0]), np.array([[0.0, 0.0]]), np.zeros((1, 2)))
+    team = field_grid("ruf", empty, 0.0, spacing=0.25, window=(-1.0, 1.0, -0.5, 0.5), mates=mates)
+    assert team.target.tolist() == [-2.0, 0.0] and team.mate_pos.tolist() == [[0.0, 0.0]]
+    near = np.hypot(team.X, team.Y) < 0.8
+    d = np.array([-2.0, 0.0]) - np.stack([team.X, team.Y], axis=-1)
+    toward = d / np.linalg.norm(d, axis=-1, keepdims=True)
+    F = np.stack([team.U, team.V], axis=-1)
+    assert not np.allclose(F[near], toward[near], atol=1e-3)
+    assert np.allclose(F[~near], toward[~near], atol=1e-9)  # beyond R the teammate is not answered
+
+    from ovruf.cli import main
+
+    out = tmp_path / "f.png"
+    assert main(["field", "--protocol", "--seed", "3", "--team", "2", "--robot-index", "1", "--method", "ruf",
+                 "--out", str(out)]) == 0
+    assert out.stat().st_size > 0
+    assert main(["field", "--protocol", "--seed", "3", "--team", "2", "--robot-index", "2",
+                 "--out", str(out)]) == 2
+    assert "--robot-index: must be 0 .. 1" in capsys.readouterr().err

@@ -54,6 +54,10 @@ class FieldGrid:
     # under a perception, the opponents' true positions (K, 2) beside the seen ones (opp_pos); None
     # where the method sees the exact state
     true_pos: np.ndarray | None = None
+    # a team's robot (--team, --robot-index): its teammates at the time, (N - 1, 2) each; obstacles to
+    # the method beside the opponents, drawn in blue. None for one robot
+    mate_pos: np.ndarray | None = None
+    mate_vel: np.ndarray | None = None
 
 
 def check_window(window) -> tuple[float, float, float, float]:
@@ -92,10 +96,13 @@ def _method(method):
         raise UserError(f"--method {method}: {exc}") from None
 
 
-def field_grid(method, scenario, time: float, spacing: float = 0.125, window=None, seen=None) -> FieldGrid:
+def field_grid(method, scenario, time: float, spacing: float = 0.125, window=None, seen=None,
+               mates=None) -> FieldGrid:
     """F and the case of `method` at every grid point, for the scene of `scenario` at `time` seconds;
     seen: the opponents' (positions, velocities) (K, 2) the method sees instead of the truth (a
-    perception's, ovruf.perception.snapshot), or None.
+    perception's, ovruf.perception.snapshot), or None. mates: a team's robot, (its target (2,), its
+    teammates' positions and velocities (N - 1, 2)): the method's obstacles are then the opponents
+    and the teammates (flagged, as in a team's trial), its target that robot's.
 
     One vectorised Navigator step serves the whole grid: each grid point is one "trial" of the batch.
     """
@@ -113,12 +120,18 @@ def field_grid(method, scenario, time: float, spacing: float = 0.125, window=Non
         pos = np.asarray(seen[0], dtype=float).reshape(pos.shape)
         vel = np.asarray(seen[1], dtype=float).reshape(vel.shape)
     K = pos.shape[0]
-    T = np.broadcast_to(np.asarray(scenario.target, dtype=float), (n, 2)).copy()
-    O = np.broadcast_to(pos, (n, K, 2)).copy()
-    Vo = np.broadcast_to(vel, (n, K, 2)).copy()
+    target = np.asarray(scenario.target if mates is None else mates[0], dtype=float)
+    T = np.broadcast_to(target, (n, 2)).copy()
+    every_pos, every_vel, teammate = pos, vel, None
+    if mates is not None:
+        mate_pos, mate_vel = (np.asarray(a, dtype=float).reshape(-1, 2) for a in mates[1:])
+        every_pos, every_vel = np.concatenate([pos, mate_pos]), np.concatenate([vel, mate_vel])
+        teammate = np.broadcast_to(np.arange(len(every_pos)) >= K, (n, len(every_pos)))
+    O = np.broadcast_to(every_pos, (n, len(every_pos), 2)).copy()
+    Vo = np.broadcast_to(every_vel, (n, len(every_pos), 2)).copy()
     nav = Navigator(method, n)
     nav.reset(np.arange(n))
-    out = nav.step(H, np.zeros(n), np.zeros((n, 2)), T, O, Vo, DT_CONTROL)
+    out = nav.step(H, np.zeros(n), np.zeros((n, 2)), T, O, Vo, DT_CONTROL, teammate=teammate)
     F = np.asarray(out.F, dtype=float).reshape(n, 2)
     r, R = method.rings
     return FieldGrid(
@@ -129,7 +142,7 @@ def field_grid(method, scenario, time: float, spacing: float = 0.125, window=Non
         V=F[:, 1].reshape(X.shape),
         case=np.asarray(out.case).reshape(X.shape).astype(int),
         window=window,
-        target=np.asarray(scenario.target, dtype=float),
+        target=target,
         opp_pos=pos,
         opp_vel=vel,
         r=r,
@@ -137,6 +150,8 @@ def field_grid(method, scenario, time: float, spacing: float = 0.125, window=Non
         rings=method.info.rings,
         cases=tuple((c, name, method.info.case_rgb[c]) for c, name in method.info.cases),
         true_pos=true_pos,
+        mate_pos=None if mates is None else every_pos[K:],
+        mate_vel=None if mates is None else every_vel[K:],
     )
 
 
@@ -190,6 +205,12 @@ def draw_field(ax, g: FieldGrid, opponent_radius: float = 0.1):
             # Drawn as 1 s of motion, so its length reads in metres per second.
             ax.annotate("", xy=o + v, xytext=o, zorder=5,
                         arrowprops=dict(arrowstyle="-|>", color="crimson", lw=2.0, shrinkA=0, shrinkB=0))
+    for o, v in zip(() if g.mate_pos is None else g.mate_pos, () if g.mate_vel is None else g.mate_vel,
+                    strict=True):
+        ax.add_patch(Circle(o, opponent_radius, fc="#56b4e9", ec="k", zorder=4))
+        if np.hypot(*v) > 1e-9:
+            ax.annotate("", xy=o + v, xytext=o, zorder=5,
+                        arrowprops=dict(arrowstyle="-|>", color="#0072b2", lw=2.0, shrinkA=0, shrinkB=0))
     for o in () if g.true_pos is None else g.true_pos:
         ax.add_patch(Circle(o, opponent_radius, fill=False, ls=":", lw=1.4, ec="k", zorder=6))
     ax.plot(*g.target, marker="*", ms=16, mfc="gold", mec="k", zorder=5)
@@ -251,10 +272,10 @@ def _radius_label(name: str, grids: list[FieldGrid]) -> str:
 
 
 def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: int = 110, window=None,
-               seen=None, seen_by: str = ""):
+               seen=None, seen_by: str = "", mates=None, robot_index: int | None = None):
     """Write a PNG with one field panel per method, side by side. Returns (FieldGrids, Quivers).
     seen, seen_by: the opponents as a perception shows them (field_grid's), and its words for the
-    title."""
+    title. mates: per method, field_grid's mates (a team's robot robot_index), or None."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -265,7 +286,8 @@ def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: in
                         "give a name ending in one of them")
     if isinstance(methods, str):
         methods = [m for m in methods.split(",") if m]
-    grids = [field_grid(m, scenario, time, spacing=grid, window=window, seen=seen) for m in methods]
+    grids = [field_grid(m, scenario, time, spacing=grid, window=window, seen=seen,
+                        mates=None if mates is None else mates[i]) for i, m in enumerate(methods)]
     if not grids:
         raise UserError("--method: give at least one method")
     x0, x1, y0, y1 = grids[0].window
@@ -279,7 +301,9 @@ def field_plot(methods, scenario, time: float, out, grid: float = 0.125, dpi: in
             ax.set_ylabel("y (m)")
     name = scene_caption(getattr(scenario, "name", None)) or "scenario"
     title = fig.suptitle(f"heading F over the field: {name} at t = {time:g} s (robot at rest at each arrow)"
-                         + (f"; the opponents as {seen_by} shows them" if seen_by else ""))
+                         + (f"; the opponents as {seen_by} shows them" if seen_by else "")
+                         + (f"; robot {robot_index} of a team, its teammates (blue) where its trial had "
+                            "them" if mates is not None else ""))
     handles = legend_handles(grids)
     fit(fig, titles=[title, *(ax.title for ax in axes[0])], legends=[
         lambda ncols: fig.legend(handles=handles, loc="outside lower center", ncols=ncols, fontsize=8,
