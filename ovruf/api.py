@@ -160,7 +160,7 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
               retune: bool = False, resume: bool = False, logs: bool = True, backend: str = "local",
               address: str | None = None, threads: int | None = None, retries: int | None = None,
               progress: bool = False, plugins: Sequence[str] = (),
-              perception_section=PERCEPTION_SECTION) -> ReproduceResults:
+              perception_section=PERCEPTION_SECTION, team=None) -> ReproduceResults:
     """Run the paper's experiment, as `ovruf reproduce` does, and return its results.
 
     Args:
@@ -179,7 +179,8 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
         perception_section: what every method sees when it runs again on the same seeds for the
             summary's perception section (a perception's name or "name:key=value,..." spec, written
             into out/NAME; the default "realistic" in out/realistic); "none" or None leaves it out.
-        resume, logs, backend, address, threads, retries, progress, plugins: as ovruf.run takes them.
+        resume, logs, backend, address, threads, retries, progress, plugins: as ovruf.run takes them;
+            team too (every run of the experiment with teams of that size; no perception section then).
 
     Returns:
         ReproduceResults: the main run's records as Results (.summary(), .paired_tests()), with .runs
@@ -198,7 +199,7 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
     if seed < 0:
         raise UserError(f"seed: must be >= 0, got {quote(seed)}")
     base = plan(reproduce_methods(), range(seed, seed + trials), robot=robot, left_wheel=left_wheel,
-                right_wheel=right_wheel, body=body, timestep=timestep, perception=perception)
+                right_wheel=right_wheel, body=body, timestep=timestep, perception=perception, team=team)
     return run_reproduce(base, out, opponent_motion=opponent_motion, opponent_behavior=opponent_behavior,
                          reactive_trials=reactive_trials, retune=retune,
                          perception_section=perception_section, resume=resume, logs=logs,

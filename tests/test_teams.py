@@ -432,3 +432,18 @@ def test_the_field_plot_of_a_teams_robot_sees_its_teammates(tmp_path, capsys):
     assert main(["field", "--protocol", "--seed", "3", "--team", "2", "--robot-index", "2",
                  "--out", str(out)]) == 2
     assert "--robot-index: must be 0 .. 1" in capsys.readouterr().err
+
+
+def test_reproduce_runs_teams_without_a_perception_section(tmp_path, capsys):
+    from ovruf.cli import main
+
+    out = tmp_path / "rep"
+    assert main(["reproduce", "--trials", "1", "--seed", "4", "--team", "2", "--opponent-motion", "aimed",
+                 "--reactive-trials", "0", "--out", str(out), "--no-progress", "--threads", "1",
+                 "--no-logs"]) == 0, capsys.readouterr().err
+    records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
+    methods = {r["method"] for r in records}
+    assert len(records) == 2 * len(methods) and {r["robot_index"] for r in records} == {0, 1}
+    assert "## Teams" in (out / "summary.md").read_text()
+    assert not (out / "realistic").exists()
+    assert json.loads((out / "run.json").read_text())["team"] == 2

@@ -128,7 +128,8 @@ def reproduce(base: Plan, out, *, opponent_motion: str = "both", opponent_behavi
         raise UserError(f"{flag}opponent{'-' if flag else '_'}motion: expected aimed, random or both, "
                         f"got {opponent_motion!r}")
     behavior, reactive = behaviors(opponent_behavior, reactive_trials, flag)
-    seen = section_perception(perception_section, base, flag)
+    # a team's trials see the exact state only (docs/protocol.md, "Teams"): no perception section
+    seen = section_perception(perception_section, base, flag) if base.team == 1 else None
     out = Path(out)
     retuned_study = None
     if retune:
@@ -227,7 +228,8 @@ def _retune(base: Plan, out: Path, on_sweep, flag: str, options: dict) -> SweepR
                         "or name the wheels in the robot's file")
     committed = load_tuned()
     sweep = parse_sweep(committed.document["study"], f"{committed.path}: study")
-    sweep = with_overrides(sweep, timestep=base.timestep)  # the study at the run's own step
+    # the study at the run's own step, and with its team: the weights tuned for the robots that run
+    sweep = with_overrides(sweep, timestep=base.timestep, team=base.team if base.team > 1 else None)
     where = out / "retune"
     keep = ("resume", "backend", "address", "threads", "retries", "progress", "force_progress",
             "command_line")

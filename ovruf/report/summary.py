@@ -68,7 +68,8 @@ def fixed_scenes(records: Sequence[dict]) -> dict[str, str]:
     seeded = set()  # under a perception each seed draws what the method sees: its trials are no copies
     for r in records:
         scenes.setdefault(r["method"], set()).add(r.get("scenario"))
-        counts[r["method"]] = counts.get(r["method"], 0) + 1
+        # a team's trial is one trial, whatever its records (one per robot)
+        counts[r["method"]] = counts.get(r["method"], 0) + (r.get("robot_index", 0) == 0)
         if r.get("perception") not in (None, "none"):
             seeded.add(r["method"])
     # records without a scene name (written by hand, or by other tools) are taken as seeded
@@ -139,6 +140,11 @@ def _team_table(rows: Sequence[dict]) -> list[str]:
     rows = [r for r in rows if "team_success_rate" in r]
     if not rows:
         return []
+
+    def ci(r, key):  # a fixed scene's rows have no intervals (write_report clears them)
+        low, high = r[f"{key}_ci_low"], r[f"{key}_ci_high"]
+        return "" if low is None or high is None else interval(low, high)
+
     lines = ["", "## Teams", "",
              "One record per robot. Robot success and collision_team (a contact between two robots of "
              "the team) are over robots; team success over trials, a trial succeeding when every robot "
@@ -150,12 +156,10 @@ def _team_table(rows: Sequence[dict]) -> list[str]:
     for r in rows:
         lines.append(
             f"| {cell(r['method'])} | {r['team']} | {r['trials']} "
-            f"| {percent(r['success_rate'])} {interval(r['success_ci_low'], r['success_ci_high'])} "
+            f"| {percent(r['success_rate'])} {ci(r, 'success')} "
             f"| {r['team_trials']} "
-            f"| {percent(r['team_success_rate'])} "
-            f"{interval(r['team_success_ci_low'], r['team_success_ci_high'])} "
-            f"| {percent(r['collision_team_rate'])} "
-            f"{interval(r['collision_team_ci_low'], r['collision_team_ci_high'])} "
+            f"| {percent(r['team_success_rate'])} {ci(r, 'team_success')} "
+            f"| {percent(r['collision_team_rate'])} {ci(r, 'collision_team')} "
             f"| {r['mean_team_crossings']:.2f} |")
     return lines
 
