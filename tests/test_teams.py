@@ -447,3 +447,33 @@ def test_reproduce_runs_teams_without_a_perception_section(tmp_path, capsys):
     assert "## Teams" in (out / "summary.md").read_text()
     assert not (out / "realistic").exists()
     assert json.loads((out / "run.json").read_text())["team"] == 2
+
+
+def test_orca_opponents_avoid_every_robot_of_the_team():
+    from ovruf.opponents import orca as orca_opponents
+
+    seen = []
+    real = orca_opponents.OrcaOpponents.command
+
+    def command(self, state):
+        out = real(self, state)
+        if not seen:
+            sim = self.sims[int(state.ids[0])]
+            k = self.k
+            at = [sim.get_agent_position(k + j) for j in range(3)]
+            seen.append((sim.get_num_agents(), [(a.x, a.y) for a in at],
+                         np.array(state.team_H[0])))
+        return out
+
+    orca_opponents.OrcaOpponents.command = command
+    try:
+        records = run_trials([TrialSpec(Method("ruf"), 2, opponent_behavior="orca", team=3)], threads=1)
+    finally:
+        orca_opponents.OrcaOpponents.command = real
+    assert len(records) == 3 and {r["opponent_behavior"] for r in records} == {"orca"}
+    agents, robots, team_H = seen[0]
+    assert agents == 3 + 3  # three opponents, three robots
+    S, _ = team_of(2, 3, protocol_scenario(2))
+    assert np.allclose(team_H, S, atol=1e-9)  # the first step: every robot at its start
+    # pyrvo moved its robot agents by one step; they were set where the robots are
+    assert all(np.hypot(*(np.array(p) - s)) < 0.01 for p, s in zip(robots, S, strict=True))

@@ -5,9 +5,9 @@ Each opponent walks through goals drawn uniformly in the area the protocol's opp
 it draws the next. It avoids the other opponents and the robot through pyrvo: one simulator per trial,
 the robot an agent whose position and velocity are set from MuJoCo every control step and whose
 answer is never read (ORCA does not steer it, so it takes no share of the avoidance in fact, though
-ORCA assumes it does). The draws come from the trial's PCG64([seed, 1]): per opponent in index order
-x, y, speed at the start, and again for each opponent that reaches its goal, at that control step
-and in index order.
+ORCA assumes it does); in a team's trial every robot of the team is such an agent. The draws
+come from the trial's PCG64([seed, 1]): per opponent in index order x, y, speed at the start, and
+again for each opponent that reaches its goal, at that control step and in index order.
 
 As for `pursue`, an opponent's own position is its servo setpoint, integrated at the commanded
 velocity; a setpoint about to leave the box the scripted paths keep to loses its outward component
@@ -98,11 +98,16 @@ class OrcaOpponents:
                 self.goal[s, i], self.pref_speed[s, i] = draw_goal(rng, p)
             sim = pyrvo.RVOSimulator()
             sim.set_time_step(self.dt)
+            # a team's trial (ovruf.trial.team): every robot an agent, k, k + 1, ...; one robot: agent k
+            team = scene.parts.get("team")
+            robots = [scene.S] if team is None else list(team[0])
+            neighbours = k + len(robots) - 1
             for i in range(k):
-                sim.add_agent(tuple(start[j, i].tolist()), p.neighbor_dist, k, p.time_horizon, p.time_horizon,
-                              p.radius, p.max_speed, (0.0, 0.0))
-            sim.add_agent(tuple(map(float, scene.S)), p.neighbor_dist, k, p.time_horizon, p.time_horizon,
-                          p.radius, V_MAX, (0.0, 0.0))  # the robot: agent k
+                sim.add_agent(tuple(start[j, i].tolist()), p.neighbor_dist, neighbours, p.time_horizon,
+                              p.time_horizon, p.radius, p.max_speed, (0.0, 0.0))
+            for at in robots:
+                sim.add_agent(tuple(map(float, at)), p.neighbor_dist, neighbours, p.time_horizon,
+                              p.time_horizon, p.radius, V_MAX, (0.0, 0.0))
             self.sims[s] = sim
         self.setpoint[slots] = start
         self.velocity[slots] = 0.0
@@ -133,16 +138,21 @@ class OrcaOpponents:
         pref = gap * (self.pref_speed[sel] / np.maximum(dist, 1e-9))[..., None]
         vel = np.empty_like(pos)
         P, Q, V = pos.tolist(), pref.tolist(), self.velocity[sel].tolist()
-        H, Vr = state.H.tolist(), state.Vr.tolist()
+        team = getattr(state, "team_H", None)  # a team's trial: every robot, (m, N, 2)
+        if team is None:
+            H, Vr = state.H[:, None].tolist(), state.Vr[:, None].tolist()
+        else:
+            H, Vr = team.tolist(), state.team_V.tolist()
         for row, s in enumerate(state.ids.tolist()):
             sim = self.sims[s]
             for i in range(k):
                 sim.set_agent_position(i, P[row][i])
                 sim.set_agent_velocity(i, V[row][i])
                 sim.set_agent_pref_velocity(i, Q[row][i])
-            sim.set_agent_position(k, H[row])
-            sim.set_agent_velocity(k, Vr[row])
-            sim.set_agent_pref_velocity(k, Vr[row])
+            for j, (h, vr) in enumerate(zip(H[row], Vr[row], strict=True)):  # the robots: not steered
+                sim.set_agent_position(k + j, h)
+                sim.set_agent_velocity(k + j, vr)
+                sim.set_agent_pref_velocity(k + j, vr)
             sim.do_step()
             for i in range(k):
                 v = sim.get_agent_velocity(i)
