@@ -58,7 +58,7 @@ def _check_common(out, resume, logs, progress, backend, address, plugins, out_re
 
 def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, opponent_behavior="scripted", *,
         opponent_motion=None, perception=None, timestep=None, left_wheel=None, right_wheel=None, body=None,
-        out=None, resume: bool = False, logs: bool = True, plot_seeds=None,
+        team=None, out=None, resume: bool = False, logs: bool = True, plot_seeds=None,
         backend: str = "local", address: str | None = None, threads: int | None = None,
         retries: int | None = None, progress: bool = False, plugins: Sequence[str] = (),
         gallery: int = GALLERY) -> Results:
@@ -79,6 +79,8 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
             registered perception, "NAME:key=value,..." or a Perception; None (the default): a fixed
             scenario's own, else none.
         timestep: the physics step in seconds (default 0.002); it must divide the 10 ms control period.
+        team: robots of ours per trial, 1 to 6 (docs/protocol.md, "Teams"): a record per robot; None
+            (the default): a scenario's listed robots, else 1.
         out: a directory for trials.jsonl, run.json, logs (unless logs=False) and the report; None
             (the default) writes nothing. resume: keep out's records and run only the missing trials.
         plot_seeds: the seeds out/trajectories.png shows, each one of `seeds` ("0,5,17", "10-14",
@@ -106,7 +108,7 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
                     opponent_behavior=None if fixed and opponent_behavior == DEFAULT_BEHAVIOR
                     else opponent_behavior,
                     opponent_motion=opponent_motion, timestep=timestep, left_wheel=left_wheel,
-                    right_wheel=right_wheel, body=body, perception=perception)
+                    right_wheel=right_wheel, body=body, perception=perception, team=team)
     if plot_seeds is not None and out is None:
         raise UserError("plot_seeds: only meaningful with out=DIR (the plots are written there)")
     shown = check_plot_seeds(plot_seeds, the_plan.seeds, "plot_seeds", logs=logs)
@@ -118,7 +120,7 @@ def run(methods, seeds=range(100), robot=None, scenario=None, opponents=3, oppon
 
 
 def sweep(study, out, *, robot=None, opponent_motion=None, opponent_behavior=None, perception=None,
-          timestep=None, resume: bool = False, logs: bool = False, backend: str = "local",
+          timestep=None, team=None, resume: bool = False, logs: bool = False, backend: str = "local",
           address: str | None = None, threads: int | None = None, retries: int | None = None,
           progress: bool = False, plugins: Sequence[str] = ()) -> SweepResults:
     """Run a parameter study, as `ovruf sweep` does, and return its results.
@@ -128,7 +130,8 @@ def sweep(study, out, *, robot=None, opponent_motion=None, opponent_behavior=Non
         out: the directory for sweep.jsonl, run.json, summary.md, summary.csv, heatmap.png and, with a
             [holdout] table, holdout.jsonl and tuned_METHOD.json (required: a sweep always writes).
         robot: a bundled robot's name or an MJCF file; None: the default robot.
-        opponent_motion, opponent_behavior, perception, timestep: win over the study's keys, where given.
+        opponent_motion, opponent_behavior, perception, timestep: win over the study's keys, where given;
+            team too (robots of ours per trial, 1 to 6; the study's `team`, else 1).
         resume: keep out's records and run only the missing trials. logs: keep each trial's log.
         backend, address, threads, retries, progress, plugins: as ovruf.run takes them.
 
@@ -151,7 +154,8 @@ def sweep(study, out, *, robot=None, opponent_motion=None, opponent_behavior=Non
         if study is None:
             raise UserError("study: required: a sweep file (str or Path) or a dict")
         the_sweep, config = load_sweep(study), study
-    the_sweep = with_overrides(the_sweep, opponent_motion, opponent_behavior, timestep, perception=perception)
+    the_sweep = with_overrides(the_sweep, opponent_motion, opponent_behavior, timestep, perception=perception,
+                               team=team)
     return run_sweep(the_sweep, out, write_summary, config=config,
                      robot=None if robot is None else str(robot), resume=resume, logs=logs, backend=backend,
                      address=address, threads=threads, retries=retries, progress=progress,
@@ -165,7 +169,7 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
               backend: str = "local",
               address: str | None = None, threads: int | None = None, retries: int | None = None,
               progress: bool = False, plugins: Sequence[str] = (),
-              perception_section=PERCEPTION_SECTION, gallery: int = GALLERY) -> ReproduceResults:
+              perception_section=PERCEPTION_SECTION, gallery: int = GALLERY, team=None) -> ReproduceResults:
     """Run the paper's experiment, as `ovruf reproduce` does, and return its results.
 
     Args:
@@ -185,7 +189,8 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
             summary's perception section (a perception's name or "name:key=value,..." spec, written
             into out/NAME; the default "realistic" in out/realistic); "none" or None leaves it out.
         plot_seeds: the seeds of the trajectories plots (DIR and DIR/random), as ovruf.run takes them.
-        resume, logs, backend, address, threads, retries, progress, plugins: as ovruf.run takes them.
+        resume, logs, backend, address, threads, retries, progress, plugins: as ovruf.run takes them;
+            team too (every run of the experiment with teams of that size; no perception section then).
         gallery: at most this many clips in out/report.html, as ovruf.run takes it.
 
     Returns:
@@ -205,7 +210,7 @@ def reproduce(out, *, trials: int = DEFAULT_TRIALS, seed: int = 0, robot=None, l
     if seed < 0:
         raise UserError(f"seed: must be >= 0, got {quote(seed)}")
     base = plan(reproduce_methods(), range(seed, seed + trials), robot=robot, left_wheel=left_wheel,
-                right_wheel=right_wheel, body=body, timestep=timestep, perception=perception)
+                right_wheel=right_wheel, body=body, timestep=timestep, perception=perception, team=team)
     return run_reproduce(base, out, opponent_motion=opponent_motion, opponent_behavior=opponent_behavior,
                          reactive_trials=reactive_trials, retune=retune,
                          perception_section=perception_section, gallery=gallery, plot_seeds=plot_seeds,

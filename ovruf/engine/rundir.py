@@ -26,7 +26,7 @@ from ovruf.protocol import DEFAULT_TIMESTEP
 from ovruf.sim.control import ControllerParams
 from ovruf.sim.robot import resolve_robot
 from ovruf.sim.robot_files import robot_digest
-from ovruf.trial.outcomes import OUTCOMES
+from ovruf.trial.outcomes import OUTCOMES, known
 from ovruf.util.atomic import write_text
 from ovruf.util.files import read_json
 from ovruf.util.jsonutil import jsonable
@@ -155,7 +155,7 @@ def _record_problem(rec) -> str | None:
     seed = rec["seed"]
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         return f"seed: expected an integer >= 0, got {json.dumps(seed)}"
-    if not isinstance(rec["outcome"], str) or rec["outcome"] not in OUTCOMES:
+    if not isinstance(rec["outcome"], str) or not known(rec["outcome"]):
         return f"outcome: expected one of {', '.join(OUTCOMES)}, got {json.dumps(rec['outcome'])}"
     problems = ([_number_problem(k, rec.get(k), low=0.0) for k in _NONNEGATIVE]
                 + [_number_problem(k, rec.get(k), 0.0, 1.0) for k in _SHARES]
@@ -195,7 +195,7 @@ def read_records(path: str | Path, repair: bool = True) -> list[dict]:
     with open(path, "rb") as fh:
         lines = fh.readlines()
     records, good_end = [], 0
-    seen: dict[tuple, int] = {}  # (method, seed) -> its line
+    seen: dict[tuple, int] = {}  # (method, seed, robot index or None) -> its line
     for number, line in enumerate(lines, 1):
         if not line.endswith(b"\n"):  # only the last line can lack one
             break  # the write was cut, even if what got out happens to parse: run that trial again
@@ -206,7 +206,7 @@ def read_records(path: str | Path, repair: bool = True) -> list[dict]:
         problem = _record_problem(rec)
         if problem:
             raise UserError(f"{path}: line {number}: {problem}; fix or remove the line")
-        key = (rec["method"], rec["seed"])
+        key = (rec["method"], rec["seed"], rec.get("robot_index"))  # a team's trial: a record per robot
         if key in seen:
             raise UserError(f"{path}: line {number}: method {rec['method']!r}, seed {rec['seed']} again "
                             f"(first on line {seen[key]}); remove one of the two lines")
