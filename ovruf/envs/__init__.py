@@ -18,7 +18,7 @@ except ImportError:  # pragma: no cover - the extra is installed in every test e
     raise ImportError('ovruf.envs needs gymnasium: pip install "ovruf[gym]"') from None
 
 from ovruf.envs.config import EnvConfig, PolicyDriver, RewardParams  # noqa: E402
-from ovruf.envs.navigate import NavigateEnv  # noqa: E402
+from ovruf.envs.navigate import CONTROL_STEPS, NavigateEnv, max_episode_steps  # noqa: E402
 from ovruf.envs.policy import MethodPolicy  # noqa: E402
 from ovruf.envs.vector import NavigateVectorEnv  # noqa: E402
 
@@ -29,9 +29,12 @@ if ENV_ID not in gymnasium.registry:
         id=ENV_ID,
         entry_point="ovruf.envs.navigate:make_env",  # NavigateEnv, or for "human" in a window
         vector_entry_point="ovruf.envs.vector:NavigateVectorEnv",
-        # the env ends its own episodes at the protocol's 20 s (truncated): no TimeLimit wrapper
-        max_episode_steps=None,
+        # the protocol's 20 s in control steps, at which the env ends its own episodes (truncated);
+        # with action_repeat=k it ends them by env step ceil(2000 / k) (max_episode_steps(k)), so that
+        # make's TimeLimit(2000) never cuts one short, and make_vec hands 2000 to NavigateVectorEnv,
+        # which takes any count at or above its own
+        max_episode_steps=CONTROL_STEPS,
     )
 
 __all__ = ["ENV_ID", "EnvConfig", "MethodPolicy", "NavigateEnv", "NavigateVectorEnv", "PolicyDriver",
-           "RewardParams"]
+           "RewardParams", "max_episode_steps"]

@@ -25,6 +25,7 @@ from ovruf.sim.control import ControllerParams
 
 ACTION_TYPES = ("heading", "torque")
 OBSERVATION_TYPES = ("box", "dict")
+MAX_ACTION_REPEAT = 2000  # a whole 20 s episode in one env step
 
 
 def _finite(name: str, value) -> float:
@@ -142,6 +143,15 @@ class EnvConfig:
         perception: What the observation and a reference method see, a Perception or its text as
             `ovruf trials --perception` takes it ("none", "friendly", "realistic",
             "realistic:delay=0.08", a registered one; None: a fixed scenario's own, else "none").
+        action_repeat: The control period in control steps: one env step holds its action for this
+            many 10 ms control steps (default 1). A heading action holds its heading in the field's
+            frame, a torque action its torques; the rewards of the steps held add up.
+        normalize_actions: Heading actions in [-1, 1] x [-1, 1], mapped onto [-pi, pi] and the
+            speed share [0, 1] (default False: radians and the share as they are). Torque actions
+            are in [-1, 1] either way.
+        episode_statistics: `info["episode"] = {"r", "l", "t"}` on the step that ends an episode,
+            as Gymnasium's RecordEpisodeStatistics writes it (default False, which leaves room for
+            that wrapper: it refuses an info that has the key).
     """
 
     robot: str | Path | None = None
@@ -156,6 +166,9 @@ class EnvConfig:
     label: str = "policy"
     timestep: float | None = None
     perception: object = None
+    action_repeat: int = 1
+    normalize_actions: bool = False
+    episode_statistics: bool = False
 
     def __post_init__(self) -> None:
         if self.robot is not None and not isinstance(self.robot, str | Path):
@@ -206,6 +219,11 @@ class EnvConfig:
         else:
             seen = NONE
         object.__setattr__(self, "perception", seen)
+        object.__setattr__(self, "action_repeat", integer("action_repeat", self.action_repeat, minimum=1,
+                                                          maximum=MAX_ACTION_REPEAT))
+        for name in ("normalize_actions", "episode_statistics"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}: expected True or False, got {quote(getattr(self, name))}")
 
     @classmethod
     def from_kwargs(cls, kwargs: dict) -> EnvConfig:

@@ -15,10 +15,11 @@ import sys
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
+from ovruf.envs.actions import ActionMap, action_space
 from ovruf.envs.config import EnvConfig, resolve_scenario
 from ovruf.envs.core import EnvCore
+from ovruf.envs.episodes import EpisodeStatistics
 from ovruf.envs.observation import as_dict, space
 from ovruf.envs.rendering import render_slots
 from ovruf.envs.seen import pose_info
@@ -28,14 +29,15 @@ from ovruf.video.render import parse_panel
 
 MAX_SEED = 2**63  # records keep a seed as a signed 64-bit integer, as ovruf trials does
 OPTION_KEYS = ("scenario",)
+# an episode's control steps at most: the protocol's 20 s at 100 Hz (ovruf.protocol.TIME_LIMIT), the
+# registered spec's max_episode_steps
+CONTROL_STEPS = 2000
 
 
-def action_space(action_type: str) -> spaces.Box:
-    if action_type == "heading":
-        # [heading relative to the robot's (rad), speed as a share of the top speed 0.7 m/s]
-        low, high = np.array([-math.pi, 0.0], np.float32), np.array([math.pi, 1.0], np.float32)
-        return spaces.Box(low, high, dtype=np.float32)
-    return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)  # [left, right] wheel torque / limit
+def max_episode_steps(action_repeat: int = 1) -> int:
+    """An episode's env steps at most: ceil(2000 / action_repeat). The trial times out on its control
+    step 2000 (20 s), which env step ceil(2000 / k) holds when each holds k control steps."""
+    return -(-CONTROL_STEPS // action_repeat)
 
 
 ACTION_ELEMENTS = {"heading": ("heading", "speed"), "torque": ("left torque", "right torque")}
@@ -112,7 +114,15 @@ class NavigateEnv(gym.Env):
         **kwargs: The fields of `EnvConfig`: robot, n_opponents, opponent_behavior ("scripted",
             "pursue", "orca" or any registered behaviour; None: a fixed scenario's own, else
             "scripted"), scenario, action_type, observation_type, observed_opponents, reward,
-            controller, label, timestep, perception ("none", "friendly", "realistic", ...).
+            controller, label, timestep, perception ("none", "friendly", "realistic", ...),
+            action_repeat (control steps an action is held, default 1), normalize_actions (heading
+            actions in [-1, 1]), episode_statistics (info["episode"] at an episode's end).
+
+    One step is `action_repeat` control steps of 10 ms, so an episode has at most
+    `max_episode_steps(action_repeat)` = ceil(2000 / action_repeat) steps, its 20 s. The registered
+    spec's max_episode_steps is 2000, the count at action_repeat=1: gymnasium.make's TimeLimit(2000)
+    then never ends an episode before the env does; `gym.make(..., action_repeat=k,
+    max_episode_steps=ceil(2000 / k))` makes the spec say the count at k.
 
     Raises:
         ValueError: A bad keyword argument; the message names it.
@@ -124,11 +134,14 @@ class NavigateEnv(gym.Env):
         self.render_size = check_render(render_mode, render_size, self.metadata["render_modes"])
         self.config = EnvConfig.from_kwargs(kwargs)
         self.core = SingleCore(self.config)  # one MjData, its steps compiled
-        self.action_space = action_space(self.config.action_type)
+        self.action_space = action_space(self.config.action_type, self.config.normalize_actions)
         self.observation_space = space(self.config.observation_type, self.config.observed_opponents)
         self.render_mode = render_mode
         self._renderer = None
         self._slot = np.zeros(1, dtype=np.int64)
+        self.actions = self.core.actions = ActionMap(self.config.action_type, self.config.normalize_actions)
+        self._stats = EpisodeStatistics(1) if self.config.episode_statistics else None
+        self.max_episode_steps = max_episode_steps(self.config.action_repeat)
 
     def _obs(self, flat: np.ndarray):
         if self.config.observation_type == "dict":
@@ -159,19 +172,23 @@ class NavigateEnv(gym.Env):
         if fixed is not None:
             fixed = resolve_scenario(fixed, "options['scenario']")
         obs, _ = self.core.reset(self._slot, [scene_seed], [self.core.scene(scene_seed, fixed)])
+        if self._stats is not None:
+            self._stats.start(self._slot)
         return self._obs(obs), step_info(self.core, 0)
 
     def step(self, action):
-        """One 10 ms control step.
+        """One control period: `action_repeat` 10 ms control steps (one by default), fewer if the
+        episode ends within it.
 
         Args:
             action: Shape (2,): a heading relative to the robot's and a speed, or, with
                 action_type="torque", the two wheel torques as shares of the torque limit
-                (docs/envs.md, "Actions").
+                (docs/envs.md, "Actions"); with normalize_actions both heading elements in [-1, 1].
 
         Returns:
             (observation, reward, terminated, truncated, info): terminated on success, collision,
-            wall, diverged or a registered outcome; truncated on timeout, at 20 s.
+            wall, diverged or a registered outcome; truncated on timeout, at 20 s. The reward is the
+            sum of the control steps' rewards.
 
         Raises:
             RuntimeError: Before `reset`, or after the episode has ended.
@@ -187,12 +204,26 @@ class NavigateEnv(gym.Env):
             raise ValueError(f"action: expected shape (2,), got {a.shape}")
         if not (math.isfinite(a[0]) and math.isfinite(a[1])):
             check_finite(a, "action", core)
+        a = self.actions.native(a, core)
+        repeat = self.config.action_repeat
+        if repeat > 1:
+            self.actions.hold(a, core)  # the heading shown as the period starts
         obs, reward, ended = core.step_one(a)
+        for _ in range(repeat - 1):
+            if ended:
+                break
+            obs, more, ended = core.step_one(self.actions.held(a, core))
+            reward += more
         terminated = truncated = False
         if ended:
             truncated = core.ended[0].outcome == "timeout"
             terminated = not truncated
-        return self._obs(obs), reward, terminated, truncated, step_info(core, 0)
+        info = step_info(core, 0)
+        if self._stats is not None:
+            self._stats.add(reward)
+            if ended:
+                info["episode"] = self._stats.episode(0)
+        return self._obs(obs), reward, terminated, truncated, info
 
     def render(self):
         frames = render_slots(self, [0])

@@ -117,5 +117,6 @@ class MethodPolicy:
             raise RuntimeError("MethodPolicy: reset the env before asking for an action")
         if core.policy is not self:
             raise RuntimeError("MethodPolicy: another policy was attached to this env since")
-        action = core.offered.copy()
+        # in the env's own units (normalize_actions: [-1, 1]), which step() maps back onto the offer
+        action = core.actions.offered(core.offered.copy())
         return action[0] if core.single else action

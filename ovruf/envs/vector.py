@@ -19,16 +19,18 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ovruf.envs.actions import ActionMap, action_space
 from ovruf.envs.config import EnvConfig, resolve_scenario
 from ovruf.envs.core import EnvCore
+from ovruf.envs.episodes import EpisodeStatistics
 from ovruf.envs.navigate import (
     MAX_SEED,
-    action_space,
     check_finite,
     check_options,
     check_render,
     check_seed,
 )
+from ovruf.envs.navigate import max_episode_steps as episode_steps
 from ovruf.envs.observation import as_dict, space
 from ovruf.envs.rendering import render_slots
 from ovruf.envs.seen import pose_info
@@ -61,7 +63,13 @@ class NavigateVectorEnv(VectorEnv):
             how an evaluation runs each seed once.
         render_mode: "rgb_array" renders a tuple of one frame per sub-env; or None.
         render_size: (width, height) of a frame in pixels, multiples of 16.
-        **kwargs: `NavigateEnv`'s keyword arguments, for every sub-env.
+        max_episode_steps: What `gymnasium.make_vec` passes on from the registered spec (2000) or
+            from its own keyword: None, or at least the env's own count ceil(2000 / action_repeat),
+            at which every episode has ended (its 20 s); a smaller one is refused, since cutting an
+            episode short would end its trial without an outcome (the single env's TimeLimit does
+            that).
+        **kwargs: `NavigateEnv`'s keyword arguments, for every sub-env (action_repeat,
+            normalize_actions and episode_statistics among them).
 
     Raises:
         ValueError: A bad num_envs, threads or keyword argument; the message names it.
@@ -70,7 +78,7 @@ class NavigateVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"], "render_fps": 100}
 
     def __init__(self, num_envs: int = 1, threads: int | None = None, autoreset_mode="next_step",
-                 render_mode: str | None = None, render_size=(480, 384), **kwargs):
+                 render_mode: str | None = None, render_size=(480, 384), max_episode_steps=None, **kwargs):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise ValueError(f"num_envs: expected an integer >= 1, got {quote(num_envs)}")
         if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
@@ -79,8 +87,17 @@ class NavigateVectorEnv(VectorEnv):
         self.metadata = {**self.metadata, "autoreset_mode": _autoreset_mode(autoreset_mode)}
         self.config = EnvConfig.from_kwargs(kwargs)
         self.num_envs = int(num_envs)
+        limit = episode_steps(self.config.action_repeat)
+        if max_episode_steps is not None and (isinstance(max_episode_steps, bool) or not isinstance(
+                max_episode_steps, int | np.integer) or max_episode_steps < limit):
+            raise ValueError(f"max_episode_steps: expected None or an integer >= {limit} (every episode "
+                             f"ends by its 20 s, step {limit} at action_repeat="
+                             f"{self.config.action_repeat}), got {quote(max_episode_steps)}")
+        self.max_episode_steps = limit
         self.core = EnvCore(self.config, self.num_envs, threads=threads)
-        self.single_action_space = action_space(self.config.action_type)
+        self.actions = self.core.actions = ActionMap(self.config.action_type, self.config.normalize_actions)
+        self._stats = EpisodeStatistics(self.num_envs) if self.config.episode_statistics else None
+        self.single_action_space = action_space(self.config.action_type, self.config.normalize_actions)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.single_observation_space = space(self.config.observation_type, self.config.observed_opponents)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -149,6 +166,8 @@ class NavigateVectorEnv(VectorEnv):
         scenes = [self.core.scene(s, fixed) for s in scene_seeds]
         obs, _ = self.core.reset(slots, scene_seeds, scenes)
         self._autoreset[slots] = False
+        if self._stats is not None:
+            self._stats.start(slots)
         infos = self._infos(np.zeros(n, dtype=bool))
         for key in [k for k in infos if k.startswith("_")]:
             infos[key] &= mask
@@ -158,7 +177,8 @@ class NavigateVectorEnv(VectorEnv):
         return self._obs(obs), infos
 
     def step(self, actions):
-        """One 10 ms control step of every running sub-env.
+        """One control period of every running sub-env: `action_repeat` 10 ms control steps (one
+        by default); a sub-env whose episode ends within it stands still for the rest.
 
         Args:
             actions: Shape (num_envs, 2), one action per sub-env (docs/envs.md, "Actions").
@@ -166,7 +186,7 @@ class NavigateVectorEnv(VectorEnv):
         Returns:
             (observations, rewards, terminations, truncations, infos), each with num_envs rows; the
             record of a sub-env whose episode ended is `infos["record"][i]`, where
-            `infos["_record"][i]` is True.
+            `infos["_record"][i]` is True. A reward is the sum of the period's control steps'.
 
         Raises:
             RuntimeError: Before `reset`.
@@ -185,12 +205,47 @@ class NavigateVectorEnv(VectorEnv):
             slots = np.flatnonzero(self._autoreset)
             seeds = [int(self._rng(i).integers(MAX_SEED)) for i in slots.tolist()]
             restart = (slots, seeds, [core.scene(s) for s in seeds])
-        obs, reward, ended = core.step(a, restart)
+        a = self.actions.native(a, core)
+        repeat = self.config.action_repeat
+        if repeat == 1:
+            obs, reward, ended = core.step(a, restart)
+        else:
+            obs, reward, ended = self._period(a, restart, repeat)
         timeout = np.zeros(self.num_envs, dtype=bool)
         for s in np.flatnonzero(ended).tolist():
             timeout[s] = core.ended[s].outcome == "timeout"
         self._autoreset = ended
-        return self._obs(obs), reward, ended & ~timeout, ended & timeout, self._infos(ended)
+        infos = self._infos(ended)
+        if self._stats is not None:
+            # a restarted sub-env's step is no step of its new episode (RecordEpisodeStatistics' rule)
+            counted = np.ones(self.num_envs, dtype=bool)
+            if restart is not None:
+                counted[restart[0]] = False
+                self._stats.start(restart[0])
+            self._stats.add(reward, counted)
+            if ended.any():
+                infos["episode"], infos["_episode"] = self._stats.episodes(ended), ended.copy()
+        return self._obs(obs), reward, ended & ~timeout, ended & timeout, infos
+
+    def _period(self, a: np.ndarray, restart, repeat: int):
+        """`repeat` control steps holding the actions a (native): the rewards summed, the episodes that
+        ended in any of them. Those that restart do so on the last, so that they stand still until
+        their new episode's first state, which the step returns, as with one control step."""
+        core = self.core
+        self.actions.hold(a, core)
+        total = np.zeros(self.num_envs)
+        ended = np.zeros(self.num_envs, dtype=bool)
+        now = a
+        for j in range(repeat):
+            last = j == repeat - 1
+            obs, reward, done = core.step(now, restart if last else None)
+            total += reward
+            ended |= done
+            if not last:
+                if not (core.running | core.pending).any() and restart is None:
+                    break  # every sub-env has ended: the rest of the period would move nothing
+                now = self.actions.held(a, core)
+        return obs, total, ended
 
     def _infos(self, ended: np.ndarray) -> dict:
         """NavigateEnv's info keys, batched as Gymnasium's vector envs batch them (an array per key and
