@@ -4,8 +4,12 @@ and wrappers, and a short PPO run whose logged episode statistics are checked ag
 own records. Needs the rl extra (pip install torch==2.13.0 && pip install -e ".[rl]"): skipped
 without stable-baselines3; run with `pytest -m rl`."""
 
+import csv
+import importlib.util
 import math
+import re
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,12 +22,17 @@ from stable_baselines3.common.monitor import Monitor  # noqa: E402
 from stable_baselines3.common.utils import check_for_correct_spaces  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv, VecCheckNan, VecEnv, VecMonitor  # noqa: E402
 
+from ovruf.engine.batch import TrialSpec, run_trials  # noqa: E402
+from ovruf.engine.rundir import read_records  # noqa: E402
 from ovruf.envs import NavigateEnv, NavigateVectorEnv  # noqa: E402
-from ovruf.envs.sb3 import NavigateVecEnv, make_vec_env  # noqa: E402
+from ovruf.envs.sb3 import ModelPolicy, NavigateVecEnv, make_vec_env  # noqa: E402
+from ovruf.navigation import parse_method  # noqa: E402
 from ovruf.scenes.draw import protocol_scenario  # noqa: E402
 from ovruf.scenes.model import OpponentPath, Scenario, Segment  # noqa: E402
 
 pytestmark = pytest.mark.rl
+REPO = Path(__file__).resolve().parent.parent
+EXAMPLE = REPO / "examples" / "train_ppo.py"
 
 # a near target beside a standing opponent: episodes of a second or two (success or collision)
 SHORT = Scenario((-2.0, 0.0), (-1.2, 0.3), (OpponentPath((-1.5, -0.4), (Segment(20.0, (0.0, 0.0)),)),),
@@ -35,6 +44,10 @@ def _actions(obs, rng):
     a = rng.uniform([-0.2, -1.0], [0.2, 1.0], (len(obs), 2)).astype(np.float32)
     a[:, 0] += np.arctan2(obs[:, 1], obs[:, 0]) / np.pi
     return a
+
+
+def _without_log(record: dict) -> dict:
+    return {k: v for k, v in record.items() if k != "log"}
 
 
 def _without_wall_time(info: dict) -> dict:
@@ -160,6 +173,24 @@ def test_attributes_methods_and_seeds_as_sb3_asks_for_them():
     venv.close()
 
 
+def test_model_policy_drives_an_env_as_the_model_predicts_and_refuses_other_spaces():
+    from stable_baselines3 import PPO
+
+    model = PPO("MlpPolicy", make_vec_env(2, normalize_actions=True), n_steps=16, batch_size=32,
+                device="cpu", seed=0)
+    env = NavigateEnv(normalize_actions=True, action_repeat=10, label="ppo")
+    policy = ModelPolicy(model, env)
+    obs, _ = env.reset(seed=0)
+    for _ in range(5):
+        action = policy(obs)
+        assert np.array_equal(action, model.predict(obs, deterministic=True)[0])
+        obs, *_ = env.step(action)
+    with pytest.raises(ValueError, match="env: its action space Box"):
+        ModelPolicy(model, NavigateEnv())  # radians, not [-1, 1]
+    with pytest.raises(ValueError, match="env: its observation space"):
+        ModelPolicy(model, NavigateVectorEnv(2, normalize_actions=True, n_opponents=2))
+
+
 class _Capture(KVWriter):
     """The logger's dumps, kept."""
 
@@ -176,6 +207,7 @@ class _Capture(KVWriter):
 # a PPO run of 2048 steps: 10-20 s on 2 cores (torch's import and 10 s of physics), in the slow part
 @pytest.mark.slow
 def test_ppo_runs_2000_steps_on_the_adapter_and_logs_the_envs_own_episodes():
+    import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -189,6 +221,7 @@ def test_ppo_runs_2000_steps_on_the_adapter_and_logs_the_envs_own_episodes():
             return True
 
     k = 10
+    torch.set_num_threads(1)  # a small MLP: the cores are the physics's (4 times faster on 2 busy cores)
     venv = make_vec_env(4, seed=0, action_repeat=k, normalize_actions=True)
     model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, n_epochs=2, seed=0, device="cpu")
     capture = _Capture()
@@ -215,3 +248,60 @@ def test_ppo_runs_2000_steps_on_the_adapter_and_logs_the_envs_own_episodes():
         assert info["episode"]["l"] == math.ceil((record["steps"] - 1) / k) <= 200
     assert last["rollout/ep_len_mean"] == pytest.approx(np.mean([i["episode"]["l"] for i in ended]))
     assert last["rollout/ep_rew_mean"] == pytest.approx(np.mean([i["episode"]["r"] for i in ended]))
+
+
+def _example():
+    spec = importlib.util.spec_from_file_location("train_ppo", EXAMPLE)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+# 1,024 training steps, then 3 held-out seeds for each of three policies: 20-40 s on 2 cores
+@pytest.mark.slow
+def test_the_ppo_example_trains_and_is_judged_beside_the_built_ins_on_held_out_seeds(tmp_path, monkeypatch):
+    from figcheck import catch_saves
+
+    saved = catch_saves(monkeypatch)
+    out = tmp_path / "ppo"
+    argv = ["--timesteps", "1024", "--envs", "4", "--eval-seeds", "3", "--out", str(out)]
+    assert _example().main(argv) == 0
+    records = read_records(out / "trials.jsonl", repair=False)  # checked field by field
+    by = {(r["method"], r["seed"]): r for r in records}
+    assert sorted(by) == sorted((m, s) for m in ("ppo", "ovruf", "ruf") for s in range(3))
+    # the built-ins through the env are ovruf trials' own trials
+    theirs = run_trials([TrialSpec(parse_method(m), s) for m in ("ovruf", "ruf") for s in range(3)])
+    assert [_without_log(by[(r["method"], r["seed"])]) for r in theirs] == [_without_log(r) for r in theirs]
+    assert {by[("ppo", s)]["name"] for s in range(3)} == {"policy"}
+    # the learning curve: every training episode, none on a held-out seed, each within its 20 s
+    with open(out / "learning_curve.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) >= 4  # 256 steps a sub-env, an episode at most 200
+    steps = [int(r["timesteps"]) for r in rows]
+    assert steps == sorted(steps) and steps[-1] <= 1024
+    assert all(1 <= int(r["length"]) <= 200 and int(r["seed"]) >= 3 for r in rows)
+    png = [s for s in saved if s["path"].endswith("learning_curve.png")]
+    assert len(png) == 1 and png[0]["cut"] == []
+    assert (out / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    md = (out / "summary.md").read_text()
+    assert "| ppo |" in md and "| ovruf |" in md and (out / "ppo_model.zip").stat().st_size > 0
+
+
+# one PPO rollout of 2,048 steps and five held-out episodes: 15-30 s on 2 cores
+@pytest.mark.slow
+def test_the_pages_sb3_example_runs(capsys):
+    # docs/learning.md's Stable-Baselines3 example, in a plain fence (the docs' own test runs the
+    # python ones where SB3 may be absent): here, where it is installed
+    text = (REPO / "docs" / "learning.md").read_text(encoding="utf-8")
+    blocks = [code for lang, code in re.findall(r"^```(\w*)\n(.*?)^```", text, re.S | re.M)
+              if lang == "" and "stable_baselines3" in code]
+    assert len(blocks) == 1
+    code = blocks[0].replace("total_timesteps=100_000", "total_timesteps=256")
+    assert code != blocks[0]  # the page's count, cut for the test
+    scope: dict = {"__name__": "__docs__"}
+    exec(compile(code, "learning.md", "exec"), scope)
+    assert scope["model"].num_timesteps == 2048  # one rollout: 16 sub-envs x n_steps 128
+    records = scope["records"]
+    assert sorted(records) == [0, 1, 2, 3, 4] and {r["method"] for r in records.values()} == {"ppo"}
+    wins = sum(r["outcome"] == "success" for r in records.values())
+    assert capsys.readouterr().out.strip() == f"{wins} of 5"

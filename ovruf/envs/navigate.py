@@ -25,13 +25,14 @@ from ovruf.envs.rendering import render_slots
 from ovruf.envs.seen import pose_info
 from ovruf.envs.single import SingleCore
 from ovruf.errors import UserError, quote
+from ovruf.protocol import CONTROL_PERIOD, TIME_LIMIT
 from ovruf.video.render import parse_panel
 
 MAX_SEED = 2**63  # records keep a seed as a signed 64-bit integer, as ovruf trials does
 OPTION_KEYS = ("scenario",)
-# an episode's control steps at most: the protocol's 20 s at 100 Hz (ovruf.protocol.TIME_LIMIT), the
-# registered spec's max_episode_steps
-CONTROL_STEPS = 2000
+# an episode's control steps at most, the registered spec's max_episode_steps: the protocol's 20 s at
+# 100 Hz, 2000
+CONTROL_STEPS = round(TIME_LIMIT / CONTROL_PERIOD)
 
 
 def max_episode_steps(action_repeat: int = 1) -> int:

@@ -227,3 +227,38 @@ def make_vec_env(num_envs: int = 8, seed: int | None = None, threads: int | None
     if seed is not None:
         venv.seed(seed)
     return venv
+
+
+class ModelPolicy:
+    """A trained SB3 model as the policy of an ovruf env, as MethodPolicy is a method's: `policy(obs)`
+    is the model's action for the observations (`model.predict`, deterministic by default), for a
+    single env or a vector env alike. Its episodes' records carry the env's `label`.
+
+    Evaluate it in an env made as the one it learned in (the same action_repeat, normalize_actions,
+    observation and action type): the spaces are checked, the control period cannot be.
+
+    Args:
+        model: A Stable-Baselines3 model (PPO, SAC, ..., or anything with `predict` and the two spaces).
+        env: The ovruf env (NavigateEnv or NavigateVectorEnv, wrapped or not) it will drive.
+        deterministic: The model's most likely action (True), or one sampled.
+
+    Raises:
+        ValueError: The env's observation or action space is not the model's.
+    """
+
+    def __init__(self, model, env, deterministic: bool = True):
+        base = getattr(env, "unwrapped", env)
+        vector = isinstance(base, NavigateVectorEnv)
+        obs_space = base.single_observation_space if vector else base.observation_space
+        act_space = base.single_action_space if vector else base.action_space
+        for name, ours, theirs in (("observation", obs_space, model.observation_space),
+                                   ("action", act_space, model.action_space)):
+            if ours != theirs:
+                raise ValueError(f"env: its {name} space {ours} is not the model's {theirs} (make the env "
+                                 "as the one the model learned in: action_type, normalize_actions, "
+                                 "observation_type, observed_opponents)")
+        self.model, self.env, self.deterministic = model, env, deterministic
+
+    def __call__(self, obs) -> np.ndarray:
+        action, _ = self.model.predict(obs, deterministic=self.deterministic)
+        return action
