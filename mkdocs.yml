@@ -21,6 +21,7 @@ nav:
   - Plugins: plugins.md
   - Python API: api.md
   - Learning: envs.md
+  - Learning at scale: learning.md
   - Cluster: cluster.md
   - Performance: performance.md
   - Files: files.md
