@@ -143,6 +143,35 @@ def test_the_vector_env_with_a_period_is_n_single_envs_autoresets_included():
     assert {r["outcome"] for rs in records for r in rs} - {"success", "collision"} == set()
 
 
+def test_a_period_under_a_perception_holds_the_heading_the_camera_shows():
+    # each control step of the period steers relative to the heading shown then, the camera's (60 Hz
+    # frames, late and noisy: info["seen"]), in the vector env as in the single env
+    kw = dict(perception="realistic")
+    k = 7
+    held, plain, vec = NavigateEnv(action_repeat=k, **kw), NavigateEnv(**kw), NavigateVectorEnv(
+        2, action_repeat=k, **kw)
+    vo, _ = vec.reset(seed=[4, 9])
+    assert np.array_equal(held.reset(seed=4)[0], vo[0])
+    _, shown = plain.reset(seed=4)
+    rng = np.random.default_rng(6)
+    for step in range(60):
+        a = np.stack([rng.uniform([-math.pi, 0.0], [math.pi, 1.0]) for _ in range(2)]).astype(np.float32)
+        vo, vr, vterm, vtrunc, vinfo = vec.step(a)
+        o, r, term, trunc, info = held.step(a[0])
+        assert np.array_equal(o, vo[0]) and (r, term, trunc) == (vr[0], vterm[0], vtrunc[0]), step
+        direction = shown["seen"]["robot_pose"][2] + float(a[0, 0])
+        for j in range(k):
+            e = a[0, 0] if j == 0 else math.remainder(direction - shown["seen"]["robot_pose"][2], 2 * math.pi)
+            p_obs, _, p_term, p_trunc, shown = plain.step(np.array([e, a[0, 1]]))
+            if p_term or p_trunc:
+                break
+        assert np.abs(p_obs - o).max() < 1e-5 and (p_term, p_trunc) == (term, trunc), step
+        if term or trunc:
+            assert info["record"] == vinfo["record"][0]
+            assert info["record"]["steps"] == shown["record"]["steps"]
+            break
+
+
 # --- normalize_actions --------------------------------------------------------------------------
 
 
