@@ -4,7 +4,9 @@
                            gives NavigateVectorEnv, every sub-env in one mujoco.batch.Batch
 
 so that gymnasium.make("ovruf.envs:ovruf/Navigate-v0") works without importing it first. Needs the
-`gym` extra: pip install "ovruf[gym]".
+`gym` extra: pip install "ovruf[gym]". For learning (docs/learning.md): the options action_repeat,
+normalize_actions and episode_statistics, max_episode_steps(action_repeat), and ovruf.envs.sb3 (the
+`rl` extra), the batched env as a Stable-Baselines3 VecEnv.
 """
 
 import os
