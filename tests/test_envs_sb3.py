@@ -160,6 +160,13 @@ def test_attributes_methods_and_seeds_as_sb3_asks_for_them():
     frames = venv.env_method("render", indices=[2])
     assert len(frames) == 1 and frames[0].shape == (128, 160, 3)
     assert np.array_equal(venv.get_images()[2], frames[0])
+    fixed = protocol_scenario(42)  # one fixed scene for every sub-env's next reset
+    venv.set_options({"scenario": fixed})
+    venv.reset()
+    assert [i["scenario"] for i in venv.reset_infos] == ["protocol:42"] * 3
+    venv.set_options([{"scenario": fixed}, {}, {}])
+    with pytest.raises(ValueError, match="set_options: every sub-env of one batch takes the same options"):
+        venv.reset()
     venv.set_attr("label", "mine")
     assert venv.get_attr("label") == ["mine"] * 3
     with pytest.raises(ValueError, match="set_attr: the sub-envs share the vector env's 'label'"):
