@@ -393,22 +393,8 @@ class WorldView:
         last, which the next call records. A simulation whose warning counters rise stops at that
         substep, as rollout does.
         """
-        if not self.batched:
-            raise TypeError("step_watching_contacts needs a mujoco.batch.Batch")
-        m = self.n if ids is None else len(ids)
-        nstep = int(nstep)
-        # one buffer for every call, its first m rows used: rollout writes all of them (a simulation
-        # that stops repeats its last record), and a simulation that raised ends its trial whatever
-        # its rows hold
-        buf = self._rollout_sd
-        if buf is None or buf.shape[1] != nstep:
-            buf = self._rollout_sd = np.empty((self.n, nstep, self.world.model.nsensordata))
-        sd = buf[:m]
-        failed = {}
-        try:
-            self.target.rollout(nstep, record=("sensordata",), ids=ids, out={"sensordata": sd})
-        except mjbatch.SimulationError as e:  # the others stepped, and their records are in sd
-            failed = {int(i): self.target.error(int(i)) for i in e.ids}
+        sd, failed = self._rollout_sensordata(nstep, ids, "step_watching_contacts")
+        m = len(sd)
         if jit.ENABLED:
             opponent = np.empty(m, dtype=bool)
             wall = np.empty(m, dtype=bool)
@@ -459,10 +445,19 @@ class WorldView:
     def step_watching_team_contacts(self, nstep: int, ids=None):
         """step_watching_contacts for a team: (opponent, wall, teammate) touches at any substep,
         (m, N) bool each in the order of ids, and the simulations that raised."""
+        sd, failed = self._rollout_sensordata(nstep, ids, "step_watching_team_contacts")
+        return (*self._team_touches(sd), failed)
+
+    def _rollout_sensordata(self, nstep: int, ids, caller: str):
+        """nstep substeps of the simulations ids (None: all) by Batch.rollout, the sensors recorded at
+        each: (sensordata (m, nstep, nsensordata), {simulation: MuJoCo's message} of those that raised)."""
         if not self.batched:
-            raise TypeError("step_watching_team_contacts needs a mujoco.batch.Batch")
+            raise TypeError(f"{caller} needs a mujoco.batch.Batch")
         m = self.n if ids is None else len(ids)
         nstep = int(nstep)
+        # one buffer for every call, its first m rows used: rollout writes all of them (a simulation
+        # that stops repeats its last record), and a simulation that raised ends its trial whatever
+        # its rows hold
         buf = self._rollout_sd
         if buf is None or buf.shape[1] != nstep:
             buf = self._rollout_sd = np.empty((self.n, nstep, self.world.model.nsensordata))
@@ -470,9 +465,9 @@ class WorldView:
         failed = {}
         try:
             self.target.rollout(nstep, record=("sensordata",), ids=ids, out={"sensordata": sd})
-        except mjbatch.SimulationError as e:
+        except mjbatch.SimulationError as e:  # the others stepped, and their records are in sd
             failed = {int(i): self.target.error(int(i)) for i in e.ids}
-        return (*self._team_touches(sd), failed)
+        return sd, failed
 
     def set_team_wheel_torques(self, left, right) -> None:
         """Every robot's wheel torques, N m, positive driving forward; (n, N) each."""
