@@ -4,7 +4,8 @@
                            gives NavigateVectorEnv, every sub-env in one mujoco.batch.Batch
 
 so that gymnasium.make("ovruf.envs:ovruf/Navigate-v0") works without importing it first. Needs the
-`gym` extra: pip install "ovruf[gym]".
+`gym` extra: pip install "ovruf[gym]". `team_env(team=N)`, a team of N robots as a PettingZoo
+ParallelEnv (ovruf.envs.team), needs the `marl` extra too: pip install "ovruf[marl]".
 """
 
 import os
@@ -33,5 +34,19 @@ if ENV_ID not in gymnasium.registry:
         max_episode_steps=None,
     )
 
+
+def __getattr__(name):
+    # the team env needs pettingzoo (the marl extra), loaded only when asked for
+    if name in ("TeamEnv", "team_env"):
+        try:
+            from ovruf.envs import team
+        except ImportError as exc:
+            if exc.name != "pettingzoo":
+                raise
+            raise ImportError('ovruf.envs.team_env needs pettingzoo: pip install "ovruf[marl]"') from None
+        return getattr(team, name)
+    raise AttributeError(f"module 'ovruf.envs' has no attribute {name!r}")
+
+
 __all__ = ["ENV_ID", "EnvConfig", "MethodPolicy", "NavigateEnv", "NavigateVectorEnv", "PolicyDriver",
-           "RewardParams"]
+           "RewardParams", "TeamEnv", "team_env"]

@@ -302,6 +302,10 @@ class EnvCore:
         """(nsim, 2) float32: the attached policy's action for each slot's current state."""
         return self.reference.offered
 
+    def as_actions(self, offered: np.ndarray):
+        """A MethodPolicy's return for the offer (nsim, 2): a single env's one row, else every row."""
+        return offered[0] if self.single else offered
+
     def attach(self, policy) -> None:
         """policy (a MethodPolicy) drives from now on: episodes that began before it are not its."""
         ref = self.reference

@@ -41,8 +41,8 @@ def _method(value, where: str) -> Method:
 def _core(env):
     core = getattr(getattr(env, "unwrapped", env), "core", None)
     if core is None:
-        raise ValueError(f"env: expected an ovruf env (ovruf/Navigate-v0, single or vector), got "
-                         f"{quote(env)}")
+        raise ValueError(f"env: expected an ovruf env (ovruf/Navigate-v0, single or vector, or a team "
+                         f"env), got {quote(env)}")
     return core
 
 
@@ -117,5 +117,4 @@ class MethodPolicy:
             raise RuntimeError("MethodPolicy: reset the env before asking for an action")
         if core.policy is not self:
             raise RuntimeError("MethodPolicy: another policy was attached to this env since")
-        action = core.offered.copy()
-        return action[0] if core.single else action
+        return core.as_actions(core.offered.copy())
