@@ -39,6 +39,7 @@ from ovruf.envs.task import CommandNavigation, EpisodeScenes
 from ovruf.errors import UserError, quote
 from ovruf.navigation import parse_method
 from ovruf.protocol import MAX_TEAM, V_MAX
+from ovruf.scenes.draw import protocol_scenario
 from ovruf.sim import mjlog
 from ovruf.sim.world import build_world
 from ovruf.trial.team import TeamTask
@@ -172,6 +173,13 @@ class TeamCore:
         task = self.task
         if self.running:
             task.abandon(0)
+        k = self.config.n_opponents
+        if scenario is None:  # the protocol's scene of the seed, as EnvCore.scene draws it
+            scenario = protocol_scenario(seed, k)
+        elif scenario.n_opponents != k:
+            raise ValueError(f"options['scenario']: {scenario.name!r} has {scenario.n_opponents} "
+                             f"opponent(s), the env {k} (make it with n_opponents={scenario.n_opponents} "
+                             "or scenario=...)")
         spec = TrialSpec(self.driver, seed, scenario, self.config.opponent_behavior, self.config.perception,
                          self.n)
         slots = np.arange(1)
