@@ -21,6 +21,7 @@ nav:
   - Plugins: plugins.md
   - Python API: api.md
   - Learning: envs.md
+  - Teams (PettingZoo): team_envs.md
   - Cluster: cluster.md
   - Performance: performance.md
   - Files: files.md

@@ -7,6 +7,8 @@ other.
 """
 
 import math
+import subprocess
+import sys
 import warnings
 
 import numpy as np
@@ -17,8 +19,7 @@ from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.envs import MethodPolicy, team_env
 from ovruf.navigation import parse_method
 from ovruf.protocol import GOAL_TOLERANCE
-
-FIELDS_IGNORED = ()  # every field of a record is compared
+from ovruf.scenes.files import scene_from_json
 
 
 def _run(env, policy, seed):
@@ -171,3 +172,32 @@ def test_bad_arguments_name_themselves():
         env.step({"robot_0": np.array([np.nan, 0.0]), "robot_1": np.zeros(2)})
     with pytest.raises(ValueError, match=r"^name_or_method: a team env's robots run one method"):
         MethodPolicy(["ovruf", "orca"], env)
+
+
+def test_a_scene_that_lists_its_robots_runs_as_trials_run_it():
+    head_on = scene_from_json({"name": "team_head_on", "robots": [
+        {"start": [-1.9, 0.0], "target": [1.9, 0.0]},
+        {"start": [1.9, 0.05], "target": [-1.9, 0.05]}]}, "head_on.json")
+    env = team_env(team=2, scenario=head_on)
+    policy = MethodPolicy("ovruf", env)
+    obs, _ = env.reset(seed=0)
+    # each robot's target 3.8 m straight ahead (the scene's starts face their targets)
+    for agent in obs:
+        assert obs[agent][0] == pytest.approx(3.8, abs=1e-5)
+        assert obs[agent][1] == pytest.approx(0.0, abs=1e-5)
+    while env.agents:
+        obs, *_ = env.step(policy(obs))
+    theirs = run_trials([TrialSpec(parse_method("ovruf"), 0, head_on, team=2)], threads=1)
+    assert [env.records[f"robot_{j}"] for j in range(2)] == theirs
+
+
+def test_ovruf_envs_works_without_pettingzoo_and_says_what_team_env_needs():
+    code = ("import sys; sys.modules['pettingzoo'] = None\n"
+            "import ovruf.envs as E\n"
+            "E.NavigateEnv()\n"
+            "try:\n"
+            "    E.team_env(team=2)\n"
+            "except ImportError as exc:\n"
+            "    print(exc)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == 'ovruf.envs.team_env needs pettingzoo: pip install "ovruf[marl]"'

@@ -35,17 +35,16 @@ if ENV_ID not in gymnasium.registry:
     )
 
 
-def __getattr__(name):
-    # the team env needs pettingzoo (the marl extra), loaded only when asked for
-    if name in ("TeamEnv", "team_env"):
-        try:
-            from ovruf.envs import team
-        except ImportError as exc:
-            if exc.name != "pettingzoo":
-                raise
-            raise ImportError('ovruf.envs.team_env needs pettingzoo: pip install "ovruf[marl]"') from None
-        return getattr(team, name)
-    raise AttributeError(f"module 'ovruf.envs' has no attribute {name!r}")
+try:  # the team env needs pettingzoo, the marl extra: ovruf.envs works without it
+    from ovruf.envs.team import TeamEnv, team_env  # noqa: E402
+except ImportError as exc:
+    if exc.name != "pettingzoo":
+        raise
+    TeamEnv = None
+
+    def team_env(team: int = 3, **kwargs):
+        """The team env needs PettingZoo: pip install "ovruf[marl]"."""
+        raise ImportError('ovruf.envs.team_env needs pettingzoo: pip install "ovruf[marl]"')
 
 
 __all__ = ["ENV_ID", "EnvConfig", "MethodPolicy", "NavigateEnv", "NavigateVectorEnv", "PolicyDriver",
