@@ -5,7 +5,8 @@
 
 so that gymnasium.make("ovruf.envs:ovruf/Navigate-v0") works without importing it first. Needs the
 `gym` extra: pip install "ovruf[gym]". `team_env(team=N)`, a team of N robots as a PettingZoo
-ParallelEnv (ovruf.envs.team), needs the `marl` extra too: pip install "ovruf[marl]".
+ParallelEnv (ovruf.envs.team), needs the `marl` extra too: pip install "ovruf[marl]";
+TeamVectorEnv, many teams in one Batch (ovruf.envs.teamvector), only gymnasium.
 """
 
 import os
@@ -21,6 +22,7 @@ except ImportError:  # pragma: no cover - the extra is installed in every test e
 from ovruf.envs.config import EnvConfig, PolicyDriver, RewardParams  # noqa: E402
 from ovruf.envs.navigate import NavigateEnv  # noqa: E402
 from ovruf.envs.policy import MethodPolicy  # noqa: E402
+from ovruf.envs.teamvector import TeamVectorEnv  # noqa: E402
 from ovruf.envs.vector import NavigateVectorEnv  # noqa: E402
 
 ENV_ID = "ovruf/Navigate-v0"
@@ -48,4 +50,4 @@ except ImportError as exc:
 
 
 __all__ = ["ENV_ID", "EnvConfig", "MethodPolicy", "NavigateEnv", "NavigateVectorEnv", "PolicyDriver",
-           "RewardParams", "TeamEnv", "team_env"]
+           "RewardParams", "TeamEnv", "TeamVectorEnv", "team_env"]

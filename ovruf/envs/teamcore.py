@@ -129,6 +129,8 @@ class TeamCore:
         self.distance = np.zeros(rows)  # each robot's centre to its target at the state read last
         self.theta = np.zeros(rows)  # its heading there
         self.running = np.zeros(slots, dtype=bool)
+        # recorded, its slot still active for one act (the engine commands a trial's last state too)
+        self.closing = np.zeros(slots, dtype=bool)
         self.tick = 0
         self.seed = np.zeros(slots, dtype=np.int64)
         self.scene_name = [""] * slots
@@ -146,7 +148,7 @@ class TeamCore:
         self._set_active()
 
     def _set_active(self) -> None:
-        active = np.flatnonzero(self.running)
+        active = np.flatnonzero(self.running | self.closing)
         self.ctx.active = active
         self.ctx.sel = slice(None) if len(active) == self.slots else active
 
@@ -207,6 +209,9 @@ class TeamCore:
         task = self.task
         for s in slots[self.running[slots]].tolist():
             task.abandon(s)
+        for s in slots[self.closing[slots]].tolist():
+            task.end_episode(s)
+        self.closing[slots] = False
         specs = [TrialSpec(self.driver, int(seed), sc, self.config.opponent_behavior, self.config.perception,
                            self.n) for seed, sc in zip(seeds, scenarios, strict=True)]
         try:
@@ -254,7 +259,6 @@ class TeamCore:
         if codes is not None:
             for row in np.flatnonzero(codes).tolist():
                 self._finish(int(active[row]), self.outcome_names[int(codes[row]) - 1], None)
-            self._set_active()
 
     def step(self, actions: np.ndarray, given: np.ndarray, restart=None) -> tuple[np.ndarray, np.ndarray]:
         """One control step of the running slots from actions (nsim N, 2) float64; given (nsim N,) bool:
@@ -266,7 +270,8 @@ class TeamCore:
         before = self.distance.copy()
         # the robots whose episode steps (a slot that ended as it began reports its robots, unstepped)
         stepping = ~self.reported.reshape(-1) & np.repeat(self.running, self.n)
-        if self.running.any():
+        active = self.ctx.active
+        if len(active):
             go = state.robots.ids[state.go]  # the rows TeamTask commands: running when the state was read
             exact = np.zeros(len(actions), dtype=bool)
             if self.policy is not None and self.offer_tick == self.tick:
@@ -282,15 +287,20 @@ class TeamCore:
             nav.F[exact], nav.v_des[exact] = self.ref_F[exact], self.ref_v[exact]
             nav.case[exact], nav.obstacle[exact] = self.ref_case[exact], self.ref_obstacle[exact]
             self.task.act(self.ctx, state)
-            active = self.ctx.active
-            with mjlog.quiet():
-                failed = self.ring.physics(None if len(active) == self.slots else active)
-            self.ctx.step[active] += 1
+            live = np.flatnonzero(self.running)  # the slots whose trial goes on
+            failed = {}
+            if len(live):
+                with mjlog.quiet():
+                    failed = self.ring.physics(None if len(live) == self.slots else live)
+            self.ctx.step[live] += 1
             for s, message in failed.items():
                 self.ctx.step[s] -= 1  # its last command was never applied
                 # the robots still running end diverged (TeamTask.record gives them the slot's outcome)
                 self.code[s][self.code[s] == 0] = self.outcome_names.index("diverged") + 1
                 self._finish(s, "diverged", f"SimulationError: {message}")
+        for s in np.flatnonzero(self.closing).tolist():  # as the engine frees a slot after its step
+            self.task.end_episode(s)
+        self.closing[:] = False
         self.ring.g += 1
         if restart is not None and len(restart[0]):
             self.begin(*restart)
@@ -323,5 +333,8 @@ class TeamCore:
         n = int(self.ctx.step[s]) + 1
         log = task.trial_log(s, s, self.ring.trial_rows(s), n)
         _, self.records[s] = task.record(s, log, outcome, warning, n)
-        task.end_episode(s)
         self.running[s] = False
+        if warning is None:
+            self.closing[s] = True  # the next step's act commands its last state, as the engine's
+        else:
+            task.end_episode(s)
