@@ -16,7 +16,7 @@ import pytest
 from pettingzoo.test import parallel_api_test
 
 from ovruf.engine.batch import TrialSpec, run_trials
-from ovruf.envs import MethodPolicy, team_env
+from ovruf.envs import MethodPolicy, TeamVectorEnv, team_env
 from ovruf.navigation import parse_method
 from ovruf.protocol import GOAL_TOLERANCE
 from ovruf.scenes.files import scene_from_json
@@ -201,3 +201,58 @@ def test_ovruf_envs_works_without_pettingzoo_and_says_what_team_env_needs():
             "    print(exc)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == 'ovruf.envs.team_env needs pettingzoo: pip install "ovruf[marl]"'
+
+
+# -- the batched form ------------------------------------------------------------------------------
+
+def test_vector_env_sub_envs_equal_trials_and_reset_on_the_next_step():
+    envs = TeamVectorEnv(num_envs=3, team=3, threads=1)
+    assert envs.observation_space.shape == (3, 3, 4 + 5 * 5)
+    assert envs.action_space.shape == (3, 3, 2)
+    policy = MethodPolicy("ovruf", envs)
+    obs, infos = envs.reset(seed=0)
+    assert obs.shape == (3, 3, 29) and list(infos["seed"]) == [0, 1, 2]
+    first: dict = {}
+    reported = np.zeros((3, 3), dtype=int)
+    restarted = None  # (sub-env, its seed, its observation) at the first autoreset
+    while len(first) < 3:
+        obs, rewards, terms, truncs, infos = envs.step(policy(obs))
+        assert rewards.shape == terms.shape == truncs.shape == (3, 3)
+        for i in range(3):
+            if i not in first:
+                reported[i] += terms[i] | truncs[i]
+        for i in np.flatnonzero(infos.get("_record", np.zeros((3, 3), bool))[:, 0]).tolist():
+            first.setdefault(i, list(infos["record"][i]))
+        new = [i for i, seed in enumerate(infos["seed"].tolist()) if seed not in (0, 1, 2)]
+        if new and restarted is None:
+            restarted = (new[0], int(infos["seed"][new[0]]), obs[new[0]].copy())
+            assert infos["t"][new[0]] == 0.0
+    # every robot's end reported exactly once in its first episode
+    assert all((reported[i] == 1).all() for i in first)
+    theirs = run_trials([TrialSpec(parse_method("ovruf"), seed, team=3) for seed in range(3)], threads=1)
+    for i, records in first.items():
+        assert records == theirs[3 * i:3 * i + 3]
+    # a restarted sub-env's episode is the team env's of the seed it drew, state for state
+    assert restarted is not None
+    i, seed, seen = restarted
+    single, _ = team_env(team=3).reset(seed=seed)
+    assert np.array_equal(np.stack([single[f"robot_{j}"] for j in range(3)]), seen)
+
+
+def test_vector_env_refuses_bad_input():
+    with pytest.raises(ValueError, match=r"^num_envs: expected an integer >= 1"):
+        TeamVectorEnv(num_envs=0, team=2)
+    with pytest.raises(ValueError, match=r"^team: must be 2 to 6 robots, got 9"):
+        TeamVectorEnv(num_envs=2, team=9)
+    envs = TeamVectorEnv(num_envs=2, team=2, threads=1)
+    with pytest.raises(RuntimeError, match="call reset"):
+        envs.step(np.zeros((2, 2, 2)))
+    envs.reset(seed=0)
+    with pytest.raises(ValueError, match=r"^actions: expected shape \(2, 2, 2\), got \(2, 2\)"):
+        envs.step(np.zeros((2, 2)))
+    bad = np.zeros((2, 2, 2))
+    bad[1, 0, 1] = np.inf
+    with pytest.raises(ValueError, match=r"^actions\[1, 0\]: the heading and speed must be finite"):
+        envs.step(bad)
+    with pytest.raises(ValueError, match=r"^options: unknown key 'x'"):
+        envs.reset(options={"x": 1})
