@@ -206,7 +206,7 @@ def test_ovruf_envs_works_without_pettingzoo_and_says_what_team_env_needs():
 # -- the batched form ------------------------------------------------------------------------------
 
 def test_vector_env_sub_envs_equal_trials_and_reset_on_the_next_step():
-    envs = TeamVectorEnv(num_envs=3, team=3, threads=1)
+    envs = TeamVectorEnv(num_envs=3, team=3, threads=2)  # records as run_trials' on one thread
     assert envs.observation_space.shape == (3, 3, 4 + 5 * 5)
     assert envs.action_space.shape == (3, 3, 2)
     policy = MethodPolicy("ovruf", envs)

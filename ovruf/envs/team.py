@@ -57,6 +57,9 @@ class TeamEnv(ParallelEnv):
         self._index = {a: j for j, a in enumerate(self.possible_agents)}
         self._action_space = action_space("heading")
         self._observation_space = space(config.observation_type, config.observed_opponents)
+        # the dicts some PettingZoo wrappers read, of the same objects
+        self.observation_spaces = dict.fromkeys(self.possible_agents, self._observation_space)
+        self.action_spaces = dict.fromkeys(self.possible_agents, self._action_space)
         self._rng = np.random.default_rng()
 
     def observation_space(self, agent):
