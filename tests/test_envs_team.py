@@ -13,7 +13,7 @@ import warnings
 
 import numpy as np
 import pytest
-from pettingzoo.test import parallel_api_test
+from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.envs import MethodPolicy, TeamVectorEnv, team_env
@@ -51,6 +51,11 @@ def test_parallel_api_test_passes():
         warnings.simplefilter("always")
         parallel_api_test(env, num_cycles=300)
     assert [str(w.message) for w in caught] == []
+
+
+def test_parallel_seed_test_passes():
+    # PettingZoo's determinism check: two envs, one seed, the same observations, rewards and ends
+    parallel_seed_test(lambda: team_env(team=3, opponent_behavior="pursue"), num_cycles=200)
 
 
 def test_parallel_api_test_passes_with_dict_observations_and_orca_opponents():
