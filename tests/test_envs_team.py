@@ -261,3 +261,20 @@ def test_vector_env_refuses_bad_input():
         envs.step(bad)
     with pytest.raises(ValueError, match=r"^options: unknown key 'x'"):
         envs.reset(options={"x": 1})
+
+
+def test_an_episode_a_policy_only_partly_drove_is_the_policys_record():
+    env = team_env(team=2, label="mixed")
+    policy = MethodPolicy("ovruf", env)
+    obs, _ = env.reset(seed=4)
+    k = 0
+    while env.agents:
+        actions = policy(obs)
+        if k % 5 == 0 and "robot_1" in actions:  # robot 1 now and then not the method's
+            actions["robot_1"] = np.array([0.2, 0.5], np.float32)
+        obs, *_ = env.step(actions)
+        k += 1
+    for record in env.records.values():
+        # the env's label, and no case shares: a policy has no cases, whatever steps OV-RUF's offer drove
+        assert record["method"] == "mixed"
+        assert record["case_shares"] is None

@@ -276,7 +276,8 @@ class TeamCore:
             exact = np.zeros(len(actions), dtype=bool)
             if self.policy is not None and self.offer_tick == self.tick:
                 exact = (actions == self.offered).all(axis=1)
-                exact |= ~given  # an ended robot's last command: the policy's, as the engine's
+                # an ended robot's last command: the policy's, as the engine's, if it drove the robot
+                exact |= ~given & self.exact
             self.exact[go] &= exact[go]
             heading = self.theta + wrap(actions[:, 0])
             nav.F[:, 0], nav.F[:, 1] = np.cos(heading), np.sin(heading)
@@ -328,10 +329,14 @@ class TeamCore:
                 self.log["F"][r, s, j] = self.ref_F[row] if mine else 0.0
                 self.log["case"][r, s, j] = self.ref_case[row] if mine else 0
                 self.log["obstacle"][r, s, j] = self.ref_obstacle[row] if mine else -1
+        trial_rows = self.ring.trial_rows(s)
         if self.policy is not None and self.exact[rows].all():
             task.scenes.name_method(s, self.policy.method_of(int(rows[0])))
+        else:  # the policy's record, of a driver without cases: the steps a method's offer drove log none
+            trial_rows["case"][:] = 0
+            trial_rows["obstacle"][:] = -1
         n = int(self.ctx.step[s]) + 1
-        log = task.trial_log(s, s, self.ring.trial_rows(s), n)
+        log = task.trial_log(s, s, trial_rows, n)
         _, self.records[s] = task.record(s, log, outcome, warning, n)
         self.running[s] = False
         if warning is None:
