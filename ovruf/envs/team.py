@@ -34,6 +34,7 @@ class TeamEnv(ParallelEnv):
 
     Args:
         team: Robots of ours, 2 to 6.
+        threads: The Batch's threads (default 1: one team's step, about 0.6 ms, is no faster on 2).
         **kwargs: The fields of `EnvConfig`, as NavigateEnv takes them (observed_opponents defaults
             to every obstacle: the opponents and the N - 1 teammates); action_type "heading" only.
 
