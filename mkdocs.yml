@@ -24,6 +24,7 @@ nav:
   - Python API: api.md
   - Learning: envs.md
   - Learning at scale: learning.md
+  - Teams (PettingZoo): team_envs.md
   - Cluster: cluster.md
   - Performance: performance.md
   - Files: files.md

@@ -6,7 +6,9 @@
 so that gymnasium.make("ovruf.envs:ovruf/Navigate-v0") works without importing it first. Needs the
 `gym` extra: pip install "ovruf[gym]". For learning (docs/learning.md): the options action_repeat,
 normalize_actions and episode_statistics, max_episode_steps(action_repeat), and ovruf.envs.sb3 (the
-`rl` extra), the batched env as a Stable-Baselines3 VecEnv.
+`rl` extra), the batched env as a Stable-Baselines3 VecEnv. `team_env(team=N)`, a team of N robots as
+a PettingZoo ParallelEnv (ovruf.envs.team), needs the `marl` extra too: pip install "ovruf[marl]";
+TeamVectorEnv, many teams in one Batch (ovruf.envs.teamvector), only gymnasium.
 """
 
 import os
@@ -22,6 +24,7 @@ except ImportError:  # pragma: no cover - the extra is installed in every test e
 from ovruf.envs.config import EnvConfig, PolicyDriver, RewardParams  # noqa: E402
 from ovruf.envs.navigate import CONTROL_STEPS, NavigateEnv, max_episode_steps  # noqa: E402
 from ovruf.envs.policy import MethodPolicy  # noqa: E402
+from ovruf.envs.teamvector import TeamVectorEnv  # noqa: E402
 from ovruf.envs.vector import NavigateVectorEnv  # noqa: E402
 
 ENV_ID = "ovruf/Navigate-v0"
@@ -38,5 +41,18 @@ if ENV_ID not in gymnasium.registry:
         max_episode_steps=CONTROL_STEPS,
     )
 
+
+try:  # the team env needs pettingzoo, the marl extra: ovruf.envs works without it
+    from ovruf.envs.team import TeamEnv, team_env  # noqa: E402
+except ImportError as exc:
+    if exc.name != "pettingzoo":
+        raise
+    TeamEnv = None
+
+    def team_env(team: int = 3, **kwargs):
+        """The team env needs PettingZoo: pip install "ovruf[marl]"."""
+        raise ImportError('ovruf.envs.team_env needs pettingzoo: pip install "ovruf[marl]"')
+
+
 __all__ = ["ENV_ID", "EnvConfig", "MethodPolicy", "NavigateEnv", "NavigateVectorEnv", "PolicyDriver",
-           "RewardParams", "max_episode_steps"]
+           "RewardParams", "max_episode_steps", "TeamEnv", "TeamVectorEnv", "team_env"]

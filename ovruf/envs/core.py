@@ -302,6 +302,14 @@ class EnvCore:
         """(nsim, 2) float32: the attached policy's action for each slot's current state."""
         return self.reference.offered
 
+    def as_actions(self, offered: np.ndarray):
+        """A MethodPolicy's return for the offer (nsim, 2), in the env's own units (normalize_actions:
+        [-1, 1], which step() maps back onto the offer): a single env's one row, else every row."""
+        actions = getattr(self, "actions", None)  # the env that owns the core sets its ActionMap
+        if actions is not None:
+            offered = actions.offered(offered)
+        return offered[0] if self.single else offered
+
     def attach(self, policy) -> None:
         """policy (a MethodPolicy) drives from now on: episodes that began before it are not its."""
         ref = self.reference
