@@ -199,3 +199,23 @@ def test_the_single_path_kernels_are_warmed_and_column_tables_are_flat():
     cols = env_kernels.observe_columns(np.arange(7), np.arange(6), np.zeros((0, 2)), np.zeros((0, 2)),
                                        [1, 2], np.array([0, 1, 2, 3, 4]))
     assert cols.tolist() == [*range(7), *range(6), 1, 2, 0, 1, 2, 3, 4]
+
+
+@pytest.mark.parametrize("lean", [True, False])
+def test_an_episode_a_policy_only_partly_drove_is_the_envs_record_without_cases(lean):
+    # MethodPolicy's offers log OV-RUF's cases; an episode where some actions were not the offer is the
+    # env's driver's record, and a driver has no cases (trial_metrics refused the mixture)
+    env = NavigateEnv(label="mixed")
+    env.core._lean = lean and env.core._lean
+    policy = MethodPolicy("ovruf", env)
+    obs, _ = env.reset(seed=4)
+    for k in range(2000):
+        action = policy(obs)
+        if k % 5 == 0:
+            action = np.array([0.2, 0.5], dtype=np.float32)
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+    record = info["record"]
+    assert record["method"] == "mixed" and record["case_shares"] is None
+    assert terminated or truncated

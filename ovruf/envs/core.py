@@ -262,9 +262,13 @@ class EnvCore:
         n = int(self.ctx.step[s]) + 1
         task = self.task
         method = self.reference.method_of(s)
+        rows = self.ring.trial_rows(s)
         if method is not None:
             task.scenes.name_method(s, method)
-        log = task.trial_log(s, s, self.ring.trial_rows(s), n)
+        else:  # the env driver's record, which has no cases: steps a policy's offer drove logged its method's
+            rows["case"][:] = 0
+            rows["obstacle"][:] = -1
+        log = task.trial_log(s, s, rows, n)
         log, record = task.record(s, log, outcome, warning, n)
         task.end_episode(s)
         self.running[s] = False
