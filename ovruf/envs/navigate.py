@@ -65,6 +65,19 @@ def check_seed(seed, where: str = "seed") -> int:
     return int(seed)
 
 
+def check_seeds(seed, n: int) -> list:
+    """A vector env's reset seeds: an int (sub-env i gets seed + i), a list of one seed or None per
+    sub-env, or None (n Nones), each checked."""
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+        return [check_seed(int(seed) + i, f"seed + {i}") for i in range(n)]
+    seeds = list(seed)
+    if len(seeds) != n:
+        raise ValueError(f"seed: {len(seeds)} seeds for {n} sub-envs")
+    return [None if s is None else check_seed(s, f"seed[{i}]") for i, s in enumerate(seeds)]
+
+
 def check_render(render_mode, render_size, modes) -> tuple[int, int]:
     if render_mode not in (None, *modes):
         allowed = " or ".join(["None", *(repr(m) for m in modes)])

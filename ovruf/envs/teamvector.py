@@ -21,7 +21,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector.utils import batch_space
 
 from ovruf.envs.config import resolve_scenario
-from ovruf.envs.navigate import MAX_SEED, action_space, check_seed
+from ovruf.envs.navigate import MAX_SEED, action_space, check_options, check_seeds
 from ovruf.envs.observation import as_dict, space
 from ovruf.envs.teamcore import TeamCore, check_team, team_config
 from ovruf.errors import quote
@@ -74,21 +74,8 @@ class TeamVectorEnv:
         """Start an episode in every sub-env: seed an int (sub-env i gets seed + i), a list of one seed
         or None per sub-env, or None; options `{"scenario": ...}`, a fixed scene for these episodes."""
         n = self.num_envs
-        if seed is None:
-            seeds = [None] * n
-        elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
-            seeds = [check_seed(int(seed) + i, f"seed + {i}") for i in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"seed: {len(seeds)} seeds for {n} sub-envs")
-            seeds = [None if s is None else check_seed(s, f"seed[{i}]") for i, s in enumerate(seeds)]
-        if options is not None and not isinstance(options, dict):
-            raise ValueError(f"options: expected a dict, got {quote(options)}")
-        unknown = sorted(set(options or {}) - {"scenario"})
-        if unknown:
-            raise ValueError(f"options: unknown key {quote(unknown[0])} (known: scenario)")
-        fixed = (options or {}).get("scenario", self.config.scenario)
+        seeds = check_seeds(seed, n)
+        fixed = check_options(options).get("scenario", self.config.scenario)
         if fixed is not None:
             fixed = resolve_scenario(fixed, "options['scenario']")
         scene_seeds = []

@@ -29,6 +29,7 @@ from ovruf.envs.navigate import (
     check_options,
     check_render,
     check_seed,
+    check_seeds,
 )
 from ovruf.envs.navigate import max_episode_steps as episode_steps
 from ovruf.envs.observation import as_dict, space
@@ -141,16 +142,9 @@ class NavigateVectorEnv(VectorEnv):
                   and mask.any()):
             raise ValueError(f"options['reset_mask']: expected a numpy bool array of shape ({n},) with a "
                              f"True, got {quote(mask)}")
-        if seed is None:
-            seeds = [None] * n
-        elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
             super().reset(seed=check_seed(seed))
-            seeds = [check_seed(int(seed) + i, f"seed + {i}") for i in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"seed: {len(seeds)} seeds for {n} sub-envs")
-            seeds = [None if s is None else check_seed(s, f"seed[{i}]") for i, s in enumerate(seeds)]
+        seeds = check_seeds(seed, n)
         options = check_options(options)
         fixed = options.get("scenario")
         if fixed is not None:
