@@ -15,7 +15,7 @@ from ovruf.engine.batch import TrialSpec, run_trials
 from ovruf.navigation import Method, register_method
 from ovruf.scenes.draw import protocol_scenario
 from ovruf.scenes.files import scene_from_json
-from ovruf.scenes.team import crossings, draw_teammates, team_of
+from ovruf.scenes.team import crossings, draw_teammates, free_length, team_of
 from ovruf.sim.world import build_world
 
 
@@ -70,25 +70,56 @@ def test_bad_team_sizes_are_refused(team):
 
 # -- the draw --------------------------------------------------------------------------------------
 
-def _hand_draw(seed, n, scene):
-    """The protocol's Teams rule, as its text says, with numpy only; None where a point finds no room
-    (10,000 draws, the module's cap)."""
+def _room(x, before):
+    """Whether the line at x, y in [-1.5, 1.5], keeps an interval 0.5 m from every point: numpy's sort
+    of the blocked intervals' ends, independent of the module's free_length."""
+    pts = np.array(before)
+    dx2 = (pts[:, 0] - x) ** 2
+    near = dx2 < 0.25
+    h = np.sqrt(0.25 - dx2[near])
+    lo, hi = np.clip(pts[near, 1] - h, -1.5, 1.5), np.clip(pts[near, 1] + h, -1.5, 1.5)
+    order = np.argsort(lo)
+    reach = np.maximum.accumulate(np.concatenate(([-1.5], hi[order])))
+    gaps = np.concatenate((lo[order], [1.5])) - reach
+    return bool((gaps > 0).any())
+
+
+def _hand_draw(seed, n, scene, restarts=200):
+    """The protocol's Teams rule, as docs/protocol.md says it, with numpy only: a point redrawn until it
+    is 0.5 m from the points before it; a line with no room left, or 10,000 draws without one, starts
+    the teammates over from the same stream; None after `restarts` starts."""
     gen = np.random.Generator(np.random.PCG64([seed, 3]))
-    before = [np.array(scene.start), np.array(scene.target)] + [np.array(o.start) for o in scene.opponents]
-    out = []
-    for j in range(1, n):
-        pts = []
-        for x in ((-2.0, 2.0) if j % 2 == 0 else (2.0, -2.0)):
-            for _ in range(10_000):
-                p = np.array([x, gen.uniform(-1.5, 1.5)])
-                if min(np.linalg.norm(p - q) for q in before) >= 0.5:
-                    break
-            else:
-                return None
-            before.append(p)
-            pts.append(tuple(p))
-        out.append(tuple(pts))
-    return tuple(out)
+    fixed = [np.array(scene.start), np.array(scene.target)] + [np.array(o.start) for o in scene.opponents]
+    for _ in range(restarts):
+        before, out = list(fixed), []
+        try:
+            for j in range(1, n):
+                pts = []
+                for x in ((-2.0, 2.0) if j % 2 == 0 else (2.0, -2.0)):
+                    if not _room(x, before):
+                        raise LookupError
+                    for _ in range(10_000):
+                        p = np.array([x, gen.uniform(-1.5, 1.5)])
+                        if min(np.linalg.norm(p - q) for q in before) >= 0.5:
+                            break
+                    else:
+                        raise LookupError
+                    before.append(p)
+                    pts.append(tuple(p))
+                out.append(tuple(pts))
+        except LookupError:
+            continue
+        return tuple(out)
+    return None
+
+
+def test_free_length_by_hand():
+    assert free_length(-2.0, []) == 3.0
+    assert free_length(-2.0, [(-2.0, 0.0)]) == pytest.approx(2.0)  # (-0.5, 0.5) blocked
+    assert free_length(-2.0, [(-2.0, -1.5), (-2.0, 1.5)]) == pytest.approx(2.0)  # half a metre at each end
+    assert free_length(-2.0, [(-1.5, 0.0)]) == 3.0  # 0.5 m off the line: touches, blocks nothing
+    assert free_length(-2.0, [(-1.7, 0.0)]) == pytest.approx(3.0 - 2 * 0.4)  # sqrt(0.25 - 0.09) = 0.4
+    assert free_length(2.0, [(2.0, y) for y in (-1.25, -0.5, 0.25, 1.0)]) == pytest.approx(0.0)
 
 
 @pytest.mark.parametrize("seed", range(0, 64, 8))
@@ -96,27 +127,42 @@ def test_the_teammates_draw_is_the_protocols_rule(seed):
     scene = protocol_scenario(seed)
     mates = draw_teammates(seed, 4, scene)
     assert mates == _hand_draw(seed, 4, scene)
-    # five or six robots often leave a start line with no room (four points 0.5 m apart can block
-    # all of its 3 m): the draw refuses exactly where the rule has no answer
+    # five or six robots can leave a start line with no room (four points 0.5 m apart can block all
+    # of its 3 m): the draw starts over, and refuses only a seed on which no start fits six
     for n in (5, 6):
         hand = _hand_draw(seed, n, scene)
         if hand is None:
+            assert n == 6
             with pytest.raises(ValueError, match="no room"):
                 draw_teammates(seed, n, scene)
         else:
             assert draw_teammates(seed, n, scene) == hand
     # the rule's consequences, checked directly
-    for j, (s, t) in enumerate(mates, start=1):
-        assert s[0] == (-2.0 if j % 2 == 0 else 2.0) and t[0] == -s[0]
-        assert -1.5 <= s[1] <= 1.5 and -1.5 <= t[1] <= 1.5
-    points = [scene.start, scene.target, *(o.start for o in scene.opponents),
-              *(p for st in mates for p in st)]
-    for a in range(3 + scene.n_opponents, len(points)):  # each drawn point against all before it
-        assert min(math.dist(points[a], points[b]) for b in range(a)) >= 0.5
-    # a smaller team is the same stream cut short; a team of one draws nothing
+    for n in (4, 5):
+        team = draw_teammates(seed, n, scene)
+        for j, (s, t) in enumerate(team, start=1):
+            assert s[0] == (-2.0 if j % 2 == 0 else 2.0) and t[0] == -s[0]
+            assert -1.5 <= s[1] <= 1.5 and -1.5 <= t[1] <= 1.5
+        points = [scene.start, scene.target, *(o.start for o in scene.opponents),
+                  *(p for st in team for p in st)]
+        for a in range(3 + scene.n_opponents, len(points)):  # each drawn point against all before it
+            assert min(math.dist(points[a], points[b]) for b in range(a)) >= 0.5
+    # a smaller team is the same stream cut short (up to four robots never start over); a team of one
+    # draws nothing
     assert draw_teammates(seed, 3, scene) == mates[:2]
     assert draw_teammates(seed, 2, scene) == mates[:1]
     assert draw_teammates(seed, 1, scene) == ()
+
+
+def test_five_robots_find_room_where_the_first_draw_had_none():
+    # seeds on which the first pass of five robots runs out of room (found with the hand rule, one start)
+    found = []
+    for seed in range(40):
+        scene = protocol_scenario(seed)
+        if _hand_draw(seed, 5, scene, restarts=1) is None:
+            found.append(seed)
+            assert draw_teammates(seed, 5, scene) == _hand_draw(seed, 5, scene)
+    assert found  # about three in ten seeds (293 of 1,000): the case is met
 
 
 def test_crossings_count_proper_intersections():

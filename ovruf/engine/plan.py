@@ -285,8 +285,8 @@ def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, o
             try:
                 draw_teammates(seed, team, protocol_scenario(seed, opponents, opponent_motion))
             except ValueError as exc:
-                raise UserError(f"{name('team')}: {exc}; the protocol's draw fits up to 4 robots on "
-                                "every seed") from None
+                raise UserError(f"{name('team')}: {exc}; up to 5 robots find room on every seed "
+                                "(0 to 999), 6 on about two in three") from None
 
     robot_kw = {"robot": robot, "left_wheel": left_wheel, "right_wheel": right_wheel, "body": body}
     for key, what in (("robot", "a bundled robot's name or an MJCF file"),

@@ -10,6 +10,11 @@ Generator, PCG64([seed, 3]), so that the scene's own draw (PCG64(seed)), the rea
 each point redrawn (one uniform per attempt) until it is at least 0.5 m from every start and target
 drawn before it: robot 0's, the opponents' starts and the teammates' before it (its own start, for
 a target). N = 1 draws nothing from that stream.
+
+Five or six robots can leave a start line with no room: points 0.5 m apart block up to 1 m each of
+its 3 m, so the redraw would never end. Where a point's line has no room left (or _MAX_REDRAWS draws
+find none), the teammates' draw starts over from teammate 1, the stream going on from where it
+stands. A draw that never runs out of room is the rule's own, bit for bit.
 """
 
 from __future__ import annotations
@@ -23,36 +28,72 @@ from ovruf.scenes.draw import START_X, START_Y_RANGE, TARGET_X
 from ovruf.scenes.model import Scenario
 
 TEAM_STREAM = 3  # the fourth Generator of a seed: PCG64([seed, 3])
-# A cap on redraws so that a scene with no room left fails instead of hanging: six robots fit the
-# 3 m of a start line at 0.5 m with room to spare, and a feasible draw never comes near it.
+# A cap on one point's redraws, for room left only as slivers (a draw that never finds room starts
+# the teammates' draw over, as one whose line has none); a draw with room to speak of never nears it.
 _MAX_REDRAWS = 10_000
+# Starting over ends at five robots after a few tries (seeds 0 to 999 all find room). Six robots
+# put six points on each 3 m line, 0.5 m apart, with 0.5 m to spare: robot 0's own start often leaves
+# no draw that fits, and the cap ends those seeds' search in about a tenth of a second.
+_MAX_RESTARTS = 200
+
+
+class _NoRoom(Exception):
+    pass
+
+
+def free_length(x: float, taken, separation: float = TEAM_SEPARATION) -> float:
+    """How much of the start line at x (y in START_Y_RANGE) lies at least `separation` from every
+    point of taken (m): the line less the open intervals the points block."""
+    lo, hi = START_Y_RANGE
+    blocked = []
+    for qx, qy in taken:
+        dx2 = (x - qx) ** 2
+        if dx2 < separation**2:
+            h = math.sqrt(separation**2 - dx2)
+            a, b = max(qy - h, lo), min(qy + h, hi)
+            if a < b:
+                blocked.append((a, b))
+    free, at = 0.0, lo
+    for a, b in sorted(blocked):
+        if a > at:
+            free += a - at
+        at = max(at, b)
+    return free + max(hi - at, 0.0)
 
 
 def draw_teammates(seed: int, team: int, scenario: Scenario) -> tuple[tuple, ...]:
     """Teammates 1..team-1 of scenario's robot on seed: ((start, target), ...), each a pair of
-    floats, drawn as the module's docstring says. ValueError if a point finds no room."""
+    floats, drawn as the module's docstring says. ValueError if no draw finds room for them all."""
     if isinstance(team, bool) or not isinstance(team, int | np.integer) or not 1 <= team <= MAX_TEAM:
         raise ValueError(f"team: must be 1 to {MAX_TEAM} robots, got {team!r}")
     if team == 1:
         return ()
     rng = np.random.Generator(np.random.PCG64([int(seed), TEAM_STREAM]))
-    taken = [tuple(scenario.start), tuple(scenario.target), *(tuple(o.start) for o in scenario.opponents)]
+    fixed = [tuple(scenario.start), tuple(scenario.target), *(tuple(o.start) for o in scenario.opponents)]
 
-    def point(x: float, what: str) -> tuple[float, float]:
+    def point(x: float, taken: list) -> tuple[float, float]:
+        if free_length(x, taken) <= 0.0:
+            raise _NoRoom
         for _ in range(_MAX_REDRAWS):
             p = (x, float(rng.uniform(*START_Y_RANGE)))
             if all(math.dist(p, q) >= TEAM_SEPARATION for q in taken):
                 taken.append(p)
                 return p
-        raise ValueError(f"no room for {what} {TEAM_SEPARATION} m from the others (seed {seed})")
+        raise _NoRoom
 
-    mates = []
-    for j in range(1, int(team)):
-        sx, tx = (START_X, TARGET_X) if j % 2 == 0 else (TARGET_X, START_X)
-        s = point(sx, f"teammate {j}'s start")
-        t = point(tx, f"teammate {j}'s target")
-        mates.append((s, t))
-    return tuple(mates)
+    for _ in range(_MAX_RESTARTS):
+        taken = list(fixed)
+        mates = []
+        try:
+            for j in range(1, int(team)):
+                sx, tx = (START_X, TARGET_X) if j % 2 == 0 else (TARGET_X, START_X)
+                s = point(sx, taken)
+                mates.append((s, point(tx, taken)))
+        except _NoRoom:
+            continue
+        return tuple(mates)
+    raise ValueError(f"no room for {int(team) - 1} teammates {TEAM_SEPARATION} m from the others and "
+                     f"each other (seed {seed}, {_MAX_RESTARTS} draws)")
 
 
 def team_of(seed: int, team: int, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -86,4 +127,4 @@ def _cross(a, b, c, d) -> bool:
     return bool(d1 * d2 < 0 and d3 * d4 < 0)
 
 
-__all__ = ["draw_teammates", "team_of", "crossings", "TEAM_STREAM"]
+__all__ = ["draw_teammates", "free_length", "team_of", "crossings", "TEAM_STREAM"]
