@@ -19,7 +19,7 @@ from ovruf.navigation.obs import State
 from ovruf.perception import kernels
 from ovruf.perception.camera import Camera
 from ovruf.perception.params import PerceptionParams
-from ovruf.perception.stage import PerceptionSetup
+from ovruf.perception.stage import PerceptionSetup, SceneState
 from ovruf.util import jit
 
 pytestmark = pytest.mark.skipif(not jit.ENABLED, reason="the compiled path is off (OVRUF_NUMBA=0)")
@@ -35,8 +35,9 @@ def _same(a, b, what):
     assert a.tobytes() == b.tobytes(), what
 
 
-def _walk(params, monkeypatch, nsim=6, k=3, steps=150, seed=0):
-    """Two cameras through the same trials' states, the second on numpy; compared at every step."""
+def _walk(params, monkeypatch, nsim=6, k=3, steps=150, seed=0, headings=False):
+    """Two cameras through the same trials' states, the second on numpy; compared at every step.
+    headings: SceneStates, whose obstacles' headings are measured (a team's teammates)."""
     dt = 0.01
     setup = PerceptionSetup(nsim, k, dt, np.round(np.arange(steps + 1) * dt, 10))
     fast, plain = Camera(params, setup), Camera(params, setup)
@@ -59,11 +60,15 @@ def _walk(params, monkeypatch, nsim=6, k=3, steps=150, seed=0):
         s = State(H[active], theta[active], rng.normal(size=len(active)), rng.normal(size=(len(active), 2)),
                   np.ones((len(active), 2)), O[active], rng.normal(size=(len(active), k, 2)), active, dt,
                   step[active])
+        if headings:
+            s = SceneState(s.H, s.theta, s.omega, s.Vr, s.T, s.O, s.Vo, s.ids, dt, s.k,
+                           O_theta=rng.uniform(-4, 4, (len(active), k)))
         a = fast.see(s)
         monkeypatch.setattr(jit, "ENABLED", False)
         b = plain.see(s)
         monkeypatch.setattr(jit, "ENABLED", True)
-        for name in SEEN:
+        assert type(a) is type(b) is (SceneState if headings else State)
+        for name in SEEN + (("O_theta",) if headings else ()):
             _same(getattr(a, name), getattr(b, name), name)
             assert getattr(a, name).strides == getattr(b, name).strides, name
         assert a.ids is b.ids and a.k is b.k
@@ -94,6 +99,13 @@ def test_the_camera_kernel_gives_the_numpy_cameras_bits(params, monkeypatch):
     assert np.abs(plain.estimator.v).max() > 0.0
 
 
+def test_the_camera_kernel_measures_the_obstacles_headings_where_given(monkeypatch):
+    plain = _walk(PerceptionParams(missing=0.3, heading_noise=0.05), monkeypatch, headings=True)
+    # the obstacles' frames hold headings (wrapped), not the opponents' zeros
+    shown = plain.held[..., 1:, 2]
+    assert np.abs(shown).max() > 1.0 and np.abs(shown).max() <= np.pi
+
+
 def test_the_camera_kernel_with_no_opponents_and_one_slot(monkeypatch):
     plain = _walk(PerceptionParams(missing=0.3), monkeypatch, nsim=1, k=0, steps=80)
     assert plain.estimator.v.shape == (1, 1, 2)
@@ -112,21 +124,23 @@ def test_a_camera_whose_steps_differ_runs_the_numpy_code():
     assert not kernels.serves(cam, Camera)
 
 
-def _trials(perception, log_dir):
+def _trials(perception, log_dir, team=1):
     out = []
     for method in ("ruf", "ovruf"):  # a Batch of one method each (the numpy path groups the rows by method)
-        specs = [TrialSpec(parse_method(method), seed, perception=perception) for seed in (1, 6)]
+        specs = [TrialSpec(parse_method(method), seed, perception=perception, team=team) for seed in (1, 6)]
         for r in run_trials(specs, log_dir=log_dir, batch_size=2):
             log = np.load(r["log"])
             out.append(({k: v for k, v in r.items() if k != "log"}, {k: log[k] for k in log.files}))
     return out
 
 
-@pytest.mark.parametrize("perception", ["realistic", "realistic:estimator=regression"])
-def test_trials_under_a_camera_are_the_same_compiled_and_on_numpy(perception, tmp_path, monkeypatch):
-    fast = _trials(perception, tmp_path / "fast")
+@pytest.mark.parametrize("perception, team", [("realistic", 1), ("realistic:estimator=regression", 1),
+                                              ("realistic", 3)])
+def test_trials_under_a_camera_are_the_same_compiled_and_on_numpy(perception, team, tmp_path, monkeypatch):
+    fast = _trials(perception, tmp_path / "fast", team)
     monkeypatch.setattr(jit, "ENABLED", False)
-    plain = _trials(perception, tmp_path / "plain")
+    plain = _trials(perception, tmp_path / "plain", team)
+    assert len(fast) == 4 * team
     for (ra, la), (rb, lb) in zip(fast, plain, strict=True):
         assert json.dumps(ra, sort_keys=True) == json.dumps(rb, sort_keys=True)
         assert la.keys() == lb.keys() and "seen_opp_vel" in la

@@ -480,7 +480,7 @@ def test_the_field_plot_of_a_teams_robot_sees_its_teammates(tmp_path, capsys):
     assert "--robot-index: must be 0 .. 1" in capsys.readouterr().err
 
 
-def test_reproduce_runs_teams_without_a_perception_section(tmp_path, capsys):
+def test_reproduce_runs_teams_and_their_perception_section(tmp_path, capsys):
     from ovruf.cli import main
 
     out = tmp_path / "rep"
@@ -490,8 +490,10 @@ def test_reproduce_runs_teams_without_a_perception_section(tmp_path, capsys):
     records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
     methods = {r["method"] for r in records}
     assert len(records) == 2 * len(methods) and {r["robot_index"] for r in records} == {0, 1}
-    assert "## Teams" in (out / "summary.md").read_text()
-    assert not (out / "realistic").exists()
+    md = (out / "summary.md").read_text()
+    assert "## Teams" in md and "## Under a camera's eyes (`realistic` perception)" in md
+    seen = [json.loads(line) for line in (out / "realistic" / "trials.jsonl").read_text().splitlines()]
+    assert len(seen) == len(records) and {(r["team"], r["perception"]) for r in seen} == {(2, "realistic")}
     assert json.loads((out / "run.json").read_text())["team"] == 2
 
 

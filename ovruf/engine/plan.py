@@ -277,9 +277,6 @@ def plan(methods, seeds=range(100), robot=None, scenario=None, opponents=None, o
         raise UserError(f"{name('team')}: the scene {scene_ref} lists {listed} robots, got {team}; "
                         "give one or the other")
     team = listed if team is None else team
-    if team > 1 and not perception.exact:
-        raise UserError(f"{name('team')}: a team's trials see the exact state; --perception with a team "
-                        "of more than one robot is not supported yet")
     if team > 1 and scenario is None:  # the teammates' draw, checked before anything is written
         for seed in seeds:
             try:

@@ -32,6 +32,7 @@ from ovruf.envs.observation import Observer
 from ovruf.envs.task import CommandNavigation, EpisodeScenes
 from ovruf.errors import UserError, quote
 from ovruf.navigation import parse_method
+from ovruf.perception.registry import parse_perception
 from ovruf.protocol import MAX_TEAM, V_MAX
 from ovruf.scenes.draw import protocol_scenario
 from ovruf.sim import mjlog
@@ -109,12 +110,15 @@ class TeamCore:
         self.world = world = build_world(config.robot, n_opponents=config.n_opponents,
                                          timestep=config.timestep, team=team)
         self.driver = PolicyDriver(config.label)
+        if not parse_perception(config.perception).exact:
+            # the single env's OncePerState bookkeeping (a slot observed again at its step) has no team
+            # form yet: refused rather than observed through the exact state
+            raise ValueError("perception: a team env's robots observe the exact state; perception "
+                             f"{str(config.perception)!r} runs in team trials (ovruf trials --team N "
+                             "--perception P), not yet in the team envs")
         placeholder = TrialSpec(self.driver, 0, None, config.opponent_behavior, config.perception, team)
-        try:
-            self.ring = ring = SlotRing(world, slots, threads, lambda view: EnvTeamTask(
-                world, view, slots, placeholder, controller_params=config.controller))
-        except UserError as exc:  # TeamTask's refusals name the CLI's flags
-            raise ValueError(f"perception: {str(exc).partition(': ')[2]}") from None
+        self.ring = ring = SlotRing(world, slots, threads, lambda view: EnvTeamTask(
+            world, view, slots, placeholder, controller_params=config.controller))
         self.task, self.ctx, self.log = ring.task, ring.ctx, ring.log
         self.navigation = self.task.navigation
         self.dt, self.max_steps = self.task.dt, self.task.max_steps

@@ -136,8 +136,7 @@ def reproduce(base: Plan, out, *, opponent_motion: str = "both", opponent_behavi
         raise UserError(f"{flag}opponent{'-' if flag else '_'}motion: expected aimed, random or both, "
                         f"got {opponent_motion!r}")
     behavior, reactive = behaviors(opponent_behavior, reactive_trials, flag)
-    # a team's trials see the exact state only (docs/protocol.md, "Teams"): no perception section
-    seen = section_perception(perception_section, base, flag) if base.team == 1 else None
+    seen = section_perception(perception_section, base, flag)
     plot_seeds = check_plot_seeds(plot_seeds, base.seeds, f"{flag}plot-seeds" if flag else "plot_seeds",
                                   logs=options.get("logs", True))
     out = Path(out)

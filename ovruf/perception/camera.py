@@ -24,6 +24,7 @@ import numpy as np
 from ovruf.navigation.obs import State
 from ovruf.perception import kernels
 from ovruf.perception.estimators import make_estimator
+from ovruf.perception.stage import SceneState
 from ovruf.util import jit
 from ovruf.util.angles import wrap
 
@@ -110,8 +111,10 @@ class Camera:
                 return kernels.camera_see(self, s)
             rows = np.flatnonzero(fresh)
             if len(rows):
-                part = State(s.H[rows], s.theta[rows], s.omega[rows], s.Vr[rows], s.T[rows], s.O[rows],
-                             s.Vo[rows], slots[rows], s.dt, np.asarray(s.k)[rows])
+                heads = getattr(s, "O_theta", None)
+                part = SceneState(s.H[rows], s.theta[rows], s.omega[rows], s.Vr[rows], s.T[rows], s.O[rows],
+                                  s.Vo[rows], slots[rows], s.dt, np.asarray(s.k)[rows],
+                                  O_theta=None if heads is None else heads[rows])
                 kernels.camera_see(self, part)
             self.seen_at[slots] = k
             return self._seen(s, slots, k)
@@ -119,7 +122,8 @@ class Camera:
         true[:, 0, :2] = s.H
         true[:, 0, 2] = s.theta
         true[:, 1:, :2] = s.O
-        true[:, 1:, 2] = 0.0  # the opponents' headings are not given to the methods
+        heads = getattr(s, "O_theta", None)
+        true[:, 1:, 2] = 0.0 if heads is None else heads  # an opponent's is not given to the methods
         if not fresh.all():
             rows = np.flatnonzero(fresh)
             slots_new, k_new, true = slots[rows], k[rows], true[rows]
@@ -160,6 +164,9 @@ class Camera:
         shown = np.where((last > 0)[:, None, None], self.held[slots, (last - 1) % self.R],
                          self.start_pose[slots])
         V = self.estimator.velocity(slots)
+        if getattr(s, "O_theta", None) is not None:
+            return SceneState(shown[:, 0, :2], shown[:, 0, 2], s.omega, V[:, 0], s.T, shown[:, 1:, :2],
+                              V[:, 1:], s.ids, s.dt, s.k, O_theta=shown[:, 1:, 2])
         return State(shown[:, 0, :2], shown[:, 0, 2], s.omega, V[:, 0], s.T, shown[:, 1:, :2], V[:, 1:],
                      s.ids, s.dt, s.k)
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from ovruf.navigation.obs import State
 from ovruf.perception.estimators import Kalman, Regression
+from ovruf.perception.stage import SceneState
 from ovruf.util.jit import PI, TWO_PI, jit, maximum, minimum, pairwise_sum, warms
 from ovruf.util.jit import wrap as jit_wrap
 
@@ -148,13 +149,14 @@ def _regression_frame(s, f, meas_f, seen_f, t, z, n, v, h, tt, dd):
 
 
 @jit
-def see(kind, slots, k, H, theta, O, prev_true, taken, arrived, noise, missed, meas, held, start_pose,
+def see(kind, slots, k, H, theta, O, OT, prev_true, taken, arrived, noise, missed, meas, held, start_pose,
         rate, dt, n_arrived, n_missed, v, h, p, P00, P01, P11, q3, t, z, n):
-    """Camera.see's frames for the m rows (slots, k their steps, clipped to the time limit; H, theta,
-    O their true state): the frames taken since the last step (into meas and held), those arrived
-    (into the estimator of `kind`, and the counts), and what the rows see: shown (m, n_obj, 3), the
-    latest arrived frame's held poses (the start pose before any), and V (m, n_obj, 2) the
-    estimator's velocities (v: its (nsim, n_obj, 2), h: its frame interval).
+    """Camera.see's frames for the m rows (slots, k their steps, clipped to the time limit; H, theta, O
+    their true state, OT (m, K) the obstacles' true headings, or (0, K) where they are not given): the
+    frames taken since the last step (into meas and held), those arrived (into the estimator of `kind`,
+    and the counts), and what the rows see: shown (m, n_obj, 3), the latest arrived frame's held poses
+    (the start pose before any), and V (m, n_obj, 2) the estimator's velocities (v: its (nsim, n_obj, 2),
+    h: its frame interval).
 
     KALMAN's arrays: p, P00, P01, P11 and q3 (Q00, Q01, Q11, R); REGRESSION's: t, z, n. The other
     estimator's are unused (any arrays of their dimensions)."""
@@ -177,7 +179,7 @@ def see(kind, slots, k, H, theta, O, prev_true, taken, arrived, noise, missed, m
         for j in range(K):
             cur[1 + j, 0] = O[i, j, 0]
             cur[1 + j, 1] = O[i, j, 1]
-            cur[1 + j, 2] = 0.0  # the opponents' headings are not given to the methods
+            cur[1 + j, 2] = OT[i, j] if OT.shape[0] > 0 else 0.0  # an opponent's is not given
         _take(s, ki, cur, prev_true, taken, noise, missed, meas, held, start_pose, rate, dt, R)
         first = arrived[ki - 1] if ki > 0 else 0
         for f in range(first, arrived[ki]):
@@ -229,10 +231,15 @@ def camera_see(camera, s) -> State:
         regression = _NO_REGRESSION
     else:
         kalman, regression = _NO_KALMAN, (est.t, est.z, est.n)
+    heads = getattr(s, "O_theta", None)
+    OT = np.zeros((0, c.n_obj - 1)) if heads is None else np.asarray(heads, dtype=np.float64)
     shown, V = see(kind, slots, k, np.asarray(s.H, dtype=np.float64), np.asarray(s.theta, dtype=np.float64),
-                   np.asarray(s.O, dtype=np.float64), c.prev_true, c.taken, c.arrived, c.noise, c.missed,
+                   np.asarray(s.O, dtype=np.float64), OT, c.prev_true, c.taken, c.arrived, c.noise, c.missed,
                    c.meas, c.held, c.start_pose, float(c.params.rate), float(c.dt), c.n_arrived,
                    c.n_missed, est.v, float(est.h), *kalman, *regression)
+    if heads is not None:
+        return SceneState(shown[:, 0, :2], shown[:, 0, 2], s.omega, V[:, 0], s.T, shown[:, 1:, :2],
+                          V[:, 1:], s.ids, s.dt, s.k, O_theta=shown[:, 1:, 2])
     return State(shown[:, 0, :2], shown[:, 0, 2], s.omega, V[:, 0], s.T, shown[:, 1:, :2], V[:, 1:],
                  s.ids, s.dt, s.k)
 
@@ -243,7 +250,7 @@ def _warm_up():
     z = np.zeros
     ints = np.zeros(nsim, dtype=np.int64)
     grid = np.array([1, 2, 2], dtype=np.int64)
-    true = (z((nsim, 2)), z(nsim), z((nsim, n_obj - 1, 2)))
+    true = (z((nsim, 2)), z(nsim), z((nsim, n_obj - 1, 2)), z((0, n_obj - 1)))
     camera = (z((nsim, n_obj, 3)), grid, grid - 1, z((nsim, frames, n_obj, 3)),
               z((nsim, frames, n_obj), dtype=np.bool_), z((nsim, R, n_obj, 3)), z((nsim, R, n_obj, 3)),
               z((nsim, n_obj, 3)), 60.0, 0.01, ints.copy(), ints.copy(), z((nsim, n_obj, 2)), 1 / 60)

@@ -12,6 +12,11 @@ A stage serves one Batch of nsim slots, over the engine's rows (numpy over slots
 
 The seen State has the true state's shapes: H (m, 2), theta (m,), omega (m,), Vr (m, 2), T (m, 2),
 O and Vo (m, K, 2), the same ids, dt and k.
+
+A team's trial (ovruf.trial.team) hands its stage a SceneState per slot: the robot is robot 0 and
+the K obstacles are the opponents, then robots 1 .. N-1, whose true headings it adds (O_theta). A
+stage that measures them returns a SceneState too, with the headings it shows; one that returns a
+plain State leaves the teammates' headings true.
 """
 
 from __future__ import annotations
@@ -23,6 +28,17 @@ import numpy as np
 from ovruf.errors import UserError
 from ovruf.navigation.obs import State
 from ovruf.util.plugins import located
+
+
+class SceneState(State):
+    """A State with the obstacles' headings, O_theta (m, K) (rad): a team's trial gives the true ones
+    of its robots (an opponent's is 0: not given to the methods), a stage the ones it shows."""
+
+    __slots__ = ("O_theta",)
+
+    def __init__(self, H, theta, omega, Vr, T, O, Vo, ids, dt, k=None, O_theta=None, teammate=None):
+        State.__init__(self, H, theta, omega, Vr, T, O, Vo, ids, dt, k, teammate=teammate)
+        self.O_theta = O_theta
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,7 +95,7 @@ class _Checked:
 
     def see(self, state) -> State:
         seen = self._call("see", state)
-        m = state.m
+        m = len(state.ids)
         shapes = {"H": (m, 2), "theta": (m,), "omega": (m,), "Vr": (m, 2), "T": (m, 2),
                   "O": (m, self.k, 2), "Vo": (m, self.k, 2)}
         if not isinstance(seen, State):
@@ -97,16 +113,28 @@ class _Checked:
             if not np.isfinite(a).all():
                 raise UserError(f"perception {self.name}: see gave a non-finite {name}")
             arrays[name] = a
-        return State(arrays["H"], arrays["theta"], arrays["omega"], arrays["Vr"], arrays["T"], arrays["O"],
-                     arrays["Vo"], state.ids, state.dt, state.k)
+        a = arrays
+        heads = getattr(seen, "O_theta", None)
+        if heads is None or getattr(state, "O_theta", None) is None:
+            return State(a["H"], a["theta"], a["omega"], a["Vr"], a["T"], a["O"], a["Vo"], state.ids,
+                         state.dt, state.k)
+        try:
+            heads = np.asarray(heads, dtype=np.float64)
+        except (TypeError, ValueError):
+            heads = np.zeros(0)
+        if heads.shape != (m, self.k) or not np.isfinite(heads).all():
+            raise UserError(f"perception {self.name}: see gave O_theta of shape {heads.shape}, expected "
+                            f"{(m, self.k)}, finite")
+        return SceneState(a["H"], a["theta"], a["omega"], a["Vr"], a["T"], a["O"], a["Vo"], state.ids,
+                          state.dt, state.k, O_theta=heads)
 
     def command_lost(self, state):
         lost = self._call("command_lost", state, optional=True)
         if lost is None:
             return None
         lost = np.asarray(lost)
-        if lost.shape != (state.m,) or lost.dtype != np.bool_:
-            raise UserError(f"perception {self.name}: command_lost must give ({state.m},) bool, got "
+        if lost.shape != (len(state.ids),) or lost.dtype != np.bool_:
+            raise UserError(f"perception {self.name}: command_lost must give ({len(state.ids)},) bool, got "
                             f"{lost.dtype} of shape {lost.shape}")
         return lost
 

@@ -7,6 +7,11 @@ and the outcome rules, so that one method call per control step serves every rob
 
 What a robot sees: the opponents, then its N - 1 teammates (robot order, itself left out), as
 obstacles with their velocities; `State.teammate` (m, K + N - 1) marks the teammates' columns.
+Through a perception stage, one camera serves the whole team: the stage sees each slot as a
+SceneState whose robot is robot 0 and whose obstacles are the opponents, then robots 1 .. N-1 (with
+their headings), and every robot's row is cut from what it shows: the robot's own pose and velocity
+as the camera has it (its yaw rate from its own gyro), the others' likewise. A lost command is the
+slot's (one radio packet carries the team's commands): every robot of it keeps its last torques.
 
 How a robot ends: the outcome registry's rules over its row (its own contacts, its target, the
 trial's clock and warnings), and `collision_team`, a contact with a teammate (both robots touch, so
@@ -31,9 +36,12 @@ import mujoco
 import numpy as np
 
 from ovruf.errors import UserError
+from ovruf.navigation.obs import State
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.opponents.behaviors import OpponentSetup, make_opponents
-from ovruf.perception.registry import NONE, parse_perception
+from ovruf.perception.record import perception_record
+from ovruf.perception.registry import NONE, make_stage, parse_perception
+from ovruf.perception.stage import PerceptionSetup, SceneState
 from ovruf.scenes.team import crossings, team_of
 from ovruf.sim.control import Controller
 from ovruf.sim.world import forward_speed
@@ -55,7 +63,8 @@ class TeamState(TrialState):
     whose H, theta, ... are robot 0's, with team_H (m, N, 2) and team_V (m, N, 2), every robot's
     position and velocity, so that a reacting opponent can pick among them."""
 
-    __slots__ = ("team_H", "team_V", "touched_team", "robots", "go", "held", "running")
+    __slots__ = ("team_H", "team_V", "touched_team", "robots", "go", "held", "running", "seen_running",
+                 "seen_theta", "seen_scene")
 
 
 class RobotRows(TrialState):
@@ -97,10 +106,18 @@ class TeamTask(Task):
             raise ValueError(f"specs: one opponent behaviour per task, got {sorted(behaviors)}")
         self.behavior = behaviors.pop()
         self.opponents = make_opponents(self.behavior, OpponentSetup(nsim, k, self.dt, self.t_grid))
-        seen = {getattr(sp, "perception", NONE) for sp in specs} or {NONE}
-        if any(parse_perception(p).label != "none" for p in seen):
-            raise UserError("--team: a team's trials see the exact state; --perception with --team > 1 "
-                            "is not supported yet")
+        seen_by = {getattr(sp, "perception", NONE) for sp in specs} or {NONE}
+        if len(seen_by) > 1:
+            raise ValueError(f"specs: one perception per task, got {sorted(map(str, seen_by))}")
+        self.perception = parse_perception(seen_by.pop())
+        # one camera per slot: robot 0, then the opponents and robots 1 .. N-1 as its obstacles
+        self.stage = make_stage(self.perception, PerceptionSetup(nsim, k + n - 1, self.dt, self.t_grid))
+        self._command_lost = getattr(self.stage, "command_lost", None)  # optional in a user's stage
+        self._stage_fields: dict = {}
+        if self.stage is not None:
+            self.log_channels.update({"seen_robot_pose": ((n, 3), np.float64),
+                                      "seen_opp_pos": ((k, 2), np.float64),
+                                      "seen_opp_vel": ((k, 2), np.float64)})
         self.controller = Controller(world.robot, controller_params, nsim * n)
         self.scenes = SpecScenes(specs, k)
 
@@ -155,6 +172,12 @@ class TeamTask(Task):
         rows = (slots[:, None] * self.n + self._robots).reshape(-1)
         self.controller.reset(rows)
         self.navigation.initialize_episode(rows, np.repeat(self.spec_method[trials], self.n))
+        if self.stage is not None:
+            k = self.k
+            pose = np.zeros((len(slots), k + self.n, 3))  # robot 0, the opponents, robots 1 .. N-1
+            pose[:, 0, :2], pose[:, 0, 2], pose[:, 1:k + 1, :2] = S[:, 0], yaw[:, 0], opp0
+            pose[:, k + 1:, :2], pose[:, k + 1:, 2] = S[:, 1:], yaw[:, 1:]
+            self.stage.initialize_episode(slots, pose, seeds)
 
     # -- a control step ------------------------------------------------------------------------
 
@@ -207,7 +230,47 @@ class TeamTask(Task):
         state.go = go
         state.held = go[:0] if len(go) == m * n else np.flatnonzero(~live)
         state.running = robots if len(go) == m * n else _take(robots, go)
+        state.seen_running = None
+        if self.stage is not None:
+            self._see(ctx, state, H, theta, omega, Vr, O, Vo)
         return state
+
+    def _see(self, ctx, state: TeamState, H, theta, omega, Vr, O, Vo) -> None:
+        """What the camera shows of the active slots, logged, and every running robot's row of it
+        (state.seen_running, as state.running's rows); state.seen_theta (m N,) every robot's heading
+        as shown, for its controller."""
+        k, n = self.k, self.n
+        m = len(ctx.active)
+        scene = SceneState(H[:, 0], theta[:, 0], omega[:, 0], Vr[:, 0], self.target[ctx.sel][:, 0],
+                           np.concatenate((O, H[:, 1:]), axis=1), np.concatenate((Vo, Vr[:, 1:]), axis=1),
+                           ctx.active, self.dt, ctx.step[ctx.sel],
+                           O_theta=np.concatenate((np.zeros((m, k)), theta[:, 1:]), axis=1))
+        scene.teammate = np.broadcast_to(self._teammate, (m, k + n - 1))
+        seen = self.stage.see(scene)
+        state.seen, state.seen_scene = seen, scene
+        # every robot as the camera shows it, robot order
+        P = np.concatenate((seen.H[:, None], seen.O[:, k:]), axis=1)
+        V = np.concatenate((seen.Vr[:, None], seen.Vo[:, k:]), axis=1)
+        heads = getattr(seen, "O_theta", None)
+        th = np.concatenate((seen.theta[:, None], theta[:, 1:] if heads is None else heads[:, k:]), axis=1)
+        log, r, sel = ctx.log, ctx.row, ctx.sel
+        log["seen_robot_pose"][r, sel, :, :2] = P
+        log["seen_robot_pose"][r, sel, :, 2] = th
+        log["seen_opp_pos"][r, sel] = seen.O[:, :k]
+        log["seen_opp_vel"][r, sel] = seen.Vo[:, :k]
+        kk = k + n - 1
+        Ob = np.empty((m, n, kk, 2))
+        Vb = np.empty((m, n, kk, 2))
+        Ob[:, :, :k] = seen.O[:, None, :k]
+        Vb[:, :, :k] = seen.Vo[:, None, :k]
+        Ob[:, :, k:] = P[:, self._others]
+        Vb[:, :, k:] = V[:, self._others]
+        rs, go = state.robots, state.go
+        state.seen_theta = th.reshape(-1)
+        state.seen_running = State(P.reshape(-1, 2)[go], state.seen_theta[go], rs.omega[go],
+                                   V.reshape(-1, 2)[go], rs.T[go], Ob.reshape(-1, kk, 2)[go],
+                                   Vb.reshape(-1, kk, 2)[go], rs.ids[go], self.dt, rs.k[go],
+                                   teammate=rs.teammate[go])
 
     def _log_power(self, ctx) -> None:
         # as TorqueDrive.log_power: every slot's row of the hold that has just ended
@@ -226,10 +289,10 @@ class TeamTask(Task):
         obstacle = np.full(m, -1, dtype=np.int8)
         go = state.go
         if len(go):
-            sub = state.running
+            sub = state.running if state.seen_running is None else state.seen_running
             F[go], v_des[go], case[go], obstacle[go] = self.navigation.command(sub)
             if not math.isfinite(F[go].sum() + v_des[go].sum()):
-                self._non_finite(sub, F[go], v_des[go])
+                self._non_finite(state.running, F[go], v_des[go])
         held = state.held
         if len(held):
             hold = self.hold[sel].reshape(-1, 3)[held]
@@ -238,9 +301,18 @@ class TeamTask(Task):
             F[held] = u
             v_des[held] = np.clip(HOLD_GAIN * along, -HOLD_SPEED, HOLD_SPEED)
         full = m == self.nsim * self.n
-        tl, tr = self.controller.torques(F, v_des, rs.theta, rs.omega, rs.v, self.dt,
+        theta = rs.theta
+        if state.seen_running is not None:  # a running robot steers by the heading the camera shows
+            theta = theta.copy()
+            theta[go] = state.seen_theta[go]
+        tl, tr = self.controller.torques(F, v_des, theta, rs.omega, rs.v, self.dt,
                                          ids=None if full else rs.ids)
+        lost = None if self._command_lost is None else self._command_lost(state.seen_scene)
         tau = self.tau.reshape(-1, 2)
+        if lost is not None and lost.any():  # the slot's packet is lost: its robots keep their torques
+            keep = np.repeat(lost, self.n)
+            tl = np.where(keep, tau[rs.ids, 0], tl)
+            tr = np.where(keep, tau[rs.ids, 1], tr)
         tau[rs.ids, 0], tau[rs.ids, 1] = tl, tr
         self.view.set_team_wheel_torques(self.tau[..., 0], self.tau[..., 1])
         n = self.n
@@ -289,6 +361,8 @@ class TeamTask(Task):
         return np.where(done, self.code[sel][:, 0], 0)
 
     def end_episode(self, slot: int) -> None:
+        if self.stage is not None and hasattr(self.stage, "end_episode"):
+            self.stage.end_episode(slot)
         self.opponents.end_episode(slot)
         for j in range(self.n):
             self.navigation.end_episode(slot * self.n + j)
@@ -297,6 +371,9 @@ class TeamTask(Task):
 
     def trial_log(self, trial: int, slot: int, rows: dict, n: int) -> dict:
         """The trial's rows and each robot's ending, for record() to cut into the robots' logs."""
+        if self.stage is not None:
+            fields = getattr(self.stage, "record_fields", None)
+            self._stage_fields[trial] = fields(slot) if fields is not None else {}
         return {"rows": rows, "n": n, "code": self.code[slot].copy(), "end_step": self.end_step[slot].copy(),
                 "target": self.target[slot].copy(), "start": self.start[slot].copy(),
                 "warning": [self.warning.pop((slot, j), None) for j in range(self.n)]}
@@ -320,6 +397,7 @@ class TeamTask(Task):
                 warnings.append(log["warning"][j])
         team_success = all(name == "success" for name in names)
         logs, records = [], []
+        fields = self._stage_fields.pop(trial, {})
         text = scene.parts.get("meta_json")
         for j in range(self.n):
             nj = steps[j]
@@ -338,6 +416,10 @@ class TeamTask(Task):
                 "team_pose": rows["robot_pose"][:nj],  # every robot, for videos
             }
             robot_log["power"][-1] = 0.0  # the last row's command is never applied (TorqueDrive.finish_log)
+            if self.stage is not None:  # what the camera showed: this robot's pose, the opponents
+                robot_log["seen_robot_pose"] = rows["seen_robot_pose"][:nj, j].copy()
+                robot_log["seen_opp_pos"] = rows["seen_opp_pos"][:nj]
+                robot_log["seen_opp_vel"] = rows["seen_opp_vel"][:nj]
             name = names[j]
             time_to_goal = (nj - 1) * self.dt if name == "success" else None
             meta = trial_meta(spec, scene.scenario, name, warnings[j], time_to_goal, self.world.robot,
@@ -350,6 +432,8 @@ class TeamTask(Task):
                                   self.world.robot, self.dt, nj, self.behavior, radii=meta_radii(meta))
             record["timestep"] = self.world.timestep
             record.update(robot_index=j, team=self.n, team_success=team_success, team_crossings=int(crossed))
+            if self.stage is not None:
+                record.update(perception_record(self.perception, robot_log, fields))
             logs.append(robot_log)
             records.append(record)
         return logs, records
