@@ -525,3 +525,37 @@ def test_orca_opponents_avoid_every_robot_of_the_team():
     assert np.allclose(team_H, S, atol=1e-9)  # the first step: every robot at its start
     # pyrvo moved its robot agents by one step; they were set where the robots are
     assert all(np.hypot(*(np.array(p) - s)) < 0.01 for p, s in zip(robots, S, strict=True))
+
+
+def test_a_crash_between_a_teams_records_runs_that_trial_again_on_resume(tmp_path, capsys):
+    from ovruf.cli import main
+    from ovruf.engine.rundir import read_records
+
+    out = tmp_path / "run"
+    argv = ["trials", "--methods", "ruf", "--trials", "3", "--team", "3", "--out", str(out), "--no-progress",
+            "--threads", "1", "--no-logs"]
+    assert main(argv) == 0, capsys.readouterr().err
+    jsonl = out / "trials.jsonl"
+    lines = jsonl.read_text().splitlines(keepends=True)
+    full = [json.loads(line) for line in lines]
+    assert len(full) == 9
+    # the crash: the last trial's robot 0 written, robot 1 cut mid-line, robot 2 never
+    last = full[6]["seed"]
+    assert [r["seed"] for r in full[6:]] == [last] * 3
+    jsonl.write_text("".join(lines[:7]) + lines[7][:40])
+    assert len(read_records(jsonl, repair=False)) == 6  # a reader sees the complete trials only
+    assert len(jsonl.read_text().splitlines()) == 8  # and leaves the file alone
+    assert main([*argv, "--resume"]) == 0, capsys.readouterr().err
+    now = jsonl.read_text().splitlines(keepends=True)
+    assert now[:6] == lines[:6]  # the complete trials kept, not run again
+    again = [json.loads(line) for line in now]
+    assert [(r["seed"], r["robot_index"]) for r in again[6:]] == [(last, j) for j in range(3)]
+    drop = ("log", "created", "ovruf_version")
+    assert [{k: v for k, v in r.items() if k not in drop} for r in again] == \
+        [{k: v for k, v in r.items() if k not in drop} for r in full]
+    # a team short of robots anywhere but the end is a hand edit: named, exit 2
+    jsonl.write_text("".join(lines[:4] + lines[5:]))
+    assert main([*argv, "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert f"line 4: method 'ruf', seed {full[3]['seed']}: 2 of its team's 3 records" in err
+    assert "Traceback" not in err

@@ -194,7 +194,7 @@ def read_records(path: str | Path, repair: bool = True) -> list[dict]:
         return []
     with open(path, "rb") as fh:
         lines = fh.readlines()
-    records, good_end = [], 0
+    records, ends, good_end = [], [], 0
     seen: dict[tuple, int] = {}  # (method, seed, robot index or None) -> its line
     for number, line in enumerate(lines, 1):
         if not line.endswith(b"\n"):  # only the last line can lack one
@@ -213,10 +213,42 @@ def read_records(path: str | Path, repair: bool = True) -> list[dict]:
         seen[key] = number
         records.append(rec)
         good_end += len(line)
+        ends.append((number, good_end))
+    # a team's trial is written a record per robot, one after the other: a crash between two leaves
+    # the trial's first robots at the end of the file, which go as a cut line goes (the trial runs
+    # again); anywhere else a team short of robots is a hand edit
+    short = _short_teams(records)
+    if short and short[-1][1] == len(records):
+        first, _ = short.pop()
+        good_end = ends[first - 1][1] if first else 0
+        del records[first:]
+    if short:
+        first, last = short[0]
+        rec = records[first]
+        raise UserError(f"{path}: line {ends[first][0]}: method {rec['method']!r}, seed {rec['seed']}: "
+                        f"{last - first} of its team's {rec['team']} records; restore the others or remove "
+                        "these lines")
     if repair and good_end != path.stat().st_size:
         with open(path, "r+b") as fh:
             fh.truncate(good_end)
     return records
+
+
+def _short_teams(records: list[dict]) -> list[tuple[int, int]]:
+    """The runs [first, last) of consecutive records of one team trial (one method and seed) that hold
+    fewer records than its team's robots."""
+    out, i = [], 0
+    while i < len(records):
+        rec = records[i]
+        team = rec.get("team", 1)
+        j, trial = i + 1, (rec["method"], rec["seed"])
+        if isinstance(team, int) and team > 1:
+            while j < len(records) and (records[j]["method"], records[j]["seed"]) == trial:
+                j += 1
+            if j - i < team:
+                out.append((i, j))
+        i = j
+    return out
 
 
 # What, besides the methods and the scenes, fixes what records mean: run.json holds all of it, and
