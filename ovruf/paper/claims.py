@@ -28,6 +28,7 @@ import mujoco
 from ovruf import __version__
 from ovruf.paper.tables import PAPER_CASES, PAPER_TABLE1
 from ovruf.study.stats import holm, sign_test, wilson
+from ovruf.study.teams import by_trial
 from ovruf.util.markdown import DASH, number, p_value
 
 ALPHA = 0.05
@@ -93,8 +94,9 @@ class Labels:
 
 
 def _by_seed(records) -> dict[str, dict[int, dict]]:
+    # a team's trial is one record of the seed (ovruf.study.teams), not one of its robots'
     out: dict[str, dict[int, dict]] = {}
-    for r in records:
+    for r in by_trial(records):
         out.setdefault(r["method"], {})[int(r["seed"])] = r
     return out
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from ovruf.paper import claims
 from ovruf.paper.claims import ALPHA, CONTRADICTED, SUPPORTED, Labels, adjusted, evaluate
 from ovruf.study.stats import holm, sign_test, wilson
+from ovruf.study.teams import by_trial
 from ovruf.util.markdown import DASH, cell, p_value
 
 ABLATION = next(i for i, (key, _) in enumerate(claims.CLAIMS) if key == "ablation")
@@ -48,7 +49,8 @@ class Loss:
 
 
 def _by_seed(records, label: str) -> dict[int, dict]:
-    return {int(r["seed"]): r for r in records if r["method"] == label}
+    # a team's trial is one record of the seed (ovruf.study.teams), not one of its robots'
+    return {int(r["seed"]): r for r in by_trial(records) if r["method"] == label}
 
 
 def losses(reference: Sequence[dict], seen: Sequence[dict], order: Sequence[str]) -> list[Loss]:

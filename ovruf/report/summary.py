@@ -284,7 +284,8 @@ def _resolve_log(record: dict, out_dir: Path) -> Path | None:
 
 # The robot's last position, by outcome. No shape is used twice on the plot: "*" is the target,
 # "^" the start, a hollow "o" an opponent.
-_MARKERS = {"success": "o", "collision": "X", "wall": "s", "timeout": "D", "diverged": "P"}
+_MARKERS = {"success": "o", "collision": "X", "collision_team": "v", "wall": "s", "timeout": "D",
+            "diverged": "P"}
 _OTHER = "h"  # an outcome this table does not know
 
 
@@ -339,13 +340,14 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
     method ran), one panel per method, a colour per seed; each path's key names its scene and seed,
     the title the scenes, seeds and opponents of them all.
 
-    Returns how many trajectories were drawn (logs that cannot be found are skipped, and seeds a
-    method did not run).
+    A team's trial draws every robot's path in its seed's colour, its key saying how many arrived.
+    Returns how many trajectories were drawn, a robot each (logs that cannot be found are skipped,
+    and seeds a method did not run).
     """
     plt = _pyplot()
-    methods: dict[str, dict[int, dict]] = {}
+    methods: dict[str, dict[int, list]] = {}  # a team's trial: every robot's record, in one colour
     for r in records:
-        methods.setdefault(r["method"], {})[int(r["seed"])] = r
+        methods.setdefault(r["method"], {}).setdefault(int(r["seed"]), []).append(r)
     if not methods:
         return 0
     if seeds is None:
@@ -364,30 +366,38 @@ def plot_trajectories(records: Sequence[dict], out_dir: Path, path: Path, per_me
         ends, rows = [], 0  # the points drawn and the key's entries, for the key's corner
         ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="black", lw=1))
         for j, seed in enumerate(seeds):
-            rec = by_seed.get(seed)
-            f = _resolve_log(rec, out_dir) if rec else None
-            if f is None:
+            found = [(rec, _resolve_log(rec, out_dir)) for rec in by_seed.get(seed, [])]
+            logs = []
+            for rec, f in found:
+                if f is not None:
+                    with np.load(f) as log:
+                        logs.append((rec, log["robot_pose"], log["opp_pos"], log["start"], log["target"]))
+            if not logs:
                 continue
-            with np.load(f) as log:
-                pose = log["robot_pose"]
-                opp = log["opp_pos"]
-                start, target = log["start"], log["target"]
             colour = f"C{j % 10}"
+            opp = max((x[2] for x in logs), key=len)  # the opponents over the longest robot's rows
             for k in range(opp.shape[1]):
                 ax.plot(opp[:, k, 0], opp[:, k, 1], color=colour, lw=0.7, ls="--", alpha=0.45)
                 ax.plot(*opp[-1, k], "o", color=colour, mfc="none", ms=5, alpha=0.6)
             # the scene and the seed, whatever the scene: a fixed one's seed is said too
+            rec = logs[0][0]
             scene = scene_caption(rec.get("scenario"), seed, seeded=True)
-            ax.plot(pose[:, 0], pose[:, 1], color=colour, lw=1.6, label=f"{scene}: {rec['outcome']}")
-            ax.plot(*start, "^", color=colour, ms=6)
-            ax.plot(*target, "*", color=colour, ms=10)
-            ax.plot(pose[-1, 0], pose[-1, 1], _MARKERS.get(rec["outcome"], _OTHER), color=colour, ms=7,
-                    markeredgecolor="black")
-            ended.add(rec["outcome"] if rec["outcome"] in _MARKERS else "other")
+            if len(logs) == 1:
+                label = f"{scene}: {rec['outcome']}"
+            else:  # a team: how many of its robots arrived
+                label = f"{scene}: {sum(x[0]['outcome'] == 'success' for x in logs)}/{len(logs)} arrived"
+            for i, (rec, pose, _, start, target) in enumerate(logs):
+                ax.plot(pose[:, 0], pose[:, 1], color=colour, lw=1.6, label=label if i == 0 else "_nolegend_")
+                ax.plot(*start, "^", color=colour, ms=6)
+                ax.plot(*target, "*", color=colour, ms=10)
+                ax.plot(pose[-1, 0], pose[-1, 1], _MARKERS.get(rec["outcome"], _OTHER), color=colour, ms=7,
+                        markeredgecolor="black")
+                ended.add(rec["outcome"] if rec["outcome"] in _MARKERS else "other")
+                ends += [pose[:, :2], start[None], target[None]]
+                drawn += 1
             # the opponents' paths too, every fifth row (the dashes' density)
-            ends += [pose[:, :2], opp[::5].reshape(-1, 2), start[None], target[None]]
+            ends.append(opp[::5].reshape(-1, 2))
             rows += 1
-            drawn += 1
         ax.set_xlim(x0 - 0.1, x1 + 0.1)
         ax.set_ylim(y0 - 0.1, y1 + 0.1)
         ax.set_aspect("equal")

@@ -22,6 +22,7 @@ from ovruf.errors import UserError  # noqa: E402
 from ovruf.report.html import GALLERY, Clip, write_page  # noqa: E402
 from ovruf.report.summary import write_report  # noqa: E402
 from ovruf.scenes.draw import scene_caption  # noqa: E402
+from ovruf.study.teams import by_trial  # noqa: E402
 from ovruf.trial.logfiles import log_file  # noqa: E402
 from ovruf.video.render import ComparisonRenderer, open_writer, world_for_logs  # noqa: E402
 from ovruf.video.triallog import TrialLog  # noqa: E402
@@ -56,7 +57,7 @@ def telling_pairs(records: Sequence[dict], limit: int, order: Sequence[str] = ()
         return []
     rank = {label: i for i, label in enumerate(dict.fromkeys([*order, *(r["method"] for r in records)]))}
     by_seed: dict[int, dict[str, dict]] = {}
-    for r in records:
+    for r in by_trial(records):  # a team's trial by its team's outcome, its clip robot 0's log
         by_seed.setdefault(int(r["seed"]), {}).setdefault(r["method"], r)
     candidates = []
     for seed, trials in by_seed.items():
