@@ -161,6 +161,26 @@ def test_a_replay_poses_the_logged_rows_and_walks_the_stored_seeds(run_dir):
         trials.first_seed(4)
 
 
+def test_a_team_replay_follows_the_longest_robot_and_poses_every_robot(tmp_path):
+    from ovruf.sim.world import team_prefix
+
+    out = tmp_path / "team"
+    records = run_trials([TrialSpec(Method("ruf"), 1, team=3)], log_dir=out / "logs")
+    with open(out / "trials.jsonl", "w") as f:
+        for r in records:
+            f.write(record_line(relative_log(r, out)))
+    trial = ReplayTrials(out).open(0, 1)
+    longest = max(records, key=lambda r: r["steps"])
+    assert trial.log_.robot_index == longest["robot_index"] and len(trial.log_.t) == longest["steps"]
+    trial.seek(2.5)
+    i = trial.row
+    for j in range(3):  # each robot's body where the log has it, read through named access
+        body = trial.data.body(f"{team_prefix(j)}{trial.world.robot.body}")
+        assert np.allclose(body.xpos[:2], trial.log_.team_pose[i, j, :2], atol=1e-9), j
+    # the teammates have moved apart from their starts: not the first row's pose
+    assert np.abs(trial.log_.team_pose[i, :, :2] - trial.log_.team_pose[0, :, :2]).max() > 0.5
+
+
 # -- under Xvfb ------------------------------------------------------------------------------------
 
 

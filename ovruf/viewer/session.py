@@ -46,7 +46,12 @@ class ReplayTrials:
             if not rec.get("log"):
                 no_log = rec
                 continue
-            found.setdefault(rec["method"], {}).setdefault(int(rec["seed"]), (log_file(rec, results), rec))
+            # a team's trial: the robot that ran longest, whose log holds every robot's pose to the end
+            # (as `ovruf render` picks it)
+            trials = found.setdefault(rec["method"], {})
+            kept = trials.get(int(rec["seed"]))
+            if kept is None or int(rec.get("steps") or 0) > int(kept[1].get("steps") or 0):
+                trials[int(rec["seed"])] = (log_file(rec, results), rec)
         if not found:
             cure = " (run `ovruf trials` with logs kept)" if no_log is not None else ""
             raise UserError(f"{jsonl}: no trial with a log{cure}")

@@ -106,7 +106,12 @@ class ReplayTrial:
         lg = self.log_
         self.row = int(min(max(i, 0), len(lg.t) - 1))
         row = self.row
-        self.view.set_pose(None, lg.robot_pose[row, :2], lg.robot_pose[row, 2], lg.opp_pos[row])
+        if lg.team_pose is None:
+            self.view.set_pose(None, lg.robot_pose[row, :2], lg.robot_pose[row, 2], lg.opp_pos[row])
+        else:  # every robot where the trial had it: robot 0, then the teammates (as the videos pose them)
+            pose = lg.team_pose[row]
+            self.view.set_pose(None, pose[0, :2], pose[0, 2], lg.opp_pos[row])
+            self.view.set_mates_pose(None, pose[None, 1:, :2], pose[None, 1:, 2])
         mujoco.mj_forward(self.world.model, self.data)
 
     def seek(self, t: float, most: int | None = None) -> None:
@@ -209,8 +214,13 @@ class TrialWindow:
                 self._ghosts = Ghosts.for_world(self.world, self.data)
             ghosts = self._ghosts
         # user_scn is the owner's: the viewer reads it only in sync(), so no lock is needed here
+        mates = ()
+        if log.team_pose is not None:  # a team's other robots, each with its trail, as the videos draw them
+            team = log.team_pose[: i + 1]
+            mates = [_trail_vertices(team[:, j, :2], TRAIL_STEP) if j != log.robot_index else None
+                     for j in range(team.shape[1])]
         scn.ngeom = 0
-        draw_geoms(self.overlay, log, i, trail, trail_rgba(log, trail), opp, rgb, ghosts)
+        draw_geoms(self.overlay, log, i, trail, trail_rgba(log, trail), opp, rgb, ghosts, mates)
         if self.all_rings:
             small, big = log.rings
             for j in range(log.opp_pos.shape[1]):
