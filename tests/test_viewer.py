@@ -358,6 +358,44 @@ def test_the_cli_replays_a_run_and_closes_after_frames(xdisplay, run_dir):
     assert "view: 20 frames; last shown ruf on seed 5" in r.stderr, r.stderr
 
 
+TEAM_REPLAY = """
+    import dataclasses, json, sys
+    import numpy as np
+    from ovruf.video.render import TRAIL_STEP, _trail_vertices
+    from ovruf.viewer.session import ReplayTrials, watch
+
+    got = {}
+
+    def on_frame(window, trial, n):
+        if n != 25:
+            return
+        lg, i = trial.frame()
+        got["with"] = window.handle.user_scn.ngeom
+        window.draw(dataclasses.replace(lg, team_pose=None), i, trial.ended)  # the same row, one robot
+        got["without"] = window.handle.user_scn.ngeom
+        # the oracle: a teammate's trail is its vertices' segments, plus the line to where it is now
+        got["segments"] = sum(len(_trail_vertices(lg.team_pose[: i + 1, j, :2], TRAIL_STEP))
+                              for j in range(lg.team_pose.shape[1]) if j != lg.robot_index)
+        got["robot_index"] = lg.robot_index
+
+    shown = watch(ReplayTrials(sys.argv[1]), 0, 1, frames=30, speed=8, on_frame=on_frame)
+    print(json.dumps({**shown, **got}))
+"""
+
+
+@pytest.mark.slow
+def test_the_window_draws_a_teams_other_robots_with_their_trails(xdisplay, tmp_path):
+    out = tmp_path / "team"
+    records = run_trials([TrialSpec(Method("ruf"), 1, team=3)], log_dir=out / "logs")
+    with open(out / "trials.jsonl", "w") as f:
+        for r in records:
+            f.write(record_line(relative_log(r, out)))
+    r = _python(TEAM_REPLAY, _env(xdisplay), out, timeout=600)
+    shown = json.loads(r.stdout.strip().splitlines()[-1])
+    assert shown["frames"] == 30
+    assert shown["segments"] > 2 and shown["with"] - shown["without"] == shown["segments"], shown
+
+
 HUMAN = """
     import json, time
     import gymnasium as gym
