@@ -354,3 +354,52 @@ def test_opponent_table_kernel_gives_the_scenarios_own_tables():
             jit.ENABLED = True
         _same(fast[0], plain[0])
         _same(fast[1], plain[1])
+
+
+EPISODE = """
+import json
+import gymnasium as gym
+from ovruf.envs import MethodPolicy
+
+env = gym.make("ovruf.envs:ovruf/Navigate-v0")
+policy = MethodPolicy("ovruf", env)
+obs, _ = env.reset(seed=3)
+done = False
+while not done:
+    obs, reward, terminated, truncated, info = env.step(policy(obs))
+    done = terminated or truncated
+record = {k: v for k, v in info["record"].items() if k not in ("log",)}
+print(json.dumps(record, sort_keys=True))
+"""
+
+
+def test_the_single_env_runs_without_numba_and_gives_the_compiled_episode():
+    # the single env's lean step is compiled; without numba it steps on the numpy code, the same record
+    env = {k: v for k, v in os.environ.items() if k != "OVRUF_NUMBA"}
+    runs = [subprocess.run([sys.executable, "-c", EPISODE], env={**env, **extra}, capture_output=True,
+                           text=True, timeout=600) for extra in ({}, {"OVRUF_NUMBA": "0"})]
+    for r in runs:
+        assert r.returncode == 0, r.stderr[-2000:]
+    on, off = (json.loads(r.stdout.strip().splitlines()[-1]) for r in runs)
+    assert on == off and on["steps"] > 100
+
+
+def test_the_single_env_takes_a_plugin_outcome_off_the_compiled_judge():
+    import gymnasium as gym
+
+    import ovruf
+    from ovruf.trial.outcomes import unregister_outcome
+
+    # a plugin rule: the episode ends at 1 s (the compiled judge knows the built-in rules only)
+    ovruf.register_outcome("one_second", lambda s: s.t >= 1.0, colour=(0.5, 0.5, 0.5), priority=5)
+    try:
+        env = gym.make("ovruf.envs:ovruf/Navigate-v0")
+        env.reset(seed=0)
+        steps, done = 0, False
+        while not done:
+            _, _, terminated, truncated, info = env.step(env.action_space.sample() * 0)
+            steps, done = steps + 1, terminated or truncated
+        assert info["record"]["outcome"] == "one_second" and steps == 100
+        env.close()
+    finally:
+        unregister_outcome("one_second")

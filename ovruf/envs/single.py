@@ -139,7 +139,9 @@ class SingleCore(EnvCore):
         self._obs = np.zeros_like(self.obs)
         self._no_angle = np.zeros(1)
         self._scripted = type(self.task.opponents.part) is ScriptedOpponents  # its setpoints in act_one
-        self._act_args, self._observe_args = self._kernel_args()
+        # only the lean path's kernels take them (without numba, or with a plugin's outcome, there is
+        # no compiled judge whose order they would hold)
+        self._act_args, self._observe_args = self._kernel_args() if self._lean else ((), ())
 
     def _kernel_args(self) -> tuple[tuple, tuple]:
         """act_one's and observe_one's arguments after the first few: the arrays they read and write,
