@@ -52,6 +52,15 @@ def test_gymnasium_check_env_passes(action_type, observation_type):
     env.close()
 
 
+def test_normalised_heading_actions_pass_check_env_without_a_warning():
+    env = gym.make(MAKE_ID, normalize_actions=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped, skip_render_check=True)
+    assert [str(w.message) for w in caught] == []
+    env.close()
+
+
 @pytest.mark.parametrize("behavior", ["pursue", "orca"])
 def test_gymnasium_check_env_passes_with_reacting_opponents(behavior):
     env = NavigateEnv(opponent_behavior=behavior)
