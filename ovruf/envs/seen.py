@@ -8,6 +8,10 @@ and update its filters twice, so `OncePerState` asks it only about the slots who
 holds what the others saw. It asks whether a command is lost once per state as well, and the env
 asks it about the state an episode ends on, whose command the engine gives (never applied) and
 whose loss the record counts: the stage meets the calls of `ovruf trials`, row for row.
+
+A team env's stage (ovruf.trial.team) meets a SceneState per slot, only the active slots' rows and
+the obstacles' headings (O_theta) with them: OncePerState cuts such a state by its rows' positions
+and holds the headings a stage shows, so that a slot seen again gets them back too.
 """
 
 from __future__ import annotations
@@ -15,9 +19,24 @@ from __future__ import annotations
 import numpy as np
 
 from ovruf.navigation.obs import State
+from ovruf.perception.stage import SceneState
 from ovruf.sim.world import forward_speed
 
 _FIELDS = ("H", "theta", "omega", "Vr", "T", "O", "Vo")
+HEADINGS = "O_theta"  # a SceneState's obstacles' headings, held where a stage shows them
+
+
+def state_rows(state, rows: np.ndarray):
+    """The state of some of its rows (positions), as the stage meets them. A single env's TrialState
+    holds every slot, its positions its ids (TrialState.take); a team's SceneState only the active
+    slots', cut here by position, its headings with them."""
+    if hasattr(state, "take"):
+        return state.take(state.ids[rows])
+    heads = getattr(state, HEADINGS, None)
+    mates = state.teammate
+    return SceneState(*(getattr(state, name)[rows] for name in _FIELDS), state.ids[rows], state.dt,
+                      np.asarray(state.k)[rows], O_theta=None if heads is None else heads[rows],
+                      teammate=None if mates is None else mates[rows])
 
 
 class OncePerState:
@@ -44,14 +63,18 @@ class OncePerState:
         else:
             rows = np.flatnonzero(new)
             if len(rows):
-                self._hold(ids[rows], self.stage.see(state.take(ids[rows])))
+                self._hold(ids[rows], self.stage.see(state_rows(state, rows)))
             held = self.held
             seen = State(*(held[name][ids].copy() for name in _FIELDS), ids, state.dt, state.k)
+            if HEADINGS in held and getattr(state, HEADINGS, None) is not None:
+                seen = SceneState(seen.H, seen.theta, seen.omega, seen.Vr, seen.T, seen.O, seen.Vo, ids,
+                                  state.dt, state.k, O_theta=held[HEADINGS][ids].copy())
         self.seen_at[ids] = k
         return seen
 
     def _hold(self, ids, seen) -> None:
-        for name in _FIELDS:
+        names = _FIELDS if getattr(seen, HEADINGS, None) is None else (*_FIELDS, HEADINGS)
+        for name in names:
             value = getattr(seen, name)
             if name not in self.held:
                 n = len(self.seen_at)
@@ -70,7 +93,7 @@ class OncePerState:
             lost = np.zeros(len(ids), dtype=bool)
             rows = np.flatnonzero(new)
             if len(rows):
-                got = lost_of(state.take(ids[rows]))
+                got = lost_of(state_rows(state, rows))
                 if got is not None:
                     lost[rows] = got
         self.commanded_at[ids[new]] = k[new]
@@ -87,21 +110,21 @@ class OncePerState:
 
 
 class Seen:
-    """The rows of a TrialState as its methods see them (its `seen`): the observation's source, with
-    the forward speed as they see it, the estimator's velocity along the camera's heading."""
+    """m rows as their methods see them (a TrialState's `seen`, a team's robots' rows of the camera's
+    frame): the observation's source, with the forward speed as they see it, the estimator's velocity
+    along the camera's heading."""
 
     __slots__ = ("H", "theta", "omega", "v", "Vr", "T", "O", "Vo", "m")
 
-    def __init__(self, state):
-        seen = state.seen
+    def __init__(self, seen, m: int):
         self.H, self.theta, self.omega, self.Vr = seen.H, seen.theta, seen.omega, seen.Vr
-        self.T, self.O, self.Vo, self.m = seen.T, seen.O, seen.Vo, state.m
+        self.T, self.O, self.Vo, self.m = seen.T, seen.O, seen.Vo, m
         self.v = forward_speed(seen.Vr, seen.theta)
 
 
 def observed(state):
     """What an observation is built from: the state itself, or what its methods see of it."""
-    return state if state.seen is None else Seen(state)
+    return state if state.seen is None else Seen(state.seen, state.m)
 
 
 def pose_info(state, rows) -> dict:

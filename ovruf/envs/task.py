@@ -43,7 +43,10 @@ class CommandNavigation:
         pass
 
     def command(self, state):
-        sel = getattr(state, "sel", slice(None))  # what the methods see (a State) holds every slot too
+        sel = getattr(state, "sel", None)
+        if sel is None:  # what the methods see (a State): a single env's holds every slot, in order;
+            # a team's the running robots' rows, its ids
+            sel = slice(None) if len(state.ids) == len(self.F) else state.ids
         return self.F[sel], self.v_des[sel], self.case[sel], self.obstacle[sel]
 
 

@@ -64,7 +64,7 @@ class TeamState(TrialState):
     position and velocity, so that a reacting opponent can pick among them."""
 
     __slots__ = ("team_H", "team_V", "touched_team", "robots", "go", "held", "running", "seen_running",
-                 "seen_theta", "seen_scene")
+                 "seen_theta", "seen_scene", "seen_robots")
 
 
 class RobotRows(TrialState):
@@ -236,9 +236,9 @@ class TeamTask(Task):
         return state
 
     def _see(self, ctx, state: TeamState, H, theta, omega, Vr, O, Vo) -> None:
-        """What the camera shows of the active slots, logged, and every running robot's row of it
-        (state.seen_running, as state.running's rows); state.seen_theta (m N,) every robot's heading
-        as shown, for its controller."""
+        """What the camera shows of the active slots, logged, and every robot's row of it
+        (state.seen_robots, as state.robots' rows; state.seen_running, as state.running's);
+        state.seen_theta (m N,) every robot's heading as shown, for its controller."""
         k, n = self.k, self.n
         m = len(ctx.active)
         scene = SceneState(H[:, 0], theta[:, 0], omega[:, 0], Vr[:, 0], self.target[ctx.sel][:, 0],
@@ -267,9 +267,12 @@ class TeamTask(Task):
         Vb[:, :, k:] = V[:, self._others]
         rs, go = state.robots, state.go
         state.seen_theta = th.reshape(-1)
-        state.seen_running = State(P.reshape(-1, 2)[go], state.seen_theta[go], rs.omega[go],
-                                   V.reshape(-1, 2)[go], rs.T[go], Ob.reshape(-1, kk, 2)[go],
-                                   Vb.reshape(-1, kk, 2)[go], rs.ids[go], self.dt, rs.k[go],
+        # every robot's row as shown, held ones too (a team env observes them), as state.robots' rows
+        shown = state.seen_robots = State(P.reshape(-1, 2), state.seen_theta, rs.omega, V.reshape(-1, 2),
+                                          rs.T, Ob.reshape(-1, kk, 2), Vb.reshape(-1, kk, 2), rs.ids, self.dt,
+                                          rs.k, teammate=rs.teammate)
+        state.seen_running = State(shown.H[go], shown.theta[go], rs.omega[go], shown.Vr[go], rs.T[go],
+                                   shown.O[go], shown.Vo[go], rs.ids[go], self.dt, rs.k[go],
                                    teammate=rs.teammate[go])
 
     def _log_power(self, ctx) -> None:
