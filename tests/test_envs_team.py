@@ -29,18 +29,19 @@ def _run(env, policy, seed):
     return env.records
 
 
-def _same_records(method: str, seeds):
-    env = team_env(team=3)
+def _same_records(method: str, seeds, perception: str = "none"):
+    env = team_env(team=3, perception=perception)
     policy = MethodPolicy(method, env)
     mine = [_run(env, policy, seed) for seed in seeds]
-    theirs = run_trials([TrialSpec(parse_method(method), seed, team=3) for seed in seeds], threads=1)
+    specs = [TrialSpec(parse_method(method), seed, perception=perception, team=3) for seed in seeds]
+    theirs = run_trials(specs, threads=1)
     assert len(theirs) == 3 * len(seeds)
     for i, seed in enumerate(seeds):
         for j in range(3):
             ref = theirs[3 * i + j]
             assert (ref["seed"], ref["robot_index"]) == (seed, j)
             got = mine[i][f"robot_{j}"]
-            assert got.keys() == ref.keys()
+            assert got.keys() == ref.keys() and got.get("perception", "none") == perception
             for key in ref:
                 assert got[key] == ref[key], (seed, j, key)
 
@@ -51,6 +52,16 @@ def test_parallel_api_test_passes():
         warnings.simplefilter("always")
         parallel_api_test(env, num_cycles=300)
     assert [str(w.message) for w in caught] == []
+
+
+def test_parallel_api_test_passes_under_a_perception():
+    env = team_env(team=2, perception="realistic")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        parallel_api_test(env, num_cycles=300)
+    assert [str(w.message) for w in caught] == []
+    _, infos = env.reset(seed=0)
+    assert infos["robot_1"]["seen"]["opp_pos"].shape == infos["robot_1"]["truth"]["opp_pos"].shape == (3, 2)
 
 
 def test_parallel_seed_test_passes():
@@ -67,8 +78,10 @@ def test_parallel_api_test_passes_with_dict_observations_and_orca_opponents():
     assert obs["robot_0"]["opponents"].shape == (4, 4)
 
 
-def test_method_policy_equals_ovruf_trials_team_3_on_two_seeds():
-    _same_records("ovruf", [0, 1])
+@pytest.mark.parametrize("perception", ["none", "realistic"])
+def test_method_policy_equals_ovruf_trials_team_3_on_two_seeds(perception):
+    # under realistic: one camera per trial, its misses and lost commands (the last state's counted)
+    _same_records("ovruf", [0, 1], perception)
 
 
 def test_method_policy_with_orca_equals_trials_on_two_seeds():
@@ -77,8 +90,9 @@ def test_method_policy_with_orca_equals_trials_on_two_seeds():
 
 
 @pytest.mark.slow
-def test_method_policy_equals_ovruf_trials_team_3_on_ten_seeds():
-    _same_records("ovruf", list(range(10)))
+@pytest.mark.parametrize("perception", ["none", "realistic"])
+def test_method_policy_equals_ovruf_trials_team_3_on_ten_seeds(perception):
+    _same_records("ovruf", list(range(10)), perception)
 
 
 def test_an_agent_leaves_env_agents_when_its_robot_ends():
@@ -167,8 +181,10 @@ def test_bad_arguments_name_themselves():
         team_env(team=2, action_type="torque")
     with pytest.raises(ValueError, match=r"^colour: not a parameter of the team env"):
         team_env(team=2, colour=1)
-    with pytest.raises(ValueError, match=r"^perception: "):
-        team_env(team=2, perception="friendly")
+    with pytest.raises(ValueError, match=r"^perception: unknown perception 'bogus'"):
+        team_env(team=2, perception="bogus")
+    with pytest.raises(ValueError, match=r"^perception: missing: a probability in \[0, 1\]"):
+        TeamVectorEnv(num_envs=2, team=2, perception="realistic:missing=2")
     env = team_env(team=2)
     obs, _ = env.reset(seed=0)
     with pytest.raises(ValueError, match=r"^actions: no action for 'robot_1'"):
@@ -210,8 +226,10 @@ def test_ovruf_envs_works_without_pettingzoo_and_says_what_team_env_needs():
 
 # -- the batched form ------------------------------------------------------------------------------
 
-def test_vector_env_sub_envs_equal_trials_and_reset_on_the_next_step():
-    envs = TeamVectorEnv(num_envs=3, team=3, threads=2)  # records as run_trials' on one thread
+@pytest.mark.parametrize("perception", ["none", "friendly:command_loss=0.1"])
+def test_vector_env_sub_envs_equal_trials_and_reset_on_the_next_step(perception):
+    # records as run_trials' on one thread
+    envs = TeamVectorEnv(num_envs=3, team=3, threads=2, perception=perception)
     assert envs.observation_space.shape == (3, 3, 4 + 5 * 5)
     assert envs.action_space.shape == (3, 3, 2)
     policy = MethodPolicy("ovruf", envs)
@@ -223,6 +241,11 @@ def test_vector_env_sub_envs_equal_trials_and_reset_on_the_next_step():
     while len(first) < 3:
         obs, rewards, terms, truncs, infos = envs.step(policy(obs))
         assert rewards.shape == terms.shape == truncs.shape == (3, 3)
+        # what each robot was shown, and the truth, under a perception only
+        assert ("seen" in infos) == (perception != "none")
+        if "seen" in infos:
+            assert infos["_seen"].all() and infos["seen"]["robot_pose"].shape == (3, 3, 3)
+            assert infos["truth"]["opp_vel"].shape == (3, 3, 3, 2) and infos["truth"]["_opp_vel"].all()
         for i in range(3):
             if i not in first:
                 reported[i] += terms[i] | truncs[i]
@@ -234,13 +257,16 @@ def test_vector_env_sub_envs_equal_trials_and_reset_on_the_next_step():
             assert infos["t"][new[0]] == 0.0
     # every robot's end reported exactly once in its first episode
     assert all((reported[i] == 1).all() for i in first)
-    theirs = run_trials([TrialSpec(parse_method("ovruf"), seed, team=3) for seed in range(3)], threads=1)
+    theirs = run_trials([TrialSpec(parse_method("ovruf"), seed, perception=perception, team=3)
+                         for seed in range(3)], threads=1)
     for i, records in first.items():
         assert records == theirs[3 * i:3 * i + 3]
+    if perception != "none":
+        assert sum(r["lost_commands"] for r in theirs) > 0
     # a restarted sub-env's episode is the team env's of the seed it drew, state for state
     assert restarted is not None
     i, seed, seen = restarted
-    single, _ = team_env(team=3).reset(seed=seed)
+    single, _ = team_env(team=3, perception=perception).reset(seed=seed)
     assert np.array_equal(np.stack([single[f"robot_{j}"] for j in range(3)]), seen)
 
 

@@ -90,6 +90,9 @@ class TeamEnv(ParallelEnv):
         core = self.core
         info = {"seed": int(core.seed[0]), "scenario": core.scene_name[0],
                 "t": float(core.ctx.step[0]) * core.dt, "robot_index": j}
+        if core.poses is not None:  # under a perception: what the robot was shown, and the truth
+            for key, part in core.poses.items():
+                info[key] = {name: value[j].copy() for name, value in part.items()}
         code = int(core.code[0, j])
         if code:
             info["outcome"] = core.outcome_names[code - 1]

@@ -17,6 +17,13 @@ The engine navigates a robot on the state it ends on and applies that command fo
 step (its slot steps on for the teammates) before the robot holds its place. The envs do the same: on
 the step after a robot has ended, it gets an attached MethodPolicy's command of that state (as the
 engine's), or else brakes (its heading kept, speed 0); then TeamTask holds it.
+
+Under a perception, TeamTask's one camera per slot shows every robot (ovruf.trial.team): each
+agent observes its robot's row of the frame (its own pose and velocity, the opponents and its
+teammates as shown), its heading action is relative to the heading it was shown, an attached
+MethodPolicy navigates what the engine's method would; the reward and the ends are the truth's.
+The stage is asked once per state of a slot (ovruf.envs.seen.OncePerState), and about the state a
+trial ends on before its record is made, whose command the engine gives and whose loss it counts.
 """
 
 from __future__ import annotations
@@ -29,10 +36,10 @@ from ovruf.engine.batch import TrialSpec
 from ovruf.engine.slots import SlotRing
 from ovruf.envs.config import EnvConfig, PolicyDriver
 from ovruf.envs.observation import Observer
+from ovruf.envs.seen import OncePerState, Seen, pose_info, state_rows
 from ovruf.envs.task import CommandNavigation, EpisodeScenes
 from ovruf.errors import UserError, quote
 from ovruf.navigation import parse_method
-from ovruf.perception.registry import parse_perception
 from ovruf.protocol import MAX_TEAM, V_MAX
 from ovruf.scenes.draw import protocol_scenario
 from ovruf.sim import mjlog
@@ -71,7 +78,8 @@ def team_config(team: int, kwargs: dict) -> EnvConfig:
 
 class EnvTeamTask(TeamTask):
     """TeamTask over the env's slots, its robots commanded from outside (CommandNavigation over the
-    slot N + robot rows), each episode's scene drawn for its own spec (EpisodeScenes)."""
+    slot N + robot rows), each episode's scene drawn for its own spec (EpisodeScenes), its perception
+    stage asked once per state of a slot (OncePerState)."""
 
     def __init__(self, world, view, nsim: int, placeholder, controller_params=None):
         # TeamTask builds its navigation from the specs' methods: a built-in one stands in for the
@@ -80,6 +88,17 @@ class EnvTeamTask(TeamTask):
         super().__init__(world, view, [stand_in] * nsim, nsim, controller_params=controller_params)
         self.navigation = CommandNavigation(nsim * self.n)
         self.scenes = EpisodeScenes(placeholder, nsim, self.k)
+        if self.stage is not None:
+            has_loss = self._command_lost is not None
+            self.stage = OncePerState(self.stage, nsim)
+            self._command_lost = self.stage.command_lost if has_loss else None
+
+    def last_command(self, state, slot: int) -> None:
+        """The engine commands the state a trial ends on too (never applied): whether that command is
+        lost counts in the record, as in ovruf trials' (EnvTask.last_command, for a team's slot)."""
+        if self._command_lost is not None:
+            scene = state.seen_scene
+            self._command_lost(state_rows(scene, np.flatnonzero(scene.ids == slot)))
 
     def begin(self, slots: np.ndarray, specs) -> None:
         for s, spec in zip(slots.tolist(), specs, strict=True):
@@ -110,12 +129,6 @@ class TeamCore:
         self.world = world = build_world(config.robot, n_opponents=config.n_opponents,
                                          timestep=config.timestep, team=team)
         self.driver = PolicyDriver(config.label)
-        if not parse_perception(config.perception).exact:
-            # the single env's OncePerState bookkeeping (a slot observed again at its step) has no team
-            # form yet: refused rather than observed through the exact state
-            raise ValueError("perception: a team env's robots observe the exact state; perception "
-                             f"{str(config.perception)!r} runs in team trials (ovruf trials --team N "
-                             "--perception P), not yet in the team envs")
         placeholder = TrialSpec(self.driver, 0, None, config.opponent_behavior, config.perception, team)
         self.ring = ring = SlotRing(world, slots, threads, lambda view: EnvTeamTask(
             world, view, slots, placeholder, controller_params=config.controller))
@@ -131,7 +144,12 @@ class TeamCore:
         self.state = None
         self.obs = np.zeros((rows, self.observer.low.shape[0]), dtype=np.float32)
         self.distance = np.zeros(rows)  # each robot's centre to its target at the state read last
-        self.theta = np.zeros(rows)  # its heading there
+        self.theta = np.zeros(rows)  # its heading there, as it was shown (a heading action's reference)
+        # under a perception, each robot's info "seen" and "truth" (pose_info's fields) at that state
+        self.poses = None if self.task.stage is None else {
+            key: {"robot_pose": np.zeros((rows, 3)), "robot_vel": np.zeros((rows, 2)),
+                  "opp_pos": np.zeros((rows, config.n_opponents, 2)),
+                  "opp_vel": np.zeros((rows, config.n_opponents, 2))} for key in ("seen", "truth")}
         self.running = np.zeros(slots, dtype=bool)
         # recorded, its slot still active for one act (the engine commands a trial's last state too)
         self.closing = np.zeros(slots, dtype=bool)
@@ -180,8 +198,8 @@ class TeamCore:
 
     def _offer(self) -> None:
         """The policy navigates the running robots' rows of the state just read (as TeamTask's act
-        navigates them), before they are judged."""
-        sub = self.state.running
+        navigates them: as the camera shows them, under a perception), before they are judged."""
+        sub = self.state.running if self.state.seen_running is None else self.state.seen_running
         if not len(sub.ids):
             return
         F, v_des, case, obstacle = self.policy.navigate(sub)
@@ -257,9 +275,18 @@ class TeamCore:
         active = self.ctx.active
         self.code[active] = self.task.code[active]
         robots = state.robots
-        self.obs[robots.ids] = self.observer(robots)
+        # the reward's distance is the truth's; the observation and the heading what each robot is shown
+        shown = robots if self.task.stage is None else state.seen_robots
+        self.obs[robots.ids] = self.observer(robots if shown is robots else Seen(shown, len(robots.ids)))
         self.distance[robots.ids] = np.hypot(robots.T[:, 0] - robots.H[:, 0], robots.T[:, 1] - robots.H[:, 1])
-        self.theta[robots.ids] = robots.theta
+        self.theta[robots.ids] = shown.theta
+        if self.poses is not None:
+            k = self.config.n_opponents
+            for key, of in (("seen", shown), ("truth", robots)):
+                part = pose_info(of, slice(None))
+                part["opp_pos"], part["opp_vel"] = part["opp_pos"][:, :k], part["opp_vel"][:, :k]
+                for name, value in part.items():
+                    self.poses[key][name][robots.ids] = value
         if codes is not None:
             for row in np.flatnonzero(codes).tolist():
                 self._finish(int(active[row]), self.outcome_names[int(codes[row]) - 1], None)
@@ -324,6 +351,7 @@ class TeamCore:
         task, r = self.task, self.ctx.row
         rows = self.rows_of(np.array([s]))
         if warning is None:
+            task.last_command(self.state, s)
             # the command on the state the last robots ended on, never applied (as
             # Reference.last_command); after a failed physics step the last row's is the one act gave
             go = self.state.robots.ids[self.state.go]

@@ -131,6 +131,11 @@ class TeamVectorEnv:
         every = np.ones(n, dtype=bool)
         infos = {"seed": core.seed.copy(), "_seed": every.copy(), "scenario": names,
                  "_scenario": every.copy(), "t": core.ctx.step * core.dt, "_t": every.copy()}
+        if core.poses is not None:  # under a perception: what each robot was shown, and the truth
+            for key, part in core.poses.items():
+                infos[key] = {name: a.reshape(n, m, *a.shape[1:]).copy() for name, a in part.items()}
+                infos[key].update({f"_{name}": every.copy() for name in part})
+                infos[f"_{key}"] = every.copy()
         if ending.any():
             infos["outcome"] = np.full((n, m), None, dtype=object)
             infos["_outcome"] = ending.copy()
