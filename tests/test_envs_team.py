@@ -52,6 +52,8 @@ def test_parallel_api_test_passes():
         warnings.simplefilter("always")
         parallel_api_test(env, num_cycles=300)
     assert [str(w.message) for w in caught] == []
+    _, infos = env.reset(seed=0)
+    assert not {"seen", "truth"} & set(infos["robot_0"])  # no perception: nothing of it
 
 
 def test_parallel_api_test_passes_under_a_perception():
