@@ -86,3 +86,29 @@ def test_the_trajectories_plot_draws_every_robot_of_a_team(tmp_path):
     assert path.stat().st_size > 10_000
     one = run_trials([TrialSpec(Method("ruf"), 0)], threads=1, log_dir=tmp_path / "one")
     assert plot_trajectories(one, tmp_path / "one", tmp_path / "one.png", seeds=[0]) == 1
+
+
+def test_a_team_sweep_ranks_by_team_success_and_says_so(tmp_path):
+    from ovruf.report.sweep import write_summary
+    from ovruf.study.sweep import parse_sweep
+    from ovruf.study.sweep_summary import summarize
+
+    sweep = parse_sweep({"method": "ruf", "seeds": {"count": 4}, "team": 2, "grid": {"R": [0.6, 0.8]}},
+                        "s.toml")
+    a, b = (c.label for c in sweep.configurations)
+    records = []
+    for s in range(4):
+        # a: both robots arrive on seed 0, one of the two on seeds 1-3: 5 of 8 robots, 1 team of 4
+        records += team(a, s, ["success", "success"] if s == 0 else ["success", "wall"], time=6.0)
+        # b: both on seeds 0 and 1, neither on 2 and 3: 4 of 8 robots, 2 teams of 4
+        records += team(b, s, ["success", "success"] if s < 2 else ["wall", "wall"], time=7.0)
+    rows = summarize(sweep, records)
+    # by robots a would lead; by teams, what the paired test compares, b does
+    assert [(r["method"], r["successes"], r["team_successes"]) for r in rows] == [(b, 4, 2), (a, 5, 1)]
+    rows = write_summary(sweep, records, tmp_path)
+    md = (tmp_path / "summary.md").read_text()
+    assert "Best first: team success rate" in md and "| team success | 95 % CI (team) |" in md
+    header = (tmp_path / "summary.csv").read_text().splitlines()[0].split(",")
+    from ovruf.study.aggregates import TEAM_COLUMNS
+
+    assert header[-len(TEAM_COLUMNS):] == list(TEAM_COLUMNS)

@@ -174,3 +174,17 @@ def test_a_team_under_a_camera_from_the_command_line(tmp_path, capsys):
     assert run["team"] == 2 and run["perception"]["name"] == "realistic"
     md = (out / "summary.md").read_text()
     assert "## Teams" in md and "realistic" in md
+
+
+def test_a_team_sweep_sees_through_a_camera(tmp_path, capsys):
+    from ovruf.cli import main
+
+    study = tmp_path / "s.toml"
+    study.write_text('method = "ruf"\nseeds = {count = 2}\nteam = 2\nperception = "friendly"\n'
+                     '[grid]\nR = [0.6, 0.8]\n')
+    out = tmp_path / "sw"
+    argv = ["sweep", "--config", str(study), "--out", str(out), "--threads", "1", "--no-progress"]
+    assert main(argv) == 0, capsys.readouterr().err
+    records = [json.loads(line) for line in (out / "sweep.jsonl").read_text().splitlines()]
+    assert len(records) == 2 * 2 * 2 and {(r["team"], r["perception"]) for r in records} == {(2, "friendly")}
+    assert "Best first: team success rate" in (out / "summary.md").read_text()

@@ -13,6 +13,7 @@ from ovruf.report.html import write_page
 from ovruf.report.labels import run_caption
 from ovruf.report.perception import perception_markdown
 from ovruf.report.plotfit import fit
+from ovruf.study.aggregates import TEAM_COLUMNS
 from ovruf.study.sweep import Sweep, label_value
 from ovruf.study.sweep_summary import paired_against_best, summarize, summary_columns
 from ovruf.util.atomic import atomic_path, write_text
@@ -25,12 +26,15 @@ def write_summary(sweep: Sweep, records, out_dir: str | Path, appendix: str = ""
     out_dir = Path(out_dir)
     rows = summarize(sweep, records)
     columns = ["rank", "method", *sweep.keys, *summary_columns()]
+    team = sweep.team > 1
+    if team:  # a team's sweep: its team columns too, the ranking's first
+        columns += list(TEAM_COLUMNS)
     with (atomic_path(out_dir / "summary.csv", "summary") as tmp,
           open(tmp, "w", newline="", encoding="utf-8") as fh):
         writer = csv.DictWriter(fh, fieldnames=columns)
         writer.writeheader()
         for row in rows:
-            writer.writerow({c: _csv(row[c]) for c in columns})
+            writer.writerow({c: _csv(row.get(c)) for c in columns})
     tests = paired_against_best(rows, records)
     heatmap = None
     if sweep.mode == "grid" and len(sweep.keys) == 2 and rows:
@@ -61,7 +65,8 @@ def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
         f"# Sweep: `{sweep.method}` ({sweep.mode}, {len(sweep.configurations)} configurations)",
         "",
         f"From `{sweep.path}`: seeds {seeds} ({sweep.seed_count} per configuration, the same for all), "
-        f"{where}. Best first: success rate, then its Wilson 95 % lower bound, then mean time to goal.",
+        f"{where}." + ("" if sweep.team > 1 else " Best first: success rate, then its Wilson 95 % lower "
+                       "bound, then mean time to goal."),
         "Times and path lengths are means over successful trials. The p-value is the exact McNemar test "
         "of success against the best configuration, on the shared seeds; in brackets, the seeds only "
         "the best succeeded on / only this one succeeded on. The best was picked from all of them, so "
@@ -69,7 +74,19 @@ def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
         "(Holm).",
         "",
     ]
-    head = ["#", "configuration", *sweep.keys, "trials", "success", "95 % CI", "time (s)", "path (m)",
+    team = sweep.team > 1
+    if team:  # the team's success ranks first, and is what the p-values pair
+        lines[-2:-1] = [
+            f"Teams of {sweep.team}: `success` and the outcome rates are over robots, `team success` over "
+            "trials (every robot of a seed's trial arriving). Best first: team success rate, then its "
+            "Wilson 95 % lower bound, then the robots' success rate and its lower bound, then mean time "
+            "to goal. Times and path lengths are means over successful robots. The p-value is the exact "
+            "McNemar test of team success against the best configuration, on the shared seeds; in "
+            "brackets, the seeds only the best's team succeeded on / only this one's. The best was picked "
+            "from all of them, so its lead over any one is also tested with Holm's adjustment over all "
+            "the tests of the column (Holm)."]
+    head = ["#", "configuration", *sweep.keys, "trials", "success", "95 % CI",
+            *(("team success", "95 % CI (team)") if team else ()), "time (s)", "path (m)",
             "collision", "wall", "timeout", "p vs best", "Holm"]
     lines.append("| " + " | ".join(head) + " |")
     lines.append("|" + "|".join("---" for _ in head) + "|")
@@ -84,6 +101,8 @@ def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
         cells = [str(row["rank"]), f"`{cell(row['method'])}`", *(label_value(row[k]) for k in sweep.keys),
                  str(row["trials"]), percent(row["success_rate"], 1),
                  f"{percent(row['success_ci_low'], 1)} to {percent(row['success_ci_high'], 1)}",
+                 *((percent(row["team_success_rate"], 1), f"{percent(row['team_success_ci_low'], 1)} to "
+                    f"{percent(row['team_success_ci_high'], 1)}") if team else ()),
                  number(row["mean_time_to_goal"]), number(row["mean_path_length"]),
                  percent(row["collision_rate"], 1), percent(row["wall_rate"], 1),
                  percent(row["timeout_rate"], 1), p, adjusted]
@@ -92,7 +111,8 @@ def _markdown(sweep: Sweep, rows, tests, heatmap) -> str:
     if missing:
         lines += ["", f"Not run yet: {', '.join(f'`{m}`' for m in missing)}."]
     if heatmap is not None:
-        lines += ["", f"![success rate over {sweep.keys[0]} and {sweep.keys[1]}]({heatmap.name})"]
+        what = "team success rate" if sweep.team > 1 else "success rate"
+        lines += ["", f"![{what} over {sweep.keys[0]} and {sweep.keys[1]}]({heatmap.name})"]
     return "\n".join(lines) + "\n"
 
 
@@ -111,11 +131,14 @@ def plot_heatmap(sweep: Sweep, rows, out: str | Path, records=()) -> None:
 
     kx, ky = sweep.keys
     xs, ys = sweep.grid[kx], sweep.grid[ky]
+    # a team's sweep: the team success its ranking goes by
+    rated, what = (("team_success_rate", "team success rate") if sweep.team > 1
+                   else ("success_rate", "success rate"))
     rate = np.full((len(ys), len(xs)), np.nan)
     for row in rows:
         i = [label_value(v) for v in ys].index(label_value(row[ky]))
         j = [label_value(v) for v in xs].index(label_value(row[kx]))
-        rate[i, j] = 100 * row["success_rate"]
+        rate[i, j] = 100 * row[rated]
     fig, ax = plt.subplots(figsize=(1.2 * len(xs) + 2.5, 0.8 * len(ys) + 2), dpi=120, layout="constrained")
     image = ax.imshow(np.ma.masked_invalid(rate), origin="lower", cmap="viridis", vmin=0, vmax=100,
                       aspect="auto")
@@ -126,14 +149,16 @@ def plot_heatmap(sweep: Sweep, rows, out: str | Path, records=()) -> None:
     n = max((row["trials"] for row in rows), default=0)
     # every cell ran the same seeds: the caption's are each cell's
     caption = run_caption(records) if records else ""
-    title = ax.set_title(f"{sweep.method}: success rate of each cell's {n} trials"
+    if sweep.team > 1:
+        n = max((row["team_trials"] for row in rows), default=0)
+    title = ax.set_title(f"{sweep.method}: {what} of each cell's {n} trials"
                          + (f", {caption}" if caption else ""), fontsize=10)
     for i in range(len(ys)):
         for j in range(len(xs)):
             if np.isfinite(rate[i, j]):
                 ax.text(j, i, f"{rate[i, j]:.0f} %", ha="center", va="center",
                         color="black" if rate[i, j] > 60 else "white", fontsize=9)
-    fig.colorbar(image, ax=ax, label="success rate (%)")
+    fig.colorbar(image, ax=ax, label=f"{what} (%)")
     # the title and the axis labels wrap to the panel (a swept key can be long), never cut
     fit(fig, titles=[title, ax.xaxis.label])
     try:

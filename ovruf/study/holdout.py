@@ -133,13 +133,20 @@ def holdout_markdown(sweep: Sweep, plan: HoldoutPlan, summary: dict) -> str:
         + ". Rates with Wilson 95 % intervals; time and path are means over successful trials. The tests "
         "are exact McNemar tests of success on the shared seeds, with Holm's adjustment over all the "
         "tests of the table.", "",
-        "| method | role | trials | success | 95 % CI | collision | time (s) | path (m) |",
-        "|---|---|---|---|---|---|---|---|",
     ]
+    team = sweep.team > 1
+    if team:  # the tests pair team success (aggregates.paired_tests), shown beside the robots'
+        lines[-2:-1] = [lines[-2].replace("exact McNemar tests of success", "exact McNemar tests of team "
+                                          "success (every robot of a seed's trial arriving)")]
+    head = ["method", "role", "trials", "success", "95 % CI",
+            *(("team success", "95 % CI (team)") if team else ()), "collision", "time (s)", "path (m)"]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in summary["rows"]:
+        teams = (f"| {percent(r['team_success_rate'], 1)} | {percent(r['team_success_ci_low'], 1)} to "
+                 f"{percent(r['team_success_ci_high'], 1)} ") if team else ""
         lines.append(f"| `{cell(r['method'])}` | {r['role']} | {r['trials']} "
                      f"| {percent(r['success_rate'], 1)} "
-                     f"| {percent(r['success_ci_low'], 1)} to {percent(r['success_ci_high'], 1)} "
+                     f"| {percent(r['success_ci_low'], 1)} to {percent(r['success_ci_high'], 1)} {teams}"
                      f"| {percent(r['collision_rate'], 1)} | {number(r['mean_time_to_goal'])} "
                      f"| {number(r['mean_path_length'])} |")
     if summary["tests"]:
@@ -149,7 +156,8 @@ def holdout_markdown(sweep: Sweep, plan: HoldoutPlan, summary: dict) -> str:
             lines.append(f"| `{cell(t['a'])}` | `{cell(t['b'])}` | {t['pairs']} | {t['a_only']} "
                          f"| {t['b_only']} | {p_value(t['p'])} | {p_value(t['p_holm'])} |")
     if plan.ablation is not None:
-        rates = {r["method"]: r["success_rate"] for r in summary["rows"]}
+        rate = "team_success_rate" if team else "success_rate"
+        rates = {r["method"]: r[rate] for r in summary["rows"]}
         test = next((t for t in summary["tests"] if t["b"] == plan.ablation.label), None)
         if test is not None:
             lines += ["", f"Velocity ablation: `{cell(plan.chosen[0].label)}` succeeds on "

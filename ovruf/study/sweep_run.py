@@ -89,13 +89,10 @@ def with_overrides(sweep: Sweep, motion=None, behavior=None, timestep=None,
 
 
 def check_sweep_team(sweep: Sweep, where: str) -> None:
-    """A team's sweep: the exact state only, a scene's listed robots, and every seed's teammates drawn
-    (held-out seeds too) before anything is written; UserErrors naming `where` (its flag or key)."""
+    """A team's sweep: a scene's listed robots, and every seed's teammates drawn (held-out seeds too)
+    before anything is written; UserErrors naming `where` (its flag or key)."""
     if sweep.team == 1:
         return
-    if not sweep.perception.exact:
-        raise UserError(f"{where}: a team's trials see the exact state; perception with a team of more "
-                        "than one robot is not supported yet")
     seeds = list(sweep.seeds) + (list(range(sweep.holdout.seed_start, sweep.holdout.seed_start
                                             + sweep.holdout.seed_count)) if sweep.holdout else [])
     for seed in seeds:

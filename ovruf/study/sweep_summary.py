@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from ovruf.study.aggregates import aggregate, paired_tests
+from ovruf.study.aggregates import TEAM_COLUMNS, aggregate, paired_tests
 from ovruf.study.stats import holm
 from ovruf.study.sweep import Sweep
 from ovruf.trial import outcomes as outcome_registry
@@ -29,7 +29,9 @@ def summarize(sweep: Sweep, records) -> list[dict]:
     """One row per configuration that has records, best first.
 
     Best: the higher success rate, then the higher Wilson lower bound (more trials), then the shorter
-    mean time to goal, then the file's order.
+    mean time to goal, then the file's order. A team's sweep (team > 1) ranks by team success first
+    (every robot of a trial arriving: what its paired tests compare), then as above, and its rows
+    carry the team's columns (aggregates.TEAM_COLUMNS).
     """
     order = {c.label: i for i, c in enumerate(sweep.configurations)}
     configs = {c.label: c for c in sweep.configurations}
@@ -43,11 +45,13 @@ def summarize(sweep: Sweep, records) -> list[dict]:
         row = {"method": agg["method"]}
         row.update({key: config.values[key] for key in sweep.keys})
         row.update({c: agg[c] for c in summary_columns()})
+        row.update({c: agg[c] for c in TEAM_COLUMNS if c in agg})
         rows.append(row)
 
     def best(row):
         time = row["mean_time_to_goal"]
-        return (-row["success_rate"], -row["success_ci_low"], math.inf if time is None else time,
+        team = (-row["team_success_rate"], -row["team_success_ci_low"]) if "team_success_rate" in row else ()
+        return (*team, -row["success_rate"], -row["success_ci_low"], math.inf if time is None else time,
                 order[row["method"]])
 
     rows.sort(key=best)

@@ -50,8 +50,8 @@ def register(subparsers) -> None:
                    help=f"seeds per method of the reactive-opponent table, the first N of the run's "
                    f"(default {REACTIVE_TRIALS}, at most --trials; 0 leaves the table out)")
     add_perception_flag(p, ". Here the experiment's runs see through it (its base plan's perception)")
-    add_team_flag(p, ". Here every run of the experiment (and --retune's study) runs teams; a team's "
-                  "trials see the exact state, so there is no perception section")
+    add_team_flag(p, ". Here every run of the experiment (--retune's study and the perception section "
+                  "too) runs teams")
     p.add_argument("--perception-section", default=PERCEPTION_SECTION, metavar="PERCEPTION",
                    help="what every method sees when it runs once more on the same seeds, for the summary's "
                    "section on Table 1 and the claims through a camera's eyes (DIR/NAME, no plots): "
