@@ -18,6 +18,7 @@ import os
 import subprocess
 import sys
 
+import mujoco.batch
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -30,6 +31,7 @@ from ovruf.sim import kernels as sim_kernels
 from ovruf.sim.control import Controller, ControllerParams
 from ovruf.sim.world import build_world
 from ovruf.trial import kernels as trial_kernels
+from ovruf.trial import teamkernels
 from ovruf.util import jit
 
 pytestmark = pytest.mark.skipif(not jit.ENABLED, reason="the compiled path is off (OVRUF_NUMBA=0)")
@@ -354,3 +356,129 @@ def test_opponent_table_kernel_gives_the_scenarios_own_tables():
             jit.ENABLED = True
         _same(fast[0], plain[0])
         _same(fast[1], plain[1])
+
+
+# -- a team's kernels (ovruf.trial.teamkernels, sim.kernels.team_touches) ----------------------------
+
+def test_team_trials_are_the_same_on_every_kernel_and_on_numpy(tmp_path, monkeypatch):
+    # 7 slots for 12 trials: slots refill, robots end and are held while their teammates run
+    specs = [TrialSpec(parse_method(m), seed, team=3) for seed in (0, 5, 11)
+             for m in ("ruf", "fruf", "ovruf", "orca")]
+    specs += [TrialSpec(parse_method("ovruf"), seed, team=2, opponent_behavior="pursue") for seed in (1, 2)]
+    fast = _trials(specs, tmp_path / "fast")
+    monkeypatch.setattr(jit, "ENABLED", False)
+    plain = _trials(specs, tmp_path / "plain")
+    assert len(fast) == 12 * 3 + 2 * 2
+    for (ra, aa, ma), (rb, ab, mb) in zip(fast, plain, strict=True):
+        assert json.dumps(ra, sort_keys=True) == json.dumps(rb, sort_keys=True)
+        assert ma == mb
+        assert aa.keys() == ab.keys()
+        for k in aa:
+            _same(aa[k], ab[k])
+    assert {r["outcome"] for r, _, _ in fast} >= {"success"}
+
+
+def _team_ring(n, nsim, seeds):
+    """A team's slot ring with trials started and stepped under random torques, some robots ended."""
+    from ovruf.engine.slots import SlotRing
+    from ovruf.trial.team import TeamTask
+
+    world = build_world(None, team=n)
+    specs = [TrialSpec(parse_method("ovruf"), int(seed), team=n) for seed in seeds]
+    ring = SlotRing(world, nsim, 1, lambda view: TeamTask(world, view, specs, nsim))
+    ring.task.initialize_episode(np.arange(nsim), np.arange(nsim))
+    ring.started(np.arange(nsim))
+    return ring
+
+
+@pytest.mark.parametrize("n", [2, 3, 5])
+def test_team_observe_kernel_gives_the_numpy_reads_bits(n):
+    rng = np.random.default_rng(n)
+    nsim = 6
+    ring = _team_ring(n, nsim, range(nsim))
+    task, ctx = ring.task, ring.ctx
+    assert task._columns is not None
+    for step in range(12):
+        ring.begin_iteration()
+        ctx.active = np.arange(nsim) if step % 3 == 0 else np.sort(rng.choice(nsim, 3, replace=False))
+        ctx.sel = slice(None) if len(ctx.active) == nsim else ctx.active
+        ctx.touched_team[:] = rng.random((nsim, n)) < 0.3
+        ctx.touched_opponent[:] = rng.random((nsim, n)) < 0.3
+        task.tau[:] = rng.normal(size=task.tau.shape)
+        before = ({k: v.copy() for k, v in ctx.log.items()}, task.wheel_angle.copy())
+        fast = task._read_compiled(ctx)
+        logs_fast, angle_fast = {k: v.copy() for k, v in ctx.log.items()}, task.wheel_angle.copy()
+        for k, v in before[0].items():
+            ctx.log[k][...] = v
+        task.wheel_angle = before[1]
+        plain = task._read(ctx)
+        assert len(fast) == len(plain) == 15
+        for a, b in zip(fast, plain, strict=True):
+            _same(a, b)
+        for k in logs_fast:
+            _same(logs_fast[k], ctx.log[k])
+        _same(angle_fast, task.wheel_angle)
+        # the held robots' servo, on the rows of the state just read
+        task.code[:] = rng.random((nsim, n)) < 0.5
+        task.hold[:] = rng.normal(size=task.hold.shape)
+        task.hold[:, 0, :2] = task.view.team_positions()[:, 0]  # on the spot: a zero offset
+        state = task.observe(ctx)
+        held = state.held
+        m = len(state.robots.ids)
+        F, v_des = np.full((2, m, 2), np.nan), np.full((2, m), np.nan)
+        for i, on in enumerate((True, False)):
+            jit.ENABLED = on
+            try:
+                task._hold(ctx.sel, state.robots, held, F[i], v_des[i])
+            finally:
+                jit.ENABLED = True
+        _same(F[0], F[1])
+        _same(v_des[0], v_des[1])
+        ring.physics(None)
+        ring.g += 1
+        ctx.step[:] += 1
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 200), k=st.integers(0, 5), n=st.integers(2, 6))
+def test_judge_team_kernel_gives_the_team_outcome_codes(seed, m, k, n):
+    from ovruf.protocol import GOAL_TOLERANCE
+    from ovruf.trial import outcomes
+    from ovruf.trial.task import _judge
+
+    rng = np.random.default_rng(seed)
+    s = _State(rng, m, k + n - 1)
+    s.touched_team = rng.random(m) < 0.1
+    big = rng.random(m) < 0.1  # finite values whose sum overflows in some orders only
+    s.O[big] = rng.choice([1e308, -1e308, 7e307], size=s.O[big].shape)
+    ours = (*outcomes.registered(), outcomes.COLLISION_TEAM)
+    order = np.array(sorted(range(6), key=lambda i: ours[i].priority), dtype=np.int64)
+    codes, done = teamkernels.judge_team(s.H, s.T, s.theta, s.omega, s.v, s.O.reshape(m, -1),
+                                         s.Vo.reshape(m, -1), s.k, s.max_steps, s.touched_opponent,
+                                         s.touched_wall, s.warnings, s.touched_team, GOAL_TOLERANCE, order)
+    with np.errstate(over="ignore", invalid="ignore"):
+        ref = _judge(ours, s)
+    if ref is None:
+        assert not done and not codes.any()
+    else:
+        assert done
+        _same(codes, ref)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 100), nstep=st.integers(1, 10), k=st.integers(0, 4),
+       n=st.integers(2, 6))
+def test_team_touches_kernel_is_the_world_numpy_reduction(seed, m, nstep, k, n):
+    rng = np.random.default_rng(seed)
+    world = build_world(None, n_opponents=k, team=n)
+    view = world.view(mujoco.batch.Batch(world.model, 1, nthread=1))
+    ns = world.model.nsensordata
+    sd = rng.choice([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 2.0, -1.0, np.nan], size=(m, nstep, ns))
+    fast = view._team_touches(sd)
+    jit.ENABLED = False
+    try:
+        plain = view._team_touches(sd)
+    finally:
+        jit.ENABLED = True
+    for a, b in zip(fast, plain, strict=True):
+        _same(a, b)

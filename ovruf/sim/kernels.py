@@ -1,6 +1,7 @@
 """numba kernels beside their numpy twins in ovruf.sim: the controller's law (control.Controller),
-the yaw's atan2 arguments (world._quat_yaw) and the contact sensors' reduction
-(world.WorldView.step_watching_contacts), each giving the numpy code's bits (tests/test_compiled.py).
+the yaw's atan2 arguments (world._quat_yaw) and the contact sensors' reductions
+(world.WorldView.step_watching_contacts, a team's _team_touches), each giving the numpy code's
+bits (tests/test_compiled.py).
 The kernels never call atan2: numpy's is not libm's on every machine, so the callers compute it
 with numpy around them.
 """
@@ -109,6 +110,36 @@ def touches(sd, opp_cols, wall_col, opponent, wall):
         wall[i] = w
 
 
+@jit
+def team_touches(sd, opp_cols, wall_cols, pairs, opponent, wall, team):
+    """world.WorldView._team_touches' reduction of the rollout's sensordata (m, nstep, ns) for a team:
+    (m, N) each, robot j touched an opponent (a column of opp_cols[j]), a wall (wall_cols[j]), a
+    teammate (a pair (j, l, column) of pairs, both robots touching) at any substep; NaN is no touch."""
+    m, nstep = sd.shape[0], sd.shape[1]
+    N, K = opp_cols.shape[0], opp_cols.shape[1]
+    for i in range(m):
+        for j in range(N):
+            o = False
+            w = False
+            for t in range(nstep):
+                for c in range(K):
+                    if sd[i, t, opp_cols[j, c]] > 0:
+                        o = True
+                if sd[i, t, wall_cols[j]] > 0:
+                    w = True
+            opponent[i, j] = o
+            wall[i, j] = w
+            team[i, j] = False
+        for p in range(pairs.shape[0]):
+            hit = False
+            for t in range(nstep):
+                if sd[i, t, pairs[p, 2]] > 0:
+                    hit = True
+            if hit:
+                team[i, pairs[p, 0]] = True
+                team[i, pairs[p, 1]] = True
+
+
 @warms
 def _warm_up():
     theta = np.zeros(2)
@@ -116,3 +147,6 @@ def _warm_up():
     control_law(theta, theta, np.zeros((2, 2)), True, theta, theta, theta, 0.01, np.zeros(2), ids, np.ones(9))
     flags = np.zeros(2, dtype=np.bool_)
     touches(np.zeros((2, 1, 3)), np.array([0, 1], dtype=np.int64), 2, flags, flags.copy())
+    pair = np.zeros((2, 2), dtype=np.bool_)
+    team_touches(np.zeros((2, 1, 3)), np.array([[0], [1]], dtype=np.int64), np.array([2, 2], dtype=np.int64),
+                 np.array([[0, 1, 2]], dtype=np.int64), pair, pair.copy(), pair.copy())

@@ -228,6 +228,10 @@ class _Columns:
         self.team_pairs = np.array(pairs, dtype=int).reshape(-1, 3)
         self.team_columns = np.concatenate([self.team_contact_opp.reshape(-1), self.team_contact_walls,
                                             self.team_pairs[:, 2]]).astype(int)
+        # the same tables for the compiled reduction (ovruf.sim.kernels.team_touches)
+        self.team_contact_opp_i64 = self.team_contact_opp.astype(np.int64)
+        self.team_contact_walls_i64 = self.team_contact_walls.astype(np.int64)
+        self.team_pairs_i64 = self.team_pairs.astype(np.int64)
         self.team_incidence = np.zeros((len(pairs), team), dtype=np.int64)
         for p, (j, l, _) in enumerate(pairs):
             self.team_incidence[p, [j, l]] = 1
@@ -318,6 +322,15 @@ class WorldView:
         c = self._c
         return (self._qpos, self._qvel, c.free_qpos.astype(np.int64), c.free_qvel.astype(np.int64),
                 c.opp_qpos.astype(np.int64).reshape(-1, 2), c.opp_qvel.astype(np.int64).reshape(-1, 2))
+
+    def team_state_columns(self) -> tuple[np.ndarray, ...]:
+        """state_columns for a team: the live qpos and qvel, every robot's free joint columns, (N, 7)
+        in qpos and (N, 6) in qvel, the opponents' slide columns (K, 2) in qpos and in qvel, and every
+        robot's wheel columns (N, 2) in qpos with the wheels' signs; the columns as int64."""
+        c = self._c
+        return (self._qpos, self._qvel, c.team_qpos.astype(np.int64), c.team_qvel.astype(np.int64),
+                c.opp_qpos.astype(np.int64).reshape(-1, 2), c.opp_qvel.astype(np.int64).reshape(-1, 2),
+                c.team_wheel_qpos.astype(np.int64), c.wheel_sign.astype(np.float64))
 
     def _sensordata(self) -> np.ndarray:
         # Batch: bound once and refreshed in place after every call.
@@ -428,6 +441,11 @@ class WorldView:
         robot j touched an opponent, a wall, a teammate; (m, N) bool each."""
         c = self._c
         n, k = c.team_contact_opp.shape
+        if jit.ENABLED and sd.ndim == 3 and sd.dtype == np.float64:
+            opp, wall, team = (np.empty((len(sd), n), dtype=bool) for _ in range(3))
+            kernels.team_touches(sd, c.team_contact_opp_i64, c.team_contact_walls_i64, c.team_pairs_i64,
+                                 opp, wall, team)
+            return opp, wall, team
         # every team sensor in one gather, reduced over the records once: (m, N K + N + P)
         hit = sd[..., c.team_columns] > 0
         if sd.ndim == 3:

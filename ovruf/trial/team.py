@@ -34,14 +34,16 @@ from ovruf.errors import UserError
 from ovruf.opponents.behaviors import DEFAULT as DEFAULT_BEHAVIOR
 from ovruf.opponents.behaviors import OpponentSetup, make_opponents
 from ovruf.perception.registry import NONE, parse_perception
+from ovruf.protocol import GOAL_TOLERANCE
 from ovruf.scenes.team import crossings, team_of
 from ovruf.sim.control import Controller
-from ovruf.sim.world import forward_speed
 from ovruf.trial import outcomes as outcome_registry
+from ovruf.trial import teamkernels
 from ovruf.trial.navigation import MethodNavigation
 from ovruf.trial.provider import SpecScenes
 from ovruf.trial.records import meta_array, meta_radii, trial_meta, trial_record
 from ovruf.trial.task import Task, TrialState, _judge, protocol_clock
+from ovruf.util import jit
 
 # A held robot's position servo: v_des = HOLD_GAIN x (its along-heading offset from where it ended),
 # clipped to HOLD_SPEED. 5 /s stops a robot that ends at the speed law's 0.21 m/s near its target within
@@ -121,6 +123,18 @@ class TeamTask(Task):
         self._others = np.array([[m for m in range(n) if m != j] for j in range(n)], dtype=np.int64)
         self._teammate = np.concatenate([np.zeros(k, dtype=bool), np.ones(n - 1, dtype=bool)])
         self._robots = np.arange(n)
+        self._rows_key, self._rows = None, None  # the active slots' robot rows, and their teammate flags
+        # the compiled path (ovruf.trial.teamkernels) of observe, the held robots' servo and the
+        # outcome rules: the same bits, in a few calls instead of dozens of numpy ones
+        self._columns = view.team_state_columns() if jit.ENABLED and getattr(view, "batched", False) else None
+        if self._columns is not None and (self._columns[0].dtype != np.float64
+                                          or self._columns[1].dtype != np.float64):
+            self._columns = None
+        rules = tuple(o.rule for o in self.outcomes)
+        self._judge_order = None
+        if jit.ENABLED and rules == (*outcome_registry.BUILT_IN_RULES, outcome_registry.COLLISION_TEAM.rule):
+            order = sorted(range(len(self.outcomes)), key=lambda i: self.outcomes[i].priority)
+            self._judge_order = np.array(order, dtype=np.int64)
 
     # -- the start of a trial ------------------------------------------------------------------
 
@@ -165,6 +179,37 @@ class TeamTask(Task):
 
     def observe(self, ctx) -> TeamState:
         """Read every slot, log its row; the active slots' TeamState, its robots' rows in `robots`."""
+        sel, active = ctx.sel, ctx.active
+        compiled = self._columns is not None and (isinstance(sel, np.ndarray) or sel == slice(None))
+        # the active slots' arrays, the robots along axis 1: H, theta, ... as the world's getters give
+        # them, each robot's obstacles Ob, Vb, and its row of the slot's clock, contacts and warnings
+        H, theta, omega, v, Vr, T, O, Vo, Ob, Vb, k, t_opp, t_wall, t_team, warnings = (
+            self._read_compiled(ctx) if compiled else self._read(ctx))
+        m, n = len(active), self.n
+        state = TeamState(H[:, 0], theta[:, 0], omega[:, 0], v[:, 0], Vr[:, 0], T[:, 0], O, Vo, k[:, 0],
+                          self.dt, self.max_steps, active, sel, t_opp[:, 0], t_wall[:, 0], warnings[:, 0])
+        state.team_H, state.team_V, state.touched_team = H, Vr, t_team
+        # every robot's row: the opponents, then its teammates, as obstacles
+        kk = self.k + n - 1
+        rows, teammate = self._robot_rows(active)
+        robots = RobotRows(H.reshape(-1, 2), theta.reshape(-1), omega.reshape(-1), v.reshape(-1),
+                            Vr.reshape(-1, 2), T.reshape(-1, 2), Ob.reshape(-1, kk, 2), Vb.reshape(-1, kk, 2),
+                            k.reshape(-1), self.dt, self.max_steps, rows, rows, t_opp.reshape(-1),
+                            t_wall.reshape(-1), warnings.reshape(m * n, -1))
+        robots.touched_team = t_team.reshape(-1)
+        robots.teammate = teammate
+        state.robots = robots
+        # the robots still running (positions into robots' rows) and their rows, taken once for the
+        # navigation and the outcome rules
+        live = (self.code[sel] == 0).reshape(-1)
+        go = np.flatnonzero(live)
+        state.go = go
+        state.held = go[:0] if len(go) == m * n else np.flatnonzero(~live)
+        state.running = robots if len(go) == m * n else _take(robots, go)
+        return state
+
+    def _read(self, ctx) -> tuple:
+        """observe's arrays (see there) through the world's getters, every slot's row logged."""
         view, log, r, sel = self.view, ctx.log, ctx.row, ctx.sel
         H = view.team_positions()
         theta, omega = view.team_yaw_and_rate()
@@ -176,14 +221,8 @@ class TeamTask(Task):
         log["omega"][r] = omega
         self._log_power(ctx)
         H, theta, omega, Vr, O, Vo = H[sel], theta[sel], omega[sel], Vr[sel], O[sel], Vo[sel]
-        v = Vr[..., 0] * np.cos(theta) + Vr[..., 1] * np.sin(theta)
-        active = ctx.active
-        m, n = len(active), self.n
-        state = TeamState(H[:, 0], theta[:, 0], omega[:, 0], forward_speed(Vr[:, 0], theta[:, 0]), Vr[:, 0],
-                          self.target[sel][:, 0], O, Vo, ctx.step[sel], self.dt, self.max_steps, active, sel,
-                          ctx.touched_opponent[sel][:, 0], ctx.touched_wall[sel][:, 0], ctx.warnings[sel])
-        state.team_H, state.team_V, state.touched_team = H, Vr, ctx.touched_team[sel]
-        # every robot's row: the opponents, then its teammates, as obstacles
+        v = Vr[..., 0] * np.cos(theta) + Vr[..., 1] * np.sin(theta)  # world.forward_speed, per robot
+        m, n = len(ctx.active), self.n
         kk = self.k + n - 1
         Ob = np.empty((m, n, kk, 2))
         Vb = np.empty((m, n, kk, 2))
@@ -191,23 +230,37 @@ class TeamTask(Task):
         Vb[:, :, :self.k] = Vo[:, None]
         Ob[:, :, self.k:] = H[:, self._others]
         Vb[:, :, self.k:] = Vr[:, self._others]
-        rows = (active[:, None] * n + self._robots).reshape(-1)
-        robots = RobotRows(H.reshape(-1, 2), theta.reshape(-1), omega.reshape(-1), v.reshape(-1),
-                            Vr.reshape(-1, 2), self.target[sel].reshape(-1, 2), Ob.reshape(-1, kk, 2),
-                            Vb.reshape(-1, kk, 2), np.repeat(ctx.step[sel], n), self.dt, self.max_steps, rows,
-                            rows, ctx.touched_opponent[sel].reshape(-1), ctx.touched_wall[sel].reshape(-1),
-                            np.repeat(ctx.warnings[sel], n, axis=0))
-        robots.touched_team = ctx.touched_team[sel].reshape(-1)
-        robots.teammate = np.broadcast_to(self._teammate, (m * n, kk))
-        state.robots = robots
-        # the robots still running (positions into robots' rows) and their rows, taken once for the
-        # navigation and the outcome rules
-        live = (self.code[sel] == 0).reshape(-1)
-        go = np.flatnonzero(live)
-        state.go = go
-        state.held = go[:0] if len(go) == m * n else np.flatnonzero(~live)
-        state.running = robots if len(go) == m * n else _take(robots, go)
-        return state
+        k = np.repeat(ctx.step[sel][:, None], n, axis=1)
+        warnings = np.repeat(ctx.warnings[sel][:, None], n, axis=1)
+        return (H, theta, omega, v, Vr, self.target[sel], O, Vo, Ob, Vb, k, ctx.touched_opponent[sel],
+                ctx.touched_wall[sel], ctx.touched_team[sel], warnings)
+
+    def _read_compiled(self, ctx) -> tuple:
+        """_read on the compiled path (ovruf.trial.teamkernels): the same logs and arrays."""
+        qpos, qvel, tq, tv, oq, ov, wq, sign = self._columns
+        log, sel = ctx.log, ctx.sel
+        # numpy's arctan2 between two kernels: the kernels cannot give its bits
+        theta_all = np.arctan2(*teamkernels.team_yaw_args(qpos, tq))
+        all_rows = not isinstance(sel, np.ndarray)
+        out = teamkernels.team_observe(
+            qpos, qvel, tq, tv, oq, ov, theta_all, ctx.row % len(log["omega"]), log["robot_pose"],
+            log["opp_pos"], log["opp_vel"], log["omega"], _NO_ROWS if all_rows else sel, all_rows,
+            self._others, self.target, ctx.step, ctx.touched_opponent, ctx.touched_wall, ctx.touched_team,
+            ctx.warnings)
+        power = log["power"]
+        teamkernels.team_power(qpos, wq, sign, self.wheel_angle, self.tau, self.dt, power,
+                               ctx.prev_row % len(power))
+        return out
+
+    def _robot_rows(self, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The robots' rows of the active slots (slot N + robot) and their teammate flags (m N, K + N - 1);
+        the engine hands a new active array whenever the running slots change, so its identity keys
+        the cache."""
+        if active is not self._rows_key:
+            rows = (active[:, None] * self.n + self._robots).reshape(-1)
+            self._rows = rows, np.broadcast_to(self._teammate, (len(rows), len(self._teammate)))
+            self._rows_key = active
+        return self._rows
 
     def _log_power(self, ctx) -> None:
         # as TorqueDrive.log_power: every slot's row of the hold that has just ended
@@ -232,11 +285,7 @@ class TeamTask(Task):
                 self._non_finite(sub, F[go], v_des[go])
         held = state.held
         if len(held):
-            hold = self.hold[sel].reshape(-1, 3)[held]
-            u = np.stack((np.cos(hold[:, 2]), np.sin(hold[:, 2])), axis=-1)
-            along = ((hold[:, :2] - rs.H[held]) * u).sum(axis=1)
-            F[held] = u
-            v_des[held] = np.clip(HOLD_GAIN * along, -HOLD_SPEED, HOLD_SPEED)
+            self._hold(sel, rs, held, F, v_des)
         full = m == self.nsim * self.n
         tl, tr = self.controller.torques(F, v_des, rs.theta, rs.omega, rs.v, self.dt,
                                          ids=None if full else rs.ids)
@@ -247,8 +296,26 @@ class TeamTask(Task):
         log["F"][r, sel] = F.reshape(-1, n, 2)
         log["case"][r, sel] = case.reshape(-1, n)
         log["obstacle"][r, sel] = obstacle.reshape(-1, n)
-        self.cmd_pos[sel], self.cmd_vel[sel] = self.opponents.command(state)
+        # as ProtocolTask.act: a part may write the targets in place (ScriptedOpponents.command_into)
+        into = getattr(self.opponents, "command_into", None)
+        if into is None or not (isinstance(sel, np.ndarray) or sel == slice(None)) \
+                or not into(state, self.cmd_pos, self.cmd_vel):
+            self.cmd_pos[sel], self.cmd_vel[sel] = self.opponents.command(state)
         self.view.set_opponent_targets(self.cmd_pos, self.cmd_vel)
+
+    def _hold(self, sel, rs: RobotRows, held: np.ndarray, F: np.ndarray, v_des: np.ndarray) -> None:
+        """The held robots' command into F and v_des at their rows (positions into rs): the heading
+        each ended with, and a speed servoing it back along that heading to where it ended."""
+        if jit.ENABLED:
+            all_rows = not isinstance(sel, np.ndarray)
+            teamkernels.hold_command(self.hold, _NO_ROWS if all_rows else sel, all_rows, self.n, held, rs.H,
+                                     HOLD_GAIN, HOLD_SPEED, F, v_des)
+            return
+        hold = self.hold[sel].reshape(-1, 3)[held]
+        u = np.stack((np.cos(hold[:, 2]), np.sin(hold[:, 2])), axis=-1)
+        along = ((hold[:, :2] - rs.H[held]) * u).sum(axis=1)
+        F[held] = u
+        v_des[held] = np.clip(HOLD_GAIN * along, -HOLD_SPEED, HOLD_SPEED)
 
     def _non_finite(self, s, F, v_des) -> None:
         bad = ~np.isfinite(F).all(axis=1) | ~np.isfinite(v_des)
@@ -268,9 +335,18 @@ class TeamTask(Task):
         if len(state.go) == 0:
             return None  # nothing runs: the engine ended these slots already
         sub = state.running
-        codes = _judge(self.outcomes, sub)
-        if codes is None:
-            return None
+        if self._judge_order is not None:
+            m = len(sub.ids)
+            codes, done = teamkernels.judge_team(
+                sub.H, sub.T, sub.theta, sub.omega, sub.v, sub.O.reshape(m, -1), sub.Vo.reshape(m, -1), sub.k,
+                sub.max_steps, sub.touched_opponent, sub.touched_wall, sub.warnings, sub.touched_team,
+                GOAL_TOLERANCE, self._judge_order)
+            if not done:
+                return None
+        else:
+            codes = _judge(self.outcomes, sub)
+            if codes is None:
+                return None
         ended = np.flatnonzero(codes)
         rows = sub.ids[ended]
         slots, robots = np.divmod(rows, self.n)
@@ -353,6 +429,9 @@ class TeamTask(Task):
             logs.append(robot_log)
             records.append(record)
         return logs, records
+
+
+_NO_ROWS = np.zeros(0, dtype=np.int64)
 
 
 def _take(s: RobotRows, rows: np.ndarray) -> RobotRows:
