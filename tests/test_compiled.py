@@ -393,6 +393,8 @@ def _team_ring(n, nsim, seeds):
 
 @pytest.mark.parametrize("n", [2, 3, 5])
 def test_team_observe_kernel_gives_the_numpy_reads_bits(n):
+    from ovruf.trial.team import _take
+
     rng = np.random.default_rng(n)
     nsim = 6
     ring = _team_ring(n, nsim, range(nsim))
@@ -434,6 +436,17 @@ def test_team_observe_kernel_gives_the_numpy_reads_bits(n):
                 jit.ENABLED = True
         _same(F[0], F[1])
         _same(v_des[0], v_des[1])
+        # the running robots' rows
+        taken = []
+        for on in (True, False):
+            jit.ENABLED = on
+            try:
+                taken.append(_take(state.robots, state.go))
+            finally:
+                jit.ENABLED = True
+        for name in ("H", "theta", "omega", "v", "Vr", "T", "O", "Vo", "k", "ids", "sel", "touched_opponent",
+                     "touched_wall", "touched_team", "warnings", "teammate"):
+            _same(getattr(taken[0], name), getattr(taken[1], name))
         ring.physics(None)
         ring.g += 1
         ctx.step[:] += 1

@@ -436,6 +436,15 @@ _NO_ROWS = np.zeros(0, dtype=np.int64)
 
 def _take(s: RobotRows, rows: np.ndarray) -> RobotRows:
     """Some rows of a robots' TrialState (positions into its arrays), ids those rows' own."""
+    if jit.ENABLED:
+        H, theta, omega, v, Vr, T, O, Vo, k, ids, t_opp, t_wall, t_team, warnings = teamkernels.take_rows(
+            rows, s.H, s.theta, s.omega, s.v, s.Vr, s.T, s.O, s.Vo, s.k, s.ids, s.touched_opponent,
+            s.touched_wall, s.touched_team, s.warnings)
+        out = RobotRows(H, theta, omega, v, Vr, T, O, Vo, k, s.dt, s.max_steps, ids, ids, t_opp, t_wall,
+                        warnings)
+        out.touched_team = t_team
+        out.teammate = s.teammate[rows]
+        return out
     out = RobotRows(s.H[rows], s.theta[rows], s.omega[rows], s.v[rows], s.Vr[rows], s.T[rows], s.O[rows],
                      s.Vo[rows], s.k[rows], s.dt, s.max_steps, s.ids[rows], s.ids[rows],
                      s.touched_opponent[rows], s.touched_wall[rows], s.warnings[rows])

@@ -1,6 +1,7 @@
 """numba kernels beside their numpy twins in ovruf.trial.team: a team's observation (TeamTask._read:
-every slot's log row and the active robots' rows, obstacles included), its wheels' power row
-(TeamTask._log_power), the held robots' servo (TeamTask._hold) and the outcome rules of a team
+every slot's log row and the active robots' rows, obstacles included; team._take, the running
+robots' rows), its wheels' power row (TeamTask._log_power), the held robots' servo
+(TeamTask._hold) and the outcome rules of a team
 (the built-in ones and collision_team, with task._judge's choice), each giving the numpy code's
 bits (tests/test_compiled.py).
 
@@ -161,6 +162,49 @@ def hold_command(hold, active, all_rows, N, held, H, gain, top, F, v_des):
 
 
 @jit
+def take_rows(go, H, theta, omega, v, Vr, T, O, Vo, k, ids, touched_opponent, touched_wall, touched_team,
+              warnings):
+    """team._take's gather: rows go (positions) of each of a robots' rows arrays, in that order."""
+    m, K, nw = go.shape[0], O.shape[1], warnings.shape[1]
+    H2 = np.empty((m, 2))
+    theta2 = np.empty(m)
+    omega2 = np.empty(m)
+    v2 = np.empty(m)
+    Vr2 = np.empty((m, 2))
+    T2 = np.empty((m, 2))
+    O2 = np.empty((m, K, 2))
+    Vo2 = np.empty((m, K, 2))
+    k2 = np.empty(m, dtype=k.dtype)
+    ids2 = np.empty(m, dtype=ids.dtype)
+    t_opp = np.empty(m, dtype=np.bool_)
+    t_wall = np.empty(m, dtype=np.bool_)
+    t_team = np.empty(m, dtype=np.bool_)
+    warned = np.empty((m, nw), dtype=warnings.dtype)
+    for a in range(m):
+        p = go[a]
+        for c in range(2):
+            H2[a, c] = H[p, c]
+            Vr2[a, c] = Vr[p, c]
+            T2[a, c] = T[p, c]
+        theta2[a] = theta[p]
+        omega2[a] = omega[p]
+        v2[a] = v[p]
+        for i in range(K):
+            O2[a, i, 0] = O[p, i, 0]
+            O2[a, i, 1] = O[p, i, 1]
+            Vo2[a, i, 0] = Vo[p, i, 0]
+            Vo2[a, i, 1] = Vo[p, i, 1]
+        k2[a] = k[p]
+        ids2[a] = ids[p]
+        t_opp[a] = touched_opponent[p]
+        t_wall[a] = touched_wall[p]
+        t_team[a] = touched_team[p]
+        for c in range(nw):
+            warned[a, c] = warnings[p, c]
+    return H2, theta2, omega2, v2, Vr2, T2, O2, Vo2, k2, ids2, t_opp, t_wall, t_team, warned
+
+
+@jit
 def judge_team(H, T, theta, omega, v, O, Vo, k, max_steps, touched_opponent, touched_wall, warnings,
                touched_team, goal_tolerance, order):
     """The built-in outcomes' rules (ovruf.trial.outcomes, in their registration order) and then
@@ -221,5 +265,9 @@ def _warm_up():
     m = n * N
     row = flags.reshape(-1)
     O = np.zeros((m, 2))
+    go = np.array([1], dtype=np.int64)
+    w = np.zeros((m, 8), dtype=np.int32)
+    take_rows(go, H, H[:, 0], H[:, 0], H[:, 0], H, H, np.zeros((m, 1, 2)), np.zeros((m, 1, 2)),
+              np.zeros(m, dtype=np.int64), np.zeros(m, dtype=np.int64), row, row, row, w)
     judge_team(H, H, H[:, 0], H[:, 0], H[:, 0], O, O, np.zeros(m, dtype=np.int64), 10, row, row,
                np.zeros((m, 8), dtype=np.int32), row, 0.1, np.arange(6, dtype=np.int64))
