@@ -2,8 +2,8 @@
 scalar semantics for kernels, and the warm-up.
 
 The kernels themselves sit beside the numpy functions they repeat (ovruf.navigation.kernels,
-ovruf.sim.kernels, ovruf.opponents.kernels, ovruf.trial.kernels); the numpy functions stay the
-reference and each kernel gives their bits (tests/test_compiled.py).
+ovruf.sim.kernels, ovruf.opponents.kernels, ovruf.trial.kernels, ovruf.trial.teamkernels); the
+numpy functions stay the reference and each kernel gives their bits (tests/test_compiled.py).
 
 OVRUF_NUMBA=0 in the environment, or numba missing, turns the compiled path off (ENABLED False):
 every caller then runs the numpy functions. Callers read `jit.ENABLED` at call time, so that a test
