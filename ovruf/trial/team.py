@@ -248,14 +248,8 @@ class TeamTask(Task):
         self._log_power(ctx)
         H, theta, omega, Vr, O, Vo = H[sel], theta[sel], omega[sel], Vr[sel], O[sel], Vo[sel]
         v = Vr[..., 0] * np.cos(theta) + Vr[..., 1] * np.sin(theta)  # world.forward_speed, per robot
-        m, n = len(ctx.active), self.n
-        kk = self.k + n - 1
-        Ob = np.empty((m, n, kk, 2))
-        Vb = np.empty((m, n, kk, 2))
-        Ob[:, :, :self.k] = O[:, None]
-        Vb[:, :, :self.k] = Vo[:, None]
-        Ob[:, :, self.k:] = H[:, self._others]
-        Vb[:, :, self.k:] = Vr[:, self._others]
+        n = self.n
+        Ob, Vb = self._obstacles(O, Vo, H, Vr)
         k = np.repeat(ctx.step[sel][:, None], n, axis=1)
         warnings = np.repeat(ctx.warnings[sel][:, None], n, axis=1)
         return (H, theta, omega, v, Vr, self.target[sel], O, Vo, Ob, Vb, k, ctx.touched_opponent[sel],
@@ -288,6 +282,18 @@ class TeamTask(Task):
             self._rows_key = active
         return self._rows
 
+    def _obstacles(self, O, Vo, H, Vr) -> tuple[np.ndarray, np.ndarray]:
+        """Every robot's obstacles (m, N, K + N - 1, 2), positions and velocities: the opponents O, Vo
+        (m, K, 2), then the other robots of H, Vr (m, N, 2) in robot order."""
+        m, n, k = len(H), self.n, O.shape[1]
+        Ob = np.empty((m, n, k + n - 1, 2))
+        Vb = np.empty((m, n, k + n - 1, 2))
+        Ob[:, :, :k] = O[:, None]
+        Vb[:, :, :k] = Vo[:, None]
+        Ob[:, :, k:] = H[:, self._others]
+        Vb[:, :, k:] = Vr[:, self._others]
+        return Ob, Vb
+
     def _see(self, ctx, state: TeamState, H, theta, omega, Vr, O, Vo) -> None:
         """What the camera shows of the active slots, logged, and every robot's row of it
         (state.seen_robots, as state.robots' rows; state.seen_running, as state.running's);
@@ -312,12 +318,7 @@ class TeamTask(Task):
         log["seen_opp_pos"][r, sel] = seen.O[:, :k]
         log["seen_opp_vel"][r, sel] = seen.Vo[:, :k]
         kk = k + n - 1
-        Ob = np.empty((m, n, kk, 2))
-        Vb = np.empty((m, n, kk, 2))
-        Ob[:, :, :k] = seen.O[:, None, :k]
-        Vb[:, :, :k] = seen.Vo[:, None, :k]
-        Ob[:, :, k:] = P[:, self._others]
-        Vb[:, :, k:] = V[:, self._others]
+        Ob, Vb = self._obstacles(seen.O[:, :k], seen.Vo[:, :k], P, V)
         rs, go = state.robots, state.go
         state.seen_theta = th.reshape(-1)
         # every robot's row as shown, held ones too (a team env observes them), as state.robots' rows
